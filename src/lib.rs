@@ -5,7 +5,9 @@
 //! The factory's rules live in [`systems`], one function per rule; [`vecenv::CpuVecEnv`]
 //! steps many factories in parallel on the CPU.
 
+pub mod cli;
 pub mod consts;
+pub mod demonstrator;
 pub mod geometry;
 pub mod layout;
 pub mod partition;
@@ -13,4 +15,5 @@ pub mod rays;
 pub mod rng;
 pub mod scenario;
 pub mod systems;
+pub mod vecenv;
 pub mod world;

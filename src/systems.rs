@@ -174,14 +174,18 @@ pub fn resolve_moves(s: &Scenario, w: &mut FactoryMut) {
     }
 }
 
-/// The reward for a `HIT_*` mask: one penalty per kind of thing hit.
+/// The reward for a `HIT_*` mask: one penalty per kind of thing hit (a moving machine
+/// costs the obstacle penalty), so rewards can be recomputed exactly from the counters.
 #[inline]
 pub fn collision_reward(p: &Params, hit: u32) -> f32 {
     let mut r = 0.0f32;
     if hit & HIT_WALL != 0 {
         r += p.reward_wall;
     }
-    if hit & (HIT_OBSTACLE | HIT_MACHINE) != 0 {
+    if hit & HIT_OBSTACLE != 0 {
+        r += p.reward_obstacle;
+    }
+    if hit & HIT_MACHINE != 0 {
         r += p.reward_obstacle;
     }
     if hit & HIT_TRUCK != 0 {

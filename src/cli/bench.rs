@@ -1,0 +1,122 @@
+//! `lifters bench`: agent-steps per second over a grid of factory counts and sizes.
+
+use super::Backend;
+use crate::scenario;
+use crate::vecenv::{Actions, VecEnv, random_actions};
+use serde::Serialize;
+use std::time::Instant;
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct BenchArgs {
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: Backend,
+    /// Seconds of stepping per configuration (after one warm-up step).
+    #[arg(long, default_value_t = 1.0)]
+    pub seconds: f64,
+    /// Lifter counts to measure (each maps to paper-1, paper-4, paper-6 or factory-N).
+    #[arg(long, value_delimiter = ',')]
+    pub lifters: Option<Vec<usize>>,
+    /// Factory counts to measure.
+    #[arg(long, value_delimiter = ',')]
+    pub factories: Option<Vec<usize>>,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Serialize, Debug, Clone)]
+pub struct BenchRow {
+    pub scenario: String,
+    pub lifters: usize,
+    pub factories: usize,
+    pub steps: u32,
+    /// Median over the timed steps of (agents / step time).
+    pub agent_steps_per_s: f64,
+}
+
+#[derive(Serialize, Debug, Clone)]
+pub struct BenchReport {
+    pub backend: String,
+    pub threads: usize,
+    pub rows: Vec<BenchRow>,
+}
+
+/// The scenario a lifter count is measured on.
+pub fn scenario_for(lifters: usize) -> String {
+    match lifters {
+        1 | 4 | 6 => format!("paper-{lifters}"),
+        n => format!("factory-{n}"),
+    }
+}
+
+/// Steps `env` under random actions for about `seconds`, returning (steps, median rate).
+pub fn measure(env: &mut dyn VecEnv, seconds: f64) -> anyhow::Result<(u32, f64)> {
+    let s = env.scenario().clone();
+    let agents = env.factories() * s.lifters();
+    let mut actions = vec![0u32; agents];
+    random_actions(&s, env.factories(), 0, &mut actions);
+    env.step(Actions::Discrete(&actions))?;
+    env.observations()?;
+    let mut rates = vec![];
+    let start = Instant::now();
+    let mut t = 1;
+    while rates.len() < 3 || (start.elapsed().as_secs_f64() < seconds && rates.len() < 10_000) {
+        random_actions(&s, env.factories(), t, &mut actions);
+        let t0 = Instant::now();
+        env.step(Actions::Discrete(&actions))?;
+        // Observations included: on the GPU this waits for the step to finish.
+        env.observations()?;
+        rates.push(agents as f64 / t0.elapsed().as_secs_f64());
+        t += 1;
+    }
+    rates.sort_by(f64::total_cmp);
+    Ok((rates.len() as u32, rates[rates.len() / 2]))
+}
+
+pub fn run(a: BenchArgs) -> anyhow::Result<()> {
+    let default_factories = match a.backend {
+        Backend::Cpu => vec![1, 64, 1024, 4096],
+        Backend::Gpu => vec![1024, 4096, 16_384, 65_536],
+    };
+    let lifters = a.lifters.clone().unwrap_or_else(|| match a.backend {
+        Backend::Cpu => vec![1, 4, 6, 64],
+        Backend::Gpu => vec![6],
+    });
+    let factories = a.factories.clone().unwrap_or(default_factories);
+    let mut rows = vec![];
+    let bar = (!a.json).then(|| super::progress((lifters.len() * factories.len()) as u64, "benchmarking"));
+    for &n in &lifters {
+        let name = scenario_for(n);
+        let s = scenario::load(&name, 0)?;
+        for &f in &factories {
+            let mut env = super::simulate::make_env(&s, f, a.backend)?;
+            let (steps, rate) = measure(env.as_mut(), a.seconds)?;
+            rows.push(BenchRow { scenario: name.clone(), lifters: n, factories: f, steps, agent_steps_per_s: rate });
+            if let Some(b) = &bar {
+                b.inc(1);
+            }
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let report = BenchReport { backend: format!("{:?}", a.backend).to_lowercase(), threads: rayon::current_num_threads(), rows };
+    if a.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!("{} backend, {} threads; median agent-steps/s", report.backend, report.threads);
+        print!("{:>10}", "lifters");
+        for f in &factories {
+            print!("{:>14}", format!("{f} fact."));
+        }
+        println!();
+        for &n in &lifters {
+            print!("{n:>10}");
+            for r in report.rows.iter().filter(|r| r.lifters == n) {
+                print!("{:>14.0}", r.agent_steps_per_s);
+            }
+            println!();
+        }
+    }
+    Ok(())
+}

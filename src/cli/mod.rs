@@ -1,0 +1,59 @@
+//! Subcommands of the `lifters` binary.
+
+pub mod bench;
+pub mod simulate;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+#[derive(Parser, Debug)]
+#[command(name = "lifters", version, about = "Collaborative robot lifters in thousands of digital factories at once")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Which simulation path steps the factories.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Default)]
+pub enum Backend {
+    /// The plain-Rust reference path, parallel over factories.
+    #[default]
+    Cpu,
+    /// WGSL compute shaders through wgpu.
+    Gpu,
+}
+
+/// Who drives the lifters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PolicyKind {
+    /// Uniformly random discrete actions from the counter RNG.
+    Random,
+    /// The scripted demonstrator: grid path planning, local avoidance, owned bricks only.
+    Demonstrator,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Step factories under a fixed policy and report what happened.
+    Simulate(simulate::SimulateArgs),
+    /// Measure agent-steps per second over a grid of sizes.
+    Bench(bench::BenchArgs),
+}
+
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Simulate(a) => simulate::run(a),
+        Command::Bench(a) => bench::run(a),
+    }
+}
+
+/// A progress bar on stderr for `len` units of work (hidden when stderr is not a terminal).
+pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} {per_sec} eta {eta}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}

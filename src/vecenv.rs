@@ -1,0 +1,230 @@
+//! Vector environments: F factories stepped together, with gym-style auto-reset.
+//!
+//! [`VecEnv`] is the interface both paths share; [`CpuVecEnv`] is the reference path,
+//! parallel over factories with rayon and allocation-free per step.
+
+use crate::consts::*;
+use crate::layout::StepEvents;
+use crate::rng::{RngKey, draw};
+use crate::scenario::Scenario;
+use crate::systems;
+use crate::world::World;
+use serde::Serialize;
+
+/// One step's actions for every lifter of every factory, factory-major.
+#[derive(Clone, Copy, Debug)]
+pub enum Actions<'a> {
+    /// One action index per lifter.
+    Discrete(&'a [u32]),
+    /// (vx, vy) in [-1, 1]² per lifter.
+    Continuous(&'a [f32]),
+}
+
+/// The interface of both simulation paths.
+pub trait VecEnv {
+    fn scenario(&self) -> &Scenario;
+    fn factories(&self) -> usize;
+    /// Resets every factory to episode 0 and computes the first observations.
+    fn reset(&mut self) -> anyhow::Result<()>;
+    /// Advances every factory one step; finished episodes reset in place.
+    fn step(&mut self, actions: Actions<'_>) -> anyhow::Result<()>;
+    /// `obs_len` floats per lifter, factory-major.
+    fn observations(&mut self) -> anyhow::Result<&[f32]>;
+    /// Last step's reward per lifter.
+    fn rewards(&mut self) -> anyhow::Result<&[f32]>;
+    /// 1 for each factory whose episode ended in the last step.
+    fn dones(&mut self) -> anyhow::Result<Vec<u32>>;
+    /// Last step's events per lifter.
+    fn events(&mut self) -> anyhow::Result<&[StepEvents]>;
+    /// The whole integer state.
+    fn world(&mut self) -> anyhow::Result<&World>;
+    fn lifters(&self) -> usize {
+        self.scenario().lifters()
+    }
+}
+
+/// Checks a step's actions: the right count, and each one valid for the scenario.
+pub fn validate_actions(s: &Scenario, factories: usize, actions: Actions<'_>) -> anyhow::Result<()> {
+    let agents = factories * s.lifters();
+    let continuous = s.params.continuous != 0;
+    match actions {
+        Actions::Discrete(a) => {
+            anyhow::ensure!(!continuous, "this scenario takes continuous actions, got discrete ones");
+            anyhow::ensure!(a.len() == agents, "expected {agents} actions (factories × lifters), got {}", a.len());
+            let n = s.action_dim() as u32;
+            if let Some(i) = a.iter().position(|&x| x >= n) {
+                anyhow::bail!("action {} for lifter {i} is not one of the {n} discrete actions", a[i]);
+            }
+        }
+        Actions::Continuous(a) => {
+            anyhow::ensure!(continuous, "this scenario takes discrete actions, got continuous ones");
+            anyhow::ensure!(a.len() == 2 * agents, "expected {} action values (2 per lifter), got {}", 2 * agents, a.len());
+            if let Some(i) = a.iter().position(|x| !x.is_finite()) {
+                anyhow::bail!("action value {i} is {}, not a finite number", a[i]);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Copies actions into the action words of the state (f32 bits for continuous actions).
+pub fn encode_actions(actions: Actions<'_>, words: &mut [u32]) {
+    match actions {
+        Actions::Discrete(a) => words.copy_from_slice(a),
+        Actions::Continuous(a) => words.iter_mut().zip(a).for_each(|(w, x)| *w = x.to_bits()),
+    }
+}
+
+/// The reference path.
+pub struct CpuVecEnv {
+    scenario: Scenario,
+    world: World,
+}
+
+impl CpuVecEnv {
+    pub fn new(scenario: &Scenario, factories: usize) -> anyhow::Result<Self> {
+        anyhow::ensure!(factories >= 1, "need at least one factory");
+        let mut s = scenario.clone();
+        s.params.factories = factories as u32;
+        let world = World::new(&s, factories);
+        let mut env = CpuVecEnv { scenario: s, world };
+        env.reset()?;
+        Ok(env)
+    }
+
+    /// Starts from a given state (kernel tests, tools).
+    pub fn from_world(scenario: &Scenario, world: World) -> Self {
+        let mut s = scenario.clone();
+        s.params.factories = world.dims.factories as u32;
+        CpuVecEnv { scenario: s, world }
+    }
+
+    pub fn world_mut(&mut self) -> &mut World {
+        &mut self.world
+    }
+}
+
+impl VecEnv for CpuVecEnv {
+    fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+    fn factories(&self) -> usize {
+        self.world.dims.factories
+    }
+    fn reset(&mut self) -> anyhow::Result<()> {
+        let s = &self.scenario;
+        let d = self.world.dims;
+        self.world = World::new(s, d.factories);
+        self.world.par_for_each_factory(|mut w| {
+            systems::reset_factory(s, &mut w, 0);
+            systems::observe_factory(s, &mut w);
+        });
+        Ok(())
+    }
+    fn step(&mut self, actions: Actions<'_>) -> anyhow::Result<()> {
+        validate_actions(&self.scenario, self.factories(), actions)?;
+        encode_actions(actions, &mut self.world.actions);
+        let s = &self.scenario;
+        self.world.par_for_each_factory(|mut w| systems::step_factory(s, &mut w));
+        Ok(())
+    }
+    fn observations(&mut self) -> anyhow::Result<&[f32]> {
+        Ok(&self.world.obs)
+    }
+    fn rewards(&mut self) -> anyhow::Result<&[f32]> {
+        Ok(&self.world.reward)
+    }
+    fn dones(&mut self) -> anyhow::Result<Vec<u32>> {
+        Ok(self.world.clock.iter().map(|c| c.done).collect())
+    }
+    fn events(&mut self) -> anyhow::Result<&[StepEvents]> {
+        Ok(&self.world.events)
+    }
+    fn world(&mut self) -> anyhow::Result<&World> {
+        Ok(&self.world)
+    }
+}
+
+/// Uniformly random discrete actions from the counter RNG: a function of (seed, factory,
+/// step, lifter), so both paths and every rerun see the same ones.
+pub fn random_actions(s: &Scenario, factories: usize, step: u32, out: &mut [u32]) {
+    let n = s.lifters();
+    let dim = s.action_dim() as u32;
+    for (a, slot) in out.iter_mut().enumerate() {
+        let key = RngKey {
+            seed: s.params.seed,
+            factory: (a / n) as u32,
+            episode: 0,
+            step,
+            stream: STREAM_RANDOM_ACTION,
+            item: (a % n) as u32,
+        };
+        *slot = draw(key) % dim;
+    }
+    debug_assert_eq!(out.len(), factories * n);
+}
+
+/// Collision counts by kind, summed.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq, Eq)]
+pub struct Collisions {
+    pub wall: u64,
+    pub lifter: u64,
+    pub human: u64,
+    pub truck: u64,
+    pub obstacle: u64,
+    pub machine: u64,
+}
+
+/// Totals over every factory, computed from the integer state alone (so both paths agree
+/// on them exactly).
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct Summary {
+    pub bricks_delivered: u64,
+    pub picks: u64,
+    pub collections_completed: u64,
+    pub bricks_on_floor: u64,
+    pub bricks_carried: u64,
+    pub bricks_spawned: u64,
+    pub bricks_retired: u64,
+    pub episodes_completed: u64,
+    pub collisions: Collisions,
+    /// Sum of every lifter's rewards since the start, over the number of lifters;
+    /// recomputed from the event counters.
+    pub mean_reward_per_lifter: f64,
+}
+
+impl Summary {
+    pub fn of(s: &Scenario, w: &World) -> Self {
+        let mut t = [0u64; 8];
+        for x in &w.totals {
+            for (acc, v) in t.iter_mut().zip([x.wall, x.obstacle, x.machine, x.truck, x.human, x.lifter, x.picks, x.drops]) {
+                *acc += v as u64;
+            }
+        }
+        let [wall, obstacle, machine, truck, human, lifter, picks, drops] = t;
+        let sum = |f: fn(&crate::layout::FactoryStats) -> u32| w.stats.iter().map(|x| f(x) as u64).sum::<u64>();
+        let collections = sum(|x| x.collections);
+        let p = &s.params;
+        let agents = (w.dims.factories * w.dims.lifters) as f64;
+        let reward = wall as f64 * p.reward_wall as f64
+            + (obstacle + machine) as f64 * p.reward_obstacle as f64
+            + truck as f64 * p.reward_truck as f64
+            + human as f64 * p.reward_human as f64
+            + lifter as f64 * p.reward_lifter as f64
+            + picks as f64 * p.reward_pick as f64
+            + drops as f64 * p.reward_drop as f64
+            + collections as f64 * w.dims.lifters as f64 * p.reward_collection as f64;
+        Summary {
+            bricks_delivered: sum(|x| x.delivered),
+            picks,
+            collections_completed: collections,
+            bricks_on_floor: w.bricks.iter().filter(|b| b.holder == BRICK_ON_FLOOR).count() as u64,
+            bricks_carried: w.bricks.iter().filter(|b| b.holder >= 0).count() as u64,
+            bricks_spawned: sum(|x| x.spawned),
+            bricks_retired: sum(|x| x.retired),
+            episodes_completed: sum(|x| x.episodes),
+            collisions: Collisions { wall, lifter, human, truck, obstacle, machine },
+            mean_reward_per_lifter: reward / agents,
+        }
+    }
+}
