@@ -1,8 +1,8 @@
 //! Ray perception. Rays start at the lifter's centre and are `ray_length` cm long; each
-//! reports the first thing it hits. Candidate objects are culled first with exact integer
-//! distances (identical on both paths), then intersected in f32 in a fixed order — walls,
-//! static boxes, trucks, moving machines, lifters, humans, bricks — where only a strictly
-//! nearer hit replaces an earlier one. Ray directions and their reciprocals come from the
+//! reports the first thing it hits. Objects out of range are culled with exact integer
+//! distances (identical on both paths); the rest are intersected in f32 in a fixed order
+//! — walls, static boxes, trucks, moving machines, lifters, humans, bricks — where only a
+//! strictly nearer hit replaces an earlier one. Ray directions and their reciprocals come from the
 //! host, so no shader has to divide to set a ray up.
 
 use crate::consts::*;
@@ -10,7 +10,6 @@ use crate::geometry::dist2_point_box;
 use crate::layout::{Brick, Params, Shuttle, Vec2i};
 use crate::scenario::Scenario;
 use crate::systems::machine_box;
-use std::cell::RefCell;
 
 /// Offset of the first ray's slot in an observation.
 pub fn rays_offset(p: &Params) -> usize {
@@ -72,123 +71,107 @@ pub fn ray_walls(p: &Params, o: [f32; 2], dir: &[f32; 4]) -> f32 {
     s
 }
 
-/// What a lifter's rays can reach this step, culled by exact integer distance.
-#[derive(Default)]
-pub struct RayScene {
-    origin: Vec2i,
-    boxes: Vec<([i32; 4], u32)>,
-    circles: Vec<(Vec2i, i32, u32)>,
-    /// `boxes[..split]` are solids, `boxes[split..]` floor bricks.
-    split: usize,
-    length: i32,
+/// First hits of all of one lifter's rays: distance along the ray (cm) and tag
+/// (`NO_HIT` on a miss).
+pub struct RayHits {
+    pub dist: [f32; MAX_RAYS as usize],
+    pub tag: [u32; MAX_RAYS as usize],
 }
 
-thread_local! {
-    static SCRATCH: RefCell<RayScene> = RefCell::new(RayScene::default());
-}
+pub const NO_HIT: u32 = u32::MAX;
 
-impl RayScene {
-    /// Runs `body` with the scene around lifter `i`, built in a per-thread buffer so that a
-    /// step allocates nothing once the buffers have grown.
-    pub fn with<R>(
-        s: &Scenario,
-        pos: &[Vec2i],
-        humans: &[Vec2i],
-        shuttle: &[Shuttle],
-        bricks: &[Brick],
-        i: usize,
-        body: impl FnOnce(&RayScene) -> R,
-    ) -> R {
-        SCRATCH.with(|cell| {
-            let mut scene = cell.borrow_mut();
-            scene.gather(s, pos, humans, shuttle, bricks, i);
-            body(&scene)
-        })
+/// atan2 within 1e-5 rad (a minimax polynomial), for conservative culling only.
+#[inline]
+fn atan2_approx(y: f32, x: f32) -> f32 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let a = ax.min(ay) / ax.max(ay);
+    let s = a * a;
+    let mut r = a * (0.999_866 + s * (-0.330_299_5 + s * (0.180_141 + s * (-0.085_133 + s * 0.020_835_1))));
+    if ay > ax {
+        r = std::f32::consts::FRAC_PI_2 - r;
     }
+    if x < 0.0 {
+        r = std::f32::consts::PI - r;
+    }
+    if y < 0.0 { -r } else { r }
+}
 
-    fn gather(&mut self, s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[Shuttle], bricks: &[Brick], i: usize) {
-        let p = &s.params;
-        let o = pos[i];
-        let l = p.ray_length;
-        self.origin = o;
-        self.length = l;
-        self.boxes.clear();
-        self.circles.clear();
-        let mut add_box = |b: [i32; 4], tag: u32| {
-            if dist2_point_box(o.x, o.y, b[0], b[1], b[2], b[3]) <= l * l {
-                self.boxes.push((b, tag));
-            }
-        };
-        for b in &s.boxes {
-            let tag = if b.kind == BOX_HEAVY_MACHINE { TAG_MACHINE } else { TAG_OBSTACLE };
-            add_box([b.x0, b.y0, b.x1, b.y1], tag);
-        }
-        for t in &s.trucks {
-            add_box([t.x0, t.y0, t.x1, t.y1], TAG_TRUCK);
-        }
-        for (path, sh) in s.machines.iter().zip(shuttle.iter()) {
-            let (x0, y0, x1, y1) = machine_box(path, sh.offset);
-            add_box([x0, y0, x1, y1], TAG_MACHINE);
-        }
-        // Circles come after the boxes in the fixed order, bricks (boxes again) last.
-        let boxes_before_circles = self.boxes.len();
-        let mut add_circle = |c: Vec2i, r: i32, tag: u32| {
-            let (dx, dy) = (c.x - o.x, c.y - o.y);
-            if dx * dx + dy * dy <= (l + r) * (l + r) {
-                self.circles.push((c, r, tag));
-            }
-        };
-        for (j, &c) in pos.iter().enumerate() {
-            if j != i {
-                add_circle(c, p.lifter_radius, TAG_LIFTER);
-            }
-        }
-        for &c in humans {
-            add_circle(c, p.human_radius, TAG_HUMAN);
-        }
-        let hb = p.brick_half;
-        for b in bricks {
-            if b.holder == BRICK_ON_FLOOR {
-                let r = [b.x - hb, b.y - hb, b.x + hb, b.y + hb];
-                if dist2_point_box(o.x, o.y, r[0], r[1], r[2], r[3]) <= l * l {
-                    self.boxes.push((r, TAG_BRICK));
+/// The rays (as a first index and a count, wrapping) that can hit something inside the
+/// circle of radius `rho` around `(dx, dy)` relative to the origin. Conservative: the
+/// margins are far larger than the error of the angle estimate, and every ray in the
+/// range is still intersected exactly, so culling never changes a result.
+#[inline]
+fn ray_range(dx: f32, dy: f32, rho: f32, rays: u32) -> (i32, u32) {
+    let d2 = dx * dx + dy * dy;
+    if d2 <= (rho + 2.0) * (rho + 2.0) {
+        return (0, rays);
+    }
+    let d = d2.sqrt();
+    let phi = atan2_approx(dy, dx);
+    // asin(x) ≤ x · π/2 on [0, 1].
+    let alpha = (rho / d * std::f32::consts::FRAC_PI_2).min(std::f32::consts::PI) + 0.002;
+    let step = std::f32::consts::TAU / rays as f32;
+    let k0 = ((phi - alpha) / step).floor() as i32;
+    let k1 = ((phi + alpha) / step).ceil() as i32;
+    (k0, ((k1 - k0 + 1) as u32).min(rays))
+}
+
+/// Casts every ray of lifter `i`. Objects are visited in the fixed order, each one only
+/// for the rays that can reach it; a ray keeps the first strictly nearer hit, which is
+/// exactly what one thread per ray testing every object in the same order computes.
+pub fn cast_all(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[Shuttle], bricks: &[Brick], i: usize, hits: &mut RayHits) {
+    let p = &s.params;
+    let o = pos[i];
+    let of = [o.x as f32, o.y as f32];
+    let l = p.ray_length;
+    let lf = l as f32;
+    let rays = p.rays;
+    for (k, dir) in s.ray_dirs.iter().enumerate() {
+        let wall = ray_walls(p, of, dir);
+        let (d, t) = if wall <= lf { (wall, TAG_OBSTACLE) } else { (lf, NO_HIT) };
+        hits.dist[k] = d;
+        hits.tag[k] = t;
+    }
+    let visit = |hits: &mut RayHits, centre: [f32; 2], rho: f32, tag: u32, test: &dyn Fn(&[f32; 4]) -> Option<f32>| {
+        let (k0, count) = ray_range(centre[0] - of[0], centre[1] - of[1], rho, rays);
+        for c in 0..count {
+            let k = (k0 + c as i32).rem_euclid(rays as i32) as usize;
+            if let Some(d) = test(&s.ray_dirs[k]) {
+                if d < hits.dist[k] || (hits.tag[k] == NO_HIT && d <= hits.dist[k]) {
+                    hits.dist[k] = d;
+                    hits.tag[k] = tag;
                 }
             }
         }
-        self.split = boxes_before_circles;
+    };
+    let visit_box = |hits: &mut RayHits, b: [i32; 4], tag: u32| {
+        if dist2_point_box(o.x, o.y, b[0], b[1], b[2], b[3]) <= l * l {
+            let centre = [(b[0] + b[2]) as f32 * 0.5, (b[1] + b[3]) as f32 * 0.5];
+            let (w, h) = ((b[2] - b[0]) as f32, (b[3] - b[1]) as f32);
+            let rho = 0.5 * (w * w + h * h).sqrt() + 1.0;
+            visit(hits, centre, rho, tag, &|dir| ray_box(of, dir, b));
+        }
+    };
+    for b in &s.boxes {
+        let tag = if b.kind == BOX_HEAVY_MACHINE { TAG_MACHINE } else { TAG_OBSTACLE };
+        visit_box(hits, [b.x0, b.y0, b.x1, b.y1], tag);
     }
-
-    /// The tag and hit fraction of one ray (`None` and 1.0 on a miss).
-    pub fn cast(&self, dir: &[f32; 4], params: &Params) -> (Option<u32>, f32) {
-        let o = [self.origin.x as f32, self.origin.y as f32];
-        let l = self.length as f32;
-        let mut best = l;
-        let mut tag = None;
-        let wall = ray_walls(params, o, dir);
-        if wall <= best {
-            best = wall;
-            tag = Some(TAG_OBSTACLE);
+    for t in &s.trucks {
+        visit_box(hits, [t.x0, t.y0, t.x1, t.y1], TAG_TRUCK);
+    }
+    for (path, sh) in s.machines.iter().zip(shuttle.iter()) {
+        let (x0, y0, x1, y1) = machine_box(path, sh.offset);
+        visit_box(hits, [x0, y0, x1, y1], TAG_MACHINE);
+    }
+    let circles = pos.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &c)| (c, p.lifter_radius, TAG_LIFTER));
+    for (c, r, tag) in circles.chain(humans.iter().map(|&c| (c, p.human_radius, TAG_HUMAN))) {
+        let (dx, dy) = (c.x - o.x, c.y - o.y);
+        if dx * dx + dy * dy <= (l + r) * (l + r) {
+            visit(hits, [c.x as f32, c.y as f32], r as f32 + 1.0, tag, &|dir| ray_circle(o, dir, c, r));
         }
-        let mut consider = |s: Option<f32>, t: u32| {
-            if let Some(s) = s {
-                if s < best || (tag.is_none() && s <= best) {
-                    best = s;
-                    tag = Some(t);
-                }
-            }
-        };
-        for &(b, t) in &self.boxes[..self.split] {
-            consider(ray_box(o, dir, b), t);
-        }
-        for &(c, r, t) in &self.circles {
-            consider(ray_circle(self.origin, dir, c, r), t);
-        }
-        for &(b, t) in &self.boxes[self.split..] {
-            consider(ray_box(o, dir, b), t);
-        }
-        match tag {
-            Some(t) => (Some(t), best / l),
-            None => (None, 1.0),
-        }
+    }
+    let hb = p.brick_half;
+    for b in bricks.iter().filter(|b| b.holder == BRICK_ON_FLOOR) {
+        visit_box(hits, [b.x - hb, b.y - hb, b.x + hb, b.y + hb], TAG_BRICK);
     }
 }

@@ -505,20 +505,21 @@ pub fn goal_point(s: &Scenario, pos: &[Vec2i], cargo: &[i32], bricks: &[Brick], 
 pub fn cast_rays(s: &Scenario, w: &mut FactoryMut) {
     let d = s.params.obs_len as usize;
     let base = crate::rays::rays_offset(&s.params);
+    let mut hits = crate::rays::RayHits { dist: [0.0; MAX_RAYS as usize], tag: [0; MAX_RAYS as usize] };
+    let length = s.params.ray_length as f32;
     for i in 0..w.pos.len() {
+        crate::rays::cast_all(s, w.pos, w.human_pos, w.shuttle, w.bricks, i, &mut hits);
         let out = &mut w.obs[i * d + base..(i + 1) * d];
-        crate::rays::RayScene::with(s, w.pos, w.human_pos, w.shuttle, w.bricks, i, |scene| {
-            for (r, dir) in s.ray_dirs.iter().enumerate() {
-                let (tag, t) = scene.cast(dir, &s.params);
-                let slot = &mut out[r * RAY_STRIDE as usize..(r + 1) * RAY_STRIDE as usize];
-                slot.fill(0.0);
-                match tag {
-                    Some(tag) => slot[tag as usize] = 1.0,
-                    None => slot[RAY_TAGS as usize] = 1.0,
-                }
-                slot[RAY_TAGS as usize + 1] = t;
+        for (r, slot) in out.chunks_exact_mut(RAY_STRIDE as usize).enumerate() {
+            slot.fill(0.0);
+            if hits.tag[r] == crate::rays::NO_HIT {
+                slot[RAY_TAGS as usize] = 1.0;
+                slot[RAY_TAGS as usize + 1] = 1.0;
+            } else {
+                slot[hits.tag[r] as usize] = 1.0;
+                slot[RAY_TAGS as usize + 1] = hits.dist[r] / length;
             }
-        });
+        }
     }
 }
 
