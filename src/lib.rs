@@ -12,6 +12,7 @@ pub mod geometry;
 pub mod layout;
 pub mod partition;
 pub mod rays;
+pub mod render;
 pub mod rng;
 pub mod scenario;
 pub mod systems;

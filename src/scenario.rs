@@ -830,6 +830,16 @@ loading_edge = "north"
     }
 
     #[test]
+    fn the_documented_example_loads() {
+        let doc = include_str!("../docs/scenarios.md");
+        let start = doc.find("```toml\n").expect("a toml block") + 8;
+        let end = start + doc[start..].find("```").expect("closed");
+        let cfg = ScenarioConfig::from_toml(&doc[start..end], "docs/scenarios.md").unwrap();
+        let s = Scenario::compile(cfg, 0).unwrap();
+        assert_eq!((s.lifters(), s.machines.len(), s.faults.len()), (1, 1, 1));
+    }
+
+    #[test]
     fn a_small_file_loads() {
         let cfg = ScenarioConfig::from_toml(&one_bay_toml(""), "t.toml").unwrap();
         let s = Scenario::compile(cfg, 1).unwrap();

@@ -1,6 +1,7 @@
 //! Subcommands of the `lifters` binary.
 
 pub mod bench;
+pub mod render;
 pub mod simulate;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -35,6 +36,8 @@ pub enum PolicyKind {
 pub enum Command {
     /// Step factories under a fixed policy and report what happened.
     Simulate(simulate::SimulateArgs),
+    /// Draw a factory top-down (PNG) or an episode (animated GIF).
+    Render(render::RenderArgs),
     /// Measure agent-steps per second over a grid of sizes.
     Bench(bench::BenchArgs),
 }
@@ -42,6 +45,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Simulate(a) => simulate::run(a),
+        Command::Render(a) => render::run(a),
         Command::Bench(a) => bench::run(a),
     }
 }
