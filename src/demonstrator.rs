@@ -27,6 +27,8 @@ const REPLAN_EVERY: u32 = 60;
 const STUCK_AFTER: u32 = 12;
 /// Random moves made when backing off.
 const BACK_OFF: u32 = 6;
+/// Grid steps from the nearest drop zone that an idle lifter keeps clear.
+const IDLE_CLEARANCE: u32 = 8;
 
 /// Free space for a lifter centre, on a grid, and the distance to the nearest drop zone.
 pub struct NavGrid {
@@ -231,36 +233,58 @@ impl<'a> FactoryView<'a> {
     }
 }
 
-/// Whether moving lifter i to `q` is safe: it breaks no collision rule against the
-/// static world, against where movers may be after they move, and against every other
-/// lifter's position and every move already chosen.
-fn safe(s: &Scenario, v: &FactoryView, chosen: &[Vec2i], i: usize, q: Vec2i) -> bool {
+/// How bad moving lifter i to `q` would be. `SAFE`: it breaks no collision rule against
+/// the static world, against where movers may be after they move, and against every other
+/// lifter's position and every move already chosen. When nothing is safe (boxed in by
+/// movers that wait for it), the least bad move still decides whether only this lifter
+/// collides or it drags a neighbour whose move was safe into a collision too.
+fn risk(s: &Scenario, v: &FactoryView, chosen: &[Vec2i], i: usize, q: Vec2i) -> u32 {
     let p = &s.params;
     let r = p.lifter_radius;
-    if q.x < r || q.y < r || q.x > p.floor_w - r || q.y > p.floor_h - r {
-        return false;
+    // A proposal that overlaps a lifter's position or chosen move rejects that lifter's move too.
+    let lifter = v.pos.iter().enumerate().any(|(j, &l)| j != i && circles_overlap(q, l, 2 * r))
+        || chosen.iter().any(|&c| circles_overlap(q, c, 2 * r));
+    if lifter {
+        return HITS_LIFTER;
     }
-    if s.boxes.iter().any(|b| circle_overlaps_box(q.x, q.y, r, b))
-        || s.trucks.iter().any(|t| circle_overlaps_rect(q.x, q.y, r, t.x0, t.y0, t.x1, t.y1))
-    {
-        return false;
+    let wall = q.x < r || q.y < r || q.x > p.floor_w - r || q.y > p.floor_h - r;
+    let solid = s.boxes.iter().any(|b| circle_overlaps_box(q.x, q.y, r, b))
+        || s.trucks.iter().any(|t| circle_overlaps_rect(q.x, q.y, r, t.x0, t.y0, t.x1, t.y1));
+    let mover_now = |m: i32, hm: i32| {
+        s.machines.iter().zip(v.shuttle).any(|(path, sh)| {
+            let (x0, y0, x1, y1) = machine_box(path, sh.offset);
+            let m = m * (path.speed + 1);
+            circle_overlaps_rect(q.x, q.y, r, x0 - m, y0 - m, x1 + m, y1 + m)
+        }) || v.humans.iter().any(|&h| circles_overlap(q, h, r + p.human_radius + hm * (p.human_speed + 1)))
+    };
+    if wall || solid || mover_now(0, 0) {
+        HITS_SOMETHING
+    } else if mover_now(1, 1) {
+        MAY_BE_HIT
+    } else {
+        SAFE
     }
-    for (path, sh) in s.machines.iter().zip(v.shuttle) {
-        let (x0, y0, x1, y1) = machine_box(path, sh.offset);
-        let m = path.speed + 1;
-        if circle_overlaps_rect(q.x, q.y, r, x0 - m, y0 - m, x1 + m, y1 + m) {
-            return false;
-        }
-    }
-    if v.humans.iter().any(|&h| circles_overlap(q, h, r + p.human_radius + p.human_speed + 1)) {
-        return false;
-    }
-    for (j, &l) in v.pos.iter().enumerate() {
-        if j != i && circles_overlap(q, l, 2 * r) {
-            return false;
-        }
-    }
-    !chosen.iter().any(|&c| circles_overlap(q, c, 2 * r))
+}
+
+const SAFE: u32 = 0;
+/// A human or machine could step into it this step.
+const MAY_BE_HIT: u32 = 1;
+/// A wall, box, truck, human or machine where it stands now.
+const HITS_SOMETHING: u32 = 2;
+const HITS_LIFTER: u32 = 3;
+
+/// The first of `actions` with the lowest risk.
+fn least_risky(s: &Scenario, v: &FactoryView, chosen: &[Vec2i], i: usize, actions: impl Iterator<Item = u32>) -> (u32, u32) {
+    let here = v.pos[i];
+    let p = &s.params;
+    actions
+        .map(|a| {
+            let d = action_delta(p, &[a]);
+            (risk(s, v, chosen, i, Vec2i { x: here.x + d.x, y: here.y + d.y }), a)
+        })
+        .min_by_key(|&(r, _)| r)
+        .map(|(r, a)| (a, r))
+        .expect("at least one action")
 }
 
 /// Actions that move towards `d`, best first, then the rest.
@@ -286,8 +310,14 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
         return ACTION_FORWARD;
     }
     let here = v.pos[i];
-    m.still = if here == m.last_pos { m.still + 1 } else { 0 };
-    m.last_pos = here;
+    // Progress, not motion: a lifter shuffling between two spots (blocked on one axis, free
+    // on the other) never repeats its exact position, yet gets nowhere.
+    if (here.x - m.last_pos.x).abs() <= p.lifter_speed && (here.y - m.last_pos.y).abs() <= p.lifter_speed {
+        m.still += 1;
+    } else {
+        m.still = 0;
+        m.last_pos = here;
+    }
     let rnd = |salt: u32| draw(RngKey { seed: p.seed ^ 0x5eed, factory: f, episode: v.episode, step: v.step, stream: STREAM_TEST, item: (i as u32) << 8 | salt });
     if m.still >= STUCK_AFTER && m.back_off == 0 {
         m.back_off = BACK_OFF;
@@ -296,14 +326,7 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
     if m.back_off > 0 {
         m.back_off -= 1;
         let start = rnd(0) % 4;
-        for k in 0..4 {
-            let a = (start + k) % 4;
-            let d = action_delta(p, &[a]);
-            if safe(s, v, chosen, i, Vec2i { x: here.x + d.x, y: here.y + d.y }) {
-                return a;
-            }
-        }
-        return start;
+        return least_risky(s, v, chosen, i, (0..4).map(|k| (start + k) % 4)).0;
     }
 
     let towards = if v.cargo[i] != NONE {
@@ -313,21 +336,35 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
     } else {
         brick_direction(s, grid, v, i, m)
     };
+    if towards.is_none() {
+        // Waiting is not being stuck.
+        m.still = 0;
+    }
     let order = match towards {
         Some(d) => preferences(d),
+        // An idle lifter parked on a drop zone would block whoever brings the next brick.
+        None if grid.to_drop[grid.cell_of(here)] < IDLE_CLEARANCE => preferences(clear_of_drop(grid, here)),
         None if p.stay_action != 0 => return ACTION_STAY,
         // Idle with only the four moves: step back and forth on the spot.
         None => {
             if m.clock % 2 == 0 { [ACTION_LEFT, ACTION_RIGHT, ACTION_FORWARD, ACTION_BACKWARD] } else { [ACTION_RIGHT, ACTION_LEFT, ACTION_BACKWARD, ACTION_FORWARD] }
         }
     };
-    for a in order {
-        let d = action_delta(p, &[a]);
-        if safe(s, v, chosen, i, Vec2i { x: here.x + d.x, y: here.y + d.y }) {
-            return a;
-        }
+    match least_risky(s, v, chosen, i, order.into_iter()) {
+        (_, r) if r != SAFE && p.stay_action != 0 => ACTION_STAY,
+        (a, _) => a,
     }
-    if p.stay_action != 0 { ACTION_STAY } else { order[0] }
+}
+
+/// Up the drop-zone distance field: away from the nearest drop zone.
+fn clear_of_drop(grid: &NavGrid, here: Vec2i) -> Vec2i {
+    let c = grid.cell_of(here);
+    let next = neighbours4(c, grid.nx, grid.ny)
+        .filter(|&j| grid.free[j] && grid.to_drop[j] != u32::MAX)
+        .max_by_key(|&j| grid.to_drop[j])
+        .unwrap_or(c);
+    let t = grid.centre_of(next);
+    Vec2i { x: t.x - here.x, y: t.y - here.y }
 }
 
 /// Down the drop-zone distance field; straight into the zone once at its edge.

@@ -5,6 +5,7 @@
 //! The factory's rules live in [`systems`], one function per rule; [`vecenv::CpuVecEnv`]
 //! steps many factories in parallel on the CPU.
 
+pub mod broadphase;
 pub mod cli;
 pub mod consts;
 pub mod demonstrator;

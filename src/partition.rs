@@ -32,13 +32,12 @@ pub fn shares_edge(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, j: us
     // constraint below is `a · t ≤ b`.
     let mut lo: Option<Fraction> = None;
     let mut hi: Option<Fraction> = None;
-    let mut feasible = true;
-    let mut constrain = |a: i32, b: i32| {
+    // Returns false once the interval is empty: no later constraint can reopen it.
+    let mut constrain = |a: i32, b: i32| -> bool {
         if a == 0 {
-            if b < 0 {
-                feasible = false;
-            }
-        } else if a > 0 {
+            return b >= 0;
+        }
+        if a > 0 {
             let f = Fraction { num: b, den: a };
             if hi.is_none_or(|h| less(f, h)) {
                 hi = Some(f);
@@ -49,12 +48,19 @@ pub fn shares_edge(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, j: us
                 lo = Some(f);
             }
         }
+        match (lo, hi) {
+            (Some(l), Some(h)) => less(l, h),
+            _ => true,
+        }
     };
     // The floor, doubled: 0 ≤ pi + τ ≤ floor on both axes.
-    constrain(2 * qj.y, 2 * pi.x + qj.x);
-    constrain(-2 * qj.y, 2 * (p.floor_w - pi.x) - qj.x);
-    constrain(-2 * qj.x, 2 * pi.y + qj.y);
-    constrain(2 * qj.x, 2 * (p.floor_h - pi.y) - qj.y);
+    let floor = constrain(2 * qj.y, 2 * pi.x + qj.x)
+        && constrain(-2 * qj.y, 2 * (p.floor_w - pi.x) - qj.x)
+        && constrain(-2 * qj.x, 2 * pi.y + qj.y)
+        && constrain(2 * qj.x, 2 * (p.floor_h - pi.y) - qj.y);
+    if !floor {
+        return false;
+    }
     for (k, (&pk, hk)) in pos.iter().zip(health.iter()).enumerate() {
         if k == i || k == j || hk.active == 0 {
             continue;
@@ -63,13 +69,11 @@ pub fn shares_edge(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, j: us
         // 2 qk·τ ≤ |qk|²  ⇔  2 (qk · perp(qj)) t ≤ |qk|² − qk·qj
         let a = 2 * (qk.y * qj.x - qk.x * qj.y);
         let b = (qk.x * qk.x + qk.y * qk.y) - (qk.x * qj.x + qk.y * qj.y);
-        constrain(a, b);
+        if !constrain(a, b) {
+            return false;
+        }
     }
-    match (lo, hi) {
-        _ if !feasible => false,
-        (Some(l), Some(h)) => less(l, h),
-        _ => true,
-    }
+    true
 }
 
 /// Fills `slots` with lifter i's neighbours, nearest first (ties to the lower index),

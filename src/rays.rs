@@ -7,7 +7,7 @@
 
 use crate::consts::*;
 use crate::geometry::dist2_point_box;
-use crate::layout::{Brick, Params, Shuttle, Vec2i};
+use crate::layout::{Params, Shuttle, Vec2i};
 use crate::scenario::Scenario;
 use crate::systems::machine_box;
 
@@ -96,12 +96,19 @@ fn atan2_approx(y: f32, x: f32) -> f32 {
     if y < 0.0 { -r } else { r }
 }
 
+/// `floor` without a libm call (the default x86-64 target has no SSE4.1 `roundss`).
+#[inline(always)]
+fn floor_i32(x: f32) -> i32 {
+    let t = x as i32;
+    t - ((x < t as f32) as i32)
+}
+
 /// The rays (as a first index and a count, wrapping) that can hit something inside the
 /// circle of radius `rho` around `(dx, dy)` relative to the origin. Conservative: the
 /// margins are far larger than the error of the angle estimate, and every ray in the
 /// range is still intersected exactly, so culling never changes a result.
-#[inline]
-fn ray_range(dx: f32, dy: f32, rho: f32, rays: u32) -> (i32, u32) {
+#[inline(always)]
+fn ray_range(dx: f32, dy: f32, rho: f32, rays: u32, rays_per_radian: f32) -> (i32, u32) {
     let d2 = dx * dx + dy * dy;
     if d2 <= (rho + 2.0) * (rho + 2.0) {
         return (0, rays);
@@ -110,68 +117,252 @@ fn ray_range(dx: f32, dy: f32, rho: f32, rays: u32) -> (i32, u32) {
     let phi = atan2_approx(dy, dx);
     // asin(x) ≤ x · π/2 on [0, 1].
     let alpha = (rho / d * std::f32::consts::FRAC_PI_2).min(std::f32::consts::PI) + 0.002;
-    let step = std::f32::consts::TAU / rays as f32;
-    let k0 = ((phi - alpha) / step).floor() as i32;
-    let k1 = ((phi + alpha) / step).ceil() as i32;
+    let k0 = floor_i32((phi - alpha) * rays_per_radian);
+    let k1 = floor_i32((phi + alpha) * rays_per_radian) + 1;
     (k0, ((k1 - k0 + 1) as u32).min(rays))
+}
+
+/// Intersects one object with the rays that can reach it, keeping strictly nearer hits.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn visit<F: Fn(&[f32; 4]) -> Option<f32>>(hits: &mut RayHits, dirs: &[[f32; 4]], of: [f32; 2], rays_per_radian: f32, centre: [f32; 2], rho: f32, tag: u32, test: F) {
+    let rays = dirs.len() as u32;
+    let (k0, count) = ray_range(centre[0] - of[0], centre[1] - of[1], rho, rays, rays_per_radian);
+    let mut k = k0.rem_euclid(rays as i32) as usize;
+    for _ in 0..count {
+        if let Some(d) = test(&dirs[k]) {
+            if d < hits.dist[k] || (hits.tag[k] == NO_HIT && d <= hits.dist[k]) {
+                hits.dist[k] = d;
+                hits.tag[k] = tag;
+            }
+        }
+        k += 1;
+        if k == rays as usize {
+            k = 0;
+        }
+    }
+}
+
+/// Whether a box lies within `range` of a point (exact; axis rejection first).
+#[inline(always)]
+fn box_in_range(o: Vec2i, b: [i32; 4], range: i32) -> bool {
+    o.x >= b[0] - range && o.x <= b[2] + range && o.y >= b[1] - range && o.y <= b[3] + range
+        && dist2_point_box(o.x, o.y, b[0], b[1], b[2], b[3]) <= range * range
 }
 
 /// Casts every ray of lifter `i`. Objects are visited in the fixed order, each one only
 /// for the rays that can reach it; a ray keeps the first strictly nearer hit, which is
 /// exactly what one thread per ray testing every object in the same order computes.
-pub fn cast_all(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[Shuttle], bricks: &[Brick], i: usize, hits: &mut RayHits) {
+/// `floor_bricks` are the positions of the bricks on the floor, in any order: two bricks
+/// hit at the same distance give the same tag and fraction whichever comes first.
+pub fn cast_all(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[Shuttle], floor_bricks: &[Vec2i], i: usize, hits: &mut RayHits) {
     let p = &s.params;
     let o = pos[i];
     let of = [o.x as f32, o.y as f32];
     let l = p.ray_length;
     let lf = l as f32;
-    let rays = p.rays;
-    for (k, dir) in s.ray_dirs.iter().enumerate() {
+    let dirs = &s.ray_dirs[..];
+    for (k, dir) in dirs.iter().enumerate() {
         let wall = ray_walls(p, of, dir);
         let (d, t) = if wall <= lf { (wall, TAG_OBSTACLE) } else { (lf, NO_HIT) };
         hits.dist[k] = d;
         hits.tag[k] = t;
     }
-    let visit = |hits: &mut RayHits, centre: [f32; 2], rho: f32, tag: u32, test: &dyn Fn(&[f32; 4]) -> Option<f32>| {
-        let (k0, count) = ray_range(centre[0] - of[0], centre[1] - of[1], rho, rays);
-        for c in 0..count {
-            let k = (k0 + c as i32).rem_euclid(rays as i32) as usize;
-            if let Some(d) = test(&s.ray_dirs[k]) {
-                if d < hits.dist[k] || (hits.tag[k] == NO_HIT && d <= hits.dist[k]) {
-                    hits.dist[k] = d;
-                    hits.tag[k] = tag;
-                }
-            }
+    let c = Caster { o, of, l, dirs, rays_per_radian: dirs.len() as f32 / std::f32::consts::TAU };
+    let nb = s.boxes.len() as u32;
+    for &id in s.ray_grid.near(o.x, o.y) {
+        if id < nb {
+            let b = &s.boxes[id as usize];
+            let tag = if b.kind == BOX_HEAVY_MACHINE { TAG_MACHINE } else { TAG_OBSTACLE };
+            c.solid(hits, [b.x0, b.y0, b.x1, b.y1], tag);
+        } else {
+            let t = &s.trucks[(id - nb) as usize];
+            c.solid(hits, [t.x0, t.y0, t.x1, t.y1], TAG_TRUCK);
         }
-    };
-    let visit_box = |hits: &mut RayHits, b: [i32; 4], tag: u32| {
-        if dist2_point_box(o.x, o.y, b[0], b[1], b[2], b[3]) <= l * l {
-            let centre = [(b[0] + b[2]) as f32 * 0.5, (b[1] + b[3]) as f32 * 0.5];
-            let (w, h) = ((b[2] - b[0]) as f32, (b[3] - b[1]) as f32);
-            let rho = 0.5 * (w * w + h * h).sqrt() + 1.0;
-            visit(hits, centre, rho, tag, &|dir| ray_box(of, dir, b));
-        }
-    };
-    for b in &s.boxes {
-        let tag = if b.kind == BOX_HEAVY_MACHINE { TAG_MACHINE } else { TAG_OBSTACLE };
-        visit_box(hits, [b.x0, b.y0, b.x1, b.y1], tag);
-    }
-    for t in &s.trucks {
-        visit_box(hits, [t.x0, t.y0, t.x1, t.y1], TAG_TRUCK);
     }
     for (path, sh) in s.machines.iter().zip(shuttle.iter()) {
         let (x0, y0, x1, y1) = machine_box(path, sh.offset);
-        visit_box(hits, [x0, y0, x1, y1], TAG_MACHINE);
+        c.solid(hits, [x0, y0, x1, y1], TAG_MACHINE);
     }
-    let circles = pos.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &c)| (c, p.lifter_radius, TAG_LIFTER));
-    for (c, r, tag) in circles.chain(humans.iter().map(|&c| (c, p.human_radius, TAG_HUMAN))) {
-        let (dx, dy) = (c.x - o.x, c.y - o.y);
-        if dx * dx + dy * dy <= (l + r) * (l + r) {
-            visit(hits, [c.x as f32, c.y as f32], r as f32 + 1.0, tag, &|dir| ray_circle(o, dir, c, r));
+    for (j, &at) in pos.iter().enumerate() {
+        if j != i {
+            c.circle(hits, at, p.lifter_radius, TAG_LIFTER);
         }
     }
+    for &at in humans {
+        c.circle(hits, at, p.human_radius, TAG_HUMAN);
+    }
     let hb = p.brick_half;
-    for b in bricks.iter().filter(|b| b.holder == BRICK_ON_FLOOR) {
-        visit_box(hits, [b.x - hb, b.y - hb, b.x + hb, b.y + hb], TAG_BRICK);
+    let reach = l + hb;
+    // Bricks are small and many: reject on the axes first, in a tight loop.
+    let rho = hb as f32 * std::f32::consts::SQRT_2 + 1.0;
+    for &b in floor_bricks {
+        if (b.x - o.x).abs() <= reach && (b.y - o.y).abs() <= reach {
+            let r = [b.x - hb, b.y - hb, b.x + hb, b.y + hb];
+            if dist2_point_box(o.x, o.y, r[0], r[1], r[2], r[3]) <= l * l {
+                visit(hits, dirs, of, c.rays_per_radian, [b.x as f32, b.y as f32], rho, TAG_BRICK, |dir| ray_box(of, dir, r));
+            }
+        }
+    }
+}
+
+/// One lifter's ray origin and table, for visiting objects.
+struct Caster<'a> {
+    o: Vec2i,
+    of: [f32; 2],
+    l: i32,
+    dirs: &'a [[f32; 4]],
+    rays_per_radian: f32,
+}
+
+impl Caster<'_> {
+    #[inline(always)]
+    fn solid(&self, hits: &mut RayHits, b: [i32; 4], tag: u32) {
+        if box_in_range(self.o, b, self.l) {
+            let centre = [(b[0] + b[2]) as f32 * 0.5, (b[1] + b[3]) as f32 * 0.5];
+            let (w, h) = ((b[2] - b[0]) as f32, (b[3] - b[1]) as f32);
+            let rho = 0.5 * (w * w + h * h).sqrt() + 1.0;
+            let of = self.of;
+            visit(hits, self.dirs, of, self.rays_per_radian, centre, rho, tag, |dir| ray_box(of, dir, b));
+        }
+    }
+    #[inline(always)]
+    fn circle(&self, hits: &mut RayHits, at: Vec2i, r: i32, tag: u32) {
+        let (dx, dy) = (at.x - self.o.x, at.y - self.o.y);
+        let reach = self.l + r;
+        if dx.abs() <= reach && dy.abs() <= reach && dx * dx + dy * dy <= reach * reach {
+            let o = self.o;
+            visit(hits, self.dirs, self.of, self.rays_per_radian, [at.x as f32, at.y as f32], r as f32 + 1.0, tag, |dir| ray_circle(o, dir, at, r));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::dist2;
+    use crate::vecenv::{Actions, CpuVecEnv, VecEnv, random_actions};
+
+    /// The definition, with no culling beyond the integer range tests: every object, in
+    /// the fixed order, against every ray.
+    fn cast_naive(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[Shuttle], bricks: &[crate::layout::Brick], i: usize) -> Vec<(u32, f32)> {
+        let p = &s.params;
+        let o = pos[i];
+        let of = [o.x as f32, o.y as f32];
+        let l = p.ray_length;
+        let in_range = |b: [i32; 4]| dist2_point_box(o.x, o.y, b[0], b[1], b[2], b[3]) <= l * l;
+        let mut solids: Vec<([i32; 4], u32)> = vec![];
+        for b in &s.boxes {
+            solids.push(([b.x0, b.y0, b.x1, b.y1], if b.kind == BOX_HEAVY_MACHINE { TAG_MACHINE } else { TAG_OBSTACLE }));
+        }
+        for t in &s.trucks {
+            solids.push(([t.x0, t.y0, t.x1, t.y1], TAG_TRUCK));
+        }
+        for (path, sh) in s.machines.iter().zip(shuttle) {
+            let (x0, y0, x1, y1) = machine_box(path, sh.offset);
+            solids.push(([x0, y0, x1, y1], TAG_MACHINE));
+        }
+        let mut circles: Vec<(Vec2i, i32, u32)> = vec![];
+        for (j, &c) in pos.iter().enumerate() {
+            if j != i {
+                circles.push((c, p.lifter_radius, TAG_LIFTER));
+            }
+        }
+        for &c in humans {
+            circles.push((c, p.human_radius, TAG_HUMAN));
+        }
+        let hb = p.brick_half;
+        let floor: Vec<[i32; 4]> =
+            bricks.iter().filter(|b| b.holder == BRICK_ON_FLOOR).map(|b| [b.x - hb, b.y - hb, b.x + hb, b.y + hb]).collect();
+        s.ray_dirs
+            .iter()
+            .map(|dir| {
+                let wall = ray_walls(p, of, dir);
+                let (mut best, mut tag) = if wall <= l as f32 { (wall, TAG_OBSTACLE) } else { (l as f32, NO_HIT) };
+                let mut take = |d: Option<f32>, t: u32| {
+                    if let Some(d) = d {
+                        if d < best || (tag == NO_HIT && d <= best) {
+                            best = d;
+                            tag = t;
+                        }
+                    }
+                };
+                for &(b, t) in &solids {
+                    if in_range(b) {
+                        take(ray_box(of, dir, b), t);
+                    }
+                }
+                for &(c, r, t) in &circles {
+                    if dist2(o, c) <= (l + r) * (l + r) {
+                        take(ray_circle(o, dir, c, r), t);
+                    }
+                }
+                for &b in &floor {
+                    if in_range(b) {
+                        take(ray_box(of, dir, b), TAG_BRICK);
+                    }
+                }
+                (tag, best)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn culling_never_changes_a_hit() {
+        let mut checked = 0;
+        for name in ["paper-6", "random-8", "factory-16"] {
+            let s = crate::scenario::load(name, 5).unwrap();
+            let mut env = CpuVecEnv::new(&s, 4).unwrap();
+            let mut actions = vec![0u32; 4 * s.lifters()];
+            for t in 0..120 {
+                random_actions(&s, 4, t, &mut actions);
+                env.step(Actions::Discrete(&actions)).unwrap();
+                if t % 20 != 19 {
+                    continue;
+                }
+                let w = env.world().unwrap();
+                let d = w.dims;
+                for f in 0..d.factories {
+                    let pos = &w.pos[f * d.lifters..(f + 1) * d.lifters];
+                    let humans = &w.human_pos[f * d.humans..(f + 1) * d.humans];
+                    let shuttle = &w.shuttle[f * d.machines..(f + 1) * d.machines];
+                    let bricks = &w.bricks[f * d.bricks..(f + 1) * d.bricks];
+                    let floor: Vec<Vec2i> =
+                        bricks.iter().filter(|b| b.holder == BRICK_ON_FLOOR).map(|b| Vec2i { x: b.x, y: b.y }).collect();
+                    for i in 0..d.lifters {
+                        let mut hits = RayHits { dist: [0.0; MAX_RAYS as usize], tag: [0; MAX_RAYS as usize] };
+                        cast_all(&s, pos, humans, shuttle, &floor, i, &mut hits);
+                        for (k, (tag, dist)) in cast_naive(&s, pos, humans, shuttle, bricks, i).into_iter().enumerate() {
+                            assert_eq!(
+                                (hits.tag[k], hits.dist[k].to_bits()),
+                                (tag, dist.to_bits()),
+                                "{name} step {t} factory {f} lifter {i} ray {k}: culled ({}, {}) vs naive ({tag}, {dist})",
+                                hits.tag[k],
+                                hits.dist[k]
+                            );
+                            checked += (tag != NO_HIT) as usize;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(checked > 1000, "only {checked} hits compared");
+    }
+
+    #[test]
+    fn a_ray_reports_the_nearest_thing() {
+        let s = crate::scenario::load("paper-1", 0).unwrap();
+        // One lifter at the bay's spawn point, a human 5 m east of it: the east ray (ray 0)
+        // hits the human at 5 m − 40 cm.
+        let pos = [Vec2i { x: s.spawns[0].x, y: s.spawns[0].y }];
+        let human = [Vec2i { x: pos[0].x + 500, y: pos[0].y }];
+        let mut hits = RayHits { dist: [0.0; MAX_RAYS as usize], tag: [0; MAX_RAYS as usize] };
+        cast_all(&s, &pos, &human, &[], &[], 0, &mut hits);
+        assert_eq!(hits.tag[0], TAG_HUMAN);
+        assert!((hits.dist[0] - 460.0).abs() < 1e-3, "{}", hits.dist[0]);
+        // The south ray (ray 12 of 16) meets the truck's drop-zone edge: the truck body
+        // starts 9 m below the spawn point.
+        assert_eq!(hits.tag[12], TAG_TRUCK);
+        assert!((hits.dist[12] - (pos[0].y - s.trucks[0].y1) as f32).abs() < 1e-3, "{}", hits.dist[12]);
     }
 }

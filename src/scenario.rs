@@ -7,6 +7,7 @@
 //! seeded random places among seeded random obstacles and walkways). See
 //! `docs/scenarios.md`.
 
+use crate::broadphase::SolidGrid;
 use crate::consts::*;
 use crate::geometry::{circle_overlaps_box, segment_circle_overlaps_box};
 use crate::layout::*;
@@ -289,6 +290,10 @@ pub struct Scenario {
     /// Per ray: unit direction (dx, dy) and its reciprocals (0 for an axis the ray does
     /// not move along), computed once on the host so both paths use the same bits.
     pub ray_dirs: Vec<[f32; 4]>,
+    /// Static solids near each point, for lifter moves (CPU path only; see [`SolidGrid`]).
+    pub move_grid: SolidGrid,
+    /// Static solids within ray range of each point (CPU path only).
+    pub ray_grid: SolidGrid,
 }
 
 /// Side of one work bay of the built-in layouts, cm (see `docs/scenarios.md`).
@@ -466,7 +471,7 @@ impl Scenario {
     pub fn compile(cfg: ScenarioConfig, seed: u32) -> Result<Self, ScenarioError> {
         validate(&cfg)?;
         let v = |p: [i32; 2]| Vec2i { x: p[0], y: p[1] };
-        let boxes = cfg
+        let boxes: Vec<StaticBox> = cfg
             .boxes
             .iter()
             .map(|b| StaticBox {
@@ -480,7 +485,7 @@ impl Scenario {
                 },
             })
             .collect();
-        let trucks = cfg.trucks.iter().map(truck).collect();
+        let trucks: Vec<Truck> = cfg.trucks.iter().map(truck).collect();
         let machines = cfg
             .machines
             .iter()
@@ -556,7 +561,10 @@ impl Scenario {
                 [dx as f32, dy as f32, inv(dx), inv(dy)]
             })
             .collect();
+        let (fw, fh) = (cfg.floor.width, cfg.floor.height);
         Ok(Scenario {
+            move_grid: SolidGrid::new(fw, fh, &boxes, &trucks, cfg.lifter.radius),
+            ray_grid: SolidGrid::new(fw, fh, &boxes, &trucks, o.ray_length),
             params,
             boxes,
             trucks,

@@ -151,12 +151,7 @@ pub fn resolve_moves(s: &Scenario, w: &mut FactoryMut) {
         if q.x < r || q.y < r || q.x > p.floor_w - r || q.y > p.floor_h - r {
             hit |= HIT_WALL;
         }
-        if s.boxes.iter().any(|b| circle_overlaps_box(q.x, q.y, r, b)) {
-            hit |= HIT_OBSTACLE;
-        }
-        if s.trucks.iter().any(|t| circle_overlaps_rect(q.x, q.y, r, t.x0, t.y0, t.x1, t.y1)) {
-            hit |= HIT_TRUCK;
-        }
+        hit |= solid_hits(s, q, r);
         if s.machines.iter().zip(w.shuttle.iter()).any(|(path, sh)| {
             let (x0, y0, x1, y1) = machine_box(path, sh.offset);
             circle_overlaps_rect(q.x, q.y, r, x0, y0, x1, y1)
@@ -172,6 +167,27 @@ pub fn resolve_moves(s: &Scenario, w: &mut FactoryMut) {
         }
         w.blocked[i] = hit;
     }
+}
+
+/// `HIT_OBSTACLE` and `HIT_TRUCK` bits for a lifter-sized circle at `q`: static boxes and
+/// truck bodies it would overlap (looked up in the scenario's broad-phase grid).
+#[inline]
+pub fn solid_hits(s: &Scenario, q: Vec2i, r: i32) -> u32 {
+    let nb = s.boxes.len() as u32;
+    let mut hit = 0;
+    for &id in s.move_grid.near(q.x, q.y) {
+        if id < nb {
+            if circle_overlaps_box(q.x, q.y, r, &s.boxes[id as usize]) {
+                hit |= HIT_OBSTACLE;
+            }
+        } else {
+            let t = &s.trucks[(id - nb) as usize];
+            if circle_overlaps_rect(q.x, q.y, r, t.x0, t.y0, t.x1, t.y1) {
+                hit |= HIT_TRUCK;
+            }
+        }
+    }
+    hit
 }
 
 /// The reward for a `HIT_*` mask: one penalty per kind of thing hit (a moving machine
@@ -251,10 +267,13 @@ pub fn choose_picks(s: &Scenario, w: &mut FactoryMut) {
         if w.health[i].active == 0 || w.cargo[i] != NONE {
             continue;
         }
+        let me = w.pos[i];
         for (b, brick) in w.bricks.iter().enumerate() {
             let at = Vec2i { x: brick.x, y: brick.y };
             if brick.holder == BRICK_ON_FLOOR
-                && dist2(w.pos[i], at) <= reach * reach
+                && (at.x - me.x).abs() <= reach
+                && (at.y - me.y).abs() <= reach
+                && dist2(me, at) <= reach * reach
                 && (p.partitions == 0 || nearest_active(w.pos, w.health, at) == i as i32)
             {
                 w.candidate[i] = b as i32;
@@ -503,12 +522,25 @@ pub fn goal_point(s: &Scenario, pos: &[Vec2i], cargo: &[i32], bricks: &[Brick], 
 /// 8b. Ray perception (ML-Agents' RayPerceptionSensor layout): per ray a one-hot of the
 /// first thing hit, a miss flag and the hit fraction (see [`crate::rays`]).
 pub fn cast_rays(s: &Scenario, w: &mut FactoryMut) {
+    let mut hits = crate::rays::RayHits { dist: [0.0; MAX_RAYS as usize], tag: [0; MAX_RAYS as usize] };
+    FLOOR_BRICKS.with_borrow_mut(|floor| {
+        floor.clear();
+        floor.extend(w.bricks.iter().filter(|b| b.holder == BRICK_ON_FLOOR).map(|b| Vec2i { x: b.x, y: b.y }));
+        cast_rays_with(s, w, floor, &mut hits);
+    });
+}
+
+thread_local! {
+    /// Per-thread scratch for `cast_rays`, so that a step allocates nothing once warm.
+    static FLOOR_BRICKS: std::cell::RefCell<Vec<Vec2i>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+fn cast_rays_with(s: &Scenario, w: &mut FactoryMut, floor_bricks: &[Vec2i], hits: &mut crate::rays::RayHits) {
     let d = s.params.obs_len as usize;
     let base = crate::rays::rays_offset(&s.params);
-    let mut hits = crate::rays::RayHits { dist: [0.0; MAX_RAYS as usize], tag: [0; MAX_RAYS as usize] };
     let length = s.params.ray_length as f32;
     for i in 0..w.pos.len() {
-        crate::rays::cast_all(s, w.pos, w.human_pos, w.shuttle, w.bricks, i, &mut hits);
+        crate::rays::cast_all(s, w.pos, w.human_pos, w.shuttle, floor_bricks, i, hits);
         let out = &mut w.obs[i * d + base..(i + 1) * d];
         for (r, slot) in out.chunks_exact_mut(RAY_STRIDE as usize).enumerate() {
             slot.fill(0.0);
