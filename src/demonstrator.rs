@@ -27,8 +27,6 @@ const REPLAN_EVERY: u32 = 60;
 const STUCK_AFTER: u32 = 12;
 /// Random moves made when backing off.
 const BACK_OFF: u32 = 6;
-/// Grid steps from the nearest drop zone that an idle lifter keeps clear.
-const IDLE_CLEARANCE: u32 = 8;
 
 /// Free space for a lifter centre, on a grid, and the distance to the nearest drop zone.
 pub struct NavGrid {
@@ -250,16 +248,20 @@ fn risk(s: &Scenario, v: &FactoryView, chosen: &[Vec2i], i: usize, q: Vec2i) -> 
     let wall = q.x < r || q.y < r || q.x > p.floor_w - r || q.y > p.floor_h - r;
     let solid = s.boxes.iter().any(|b| circle_overlaps_box(q.x, q.y, r, b))
         || s.trucks.iter().any(|t| circle_overlaps_rect(q.x, q.y, r, t.x0, t.y0, t.x1, t.y1));
-    let mover_now = |m: i32, hm: i32| {
+    // Where the movers are now, or (`ahead`) anywhere they may be after this step: a
+    // machine only ever moves along its lane, so a lifter crossing the lane beside it is
+    // safe, while a human may step any way.
+    let mover = |ahead: bool| {
         s.machines.iter().zip(v.shuttle).any(|(path, sh)| {
             let (x0, y0, x1, y1) = machine_box(path, sh.offset);
-            let m = m * (path.speed + 1);
-            circle_overlaps_rect(q.x, q.y, r, x0 - m, y0 - m, x1 + m, y1 + m)
-        }) || v.humans.iter().any(|&h| circles_overlap(q, h, r + p.human_radius + hm * (p.human_speed + 1)))
+            let next = if ahead { (sh.offset + sh.dir * path.speed).clamp(0, path.length) } else { sh.offset };
+            let (a0, b0, a1, b1) = machine_box(path, next);
+            circle_overlaps_rect(q.x, q.y, r, x0.min(a0), y0.min(b0), x1.max(a1), y1.max(b1))
+        }) || v.humans.iter().any(|&h| circles_overlap(q, h, r + p.human_radius + ahead as i32 * (p.human_speed + 1)))
     };
-    if wall || solid || mover_now(0, 0) {
+    if wall || solid || mover(false) {
         HITS_SOMETHING
-    } else if mover_now(1, 1) {
+    } else if mover(true) {
         MAY_BE_HIT
     } else {
         SAFE
@@ -342,8 +344,6 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
     }
     let order = match towards {
         Some(d) => preferences(d),
-        // An idle lifter parked on a drop zone would block whoever brings the next brick.
-        None if grid.to_drop[grid.cell_of(here)] < IDLE_CLEARANCE => preferences(clear_of_drop(grid, here)),
         None if p.stay_action != 0 => return ACTION_STAY,
         // Idle with only the four moves: step back and forth on the spot.
         None => {
@@ -354,17 +354,6 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
         (_, r) if r != SAFE && p.stay_action != 0 => ACTION_STAY,
         (a, _) => a,
     }
-}
-
-/// Up the drop-zone distance field: away from the nearest drop zone.
-fn clear_of_drop(grid: &NavGrid, here: Vec2i) -> Vec2i {
-    let c = grid.cell_of(here);
-    let next = neighbours4(c, grid.nx, grid.ny)
-        .filter(|&j| grid.free[j] && grid.to_drop[j] != u32::MAX)
-        .max_by_key(|&j| grid.to_drop[j])
-        .unwrap_or(c);
-    let t = grid.centre_of(next);
-    Vec2i { x: t.x - here.x, y: t.y - here.y }
 }
 
 /// Down the drop-zone distance field; straight into the zone once at its edge.
@@ -384,19 +373,43 @@ fn drop_direction(s: &Scenario, grid: &NavGrid, here: Vec2i) -> Option<Vec2i> {
     Some(Vec2i { x: t.x - here.x, y: t.y - here.y })
 }
 
-/// Towards the nearest owned floor brick, along a planned path, then straight at it.
+/// Towards the nearest owned floor brick, along a planned path, then straight at it; home
+/// when it owns none.
 fn brick_direction(s: &Scenario, grid: &NavGrid, v: &FactoryView, i: usize, m: &mut Memory) -> Option<Vec2i> {
     let p = &s.params;
-    let here = v.pos[i];
     let target = crate::systems::goal_point(s, v.pos, v.cargo, v.bricks, v.owner, i);
     let Some(goal) = target else {
-        m.target = NONE;
-        m.path.clear();
-        return None;
+        return home_direction(s, grid, v, i, m);
     };
     let id = v.bricks.iter().position(|b| b.holder == BRICK_ON_FLOOR && b.x == goal.x && b.y == goal.y).map_or(NONE, |b| b as i32);
     let reach = p.lifter_radius + p.pick_reach;
-    if dist2(here, goal) <= (reach + 2 * CELL) * (reach + 2 * CELL) {
+    travel(s, grid, v, i, m, id, goal, reach + CELL, reach + 2 * CELL)
+}
+
+/// `Memory::target` while heading home.
+const HOME: i32 = -3;
+
+/// Back to its own spawn point while it has nothing to do, `None` once there. An idle
+/// lifter that dithers wherever its last brick left it ends up parked on a drop zone or in
+/// a walkway, where it blocks the lifters still working and the humans (who wait for it);
+/// spawn points are validated clear of boxes, machine lanes, waypoints and each other.
+fn home_direction(s: &Scenario, grid: &NavGrid, v: &FactoryView, i: usize, m: &mut Memory) -> Option<Vec2i> {
+    let home = s.spawns[i];
+    if dist2(v.pos[i], home) <= (2 * CELL) * (2 * CELL) {
+        m.target = NONE;
+        m.path.clear();
+        return None;
+    }
+    travel(s, grid, v, i, m, HOME, home, CELL, 2 * CELL)
+}
+
+/// Along a planned path towards `goal` (target `id`), replanned when the target changes,
+/// the path runs out or it is stale; straight at `goal` within `direct` of it.
+#[allow(clippy::too_many_arguments)]
+fn travel(s: &Scenario, grid: &NavGrid, v: &FactoryView, i: usize, m: &mut Memory, id: i32, goal: Vec2i, radius: i32, direct: i32) -> Option<Vec2i> {
+    let p = &s.params;
+    let here = v.pos[i];
+    if dist2(here, goal) <= direct * direct {
         m.path.clear();
         return Some(Vec2i { x: goal.x - here.x, y: goal.y - here.y });
     }
@@ -405,7 +418,7 @@ fn brick_direction(s: &Scenario, grid: &NavGrid, v: &FactoryView, i: usize, m: &
         let failed: Vec<Vec2i> = (0..v.pos.len()).filter(|&j| !v.active(j)).map(|j| v.pos[j]).collect();
         let keep_out = 2 * p.lifter_radius + CELL / 2;
         let blocked = |c: Vec2i| failed.iter().any(|&q| circles_overlap(c, q, keep_out));
-        m.path = grid.plan(here, goal, reach + CELL, &blocked).unwrap_or_default();
+        m.path = grid.plan(here, goal, radius, &blocked).unwrap_or_default();
         m.cursor = 0;
         m.target = id;
         m.planned_at = v.step;

@@ -85,29 +85,30 @@ pub fn neighbour_slots(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, s
     if health[i].active == 0 || slots.is_empty() {
         return;
     }
-    let k = slots.len();
-    let mut dists = [i32::MAX; crate::consts::MAX_NEIGHBOUR_SLOTS as usize];
+    // Candidates in (distance, index) order; the first K that qualify fill the slots, so
+    // far lifters are never tested once K neighbours are found.
+    let mut cand = [(0i32, 0u32); crate::consts::MAX_LIFTERS as usize];
+    let mut n = 0;
     for j in 0..pos.len() {
-        if j == i || health[j].active == 0 {
-            continue;
+        if j != i && health[j].active != 0 {
+            cand[n] = (dist2(pos[i], pos[j]), j as u32);
+            n += 1;
         }
-        let d = dist2(pos[i], pos[j]);
-        // Cheap rejection first: j would not make the list anyway.
-        if d >= dists[k - 1] {
-            continue;
+    }
+    let cand = &mut cand[..n];
+    let mut filled = 0;
+    for c in 0..n {
+        // Selection step: move the nearest remaining candidate to position c.
+        let best = (c..n).min_by_key(|&x| cand[x]).expect("non-empty range");
+        cand.swap(c, best);
+        let j = cand[c].1 as usize;
+        if p.partitions == 0 || shares_edge(p, pos, health, i, j) {
+            slots[filled] = j as i32;
+            filled += 1;
+            if filled == slots.len() {
+                return;
+            }
         }
-        if p.partitions != 0 && !shares_edge(p, pos, health, i, j) {
-            continue;
-        }
-        // Insert j, keeping (distance, index) order; equal distances keep the earlier j.
-        let mut at = k - 1;
-        while at > 0 && dists[at - 1] > d {
-            dists[at] = dists[at - 1];
-            slots[at] = slots[at - 1];
-            at -= 1;
-        }
-        dists[at] = d;
-        slots[at] = j as i32;
     }
 }
 
@@ -142,6 +143,12 @@ fn clip_cell(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, out: &mut [
         let qx = (pj.x - o.x) as f32;
         let qy = (pj.y - o.y) as f32;
         let c = 0.5 * (qx * qx + qy * qy);
+        // A bisector farther away than every vertex cannot cut the polygon; clipping by it
+        // would copy the vertices unchanged, so skipping it changes no bit.
+        let reach2 = a[..n].iter().map(|v| v[0] * v[0] + v[1] * v[1]).fold(0.0f32, f32::max);
+        if 0.25 * (qx * qx + qy * qy) > reach2 * 1.001 + 1.0 {
+            continue;
+        }
         // Inside when q·v ≤ |q|² / 2.
         let side = |v: [f32; 2]| qx * v[0] + qy * v[1] - c;
         let mut m = 0;
