@@ -11,6 +11,7 @@ pub mod consts;
 pub mod demonstrator;
 pub mod geometry;
 pub mod layout;
+pub mod learn;
 pub mod partition;
 pub mod rays;
 pub mod render;

@@ -1,0 +1,368 @@
+//! The networks (DESIGN §4): one policy shared by every lifter, acting on each lifter's
+//! own observation.
+//!
+//! - [`Normalizer`]: optional running mean/variance of the observations, kept inside the
+//!   module (as parameters that take no gradient) so that checkpoints carry it and GPU
+//!   inference applies it on the device.
+//! - [`Trunk`]: an MLP of `num_layers` × `hidden_units` with Swish activations, as
+//!   ML-Agents builds it, optionally followed by an LSTM cell (`memory_size`).
+//! - [`ActorCritic`]: separate actor and critic trunks (ML-Agents' PPO default); the actor
+//!   ends in a categorical head (discrete actions) or a Gaussian head (continuous actions,
+//!   state-independent log σ); the critic ends in one value head per reward signal.
+//!
+//! Weights are initialised from the trainer's own seeded RNG rather than burn's global
+//! one, so that two runs with the same seed start from identical networks even when tests
+//! run in parallel threads.
+
+use super::rand::Rng;
+use super::{tensor1, tensor2};
+use burn::module::Param;
+use burn::nn::Linear;
+use burn::prelude::*;
+use burn::tensor::activation::{log_softmax, sigmoid, silu, softmax, tanh};
+
+/// Everything needed to rebuild a network; saved beside every checkpoint.
+#[derive(Config, Debug, PartialEq)]
+pub struct NetworkConfig {
+    /// Floats per observation.
+    pub obs_len: usize,
+    /// Discrete: the number of actions. Continuous: the action dimensions.
+    pub action_dim: usize,
+    #[config(default = false)]
+    pub continuous: bool,
+    #[config(default = 128)]
+    pub hidden_units: usize,
+    #[config(default = 2)]
+    pub num_layers: usize,
+    /// One per reward signal (extrinsic first, then GAIL).
+    #[config(default = 1)]
+    pub value_heads: usize,
+    #[config(default = false)]
+    pub normalize: bool,
+    /// LSTM memory floats per agent (hidden and cell state, half each); 0: no memory.
+    #[config(default = 0)]
+    pub memory_size: usize,
+    #[config(default = 0)]
+    pub seed: u64,
+}
+
+impl NetworkConfig {
+    /// The LSTM's hidden size (ML-Agents: memory_size holds h and c).
+    pub fn lstm_hidden(&self) -> usize {
+        self.memory_size / 2
+    }
+    pub fn validate(&self) -> anyhow::Result<()> {
+        anyhow::ensure!(self.obs_len > 0, "network: observations must have at least one float");
+        anyhow::ensure!(self.action_dim > 0, "network: need at least one action");
+        anyhow::ensure!(self.hidden_units > 0, "network_settings.hidden_units must be at least 1");
+        anyhow::ensure!(self.num_layers > 0, "network_settings.num_layers must be at least 1");
+        anyhow::ensure!(self.value_heads > 0, "network: need at least one value head");
+        anyhow::ensure!(
+            self.memory_size == 0 || (self.memory_size >= 2 && self.memory_size % 2 == 0),
+            "network_settings.memory.memory_size must be an even number of at least 2 (half hidden, half cell state), got {}",
+            self.memory_size
+        );
+        Ok(())
+    }
+}
+
+/// A linear layer with weights uniform in ±gain·√(3 / fan_in) (variance gain² / fan_in)
+/// and zero bias, drawn from `rng`.
+pub fn linear(d_in: usize, d_out: usize, gain: f64, rng: &mut Rng, device: &Device) -> Linear {
+    let bound = gain * (3.0 / d_in as f64).sqrt();
+    let w: Vec<f32> = (0..d_in * d_out).map(|_| ((rng.unit() * 2.0 - 1.0) * bound) as f32).collect();
+    Linear {
+        weight: Param::from_tensor(tensor2(&w, d_in, d_out, device)),
+        bias: Some(Param::from_tensor(Tensor::zeros([d_out], device))),
+    }
+}
+
+/// Running observation statistics (Chan et al.'s parallel update), applied as
+/// clamp((x − mean) / √(var + 1e-8), ±5) like ML-Agents' normaliser.
+#[derive(Module, Debug)]
+pub struct Normalizer {
+    pub mean: Param<Tensor<1>>,
+    pub var: Param<Tensor<1>>,
+    /// Samples seen so far, as a one-element tensor.
+    pub count: Param<Tensor<1>>,
+    pub enabled: bool,
+}
+
+const NORM_CLIP: f32 = 5.0;
+
+impl Normalizer {
+    pub fn new(n: usize, enabled: bool, device: &Device) -> Self {
+        let fixed = |t: Tensor<1>| Param::from_tensor(t).set_require_grad(false);
+        Normalizer {
+            mean: fixed(Tensor::zeros([n], device)),
+            var: fixed(Tensor::ones([n], device)),
+            count: fixed(Tensor::zeros([1], device)),
+            enabled,
+        }
+    }
+
+    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        if !self.enabled {
+            return x;
+        }
+        let mean = self.mean.val().detach().unsqueeze_dim(0);
+        let std = self.var.val().detach().add_scalar(1e-8).sqrt().unsqueeze_dim(0);
+        ((x - mean) / std).clamp(-NORM_CLIP, NORM_CLIP)
+    }
+
+    /// Folds `rows` observations of `n` floats into the statistics.
+    pub fn update(self, obs: &[f32], n: usize) -> anyhow::Result<Self> {
+        if !self.enabled || obs.is_empty() {
+            return Ok(self);
+        }
+        let device = self.mean.val().device();
+        let mean = super::to_vec(self.mean.val())?;
+        let var = super::to_vec(self.var.val())?;
+        let count = super::to_vec(self.count.val())?[0] as f64;
+        let rows = obs.len() / n;
+        let mut new_mean = vec![0f32; n];
+        let mut new_var = vec![0f32; n];
+        for j in 0..n {
+            let (mut s, mut s2) = (0f64, 0f64);
+            for r in 0..rows {
+                let x = obs[r * n + j] as f64;
+                s += x;
+                s2 += x * x;
+            }
+            let bm = s / rows as f64;
+            let bv = (s2 / rows as f64 - bm * bm).max(0.0);
+            let total = count + rows as f64;
+            let delta = bm - mean[j] as f64;
+            let m = mean[j] as f64 + delta * rows as f64 / total;
+            let m2 = var[j] as f64 * count + bv * rows as f64 + delta * delta * count * rows as f64 / total;
+            new_mean[j] = m as f32;
+            new_var[j] = (m2 / total) as f32;
+        }
+        let total = (count + rows as f64) as f32;
+        let set = |p: Param<Tensor<1>>, v: &[f32]| Param::initialized(p.id, tensor1(v, &device).set_require_grad(false));
+        Ok(Normalizer {
+            mean: set(self.mean, &new_mean),
+            var: set(self.var, &new_var),
+            count: set(self.count, &[total]),
+            enabled: true,
+        })
+    }
+}
+
+/// A hand-written LSTM cell: gates = x·Wx + h·Wh + b, in the order input, forget, cell,
+/// output. Written out (rather than burn's sequence LSTM) because PPO needs it one step at
+/// a time during rollouts and over stored sequences with stored initial states in updates.
+#[derive(Module, Debug)]
+pub struct LstmCell {
+    pub input: Linear,
+    pub recurrent: Linear,
+    pub hidden: usize,
+}
+
+impl LstmCell {
+    pub fn new(d_in: usize, hidden: usize, rng: &mut Rng, device: &Device) -> Self {
+        let input = linear(d_in, 4 * hidden, 1.0, rng, device);
+        let mut recurrent = linear(hidden, 4 * hidden, 1.0, rng, device);
+        // Forget-gate bias of 1: remember by default at the start of training.
+        let mut b = vec![0f32; 4 * hidden];
+        b[hidden..2 * hidden].fill(1.0);
+        recurrent.bias = Some(Param::from_tensor(tensor1(&b, device)));
+        LstmCell { input, recurrent, hidden }
+    }
+
+    /// One step: returns (h', c').
+    pub fn step(&self, x: Tensor<2>, h: Tensor<2>, c: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+        let hs = self.hidden;
+        let gates = self.input.forward(x) + self.recurrent.forward(h);
+        let [b, _] = gates.dims();
+        let i = sigmoid(gates.clone().slice([0..b, 0..hs]));
+        let f = sigmoid(gates.clone().slice([0..b, hs..2 * hs]));
+        let g = tanh(gates.clone().slice([0..b, 2 * hs..3 * hs]));
+        let o = sigmoid(gates.slice([0..b, 3 * hs..4 * hs]));
+        let c = f * c + i * g;
+        let h = o * tanh(c.clone());
+        (h, c)
+    }
+}
+
+/// MLP body, optionally followed by an LSTM cell.
+#[derive(Module, Debug)]
+pub struct Trunk {
+    pub layers: Vec<Linear>,
+    pub lstm: Option<LstmCell>,
+}
+
+impl Trunk {
+    pub fn new(c: &NetworkConfig, rng: &mut Rng, device: &Device) -> Self {
+        let mut layers = vec![];
+        let mut d = c.obs_len;
+        for _ in 0..c.num_layers {
+            layers.push(linear(d, c.hidden_units, 1.0, rng, device));
+            d = c.hidden_units;
+        }
+        let lstm = (c.memory_size > 0).then(|| LstmCell::new(d, c.lstm_hidden(), rng, device));
+        Trunk { layers, lstm }
+    }
+
+    pub fn mlp(&self, mut x: Tensor<2>) -> Tensor<2> {
+        for l in &self.layers {
+            x = silu(l.forward(x));
+        }
+        x
+    }
+
+    /// Features of a batch of single steps. With memory, `state` is (h, c) per row and the
+    /// new state is returned.
+    pub fn forward(&self, x: Tensor<2>, state: Option<(Tensor<2>, Tensor<2>)>) -> (Tensor<2>, Option<(Tensor<2>, Tensor<2>)>) {
+        let x = self.mlp(x);
+        match (&self.lstm, state) {
+            (Some(cell), Some((h, c))) => {
+                let (h, c) = cell.step(x, h, c);
+                (h.clone(), Some((h, c)))
+            }
+            (Some(_), None) => panic!("a recurrent trunk needs its state"),
+            (None, _) => (x, None),
+        }
+    }
+
+    /// Features of `seqs` sequences of `len` steps, rows ordered sequence-major
+    /// ([seqs·len, obs]); `h0`, `c0` are each sequence's stored initial state, and `keep`
+    /// ([seqs·len, 1]) is 0 where an episode starts inside a sequence, zeroing the memory
+    /// before that step. Returns the features in the same row order.
+    pub fn forward_sequences(&self, x: Tensor<2>, seqs: usize, len: usize, h0: Tensor<2>, c0: Tensor<2>, keep: Tensor<2>) -> Tensor<2> {
+        let x = self.mlp(x);
+        let Some(cell) = &self.lstm else { return x };
+        let d = x.dims()[1];
+        let x = x.reshape([seqs, len, d]);
+        let keep = keep.reshape([seqs, len, 1]);
+        let (mut h, mut c) = (h0, c0);
+        let mut outs = Vec::with_capacity(len);
+        for t in 0..len {
+            let xt = x.clone().slice([0..seqs, t..t + 1, 0..d]).reshape([seqs, d]);
+            let kt = keep.clone().slice([0..seqs, t..t + 1, 0..1]).reshape([seqs, 1]);
+            (h, c) = cell.step(xt, h * kt.clone(), c * kt);
+            outs.push(h.clone().unsqueeze_dim::<3>(1));
+        }
+        let hs = cell.hidden;
+        Tensor::cat(outs, 1).reshape([seqs * len, hs])
+    }
+
+    pub fn out_dim(&self, c: &NetworkConfig) -> usize {
+        if c.memory_size > 0 { c.lstm_hidden() } else { c.hidden_units }
+    }
+}
+
+/// The policy and its critic.
+#[derive(Module, Debug)]
+pub struct ActorCritic {
+    pub normalizer: Normalizer,
+    pub actor: Trunk,
+    /// Logits (discrete) or Gaussian means (continuous).
+    pub policy_head: Linear,
+    /// Continuous actions: log σ per dimension, independent of the state.
+    pub log_std: Option<Param<Tensor<1>>>,
+    pub critic: Trunk,
+    /// Column k is the value of reward signal k: one linear head per signal, stored as
+    /// the columns of one layer.
+    pub value_heads: Linear,
+}
+
+/// Recurrent state of a batch of agents: (actor h, actor c, critic h, critic c).
+pub type Memory = [Tensor<2>; 4];
+
+impl ActorCritic {
+    pub fn new(c: &NetworkConfig, device: &Device) -> anyhow::Result<Self> {
+        c.validate()?;
+        let mut rng = Rng::new(c.seed);
+        let actor = Trunk::new(c, &mut rng, device);
+        let critic = Trunk::new(c, &mut rng, device);
+        let d = actor.out_dim(c);
+        // A near-uniform initial policy; value heads at unit scale.
+        let policy_head = linear(d, c.action_dim, 0.01, &mut rng, device);
+        let value_heads = linear(d, c.value_heads, 1.0, &mut rng, device);
+        let log_std = c.continuous.then(|| Param::from_tensor(Tensor::zeros([c.action_dim], device)));
+        Ok(ActorCritic { normalizer: Normalizer::new(c.obs_len, c.normalize, device), actor, policy_head, log_std, critic, value_heads })
+    }
+
+    pub fn is_recurrent(&self) -> bool {
+        self.actor.lstm.is_some()
+    }
+
+    /// Zero memory for `n` agents.
+    pub fn zero_memory(&self, n: usize, device: &Device) -> Option<Memory> {
+        let h = self.actor.lstm.as_ref()?.hidden;
+        let z = || Tensor::zeros([n, h], device);
+        Some([z(), z(), z(), z()])
+    }
+
+    /// Policy head output for single steps: logits or means `[B, action_dim]`.
+    pub fn policy_out(&self, obs: Tensor<2>, mem: Option<&Memory>) -> (Tensor<2>, Option<(Tensor<2>, Tensor<2>)>) {
+        let x = self.normalizer.forward(obs);
+        let (f, state) = self.actor.forward(x, mem.map(|m| (m[0].clone(), m[1].clone())));
+        (self.policy_head.forward(f), state)
+    }
+
+    /// Values `[B, heads]` for single steps.
+    pub fn values(&self, obs: Tensor<2>, mem: Option<&Memory>) -> (Tensor<2>, Option<(Tensor<2>, Tensor<2>)>) {
+        let x = self.normalizer.forward(obs);
+        let (f, state) = self.critic.forward(x, mem.map(|m| (m[2].clone(), m[3].clone())));
+        (self.value_heads.forward(f), state)
+    }
+
+    /// One step of both heads, with the new memory.
+    pub fn step(&self, obs: Tensor<2>, mem: Option<&Memory>) -> (Tensor<2>, Tensor<2>, Option<Memory>) {
+        let (out, a) = self.policy_out(obs.clone(), mem);
+        let (v, c) = self.values(obs, mem);
+        let mem = match (a, c) {
+            (Some((ah, ac)), Some((ch, cc))) => Some([ah, ac, ch, cc]),
+            _ => None,
+        };
+        (out, v, mem)
+    }
+
+    /// Policy output over stored sequences (see [`Trunk::forward_sequences`]).
+    pub fn policy_out_sequences(&self, obs: Tensor<2>, seqs: usize, len: usize, mem0: &Memory, keep: Tensor<2>) -> Tensor<2> {
+        let x = self.normalizer.forward(obs);
+        self.policy_head.forward(self.actor.forward_sequences(x, seqs, len, mem0[0].clone(), mem0[1].clone(), keep))
+    }
+
+    /// Values over stored sequences.
+    pub fn values_sequences(&self, obs: Tensor<2>, seqs: usize, len: usize, mem0: &Memory, keep: Tensor<2>) -> Tensor<2> {
+        let x = self.normalizer.forward(obs);
+        self.value_heads.forward(self.critic.forward_sequences(x, seqs, len, mem0[2].clone(), mem0[3].clone(), keep))
+    }
+}
+
+/// Log-probabilities of taken actions and the entropy of the policy, per row.
+pub struct Evaluated {
+    pub logp: Tensor<1>,
+    pub entropy: Tensor<1>,
+}
+
+/// Discrete: `out` are logits, `actions` one-hot rows. Continuous: `out` are means,
+/// `actions` the raw (unclipped) sampled actions.
+pub fn evaluate(out: Tensor<2>, log_std: Option<Tensor<1>>, actions: Tensor<2>) -> Evaluated {
+    match log_std {
+        None => {
+            let logp_all = log_softmax(out, 1);
+            let p = logp_all.clone().exp();
+            let logp = (logp_all.clone() * actions).sum_dim(1).squeeze_dim(1);
+            let entropy = -(p * logp_all).sum_dim(1).squeeze_dim(1);
+            Evaluated { logp, entropy }
+        }
+        Some(ls) => {
+            let [b, d] = out.dims();
+            let ls2 = ls.unsqueeze_dim::<2>(0).expand([b, d]);
+            let z = (actions - out) / ls2.clone().exp();
+            let half_log_tau = 0.5 * std::f32::consts::TAU.ln();
+            let logp = (z.powi_scalar(2).mul_scalar(-0.5) - ls2.clone()).sub_scalar(half_log_tau).sum_dim(1).squeeze_dim(1);
+            let entropy = ls2.add_scalar(0.5 + half_log_tau).sum_dim(1).squeeze_dim(1);
+            Evaluated { logp, entropy }
+        }
+    }
+}
+
+/// Action probabilities from logits, on the host.
+pub fn probabilities(logits: Tensor<2>) -> anyhow::Result<Vec<f32>> {
+    super::to_vec(softmax(logits, 1))
+}
