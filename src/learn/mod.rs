@@ -8,9 +8,13 @@
 
 pub mod adam;
 pub mod binfile;
+pub mod config;
 pub mod device;
 pub mod model;
+pub mod policy;
+pub mod ppo;
 pub mod rand;
+pub mod testbed;
 
 use burn::prelude::*;
 
