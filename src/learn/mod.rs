@@ -7,9 +7,12 @@
 //! plus its [`model::NetworkConfig`], and the same code runs on the CPU backend or wgpu.
 
 pub mod adam;
+pub mod bc;
 pub mod binfile;
 pub mod config;
+pub mod demos;
 pub mod device;
+pub mod gail;
 pub mod model;
 pub mod policy;
 pub mod ppo;
