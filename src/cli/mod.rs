@@ -1,6 +1,7 @@
 //! Subcommands of the `lifters` binary.
 
 pub mod bench;
+pub mod learn;
 pub mod render;
 pub mod simulate;
 
@@ -40,6 +41,14 @@ pub enum Command {
     Render(render::RenderArgs),
     /// Measure agent-steps per second over a grid of sizes.
     Bench(bench::BenchArgs),
+    /// Record the scripted demonstrator's episodes for imitation learning.
+    RecordDemos(learn::RecordDemosArgs),
+    /// Train the shared lifter policy (PPO, SAC, GAIL, BC) from an ML-Agents-style YAML config.
+    Train(learn::TrainArgs),
+    /// Evaluate a trained policy (or the demonstrator, or random actions) for 3000 steps per seed.
+    Eval(learn::EvalArgs),
+    /// Time the networks on burn's CPU backends (flex, ndarray).
+    BenchNn(learn::BenchNnArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -47,6 +56,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Simulate(a) => simulate::run(a),
         Command::Render(a) => render::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::RecordDemos(a) => learn::record_demos(a),
+        Command::Train(a) => learn::run_train(a),
+        Command::Eval(a) => learn::run_eval(a),
+        Command::BenchNn(a) => learn::bench_nn(a),
     }
 }
 

@@ -12,12 +12,15 @@ pub mod binfile;
 pub mod config;
 pub mod demos;
 pub mod device;
+pub mod eval;
 pub mod gail;
 pub mod model;
 pub mod policy;
 pub mod ppo;
 pub mod rand;
+pub mod sac;
 pub mod testbed;
+pub mod train;
 
 use burn::prelude::*;
 

@@ -1,0 +1,275 @@
+//! The learning subcommands: `record-demos`, `train`, `eval` and `bench-nn`.
+
+use super::Backend;
+use crate::learn::demos::Demos;
+use crate::learn::device::{CpuKind, cpu_device, device};
+use crate::learn::eval::{Actor, EvalReport, evaluate};
+use crate::learn::policy::Mode;
+use crate::learn::train::{TrainOptions, load_run_policy, train};
+use crate::scenario;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct RecordDemosArgs {
+    /// A built-in scenario or a TOML file.
+    #[arg(long)]
+    pub scenario: String,
+    /// Whole episodes (max_steps steps each) to record.
+    #[arg(long, default_value_t = 8)]
+    pub episodes: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u32,
+    /// The demo file to write (format: docs/demos.md).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn record_demos(a: RecordDemosArgs) -> anyhow::Result<()> {
+    let s = scenario::load(&a.scenario, a.seed)?;
+    let rounds = a.episodes.div_ceil(16) as u64;
+    let bar = super::progress(rounds * s.params.max_steps as u64, "recording");
+    let d = Demos::record(&s, a.episodes, |t| bar.set_position(t))?;
+    bar.finish_and_clear();
+    d.save(&a.out)?;
+    println!(
+        "{}: {} episodes × {} lifters × {} steps of `{}` ({} observation floats, {} bricks delivered)",
+        a.out.display(),
+        d.episodes,
+        d.lifters,
+        d.steps,
+        d.scenario,
+        d.obs_len,
+        d.bricks_delivered
+    );
+    Ok(())
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct TrainArgs {
+    /// Trainer config in ML-Agents' YAML layout (configs/ppo.yaml, sac.yaml, proposed.yaml).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// A built-in scenario or a TOML file.
+    #[arg(long)]
+    pub scenario: String,
+    /// The run's name: everything goes to <runs-dir>/<run-id>/.
+    #[arg(long)]
+    pub run_id: String,
+    #[arg(long, default_value = "runs")]
+    pub runs_dir: PathBuf,
+    /// Where the simulator and the networks run.
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: Backend,
+    /// Factories stepped together (each with the scenario's lifters).
+    #[arg(long, default_value_t = 16)]
+    pub factories: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u32,
+    /// Continue the run from its newest checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Override the config's max_steps (agent steps).
+    #[arg(long)]
+    pub max_steps: Option<u64>,
+}
+
+pub fn run_train(a: TrainArgs) -> anyhow::Result<()> {
+    let mut o = TrainOptions::new(&a.config, &a.scenario, &a.run_id);
+    o.runs_dir = a.runs_dir;
+    o.backend = a.backend;
+    o.factories = a.factories;
+    o.seed = a.seed;
+    o.resume = a.resume;
+    o.max_steps = a.max_steps;
+    o.show_progress = true;
+    let r = train(&o)?;
+    println!("{}: {} agent steps in {} updates, {:.1} s ({:.0} agent-steps/s)", r.run_dir.display(), r.steps, r.updates, r.seconds, r.agent_steps_per_s);
+    if let Some(row) = r.last_row {
+        println!("last summary: mean reward {:.3}, {:.2} bricks/lifter/5 min, policy loss {:.4}, value loss {:.4}, entropy {:.3}", row.mean_reward, row.bricks_per_lifter_5min, row.policy_loss, row.value_loss, row.entropy);
+    }
+    Ok(())
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum EvalPolicy {
+    /// The run's trained policy (needs --run).
+    Trained,
+    /// The scripted demonstrator.
+    Demonstrator,
+    /// Uniformly random actions.
+    Random,
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct EvalArgs {
+    /// The run whose policy to evaluate (a run id under --runs-dir, or a run directory).
+    #[arg(long)]
+    pub run: Option<String>,
+    #[arg(long, default_value = "runs")]
+    pub runs_dir: PathBuf,
+    /// Defaults to the run's scenario.
+    #[arg(long)]
+    pub scenario: Option<String>,
+    #[arg(long, value_enum, default_value = "trained")]
+    pub policy: EvalPolicy,
+    /// Seeds 0..K, one factory each.
+    #[arg(long, default_value_t = 5)]
+    pub seeds: u32,
+    /// Steps per seed; 3000 is the paper's first five minutes.
+    #[arg(long, default_value_t = 3000)]
+    pub steps: u32,
+    /// Take the most likely action instead of sampling.
+    #[arg(long)]
+    pub greedy: bool,
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: Backend,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
+    let nn = device(a.backend)?;
+    let loaded = match (a.policy, &a.run) {
+        (EvalPolicy::Trained, None) => anyhow::bail!("--policy trained needs --run"),
+        (EvalPolicy::Trained, Some(run)) => {
+            let dir = if std::path::Path::new(run).join("run.json").exists() { PathBuf::from(run) } else { a.runs_dir.join(run) };
+            Some(load_run_policy(&dir, &nn)?)
+        }
+        _ => None,
+    };
+    let name = match (&loaded, &a.scenario) {
+        (_, Some(s)) => s.clone(),
+        (Some((_, info)), None) => info.scenario.clone(),
+        (None, None) => anyhow::bail!("--scenario is needed when no --run is given"),
+    };
+    let s = scenario::load(&name, 0)?;
+    if let Some((p, _)) = &loaded {
+        anyhow::ensure!(
+            p.config.obs_len == s.obs_len() && p.config.action_dim == s.action_dim() && p.config.continuous == (s.params.continuous != 0),
+            "the policy takes {} observation floats and {} actions; scenario `{name}` has {} and {}",
+            p.config.obs_len, p.config.action_dim, s.obs_len(), s.action_dim()
+        );
+    }
+    let mode = if a.greedy { Mode::Greedy } else { Mode::Sample };
+    let (actor, label) = match (&loaded, a.policy) {
+        (Some((p, _)), _) => (Actor::Trained(p, mode), format!("trained ({})", a.run.as_deref().unwrap_or(""))),
+        (None, EvalPolicy::Demonstrator) => (Actor::Demonstrator, "demonstrator".to_string()),
+        _ => (Actor::Random, "random".to_string()),
+    };
+    let bar = (!a.json).then(|| super::progress(a.seeds as u64, "evaluating"));
+    let r = evaluate(&s, &actor, &label, a.seeds, 0, a.steps, a.backend, || {
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+    })?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        print_eval(&r);
+    }
+    Ok(())
+}
+
+fn print_eval(r: &EvalReport) {
+    println!("{} policy on {} · {} lifters · {} steps per seed", r.policy, r.scenario, r.lifters, r.steps);
+    println!("{:>6} {:>10} {:>11} {:>12}", "seed", "bricks", "collisions", "mean reward");
+    for s in &r.seeds {
+        println!("{:>6} {:>10} {:>11} {:>12.3}", s.seed, s.bricks_delivered, s.collisions, s.mean_reward);
+    }
+    println!(
+        "{:>6} {:>10} {:>11} {:>12}",
+        "mean",
+        format!("{:.1}±{:.1}", r.bricks_delivered.mean, r.bricks_delivered.spread),
+        format!("{:.1}±{:.1}", r.collisions.mean, r.collisions.spread),
+        format!("{:.3}±{:.3}", r.mean_reward.mean, r.mean_reward.spread)
+    );
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct BenchNnArgs {
+    /// Agents per inference batch (64 factories × 6 lifters = 384).
+    #[arg(long, default_value_t = 384)]
+    pub agents: usize,
+    /// Observation floats (157 with the default sensors).
+    #[arg(long, default_value_t = 157)]
+    pub obs_len: usize,
+    #[arg(long, default_value_t = 1024)]
+    pub batch_size: usize,
+    /// Seconds per measurement.
+    #[arg(long, default_value_t = 2.0)]
+    pub seconds: f64,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(serde::Serialize, Debug, Clone)]
+pub struct BenchNnRow {
+    pub backend: String,
+    /// Rollout inference: one policy+value forward for `agents` agents, ms.
+    pub inference_ms: f64,
+    /// One PPO minibatch: forward, backward and Adam step on `batch_size` rows, ms.
+    pub train_step_ms: f64,
+}
+
+/// Times the networks of `lifters train` on each CPU backend.
+pub fn bench_nn(a: BenchNnArgs) -> anyhow::Result<()> {
+    use crate::learn::adam::{Adam, AdamConfig};
+    use crate::learn::model::{ActorCritic, NetworkConfig, evaluate};
+    use crate::learn::{one_hot, tensor1, tensor2};
+    use std::time::Instant;
+    let c = NetworkConfig::new(a.obs_len, 4);
+    let mut rows = vec![];
+    for kind in [CpuKind::Flex, CpuKind::Ndarray] {
+        let dev = cpu_device(kind);
+        let mut rng = crate::learn::rand::Rng::new(1);
+        let obs: Vec<f32> = (0..a.agents.max(a.batch_size) * a.obs_len).map(|_| rng.unit() as f32).collect();
+        let infer = ActorCritic::new(&c, &dev)?;
+        let time = |mut f: Box<dyn FnMut() -> anyhow::Result<()> + '_>| -> anyhow::Result<f64> {
+            f()?;
+            let start = Instant::now();
+            let mut n = 0;
+            while n < 3 || start.elapsed().as_secs_f64() < a.seconds {
+                f()?;
+                n += 1;
+            }
+            Ok(start.elapsed().as_secs_f64() * 1e3 / n as f64)
+        };
+        let inference_ms = time(Box::new(|| {
+            let x = tensor2(&obs[..a.agents * a.obs_len], a.agents, a.obs_len, &dev);
+            let (out, v, _) = infer.step(x, None);
+            crate::learn::to_vec(out)?;
+            crate::learn::to_vec(v)?;
+            Ok(())
+        }))?;
+        let ad = dev.clone().autodiff();
+        let mut model = ActorCritic::new(&c, &ad)?;
+        let mut adam = Adam::new(AdamConfig::default());
+        let actions: Vec<u32> = (0..a.batch_size).map(|i| (i % 4) as u32).collect();
+        let onehot = one_hot(&actions, 4);
+        let adv: Vec<f32> = (0..a.batch_size).map(|i| (i as f32 / a.batch_size as f32) - 0.5).collect();
+        let train_step_ms = time(Box::new(|| {
+            let x = tensor2(&obs[..a.batch_size * a.obs_len], a.batch_size, a.obs_len, &ad);
+            let (out, _) = model.policy_out(x.clone(), None);
+            let (v, _) = model.values(x, None);
+            let ev = evaluate(out, None, tensor2(&onehot, a.batch_size, 4, &ad));
+            let loss = (ev.logp * tensor1(&adv, &ad)).mean().neg() + v.powi_scalar(2).mean() - ev.entropy.mean().mul_scalar(0.005);
+            let grads = loss.backward();
+            model = adam.step(3e-4, model.clone(), grads)?.0;
+            Ok(())
+        }))?;
+        rows.push(BenchNnRow { backend: format!("{kind:?}").to_lowercase(), inference_ms, train_step_ms });
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&rows)?);
+    } else {
+        println!("MLP {}→{}×{}→heads; inference on {} agents, training minibatch of {} (ms, mean)", a.obs_len, c.hidden_units, c.num_layers, a.agents, a.batch_size);
+        println!("{:>8} {:>14} {:>14}", "backend", "inference", "train step");
+        for r in &rows {
+            println!("{:>8} {:>14.3} {:>14.3}", r.backend, r.inference_ms, r.train_step_ms);
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,258 @@
+//! Tests that show learning, on the small testbed (`src/learn/testbed.rs`), with fixed
+//! seeds. Each prints its figures (`cargo test --release --test learning -- --nocapture`).
+
+use lifters::cli::Backend;
+use lifters::learn::bc::Bc;
+use lifters::learn::demos::Demos;
+use lifters::learn::device::{DEFAULT_CPU, cpu_device};
+use lifters::learn::eval::{Actor, EvalReport, evaluate};
+use lifters::learn::gail::Gail;
+use lifters::learn::model::{ActorCritic, NetworkConfig};
+use lifters::learn::policy::{Mode, Policy};
+use lifters::learn::ppo::{Collector, Ppo, Signal};
+use lifters::learn::testbed::one_bay;
+use lifters::learn::train::{TrainOptions, checkpoints, read_metrics, train};
+use lifters::vecenv::CpuVecEnv;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+const EPISODE: u32 = 200;
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("lifters-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The testbed as a TOML file, for runs that take a scenario path.
+fn testbed_file(dir: &std::path::Path) -> String {
+    let p = dir.join("one-bay.toml");
+    std::fs::copy(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/one-bay.toml"), &p).unwrap();
+    p.display().to_string()
+}
+
+fn eval(policy: &Actor, name: &str, seeds: u32) -> EvalReport {
+    evaluate(&one_bay(EPISODE), policy, name, seeds, 100, 3000, Backend::Cpu, || {}).unwrap()
+}
+
+const PPO_YAML: &str = "
+behaviors:
+  Lifter:
+    trainer_type: ppo
+    hyperparameters:
+      batch_size: 256
+      buffer_size: 2048
+      learning_rate: 1.0e-3
+      beta: 1.0e-2
+      epsilon: 0.2
+      lambd: 0.95
+      num_epoch: 3
+      learning_rate_schedule: linear
+    network_settings:
+      hidden_units: 64
+      num_layers: 2
+    reward_signals:
+      extrinsic:
+        gamma: 0.99
+    max_steps: 50000
+    time_horizon: 64
+    summary_freq: 8192
+    checkpoint_interval: 20000
+";
+
+#[test]
+fn ppo_beats_the_random_policy() {
+    let dir = scratch("ppo");
+    std::fs::write(dir.join("ppo.yaml"), PPO_YAML).unwrap();
+    let mut o = TrainOptions::new(dir.join("ppo.yaml"), &testbed_file(&dir), "ppo");
+    o.runs_dir = dir.clone();
+    o.factories = 16;
+    let r = train(&o).unwrap();
+    let (policy, _) = lifters::learn::train::load_run_policy(&r.run_dir, &cpu_device(DEFAULT_CPU)).unwrap();
+    let trained = eval(&Actor::Trained(&policy, Mode::Sample), "ppo", 4);
+    let random = eval(&Actor::Random, "random", 4);
+    println!(
+        "PPO after {} agent steps ({:.1} s): mean reward {:.2} ± {:.2}, bricks {:.1}; random: mean reward {:.2} ± {:.2}, bricks {:.1}",
+        r.steps, r.seconds, trained.mean_reward.mean, trained.mean_reward.spread, trained.bricks_delivered.mean, random.mean_reward.mean, random.mean_reward.spread, random.bricks_delivered.mean
+    );
+    assert!(
+        trained.mean_reward.mean > random.mean_reward.mean + 20.0 && trained.bricks_delivered.mean > 10.0 * random.bricks_delivered.mean.max(1.0),
+        "PPO {:.2} does not clearly beat random {:.2}",
+        trained.mean_reward.mean,
+        random.mean_reward.mean
+    );
+    let rows = read_metrics(&r.run_dir).unwrap();
+    assert!(rows.len() >= 5 && rows.windows(2).all(|w| w[0].step < w[1].step), "metrics rows: {}", rows.len());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn record(episodes: usize) -> Arc<Demos> {
+    Arc::new(Demos::record(&one_bay(EPISODE), episodes, |_| {}).unwrap())
+}
+
+#[test]
+fn bc_reaches_half_of_the_demonstrators_bricks() {
+    let demos = record(8);
+    let s = one_bay(EPISODE);
+    let c = NetworkConfig::new(s.obs_len(), s.action_dim()).with_hidden_units(64).with_seed(1);
+    let dev = cpu_device(DEFAULT_CPU).autodiff();
+    let mut model = ActorCritic::new(&c, &dev).unwrap();
+    let mut bc = Bc::new(demos.clone(), 1e-3, 1.0, 0, 256, 1, 2048, 1, 1);
+    let mut first = None;
+    let mut last = 0.0;
+    for _ in 0..40 {
+        let (m, loss) = bc.update(model, 0).unwrap();
+        model = m;
+        last = loss.unwrap();
+        first.get_or_insert(last);
+    }
+    let policy = Policy::new(c, model);
+    let trained = eval(&Actor::Trained(&policy, Mode::Greedy), "bc", 3);
+    let demo = eval(&Actor::Demonstrator, "demonstrator", 3);
+    println!(
+        "BC loss {:.3} → {:.3}; BC bricks {:.1} ± {:.1} vs demonstrator {:.1} ± {:.1}",
+        first.unwrap(), last, trained.bricks_delivered.mean, trained.bricks_delivered.spread, demo.bricks_delivered.mean, demo.bricks_delivered.spread
+    );
+    assert!(last < first.unwrap() * 0.6, "BC loss did not fall: {} → {last}", first.unwrap());
+    assert!(trained.bricks_delivered.mean >= 0.5 * demo.bricks_delivered.mean, "BC {} < half of demonstrator {}", trained.bricks_delivered.mean, demo.bricks_delivered.mean);
+}
+
+const SAC_YAML: &str = "
+behaviors:
+  Lifter:
+    trainer_type: sac
+    hyperparameters:
+      batch_size: 256
+      buffer_size: 50000
+      learning_rate: 1.0e-3
+      buffer_init_steps: 1000
+      tau: 0.01
+      steps_per_update: 16.0
+      init_entcoef: 0.1
+    network_settings:
+      hidden_units: 64
+      num_layers: 2
+    reward_signals:
+      extrinsic:
+        gamma: 0.99
+    max_steps: 60000
+    summary_freq: 10000
+    checkpoint_interval: 60000
+";
+
+#[test]
+fn sac_improves_on_the_random_policy() {
+    let dir = scratch("sac");
+    std::fs::write(dir.join("sac.yaml"), SAC_YAML).unwrap();
+    let mut o = TrainOptions::new(dir.join("sac.yaml"), &testbed_file(&dir), "sac");
+    o.runs_dir = dir.clone();
+    o.factories = 16;
+    let r = train(&o).unwrap();
+    let (policy, _) = lifters::learn::train::load_run_policy(&r.run_dir, &cpu_device(DEFAULT_CPU)).unwrap();
+    let trained = eval(&Actor::Trained(&policy, Mode::Sample), "sac", 4);
+    let random = eval(&Actor::Random, "random", 4);
+    println!(
+        "SAC after {} agent steps ({:.1} s): mean reward {:.2} ± {:.2}, bricks {:.1}; random {:.2} ± {:.2}, bricks {:.1}",
+        r.steps, r.seconds, trained.mean_reward.mean, trained.mean_reward.spread, trained.bricks_delivered.mean, random.mean_reward.mean, random.mean_reward.spread, random.bricks_delivered.mean
+    );
+    assert!(trained.mean_reward.mean > random.mean_reward.mean + 0.5, "SAC {:.2} vs random {:.2}", trained.mean_reward.mean, random.mean_reward.mean);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_gail_discriminator_separates_demos_from_random_pairs() {
+    let demos = record(4);
+    let s = one_bay(EPISODE);
+    let dev = cpu_device(DEFAULT_CPU);
+    let c = NetworkConfig::new(s.obs_len(), s.action_dim()).with_hidden_units(32).with_value_heads(2);
+    let h = lifters::learn::config::TrainerConfig::parse(PPO_YAML, "t").unwrap().ppo().unwrap().clone();
+    // An untrained policy is close to uniform: its pairs stand in for random ones.
+    let mut ppo = Ppo::new(h, vec![Signal { name: "extrinsic", gamma: 0.99 }, Signal { name: "gail", gamma: 0.99 }], c, &dev, 2).unwrap();
+    let mut env = CpuVecEnv::new(&s, 16).unwrap();
+    let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
+    let mut ro = ppo.collect(&mut env, &mut col).unwrap();
+    let mut gail = Gail::new(demos, 1.0, true, 1e-3, 64, 3, &dev);
+    let first = gail.update(&ro, 256, 1).unwrap();
+    let mut last = first;
+    for _ in 0..29 {
+        last = gail.update(&ro, 256, 1).unwrap();
+    }
+    gail.add_rewards(&mut ro, 1).unwrap();
+    let mean_gail_reward = (0..ro.steps * ro.agents).map(|i| ro.rewards[i * 2 + 1] as f64).sum::<f64>() / (ro.steps * ro.agents) as f64;
+    println!(
+        "GAIL loss {:.3} → {:.3}, grad mag loss {:.3} → {:.3}; D(expert) {:.2}, D(policy) {:.2}; mean GAIL reward on policy pairs {:.3}",
+        first.loss, last.loss, first.grad_mag_loss, last.grad_mag_loss, last.expert_estimate, last.policy_estimate, mean_gail_reward
+    );
+    assert!(last.loss < first.loss * 0.8, "discriminator loss did not fall: {} → {}", first.loss, last.loss);
+    assert!(last.expert_estimate > last.policy_estimate + 0.3, "D(expert) {} vs D(policy) {}", last.expert_estimate, last.policy_estimate);
+    assert!(mean_gail_reward > 0.0 && mean_gail_reward.is_finite());
+}
+
+#[test]
+fn a_checkpoint_round_trip_gives_identical_action_probabilities() {
+    let s = one_bay(EPISODE);
+    let dev = cpu_device(DEFAULT_CPU);
+    let c = NetworkConfig::new(s.obs_len(), s.action_dim()).with_normalize(true).with_seed(5);
+    let mut model = ActorCritic::new(&c, &dev.clone().autodiff()).unwrap();
+    let mut env = CpuVecEnv::new(&s, 4).unwrap();
+    let obs = lifters::vecenv::VecEnv::observations(&mut env).unwrap().to_vec();
+    model.normalizer = model.normalizer.update(&obs, c.obs_len).unwrap();
+    let policy = Policy::new(c.clone(), model);
+    let bytes = policy.to_bytes("one-bay").unwrap();
+    let (loaded, scenario) = Policy::from_bytes(&bytes, "policy", &dev).unwrap();
+    assert_eq!(scenario, "one-bay");
+    let probs = |p: &Policy| lifters::learn::model::probabilities(p.model.policy_out(lifters::learn::tensor2(&obs, 4, c.obs_len, &dev), None).0).unwrap();
+    let (a, b) = (probs(&policy), probs(&loaded));
+    assert_eq!(a, b, "probabilities differ after the round trip");
+    // A freshly built network (other seed) is different, so the test can fail.
+    let other = Policy::new(c.clone().with_seed(6), ActorCritic::new(&c.clone().with_seed(6), &dev).unwrap());
+    assert_ne!(a, probs(&other));
+}
+
+#[test]
+fn resume_continues_the_step_count_and_the_metrics() {
+    let dir = scratch("resume");
+    let yaml = PPO_YAML.replace("max_steps: 50000", "max_steps: 16384").replace("summary_freq: 8192", "summary_freq: 2048").replace("checkpoint_interval: 20000", "checkpoint_interval: 4096");
+    std::fs::write(dir.join("c.yaml"), &yaml).unwrap();
+    let mut o = TrainOptions::new(dir.join("c.yaml"), &testbed_file(&dir), "r");
+    o.runs_dir = dir.clone();
+    o.factories = 8;
+    o.stop_after_updates = Some(3);
+    let first = train(&o).unwrap();
+    assert!(first.interrupted && first.steps == 3 * 2048, "stopped at {}", first.steps);
+    let rows_before = read_metrics(&first.run_dir).unwrap();
+    assert_eq!(rows_before.last().unwrap().step, 6144);
+    // Without --resume the run directory is refused.
+    o.stop_after_updates = None;
+    let e = train(&o).unwrap_err().to_string();
+    assert!(e.contains("already exists"), "{e}");
+    o.resume = true;
+    let second = train(&o).unwrap();
+    assert_eq!(second.steps, 16384);
+    assert_eq!(second.updates, 8);
+    let rows = read_metrics(&second.run_dir).unwrap();
+    let steps: Vec<u64> = rows.iter().map(|r| r.step).collect();
+    assert_eq!(steps, (1..=8).map(|k| k * 2048).collect::<Vec<_>>());
+    let csv = |r: &[lifters::learn::train::MetricsRow]| r.iter().map(|x| x.csv()).collect::<Vec<_>>();
+    assert_eq!(csv(&rows[..3]), csv(&rows_before), "rows before the interruption changed");
+    assert!(rows[3].wall_seconds >= rows[2].wall_seconds, "wall time restarted");
+    assert!(second.run_dir.join("policy.bin").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_nan_loss_stops_the_run_naming_the_loss_and_keeps_the_good_checkpoint() {
+    let dir = scratch("nan");
+    let yaml = PPO_YAML.replace("max_steps: 50000", "max_steps: 16384").replace("checkpoint_interval: 20000", "checkpoint_interval: 2048");
+    std::fs::write(dir.join("c.yaml"), &yaml).unwrap();
+    let mut o = TrainOptions::new(dir.join("c.yaml"), &testbed_file(&dir), "n");
+    o.runs_dir = dir.clone();
+    o.factories = 8;
+    o.poison_update = Some(3);
+    let e = train(&o).unwrap_err().to_string();
+    assert!(e.contains("policy loss became NaN") && e.contains("step-000000004096.ckpt"), "{e}");
+    let kept = checkpoints(&dir.join("n")).unwrap();
+    assert_eq!(kept.last().unwrap().file_name().unwrap().to_str().unwrap(), "step-000000004096.ckpt");
+    let _ = std::fs::remove_dir_all(&dir);
+}
