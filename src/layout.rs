@@ -40,9 +40,33 @@ pub trait GpuStruct: Pod {
     fn fields() -> Vec<(&'static str, String, usize)>;
     fn wgsl() -> String {
         let body: String =
-            Self::fields().iter().map(|(n, t, _)| format!("    {n}: {t},\n")).collect();
+            Self::fields().iter().map(|(n, t, _)| format!("    {}: {t},\n", wgsl_ident(n))).collect();
         format!("struct {} {{\n{body}}}\n", Self::NAME)
     }
+}
+
+/// WGSL's keywords and reserved words (WGSL specification, "Keyword and Token Summary").
+/// naga rejects them as identifiers, and two of our field names (`Health::active`,
+/// `Walk::target`) are among them.
+const WGSL_RESERVED: &str = "alias break case const const_assert continue continuing default diagnostic \
+    discard else enable false fn for if let loop override requires return struct switch true var while \
+    NULL Self abstract active alignas alignof as asm asm_fragment async attribute auto await become cast \
+    catch class co_await co_return co_yield coherent column_major common compile compile_fragment concept \
+    const_cast consteval constexpr constinit crate debugger decltype delete demote demote_to_helper do \
+    dynamic_cast enum explicit export extends extern external fallthrough filter final finally friend from \
+    fxgroup get goto groupshared highp impl implements import inline instanceof interface layout lowp macro \
+    macro_rules match mediump meta mod module move mut mutable namespace new nil noexcept noinline \
+    nointerpolation non_coherent noncoherent noperspective null nullptr of operator package packoffset \
+    partition pass patch pixelfragment precise precision premerge priv protected pub public readonly ref \
+    regardless register reinterpret_cast require resource restrict self set shared sizeof smooth snorm \
+    static static_assert static_cast std subroutine super target template this thread_local throw trait try \
+    type typedef typeid typename typeof union unless unorm unsafe unsized use using varying virtual \
+    volatile wgsl where with writeonly yield";
+
+/// The WGSL name of a Rust field: the same, with a trailing underscore when the Rust name
+/// is reserved in WGSL (`active` is `active_` in the shaders).
+pub fn wgsl_ident(name: &str) -> String {
+    if WGSL_RESERVED.split_whitespace().any(|w| w == name) { format!("{name}_") } else { name.to_string() }
 }
 
 macro_rules! gpu_struct {
