@@ -127,5 +127,8 @@ pub fn wgsl_constants() -> Vec<(&'static str, &'static str, String)> {
         u("STREAM_HUMAN_PAUSE", STREAM_HUMAN_PAUSE),
         u("STREAM_FAULT", STREAM_FAULT),
         u("STREAM_RANDOM_ACTION", STREAM_RANDOM_ACTION),
+        u("NO_HIT", crate::rays::NO_HIT),
+        ("FAR", "f32", format!("{:e}f", crate::rays::FAR)),
+        u("MAX_CELL_VERTICES", crate::partition::MAX_CELL_VERTICES as u32),
     ]
 }

@@ -245,6 +245,25 @@ gpu_struct! {
     size 20;
 }
 
+gpu_struct! {
+    /// GPU only: which factories a dispatch covers. Every per-factory buffer of the GPU
+    /// path holds one chunk of factories (so that no binding exceeds the adapter's limit);
+    /// the counter RNG still keys on the global factory index `first_factory + local`.
+    /// Padded to 16 bytes because it is a uniform.
+    pub struct ChunkInfo { pub first_factory: u32, pub factories: u32, pub _pad0: u32, pub _pad1: u32 }
+    size 16;
+}
+
+gpu_struct! {
+    /// GPU only: what `advance_clock` asks `reset_factories` to do in a factory this step.
+    /// `reset`: restart the episode (lifters, humans, machines); `spawns`: how many
+    /// collections were spawned (0, 1, or 2 when a collection completed in the step that
+    /// ended the episode) — the bricks are laid out once, by the last of them, keyed on
+    /// the clock's episode and `step`.
+    pub struct ResetRequest { pub reset: u32, pub spawns: u32, pub step: u32 }
+    size 12;
+}
+
 /// Every shared struct's WGSL declaration, in dependency order.
 pub fn wgsl_structs() -> String {
     [
@@ -264,6 +283,8 @@ pub fn wgsl_structs() -> String {
         CellStats::wgsl(),
         Clock::wgsl(),
         FactoryStats::wgsl(),
+        ChunkInfo::wgsl(),
+        ResetRequest::wgsl(),
     ]
     .join("\n")
 }
@@ -290,6 +311,8 @@ pub fn rust_layouts() -> Vec<(&'static str, Vec<(&'static str, String, usize)>, 
         one::<CellStats>(),
         one::<Clock>(),
         one::<FactoryStats>(),
+        one::<ChunkInfo>(),
+        one::<ResetRequest>(),
     ]
 }
 

@@ -9,6 +9,7 @@ pub mod cli;
 pub mod consts;
 pub mod demonstrator;
 pub mod geometry;
+pub mod gpu;
 pub mod layout;
 pub mod partition;
 pub mod rays;

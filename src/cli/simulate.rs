@@ -50,8 +50,14 @@ pub fn make_env(s: &scenario::Scenario, factories: usize, backend: Backend) -> a
     anyhow::ensure!(factories >= 1, "--factories must be at least 1");
     match backend {
         Backend::Cpu => Ok(Box::new(CpuVecEnv::new(s, factories)?)),
-        Backend::Gpu => anyhow::bail!("the GPU backend is not built yet (issue \"GPU path\"); use --backend cpu"),
+        Backend::Gpu => Ok(Box::new(crate::gpu::GpuVecEnv::with_context(gpu_context()?, s, factories, Default::default())?)),
     }
+}
+
+/// The process's one GPU device, opened on first use (bench builds many environments).
+pub fn gpu_context() -> anyhow::Result<std::sync::Arc<crate::gpu::GpuContext>> {
+    static CTX: std::sync::OnceLock<Result<std::sync::Arc<crate::gpu::GpuContext>, String>> = std::sync::OnceLock::new();
+    CTX.get_or_init(|| crate::gpu::GpuContext::new().map_err(|e| format!("{e:#}"))).clone().map_err(|e| anyhow::anyhow!(e))
 }
 
 /// Runs `steps` steps, calling `each` after every step with the env. Returns the

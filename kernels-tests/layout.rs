@@ -1,0 +1,48 @@
+//! The generated WGSL declarations against the Rust layouts, as naga sees them.
+
+use lifters::layout::{rust_layouts, wgsl_ident, wgsl_prelude};
+use naga::common::wgsl::TypeContext;
+
+/// Parses `source` and checks every shared struct's member offsets, types and size
+/// against `rust_layouts()`.
+pub fn check_layouts(source: &str) -> Result<(), String> {
+    let module = naga::front::wgsl::parse_str(source).map_err(|e| e.emit_to_string(source))?;
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).map_err(|e| format!("layout: {e}"))?;
+    for (name, fields, size) in rust_layouts() {
+        let (handle, ty) = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .ok_or_else(|| format!("struct {name} is missing from the WGSL"))?;
+        let naga::TypeInner::Struct { members, span } = &ty.inner else {
+            return Err(format!("{name} is not a struct in WGSL"));
+        };
+        if *span as usize != size || layouter[handle].size as usize != size {
+            return Err(format!("{name}: WGSL size {span}, Rust size {size}"));
+        }
+        if members.len() != fields.len() {
+            return Err(format!("{name}: WGSL has {} members, Rust {}", members.len(), fields.len()));
+        }
+        for (m, (field, wgsl_ty, offset)) in members.iter().zip(&fields) {
+            let want = wgsl_ident(field);
+            if m.name.as_deref() != Some(want.as_str()) {
+                return Err(format!("{name}: WGSL member {:?} where Rust has `{field}`", m.name));
+            }
+            if m.offset as usize != *offset {
+                return Err(format!("{name}.{field}: WGSL offset {}, Rust offset {offset}", m.offset));
+            }
+            let got = module.to_ctx().type_to_string(m.ty);
+            if got.replace(' ', "") != wgsl_ty.replace(' ', "") {
+                return Err(format!("{name}.{field}: WGSL type {got}, Rust type {wgsl_ty}"));
+            }
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn prelude_matches_rust_layouts() {
+    check_layouts(&wgsl_prelude()).unwrap();
+}
+

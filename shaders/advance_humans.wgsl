@@ -1,0 +1,58 @@
+// 1b. Humans walk their loops, pause at random on reaching a waypoint, and wait when they
+// would newly touch a lifter (old positions) or a machine (new positions). One thread per
+// (factory, human).
+
+@compute @workgroup_size(WORKGROUP)
+fn advance_humans(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
+                  @builtin(local_invocation_index) lid: u32) {
+    let id = thread_index(wid, groups, lid);
+    let n = params.humans;
+    if (id >= chunk.factories * n) {
+        return;
+    }
+    let f = id / n;
+    let h = id % n;
+    let route = routes[h];
+    let w = walk[id];
+    if (w.pause > 0u) {
+        walk[id].pause = w.pause - 1u;
+        return;
+    }
+    let here = human_pos[id];
+    let goal = waypoints[route.first + w.target_];
+    let dx = goal.x - here.x;
+    let dy = goal.y - here.y;
+    let dist = isqrt(dx * dx + dy * dy);
+    let speed = params.human_speed;
+    let arrived = dist <= speed;
+    var next = goal;
+    if (!arrived) {
+        next = Vec2i(here.x + dx * speed / dist, here.y + dy * speed / dist);
+    }
+    let rl = params.human_radius + params.lifter_radius;
+    var hits = false;
+    for (var i = 0u; i < params.lifters; i++) {
+        let l = pos[f * params.lifters + i];
+        hits = hits || (circles_overlap(next, l, rl) && !circles_overlap(here, l, rl));
+    }
+    let ms = max(params.machines, 1u);
+    for (var m = 0u; m < params.machines; m++) {
+        let b = machine_box(machines[m], shuttle[f * ms + m].offset);
+        hits = hits || (circle_overlaps_rect(next.x, next.y, params.human_radius, b)
+            && !circle_overlaps_rect(here.x, here.y, params.human_radius, b));
+    }
+    if (hits) {
+        return;
+    }
+    human_pos[id] = next;
+    if (arrived) {
+        var nw = Walk((w.target_ + 1u) % route.count, 0u);
+        let c = clock[f];
+        let gf = chunk.first_factory + f;
+        if (draw(params.seed, gf, c.episode, c.step, STREAM_HUMAN_PAUSE, 2u * h) < params.human_pause_threshold) {
+            let span = params.human_pause_max - params.human_pause_min + 1u;
+            nw.pause = params.human_pause_min + draw(params.seed, gf, c.episode, c.step, STREAM_HUMAN_PAUSE, 2u * h + 1u) % span;
+        }
+        walk[id] = nw;
+    }
+}

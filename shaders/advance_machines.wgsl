@@ -1,0 +1,43 @@
+// 1a. Moving machines advance along their lanes, or wait when they would newly touch a
+// lifter or a human (old positions). One thread per (factory, machine).
+
+fn newly_overlaps(now: vec4<i32>, later: vec4<i32>, c: Vec2i, r: i32) -> bool {
+    return circle_overlaps_rect(c.x, c.y, r, later) && !circle_overlaps_rect(c.x, c.y, r, now);
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn advance_machines(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
+                    @builtin(local_invocation_index) lid: u32) {
+    let id = thread_index(wid, groups, lid);
+    let n = params.machines;
+    if (id >= chunk.factories * n) {
+        return;
+    }
+    let f = id / n;
+    let m = id % n;
+    let path = machines[m];
+    let sh = shuttle[id];
+    var next = sh.offset + sh.dir * path.speed;
+    var dir = sh.dir;
+    if (next >= path.length) {
+        next = path.length;
+        dir = -1;
+    }
+    if (next <= 0) {
+        next = 0;
+        dir = 1;
+    }
+    let now = machine_box(path, sh.offset);
+    let later = machine_box(path, next);
+    var blocked = false;
+    for (var i = 0u; i < params.lifters; i++) {
+        blocked = blocked || newly_overlaps(now, later, pos[f * params.lifters + i], params.lifter_radius);
+    }
+    let hs = max(params.humans, 1u);
+    for (var h = 0u; h < params.humans; h++) {
+        blocked = blocked || newly_overlaps(now, later, human_pos[f * hs + h], params.human_radius);
+    }
+    if (!blocked) {
+        shuttle[id] = Shuttle(next, dir);
+    }
+}

@@ -1,0 +1,185 @@
+// 7b. Every lifter's neighbour slots and partition cell (src/partition.rs). One thread per
+// (factory, lifter). Neighbourhood is decided exactly in integers; the cell polygon is
+// clipped in f32 with the CPU's operation order.
+
+// partition::shares_edge: whether the cells of active lifters i and j of local factory f
+// share an edge of positive length. Each constraint is `a · t ≤ b` on the bisector
+// parameter t; the bounds are fractions num / den with den > 0.
+fn shares_edge(f: u32, i: u32, j: u32) -> bool {
+    let n = params.lifters;
+    let pi = pos[f * n + i];
+    let pj = pos[f * n + j];
+    let qj = Vec2i(pj.x - pi.x, pj.y - pi.y);
+    var has_lo = false;
+    var has_hi = false;
+    var lo = vec2<i32>(0, 1);
+    var hi = vec2<i32>(0, 1);
+    var feasible = true;
+    for (var c = 0u; c < 4u + n; c++) {
+        var a = 0;
+        var b = 0;
+        if (c == 0u) {
+            a = 2 * qj.y;
+            b = 2 * pi.x + qj.x;
+        } else if (c == 1u) {
+            a = -2 * qj.y;
+            b = 2 * (params.floor_w - pi.x) - qj.x;
+        } else if (c == 2u) {
+            a = -2 * qj.x;
+            b = 2 * pi.y + qj.y;
+        } else if (c == 3u) {
+            a = 2 * qj.x;
+            b = 2 * (params.floor_h - pi.y) - qj.y;
+        } else {
+            let k = c - 4u;
+            if (k == i || k == j || health[f * n + k].active_ == 0u) {
+                continue;
+            }
+            let pk = pos[f * n + k];
+            let qk = Vec2i(pk.x - pi.x, pk.y - pi.y);
+            a = 2 * (qk.y * qj.x - qk.x * qj.y);
+            b = (qk.x * qk.x + qk.y * qk.y) - (qk.x * qj.x + qk.y * qj.y);
+        }
+        if (a == 0) {
+            if (b < 0) {
+                feasible = false;
+            }
+        } else if (a > 0) {
+            if (!has_hi || fraction_less(b, a, hi.x, hi.y)) {
+                hi = vec2<i32>(b, a);
+                has_hi = true;
+            }
+        } else {
+            if (!has_lo || fraction_less(lo.x, lo.y, -b, -a)) {
+                lo = vec2<i32>(-b, -a);
+                has_lo = true;
+            }
+        }
+    }
+    if (!feasible) {
+        return false;
+    }
+    if (has_lo && has_hi) {
+        return fraction_less(lo.x, lo.y, hi.x, hi.y);
+    }
+    return true;
+}
+
+// partition::neighbour_slots, written straight to `neighbours`.
+fn neighbour_slots(f: u32, i: u32) {
+    let n = params.lifters;
+    let k = params.neighbour_slots;
+    var slots: array<i32, MAX_NEIGHBOUR_SLOTS>;
+    var dists: array<i32, MAX_NEIGHBOUR_SLOTS>;
+    for (var s = 0u; s < MAX_NEIGHBOUR_SLOTS; s++) {
+        slots[s] = NONE;
+        dists[s] = 2147483647;
+    }
+    let me = f * n + i;
+    if (health[me].active_ != 0u && k > 0u) {
+        for (var j = 0u; j < n; j++) {
+            if (j == i || health[f * n + j].active_ == 0u) {
+                continue;
+            }
+            let d = dist2(pos[me], pos[f * n + j]);
+            if (d >= dists[k - 1u]) {
+                continue;
+            }
+            if (params.partitions != 0u && !shares_edge(f, i, j)) {
+                continue;
+            }
+            var at = k - 1u;
+            while (at > 0u && dists[at - 1u] > d) {
+                dists[at] = dists[at - 1u];
+                slots[at] = slots[at - 1u];
+                at -= 1u;
+            }
+            dists[at] = d;
+            slots[at] = i32(j);
+        }
+    }
+    let base = f * max(n * k, 1u) + i * k;
+    for (var s = 0u; s < k; s++) {
+        neighbours[base + s] = slots[s];
+    }
+}
+
+// partition::clip_cell + cell_stats: the floor clipped by every other active lifter's
+// bisector, in coordinates relative to lifter i; centroid (floor cm) and area (cm²).
+fn cell_stats(f: u32, i: u32) -> CellStats {
+    let n = params.lifters;
+    let me = f * n + i;
+    if (health[me].active_ == 0u) {
+        return CellStats(0.0, 0.0, 0.0);
+    }
+    let o = pos[me];
+    let x0 = f32(-o.x);
+    let y0 = f32(-o.y);
+    let x1 = f32(params.floor_w - o.x);
+    let y1 = f32(params.floor_h - o.y);
+    var a: array<vec2<f32>, MAX_CELL_VERTICES>;
+    var out: array<vec2<f32>, MAX_CELL_VERTICES>;
+    a[0] = vec2<f32>(x0, y0);
+    a[1] = vec2<f32>(x1, y0);
+    a[2] = vec2<f32>(x1, y1);
+    a[3] = vec2<f32>(x0, y1);
+    var count = 4u;
+    for (var j = 0u; j < n; j++) {
+        if (j == i || health[f * n + j].active_ == 0u || count == 0u) {
+            continue;
+        }
+        let pj = pos[f * n + j];
+        let qx = f32(pj.x - o.x);
+        let qy = f32(pj.y - o.y);
+        let c = 0.5 * (qx * qx + qy * qy);
+        var m = 0u;
+        for (var e = 0u; e < count; e++) {
+            let u = a[e];
+            let v = a[(e + 1u) % count];
+            let su = qx * u.x + qy * u.y - c;
+            let sv = qx * v.x + qy * v.y - c;
+            if (su <= 0.0) {
+                out[m] = u;
+                m += 1u;
+            }
+            if ((su <= 0.0) != (sv <= 0.0)) {
+                let t = su / (su - sv);
+                out[m] = vec2<f32>(u.x + t * (v.x - u.x), u.y + t * (v.y - u.y));
+                m += 1u;
+            }
+        }
+        for (var e = 0u; e < m; e++) {
+            a[e] = out[e];
+        }
+        count = m;
+    }
+    var twice_area = 0.0;
+    var cx = 0.0;
+    var cy = 0.0;
+    for (var e = 0u; e < count; e++) {
+        let p = a[e];
+        let q = a[(e + 1u) % count];
+        let wedge = p.x * q.y - q.x * p.y;
+        twice_area += wedge;
+        cx += (p.x + q.x) * wedge;
+        cy += (p.y + q.y) * wedge;
+    }
+    if (twice_area <= 0.0) {
+        return CellStats(0.0, 0.0, 0.0);
+    }
+    return CellStats(f32(o.x) + cx / (3.0 * twice_area), f32(o.y) + cy / (3.0 * twice_area), 0.5 * twice_area);
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn assign_partitions(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
+                     @builtin(local_invocation_index) lid: u32) {
+    let id = thread_index(wid, groups, lid);
+    let n = params.lifters;
+    if (id >= chunk.factories * n) {
+        return;
+    }
+    let f = id / n;
+    let i = id % n;
+    neighbour_slots(f, i);
+    cells[id] = cell_stats(f, i);
+}

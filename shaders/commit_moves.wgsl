@@ -1,0 +1,58 @@
+// 3b. Accepted proposals become positions; every lifter's step events, collision counters
+// and reward start here. One thread per (factory, lifter).
+
+// systems::collision_reward, summed in the same order so the f32 bits agree.
+fn collision_reward(hit: u32) -> f32 {
+    var r = 0.0;
+    if ((hit & HIT_WALL) != 0u) {
+        r += params.reward_wall;
+    }
+    if ((hit & HIT_OBSTACLE) != 0u) {
+        r += params.reward_obstacle;
+    }
+    if ((hit & HIT_MACHINE) != 0u) {
+        r += params.reward_obstacle;
+    }
+    if ((hit & HIT_TRUCK) != 0u) {
+        r += params.reward_truck;
+    }
+    if ((hit & HIT_HUMAN) != 0u) {
+        r += params.reward_human;
+    }
+    if ((hit & HIT_LIFTER) != 0u) {
+        r += params.reward_lifter;
+    }
+    return r;
+}
+
+fn flag(hit: u32, bit: u32) -> u32 {
+    return select(0u, 1u, (hit & bit) != 0u);
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn commit_moves(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
+                @builtin(local_invocation_index) lid: u32) {
+    let id = thread_index(wid, groups, lid);
+    if (id >= chunk.factories * params.lifters) {
+        return;
+    }
+    let hit = blocked[id];
+    let q = proposal[id];
+    if (hit == 0u) {
+        let p = pos[id];
+        vel[id] = Vec2i(q.x - p.x, q.y - p.y);
+        pos[id] = q;
+    } else {
+        vel[id] = Vec2i(0, 0);
+    }
+    events[id] = StepEvents(hit, 0u, 0u, 0u);
+    reward[id] = collision_reward(hit);
+    var t = totals[id];
+    t.wall += flag(hit, HIT_WALL);
+    t.obstacle += flag(hit, HIT_OBSTACLE);
+    t.machine += flag(hit, HIT_MACHINE);
+    t.truck += flag(hit, HIT_TRUCK);
+    t.human += flag(hit, HIT_HUMAN);
+    t.lifter += flag(hit, HIT_LIFTER);
+    totals[id] = t;
+}

@@ -1,0 +1,118 @@
+// 8a. Every lifter's observation except the rays (DESIGN §2.8): self, goal, partition
+// cell and neighbour slots. One thread per (factory, lifter); it writes the elements
+// before the first ray slot and nothing else.
+
+// systems::goal_point: the nearest owned floor brick when empty, the nearest point of the
+// nearest drop zone when loaded; (found, x, y).
+fn goal_point(f: u32, i: u32) -> vec3<i32> {
+    let me = pos[f * params.lifters + i];
+    var found = 0;
+    var best_d = 0;
+    var best = vec2<i32>(0, 0);
+    if (cargo[f * params.lifters + i] == NONE) {
+        for (var b = 0u; b < params.bricks; b++) {
+            let k = f * params.bricks + b;
+            let brick = bricks[k];
+            let mine = params.partitions == 0u || owner[k] == i32(i);
+            if (brick.holder == BRICK_ON_FLOOR && mine) {
+                let d = dist2(me, Vec2i(brick.x, brick.y));
+                if (found == 0 || d < best_d) {
+                    found = 1;
+                    best_d = d;
+                    best = vec2<i32>(brick.x, brick.y);
+                }
+            }
+        }
+    } else {
+        for (var k = 0u; k < params.trucks; k++) {
+            let z = trucks[k];
+            let t = Vec2i(clamp(me.x, z.zone_x0, z.zone_x1), clamp(me.y, z.zone_y0, z.zone_y1));
+            let d = dist2(me, t);
+            if (found == 0 || d < best_d) {
+                found = 1;
+                best_d = d;
+                best = vec2<i32>(t.x, t.y);
+            }
+        }
+    }
+    return vec3<i32>(found, best.x, best.y);
+}
+
+fn as_flag(b: bool) -> f32 {
+    return select(0.0, 1.0, b);
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn observe(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
+           @builtin(local_invocation_index) lid: u32) {
+    let id = thread_index(wid, groups, lid);
+    let n = params.lifters;
+    if (id >= chunk.factories * n) {
+        return;
+    }
+    let f = id / n;
+    let i = id % n;
+    let o = id * params.obs_len;
+    let k = params.neighbour_slots;
+    let fw = f32(params.floor_w);
+    let fh = f32(params.floor_h);
+    let scale = f32(max(params.floor_w, params.floor_h));
+    let speed = f32(params.lifter_speed);
+    let me = pos[id];
+    obs[o + 0u] = f32(me.x) / fw;
+    obs[o + 1u] = f32(me.y) / fh;
+    obs[o + 2u] = f32(vel[id].x) / speed;
+    obs[o + 3u] = f32(vel[id].y) / speed;
+    obs[o + 4u] = as_flag(cargo[id] != NONE);
+    obs[o + 5u] = f32(health[id].active_);
+    let goal = goal_point(f, i);
+    let g = o + OBS_GOAL;
+    if (goal.x != 0) {
+        let dx = goal.y - me.x;
+        let dy = goal.z - me.y;
+        let dist = sqrt(f32(dx * dx + dy * dy));
+        var ux = 0.0;
+        var uy = 0.0;
+        if (dist > 0.0) {
+            ux = f32(dx) / dist;
+            uy = f32(dy) / dist;
+        }
+        obs[g] = ux;
+        obs[g + 1u] = uy;
+        obs[g + 2u] = dist / scale;
+        obs[g + 3u] = 0.0;
+    } else {
+        obs[g] = 0.0;
+        obs[g + 1u] = 0.0;
+        obs[g + 2u] = 0.0;
+        obs[g + 3u] = 1.0;
+    }
+    let cell = cells[id];
+    var cdx = 0.0;
+    var cdy = 0.0;
+    if (cell.area > 0.0) {
+        cdx = (cell.cx - f32(me.x)) / fw;
+        cdy = (cell.cy - f32(me.y)) / fh;
+    }
+    let c = o + OBS_CELL;
+    obs[c] = cdx;
+    obs[c + 1u] = cdy;
+    obs[c + 2u] = cell.area / (fw * fh);
+    let slots = f * max(n * k, 1u) + i * k;
+    for (var s = 0u; s < k; s++) {
+        let at = o + OBS_NEIGHBOURS + s * OBS_NEIGHBOUR_STRIDE;
+        let j = neighbours[slots + s];
+        if (j == NONE) {
+            obs[at] = 0.0;
+            obs[at + 1u] = 0.0;
+            obs[at + 2u] = 0.0;
+            obs[at + 3u] = 0.0;
+        } else {
+            let q = pos[f * n + u32(j)];
+            obs[at] = f32(q.x - me.x) / fw;
+            obs[at + 1u] = f32(q.y - me.y) / fh;
+            obs[at + 2u] = as_flag(cargo[f * n + u32(j)] != NONE);
+            obs[at + 3u] = 1.0;
+        }
+    }
+}

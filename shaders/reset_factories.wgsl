@@ -1,0 +1,57 @@
+// The in-place reset that `advance_clock` requests (systems::reset_factory and
+// spawn_collection): one thread per (factory, slot), slot j standing for lifter j, human
+// j, machine j and brick j of the factory, whichever exist. Draws are keyed on the clock
+// that advance_clock left: the new episode at step 0 after a reset, the step that
+// completed the collection otherwise.
+
+@compute @workgroup_size(WORKGROUP)
+fn reset_factories(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
+                   @builtin(local_invocation_index) lid: u32) {
+    let id = thread_index(wid, groups, lid);
+    let per = max(max(params.bricks, params.lifters), max(params.humans, params.machines));
+    if (id >= chunk.factories * per) {
+        return;
+    }
+    let f = id / per;
+    let j = id % per;
+    let rq = requests[f];
+    let c = clock[f];
+    let gf = chunk.first_factory + f;
+    if (rq.reset != 0u) {
+        if (j < params.lifters) {
+            let k = f * params.lifters + j;
+            let jit = params.spawn_jitter;
+            let span = 2u * u32(jit) + 1u;
+            let jx = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_LIFTER, 2u * j) % span;
+            let jy = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_LIFTER, 2u * j + 1u) % span;
+            let s = spawns[j];
+            pos[k] = Vec2i(s.x + i32(jx) - jit, s.y + i32(jy) - jit);
+            vel[k] = Vec2i(0, 0);
+            cargo[k] = NONE;
+            health[k] = Health(1u, 0u);
+        }
+        if (j < params.humans) {
+            let route = routes[j];
+            let start = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_HUMAN, j) % route.count;
+            let k = f * max(params.humans, 1u) + j;
+            human_pos[k] = waypoints[route.first + start];
+            walk[k] = Walk((start + 1u) % route.count, 0u);
+        }
+        if (j < params.machines) {
+            let path = machines[j];
+            let r = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_MACHINE, j);
+            shuttle[f * max(params.machines, 1u) + j] = Shuttle(i32(r >> 1u) % (path.length + 1), select(-1, 1, (r & 1u) == 0u));
+        }
+    }
+    if (rq.spawns != 0u) {
+        if (j < params.bricks) {
+            let slots = params.stock_slots;
+            let offset = draw(params.seed, gf, c.episode, rq.step, STREAM_RESET_BRICKS, 0u) % slots;
+            let at = stock[(j + offset) % slots];
+            bricks[f * params.bricks + j] = Brick(at.x, at.y, BRICK_ON_FLOOR);
+        }
+        if (j == 0u) {
+            stats[f].spawned += rq.spawns * params.bricks;
+        }
+    }
+}

@@ -1,0 +1,61 @@
+// 3. A proposal is rejected when the new circle would overlap a wall, a box, a truck, a
+// moving machine, a human, or another lifter's old or proposed position; the reasons go
+// into `blocked` as a HIT_* mask. One thread per (factory, lifter).
+
+@compute @workgroup_size(WORKGROUP)
+fn resolve_moves(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
+                 @builtin(local_invocation_index) lid: u32) {
+    let id = thread_index(wid, groups, lid);
+    let n = params.lifters;
+    if (id >= chunk.factories * n) {
+        return;
+    }
+    let f = id / n;
+    let i = id % n;
+    let q = proposal[id];
+    if (same_point(q, pos[id])) {
+        blocked[id] = 0u;
+        return;
+    }
+    let r = params.lifter_radius;
+    var hit = 0u;
+    if (q.x < r || q.y < r || q.x > params.floor_w - r || q.y > params.floor_h - r) {
+        hit |= HIT_WALL;
+    }
+    for (var b = 0u; b < params.boxes; b++) {
+        let x = boxes[b];
+        if (circle_overlaps_rect(q.x, q.y, r, vec4<i32>(x.x0, x.y0, x.x1, x.y1))) {
+            hit |= HIT_OBSTACLE;
+            break;
+        }
+    }
+    for (var t = 0u; t < params.trucks; t++) {
+        let x = trucks[t];
+        if (circle_overlaps_rect(q.x, q.y, r, vec4<i32>(x.x0, x.y0, x.x1, x.y1))) {
+            hit |= HIT_TRUCK;
+            break;
+        }
+    }
+    let ms = max(params.machines, 1u);
+    for (var m = 0u; m < params.machines; m++) {
+        if (circle_overlaps_rect(q.x, q.y, r, machine_box(machines[m], shuttle[f * ms + m].offset))) {
+            hit |= HIT_MACHINE;
+            break;
+        }
+    }
+    let hs = max(params.humans, 1u);
+    for (var h = 0u; h < params.humans; h++) {
+        if (circles_overlap(q, human_pos[f * hs + h], r + params.human_radius)) {
+            hit |= HIT_HUMAN;
+            break;
+        }
+    }
+    for (var j = 0u; j < n; j++) {
+        let k = f * n + j;
+        if (j != i && (circles_overlap(q, pos[k], 2 * r) || circles_overlap(q, proposal[k], 2 * r))) {
+            hit |= HIT_LIFTER;
+            break;
+        }
+    }
+    blocked[id] = hit;
+}

@@ -1,0 +1,153 @@
+//! One wgpu instance, adapter, device and queue, built once and shared by every GPU
+//! vector environment (and, later, the trainer), with the compiled kernels cached.
+
+use super::kernels::{Access, KERNELS, Kernel};
+use anyhow::Context as _;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+/// A compiled kernel and the layout of its one bind group.
+pub struct Pipeline {
+    pub kernel: &'static Kernel,
+    pub layout: wgpu::BindGroupLayout,
+    pub pipeline: wgpu::ComputePipeline,
+}
+
+pub struct GpuContext {
+    pub instance: wgpu::Instance,
+    pub adapter: wgpu::Adapter,
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pipelines: Mutex<HashMap<&'static str, Arc<Pipeline>>>,
+    /// Errors that no error scope caught (wgpu would panic on them by default).
+    uncaptured: Arc<Mutex<Option<String>>>,
+}
+
+impl GpuContext {
+    /// The adapter wgpu picks by default (`WGPU_BACKEND`, `WGPU_ADAPTER_NAME` and
+    /// `WGPU_POWER_PREF` steer it), with a device that has all of the adapter's limits:
+    /// wgpu's defaults would cap storage bindings far below what 65 536 factories need.
+    pub fn new() -> anyhow::Result<Arc<Self>> {
+        pollster::block_on(Self::create())
+    }
+
+    async fn create() -> anyhow::Result<Arc<Self>> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = match wgpu::util::initialize_adapter_from_env(&instance, None).await {
+            Ok(a) => a,
+            Err(_) => instance
+                .request_adapter(&wgpu::RequestAdapterOptions {
+                    power_preference: wgpu::PowerPreference::from_env()
+                        .unwrap_or(wgpu::PowerPreference::HighPerformance),
+                    ..Default::default()
+                })
+                .await
+                .context("no GPU adapter found (on a machine without a GPU, install Mesa's lavapipe: mesa-vulkan-drivers)")?,
+        };
+        let info = adapter.get_info();
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("lifters"),
+                required_features: wgpu::Features::empty(),
+                required_limits: adapter.limits(),
+                ..Default::default()
+            })
+            .await
+            .with_context(|| format!("cannot open a device on {}", info.name))?;
+        let uncaptured = Arc::new(Mutex::new(None::<String>));
+        let slot = uncaptured.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            let mut s = slot.lock().unwrap_or_else(|p| p.into_inner());
+            if s.is_none() {
+                *s = Some(e.to_string().replace('\n', " "));
+            }
+        }));
+        Ok(Arc::new(GpuContext { instance, adapter, device, queue, info, pipelines: Mutex::new(HashMap::new()), uncaptured }))
+    }
+
+    /// "name (backend)" of the adapter.
+    pub fn describe(&self) -> String {
+        format!("{} ({:?})", self.info.name, self.info.backend)
+    }
+
+    pub fn limits(&self) -> wgpu::Limits {
+        self.device.limits()
+    }
+
+    /// The first error that escaped every error scope since the last call, as an error.
+    pub fn take_error(&self) -> anyhow::Result<()> {
+        let mut s = self.uncaptured.lock().unwrap_or_else(|p| p.into_inner());
+        match s.take() {
+            Some(e) => anyhow::bail!("GPU error: {e}"),
+            None => Ok(()),
+        }
+    }
+
+    /// Runs `body` inside validation and out-of-memory error scopes, turning what they
+    /// catch into an error naming `what`.
+    pub fn checked<R>(&self, what: &str, body: impl FnOnce() -> R) -> anyhow::Result<R> {
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let validation = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let r = body();
+        let v = pollster::block_on(validation.pop());
+        let o = pollster::block_on(oom.pop());
+        if let Some(e) = v.or(o) {
+            anyhow::bail!("{what}: {}", e.to_string().replace('\n', " "));
+        }
+        self.take_error()?;
+        Ok(r)
+    }
+
+    /// The compiled kernel `name` (compiled on first use, then shared).
+    pub fn pipeline(&self, name: &str) -> anyhow::Result<Arc<Pipeline>> {
+        if let Some(p) = self.pipelines.lock().unwrap_or_else(|p| p.into_inner()).get(name) {
+            return Ok(p.clone());
+        }
+        let kernel = KERNELS.iter().find(|k| k.name == name).with_context(|| format!("no kernel named `{name}`"))?;
+        let p = Arc::new(self.checked(&format!("compiling kernel {name}"), || self.compile(kernel))?);
+        self.pipelines.lock().unwrap_or_else(|p| p.into_inner()).insert(kernel.name, p.clone());
+        Ok(p)
+    }
+
+    fn compile(&self, kernel: &'static Kernel) -> Pipeline {
+        let d = &self.device;
+        let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(kernel.name),
+            source: wgpu::ShaderSource::Wgsl(kernel.compose().into()),
+        });
+        let entries: Vec<wgpu::BindGroupLayoutEntry> = kernel
+            .all_bindings()
+            .into_iter()
+            .map(|(b, access)| wgpu::BindGroupLayoutEntry {
+                binding: b.binding(),
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: if b.is_uniform() {
+                        wgpu::BufferBindingType::Uniform
+                    } else {
+                        wgpu::BufferBindingType::Storage { read_only: access == Access::Read }
+                    },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            })
+            .collect();
+        let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(kernel.name), entries: &entries });
+        let pipeline_layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(kernel.name),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(kernel.name),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some(kernel.name),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        Pipeline { kernel, layout, pipeline }
+    }
+}
