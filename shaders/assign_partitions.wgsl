@@ -2,13 +2,17 @@
 // (factory, lifter). Neighbourhood is decided exactly in integers; the cell polygon is
 // clipped in f32 with the CPU's operation order.
 
+// The factory's lifters, read once per thread: every test below visits them many times.
+var<private> lpos: array<Vec2i, MAX_LIFTERS>;
+var<private> lup: array<bool, MAX_LIFTERS>;
+
 // partition::shares_edge: whether the cells of active lifters i and j of local factory f
 // share an edge of positive length. Each constraint is `a · t ≤ b` on the bisector
 // parameter t; the bounds are fractions num / den with den > 0.
 fn shares_edge(f: u32, i: u32, j: u32) -> bool {
     let n = params.lifters;
-    let pi = pos[f * n + i];
-    let pj = pos[f * n + j];
+    let pi = lpos[i];
+    let pj = lpos[j];
     let qj = Vec2i(pj.x - pi.x, pj.y - pi.y);
     var has_lo = false;
     var has_hi = false;
@@ -32,10 +36,10 @@ fn shares_edge(f: u32, i: u32, j: u32) -> bool {
             b = 2 * (params.floor_h - pi.y) - qj.y;
         } else {
             let k = c - 4u;
-            if (k == i || k == j || health[f * n + k].active_ == 0u) {
+            if (k == i || k == j || !lup[k]) {
                 continue;
             }
-            let pk = pos[f * n + k];
+            let pk = lpos[k];
             let qk = Vec2i(pk.x - pi.x, pk.y - pi.y);
             a = 2 * (qk.y * qj.x - qk.x * qj.y);
             b = (qk.x * qk.x + qk.y * qk.y) - (qk.x * qj.x + qk.y * qj.y);
@@ -43,16 +47,25 @@ fn shares_edge(f: u32, i: u32, j: u32) -> bool {
         if (a == 0) {
             if (b < 0) {
                 feasible = false;
-            }
-        } else if (a > 0) {
-            if (!has_hi || fraction_less(b, a, hi.x, hi.y)) {
-                hi = vec2<i32>(b, a);
-                has_hi = true;
+                break;
             }
         } else {
-            if (!has_lo || fraction_less(lo.x, lo.y, -b, -a)) {
+            var tightened = false;
+            if (a > 0) {
+                if (!has_hi || fraction_less(b, a, hi.x, hi.y)) {
+                    hi = vec2<i32>(b, a);
+                    has_hi = true;
+                    tightened = true;
+                }
+            } else if (!has_lo || fraction_less(lo.x, lo.y, -b, -a)) {
                 lo = vec2<i32>(-b, -a);
                 has_lo = true;
+                tightened = true;
+            }
+            // Bounds only ever tighten, so an empty interval stays empty: the answer
+            // is already known.
+            if (tightened && has_lo && has_hi && !fraction_less(lo.x, lo.y, hi.x, hi.y)) {
+                return false;
             }
         }
     }
@@ -75,13 +88,12 @@ fn neighbour_slots(f: u32, i: u32) {
         slots[s] = NONE;
         dists[s] = 2147483647;
     }
-    let me = f * n + i;
-    if (health[me].active_ != 0u && k > 0u) {
+    if (lup[i] && k > 0u) {
         for (var j = 0u; j < n; j++) {
-            if (j == i || health[f * n + j].active_ == 0u) {
+            if (j == i || !lup[j]) {
                 continue;
             }
-            let d = dist2(pos[me], pos[f * n + j]);
+            let d = dist2(lpos[i], lpos[j]);
             if (d >= dists[k - 1u]) {
                 continue;
             }
@@ -108,57 +120,68 @@ fn neighbour_slots(f: u32, i: u32) {
 // bisector, in coordinates relative to lifter i; centroid (floor cm) and area (cm²).
 fn cell_stats(f: u32, i: u32) -> CellStats {
     let n = params.lifters;
-    let me = f * n + i;
-    if (health[me].active_ == 0u) {
+    if (!lup[i]) {
         return CellStats(0.0, 0.0, 0.0);
     }
-    let o = pos[me];
+    let o = lpos[i];
     let x0 = f32(-o.x);
     let y0 = f32(-o.y);
     let x1 = f32(params.floor_w - o.x);
     let y1 = f32(params.floor_h - o.y);
-    var a: array<vec2<f32>, MAX_CELL_VERTICES>;
-    var out: array<vec2<f32>, MAX_CELL_VERTICES>;
-    a[0] = vec2<f32>(x0, y0);
-    a[1] = vec2<f32>(x1, y0);
-    a[2] = vec2<f32>(x1, y1);
-    a[3] = vec2<f32>(x0, y1);
+    // Two polygons, clipped from one into the other in turn.
+    var poly: array<array<vec2<f32>, MAX_CELL_VERTICES>, 2>;
+    var cur = 0u;
+    poly[0][0] = vec2<f32>(x0, y0);
+    poly[0][1] = vec2<f32>(x1, y0);
+    poly[0][2] = vec2<f32>(x1, y1);
+    poly[0][3] = vec2<f32>(x0, y1);
     var count = 4u;
+    var reach2 = max(max(dot(poly[0][0], poly[0][0]), dot(poly[0][1], poly[0][1])), max(dot(poly[0][2], poly[0][2]), dot(poly[0][3], poly[0][3])));
     for (var j = 0u; j < n; j++) {
-        if (j == i || health[f * n + j].active_ == 0u || count == 0u) {
+        if (j == i || !lup[j] || count == 0u) {
             continue;
         }
-        let pj = pos[f * n + j];
+        let pj = lpos[j];
         let qx = f32(pj.x - o.x);
         let qy = f32(pj.y - o.y);
-        let c = 0.5 * (qx * qx + qy * qy);
+        let q2 = qx * qx + qy * qy;
+        // A bisector farther than twice the polygon's reach leaves every vertex strictly
+        // inside, and the CPU's clip then returns the polygon unchanged; the 1 % margin
+        // dwarfs f32 rounding (relative 1e-7), so skipping it changes no bit.
+        if (q2 > 4.04 * reach2) {
+            continue;
+        }
+        let c = 0.5 * q2;
+        let nxt = 1u - cur;
         var m = 0u;
+        reach2 = 0.0;
         for (var e = 0u; e < count; e++) {
-            let u = a[e];
-            let v = a[(e + 1u) % count];
+            let u = poly[cur][e];
+            let v = poly[cur][(e + 1u) % count];
             let su = qx * u.x + qy * u.y - c;
             let sv = qx * v.x + qy * v.y - c;
             if (su <= 0.0) {
-                out[m] = u;
+                poly[nxt][m] = u;
+                reach2 = max(reach2, dot(u, u));
                 m += 1u;
             }
             if ((su <= 0.0) != (sv <= 0.0)) {
                 let t = su / (su - sv);
-                out[m] = vec2<f32>(u.x + t * (v.x - u.x), u.y + t * (v.y - u.y));
+                let w = vec2<f32>(u.x + t * (v.x - u.x), u.y + t * (v.y - u.y));
+                poly[nxt][m] = w;
+                reach2 = max(reach2, dot(w, w));
                 m += 1u;
             }
         }
-        for (var e = 0u; e < m; e++) {
-            a[e] = out[e];
-        }
+        cur = nxt;
         count = m;
     }
     var twice_area = 0.0;
     var cx = 0.0;
     var cy = 0.0;
     for (var e = 0u; e < count; e++) {
-        let p = a[e];
-        let q = a[(e + 1u) % count];
+        let p = poly[cur][e];
+        let q = poly[cur][(e + 1u) % count];
         let wedge = p.x * q.y - q.x * p.y;
         twice_area += wedge;
         cx += (p.x + q.x) * wedge;
@@ -180,6 +203,10 @@ fn assign_partitions(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgro
     }
     let f = id / n;
     let i = id % n;
+    for (var j = 0u; j < n; j++) {
+        lpos[j] = pos[f * n + j];
+        lup[j] = health[f * n + j].active_ != 0u;
+    }
     neighbour_slots(f, i);
     cells[id] = cell_stats(f, i);
 }

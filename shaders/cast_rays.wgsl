@@ -1,30 +1,39 @@
 // 8b. Ray perception (src/rays.rs): per ray a one-hot of the first thing hit, a miss flag
-// and the hit fraction. One thread per (factory, lifter, ray). Every object is tested in
-// the CPU's fixed order — walls, static boxes, trucks, moving machines, lifters, humans,
-// bricks — behind the same integer range culls, and only a strictly nearer hit replaces
-// an earlier one, so the CPU's angular culling (a pure speed-up there) changes nothing.
+// and the hit fraction. One thread per (factory, lifter), casting all its rays: each
+// object is read and range-culled once per lifter instead of once per ray (on lavapipe,
+// where storage reads dominate, a thread per ray was 4× slower). Every object is tested
+// against every ray in the CPU's fixed order — walls, static boxes, trucks, moving
+// machines, lifters, humans, bricks — behind the same integer range culls, and only a
+// strictly nearer hit replaces an earlier one, so the CPU's angular culling (a pure
+// speed-up there) changes nothing.
 
 const MISS: f32 = -1.0;
 
 // rays::ray_box: distance to where the ray enters the box, 0 from inside, MISS otherwise.
+// The two axes are written out: indexing a vector by a loop variable is slow on some
+// drivers (lavapipe among them).
 fn ray_box(o: vec2<f32>, dir: vec4<f32>, b: vec4<i32>) -> f32 {
     var enter = -FAR;
     var exit = FAR;
-    let lo = vec2<f32>(f32(b.x), f32(b.y));
-    let hi = vec2<f32>(f32(b.z), f32(b.w));
-    let d = vec2<f32>(dir.x, dir.y);
-    let inv = vec2<f32>(dir.z, dir.w);
-    for (var axis = 0u; axis < 2u; axis++) {
-        if (d[axis] == 0.0) {
-            if (o[axis] < lo[axis] || o[axis] > hi[axis]) {
-                return MISS;
-            }
-        } else {
-            let t1 = (lo[axis] - o[axis]) * inv[axis];
-            let t2 = (hi[axis] - o[axis]) * inv[axis];
-            enter = max(enter, min(t1, t2));
-            exit = min(exit, max(t1, t2));
+    if (dir.x == 0.0) {
+        if (o.x < f32(b.x) || o.x > f32(b.z)) {
+            return MISS;
         }
+    } else {
+        let t1 = (f32(b.x) - o.x) * dir.z;
+        let t2 = (f32(b.z) - o.x) * dir.z;
+        enter = max(enter, min(t1, t2));
+        exit = min(exit, max(t1, t2));
+    }
+    if (dir.y == 0.0) {
+        if (o.y < f32(b.y) || o.y > f32(b.w)) {
+            return MISS;
+        }
+    } else {
+        let t1 = (f32(b.y) - o.y) * dir.w;
+        let t2 = (f32(b.w) - o.y) * dir.w;
+        enter = max(enter, min(t1, t2));
+        exit = min(exit, max(t1, t2));
     }
     if (exit < 0.0 || enter > exit) {
         return MISS;
@@ -52,15 +61,15 @@ fn ray_circle(o: Vec2i, dir: vec4<f32>, c: Vec2i, r: i32) -> f32 {
 // rays::ray_walls.
 fn ray_walls(o: vec2<f32>, dir: vec4<f32>) -> f32 {
     var s = FAR;
-    let size = vec2<f32>(f32(params.floor_w), f32(params.floor_h));
-    let d = vec2<f32>(dir.x, dir.y);
-    let inv = vec2<f32>(dir.z, dir.w);
-    for (var axis = 0u; axis < 2u; axis++) {
-        if (d[axis] > 0.0) {
-            s = min(s, (size[axis] - o[axis]) * inv[axis]);
-        } else if (d[axis] < 0.0) {
-            s = min(s, (0.0 - o[axis]) * inv[axis]);
-        }
+    if (dir.x > 0.0) {
+        s = min(s, (f32(params.floor_w) - o.x) * dir.z);
+    } else if (dir.x < 0.0) {
+        s = min(s, (0.0 - o.x) * dir.z);
+    }
+    if (dir.y > 0.0) {
+        s = min(s, (f32(params.floor_h) - o.y) * dir.w);
+    } else if (dir.y < 0.0) {
+        s = min(s, (0.0 - o.y) * dir.w);
     }
     return s;
 }
@@ -71,62 +80,72 @@ fn replaces(hit: f32, d: f32, tag: u32) -> bool {
     return hit >= 0.0 && (hit < d || (tag == NO_HIT && hit <= d));
 }
 
+// Per ray of this thread's lifter: distance to the first hit so far, and its tag.
+var<private> ray_d: array<f32, MAX_RAYS>;
+var<private> ray_tag: array<u32, MAX_RAYS>;
+
+fn offer_box(origin: vec2<f32>, b: vec4<i32>, tag: u32) {
+    for (var k = 0u; k < params.rays; k++) {
+        let hit = ray_box(origin, ray_dirs[k], b);
+        if (replaces(hit, ray_d[k], ray_tag[k])) {
+            ray_d[k] = hit;
+            ray_tag[k] = tag;
+        }
+    }
+}
+
+fn offer_circle(o: Vec2i, c: Vec2i, r: i32, tag: u32) {
+    for (var k = 0u; k < params.rays; k++) {
+        let hit = ray_circle(o, ray_dirs[k], c, r);
+        if (replaces(hit, ray_d[k], ray_tag[k])) {
+            ray_d[k] = hit;
+            ray_tag[k] = tag;
+        }
+    }
+}
+
 @compute @workgroup_size(WORKGROUP)
 fn cast_rays(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
              @builtin(local_invocation_index) lid: u32) {
     let id = thread_index(wid, groups, lid);
     let n = params.lifters;
-    let rays = params.rays;
-    if (id >= chunk.factories * n * rays) {
+    if (id >= chunk.factories * n) {
         return;
     }
-    let f = id / (n * rays);
-    let i = (id / rays) % n;
-    let k = id % rays;
-    let me = f * n + i;
-    let o = pos[me];
+    let f = id / n;
+    let i = id % n;
+    let o = pos[id];
     let origin = vec2<f32>(f32(o.x), f32(o.y));
     let l = params.ray_length;
     let lf = f32(l);
-    let dir = ray_dirs[k];
-    let wall = ray_walls(origin, dir);
-    var d = lf;
-    var tag = NO_HIT;
-    if (wall <= lf) {
-        d = wall;
-        tag = TAG_OBSTACLE;
+    for (var k = 0u; k < params.rays; k++) {
+        let wall = ray_walls(origin, ray_dirs[k]);
+        ray_d[k] = lf;
+        ray_tag[k] = NO_HIT;
+        if (wall <= lf) {
+            ray_d[k] = wall;
+            ray_tag[k] = TAG_OBSTACLE;
+        }
     }
     for (var b = 0u; b < params.boxes; b++) {
         let x = boxes[b];
         let rect = vec4<i32>(x.x0, x.y0, x.x1, x.y1);
         if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
-            let hit = ray_box(origin, dir, rect);
-            if (replaces(hit, d, tag)) {
-                d = hit;
-                tag = select(TAG_OBSTACLE, TAG_MACHINE, x.kind == BOX_HEAVY_MACHINE);
-            }
+            offer_box(origin, rect, select(TAG_OBSTACLE, TAG_MACHINE, x.kind == BOX_HEAVY_MACHINE));
         }
     }
     for (var t = 0u; t < params.trucks; t++) {
         let x = trucks[t];
         let rect = vec4<i32>(x.x0, x.y0, x.x1, x.y1);
         if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
-            let hit = ray_box(origin, dir, rect);
-            if (replaces(hit, d, tag)) {
-                d = hit;
-                tag = TAG_TRUCK;
-            }
+            offer_box(origin, rect, TAG_TRUCK);
         }
     }
     let ms = max(params.machines, 1u);
     for (var m = 0u; m < params.machines; m++) {
         let rect = machine_box(machines[m], shuttle[f * ms + m].offset);
         if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
-            let hit = ray_box(origin, dir, rect);
-            if (replaces(hit, d, tag)) {
-                d = hit;
-                tag = TAG_MACHINE;
-            }
+            offer_box(origin, rect, TAG_MACHINE);
         }
     }
     let lr = params.lifter_radius;
@@ -138,11 +157,7 @@ fn cast_rays(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) gro
         let dx = c.x - o.x;
         let dy = c.y - o.y;
         if (dx * dx + dy * dy <= (l + lr) * (l + lr)) {
-            let hit = ray_circle(o, dir, c, lr);
-            if (replaces(hit, d, tag)) {
-                d = hit;
-                tag = TAG_LIFTER;
-            }
+            offer_circle(o, c, lr, TAG_LIFTER);
         }
     }
     let hr = params.human_radius;
@@ -152,11 +167,7 @@ fn cast_rays(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) gro
         let dx = c.x - o.x;
         let dy = c.y - o.y;
         if (dx * dx + dy * dy <= (l + hr) * (l + hr)) {
-            let hit = ray_circle(o, dir, c, hr);
-            if (replaces(hit, d, tag)) {
-                d = hit;
-                tag = TAG_HUMAN;
-            }
+            offer_circle(o, c, hr, TAG_HUMAN);
         }
     }
     let hb = params.brick_half;
@@ -167,22 +178,22 @@ fn cast_rays(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) gro
         }
         let rect = vec4<i32>(x.x - hb, x.y - hb, x.x + hb, x.y + hb);
         if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
-            let hit = ray_box(origin, dir, rect);
-            if (replaces(hit, d, tag)) {
-                d = hit;
-                tag = TAG_BRICK;
-            }
+            offer_box(origin, rect, TAG_BRICK);
         }
     }
-    let slot = me * params.obs_len + OBS_NEIGHBOURS + OBS_NEIGHBOUR_STRIDE * params.neighbour_slots + k * RAY_STRIDE;
-    for (var e = 0u; e < RAY_STRIDE; e++) {
-        obs[slot + e] = 0.0;
-    }
-    if (tag == NO_HIT) {
-        obs[slot + RAY_TAGS] = 1.0;
-        obs[slot + RAY_TAGS + 1u] = 1.0;
-    } else {
-        obs[slot + tag] = 1.0;
-        obs[slot + RAY_TAGS + 1u] = d / lf;
+    let first = id * params.obs_len + OBS_NEIGHBOURS + OBS_NEIGHBOUR_STRIDE * params.neighbour_slots;
+    for (var k = 0u; k < params.rays; k++) {
+        let slot = first + k * RAY_STRIDE;
+        for (var e = 0u; e < RAY_STRIDE; e++) {
+            obs[slot + e] = 0.0;
+        }
+        let tag = ray_tag[k];
+        if (tag == NO_HIT) {
+            obs[slot + RAY_TAGS] = 1.0;
+            obs[slot + RAY_TAGS + 1u] = 1.0;
+        } else {
+            obs[slot + tag] = 1.0;
+            obs[slot + RAY_TAGS + 1u] = ray_d[k] / lf;
+        }
     }
 }

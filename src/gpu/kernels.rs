@@ -262,8 +262,6 @@ pub enum Threads {
     Human,
     Machine,
     Brick,
-    /// (lifter, ray)
-    Ray,
     /// slot j = lifter j, human j, machine j and brick j, whichever exist
     EntitySlot,
 }
@@ -276,7 +274,6 @@ impl Threads {
             Threads::Human => p.humans,
             Threads::Machine => p.machines,
             Threads::Brick => p.bricks,
-            Threads::Ray => p.lifters * p.rays,
             Threads::EntitySlot => p.bricks.max(p.lifters).max(p.humans).max(p.machines),
         }
     }
@@ -293,7 +290,8 @@ pub struct Kernel {
     pub bindings: &'static [(Buf, Access)],
 }
 
-const COMMON: &str = include_str!("../../shaders/common.wgsl");
+/// `shaders/common.wgsl`, the helpers every kernel includes (public for helper tests).
+pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
 const NEAREST_ACTIVE: &str = include_str!("../../shaders/nearest_active.wgsl");
 
 macro_rules! shader {
@@ -493,7 +491,7 @@ pub const KERNELS: &[Kernel] = &[
         name: "cast_rays",
         source: shader!("cast_rays"),
         includes: &[],
-        threads: Threads::Ray,
+        threads: Threads::Lifter,
         bindings: &[
             (Boxes, Read),
             (Trucks, Read),
