@@ -46,3 +46,18 @@ fn prelude_matches_rust_layouts() {
     check_layouts(&wgsl_prelude()).unwrap();
 }
 
+
+/// Every kernel's composed source parses, validates, and declares the shared structs
+/// exactly as Rust lays them out; needs no adapter.
+#[test]
+fn every_kernel_composes_and_validates() {
+    for k in lifters::gpu::kernels::KERNELS {
+        let src = k.compose();
+        check_layouts(&src).unwrap_or_else(|e| panic!("kernel {}: {e}", k.name));
+        let module = naga::front::wgsl::parse_str(&src).unwrap();
+        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("kernel {}: {}", k.name, e.emit_to_string(&src)));
+        assert!(module.entry_points.iter().any(|e| e.name == k.name), "kernel {} has no entry point of its name", k.name);
+    }
+}

@@ -1,1 +1,9 @@
+//! GPU kernels against the CPU reference (DESIGN §3). Without an adapter the GPU tests
+//! print "skipped" and pass; `LIFTERS_REQUIRE_GPU=1` turns that into a failure. On a
+//! machine without a GPU, Mesa's lavapipe runs them: `WGPU_BACKEND=vulkan`.
+
+mod helpers;
 mod layout;
+mod rollout;
+mod support;
+mod systems;

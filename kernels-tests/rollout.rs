@@ -1,0 +1,110 @@
+//! Free-running rollouts: the GPU environment and the CPU reference stepped side by side
+//! for 1000 steps under seeded actions, with faults on and episodes of 300 steps, so that
+//! every factory auto-resets three times. Rewards, events and dones are compared after
+//! every step, the whole state (observations within 1e-5) every 100 steps and at the end.
+
+use crate::support::*;
+use lifters::gpu::kernels::WORLD;
+use lifters::gpu::{GpuOptions, GpuVecEnv};
+use lifters::scenario::ScenarioConfig;
+use lifters::vecenv::{CpuVecEnv, VecEnv};
+use std::time::Instant;
+
+fn check_step(cpu: &mut dyn VecEnv, gpu: &mut dyn VecEnv, label: &str) -> Result<(), String> {
+    let n = cpu.lifters();
+    let e = |x: anyhow::Error| format!("{label}: {x:#}");
+    let (cr, gr) = (cpu.rewards().map_err(e)?.to_vec(), gpu.rewards().map_err(e)?.to_vec());
+    for (k, (a, b)) in cr.iter().zip(&gr).enumerate() {
+        if (a - b).abs() > 1e-5 {
+            return Err(format!("{label}: factory {}, lifter {}, field reward: cpu {a} gpu {b}", k / n, k % n));
+        }
+    }
+    let (ce, ge) = (cpu.events().map_err(e)?.to_vec(), gpu.events().map_err(e)?.to_vec());
+    for (k, (a, b)) in ce.iter().zip(&ge).enumerate() {
+        if a != b {
+            return Err(format!("{label}: factory {}, lifter {}, field events: cpu {a:?} gpu {b:?}", k / n, k % n));
+        }
+    }
+    let (cd, gd) = (cpu.dones().map_err(e)?, gpu.dones().map_err(e)?);
+    if let Some(f) = (0..cd.len()).find(|&f| cd[f] != gd[f]) {
+        return Err(format!("{label}: factory {f}, field clock.done: cpu {} gpu {}", cd[f], gd[f]));
+    }
+    Ok(())
+}
+
+fn rollout(name: &str, factories: usize, steps: u32, chunk: Option<usize>, tweak: fn(&mut ScenarioConfig)) {
+    let test = format!("{name} rollout");
+    let Some(ctx) = gpu(&test) else { return };
+    let start = Instant::now();
+    let s = faulty_with(name, 7, 300, tweak);
+    let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
+    let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, GpuOptions { max_chunk_factories: chunk }).unwrap();
+    let full = |cpu: &mut CpuVecEnv, gpu: &mut GpuVecEnv, label: &str| {
+        let (c, g) = (cpu.world().unwrap().clone(), gpu.world().unwrap());
+        compare(&s, &c, g, &WORLD, label).unwrap_or_else(|e| panic!("{e}"));
+    };
+    full(&mut cpu, &mut gpu, &format!("{test}, after the reset"));
+    let mut resets = 0;
+    for t in 0..steps {
+        let a = action_words(&s, factories, t);
+        step_words(&mut cpu, &a).unwrap();
+        step_words(&mut gpu, &a).unwrap();
+        let label = format!("{test}, step {}", t + 1);
+        check_step(&mut cpu, &mut gpu, &label).unwrap_or_else(|e| panic!("{e}"));
+        resets += cpu.dones().unwrap().iter().filter(|&&d| d == 1).count();
+        if (t + 1) % 100 == 0 || t + 1 == steps {
+            full(&mut cpu, &mut gpu, &label);
+        }
+    }
+    assert!(resets >= factories, "{test}: only {resets} episode ends in {steps} steps");
+    let w = cpu.world().unwrap();
+    let delivered: u32 = w.stats.iter().map(|x| x.delivered).sum();
+    let picks: u32 = w.totals.iter().map(|x| x.picks).sum();
+    eprintln!("{test}: {factories} factories × {} lifters × {steps} steps in {:.1} s; {picks} picks, {delivered} deliveries, {resets} resets", s.lifters(), start.elapsed().as_secs_f64());
+}
+
+#[test]
+fn rollout_paper_6() {
+    // Three chunks, so the RNG's global factory index is exercised across chunk bounds.
+    rollout("paper-6", 256, 1000, Some(100), |_| {});
+}
+
+#[test]
+fn rollout_factory_64() {
+    rollout("factory-64", 2, 1000, None, |_| {});
+}
+
+#[test]
+fn rollout_random_6() {
+    rollout("random-6", 32, 1000, None, |_| {});
+}
+
+/// The scripted demonstrator drives both paths (it reads the whole state every step), so
+/// that deliveries and completed collections happen in free running too; collections are
+/// small so that several complete before the episodes end.
+#[test]
+fn rollout_paper_6_demonstrator() {
+    let test = "paper-6 demonstrator rollout";
+    let Some(ctx) = gpu(test) else { return };
+    let factories = 8;
+    let s = faulty_with("paper-6", 3, 500, |c| c.collection_per_lifter = 1);
+    let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
+    let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, GpuOptions::default()).unwrap();
+    let mut demo = lifters::demonstrator::Demonstrator::new(&s, factories);
+    let mut actions = vec![0u32; factories * s.lifters()];
+    for t in 0..800u32 {
+        let c = cpu.world().unwrap().clone();
+        let g = gpu.world().unwrap();
+        compare(&s, &c, g, &WORLD, &format!("{test}, step {t}")).unwrap_or_else(|e| panic!("{e}"));
+        demo.act(&s, &c, &mut actions);
+        cpu.step(lifters::vecenv::Actions::Discrete(&actions)).unwrap();
+        gpu.step(lifters::vecenv::Actions::Discrete(&actions)).unwrap();
+        check_step(&mut cpu, &mut gpu, &format!("{test}, step {}", t + 1)).unwrap_or_else(|e| panic!("{e}"));
+    }
+    let w = cpu.world().unwrap();
+    let collections: u32 = w.stats.iter().map(|x| x.collections).sum();
+    let episodes: u32 = w.stats.iter().map(|x| x.episodes).sum();
+    let delivered: u32 = w.stats.iter().map(|x| x.delivered).sum();
+    assert!(collections > 0 && episodes > 0, "{test}: {collections} collections, {episodes} episodes: not exercised");
+    eprintln!("{test}: {delivered} deliveries, {collections} collections, {episodes} episode ends");
+}
