@@ -1,0 +1,99 @@
+//! The command line's contracts: JSON fields, determinism, one-line errors with exit 2,
+//! pictures written.
+
+use std::process::Command;
+
+fn lifters(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_lifters")).args(args).output().expect("the binary runs")
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let out = lifters(args);
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("one JSON object on stdout")
+}
+
+#[test]
+fn simulate_json_has_the_documented_fields_and_is_deterministic() {
+    let args = ["simulate", "--scenario", "paper-4", "--policy", "demonstrator", "--factories", "3", "--steps", "400", "--seed", "7", "--json"];
+    let mut a = json(&args);
+    let mut b = json(&args);
+    for field in [
+        "scenario", "factories", "lifters", "steps", "seed", "bricks_delivered", "picks", "collections_completed",
+        "bricks_on_floor", "bricks_carried", "bricks_spawned", "collisions", "mean_reward_per_lifter", "agent_steps_per_s",
+    ] {
+        assert!(a.get(field).is_some(), "missing field `{field}` in {a}");
+    }
+    for kind in ["wall", "lifter", "human", "truck", "obstacle"] {
+        assert!(a["collisions"].get(kind).is_some(), "missing collisions.{kind}");
+    }
+    assert_eq!(a["lifters"], 4);
+    assert_eq!(a["factories"], 3);
+    assert!(a["bricks_delivered"].as_u64().unwrap() > 0, "the demonstrator delivers within 400 steps: {a}");
+    let conserved = a["bricks_on_floor"].as_u64().unwrap()
+        + a["bricks_carried"].as_u64().unwrap()
+        + a["bricks_delivered"].as_u64().unwrap()
+        + a["bricks_retired"].as_u64().unwrap();
+    assert_eq!(conserved, a["bricks_spawned"].as_u64().unwrap(), "{a}");
+    a.as_object_mut().unwrap().remove("agent_steps_per_s");
+    b.as_object_mut().unwrap().remove("agent_steps_per_s");
+    assert_eq!(a, b, "identical arguments must give identical results");
+
+    let c = json(&["simulate", "--scenario", "paper-4", "--policy", "random", "--factories", "3", "--steps", "400", "--seed", "8", "--json"]);
+    assert_ne!(a["collisions"], c["collisions"], "a different seed and policy should change the run");
+}
+
+#[test]
+fn bad_input_is_one_line_and_exit_code_2() {
+    for (args, needle) in [
+        (vec!["simulate", "--scenario", "nowhere.toml"], "unknown scenario `nowhere.toml`"),
+        (vec!["simulate", "--scenario", "factory-99"], "1..=64"),
+        (vec!["simulate", "--factories", "0"], "--factories"),
+        (vec!["render", "--out", "picture.bmp"], ".png or .gif"),
+        (vec!["simulate", "--steps", "many"], "invalid value"),
+    ] {
+        let out = lifters(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        if args[0] != "simulate" || !args.contains(&"many") {
+            assert_eq!(err.trim_end().lines().count(), 1, "{args:?} should fail in one line: {err}");
+        }
+    }
+}
+
+#[test]
+fn a_bad_scenario_file_names_the_field() {
+    let dir = std::env::temp_dir().join(format!("lifters-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, "spawns = [[1250, 1400]]\n[observations]\nrays = 999\n").unwrap();
+    let out = lifters(&["simulate", "--scenario", path.to_str().unwrap(), "--steps", "1"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("observations.rays"), "{err}");
+}
+
+#[test]
+fn render_writes_a_png_and_a_gif() {
+    let dir = std::env::temp_dir().join(format!("lifters-render-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, steps) in [("f.png", "50"), ("f.gif", "30")] {
+        let path = dir.join(name);
+        let out = lifters(&["render", "--scenario", "paper-4", "--steps", steps, "--every", "10", "--width", "400", "--out", path.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let bytes = std::fs::read(&path).unwrap();
+        let magic: &[u8] = if name.ends_with("png") { b"\x89PNG" } else { b"GIF8" };
+        assert!(bytes.starts_with(magic) && bytes.len() > 2000, "{name}: {} bytes", bytes.len());
+    }
+}
+
+#[test]
+fn bench_json_reports_every_configuration() {
+    let v = json(&["bench", "--lifters", "1,6", "--factories", "1,4", "--seconds", "0.05", "--json"]);
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    for r in rows {
+        assert!(r["agent_steps_per_s"].as_f64().unwrap() > 0.0, "{r}");
+    }
+}
