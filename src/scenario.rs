@@ -341,27 +341,27 @@ impl ScenarioConfig {
     }
 }
 
-/// One work bay with its lower-left corner at (ox, oy): a truck at the bottom with its
-/// drop zone facing north, two racks framing a central corridor, a 4 × 3 pallet of brick
-/// slots at the top, a spawn point in the middle and one human walking the corridor.
+/// One work bay with its lower-left corner at (ox, oy): a truck at the bottom right with
+/// its drop zone facing north, a 4 × 3 pallet of brick slots at the top left, a rack
+/// between the two (so every trip detours around it) and one on the right, a spawn point
+/// in the middle and one human walking a loop around the middle.
 fn add_bay(cfg: &mut ScenarioConfig, ox: i32, oy: i32) {
     cfg.trucks.push(TruckConfig {
-        min: [ox + 750, oy + 100],
-        max: [ox + 1750, oy + 500],
+        min: [ox + 1100, oy + 100],
+        max: [ox + 2100, oy + 500],
         loading_edge: Edge::North,
         zone_depth: 300,
     });
-    for (x0, x1) in [(150, 600), (1900, 2350)] {
-        cfg.boxes.push(BoxConfig { min: [ox + x0, oy + 1200], max: [ox + x1, oy + 1700], kind: BoxKind::Obstacle });
-    }
+    cfg.boxes.push(BoxConfig { min: [ox + 150, oy + 1200], max: [ox + 700, oy + 1650], kind: BoxKind::Obstacle });
+    cfg.boxes.push(BoxConfig { min: [ox + 1900, oy + 1300], max: [ox + 2350, oy + 1800], kind: BoxKind::Obstacle });
     for row in 0..3 {
         for col in 0..4 {
-            cfg.stock.push([ox + 1160 + 60 * col, oy + 2090 + 60 * row]);
+            cfg.stock.push([ox + 300 + 60 * col, oy + 2150 + 60 * row]);
         }
     }
-    cfg.spawns.push([ox + 1250, oy + 1400]);
+    cfg.spawns.push([ox + 1250, oy + 1450]);
     cfg.humans.push(HumanRouteConfig {
-        route: vec![[ox + 900, oy + 1100], [ox + 1600, oy + 1100], [ox + 1600, oy + 1850], [ox + 900, oy + 1850]],
+        route: vec![[ox + 850, oy + 1100], [ox + 1750, oy + 1100], [ox + 1750, oy + 1950], [ox + 850, oy + 1950]],
     });
 }
 
@@ -762,6 +762,17 @@ fn validate(cfg: &ScenarioConfig) -> Result<(), ScenarioError> {
         }
     }
     let hr = cfg.human.radius;
+    let lanes: Vec<StaticBox> = cfg
+        .machines
+        .iter()
+        .map(|m| StaticBox {
+            x0: m.from[0].min(m.to[0]),
+            y0: m.from[1].min(m.to[1]),
+            x1: m.from[0].max(m.to[0]) + m.size[0],
+            y1: m.from[1].max(m.to[1]) + m.size[1],
+            kind: 0,
+        })
+        .collect();
     for (i, h) in cfg.humans.iter().enumerate() {
         let field = format!("humans[{i}].route");
         if h.route.len() < 2 {
@@ -780,6 +791,10 @@ fn validate(cfg: &ScenarioConfig) -> Result<(), ScenarioError> {
             let q = h.route[(w + 1) % h.route.len()];
             if let Some((name, _)) = solid.iter().find(|(_, b)| segment_circle_overlaps_box(*p, q, hr, b)) {
                 return Err(bad(format!("{field}[{w}]"), format!("the walk from {p:?} to {q:?} enters {name}")));
+            }
+            // A human and a machine that meet head-on would each wait for the other forever.
+            if let Some(m) = lanes.iter().position(|b| segment_circle_overlaps_box(*p, q, hr, b)) {
+                return Err(bad(format!("{field}[{w}]"), format!("the walk from {p:?} to {q:?} crosses the lane of machines[{m}]")));
             }
         }
     }
@@ -875,6 +890,7 @@ loading_edge = "north"
         check("[[faults.scheduled]]\nlifter = 3\nstep = 10", "faults.scheduled[0].lifter");
         check("[[machines]]\nsize = [100, 100]\nfrom = [0, 0]\nto = [500, 500]", "machines[0].to");
         check("[[humans]]\nroute = [[100, 100], [100, 900]]\n[[boxes]]\nmin = [50, 400]\nmax = [300, 500]", "humans[0].route[0]");
+        check("[[humans]]\nroute = [[100, 1000], [2400, 1000]]\n[[machines]]\nsize = [300, 150]\nfrom = [100, 880]\nto = [2000, 880]", "humans[0].route[0]");
         let mut cfg = ScenarioConfig::from_toml(&one_bay_toml(""), "t.toml").unwrap();
         cfg.collection_per_lifter = 4;
         assert_eq!(Scenario::compile(cfg, 0).unwrap_err().field, "stock");
