@@ -19,6 +19,17 @@ pub fn rays_offset(p: &Params) -> usize {
 /// Stand-in for infinity: WGSL implementations may assume finite floats.
 pub const FAR: f32 = 1.0e30;
 
+/// min and max as plain comparisons: the values are never NaN, and unlike `f32::min` these
+/// compile to single instructions and treat ±0 the same way everywhere.
+#[inline(always)]
+pub fn fmin(a: f32, b: f32) -> f32 {
+    if a < b { a } else { b }
+}
+#[inline(always)]
+pub fn fmax(a: f32, b: f32) -> f32 {
+    if a > b { a } else { b }
+}
+
 /// Distance along a ray (unit direction `d`, reciprocals `inv`) from `o` to where it
 /// enters the box, or `None`. An origin inside the box hits at 0.
 #[inline]
@@ -34,11 +45,12 @@ pub fn ray_box(o: [f32; 2], dir: &[f32; 4], b: [i32; 4]) -> Option<f32> {
         } else {
             let t1 = (lo - o[axis]) * dir[axis + 2];
             let t2 = (hi - o[axis]) * dir[axis + 2];
-            enter = enter.max(t1.min(t2));
-            exit = exit.min(t1.max(t2));
+            enter = fmax(enter, fmin(t1, t2));
+            exit = fmin(exit, fmax(t1, t2));
         }
     }
-    if exit < 0.0 || enter > exit { None } else { Some(enter.max(0.0)) }
+    // A comparison, not `max`, so that a hit at the origin is always +0.0.
+    if exit < 0.0 || enter > exit { None } else { Some(if enter > 0.0 { enter } else { 0.0 }) }
 }
 
 /// Distance along a ray from `o` (integer cm) to a circle of radius `r` at `c`, or `None`
@@ -63,9 +75,9 @@ pub fn ray_walls(p: &Params, o: [f32; 2], dir: &[f32; 4]) -> f32 {
     let size = [p.floor_w as f32, p.floor_h as f32];
     for axis in 0..2 {
         if dir[axis] > 0.0 {
-            s = s.min((size[axis] - o[axis]) * dir[axis + 2]);
+            s = fmin(s, (size[axis] - o[axis]) * dir[axis + 2]);
         } else if dir[axis] < 0.0 {
-            s = s.min((0.0 - o[axis]) * dir[axis + 2]);
+            s = fmin(s, (0.0 - o[axis]) * dir[axis + 2]);
         }
     }
     s
