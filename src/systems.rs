@@ -194,24 +194,19 @@ pub fn solid_hits(s: &Scenario, q: Vec2i, r: i32) -> u32 {
 /// costs the obstacle penalty), so rewards can be recomputed exactly from the counters.
 #[inline]
 pub fn collision_reward(p: &Params, hit: u32) -> f32 {
+    let table = [
+        (HIT_WALL, p.reward_wall),
+        (HIT_OBSTACLE, p.reward_obstacle),
+        (HIT_MACHINE, p.reward_obstacle),
+        (HIT_TRUCK, p.reward_truck),
+        (HIT_HUMAN, p.reward_human),
+        (HIT_LIFTER, p.reward_lifter),
+    ];
     let mut r = 0.0f32;
-    if hit & HIT_WALL != 0 {
-        r += p.reward_wall;
-    }
-    if hit & HIT_OBSTACLE != 0 {
-        r += p.reward_obstacle;
-    }
-    if hit & HIT_MACHINE != 0 {
-        r += p.reward_obstacle;
-    }
-    if hit & HIT_TRUCK != 0 {
-        r += p.reward_truck;
-    }
-    if hit & HIT_HUMAN != 0 {
-        r += p.reward_human;
-    }
-    if hit & HIT_LIFTER != 0 {
-        r += p.reward_lifter;
+    for (bit, reward) in table {
+        if hit & bit != 0 {
+            r += reward;
+        }
     }
     r
 }
