@@ -1,11 +1,14 @@
 //! The scripted demonstrator (DESIGN §4, "Demonstrations"): the policy that imitation
 //! learning copies. It reads the full state, plans on a grid around the static boxes (A*
-//! to its nearest owned brick, a precomputed distance field to the drop zones), and
+//! to its nearest owned brick or, with none, back to its spawn point; a precomputed
+//! distance field to the drop zones), with steps along human walkways costing extra, and
 //! avoids humans, machines and other lifters locally by checking every move against the
-//! same collision rule the factory applies. Lifters decide in index order, each one
-//! respecting the moves already chosen, so demonstrator lifters never collide with each
-//! other when any safe move exists. Stuck lifters back off with a few random moves and
-//! replan.
+//! same collision rule the factory applies, at the positions the movers will have (their
+//! rules are deterministic given the state), and by keeping out of the way a human is
+//! about to walk. Lifters decide in index order, each one respecting the moves already
+//! chosen, so demonstrator lifters never collide with each other when any safe move
+//! exists. Lifters that make no progress (including shuffling on the spot) back off with a
+//! few random moves and replan.
 
 use crate::consts::*;
 use crate::geometry::*;
@@ -28,12 +31,24 @@ const STUCK_AFTER: u32 = 12;
 /// Random moves made when backing off.
 const BACK_OFF: u32 = 6;
 
+/// Extra cost of a grid step on a human's walkway. Humans wait for lifters, so a lifter
+/// driving along a walkway holds up (or is cornered by) the human walking it; crossing one
+/// costs a few cells, following it costs a detour.
+const WALKWAY_COST: u32 = 1;
+
+/// How far along its route a lifter keeps out of a walking human's way, cm. Humans wait
+/// for lifters, so a lifter that lets one walk up to it beside a rack is cornered for
+/// good: neither can ever move again.
+const HUMAN_LOOKAHEAD: i32 = 300;
+
 /// Free space for a lifter centre, on a grid, and the distance to the nearest drop zone.
 pub struct NavGrid {
     nx: usize,
     ny: usize,
     free: Vec<bool>,
-    /// 4-connected grid steps to the nearest drop-zone cell (u32::MAX: unreachable).
+    /// Cost of entering each cell: 1, more on walkways.
+    cost: Vec<u32>,
+    /// Cost of the cheapest 4-connected path to a drop-zone cell (u32::MAX: unreachable).
     to_drop: Vec<u32>,
 }
 
@@ -54,8 +69,26 @@ impl NavGrid {
                     && !s.trucks.iter().any(|t| circle_overlaps_rect(x, y, inflate, t.x0, t.y0, t.x1, t.y1));
             }
         }
+        let mut cost = vec![1u32; nx * ny];
+        let near = p.lifter_radius + p.human_radius + CELL / 2;
+        for route in &s.routes {
+            let points = &s.waypoints[route.first as usize..(route.first + route.count) as usize];
+            for (k, &a) in points.iter().enumerate() {
+                let b = points[(k + 1) % points.len()];
+                let (x0, x1) = ((a.x.min(b.x) - near).max(0), a.x.max(b.x) + near);
+                let (y0, y1) = ((a.y.min(b.y) - near).max(0), a.y.max(b.y) + near);
+                for cy in (y0 / CELL) as usize..((y1 / CELL) as usize + 1).min(ny) {
+                    for cx in (x0 / CELL) as usize..((x1 / CELL) as usize + 1).min(nx) {
+                        let (x, y) = centre(cx, cy);
+                        if segment_distance(Vec2i { x, y }, a, b) < near as f32 {
+                            cost[cy * nx + cx] = 1 + WALKWAY_COST;
+                        }
+                    }
+                }
+            }
+        }
         let mut to_drop = vec![u32::MAX; nx * ny];
-        let mut queue = std::collections::VecDeque::new();
+        let mut open = BinaryHeap::new();
         for cy in 0..ny {
             for cx in 0..nx {
                 let (x, y) = centre(cx, cy);
@@ -63,19 +96,24 @@ impl NavGrid {
                 let in_zone = s.trucks.iter().any(|t| x >= t.zone_x0 && x <= t.zone_x1 && y >= t.zone_y0 && y <= t.zone_y1);
                 if free[i] && in_zone {
                     to_drop[i] = 0;
-                    queue.push_back(i);
+                    open.push(Reverse((0u32, i)));
                 }
             }
         }
-        while let Some(i) = queue.pop_front() {
+        // Dijkstra outwards from the zones: from j, entering i costs cost[i].
+        while let Some(Reverse((d, i))) = open.pop() {
+            if d > to_drop[i] {
+                continue;
+            }
             for j in neighbours4(i, nx, ny) {
-                if free[j] && to_drop[j] == u32::MAX {
-                    to_drop[j] = to_drop[i] + 1;
-                    queue.push_back(j);
+                let c = d + cost[i];
+                if free[j] && c < to_drop[j] {
+                    to_drop[j] = c;
+                    open.push(Reverse((c, j)));
                 }
             }
         }
-        NavGrid { nx, ny, free, to_drop }
+        NavGrid { nx, ny, free, cost, to_drop }
     }
 
     fn cell_of(&self, p: Vec2i) -> usize {
@@ -129,7 +167,7 @@ impl NavGrid {
                 if !self.free[j] || blocked(self.centre_of(j)) {
                     continue;
                 }
-                let c = cost + 1;
+                let c = cost + self.cost[j];
                 if g.get(&j).is_none_or(|&(old, _)| c < old) {
                     g.insert(j, (c, i));
                     open.push(Reverse((c + h(j), c, j)));
@@ -183,7 +221,7 @@ impl Demonstrator {
         let n = self.lifters;
         let grid = &self.grid;
         self.memory.par_chunks_mut(n).zip(actions.par_chunks_mut(n)).enumerate().for_each(|(f, (mem, out))| {
-            let view = FactoryView::new(w, f);
+            let view = FactoryView::new(s, w, f);
             let mut proposals = [Vec2i::default(); MAX_LIFTERS as usize];
             for i in 0..n {
                 let a = decide(s, grid, &view, &proposals[..i], i, &mut mem[i], f as u32);
@@ -196,34 +234,47 @@ impl Demonstrator {
     }
 }
 
-/// One factory's slices of the state, read-only.
+/// One factory's slices of the state, read-only, and where its movers will be.
 struct FactoryView<'a> {
     pos: &'a [Vec2i],
     cargo: &'a [i32],
     active: &'a [crate::layout::Health],
-    humans: &'a [Vec2i],
-    shuttle: &'a [crate::layout::Shuttle],
     bricks: &'a [crate::layout::Brick],
     owner: &'a [i32],
     step: u32,
     episode: u32,
+    /// Every machine's box and every human after the coming step's first systems. Movers
+    /// react only to where lifters are now, so their next positions are known exactly;
+    /// margins around where they are now would instead box lifters in beside a waiting
+    /// machine or human.
+    machines_next: Vec<(i32, i32, i32, i32)>,
+    humans_next: Vec<Vec2i>,
+    /// Every human's walk ahead (see [`walk_ahead`]).
+    human_ways: Vec<[Vec2i; 3]>,
 }
 
 impl<'a> FactoryView<'a> {
-    fn new(w: &'a World, f: usize) -> Self {
+    fn new(s: &Scenario, w: &'a World, f: usize) -> Self {
         let d = w.dims;
         let l = f * d.lifters..(f + 1) * d.lifters;
         let per = |count: usize| f * crate::world::stride(count)..f * crate::world::stride(count) + count;
+        let pos = &w.pos[l.clone()];
+        let humans = &w.human_pos[per(d.humans)];
+        let machines_next = predict_machines(s, pos, humans, &w.shuttle[per(d.machines)]);
+        let walk = &w.walk[per(d.humans)];
+        let humans_next = predict_humans(s, pos, humans, walk, &machines_next);
+        let human_ways = humans_next.iter().zip(walk).enumerate().map(|(h, (&at, wk))| walk_ahead(s, h, at, wk.target)).collect();
         FactoryView {
-            pos: &w.pos[l.clone()],
+            pos,
             cargo: &w.cargo[l.clone()],
             active: &w.health[l],
-            humans: &w.human_pos[per(d.humans)],
-            shuttle: &w.shuttle[per(d.machines)],
             bricks: &w.bricks[per(d.bricks)],
             owner: &w.owner[per(d.bricks)],
             step: w.clock[f].step,
             episode: w.clock[f].episode,
+            machines_next,
+            humans_next,
+            human_ways,
         }
     }
     fn active(&self, i: usize) -> bool {
@@ -231,61 +282,147 @@ impl<'a> FactoryView<'a> {
     }
 }
 
-/// How bad moving lifter i to `q` would be. `SAFE`: it breaks no collision rule against
-/// the static world, against where movers may be after they move, and against every other
-/// lifter's position and every move already chosen. When nothing is safe (boxed in by
-/// movers that wait for it), the least bad move still decides whether only this lifter
-/// collides or it drags a neighbour whose move was safe into a collision too.
-fn risk(s: &Scenario, v: &FactoryView, chosen: &[Vec2i], i: usize, q: Vec2i) -> u32 {
+fn rect_overlaps(c: Vec2i, r: i32, b: (i32, i32, i32, i32)) -> bool {
+    circle_overlaps_rect(c.x, c.y, r, b.0, b.1, b.2, b.3)
+}
+
+/// `systems::advance_machines`' outcome: a machine moves on unless that would newly touch
+/// a lifter or a human.
+fn predict_machines(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[crate::layout::Shuttle]) -> Vec<(i32, i32, i32, i32)> {
+    let p = &s.params;
+    s.machines
+        .iter()
+        .zip(shuttle)
+        .map(|(path, sh)| {
+            let now = machine_box(path, sh.offset);
+            let then = machine_box(path, (sh.offset + sh.dir * path.speed).clamp(0, path.length));
+            let newly = |c: Vec2i, r: i32| rect_overlaps(c, r, then) && !rect_overlaps(c, r, now);
+            let waits = pos.iter().any(|&l| newly(l, p.lifter_radius)) || humans.iter().any(|&h| newly(h, p.human_radius));
+            if waits { now } else { then }
+        })
+        .collect()
+}
+
+/// `systems::advance_humans`' outcome: a human walks on towards its waypoint unless it is
+/// pausing or would newly touch a lifter or a machine (where the machines will be).
+fn predict_humans(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], walk: &[crate::layout::Walk], machines: &[(i32, i32, i32, i32)]) -> Vec<Vec2i> {
+    let p = &s.params;
+    s.routes
+        .iter()
+        .enumerate()
+        .map(|(h, route)| {
+            let here = humans[h];
+            if walk[h].pause > 0 {
+                return here;
+            }
+            let goal = s.waypoints[(route.first + walk[h].target) as usize];
+            let (dx, dy) = (goal.x - here.x, goal.y - here.y);
+            let dist = isqrt(dx * dx + dy * dy);
+            let next = if dist <= p.human_speed {
+                goal
+            } else {
+                Vec2i { x: here.x + dx * p.human_speed / dist, y: here.y + dy * p.human_speed / dist }
+            };
+            let rl = p.human_radius + p.lifter_radius;
+            let hits_lifter = pos.iter().any(|&l| circles_overlap(next, l, rl) && !circles_overlap(here, l, rl));
+            let hr = p.human_radius;
+            let hits_machine = machines.iter().any(|&b| rect_overlaps(next, hr, b) && !rect_overlaps(here, hr, b));
+            if hits_lifter || hits_machine { here } else { next }
+        })
+        .collect()
+}
+
+/// The next `HUMAN_LOOKAHEAD` cm of human h's walk from `at`, as a polyline of three
+/// points (repeated when it ends early).
+fn walk_ahead(s: &Scenario, h: usize, at: Vec2i, target: u32) -> [Vec2i; 3] {
+    let route = s.routes[h];
+    let mut way = [at; 3];
+    let mut left = HUMAN_LOOKAHEAD as f32;
+    let mut t = target;
+    let mut from = at;
+    for point in way.iter_mut().skip(1) {
+        let mut to = s.waypoints[(route.first + t) as usize];
+        if to == from {
+            t = (t + 1) % route.count;
+            to = s.waypoints[(route.first + t) as usize];
+        }
+        let (dx, dy) = ((to.x - from.x) as f32, (to.y - from.y) as f32);
+        let len = (dx * dx + dy * dy).sqrt();
+        if len <= left {
+            *point = to;
+            left -= len;
+            t = (t + 1) % route.count;
+        } else {
+            let k = left / len;
+            *point = Vec2i { x: from.x + (dx * k) as i32, y: from.y + (dy * k) as i32 };
+            left = 0.0;
+        }
+        from = *point;
+    }
+    way
+}
+
+/// Distance from `q` to the segment a–b, cm.
+fn segment_distance(q: Vec2i, a: Vec2i, b: Vec2i) -> f32 {
+    let (ux, uy) = ((b.x - a.x) as f32, (b.y - a.y) as f32);
+    let (wx, wy) = ((q.x - a.x) as f32, (q.y - a.y) as f32);
+    let len2 = ux * ux + uy * uy;
+    let t = if len2 > 0.0 { ((wx * ux + wy * uy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    let (ex, ey) = (wx - t * ux, wy - t * uy);
+    (ex * ex + ey * ey).sqrt()
+}
+
+/// Distance from `q` to the polyline `way`, cm.
+fn distance_to_way(q: Vec2i, way: &[Vec2i; 3]) -> f32 {
+    way.windows(2).map(|seg| segment_distance(q, seg[0], seg[1])).fold(f32::INFINITY, f32::min)
+}
+
+/// How bad moving lifter i to `q` would be: a tier, then how deep into a human's way.
+/// `SAFE`: it breaks no collision rule against the static world, against where the movers
+/// will be, and against every other lifter's position and every move already chosen, and
+/// it keeps out of the way humans are about to walk. When nothing is safe, the least bad
+/// move still decides whether only this lifter collides or it drags a neighbour whose
+/// move was safe into a collision too.
+fn risk(s: &Scenario, v: &FactoryView, chosen: &[Vec2i], i: usize, q: Vec2i) -> (u32, i32) {
     let p = &s.params;
     let r = p.lifter_radius;
     // A proposal that overlaps a lifter's position or chosen move rejects that lifter's move too.
     let lifter = v.pos.iter().enumerate().any(|(j, &l)| j != i && circles_overlap(q, l, 2 * r))
         || chosen.iter().any(|&c| circles_overlap(q, c, 2 * r));
     if lifter {
-        return HITS_LIFTER;
+        return (HITS_LIFTER, 0);
     }
     let wall = q.x < r || q.y < r || q.x > p.floor_w - r || q.y > p.floor_h - r;
     let solid = s.boxes.iter().any(|b| circle_overlaps_box(q.x, q.y, r, b))
         || s.trucks.iter().any(|t| circle_overlaps_rect(q.x, q.y, r, t.x0, t.y0, t.x1, t.y1));
-    // Where the movers are now, or (`ahead`) anywhere they may be after this step: a
-    // machine only ever moves along its lane, so a lifter crossing the lane beside it is
-    // safe, while a human may step any way.
-    let mover = |ahead: bool| {
-        s.machines.iter().zip(v.shuttle).any(|(path, sh)| {
-            let (x0, y0, x1, y1) = machine_box(path, sh.offset);
-            let next = if ahead { (sh.offset + sh.dir * path.speed).clamp(0, path.length) } else { sh.offset };
-            let (a0, b0, a1, b1) = machine_box(path, next);
-            circle_overlaps_rect(q.x, q.y, r, x0.min(a0), y0.min(b0), x1.max(a1), y1.max(b1))
-        }) || v.humans.iter().any(|&h| circles_overlap(q, h, r + p.human_radius + ahead as i32 * (p.human_speed + 1)))
-    };
-    if wall || solid || mover(false) {
-        HITS_SOMETHING
-    } else if mover(true) {
-        MAY_BE_HIT
-    } else {
-        SAFE
+    let machine = v.machines_next.iter().any(|&b| rect_overlaps(q, r, b));
+    let human = v.humans_next.iter().any(|&h| circles_overlap(q, h, r + p.human_radius));
+    if wall || solid || machine || human {
+        return (HITS_SOMETHING, 0);
     }
+    // How deep into a human's way ahead: out of it first, then towards the goal.
+    let berth = (r + p.human_radius + p.human_speed) as f32;
+    let depth = v.human_ways.iter().map(|way| berth - distance_to_way(q, way)).fold(0.0f32, f32::max);
+    if depth > 0.0 { (IN_HUMANS_WAY, depth.ceil() as i32) } else { (SAFE, 0) }
 }
 
 const SAFE: u32 = 0;
-/// A human or machine could step into it this step.
-const MAY_BE_HIT: u32 = 1;
-/// A wall, box, truck, human or machine where it stands now.
+/// In the way a human is about to walk: allowed, but people get a berth where possible.
+const IN_HUMANS_WAY: u32 = 1;
+/// A wall, box, truck, human or machine (where the movers will be).
 const HITS_SOMETHING: u32 = 2;
 const HITS_LIFTER: u32 = 3;
 
-/// The first of `actions` with the lowest risk.
-fn least_risky(s: &Scenario, v: &FactoryView, chosen: &[Vec2i], i: usize, actions: impl Iterator<Item = u32>) -> (u32, u32) {
+/// The first of `actions` with the lowest risk, and that risk.
+fn least_risky(s: &Scenario, v: &FactoryView, chosen: &[Vec2i], i: usize, actions: impl Iterator<Item = u32>) -> (u32, (u32, i32)) {
     let here = v.pos[i];
     let p = &s.params;
     actions
         .map(|a| {
             let d = action_delta(p, &[a]);
-            (risk(s, v, chosen, i, Vec2i { x: here.x + d.x, y: here.y + d.y }), a)
+            (a, risk(s, v, chosen, i, Vec2i { x: here.x + d.x, y: here.y + d.y }))
         })
-        .min_by_key(|&(r, _)| r)
-        .map(|(r, a)| (a, r))
+        .min_by_key(|&(_, r)| r)
         .expect("at least one action")
 }
 
@@ -342,17 +479,38 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
         // Waiting is not being stuck.
         m.still = 0;
     }
-    let order = match towards {
+    let stay = || (p.stay_action != 0).then(|| risk(s, v, chosen, i, here));
+    let mut order = match towards {
         Some(d) => preferences(d),
-        None if p.stay_action != 0 => return ACTION_STAY,
+        None if stay() == Some((SAFE, 0)) => return ACTION_STAY,
         // Idle with only the four moves: step back and forth on the spot.
         None => {
             if m.clock % 2 == 0 { [ACTION_LEFT, ACTION_RIGHT, ACTION_FORWARD, ACTION_BACKWARD] } else { [ACTION_RIGHT, ACTION_LEFT, ACTION_BACKWARD, ACTION_FORWARD] }
         }
     };
-    match least_risky(s, v, chosen, i, order.into_iter()) {
-        (_, r) if r != SAFE && p.stay_action != 0 => ACTION_STAY,
-        (a, _) => a,
+    if v.cargo[i] != NONE && towards.is_some() {
+        // Every move that leads as far down the distance field ranks with the best: when a
+        // machine waiting for this lifter blocks the way the field points, the equally
+        // short way round comes before stepping back.
+        order.sort_by_key(|&a| drop_rank(grid, here, action_delta(p, &[a])));
+    }
+    let (a, r) = least_risky(s, v, chosen, i, order.into_iter());
+    // Standing still never collides, but may stand in a human's way as much as moving does.
+    match stay() {
+        Some(here_risk) if r != (SAFE, 0) && here_risk < r => ACTION_STAY,
+        _ => a,
+    }
+}
+
+/// What moving by `d` from `here` leaves to pay to the nearest drop zone.
+fn drop_rank(grid: &NavGrid, here: Vec2i, d: Vec2i) -> u32 {
+    let (c, j) = (grid.cell_of(here), grid.cell_of(Vec2i { x: here.x + d.x, y: here.y + d.y }));
+    if j == c {
+        grid.to_drop[c]
+    } else if !grid.free[j] || grid.to_drop[j] == u32::MAX {
+        u32::MAX
+    } else {
+        grid.cost[j] + grid.to_drop[j]
     }
 }
 
@@ -368,7 +526,7 @@ fn drop_direction(s: &Scenario, grid: &NavGrid, here: Vec2i) -> Option<Vec2i> {
         let best = t.min_by_key(|&q| dist2(q, here))?;
         return Some(Vec2i { x: best.x - here.x, y: best.y - here.y });
     }
-    let next = neighbours4(c, grid.nx, grid.ny).filter(|&j| grid.free[j]).min_by_key(|&j| grid.to_drop[j])?;
+    let next = neighbours4(c, grid.nx, grid.ny).filter(|&j| grid.free[j] && grid.to_drop[j] != u32::MAX).min_by_key(|&j| grid.to_drop[j] + grid.cost[j])?;
     let t = grid.centre_of(next);
     Some(Vec2i { x: t.x - here.x, y: t.y - here.y })
 }

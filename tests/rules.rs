@@ -1,0 +1,954 @@
+//! The factory's rules (DESIGN §2.4–2.7) on the CPU path, proven on tiny hand-built
+//! factories with known outcomes, plus a property test of brick conservation and of
+//! "nothing ever overlaps" over long random runs with random faults.
+//!
+//! The tiny factory: a 40 m × 40 m floor, one truck at the bottom (body x 1500..2500,
+//! y 100..500; drop zone y 500..800), spawn points along y = 2000, stock in the top-right
+//! corner, no jitter. Tests place lifters, bricks and movers by writing into the world,
+//! then step with chosen actions.
+
+use lifters::consts::*;
+use lifters::geometry::{circle_overlaps_box, circle_overlaps_rect, circles_overlap, dist2};
+use lifters::layout::*;
+use lifters::scenario::*;
+use lifters::systems::{collision_reward, machine_box, nearest_active};
+use lifters::vecenv::*;
+use lifters::world::World;
+use proptest::prelude::*;
+
+const R: i32 = 75; // lifter radius
+const HR: i32 = 40; // human radius
+const REACH: i32 = 175; // radius + pick reach
+const FLOOR: f32 = 4000.0 * 4000.0;
+const STAY: u32 = ACTION_STAY;
+const UP: u32 = ACTION_FORWARD;
+const DOWN: u32 = ACTION_BACKWARD;
+const LEFT: u32 = ACTION_LEFT;
+const RIGHT: u32 = ACTION_RIGHT;
+
+fn tiny(lifters: usize) -> ScenarioConfig {
+    ScenarioConfig {
+        name: "tiny".into(),
+        floor: Floor { width: 4000, height: 4000 },
+        collection_per_lifter: 2,
+        lifter: LifterConfig { spawn_jitter: 0, ..LifterConfig::default() },
+        human: HumanConfig { pause_probability: 0.0, ..HumanConfig::default() },
+        actions: ActionConfig { stay: true, ..ActionConfig::default() },
+        spawns: (0..lifters).map(|i| [500 + 500 * i as i32, 2000]).collect(),
+        stock: (0..16).map(|k| [3500 - 60 * (k % 8), 3700 - 60 * (k / 8)]).collect(),
+        trucks: vec![TruckConfig { min: [1500, 100], max: [2500, 500], loading_edge: Edge::North, zone_depth: 300 }],
+        ..ScenarioConfig::default()
+    }
+}
+
+/// `tiny(2)` plus one of every collidable thing: an obstacle, a heavy machine, a moving
+/// machine on a lane at y 1200..1350 and a human walking y = 3300.
+fn furnished(rewards: Rewards) -> ScenarioConfig {
+    ScenarioConfig {
+        rewards,
+        boxes: vec![
+            BoxConfig { min: [600, 2600], max: [1000, 3000], kind: BoxKind::Obstacle },
+            BoxConfig { min: [1400, 2600], max: [1800, 3000], kind: BoxKind::HeavyMachine },
+        ],
+        machines: vec![MachineConfig { size: [300, 150], from: [600, 1200], to: [3000, 1200], speed: 10 }],
+        humans: vec![HumanRouteConfig { route: vec![[600, 3300], [3000, 3300]] }],
+        ..tiny(2)
+    }
+}
+
+/// One factory of a compiled scenario, driven by hand.
+struct Factory {
+    env: CpuVecEnv,
+    s: Scenario,
+}
+
+impl Factory {
+    fn new(cfg: ScenarioConfig) -> Self {
+        let s = Scenario::compile(cfg, 7).unwrap_or_else(|e| panic!("test scenario: {e}"));
+        let p = &s.params;
+        let sizes = (p.lifter_radius, p.human_radius, p.lifter_radius + p.pick_reach, p.lifter_speed, p.human_speed);
+        assert_eq!(sizes, (R, HR, REACH, 30, 12), "these tests assume the default sizes and speeds");
+        Factory { env: CpuVecEnv::new(&s, 1).unwrap(), s }
+    }
+    fn w(&mut self) -> &mut World {
+        self.env.world_mut()
+    }
+    fn put(&mut self, i: usize, x: i32, y: i32) {
+        self.w().pos[i] = Vec2i { x, y };
+    }
+    fn brick(&mut self, b: usize, x: i32, y: i32) {
+        self.w().bricks[b] = Brick { x, y, holder: BRICK_ON_FLOOR };
+    }
+    /// Lifter i carries brick b, as if it had picked it.
+    fn load(&mut self, i: usize, b: usize) {
+        let w = self.w();
+        w.cargo[i] = b as i32;
+        w.bricks[b].holder = i as i32;
+    }
+    fn step(&mut self, actions: &[u32]) {
+        self.env.step(Actions::Discrete(actions)).unwrap();
+    }
+    fn summary(&mut self) -> Summary {
+        let s = self.s.clone();
+        Summary::of(&s, self.w())
+    }
+}
+
+fn at(x: i32, y: i32) -> Vec2i {
+    Vec2i { x, y }
+}
+
+// ---------------------------------------------------------------------------------------
+// Collisions and their rewards (DESIGN §2.4 step 3, §2.5)
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Hit {
+    Wall,
+    Obstacle,
+    HeavyMachine,
+    Truck,
+    Human,
+    Machine,
+    Lifter,
+}
+const ALL_HITS: [Hit; 7] = [Hit::Wall, Hit::Obstacle, Hit::HeavyMachine, Hit::Truck, Hit::Human, Hit::Machine, Hit::Lifter];
+
+struct Crash {
+    mask: u32,
+    reward: f32,
+    totals: EventTotals,
+    before: Vec2i,
+    after: Vec2i,
+    vel: Vec2i,
+    other_reward: f32,
+    other_mask: u32,
+    summary: Summary,
+}
+
+/// Lifter 0 drives into one kind of thing; lifter 1 stands still (in the lifter case it is
+/// what lifter 0 drives into, elsewhere it is out of the way).
+fn crash(rewards: Rewards, hit: Hit) -> Crash {
+    let mut f = Factory::new(furnished(rewards));
+    {
+        let w = f.w();
+        w.human_pos[0] = at(2000, 3300);
+        w.walk[0] = Walk { target: 1, pause: 100 };
+        // Machine box x 1100..1400, moving +x: 1110..1410 after this step's advance.
+        w.shuttle[0] = Shuttle { offset: 500, dir: 1 };
+    }
+    f.put(1, 3000, 2000);
+    let (start, action) = match hit {
+        Hit::Wall => (at(90, 1500), LEFT),
+        Hit::Obstacle => (at(800, 2515), UP),
+        Hit::HeavyMachine => (at(1600, 2515), UP),
+        Hit::Truck => (at(2000, 585), DOWN),
+        Hit::Human => (at(2000 - R - HR - 20, 3300), RIGHT),
+        Hit::Machine => (at(1250, 1350 + R + 20), DOWN),
+        Hit::Lifter => {
+            f.put(1, 2160, 1600);
+            (at(2000, 1600), RIGHT)
+        }
+    };
+    f.put(0, start.x, start.y);
+    f.step(&[action, STAY]);
+    let summary = f.summary();
+    let w = f.w();
+    Crash {
+        mask: w.events[0].collisions,
+        reward: w.reward[0],
+        totals: w.totals[0],
+        before: start,
+        after: w.pos[0],
+        vel: w.vel[0],
+        other_reward: w.reward[1],
+        other_mask: w.events[1].collisions,
+        summary,
+    }
+}
+
+fn expected_bit(hit: Hit) -> u32 {
+    match hit {
+        Hit::Wall => HIT_WALL,
+        // Heavy machinery is a static box: the machine bit is for moving machines.
+        Hit::Obstacle | Hit::HeavyMachine => HIT_OBSTACLE,
+        Hit::Truck => HIT_TRUCK,
+        Hit::Human => HIT_HUMAN,
+        Hit::Machine => HIT_MACHINE,
+        Hit::Lifter => HIT_LIFTER,
+    }
+}
+
+fn counter(t: &EventTotals, bit: u32) -> u32 {
+    match bit {
+        HIT_WALL => t.wall,
+        HIT_OBSTACLE => t.obstacle,
+        HIT_MACHINE => t.machine,
+        HIT_TRUCK => t.truck,
+        HIT_HUMAN => t.human,
+        HIT_LIFTER => t.lifter,
+        _ => unreachable!(),
+    }
+}
+
+#[test]
+fn every_collision_is_rejected_and_costs_its_table_reward() {
+    for hit in ALL_HITS {
+        let c = crash(Rewards::default(), hit);
+        let bit = expected_bit(hit);
+        assert_eq!(c.mask, bit, "{hit:?}: events.collisions {:#x}, expected {bit:#x}", c.mask);
+        assert_eq!(c.reward, -0.1, "{hit:?}: reward (DESIGN §2.5 says -0.1)");
+        assert_eq!(c.after, c.before, "{hit:?}: a rejected lifter must stay put");
+        assert_eq!(c.vel, Vec2i::default(), "{hit:?}: a rejected lifter has zero velocity");
+        for other in [HIT_WALL, HIT_OBSTACLE, HIT_MACHINE, HIT_TRUCK, HIT_HUMAN, HIT_LIFTER] {
+            let want = (other == bit) as u32;
+            assert_eq!(counter(&c.totals, other), want, "{hit:?}: totals counter for bit {other:#x}");
+        }
+        assert_eq!((c.totals.picks, c.totals.drops), (0, 0), "{hit:?}: no pick or drop");
+        // The bystander did nothing, so it neither collides nor pays.
+        assert_eq!((c.other_mask, c.other_reward), (0, 0.0), "{hit:?}: lifter 1 (standing still)");
+        // The summary recomputes rewards from the counters alone.
+        let mean = (c.reward + c.other_reward) as f64 / 2.0;
+        assert!((c.summary.mean_reward_per_lifter - mean).abs() < 1e-6, "{hit:?}: summary mean reward {} vs {mean}", c.summary.mean_reward_per_lifter);
+    }
+}
+
+#[test]
+fn each_collision_reward_comes_from_its_own_field() {
+    let r = Rewards { wall: -0.11, lifter: -0.12, human: -0.13, truck: -0.14, obstacle: -0.15, pick: 0.31, drop: 0.52, collection: 1.7 };
+    for hit in ALL_HITS {
+        let c = crash(r.clone(), hit);
+        let want = match hit {
+            Hit::Wall => r.wall,
+            Hit::Obstacle | Hit::HeavyMachine | Hit::Machine => r.obstacle, // "obstacle or machine"
+            Hit::Truck => r.truck,
+            Hit::Human => r.human,
+            Hit::Lifter => r.lifter,
+        };
+        assert_eq!(c.reward, want, "{hit:?}: reward");
+    }
+}
+
+#[test]
+fn touching_is_not_colliding() {
+    // Exact integer geometry: a circle exactly touching a wall, box, human or lifter is free.
+    let mut f = Factory::new(furnished(Rewards::default()));
+    f.w().human_pos[0] = at(2000, 3300);
+    f.w().walk[0] = Walk { target: 1, pause: 100 };
+    f.w().shuttle[0] = Shuttle { offset: 0, dir: -1 };
+    let cases = [
+        ("wall", at(R + 30, 1500), LEFT, at(R, 1500)),
+        ("obstacle", at(800, 2600 - R - 30), UP, at(800, 2600 - R)),
+        ("human", at(2000 - R - HR - 30, 3300), RIGHT, at(2000 - R - HR, 3300)),
+        ("lifter", at(2000, 1600), RIGHT, at(2030, 1600)),
+    ];
+    for (what, start, action, end) in cases {
+        f.put(0, start.x, start.y);
+        f.put(1, 2030 + 2 * R, 1600);
+        f.step(&[action, STAY]);
+        let w = f.w();
+        assert_eq!(w.events[0].collisions, 0, "{what}: touching reported as collision");
+        assert_eq!(w.pos[0], end, "{what}: position");
+        assert_eq!(w.reward[0], 0.0, "{what}: reward");
+    }
+}
+
+#[test]
+fn a_lifter_may_not_enter_where_another_lifter_was() {
+    let mut f = Factory::new(tiny(2));
+    // Lifter 0 moves into lifter 1's old circle while lifter 1 moves away: rejected.
+    f.put(0, 1000, 1500);
+    f.put(1, 1000 + 2 * R + 20, 1500);
+    f.step(&[RIGHT, RIGHT]);
+    let w = f.w();
+    assert_eq!(w.events[0].collisions, HIT_LIFTER, "lifter 0 entered lifter 1's old position");
+    assert_eq!(w.pos[0], at(1000, 1500), "lifter 0 position");
+    assert_eq!(w.reward[0], -0.1, "lifter 0 reward");
+    assert_eq!(w.events[1].collisions, 0, "lifter 1 moved away freely");
+    assert_eq!(w.pos[1], at(1000 + 2 * R + 50, 1500), "lifter 1 position");
+    assert_eq!(w.reward[1], 0.0, "lifter 1 reward");
+}
+
+#[test]
+fn two_lifters_proposing_overlapping_positions_are_both_rejected() {
+    // Old positions are 184 apart and each proposal clears the other's old circle (164);
+    // only the two proposals overlap (141 < 150).
+    let a = at(1000, 1500);
+    let b = at(1130, 1630);
+    let mut f = Factory::new(tiny(2));
+    f.put(0, a.x, a.y);
+    f.put(1, b.x, b.y);
+    f.step(&[RIGHT, DOWN]);
+    {
+        let w = f.w();
+        for i in 0..2 {
+            assert_eq!(w.events[i].collisions, HIT_LIFTER, "lifter {i}: events.collisions");
+            assert_eq!(w.reward[i], -0.1, "lifter {i}: reward");
+            assert_eq!(w.totals[i].lifter, 1, "lifter {i}: totals.lifter");
+        }
+        assert_eq!((w.pos[0], w.pos[1]), (a, b), "both must stay put");
+    }
+    // Control: the same move alone is accepted, so the rejection came from the proposals.
+    f.step(&[RIGHT, STAY]);
+    let w = f.w();
+    assert_eq!(w.events[0].collisions, 0, "lifter 0 alone");
+    assert_eq!(w.pos[0], at(1030, 1500), "lifter 0 alone moved");
+}
+
+// ---------------------------------------------------------------------------------------
+// Movers yield (DESIGN §2.4 step 1)
+
+#[test]
+fn humans_wait_for_lifters_and_never_overlap_them() {
+    let mut f = Factory::new(furnished(Rewards::default()));
+    f.w().human_pos[0] = at(1500, 3300);
+    f.w().walk[0] = Walk { target: 1, pause: 0 };
+    f.w().shuttle[0] = Shuttle { offset: 0, dir: -1 };
+    f.put(0, 1800, 3300);
+    for t in 0..40 {
+        f.step(&[STAY, STAY]);
+        let w = f.w();
+        let (h, l) = (w.human_pos[0], w.pos[0]);
+        assert!(!circles_overlap(h, l, R + HR), "step {t}: human at {h:?} overlaps lifter 0 at {l:?}");
+        assert_eq!(w.events[0].collisions, 0, "step {t}: a standing lifter never collides with a human walking at it");
+    }
+    // 12 cm a step from x = 1500: 1680 is the last stop before touching (1692 would overlap).
+    assert_eq!(f.w().human_pos[0], at(1680, 3300), "the human must wait just short of the lifter");
+    // Once the lifter leaves, the human walks on.
+    for _ in 0..10 {
+        f.step(&[DOWN, STAY]);
+    }
+    for _ in 0..5 {
+        f.step(&[STAY, STAY]);
+    }
+    let h = f.w().human_pos[0];
+    assert!(h.x > 1680, "the human must resume walking, still at {h:?}");
+}
+
+#[test]
+fn moving_machines_wait_for_lifters_and_never_overlap_them() {
+    let mut f = Factory::new(furnished(Rewards::default()));
+    f.w().walk[0] = Walk { target: 1, pause: 1000 };
+    // Machine box x 1100..1400, y 1200..1350, moving +x; lifter 25 cm ahead of it in the lane.
+    f.w().shuttle[0] = Shuttle { offset: 500, dir: 1 };
+    f.put(0, 1400 + R + 25, 1275);
+    let path = f.s.machines[0];
+    for t in 0..30 {
+        f.step(&[STAY, STAY]);
+        let w = f.w();
+        let (x0, y0, x1, y1) = machine_box(&path, w.shuttle[0].offset);
+        let l = w.pos[0];
+        assert!(!circle_overlaps_rect(l.x, l.y, R, x0, y0, x1, y1), "step {t}: machine {x0}..{x1} overlaps lifter 0 at {l:?}");
+        assert_eq!(w.events[0].collisions, 0, "step {t}: a standing lifter never collides with a machine driving at it");
+    }
+    // 10 cm a step: offset 520 leaves 5 cm, 530 would overlap.
+    assert_eq!(f.w().shuttle[0].offset, 520, "the machine must stop just short of the lifter");
+    for _ in 0..8 {
+        f.step(&[UP, STAY]);
+    }
+    assert!(f.w().shuttle[0].offset > 520, "the machine must move on once the lifter has left its lane");
+}
+
+// ---------------------------------------------------------------------------------------
+// Picks, drops and collections (DESIGN §2.4 steps 4–6, §2.5)
+
+#[test]
+fn an_empty_lifter_picks_a_brick_within_reach_once() {
+    let mut f = Factory::new(tiny(1));
+    f.put(0, 1000, 2500);
+    f.brick(0, 1000 + REACH + 1, 2500); // just out of reach
+    f.brick(1, 1000, 3000);
+    f.step(&[STAY]);
+    assert_eq!(f.w().cargo[0], NONE, "a brick at reach + 1 cm must not be picked");
+    assert_eq!(f.w().reward[0], 0.0, "no reward without a pick");
+
+    f.brick(0, 1000 + REACH, 2500); // exactly at reach
+    f.brick(1, 1000, 2500 + REACH);
+    f.step(&[STAY]);
+    {
+        let w = f.w();
+        assert_eq!(w.cargo[0], 0, "the lowest-index brick within reach is picked");
+        assert_eq!(w.bricks[0].holder, 0, "brick 0 holder");
+        assert_eq!(w.events[0].picked, 1, "events.picked");
+        assert_eq!(w.reward[0], 0.3, "pick reward (DESIGN §2.5)");
+        assert_eq!(w.totals[0].picks, 1, "totals.picks");
+    }
+    // Capacity one: brick 1, also within reach, stays on the floor.
+    f.step(&[STAY]);
+    let w = f.w();
+    assert_eq!((w.cargo[0], w.bricks[1].holder), (0, BRICK_ON_FLOOR), "a loaded lifter picks nothing more");
+    assert_eq!((w.events[0].picked, w.reward[0], w.totals[0].picks), (0, 0.0, 1), "second step: no pick event or reward");
+}
+
+#[test]
+fn a_loaded_lifter_drops_its_brick_in_the_drop_zone() {
+    let mut f = Factory::new(tiny(1));
+    f.put(0, 2000, 830); // 30 cm north of the zone's top edge (y = 800)
+    f.load(0, 0);
+    f.step(&[UP]);
+    assert_eq!(f.w().cargo[0], 0, "outside the zone the brick stays on the forks");
+    f.step(&[DOWN]);
+    f.step(&[DOWN]);
+    let w = f.w();
+    assert_eq!(w.pos[0], at(2000, 800), "lifter on the zone's edge");
+    assert_eq!(w.cargo[0], NONE, "cargo after the drop");
+    assert_eq!(w.bricks[0].holder, BRICK_DELIVERED, "brick 0 holder");
+    assert_eq!(w.events[0].dropped, 1, "events.dropped");
+    assert_eq!(w.reward[0], 0.5, "drop reward (DESIGN §2.5)");
+    assert_eq!(w.totals[0].drops, 1, "totals.drops");
+    assert_eq!(w.stats[0].delivered, 1, "stats.delivered");
+    assert_eq!(w.clock[0].collection_delivered, 1, "clock.collection_delivered");
+    assert_eq!(w.events[0].bonus, 0, "one brick of two is not the whole collection");
+}
+
+#[test]
+fn the_whole_collection_pays_every_lifter_and_a_new_one_appears() {
+    let mut cfg = tiny(2);
+    cfg.collection_per_lifter = 1; // two bricks
+    let mut f = Factory::new(cfg);
+    f.put(0, 2000, 830);
+    f.put(1, 1700, 830);
+    f.load(0, 0);
+    f.load(1, 1);
+    f.step(&[UP, DOWN]);
+    {
+        let w = f.w();
+        assert_eq!((w.events[1].dropped, w.events[1].bonus), (1, 0), "lifter 1 drops the first brick, no bonus yet");
+        assert_eq!(w.reward[1], 0.5, "lifter 1 reward for the first brick");
+    }
+    f.step(&[DOWN, UP]);
+    f.step(&[DOWN, STAY]);
+    let spawned_before = 2;
+    let stock = f.s.stock.clone();
+    let w = f.w();
+    assert_eq!(w.events[0].dropped, 1, "lifter 0 drops the last brick");
+    assert_eq!(w.reward[0], 0.5 + 1.0, "lifter 0: drop + collection bonus");
+    assert_eq!(w.reward[1], 1.0, "lifter 1 gets the collection bonus without doing anything this step");
+    for i in 0..2 {
+        assert_eq!(w.events[i].bonus, 1, "lifter {i}: events.bonus");
+    }
+    assert_eq!(w.stats[0].collections, 1, "stats.collections");
+    assert_eq!(w.stats[0].spawned, spawned_before + 2, "stats.spawned counts the new collection");
+    assert_eq!(w.clock[0].collection_delivered, 0, "the collection counter restarts");
+    for (b, brick) in w.bricks.iter().enumerate() {
+        assert_eq!(brick.holder, BRICK_ON_FLOOR, "brick {b} of the new collection lies on the floor");
+        assert!(stock.contains(&at(brick.x, brick.y)), "brick {b} at {:?}, not a stock slot", (brick.x, brick.y));
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Ownership (DESIGN §2.4 step 4, §2.6)
+
+#[test]
+fn only_the_nearest_active_lifter_may_pick() {
+    for partitions in [true, false] {
+        let mut cfg = tiny(2);
+        cfg.partitions = partitions;
+        let mut f = Factory::new(cfg);
+        // Both lifters reach brick 0; lifter 1 is nearer to it. Brick 1 is nearer to
+        // lifter 0 and only it reaches it.
+        f.put(0, 1000, 2500);
+        f.put(1, 1300, 2500);
+        f.brick(0, 1000 + 170, 2500);
+        f.brick(1, 1000 - 100, 2500);
+        f.step(&[STAY, STAY]);
+        let w = f.w();
+        if partitions {
+            assert_eq!((w.cargo[0], w.cargo[1]), (1, 0), "partitions on: each lifter picks the brick it owns");
+        } else {
+            // Anyone within reach may pick: lifter 0 takes the lowest-index brick it reaches.
+            assert_eq!((w.cargo[0], w.cargo[1]), (0, NONE), "partitions off: lifter 0 takes brick 0, lifter 1 loses it");
+        }
+    }
+}
+
+#[test]
+fn a_failed_lifter_owns_nothing() {
+    let mut f = Factory::new(tiny(2));
+    f.put(0, 1000, 2500);
+    f.put(1, 1300, 2500);
+    f.w().health[1] = Health { active: 0, repair_at: 0 };
+    f.brick(0, 1000 + 170, 2500); // nearer to the failed lifter 1
+    f.step(&[STAY, STAY]);
+    let w = f.w();
+    assert_eq!(w.cargo[0], 0, "with its nearer neighbour failed, lifter 0 owns and picks brick 0");
+    assert_eq!(w.cargo[1], NONE, "a failed lifter picks nothing");
+}
+
+#[test]
+fn equal_distance_goes_to_the_lower_index() {
+    for swap in [false, true] {
+        let mut f = Factory::new(tiny(2));
+        let (x0, x1) = if swap { (1340, 1000) } else { (1000, 1340) };
+        f.put(0, x0, 2500);
+        f.put(1, x1, 2500);
+        f.brick(0, 1170, 2500); // 170 from both
+        f.brick(1, 1170, 3500); // out of reach, equidistant
+        f.step(&[STAY, STAY]);
+        let w = f.w();
+        assert_eq!((w.cargo[0], w.cargo[1]), (0, NONE), "swap {swap}: the tie goes to lifter 0");
+        assert_eq!(w.owner[1], 0, "swap {swap}: owner of the equidistant floor brick");
+        assert_eq!(w.owner[1], nearest_active(&w.pos, &w.health, at(1170, 3500)), "owner table vs nearest_active");
+    }
+}
+
+#[test]
+fn two_lifters_choosing_one_brick_the_lower_index_wins() {
+    let mut cfg = tiny(2);
+    cfg.partitions = false;
+    let mut f = Factory::new(cfg);
+    f.put(1, 1000, 2500);
+    f.put(0, 1250, 2500);
+    f.brick(0, 1100, 2500); // nearer to lifter 1, within both reaches
+    f.brick(1, 1100, 2600); // within lifter 1's reach only
+    f.step(&[STAY, STAY]);
+    {
+        let w = f.w();
+        assert_eq!(w.cargo[0], 0, "lifter 0 (lower index) wins brick 0");
+        assert_eq!(w.cargo[1], NONE, "lifter 1 chose brick 0 too and gets nothing this step");
+        assert_eq!((w.reward[0], w.reward[1]), (0.3, 0.0), "rewards");
+    }
+    f.step(&[STAY, STAY]);
+    assert_eq!(f.w().cargo[1], 1, "next step lifter 1 picks the brick left");
+}
+
+// ---------------------------------------------------------------------------------------
+// Faults (DESIGN §2.6, §2.7)
+
+fn conserved(f: &mut Factory, when: &str) {
+    let s = f.summary();
+    assert_eq!(
+        s.bricks_on_floor + s.bricks_carried + s.bricks_delivered,
+        s.bricks_spawned - s.bricks_retired,
+        "{when}: on floor {} + carried {} + delivered {} != spawned {} - retired {}",
+        s.bricks_on_floor,
+        s.bricks_carried,
+        s.bricks_delivered,
+        s.bricks_spawned,
+        s.bricks_retired
+    );
+}
+
+fn area_close(got: f32, want: f32, what: &str) {
+    assert!((got - want).abs() <= want * 1e-4, "{what}: cell area {got}, expected {want}");
+}
+
+#[test]
+fn a_failure_drops_the_brick_grows_the_neighbours_and_a_neighbour_picks_it_up() {
+    let mut cfg = tiny(3);
+    cfg.faults.scheduled = vec![ScheduledFaultConfig { lifter: 1, step: 3, repair_after: 0 }];
+    let mut f = Factory::new(cfg);
+    for (i, x) in [1000, 2000, 3000].into_iter().enumerate() {
+        f.put(i, x, 2500);
+    }
+    f.load(1, 0);
+    for t in 0..3 {
+        f.step(&[STAY, STAY, STAY]);
+        assert_eq!(f.w().health[1].active, 1, "step {t}: lifter 1 fails only at episode step 3");
+    }
+    {
+        let w = f.w();
+        area_close(w.cells[0].area, 1500.0 * 4000.0, "lifter 0 before");
+        area_close(w.cells[1].area, 1000.0 * 4000.0, "lifter 1 before");
+        assert_eq!(w.neighbours[..4], [1, NONE, NONE, NONE], "lifter 0's neighbours before");
+    }
+    // Lifter 1 still moves in the step it fails in: faults come after moves.
+    f.step(&[STAY, RIGHT, STAY]);
+    let dropped_at = at(2030, 2500);
+    {
+        let w = f.w();
+        assert_eq!(w.health[1].active, 0, "lifter 1 failed");
+        assert_eq!(w.pos[1], dropped_at, "lifter 1 moved this step, then failed");
+        assert_eq!(w.cargo[1], NONE, "a failed lifter carries nothing");
+        assert_eq!(w.bricks[0], Brick { x: dropped_at.x, y: dropped_at.y, holder: BRICK_ON_FLOOR }, "its brick fell where it stands");
+        assert_eq!(w.cells[1].area, 0.0, "a failed lifter has no cell");
+        area_close(w.cells[0].area, 2000.0 * 4000.0, "lifter 0 after");
+        area_close(w.cells[2].area, 2000.0 * 4000.0, "lifter 2 after");
+        area_close(w.cells[0].area + w.cells[2].area, FLOOR, "the two active cells tile the floor");
+        assert_eq!(w.neighbours[..4], [2, NONE, NONE, NONE], "lifter 0's neighbours after: lifter 2, across the vanished cell");
+        assert_eq!(w.neighbours[4..8], [NONE; 4], "a failed lifter has no neighbours");
+        assert_eq!(w.owner[0], 2, "the dropped brick belongs to the nearest active lifter (2 at 970 cm, 0 at 1030 cm)");
+    }
+    conserved(&mut f, "after the failure");
+    // Lifter 2 walks to the brick lying under the failed lifter: in reach (175) at 160 cm,
+    // after 27 steps, without touching the failed lifter (150).
+    for k in 1..=27 {
+        f.step(&[STAY, RIGHT, LEFT]);
+        let w = f.w();
+        assert_eq!(w.pos[1], dropped_at, "step {k}: a failed lifter does not move");
+        assert_eq!(w.events[2].collisions, 0, "step {k}: lifter 2 collided");
+        let want = if k < 27 { NONE } else { 0 };
+        assert_eq!(w.cargo[2], want, "step {k}: lifter 2 at {:?}, cargo", w.pos[2]);
+    }
+    conserved(&mut f, "after the pick");
+    // The failed lifter is an obstacle: one step closer collides.
+    f.step(&[STAY, STAY, LEFT]);
+    assert_eq!(f.w().events[2].collisions, HIT_LIFTER, "a failed lifter still blocks");
+}
+
+#[test]
+fn a_scheduled_fault_is_repaired_after_repair_after_steps() {
+    let mut cfg = tiny(1);
+    cfg.faults.scheduled = vec![ScheduledFaultConfig { lifter: 0, step: 2, repair_after: 5 }];
+    let mut f = Factory::new(cfg);
+    f.put(0, 1000, 2500);
+    // After call k the clock reads k. The fault fires in the call that starts at step 2,
+    // after that call's move; the repair in the call that starts at step 2 + 5, before
+    // the next call's move.
+    let active = [1, 1, 0, 0, 0, 0, 0, 1, 1, 1];
+    let x = [1030, 1060, 1090, 1090, 1090, 1090, 1090, 1090, 1120, 1150];
+    for k in 0..10 {
+        f.step(&[RIGHT]);
+        let w = f.w();
+        assert_eq!(w.health[0].active, active[k], "after step {}: active", k + 1);
+        assert_eq!(w.pos[0].x, x[k], "after step {}: x", k + 1);
+        assert_eq!(w.events[0].collisions, 0, "after step {}: a failed lifter does not collide", k + 1);
+    }
+}
+
+#[test]
+fn random_faults_follow_the_rate_and_the_repair_time() {
+    let run = |rate: f64, repair: u32| -> Vec<u32> {
+        let mut cfg = tiny(2);
+        cfg.faults.rate = rate;
+        cfg.faults.repair_steps = repair;
+        let mut f = Factory::new(cfg);
+        (0..12)
+            .map(|_| {
+                f.step(&[STAY, STAY]);
+                f.w().health[0].active + 10 * f.w().health[1].active
+            })
+            .collect()
+    };
+    assert_eq!(run(0.0, 3), vec![11; 12], "rate 0: nobody fails");
+    // Rate 1: each lifter fails at once, is repaired 3 steps later and fails again in the
+    // following step.
+    let cycle: Vec<u32> = (1..=12).map(|k| if k % 4 == 0 { 11 } else { 0 }).collect();
+    assert_eq!(run(1.0, 3), cycle, "rate 1, repair 3");
+    assert_eq!(run(1.0, 0), vec![0; 12], "rate 1, no repair");
+}
+
+// ---------------------------------------------------------------------------------------
+// Episodes (DESIGN §2.4 step 6)
+
+#[test]
+fn an_episode_ends_after_max_steps_and_the_factory_resets_in_place() {
+    let mut cfg = tiny(2);
+    cfg.max_steps = 10;
+    cfg.faults.scheduled = vec![ScheduledFaultConfig { lifter: 1, step: 5, repair_after: 0 }];
+    let mut f = Factory::new(cfg);
+    let bricks = f.w().bricks.len() as u32;
+    f.put(0, 2000, 830);
+    f.load(0, 0);
+    f.step(&[DOWN, STAY]);
+    assert_eq!(f.w().events[0].dropped, 1, "setup: lifter 0 delivers one brick");
+    for t in 2..10 {
+        f.step(&[UP, RIGHT]);
+        assert_eq!(f.env.dones().unwrap(), vec![0], "step {t}: not done yet");
+    }
+    assert_eq!(f.w().health[1].active, 0, "setup: lifter 1 failed at step 5");
+    f.step(&[UP, RIGHT]);
+    assert_eq!(f.env.dones().unwrap(), vec![1], "step 10 ends the episode");
+    let spawns = f.s.spawns.clone();
+    let stock = f.s.stock.clone();
+    let w = f.w();
+    assert_eq!(w.clock[0], Clock { step: 0, episode: 1, collection_delivered: 0, done: 1 }, "clock after the reset");
+    assert_eq!(w.stats[0].episodes, 1, "stats.episodes");
+    assert_eq!(w.stats[0].retired, bricks - 1, "stats.retired: every brick not delivered");
+    assert_eq!(w.stats[0].spawned, 2 * bricks, "stats.spawned: a fresh collection");
+    assert_eq!(w.stats[0].delivered, 1, "stats.delivered survives the reset");
+    assert_eq!(w.totals[0].drops, 1, "totals survive the reset");
+    for i in 0..2 {
+        assert_eq!(w.pos[i], spawns[i], "lifter {i} back at its spawn (no jitter)");
+        assert_eq!(w.cargo[i], NONE, "lifter {i} cargo");
+        assert_eq!(w.health[i].active, 1, "lifter {i} is active again");
+        let o = &w.obs[i * w.dims.obs..(i + 1) * w.dims.obs];
+        let want = [spawns[i].x as f32 / 4000.0, spawns[i].y as f32 / 4000.0, 0.0, 0.0, 0.0, 1.0];
+        assert_eq!(o[..6], want, "lifter {i}: observation (x, y, vx, vy, carrying, active) of the new episode");
+    }
+    for (b, brick) in w.bricks.iter().enumerate() {
+        assert_eq!(brick.holder, BRICK_ON_FLOOR, "brick {b} holder");
+        assert!(stock.contains(&at(brick.x, brick.y)), "brick {b} not on a stock slot");
+        let owner = nearest_active(&w.pos, &w.health, at(brick.x, brick.y));
+        assert_eq!(w.owner[b], owner, "brick {b}: owner recomputed for the new episode");
+    }
+    f.step(&[UP, RIGHT]);
+    assert_eq!(f.env.dones().unwrap(), vec![0], "the next step is not done");
+    assert_eq!(f.w().clock[0].step, 1, "the new episode's clock runs");
+}
+
+#[test]
+fn resets_jitter_spawns_within_bounds_and_differently_per_episode() {
+    let mut cfg = tiny(3);
+    cfg.max_steps = 3;
+    cfg.lifter.spawn_jitter = 100;
+    let mut f = Factory::new(cfg);
+    let spawns = f.s.spawns.clone();
+    let mut starts = vec![];
+    for episode in 0..4 {
+        let w = f.w();
+        assert_eq!(w.clock[0].episode, episode, "episode counter");
+        for (i, s) in spawns.iter().enumerate() {
+            let p = w.pos[i];
+            assert!((p.x - s.x).abs() <= 100 && (p.y - s.y).abs() <= 100, "episode {episode}, lifter {i}: {p:?} is not within 100 cm of spawn {s:?}");
+        }
+        starts.push(w.pos.clone());
+        for _ in 0..3 {
+            f.step(&[STAY; 3]);
+        }
+    }
+    for e in 1..starts.len() {
+        assert_ne!(starts[e], starts[e - 1], "episodes {} and {e} start from the same jittered positions", e - 1);
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Reproducibility
+
+fn busy_paper_4() -> ScenarioConfig {
+    let mut cfg = ScenarioConfig::builtin("paper-4", 0).unwrap().unwrap();
+    cfg.max_steps = 250;
+    cfg.faults.rate = 0.002;
+    cfg.faults.repair_steps = 120;
+    cfg
+}
+
+fn random_run(s: &Scenario, factories: usize, steps: u32) -> World {
+    let mut env = CpuVecEnv::new(s, factories).unwrap();
+    let mut a = vec![0u32; factories * s.lifters()];
+    for t in 0..steps {
+        random_actions(s, factories, t, &mut a);
+        env.step(Actions::Discrete(&a)).unwrap();
+    }
+    env.world().unwrap().clone()
+}
+
+#[test]
+fn the_same_seed_gives_the_same_state_and_another_seed_another() {
+    let s = Scenario::compile(busy_paper_4(), 11).unwrap();
+    let a = random_run(&s, 3, 600);
+    let b = random_run(&s, 3, 600);
+    assert!(a == b, "two runs from seed 11 differ");
+    assert!(a.stats.iter().all(|x| x.episodes == 2), "the runs must cross episode resets: {:?}", a.stats);
+    let c = random_run(&s.with_seed(12), 3, 600);
+    assert_ne!(a.pos, c.pos, "seeds 11 and 12 give the same lifter positions");
+    assert_ne!(a.human_pos, c.human_pos, "seeds 11 and 12 give the same human positions");
+    // Factories are independent: factory 0 of three evolves as a factory alone.
+    let alone = random_run(&s, 1, 600);
+    let n = s.lifters();
+    assert_eq!(alone.pos[..], a.pos[..n], "factory 0 depends on the number of factories");
+    assert_eq!(alone.bricks[..], a.bricks[..alone.bricks.len()], "factory 0's bricks depend on the number of factories");
+    assert_eq!(alone.stats[0], a.stats[0], "factory 0's stats depend on the number of factories");
+    assert_ne!(a.pos[..n], a.pos[n..2 * n], "factories 0 and 1 behave identically");
+}
+
+// ---------------------------------------------------------------------------------------
+// Actions (DESIGN §2.3)
+
+#[test]
+fn continuous_actions_are_quantised_to_whole_cm_half_to_even_and_clamped() {
+    let mut cfg = tiny(1);
+    cfg.actions = ActionConfig { kind: ActionKind::Continuous, stay: false };
+    let mut f = Factory::new(cfg);
+    // Speed 30: 0.75 → 22.5 → 22 and 0.25 → 7.5 → 8 (ties to even, not away from zero).
+    let cases: [([f32; 2], [i32; 2]); 7] = [
+        ([0.75, -0.25], [22, -8]),
+        ([0.25, -0.75], [8, -22]),
+        ([-0.75, 0.75], [-22, 22]),
+        ([0.5, 1.0], [15, 30]),
+        ([2.5, -40.0], [30, -30]),
+        ([0.01, -0.01], [0, 0]),
+        ([0.1, 0.9], [3, 27]),
+    ];
+    for (a, d) in cases {
+        f.put(0, 2000, 2500);
+        f.env.step(Actions::Continuous(&a)).unwrap();
+        let w = f.w();
+        assert_eq!(w.pos[0], at(2000 + d[0], 2500 + d[1]), "action {a:?}: displacement");
+        assert_eq!(w.vel[0], at(d[0], d[1]), "action {a:?}: velocity");
+        assert_eq!(w.events[0].collisions, 0, "action {a:?}: no collision");
+        assert_eq!([f32::from_bits(w.actions[0]), f32::from_bits(w.actions[1])], a, "action {a:?}: stored as f32 bits");
+    }
+    let e = f.env.step(Actions::Discrete(&[0])).unwrap_err().to_string();
+    assert!(e.contains("continuous"), "discrete actions on a continuous scenario: {e}");
+}
+
+fn err_of(env: &mut CpuVecEnv, a: Actions<'_>) -> String {
+    let before = env.world().unwrap().clone();
+    let e = env.step(a).expect_err("an invalid action must be refused").to_string();
+    assert!(*env.world().unwrap() == before, "a refused step changed the state ({e})");
+    e
+}
+
+#[test]
+fn invalid_actions_are_refused_with_a_clear_message() {
+    let mut cfg = tiny(2);
+    cfg.actions.stay = false;
+    let s = Scenario::compile(cfg, 1).unwrap();
+    let mut env = CpuVecEnv::new(&s, 2).unwrap();
+    let e = err_of(&mut env, Actions::Discrete(&[0, 1, 2]));
+    assert!(e.contains("expected 4 actions") && e.contains("got 3"), "wrong count: {e}");
+    let e = err_of(&mut env, Actions::Discrete(&[0, 1, 2, 4]));
+    assert!(e.contains("lifter 3") && e.contains("action 4") && e.contains("4 discrete"), "out of range: {e}");
+    let e = err_of(&mut env, Actions::Discrete(&[u32::MAX, 0, 0, 0]));
+    assert!(e.contains("lifter 0"), "u32::MAX: {e}");
+    let e = err_of(&mut env, Actions::Continuous(&[0.0; 8]));
+    assert!(e.contains("discrete"), "continuous actions on a discrete scenario: {e}");
+    env.step(Actions::Discrete(&[0, 1, 2, 3])).expect("valid actions still work after refusals");
+
+    let mut cfg = tiny(2);
+    cfg.actions.stay = true;
+    let mut env = CpuVecEnv::new(&Scenario::compile(cfg, 1).unwrap(), 1).unwrap();
+    env.step(Actions::Discrete(&[4, 4])).expect("stay is action 4 when enabled");
+    let e = err_of(&mut env, Actions::Discrete(&[5, 4]));
+    assert!(e.contains("lifter 0") && e.contains("5 discrete"), "out of range with stay: {e}");
+
+    let mut cfg = tiny(2);
+    cfg.actions = ActionConfig { kind: ActionKind::Continuous, stay: false };
+    let mut env = CpuVecEnv::new(&Scenario::compile(cfg, 1).unwrap(), 1).unwrap();
+    let e = err_of(&mut env, Actions::Continuous(&[0.0, 0.5, f32::NAN, 0.0]));
+    assert!(e.contains("value 2") && e.contains("NaN") && e.contains("finite"), "NaN: {e}");
+    let e = err_of(&mut env, Actions::Continuous(&[0.0, f32::INFINITY, 0.0, 0.0]));
+    assert!(e.contains("value 1") && e.contains("finite"), "infinity: {e}");
+    let e = err_of(&mut env, Actions::Continuous(&[0.0, 0.5, 0.0]));
+    assert!(e.contains("expected 4") && e.contains("got 3"), "odd count: {e}");
+}
+
+// ---------------------------------------------------------------------------------------
+// Conservation and no-overlap, over long random runs
+
+/// Every invariant of one world after a step, or what broke it (factory, lifter, field).
+fn check_invariants(s: &Scenario, w: &World, step: u32, seen: &mut [EventTotals]) -> Result<(), String> {
+    let p = &s.params;
+    let d = w.dims;
+    let n = d.lifters;
+    for f in 0..d.factories {
+        let l = f * n..(f + 1) * n;
+        let (pos, cargo, health) = (&w.pos[l.clone()], &w.cargo[l.clone()], &w.health[l.clone()]);
+        let bricks = &w.bricks[f * d.bricks..(f + 1) * d.bricks];
+        let humans = &w.human_pos[f * d.humans.max(1)..f * d.humans.max(1) + d.humans];
+        let shuttles = &w.shuttle[f * d.machines.max(1)..f * d.machines.max(1) + d.machines];
+        let st = &w.stats[f];
+        let floor = bricks.iter().filter(|b| b.holder == BRICK_ON_FLOOR).count() as u32;
+        let carried = bricks.iter().filter(|b| b.holder >= 0).count() as u32;
+        if st.spawned != st.delivered + st.retired + floor + carried {
+            return Err(format!(
+                "step {step}, factory {f}: spawned {} != delivered {} + retired {} + on floor {floor} + carried {carried}",
+                st.spawned, st.delivered, st.retired
+            ));
+        }
+        for (b, brick) in bricks.iter().enumerate() {
+            if brick.holder >= 0 {
+                let h = brick.holder as usize;
+                if cargo[h] != b as i32 {
+                    return Err(format!("step {step}, factory {f}: brick {b} held by lifter {h}, whose cargo is {}", cargo[h]));
+                }
+            } else if brick.holder != BRICK_ON_FLOOR && brick.holder != BRICK_DELIVERED {
+                return Err(format!("step {step}, factory {f}: brick {b} has holder {}", brick.holder));
+            }
+        }
+        let machine_boxes: Vec<_> = s.machines.iter().zip(shuttles).map(|(m, sh)| machine_box(m, sh.offset)).collect();
+        for i in 0..n {
+            let q = pos[i];
+            let who = format!("step {step}, factory {f}, lifter {i} at {q:?}");
+            if cargo[i] != NONE && (bricks[cargo[i] as usize].holder != i as i32 || health[i].active == 0) {
+                return Err(format!("{who}: cargo {} but brick holder {} / active {}", cargo[i], bricks[cargo[i] as usize].holder, health[i].active));
+            }
+            if q.x < p.lifter_radius || q.y < p.lifter_radius || q.x > p.floor_w - p.lifter_radius || q.y > p.floor_h - p.lifter_radius {
+                return Err(format!("{who}: overlaps a wall"));
+            }
+            if let Some(b) = s.boxes.iter().position(|b| circle_overlaps_box(q.x, q.y, p.lifter_radius, b)) {
+                return Err(format!("{who}: overlaps box {b}"));
+            }
+            if let Some(t) = s.trucks.iter().position(|t| circle_overlaps_rect(q.x, q.y, p.lifter_radius, t.x0, t.y0, t.x1, t.y1)) {
+                return Err(format!("{who}: overlaps truck {t}"));
+            }
+            if let Some(m) = machine_boxes.iter().position(|b| circle_overlaps_rect(q.x, q.y, p.lifter_radius, b.0, b.1, b.2, b.3)) {
+                return Err(format!("{who}: overlaps machine {m}"));
+            }
+            if let Some(h) = humans.iter().position(|&h| circles_overlap(q, h, p.lifter_radius + p.human_radius)) {
+                return Err(format!("{who}: overlaps human {h} at {:?}", humans[h]));
+            }
+            if let Some(j) = (0..i).find(|&j| dist2(q, pos[j]) < (2 * p.lifter_radius).pow(2)) {
+                return Err(format!("{who}: overlaps lifter {j} at {:?}", pos[j]));
+            }
+            let k = f * n + i;
+            let e = w.events[k];
+            let mut want = collision_reward(p, e.collisions);
+            want += e.picked as f32 * p.reward_pick + e.dropped as f32 * p.reward_drop + e.bonus as f32 * p.reward_collection;
+            if (w.reward[k] - want).abs() > 1e-5 {
+                return Err(format!("{who}: reward {} but its events {e:?} are worth {want}", w.reward[k]));
+            }
+            let t = &mut seen[k];
+            t.wall += (e.collisions & HIT_WALL != 0) as u32;
+            t.obstacle += (e.collisions & HIT_OBSTACLE != 0) as u32;
+            t.machine += (e.collisions & HIT_MACHINE != 0) as u32;
+            t.truck += (e.collisions & HIT_TRUCK != 0) as u32;
+            t.human += (e.collisions & HIT_HUMAN != 0) as u32;
+            t.lifter += (e.collisions & HIT_LIFTER != 0) as u32;
+            t.picks += e.picked;
+            t.drops += e.dropped;
+            if *t != w.totals[k] {
+                return Err(format!("{who}: totals {:?} but the events so far add up to {t:?}", w.totals[k]));
+            }
+        }
+        for (h, &c) in humans.iter().enumerate() {
+            let who = format!("step {step}, factory {f}, human {h} at {c:?}");
+            if let Some(b) = s.boxes.iter().position(|b| circle_overlaps_box(c.x, c.y, p.human_radius, b)) {
+                return Err(format!("{who}: inside box {b}"));
+            }
+            if let Some(m) = machine_boxes.iter().position(|b| circle_overlaps_rect(c.x, c.y, p.human_radius, b.0, b.1, b.2, b.3)) {
+                return Err(format!("{who}: overlaps machine {m}"));
+            }
+        }
+    }
+    let sum = Summary::of(s, w);
+    if sum.bricks_on_floor + sum.bricks_carried + sum.bricks_delivered + sum.bricks_retired != sum.bricks_spawned {
+        return Err(format!("step {step}: summary does not conserve bricks: {sum:?}"));
+    }
+    if let Some(k) = w.obs.iter().position(|x| !x.is_finite()) {
+        return Err(format!("step {step}: observation float {k} is {}", w.obs[k]));
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 16, failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn bricks_are_conserved_and_nothing_overlaps(
+        random_layout in any::<bool>(),
+        bays in 2usize..7,
+        seed in any::<u32>(),
+        factories in 1usize..=3,
+        rate in prop::sample::select(vec![0.0, 0.002, 0.02]),
+        repair in prop::sample::select(vec![0u32, 25, 300]),
+        max_steps in 80u32..400,
+        demonstrator in any::<bool>(),
+        partitions in any::<bool>(),
+        stay in any::<bool>(),
+    ) {
+        let name = if random_layout { format!("random-{bays}") } else { "paper-4".to_string() };
+        let mut cfg = ScenarioConfig::builtin(&name, seed).unwrap().unwrap();
+        cfg.max_steps = max_steps;
+        cfg.partitions = partitions;
+        cfg.actions.stay = stay;
+        cfg.faults.rate = rate;
+        cfg.faults.repair_steps = repair;
+        cfg.faults.scheduled = vec![ScheduledFaultConfig { lifter: 0, step: 40, repair_after: 60 }];
+        let s = Scenario::compile(cfg, seed).unwrap();
+        let mut env = CpuVecEnv::new(&s, factories).unwrap();
+        let mut demo = lifters::demonstrator::Demonstrator::new(&s, factories);
+        let mut a = vec![0u32; factories * s.lifters()];
+        let mut seen = vec![EventTotals::default(); factories * s.lifters()];
+        for t in 0..500 {
+            if demonstrator {
+                demo.act(&s, env.world().unwrap(), &mut a);
+            } else {
+                random_actions(&s, factories, t, &mut a);
+            }
+            env.step(Actions::Discrete(&a)).unwrap();
+            let r = check_invariants(&s, env.world().unwrap(), t, &mut seen);
+            prop_assert!(r.is_ok(), "{name}, seed {seed}, demonstrator {demonstrator}: {}", r.unwrap_err());
+        }
+    }
+}
