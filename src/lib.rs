@@ -5,6 +5,7 @@
 //! The factory's rules live in [`systems`], one function per rule; [`vecenv::CpuVecEnv`]
 //! steps many factories in parallel on the CPU.
 
+pub mod broadphase;
 pub mod cli;
 pub mod consts;
 pub mod demonstrator;
@@ -13,6 +14,7 @@ pub mod gpu;
 pub mod layout;
 pub mod partition;
 pub mod rays;
+pub mod render;
 pub mod rng;
 pub mod scenario;
 pub mod systems;

@@ -32,13 +32,12 @@ pub fn shares_edge(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, j: us
     // constraint below is `a · t ≤ b`.
     let mut lo: Option<Fraction> = None;
     let mut hi: Option<Fraction> = None;
-    let mut feasible = true;
-    let mut constrain = |a: i32, b: i32| {
+    // Returns false once the interval is empty: no later constraint can reopen it.
+    let mut constrain = |a: i32, b: i32| -> bool {
         if a == 0 {
-            if b < 0 {
-                feasible = false;
-            }
-        } else if a > 0 {
+            return b >= 0;
+        }
+        if a > 0 {
             let f = Fraction { num: b, den: a };
             if hi.is_none_or(|h| less(f, h)) {
                 hi = Some(f);
@@ -49,12 +48,19 @@ pub fn shares_edge(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, j: us
                 lo = Some(f);
             }
         }
+        match (lo, hi) {
+            (Some(l), Some(h)) => less(l, h),
+            _ => true,
+        }
     };
     // The floor, doubled: 0 ≤ pi + τ ≤ floor on both axes.
-    constrain(2 * qj.y, 2 * pi.x + qj.x);
-    constrain(-2 * qj.y, 2 * (p.floor_w - pi.x) - qj.x);
-    constrain(-2 * qj.x, 2 * pi.y + qj.y);
-    constrain(2 * qj.x, 2 * (p.floor_h - pi.y) - qj.y);
+    let floor = constrain(2 * qj.y, 2 * pi.x + qj.x)
+        && constrain(-2 * qj.y, 2 * (p.floor_w - pi.x) - qj.x)
+        && constrain(-2 * qj.x, 2 * pi.y + qj.y)
+        && constrain(2 * qj.x, 2 * (p.floor_h - pi.y) - qj.y);
+    if !floor {
+        return false;
+    }
     for (k, (&pk, hk)) in pos.iter().zip(health.iter()).enumerate() {
         if k == i || k == j || hk.active == 0 {
             continue;
@@ -63,13 +69,11 @@ pub fn shares_edge(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, j: us
         // 2 qk·τ ≤ |qk|²  ⇔  2 (qk · perp(qj)) t ≤ |qk|² − qk·qj
         let a = 2 * (qk.y * qj.x - qk.x * qj.y);
         let b = (qk.x * qk.x + qk.y * qk.y) - (qk.x * qj.x + qk.y * qj.y);
-        constrain(a, b);
+        if !constrain(a, b) {
+            return false;
+        }
     }
-    match (lo, hi) {
-        _ if !feasible => false,
-        (Some(l), Some(h)) => less(l, h),
-        _ => true,
-    }
+    true
 }
 
 /// Fills `slots` with lifter i's neighbours, nearest first (ties to the lower index),
@@ -81,29 +85,30 @@ pub fn neighbour_slots(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, s
     if health[i].active == 0 || slots.is_empty() {
         return;
     }
-    let k = slots.len();
-    let mut dists = [i32::MAX; crate::consts::MAX_NEIGHBOUR_SLOTS as usize];
+    // Candidates in (distance, index) order; the first K that qualify fill the slots, so
+    // far lifters are never tested once K neighbours are found.
+    let mut cand = [(0i32, 0u32); crate::consts::MAX_LIFTERS as usize];
+    let mut n = 0;
     for j in 0..pos.len() {
-        if j == i || health[j].active == 0 {
-            continue;
+        if j != i && health[j].active != 0 {
+            cand[n] = (dist2(pos[i], pos[j]), j as u32);
+            n += 1;
         }
-        let d = dist2(pos[i], pos[j]);
-        // Cheap rejection first: j would not make the list anyway.
-        if d >= dists[k - 1] {
-            continue;
+    }
+    let cand = &mut cand[..n];
+    let mut filled = 0;
+    for c in 0..n {
+        // Selection step: move the nearest remaining candidate to position c.
+        let best = (c..n).min_by_key(|&x| cand[x]).expect("non-empty range");
+        cand.swap(c, best);
+        let j = cand[c].1 as usize;
+        if p.partitions == 0 || shares_edge(p, pos, health, i, j) {
+            slots[filled] = j as i32;
+            filled += 1;
+            if filled == slots.len() {
+                return;
+            }
         }
-        if p.partitions != 0 && !shares_edge(p, pos, health, i, j) {
-            continue;
-        }
-        // Insert j, keeping (distance, index) order; equal distances keep the earlier j.
-        let mut at = k - 1;
-        while at > 0 && dists[at - 1] > d {
-            dists[at] = dists[at - 1];
-            slots[at] = slots[at - 1];
-            at -= 1;
-        }
-        dists[at] = d;
-        slots[at] = j as i32;
     }
 }
 
@@ -138,6 +143,12 @@ fn clip_cell(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, out: &mut [
         let qx = (pj.x - o.x) as f32;
         let qy = (pj.y - o.y) as f32;
         let c = 0.5 * (qx * qx + qy * qy);
+        // A bisector farther away than every vertex cannot cut the polygon; clipping by it
+        // would copy the vertices unchanged, so skipping it changes no bit.
+        let reach2 = a[..n].iter().map(|v| v[0] * v[0] + v[1] * v[1]).fold(0.0f32, f32::max);
+        if 0.25 * (qx * qx + qy * qy) > reach2 * 1.001 + 1.0 {
+            continue;
+        }
         // Inside when q·v ≤ |q|² / 2.
         let side = |v: [f32; 2]| qx * v[0] + qy * v[1] - c;
         let mut m = 0;
