@@ -38,11 +38,7 @@ pub fn gpu(test: &str) -> Option<Arc<GpuContext>> {
 /// A built-in scenario with every kind of fault on: random failures with repairs,
 /// scheduled failures (with and without repair), and short episodes so that rollouts
 /// pass through auto-resets.
-pub fn faulty(name: &str, seed: u32, max_steps: u32) -> Scenario {
-    faulty_with(name, seed, max_steps, |_| {})
-}
-
-/// [`faulty`], with `tweak` applied to the configuration before it is compiled.
+/// `tweak` is applied to the configuration before it is compiled.
 pub fn faulty_with(name: &str, seed: u32, max_steps: u32, tweak: impl Fn(&mut ScenarioConfig)) -> Scenario {
     let mut cfg = ScenarioConfig::builtin(name, seed).expect("valid name").expect("a built-in");
     let n = cfg.spawns.len() as u32;

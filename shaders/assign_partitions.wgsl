@@ -78,36 +78,48 @@ fn shares_edge(f: u32, i: u32, j: u32) -> bool {
     return true;
 }
 
-// partition::neighbour_slots, written straight to `neighbours`.
+// partition::neighbour_slots, written straight to `neighbours`: candidates are taken
+// nearest first ((distance, index) order), and the first K that share an edge fill the
+// slots, so far lifters are never tested once K neighbours are found.
 fn neighbour_slots(f: u32, i: u32) {
     let n = params.lifters;
     let k = params.neighbour_slots;
     var slots: array<i32, MAX_NEIGHBOUR_SLOTS>;
-    var dists: array<i32, MAX_NEIGHBOUR_SLOTS>;
     for (var s = 0u; s < MAX_NEIGHBOUR_SLOTS; s++) {
         slots[s] = NONE;
-        dists[s] = 2147483647;
     }
     if (lup[i] && k > 0u) {
+        // (squared distance, index) of every other active lifter.
+        var cand: array<vec2<i32>, MAX_LIFTERS>;
+        var count = 0u;
         for (var j = 0u; j < n; j++) {
-            if (j == i || !lup[j]) {
-                continue;
+            if (j != i && lup[j]) {
+                cand[count] = vec2<i32>(dist2(lpos[i], lpos[j]), i32(j));
+                count += 1u;
             }
-            let d = dist2(lpos[i], lpos[j]);
-            if (d >= dists[k - 1u]) {
-                continue;
+        }
+        var filled = 0u;
+        for (var c = 0u; c < count; c++) {
+            // Selection step: move the nearest remaining candidate to position c.
+            var best = c;
+            for (var x = c + 1u; x < count; x++) {
+                let a = cand[x];
+                let b = cand[best];
+                if (a.x < b.x || (a.x == b.x && a.y < b.y)) {
+                    best = x;
+                }
             }
-            if (params.partitions != 0u && !shares_edge(f, i, j)) {
-                continue;
+            let chosen = cand[best];
+            cand[best] = cand[c];
+            cand[c] = chosen;
+            let j = u32(chosen.y);
+            if (params.partitions == 0u || shares_edge(f, i, j)) {
+                slots[filled] = i32(j);
+                filled += 1u;
+                if (filled == k) {
+                    break;
+                }
             }
-            var at = k - 1u;
-            while (at > 0u && dists[at - 1u] > d) {
-                dists[at] = dists[at - 1u];
-                slots[at] = slots[at - 1u];
-                at -= 1u;
-            }
-            dists[at] = d;
-            slots[at] = i32(j);
         }
     }
     let base = f * max(n * k, 1u) + i * k;
@@ -136,7 +148,12 @@ fn cell_stats(f: u32, i: u32) -> CellStats {
     poly[0][2] = vec2<f32>(x1, y1);
     poly[0][3] = vec2<f32>(x0, y1);
     var count = 4u;
-    var reach2 = max(max(dot(poly[0][0], poly[0][0]), dot(poly[0][1], poly[0][1])), max(dot(poly[0][2], poly[0][2]), dot(poly[0][3], poly[0][3])));
+    // The largest squared distance of a vertex from the lifter, as the CPU folds it.
+    var reach2 = 0.0;
+    for (var e = 0u; e < 4u; e++) {
+        let v = poly[0][e];
+        reach2 = max(reach2, v.x * v.x + v.y * v.y);
+    }
     for (var j = 0u; j < n; j++) {
         if (j == i || !lup[j] || count == 0u) {
             continue;
@@ -144,14 +161,12 @@ fn cell_stats(f: u32, i: u32) -> CellStats {
         let pj = lpos[j];
         let qx = f32(pj.x - o.x);
         let qy = f32(pj.y - o.y);
-        let q2 = qx * qx + qy * qy;
-        // A bisector farther than twice the polygon's reach leaves every vertex strictly
-        // inside, and the CPU's clip then returns the polygon unchanged; the 1 % margin
-        // dwarfs f32 rounding (relative 1e-7), so skipping it changes no bit.
-        if (q2 > 4.04 * reach2) {
+        let c = 0.5 * (qx * qx + qy * qy);
+        // A bisector farther away than every vertex cannot cut the polygon (the CPU skips
+        // it by the same test).
+        if (0.25 * (qx * qx + qy * qy) > reach2 * 1.001 + 1.0) {
             continue;
         }
-        let c = 0.5 * q2;
         let nxt = 1u - cur;
         var m = 0u;
         reach2 = 0.0;
@@ -162,14 +177,14 @@ fn cell_stats(f: u32, i: u32) -> CellStats {
             let sv = qx * v.x + qy * v.y - c;
             if (su <= 0.0) {
                 poly[nxt][m] = u;
-                reach2 = max(reach2, dot(u, u));
+                reach2 = max(reach2, u.x * u.x + u.y * u.y);
                 m += 1u;
             }
             if ((su <= 0.0) != (sv <= 0.0)) {
                 let t = su / (su - sv);
                 let w = vec2<f32>(u.x + t * (v.x - u.x), u.y + t * (v.y - u.y));
                 poly[nxt][m] = w;
-                reach2 = max(reach2, dot(w, w));
+                reach2 = max(reach2, w.x * w.x + w.y * w.y);
                 m += 1u;
             }
         }

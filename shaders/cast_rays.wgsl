@@ -9,6 +9,16 @@
 
 const MISS: f32 = -1.0;
 
+// rays::fmin / fmax: plain comparisons, so ±0 come out as on the CPU (WGSL's min and max
+// may return either zero).
+fn fmin(a: f32, b: f32) -> f32 {
+    return select(b, a, a < b);
+}
+
+fn fmax(a: f32, b: f32) -> f32 {
+    return select(b, a, a > b);
+}
+
 // rays::ray_box: distance to where the ray enters the box, 0 from inside, MISS otherwise.
 // The two axes are written out: indexing a vector by a loop variable is slow on some
 // drivers (lavapipe among them).
@@ -22,8 +32,8 @@ fn ray_box(o: vec2<f32>, dir: vec4<f32>, b: vec4<i32>) -> f32 {
     } else {
         let t1 = (f32(b.x) - o.x) * dir.z;
         let t2 = (f32(b.z) - o.x) * dir.z;
-        enter = max(enter, min(t1, t2));
-        exit = min(exit, max(t1, t2));
+        enter = fmax(enter, fmin(t1, t2));
+        exit = fmin(exit, fmax(t1, t2));
     }
     if (dir.y == 0.0) {
         if (o.y < f32(b.y) || o.y > f32(b.w)) {
@@ -32,13 +42,14 @@ fn ray_box(o: vec2<f32>, dir: vec4<f32>, b: vec4<i32>) -> f32 {
     } else {
         let t1 = (f32(b.y) - o.y) * dir.w;
         let t2 = (f32(b.w) - o.y) * dir.w;
-        enter = max(enter, min(t1, t2));
-        exit = min(exit, max(t1, t2));
+        enter = fmax(enter, fmin(t1, t2));
+        exit = fmin(exit, fmax(t1, t2));
     }
     if (exit < 0.0 || enter > exit) {
         return MISS;
     }
-    return max(enter, 0.0);
+    // A comparison, as on the CPU, so that a hit at the origin is +0.0.
+    return select(0.0, enter, enter > 0.0);
 }
 
 // rays::ray_circle: distance to a circle ahead of the origin, MISS otherwise.
@@ -62,14 +73,14 @@ fn ray_circle(o: Vec2i, dir: vec4<f32>, c: Vec2i, r: i32) -> f32 {
 fn ray_walls(o: vec2<f32>, dir: vec4<f32>) -> f32 {
     var s = FAR;
     if (dir.x > 0.0) {
-        s = min(s, (f32(params.floor_w) - o.x) * dir.z);
+        s = fmin(s, (f32(params.floor_w) - o.x) * dir.z);
     } else if (dir.x < 0.0) {
-        s = min(s, (0.0 - o.x) * dir.z);
+        s = fmin(s, (0.0 - o.x) * dir.z);
     }
     if (dir.y > 0.0) {
-        s = min(s, (f32(params.floor_h) - o.y) * dir.w);
+        s = fmin(s, (f32(params.floor_h) - o.y) * dir.w);
     } else if (dir.y < 0.0) {
-        s = min(s, (0.0 - o.y) * dir.w);
+        s = fmin(s, (0.0 - o.y) * dir.w);
     }
     return s;
 }
