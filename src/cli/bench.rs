@@ -37,6 +37,9 @@ pub struct BenchRow {
 #[derive(Serialize, Debug, Clone)]
 pub struct BenchReport {
     pub backend: String,
+    /// The GPU adapter, for the GPU backend.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adapter: Option<String>,
     pub threads: usize,
     pub rows: Vec<BenchRow>,
 }
@@ -83,15 +86,29 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         Backend::Gpu => vec![6],
     });
     let factories = a.factories.clone().unwrap_or(default_factories);
+    anyhow::ensure!(factories.iter().all(|&f| f >= 1), "--factories must be at least 1");
+    // Opened before the loop, so that a machine without an adapter gets one error.
+    let adapter = match a.backend {
+        Backend::Cpu => None,
+        Backend::Gpu => Some(super::simulate::gpu_context()?.describe()),
+    };
     let mut rows = vec![];
     let bar = (!a.json).then(|| super::progress((lifters.len() * factories.len()) as u64, "benchmarking"));
     for &n in &lifters {
         let name = scenario_for(n);
         let s = scenario::load(&name, 0)?;
         for &f in &factories {
-            let mut env = super::simulate::make_env(&s, f, a.backend)?;
-            let (steps, rate) = measure(env.as_mut(), a.seconds)?;
-            rows.push(BenchRow { scenario: name.clone(), lifters: n, factories: f, steps, agent_steps_per_s: rate });
+            let measured = super::simulate::make_env(&s, f, a.backend).and_then(|mut env| measure(env.as_mut(), a.seconds));
+            match measured {
+                Ok((steps, rate)) => {
+                    rows.push(BenchRow { scenario: name.clone(), lifters: n, factories: f, steps, agent_steps_per_s: rate })
+                }
+                // A size beyond this GPU's memory or limits is reported; the others still run.
+                Err(e) if a.backend == Backend::Gpu => {
+                    eprintln!("error: {name} × {f} factories: {}", format!("{e:#}").replace('\n', " "))
+                }
+                Err(e) => return Err(e),
+            }
             if let Some(b) = &bar {
                 b.inc(1);
             }
@@ -100,11 +117,16 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let report = BenchReport { backend: format!("{:?}", a.backend).to_lowercase(), threads: rayon::current_num_threads(), rows };
+    anyhow::ensure!(!rows.is_empty(), "no configuration could be measured");
+    let report =
+        BenchReport { backend: format!("{:?}", a.backend).to_lowercase(), adapter, threads: rayon::current_num_threads(), rows };
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
-        println!("{} backend, {} threads; median agent-steps/s", report.backend, report.threads);
+        match &report.adapter {
+            Some(gpu) => println!("{} backend on {gpu}; median agent-steps/s", report.backend),
+            None => println!("{} backend, {} threads; median agent-steps/s", report.backend, report.threads),
+        }
         print!("{:>10}", "lifters");
         for f in &factories {
             print!("{:>14}", format!("{f} fact."));
@@ -112,8 +134,11 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         println!();
         for &n in &lifters {
             print!("{n:>10}");
-            for r in report.rows.iter().filter(|r| r.lifters == n) {
-                print!("{:>14.0}", r.agent_steps_per_s);
+            for &f in &factories {
+                match report.rows.iter().find(|r| r.lifters == n && r.factories == f) {
+                    Some(r) => print!("{:>14.0}", r.agent_steps_per_s),
+                    None => print!("{:>14}", "-"),
+                }
             }
             println!();
         }
