@@ -257,7 +257,7 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                     give_brick(&mut w, 0);
                     give_brick(&mut w, n - 1);
                     for i in 0..n {
-                        if w.cargo[i] != NONE && picks[i % 16] % 2 == 0 {
+                        if w.cargo[i] != NONE && picks[i % 16].is_multiple_of(2) {
                             let t = &s.trucks[picks[(i + 3) % 16] as usize % s.trucks.len()];
                             w.pos[i] = zone_point(t, picks[(i + 5) % 16], picks[(i + 7) % 16]);
                         }
@@ -272,7 +272,7 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                     for i in 0..n {
                         let roll = picks[i % 16] % 4;
                         if roll == 0 && w.health[i].active != 0 {
-                            w.health[i] = Health { active: 0, repair_at: if picks[15] % 2 == 0 { 0 } else { w.clock.step + 5 } };
+                            w.health[i] = Health { active: 0, repair_at: if picks[15].is_multiple_of(2) { 0 } else { w.clock.step + 5 } };
                             let c = w.cargo[i];
                             if c != NONE {
                                 w.bricks[c as usize] = Brick { x: w.pos[i].x, y: w.pos[i].y, holder: BRICK_ON_FLOOR };
@@ -282,7 +282,7 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                             w.health[i].repair_at = w.clock.step;
                         }
                     }
-                    if picks[14] % 3 == 0 {
+                    if picks[14].is_multiple_of(3) {
                         w.clock.step = p.max_steps - 1;
                         w.clock.collection_delivered = p.bricks - 1;
                         give_brick(&mut w, 0);
@@ -291,17 +291,16 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                         }
                     }
                 }
-                5 => {
-                    if !s.faults.is_empty() {
+                5
+                    if !s.faults.is_empty() => {
                         w.clock.step = s.faults[picks[0] as usize % s.faults.len()].step;
                     }
-                }
                 6 => {
                     // Humans about to reach their waypoint, or next to a lifter.
                     for (h, route) in s.routes.iter().enumerate() {
                         let goal = s.waypoints[(route.first + w.walk[h].target) as usize];
                         w.walk[h].pause = 0;
-                        if picks[h % 16] % 2 == 0 {
+                        if picks[h % 16].is_multiple_of(2) {
                             w.human_pos[h] = Vec2i { x: goal.x + (picks[(h + 1) % 16] % 7) as i32 - 3, y: goal.y };
                         } else {
                             let l = w.pos[h % n];
@@ -312,7 +311,7 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                 7 => {
                     // Machines at the ends of their lanes.
                     for (m, path) in s.machines.iter().enumerate() {
-                        w.shuttle[m] = if picks[m % 16] % 2 == 0 {
+                        w.shuttle[m] = if picks[m % 16].is_multiple_of(2) {
                             Shuttle { offset: (path.length - path.speed / 2).max(0), dir: 1 }
                         } else {
                             Shuttle { offset: (path.speed / 2).min(path.length), dir: -1 }
@@ -338,7 +337,7 @@ pub fn action_words(s: &Scenario, factories: usize, step: u32) -> Vec<u32> {
     let speed = s.params.lifter_speed;
     (0..2 * n)
         .map(|_| {
-            let v = if rng.next_u32() % 2 == 0 {
+            let v = if rng.next_u32().is_multiple_of(2) {
                 // k / (2 · speed): a whole number of half-centimetres, ties included.
                 rng.range_i32(-2 * speed - 3, 2 * speed + 3) as f32 / (2 * speed) as f32
             } else {
