@@ -38,7 +38,7 @@ fn rollout(name: &str, factories: usize, steps: u32, chunk: Option<usize>, tweak
     let start = Instant::now();
     let s = faulty_with(name, 7, 300, tweak);
     let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
-    let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, GpuOptions { max_chunk_factories: chunk }).unwrap();
+    let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, GpuOptions { max_chunk_factories: chunk, ..Default::default() }).unwrap();
     let full = |cpu: &mut CpuVecEnv, gpu: &mut GpuVecEnv, label: &str| {
         let (c, g) = (cpu.world().unwrap().clone(), gpu.world().unwrap());
         compare(&s, &c, g, &WORLD, label).unwrap_or_else(|e| panic!("{e}"));

@@ -78,12 +78,12 @@ fn count_changes(a: &World, b: &World) -> usize {
         .sum()
 }
 
-fn check_scenario(name: &str, factories: usize, chunk: Option<usize>, tweak: fn(&mut ScenarioConfig)) {
+fn check_scenario(name: &str, factories: usize, chunk: Option<usize>, groups: Option<u32>, tweak: fn(&mut ScenarioConfig)) {
     let test = format!("kernels vs CPU twins on {name}");
     if gpu(&test).is_none() {
         return;
     }
-    let opts = GpuOptions { max_chunk_factories: chunk };
+    let opts = GpuOptions { max_chunk_factories: chunk, max_workgroups_per_dimension: groups };
     let mut totals = vec![0usize; TWINS.len()];
     for (round, steps) in [30u32, 160, 290].into_iter().enumerate() {
         let s = faulty_with(name, 11 + round as u32, 300, tweak);
@@ -101,20 +101,21 @@ fn check_scenario(name: &str, factories: usize, chunk: Option<usize>, tweak: fn(
 
 #[test]
 fn kernels_match_cpu_on_paper_6() {
-    check_scenario("paper-6", 96, Some(40), |_| {});
+    // Three chunks, and dispatches folded into two dimensions (at most 2 × n groups).
+    check_scenario("paper-6", 96, Some(40), Some(2), |_| {});
 }
 
 /// The other branches of the rules: continuous actions (with rounding ties), a "stay"
 /// action, partitions off (so two lifters can reach for one brick), fewer slots and rays.
 #[test]
 fn kernels_match_cpu_on_paper_4_variants() {
-    check_scenario("paper-4", 64, None, |c| {
+    check_scenario("paper-4", 64, None, None, |c| {
         c.partitions = false;
         c.actions.kind = lifters::scenario::ActionKind::Continuous;
         c.observations.neighbour_slots = 2;
         c.observations.rays = 12;
     });
-    check_scenario("paper-6", 48, None, |c| {
+    check_scenario("paper-6", 48, None, None, |c| {
         c.partitions = false;
         c.actions.stay = true;
         c.observations.neighbour_slots = 0;
@@ -124,10 +125,10 @@ fn kernels_match_cpu_on_paper_4_variants() {
 
 #[test]
 fn kernels_match_cpu_on_factory_64() {
-    check_scenario("factory-64", 6, None, |_| {});
+    check_scenario("factory-64", 6, None, None, |_| {});
 }
 
 #[test]
 fn kernels_match_cpu_on_random_6() {
-    check_scenario("random-6", 48, None, |_| {});
+    check_scenario("random-6", 48, None, None, |_| {});
 }

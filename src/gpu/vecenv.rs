@@ -26,6 +26,9 @@ pub struct GpuOptions {
     /// At most this many factories per chunk (the adapter's limits decide otherwise);
     /// tests use it to exercise chunking at small sizes.
     pub max_chunk_factories: Option<usize>,
+    /// At most this many workgroups per dispatch dimension (the adapter's limit
+    /// otherwise); tests use it to exercise two-dimensional dispatches at small sizes.
+    pub max_workgroups_per_dimension: Option<u32>,
 }
 
 /// One chunk of factories' observations on the GPU: `factories` of them, factory-major,
@@ -217,7 +220,10 @@ impl GpuVecEnv {
             (params, scene, chunks)
         })?;
         let mut env = GpuVecEnv {
-            max_groups: limits.max_compute_workgroups_per_dimension,
+            max_groups: opts
+                .max_workgroups_per_dimension
+                .unwrap_or(u32::MAX)
+                .clamp(1, limits.max_compute_workgroups_per_dimension),
             ctx,
             scenario,
             dims,
