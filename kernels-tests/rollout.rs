@@ -108,3 +108,29 @@ fn rollout_paper_6_demonstrator() {
     assert!(collections > 0 && episodes > 0, "{test}: {collections} collections, {episodes} episodes: not exercised");
     eprintln!("{test}: {delivered} deliveries, {collections} collections, {episodes} episode ends");
 }
+
+/// The largest size `lifters bench --backend gpu` runs: 65 536 × 6 lifters in two chunks
+/// of observations and dispatches folded into two dimensions, from a state reached by
+/// random play, compared whole after a few steps. Minutes on lavapipe, so opt-in:
+/// `cargo test --release --test kernels -- --ignored`.
+#[test]
+#[ignore]
+fn full_size_paper_6() {
+    let test = "paper-6 at 65536 factories";
+    let Some(ctx) = gpu(test) else { return };
+    let factories = 65_536;
+    let s = faulty_with("paper-6", 9, 300, |_| {});
+    let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
+    for t in 0..30 {
+        step_words(&mut cpu, &action_words(&s, factories, t)).unwrap();
+    }
+    let mut gpu = GpuVecEnv::from_world(ctx, &s, cpu.world().unwrap().clone(), GpuOptions::default()).unwrap();
+    eprintln!("{test}: {} chunks", gpu.chunks().len());
+    for t in 30..33 {
+        let a = action_words(&s, factories, t);
+        step_words(&mut cpu, &a).unwrap();
+        step_words(&mut gpu, &a).unwrap();
+    }
+    let c = cpu.world().unwrap().clone();
+    compare(&s, &c, gpu.world().unwrap(), &WORLD, &format!("{test}, step 33")).unwrap_or_else(|e| panic!("{e}"));
+}
