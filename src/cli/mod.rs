@@ -32,6 +32,21 @@ pub enum PolicyKind {
     Demonstrator,
 }
 
+/// What every command that steps factories needs: where, driven by whom, on which path.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RunArgs {
+    /// A built-in scenario (paper-1, paper-4, paper-6, factory-N, random-N) or a TOML file.
+    #[arg(long, default_value = "paper-6")]
+    pub scenario: String,
+    #[arg(long, value_enum, default_value = "demonstrator")]
+    pub policy: PolicyKind,
+    /// Seeds every random draw (and the layout of random-N).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u32,
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: Backend,
+}
+
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Step factories under a fixed policy and report what happened.

@@ -1,24 +1,16 @@
 //! `lifters render`: a PNG of a factory after some steps, or an animated GIF of them.
 
-use super::{Backend, PolicyKind};
 use crate::render::{GifWriter, View, write_png};
 use crate::scenario;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct RenderArgs {
-    /// A built-in scenario (paper-1, paper-4, paper-6, factory-N, random-N) or a TOML file.
-    #[arg(long, default_value = "paper-6")]
-    pub scenario: String,
-    #[arg(long, value_enum, default_value = "demonstrator")]
-    pub policy: PolicyKind,
+    #[command(flatten)]
+    pub run: super::RunArgs,
     /// Steps to run before the picture (PNG), or the length of the animation (GIF).
     #[arg(long, default_value_t = 600)]
     pub steps: u32,
-    #[arg(long, default_value_t = 0)]
-    pub seed: u32,
-    #[arg(long, value_enum, default_value = "cpu")]
-    pub backend: Backend,
     /// Output file: .png for one picture, .gif for an animation.
     #[arg(long)]
     pub out: PathBuf,
@@ -42,19 +34,20 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     };
     anyhow::ensure!((200..=4000).contains(&a.width), "--width {} is outside 200..=4000", a.width);
     anyhow::ensure!(a.every >= 1, "--every must be at least 1");
-    let s = scenario::load(&a.scenario, a.seed)?;
-    let mut env = super::simulate::make_env(&s, 1, a.backend)?;
-    let title = format!("{} seed {}", a.scenario, a.seed);
+    let run = &a.run;
+    let s = scenario::load(&run.scenario, run.seed)?;
+    let mut env = super::simulate::make_env(&s, 1, run.backend)?;
+    let title = format!("{} seed {}", run.scenario, run.seed);
     let bar = super::progress(a.steps as u64, "rendering");
     if gif {
         let mut writer = GifWriter::create(&a.out, &s, a.view, a.width, 100 * a.every.min(10))?;
         writer.frame(&s, env.world()?, &title)?;
-        super::simulate::rollout(env.as_mut(), a.policy, a.steps, |t, env| {
+        super::simulate::rollout(env.as_mut(), run.policy, a.steps, |t, env| {
             bar.set_position(t as u64 + 1);
             if (t + 1) % a.every == 0 { writer.frame(&s, env.world()?, &title) } else { Ok(()) }
         })?;
     } else {
-        super::simulate::rollout(env.as_mut(), a.policy, a.steps, |t, _| {
+        super::simulate::rollout(env.as_mut(), run.policy, a.steps, |t, _| {
             bar.set_position(t as u64 + 1);
             Ok(())
         })?;

@@ -9,20 +9,14 @@ use std::time::Instant;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct SimulateArgs {
-    /// A built-in scenario (paper-1, paper-4, paper-6, factory-N, random-N) or a TOML file.
-    #[arg(long, default_value = "paper-6")]
-    pub scenario: String,
-    #[arg(long, value_enum, default_value = "demonstrator")]
-    pub policy: PolicyKind,
+    #[command(flatten)]
+    pub run: super::RunArgs,
+    /// Factories stepped together.
     #[arg(long, default_value_t = 1)]
     pub factories: usize,
     /// Steps of 0.1 s; 3000 is the paper's "first five minutes".
     #[arg(long, default_value_t = 3000)]
     pub steps: u32,
-    #[arg(long, default_value_t = 0)]
-    pub seed: u32,
-    #[arg(long, value_enum, default_value = "cpu")]
-    pub backend: Backend,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -82,10 +76,11 @@ pub fn rollout(
 }
 
 pub fn simulate(a: &SimulateArgs, show_progress: bool) -> anyhow::Result<SimulateReport> {
-    let s = scenario::load(&a.scenario, a.seed)?;
-    let mut env = make_env(&s, a.factories, a.backend)?;
+    let run = &a.run;
+    let s = scenario::load(&run.scenario, run.seed)?;
+    let mut env = make_env(&s, a.factories, run.backend)?;
     let bar = show_progress.then(|| super::progress(a.steps as u64, "simulating"));
-    let rate = rollout(env.as_mut(), a.policy, a.steps, |t, _| {
+    let rate = rollout(env.as_mut(), run.policy, a.steps, |t, _| {
         if let Some(b) = &bar {
             if t % 50 == 0 {
                 b.set_position(t as u64);
@@ -99,13 +94,13 @@ pub fn simulate(a: &SimulateArgs, show_progress: bool) -> anyhow::Result<Simulat
     let summary = Summary::of(&s, env.world()?);
     let lifters = s.lifters();
     Ok(SimulateReport {
-        scenario: a.scenario.clone(),
-        policy: format!("{:?}", a.policy).to_lowercase(),
-        backend: format!("{:?}", a.backend).to_lowercase(),
+        scenario: run.scenario.clone(),
+        policy: format!("{:?}", run.policy).to_lowercase(),
+        backend: format!("{:?}", run.backend).to_lowercase(),
         factories: a.factories,
         lifters,
         steps: a.steps,
-        seed: a.seed,
+        seed: run.seed,
         bricks_per_lifter: summary.bricks_delivered as f64 / (a.factories * lifters) as f64,
         summary,
         agent_steps_per_s: rate,
