@@ -1,0 +1,210 @@
+// 8b. Ray perception (src/rays.rs): per ray a one-hot of the first thing hit, a miss flag
+// and the hit fraction. One thread per (factory, lifter), casting all its rays: each
+// object is read and range-culled once per lifter instead of once per ray (on lavapipe,
+// where storage reads dominate, a thread per ray was 4× slower). Every object is tested
+// against every ray in the CPU's fixed order — walls, static boxes, trucks, moving
+// machines, lifters, humans, bricks — behind the same integer range culls, and only a
+// strictly nearer hit replaces an earlier one, so the CPU's angular culling (a pure
+// speed-up there) changes nothing.
+
+const MISS: f32 = -1.0;
+
+// rays::fmin / fmax: plain comparisons, so ±0 come out as on the CPU (WGSL's min and max
+// may return either zero).
+fn fmin(a: f32, b: f32) -> f32 {
+    return select(b, a, a < b);
+}
+
+fn fmax(a: f32, b: f32) -> f32 {
+    return select(b, a, a > b);
+}
+
+// rays::ray_box: distance to where the ray enters the box, 0 from inside, MISS otherwise.
+// The two axes are written out: indexing a vector by a loop variable is slow on some
+// drivers (lavapipe among them).
+fn ray_box(o: vec2<f32>, dir: vec4<f32>, b: vec4<i32>) -> f32 {
+    var enter = -FAR;
+    var exit = FAR;
+    if (dir.x == 0.0) {
+        if (o.x < f32(b.x) || o.x > f32(b.z)) {
+            return MISS;
+        }
+    } else {
+        let t1 = (f32(b.x) - o.x) * dir.z;
+        let t2 = (f32(b.z) - o.x) * dir.z;
+        enter = fmax(enter, fmin(t1, t2));
+        exit = fmin(exit, fmax(t1, t2));
+    }
+    if (dir.y == 0.0) {
+        if (o.y < f32(b.y) || o.y > f32(b.w)) {
+            return MISS;
+        }
+    } else {
+        let t1 = (f32(b.y) - o.y) * dir.w;
+        let t2 = (f32(b.w) - o.y) * dir.w;
+        enter = fmax(enter, fmin(t1, t2));
+        exit = fmin(exit, fmax(t1, t2));
+    }
+    if (exit < 0.0 || enter > exit) {
+        return MISS;
+    }
+    // A comparison, as on the CPU, so that a hit at the origin is +0.0.
+    return select(0.0, enter, enter > 0.0);
+}
+
+// rays::ray_circle: distance to a circle ahead of the origin, MISS otherwise.
+fn ray_circle(o: Vec2i, dir: vec4<f32>, c: Vec2i, r: i32) -> f32 {
+    let mx = o.x - c.x;
+    let my = o.y - c.y;
+    let b = f32(mx) * dir.x + f32(my) * dir.y;
+    let cc = f32(mx * mx + my * my - r * r);
+    let disc = b * b - cc;
+    if (disc < 0.0) {
+        return MISS;
+    }
+    let s = -b - sqrt(disc);
+    if (s < 0.0) {
+        return MISS;
+    }
+    return s;
+}
+
+// rays::ray_walls.
+fn ray_walls(o: vec2<f32>, dir: vec4<f32>) -> f32 {
+    var s = FAR;
+    if (dir.x > 0.0) {
+        s = fmin(s, (f32(params.floor_w) - o.x) * dir.z);
+    } else if (dir.x < 0.0) {
+        s = fmin(s, (0.0 - o.x) * dir.z);
+    }
+    if (dir.y > 0.0) {
+        s = fmin(s, (f32(params.floor_h) - o.y) * dir.w);
+    } else if (dir.y < 0.0) {
+        s = fmin(s, (0.0 - o.y) * dir.w);
+    }
+    return s;
+}
+
+// The update rule of rays::cast_all: a hit replaces the current one when strictly
+// nearer, or when nothing was hit yet and it is within the ray.
+fn replaces(hit: f32, d: f32, tag: u32) -> bool {
+    return hit >= 0.0 && (hit < d || (tag == NO_HIT && hit <= d));
+}
+
+// Per ray of this thread's lifter: distance to the first hit so far, and its tag.
+var<private> ray_d: array<f32, MAX_RAYS>;
+var<private> ray_tag: array<u32, MAX_RAYS>;
+
+fn offer_box(origin: vec2<f32>, b: vec4<i32>, tag: u32) {
+    for (var k = 0u; k < params.rays; k++) {
+        let hit = ray_box(origin, ray_dirs[k], b);
+        if (replaces(hit, ray_d[k], ray_tag[k])) {
+            ray_d[k] = hit;
+            ray_tag[k] = tag;
+        }
+    }
+}
+
+fn offer_circle(o: Vec2i, c: Vec2i, r: i32, tag: u32) {
+    for (var k = 0u; k < params.rays; k++) {
+        let hit = ray_circle(o, ray_dirs[k], c, r);
+        if (replaces(hit, ray_d[k], ray_tag[k])) {
+            ray_d[k] = hit;
+            ray_tag[k] = tag;
+        }
+    }
+}
+
+@compute @workgroup_size(WORKGROUP)
+fn cast_rays(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
+             @builtin(local_invocation_index) lid: u32) {
+    let id = thread_index(wid, groups, lid);
+    let n = params.lifters;
+    if (id >= chunk.factories * n) {
+        return;
+    }
+    let f = id / n;
+    let i = id % n;
+    let o = pos[id];
+    let origin = vec2<f32>(f32(o.x), f32(o.y));
+    let l = params.ray_length;
+    let lf = f32(l);
+    for (var k = 0u; k < params.rays; k++) {
+        let wall = ray_walls(origin, ray_dirs[k]);
+        ray_d[k] = lf;
+        ray_tag[k] = NO_HIT;
+        if (wall <= lf) {
+            ray_d[k] = wall;
+            ray_tag[k] = TAG_OBSTACLE;
+        }
+    }
+    for (var b = 0u; b < params.boxes; b++) {
+        let x = boxes[b];
+        let rect = vec4<i32>(x.x0, x.y0, x.x1, x.y1);
+        if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
+            offer_box(origin, rect, select(TAG_OBSTACLE, TAG_MACHINE, x.kind == BOX_HEAVY_MACHINE));
+        }
+    }
+    for (var t = 0u; t < params.trucks; t++) {
+        let x = trucks[t];
+        let rect = vec4<i32>(x.x0, x.y0, x.x1, x.y1);
+        if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
+            offer_box(origin, rect, TAG_TRUCK);
+        }
+    }
+    let ms = max(params.machines, 1u);
+    for (var m = 0u; m < params.machines; m++) {
+        let rect = machine_box(machines[m], shuttle[f * ms + m].offset);
+        if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
+            offer_box(origin, rect, TAG_MACHINE);
+        }
+    }
+    let lr = params.lifter_radius;
+    for (var j = 0u; j < n; j++) {
+        if (j == i) {
+            continue;
+        }
+        let c = pos[f * n + j];
+        let dx = c.x - o.x;
+        let dy = c.y - o.y;
+        if (dx * dx + dy * dy <= (l + lr) * (l + lr)) {
+            offer_circle(o, c, lr, TAG_LIFTER);
+        }
+    }
+    let hr = params.human_radius;
+    let hs = max(params.humans, 1u);
+    for (var h = 0u; h < params.humans; h++) {
+        let c = human_pos[f * hs + h];
+        let dx = c.x - o.x;
+        let dy = c.y - o.y;
+        if (dx * dx + dy * dy <= (l + hr) * (l + hr)) {
+            offer_circle(o, c, hr, TAG_HUMAN);
+        }
+    }
+    let hb = params.brick_half;
+    for (var b = 0u; b < params.bricks; b++) {
+        let x = bricks[f * params.bricks + b];
+        if (x.holder != BRICK_ON_FLOOR) {
+            continue;
+        }
+        let rect = vec4<i32>(x.x - hb, x.y - hb, x.x + hb, x.y + hb);
+        if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
+            offer_box(origin, rect, TAG_BRICK);
+        }
+    }
+    let first = id * params.obs_len + OBS_NEIGHBOURS + OBS_NEIGHBOUR_STRIDE * params.neighbour_slots;
+    for (var k = 0u; k < params.rays; k++) {
+        let slot = first + k * RAY_STRIDE;
+        for (var e = 0u; e < RAY_STRIDE; e++) {
+            obs[slot + e] = 0.0;
+        }
+        let tag = ray_tag[k];
+        if (tag == NO_HIT) {
+            obs[slot + RAY_TAGS] = 1.0;
+            obs[slot + RAY_TAGS + 1u] = 1.0;
+        } else {
+            obs[slot + tag] = 1.0;
+            obs[slot + RAY_TAGS + 1u] = ray_d[k] / lf;
+        }
+    }
+}
