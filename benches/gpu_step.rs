@@ -21,7 +21,8 @@ fn gpu_step(c: &mut Criterion) {
     } else {
         &[("paper-6", 4096), ("paper-6", 65_536), ("factory-64", 4096)]
     };
-    let mut group = c.benchmark_group(format!("gpu_step on {}", ctx.describe()));
+    println!("gpu_step on {}", ctx.describe());
+    let mut group = c.benchmark_group("gpu_step");
     group.sample_size(10);
     for &(name, factories) in sizes {
         let s = scenario::load(name, 0).expect("built-in scenario");
