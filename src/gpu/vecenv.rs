@@ -116,6 +116,11 @@ impl GpuVecEnv {
     fn build(ctx: Arc<GpuContext>, scenario: Scenario, world: World, opts: GpuOptions) -> anyhow::Result<Self> {
         let dims = world.dims;
         anyhow::ensure!(dims.factories >= 1, "need at least one factory");
+        for b in WORLD {
+            let have = world_bytes(&world, b).map_or(0, |x| x.len()) as u64;
+            let want = bytes_per_factory(&dims, b) * dims.factories as u64;
+            anyhow::ensure!(have == want, "the world's `{}` holds {have} bytes, not the {want} its sizes call for", b.name());
+        }
         let limits = ctx.limits();
         for k in KERNELS {
             let storage = k.all_bindings().iter().filter(|(b, _)| !b.is_uniform()).count() as u32;
