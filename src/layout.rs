@@ -40,9 +40,33 @@ pub trait GpuStruct: Pod {
     fn fields() -> Vec<(&'static str, String, usize)>;
     fn wgsl() -> String {
         let body: String =
-            Self::fields().iter().map(|(n, t, _)| format!("    {n}: {t},\n")).collect();
+            Self::fields().iter().map(|(n, t, _)| format!("    {}: {t},\n", wgsl_ident(n))).collect();
         format!("struct {} {{\n{body}}}\n", Self::NAME)
     }
+}
+
+/// WGSL's keywords and reserved words (WGSL specification, "Keyword and Token Summary").
+/// naga rejects them as identifiers, and two of our field names (`Health::active`,
+/// `Walk::target`) are among them.
+const WGSL_RESERVED: &str = "alias break case const const_assert continue continuing default diagnostic \
+    discard else enable false fn for if let loop override requires return struct switch true var while \
+    NULL Self abstract active alignas alignof as asm asm_fragment async attribute auto await become cast \
+    catch class co_await co_return co_yield coherent column_major common compile compile_fragment concept \
+    const_cast consteval constexpr constinit crate debugger decltype delete demote demote_to_helper do \
+    dynamic_cast enum explicit export extends extern external fallthrough filter final finally friend from \
+    fxgroup get goto groupshared highp impl implements import inline instanceof interface layout lowp macro \
+    macro_rules match mediump meta mod module move mut mutable namespace new nil noexcept noinline \
+    nointerpolation non_coherent noncoherent noperspective null nullptr of operator package packoffset \
+    partition pass patch pixelfragment precise precision premerge priv protected pub public readonly ref \
+    regardless register reinterpret_cast require resource restrict self set shared sizeof smooth snorm \
+    static static_assert static_cast std subroutine super target template this thread_local throw trait try \
+    type typedef typeid typename typeof union unless unorm unsafe unsized use using varying virtual \
+    volatile wgsl where with writeonly yield";
+
+/// The WGSL name of a Rust field: the same, with a trailing underscore when the Rust name
+/// is reserved in WGSL (`active` is `active_` in the shaders).
+pub fn wgsl_ident(name: &str) -> String {
+    if WGSL_RESERVED.split_whitespace().any(|w| w == name) { format!("{name}_") } else { name.to_string() }
 }
 
 macro_rules! gpu_struct {
@@ -221,6 +245,25 @@ gpu_struct! {
     size 20;
 }
 
+gpu_struct! {
+    /// GPU only: which factories a dispatch covers. Every per-factory buffer of the GPU
+    /// path holds one chunk of factories (so that no binding exceeds the adapter's limit);
+    /// the counter RNG still keys on the global factory index `first_factory + local`.
+    /// Padded to 16 bytes because it is a uniform.
+    pub struct ChunkInfo { pub first_factory: u32, pub factories: u32, pub _pad0: u32, pub _pad1: u32 }
+    size 16;
+}
+
+gpu_struct! {
+    /// GPU only: what `advance_clock` asks `reset_factories` to do in a factory this step.
+    /// `reset`: restart the episode (lifters, humans, machines); `spawns`: how many
+    /// collections were spawned (0, 1, or 2 when a collection completed in the step that
+    /// ended the episode) — the bricks are laid out once, by the last of them, keyed on
+    /// the clock's episode and `step`.
+    pub struct ResetRequest { pub reset: u32, pub spawns: u32, pub step: u32 }
+    size 12;
+}
+
 /// Every shared struct's WGSL declaration, in dependency order.
 pub fn wgsl_structs() -> String {
     [
@@ -240,6 +283,8 @@ pub fn wgsl_structs() -> String {
         CellStats::wgsl(),
         Clock::wgsl(),
         FactoryStats::wgsl(),
+        ChunkInfo::wgsl(),
+        ResetRequest::wgsl(),
     ]
     .join("\n")
 }
@@ -266,6 +311,8 @@ pub fn rust_layouts() -> Vec<(&'static str, Vec<(&'static str, String, usize)>, 
         one::<CellStats>(),
         one::<Clock>(),
         one::<FactoryStats>(),
+        one::<ChunkInfo>(),
+        one::<ResetRequest>(),
     ]
 }
 
