@@ -49,7 +49,10 @@ impl GpuContext {
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("lifters"),
-                required_features: wgpu::Features::empty(),
+                // burn's wgpu runtime shares this device (the trainer's networks) and
+                // decides what its kernels may use from the adapter's features, so the
+                // device enables them all, as cubecl's own device request does.
+                required_features: adapter.features().difference(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS),
                 required_limits: adapter.limits(),
                 ..Default::default()
             })
