@@ -256,3 +256,45 @@ fn a_nan_loss_stops_the_run_naming_the_loss_and_keeps_the_good_checkpoint() {
     assert_eq!(kept.last().unwrap().file_name().unwrap().to_str().unwrap(), "step-000000004096.ckpt");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--backend gpu`: the factories and the networks on one wgpu device. Skipped (and
+/// passing) on a machine without an adapter, like the kernel tests; kept tiny because
+/// burn compiles and autotunes its kernels in the first steps of a process.
+#[test]
+fn gpu_training_shares_the_simulators_device() {
+    let ctx = match lifters::cli::simulate::gpu_context() {
+        Ok(c) => c,
+        Err(e) => {
+            println!("gpu_training_shares_the_simulators_device: skipped (no GPU adapter: {e:#})");
+            return;
+        }
+    };
+    // On a software adapter (lavapipe) burn's kernel compilation alone takes about 90 s.
+    if ctx.info.device_type == wgpu::DeviceType::Cpu && std::env::var_os("LIFTERS_GPU_TRAIN").is_none() {
+        println!("gpu_training_shares_the_simulators_device: skipped on the software adapter {} (set LIFTERS_GPU_TRAIN=1 to run it)", ctx.describe());
+        return;
+    }
+    let dir = scratch("gpu");
+    let yaml = PPO_YAML
+        .replace("max_steps: 50000", "max_steps: 512")
+        .replace("buffer_size: 2048", "buffer_size: 256")
+        .replace("batch_size: 256", "batch_size: 128")
+        .replace("hidden_units: 64", "hidden_units: 16")
+        .replace("num_epoch: 3", "num_epoch: 1");
+    std::fs::write(dir.join("c.yaml"), &yaml).unwrap();
+    let mut o = TrainOptions::new(dir.join("c.yaml"), &testbed_file(&dir), "g");
+    o.runs_dir = dir.clone();
+    o.factories = 4;
+    o.backend = Backend::Gpu;
+    let start = std::time::Instant::now();
+    let r = train(&o).unwrap();
+    println!("GPU PPO: {} agent steps in {:.1} s", r.steps, start.elapsed().as_secs_f64());
+    assert_eq!(r.steps, 512);
+    let rows = read_metrics(&r.run_dir).unwrap();
+    assert!(rows.last().unwrap().policy_loss.is_finite());
+    // The policy trained on the GPU loads and acts on the CPU.
+    let (policy, _) = lifters::learn::train::load_run_policy(&r.run_dir, &cpu_device(DEFAULT_CPU)).unwrap();
+    let r = eval(&Actor::Trained(&policy, Mode::Sample), "gpu-trained", 1);
+    assert_eq!(r.seeds.len(), 1);
+    let _ = std::fs::remove_dir_all(&dir);
+}

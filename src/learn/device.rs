@@ -2,7 +2,8 @@
 //!
 //! `--backend cpu` uses one of burn's two pure-Rust CPU backends. Both were measured on
 //! this project's network sizes (`lifters bench-nn`, numbers in `docs/learning.md`) and the
-//! faster one is [`DEFAULT_CPU`]. `--backend gpu` uses burn's wgpu backend.
+//! faster one is [`DEFAULT_CPU`]. `--backend gpu` uses burn's wgpu backend on the
+//! simulator's device.
 
 use crate::cli::Backend;
 use burn::prelude::*;
@@ -28,19 +29,30 @@ pub fn cpu_device(kind: CpuKind) -> Device {
     }
 }
 
-/// The inference device for a backend (add `.autodiff()` for training). The GPU is checked
-/// for first, so that a machine without one gets an error rather than a panic inside burn.
+/// The inference device for a backend (add `.autodiff()` for training). For the GPU,
+/// burn adopts the simulator's own wgpu device and queue (`cli::simulate::gpu_context`),
+/// so networks and factories share one device; a machine without a GPU gets the
+/// simulator's error rather than a panic inside burn.
 pub fn device(backend: Backend) -> anyhow::Result<Device> {
     match backend {
         Backend::Cpu => Ok(cpu_device(DEFAULT_CPU)),
         Backend::Gpu => {
-            let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-            let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-                power_preference: wgpu::PowerPreference::HighPerformance,
-                ..Default::default()
-            }));
-            anyhow::ensure!(adapter.is_ok(), "--backend gpu: no GPU adapter found (install a Vulkan driver, or use --backend cpu)");
-            Ok(Device::wgpu(burn::tensor::DeviceKind::DefaultDevice))
+            // burn registers a setup once per process; later calls reuse its device.
+            static SHARED: std::sync::OnceLock<Result<Device, String>> = std::sync::OnceLock::new();
+            SHARED
+                .get_or_init(|| {
+                    let ctx = crate::cli::simulate::gpu_context().map_err(|e| format!("{e:#}"))?;
+                    let setup = burn::tensor::wgpu::WgpuSetup {
+                        instance: ctx.instance.clone(),
+                        adapter: ctx.adapter.clone(),
+                        device: ctx.device.clone(),
+                        queue: ctx.queue.clone(),
+                        backend: ctx.info.backend,
+                    };
+                    Device::wgpu_options().setup(setup).init().map_err(|e| format!("burn cannot adopt the simulator's GPU device: {e:?}"))
+                })
+                .clone()
+                .map_err(|e| anyhow::anyhow!("--backend gpu: {e}"))
         }
     }
 }
