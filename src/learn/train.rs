@@ -398,6 +398,11 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
         obs_len: s.obs_len(),
     };
     let resolved = cfg.to_yaml()?;
+    // Everything that can fail on bad input (demo files, the device) fails before the run
+    // directory exists, so a corrected retry does not need --resume.
+    let max_steps = o.max_steps.unwrap_or(cfg.max_steps);
+    let nn_device = device(o.backend)?;
+    let mut learner = build(&cfg, &s, &nn_device, o.seed as u64)?;
     if o.resume {
         let saved = std::fs::read_to_string(run_dir.join("config.yaml")).with_context(|| format!("--resume: no run at {}", run_dir.display()))?;
         anyhow::ensure!(saved == resolved, "--resume: {} resolves differently from the run's {}; resume with the same config", o.config.display(), run_dir.join("config.yaml").display());
@@ -410,9 +415,6 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
         write_atomic(&run_dir.join("run.json"), serde_json::to_string_pretty(&info)?.as_bytes())?;
         write_atomic(&run_dir.join("metrics.csv"), format!("{METRICS_HEADER}\n").as_bytes())?;
     }
-    let max_steps = o.max_steps.unwrap_or(cfg.max_steps);
-    let nn_device = device(o.backend)?;
-    let mut learner = build(&cfg, &s, &nn_device, o.seed as u64)?;
     let mut state = TrainState {
         step: 0,
         updates: 0,

@@ -1,0 +1,62 @@
+//! The learning subcommands' contracts: demo files, one-line errors with exit 2, eval JSON.
+
+use std::process::Command;
+
+fn lifters(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_lifters")).args(args).output().expect("the binary runs")
+}
+
+fn one_line_error(args: &[&str], needle: &str) {
+    let out = lifters(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?} should fail: {err}");
+    let line = err.lines().last().unwrap_or("");
+    assert!(line.starts_with("error: ") && line.contains(needle), "{args:?}: {err}");
+    assert_eq!(err.lines().filter(|l| l.starts_with("error")).count(), 1, "{err}");
+}
+
+#[test]
+fn damaged_demo_files_stop_training_with_one_line_saying_how() {
+    let dir = std::env::temp_dir().join(format!("lifters-learn-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/one-bay.toml");
+    let demo = dir.join("d.demo");
+    let out = lifters(&["record-demos", "--scenario", scenario, "--episodes", "1", "--out", demo.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let bytes = std::fs::read(&demo).unwrap();
+    let variants = [
+        ("truncated.demo", bytes[..bytes.len() / 2].to_vec(), "truncated"),
+        ("corrupted.demo", { let mut b = bytes.clone(); b[100] ^= 0x10; b }, "corrupted"),
+        ("notademo.demo", b"hello world, this is not a demo file".to_vec(), "not a lifters demonstration file"),
+    ];
+    for (name, data, needle) in variants {
+        let path = dir.join(name);
+        std::fs::write(&path, data).unwrap();
+        let cfg = dir.join(format!("{name}.yaml"));
+        std::fs::write(&cfg, format!("behaviors:\n  L:\n    trainer_type: ppo\n    behavioral_cloning:\n      demo_path: {}\n", path.display())).unwrap();
+        let runs = dir.join("runs");
+        one_line_error(&["train", "--config", cfg.to_str().unwrap(), "--scenario", scenario, "--run-id", name, "--runs-dir", runs.to_str().unwrap()], needle);
+        assert!(!runs.join(name).exists(), "a failed start must not leave a run directory");
+    }
+    // The intact file on a scenario with other observations: a mismatch, naming both sizes.
+    let cfg = dir.join("ok.yaml");
+    std::fs::write(&cfg, format!("behaviors:\n  L:\n    trainer_type: ppo\n    reward_signals:\n      gail:\n        demo_path: {}\n", demo.display())).unwrap();
+    one_line_error(&["train", "--config", cfg.to_str().unwrap(), "--scenario", "paper-1", "--run-id", "m", "--runs-dir", dir.join("runs").to_str().unwrap()], "81 observation floats, the scenario has 157");
+    one_line_error(&["train", "--config", concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml"), "--scenario", "paper-1", "--run-id", "c"], "trainer config");
+    one_line_error(&["eval", "--policy", "trained"], "needs --run");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn eval_json_reports_every_seed_and_the_mean() {
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/one-bay.toml");
+    let out = lifters(&["eval", "--policy", "demonstrator", "--scenario", scenario, "--seeds", "2", "--steps", "600", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["seeds"].as_array().unwrap().len(), 2);
+    for key in ["bricks_delivered", "collisions", "mean_reward"] {
+        assert!(v[key]["mean"].is_number() && v[key]["spread"].is_number(), "{key}: {v}");
+    }
+    assert!(v["bricks_delivered"]["mean"].as_f64().unwrap() > 5.0, "the demonstrator delivers: {v}");
+}
