@@ -366,3 +366,91 @@ pub fn evaluate(out: Tensor<2>, log_std: Option<Tensor<1>>, actions: Tensor<2>) 
 pub fn probabilities(logits: Tensor<2>) -> anyhow::Result<Vec<f32>> {
     super::to_vec(softmax(logits, 1))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::device::{DEFAULT_CPU, cpu_device};
+    use crate::learn::policy::{Mode, Policy};
+    use crate::learn::to_vec;
+
+    fn obs(n: usize, len: usize, seed: u64) -> Vec<f32> {
+        let mut r = Rng::new(seed);
+        (0..n * len).map(|_| (r.normal() * 2.0 + 1.0) as f32).collect()
+    }
+
+    #[test]
+    fn sampled_log_probabilities_match_the_training_evaluation() {
+        let dev = cpu_device(DEFAULT_CPU);
+        for continuous in [false, true] {
+            let c = NetworkConfig::new(9, if continuous { 2 } else { 4 }).with_continuous(continuous).with_hidden_units(8).with_seed(3);
+            let mut m = ActorCritic::new(&c, &dev).unwrap();
+            if let Some(ls) = m.log_std.take() {
+                m.log_std = Some(Param::initialized(ls.id, tensor1(&[-0.3, 0.4], &dev)));
+            }
+            let p = Policy::new(c.clone(), m);
+            let x = obs(6, 9, 1);
+            let (d, _) = p.act(&x, None, &mut Rng::new(2), Mode::Sample, false).unwrap();
+            let actions = if continuous { d.actions_continuous.clone() } else { crate::learn::one_hot(&d.actions, 4) };
+            let out = p.model.policy_out(tensor2(&x, 6, 9, &dev), None).0;
+            let ev = evaluate(out, p.model.log_std.as_ref().map(|l| l.val()), tensor2(&actions, 6, c.action_dim, &dev));
+            let logp = to_vec(ev.logp).unwrap();
+            for (a, b) in logp.iter().zip(&d.logp) {
+                assert!((a - b).abs() < 1e-4, "continuous {continuous}: evaluated {a}, sampled {b}");
+            }
+            let ent = to_vec(ev.entropy).unwrap();
+            let expected = if continuous { 2.0 * (0.5 + 0.5 * std::f32::consts::TAU.ln()) + 0.1 } else { 4f32.ln() };
+            assert!(ent.iter().all(|e| (e - expected).abs() < 0.05), "entropy {ent:?}, expected about {expected}");
+        }
+    }
+
+    #[test]
+    fn the_normaliser_tracks_the_mean_and_variance_of_everything_seen() {
+        let dev = cpu_device(DEFAULT_CPU);
+        let (a, b) = (obs(50, 3, 4), obs(70, 3, 5));
+        let n = Normalizer::new(3, true, &dev).update(&a, 3).unwrap().update(&b, 3).unwrap();
+        let all = [a, b].concat();
+        let mean = to_vec(n.mean.val()).unwrap();
+        let var = to_vec(n.var.val()).unwrap();
+        for j in 0..3 {
+            let xs: Vec<f64> = all.chunks(3).map(|r| r[j] as f64).collect();
+            let m = xs.iter().sum::<f64>() / xs.len() as f64;
+            let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / xs.len() as f64;
+            assert!((mean[j] as f64 - m).abs() < 1e-4 && (var[j] as f64 - v).abs() < 1e-3, "column {j}: {} {} vs {m} {v}", mean[j], var[j]);
+        }
+        assert_eq!(to_vec(n.count.val()).unwrap(), vec![120.0]);
+        let y = to_vec(n.forward(tensor2(&all, 120, 3, &dev))).unwrap();
+        let ym = y.iter().step_by(3).map(|&v| v as f64).sum::<f64>() / 120.0;
+        assert!(ym.abs() < 1e-3, "normalised mean {ym}");
+    }
+
+    #[test]
+    fn replaying_a_sequence_equals_stepping_it_with_resets() {
+        let dev = cpu_device(DEFAULT_CPU);
+        let c = NetworkConfig::new(5, 3).with_hidden_units(8).with_memory_size(6).with_seed(7);
+        let m = ActorCritic::new(&c, &dev).unwrap();
+        let (seqs, len) = (2, 4);
+        let x = obs(seqs * len, 5, 8);
+        // Sequence 1 has an episode start at its step 2.
+        let mut keep = vec![1f32; seqs * len];
+        keep[len + 2] = 0.0;
+        let mem0 = m.zero_memory(seqs, &dev).unwrap();
+        let replay = to_vec(m.policy_out_sequences(tensor2(&x, seqs * len, 5, &dev), seqs, len, &mem0, tensor2(&keep, seqs * len, 1, &dev))).unwrap();
+        for s in 0..seqs {
+            let mut mem = m.zero_memory(1, &dev).unwrap();
+            for t in 0..len {
+                if keep[s * len + t] == 0.0 {
+                    mem = m.zero_memory(1, &dev).unwrap();
+                }
+                let row = &x[(s * len + t) * 5..(s * len + t + 1) * 5];
+                let (out, _, next) = m.step(tensor2(row, 1, 5, &dev), Some(&mem));
+                mem = next.unwrap();
+                let out = to_vec(out).unwrap();
+                for k in 0..3 {
+                    let r = replay[(s * len + t) * 3 + k];
+                    assert!((out[k] - r).abs() < 1e-5, "sequence {s} step {t}: stepped {}, replayed {r}", out[k]);
+                }
+            }
+        }
+    }
+}
