@@ -322,6 +322,11 @@ fn checkpoint_bytes(learner: &Learner, state: &TrainState) -> anyhow::Result<Vec
     Ok(write_sections(CKPT_MAGIC, CKPT_VERSION, &sections))
 }
 
+/// Equal but for the initialisation seed.
+fn same_shape(a: &NetworkConfig, b: &NetworkConfig) -> bool {
+    NetworkConfig { seed: 0, ..a.clone() } == NetworkConfig { seed: 0, ..b.clone() }
+}
+
 fn restore(learner: &mut Learner, bytes: &[u8], what: &str) -> anyhow::Result<TrainState> {
     let sections = read_sections(bytes, CKPT_MAGIC, CKPT_VERSION, what)?;
     let get = |name: &str| sections.iter().find(|(n, _)| n == name).map(|(_, b)| b.as_slice()).ok_or_else(|| anyhow::anyhow!("{what} has no `{name}` section"));
@@ -329,7 +334,7 @@ fn restore(learner: &mut Learner, bytes: &[u8], what: &str) -> anyhow::Result<Tr
     let adam = |name: &str, config: AdamConfig, device: &burn::prelude::Device| -> anyhow::Result<Adam> { Ok(Adam::load(config, &AdamState::from_bytes(get(name)?, what)?, device)) };
     match learner {
         Learner::Ppo { ppo, gail, bc } => {
-            anyhow::ensure!(state.network == ppo.network, "{what} holds a network of another shape than this config builds");
+            anyhow::ensure!(same_shape(&state.network, &ppo.network), "{what} holds a network of another shape than this config builds");
             let fresh = ActorCritic::new(&ppo.network, &ppo.device)?;
             ppo.model = load_module(fresh, get("policy")?, what)?;
             ppo.optim = adam("policy_adam", ppo.optim.config, &ppo.device)?;
@@ -346,7 +351,7 @@ fn restore(learner: &mut Learner, bytes: &[u8], what: &str) -> anyhow::Result<Tr
             }
         }
         Learner::Sac(s) => {
-            anyhow::ensure!(state.network == s.network, "{what} holds a network of another shape than this config builds");
+            anyhow::ensure!(same_shape(&state.network, &s.network), "{what} holds a network of another shape than this config builds");
             let fresh = ActorCritic::new(&s.network, &s.device)?;
             s.actor = load_module(fresh, get("policy")?, what)?;
             s.critics = load_module::<TwinQ>(s.critics.clone(), get("sac_critics")?, what)?;
@@ -447,7 +452,6 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
     let env_seed = o.seed.wrapping_add((state.updates as u32).wrapping_mul(7919));
     let mut env = crate::cli::simulate::make_env(&s.with_seed(env_seed), o.factories, o.backend)?;
     let agents = o.factories * s.lifters();
-    let lifters = s.lifters();
     if let Learner::Ppo { ppo, .. } = &mut learner {
         if !o.resume && ppo.network.normalize {
             let first = env.observations()?.to_vec();
@@ -531,7 +535,7 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
         }
         if state.step >= state.next_summary || state.step >= max_steps {
             let stats = col.take_stats();
-            let row = summary_row(&state, &stats, &window, lifters);
+            let row = summary_row(&state, &stats, &window);
             if let Some(b) = &bar {
                 let r = if row.mean_reward.is_nan() { "—".to_string() } else { format!("{:.2}", row.mean_reward) };
                 b.set_message(format!("training · mean reward {r} · {:.2} bricks/lifter/5 min", row.bricks_per_lifter_5min));
@@ -578,11 +582,10 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
     })
 }
 
-fn summary_row(state: &TrainState, stats: &EpisodeStats, w: &Window, lifters: usize) -> MetricsRow {
+fn summary_row(state: &TrainState, stats: &EpisodeStats, w: &Window) -> MetricsRow {
     let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
     let lengths: Vec<f64> = stats.lengths.iter().map(|&x| x as f64).collect();
     let per_agent_step = |x: f64| if stats.agent_steps == 0 { f64::NAN } else { x / stats.agent_steps as f64 };
-    let _ = lifters;
     MetricsRow {
         step: state.step,
         wall_seconds: state.wall_seconds,
@@ -638,4 +641,69 @@ pub fn load_run_policy(run_dir: &Path, device: &burn::prelude::Device) -> anyhow
     let state: TrainState = serde_json::from_slice(get("state")?).with_context(|| format!("{what}: bad state section"))?;
     let model = load_module(ActorCritic::new(&state.network, device)?, get("policy")?, &what)?;
     Ok((Policy::new(state.network, model), info))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::device::{DEFAULT_CPU, cpu_device};
+    use crate::learn::testbed::one_bay;
+    use crate::vecenv::{CpuVecEnv, VecEnv};
+
+    fn probs(p: &Policy, obs: &[f32]) -> Vec<f32> {
+        let n = obs.len() / p.config.obs_len;
+        crate::learn::model::probabilities(p.model.policy_out(crate::learn::tensor2(obs, n, p.config.obs_len, &p.device), None).0).unwrap()
+    }
+
+    #[test]
+    fn a_training_checkpoint_restores_the_policy_and_its_optimizer_exactly() {
+        let s = one_bay(50);
+        let dev = cpu_device(DEFAULT_CPU);
+        for yaml in [
+            "behaviors:\n  L:\n    trainer_type: ppo\n    hyperparameters:\n      batch_size: 64\n      buffer_size: 128\n      num_epoch: 1\n    network_settings:\n      hidden_units: 16\n      normalize: true\n",
+            "behaviors:\n  L:\n    trainer_type: sac\n    hyperparameters:\n      batch_size: 32\n      buffer_size: 1000\n      steps_per_update: 4\n    network_settings:\n      hidden_units: 16\n",
+        ] {
+            let cfg = TrainerConfig::parse(yaml, "t").unwrap();
+            let mut a = build(&cfg, &s, &dev, 1).unwrap();
+            let mut env = CpuVecEnv::new(&s, 4).unwrap();
+            let mut col = Collector::new(&a.policy(), &mut env).unwrap();
+            match &mut a {
+                Learner::Ppo { ppo, .. } => {
+                    let ro = ppo.collect(&mut env, &mut col).unwrap();
+                    ppo.update_normalizer(&ro.obs).unwrap();
+                    ppo.update(&ro, 0.0).unwrap();
+                }
+                Learner::Sac(sac) => {
+                    sac.run(&mut env, &mut col, 40, 0.0).unwrap();
+                }
+            }
+            let state = TrainState { step: 7, updates: 1, wall_seconds: 1.5, next_summary: 9, next_checkpoint: 9, rngs: vec![11, 12, 13], sac_update_credit: 2.0, network: a.policy().config };
+            let bytes = checkpoint_bytes(&a, &state).unwrap();
+            // A learner built from another seed becomes the checkpointed one.
+            let mut b = build(&cfg, &s, &dev, 99).unwrap();
+            let obs = env.observations().unwrap().to_vec();
+            assert_ne!(probs(&a.policy(), &obs), probs(&b.policy(), &obs), "{yaml}");
+            let back = restore(&mut b, &bytes, "ckpt").unwrap();
+            assert_eq!((back.step, back.updates), (7, 1));
+            assert_eq!(probs(&a.policy(), &obs), probs(&b.policy(), &obs), "{yaml}");
+            match (&a, &b) {
+                (Learner::Ppo { ppo: x, .. }, Learner::Ppo { ppo: y, .. }) => {
+                    assert!(x.optim.steps > 0);
+                    assert_eq!(x.optim.state().unwrap(), y.optim.state().unwrap());
+                    assert_eq!(y.rng.state, 11);
+                }
+                (Learner::Sac(x), Learner::Sac(y)) => {
+                    assert!(x.critic_optim.steps > 0);
+                    assert_eq!(x.critic_optim.state().unwrap(), y.critic_optim.state().unwrap());
+                    assert_eq!(y.update_credit, 2.0);
+                }
+                _ => unreachable!(),
+            }
+            let mut damaged = bytes.clone();
+            let k = damaged.len() / 2;
+            damaged[k] ^= 1;
+            let e = restore(&mut b, &damaged, "ckpt").err().expect("a damaged checkpoint is refused").to_string();
+            assert!(e.contains("corrupted"), "{e}");
+        }
+    }
 }
