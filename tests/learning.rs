@@ -91,32 +91,40 @@ fn record(episodes: usize) -> Arc<Demos> {
     Arc::new(Demos::record(&one_bay(EPISODE), episodes, |_| {}).unwrap())
 }
 
+/// BC on the paper's own scenario: demos recorded on `paper-1` (one lifter among
+/// obstacles, heavy machinery, moving machines and humans), cloned, and evaluated there for
+/// the first five minutes (3000 steps). The clone acts by sampling, as ML-Agents' inference
+/// does by default: its greedy twin gets stuck against racks (0.7 bricks in this setup),
+/// because the demonstrator's A* choices are not a function of the observation alone.
 #[test]
-fn bc_reaches_half_of_the_demonstrators_bricks() {
-    let demos = record(8);
-    let s = one_bay(EPISODE);
-    let c = NetworkConfig::new(s.obs_len(), s.action_dim()).with_hidden_units(64).with_seed(1);
+fn bc_on_paper_1_reaches_half_of_the_demonstrators_bricks() {
+    let s = lifters::scenario::load("paper-1", 0).unwrap();
+    let demos = Arc::new(Demos::record(&s, EPISODES_P1, |_| {}).unwrap());
+    let c = NetworkConfig::new(s.obs_len(), s.action_dim()).with_seed(1);
     let dev = cpu_device(DEFAULT_CPU).autodiff();
     let mut model = ActorCritic::new(&c, &dev).unwrap();
-    let mut bc = Bc::new(demos.clone(), 1e-3, 1.0, 0, 256, 1, 2048, 1, 1);
+    let mut bc = Bc::new(demos.clone(), 1e-3, 1.0, 0, 512, 1, 8192, 1, 1);
     let mut first = None;
     let mut last = 0.0;
-    for _ in 0..40 {
+    for _ in 0..UPDATES_P1 {
         let (m, loss) = bc.update(model, 0).unwrap();
         model = m;
         last = loss.unwrap();
         first.get_or_insert(last);
     }
     let policy = Policy::new(c, model);
-    let trained = eval(&Actor::Trained(&policy, Mode::Greedy), "bc", 3);
-    let demo = eval(&Actor::Demonstrator, "demonstrator", 3);
+    let run = |a: &Actor, name: &str| evaluate(&s, a, name, 3, 100, 3000, Backend::Cpu, || {}).unwrap();
+    let trained = run(&Actor::Trained(&policy, Mode::Sample), "bc");
+    let demo = run(&Actor::Demonstrator, "demonstrator");
     println!(
-        "BC loss {:.3} → {:.3}; BC bricks {:.1} ± {:.1} vs demonstrator {:.1} ± {:.1}",
-        first.unwrap(), last, trained.bricks_delivered.mean, trained.bricks_delivered.spread, demo.bricks_delivered.mean, demo.bricks_delivered.spread
+        "paper-1 BC ({EPISODES_P1} episodes, {UPDATES_P1} updates) loss {:.3} → {:.3}; BC bricks {:.1} ± {:.1}, collisions {:.1}, vs demonstrator {:.1} ± {:.1}",
+        first.unwrap(), last, trained.bricks_delivered.mean, trained.bricks_delivered.spread, trained.collisions.mean, demo.bricks_delivered.mean, demo.bricks_delivered.spread
     );
     assert!(last < first.unwrap() * 0.6, "BC loss did not fall: {} → {last}", first.unwrap());
     assert!(trained.bricks_delivered.mean >= 0.5 * demo.bricks_delivered.mean, "BC {} < half of demonstrator {}", trained.bricks_delivered.mean, demo.bricks_delivered.mean);
 }
+const EPISODES_P1: usize = 4;
+const UPDATES_P1: usize = 60;
 
 const SAC_YAML: &str = "
 behaviors:
