@@ -19,6 +19,7 @@ pub mod policy;
 pub mod ppo;
 pub mod rand;
 pub mod sac;
+pub mod swish;
 pub mod testbed;
 pub mod train;
 

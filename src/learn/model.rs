@@ -19,7 +19,8 @@ use super::{tensor1, tensor2};
 use burn::module::Param;
 use burn::nn::Linear;
 use burn::prelude::*;
-use burn::tensor::activation::{log_softmax, sigmoid, silu, softmax, tanh};
+use super::swish::swish;
+use burn::tensor::activation::{log_softmax, sigmoid, softmax, tanh};
 
 /// Everything needed to rebuild a network; saved beside every checkpoint.
 #[derive(Config, Debug, PartialEq)]
@@ -206,7 +207,7 @@ impl Trunk {
 
     pub fn mlp(&self, mut x: Tensor<2>) -> Tensor<2> {
         for l in &self.layers {
-            x = silu(l.forward(x));
+            x = swish(l.forward(x));
         }
         x
     }

@@ -1,0 +1,216 @@
+//! Swish (SiLU, x·σ(x)), ML-Agents' activation, as one backend extension op.
+//!
+//! Why not `burn::tensor::activation::silu`: on burn-flex it is `x * sigmoid(x)` with a
+//! scalar libm `expf` per element on one thread, and burn's autodiff recomputes the sigmoid
+//! in the backward pass. A `perf record` of PPO on paper-6 × 64 factories put 39 % of all
+//! CPU time in `expf` and flex's unary loop. Here the CPU forward computes σ once with a
+//! polynomial `exp` the compiler vectorises, keeps σ for the backward pass, and the
+//! backward is plain multiply-adds. Other backends (wgpu, ndarray) run the same maths
+//! composed from their own ops.
+//!
+//! GAIL keeps burn's composed `silu`: its gradient penalty differentiates a closed-form
+//! input gradient, which needs the activation as ordinary differentiable ops.
+
+// ndarray is deprecated upstream, but `lifters bench-nn` still measures it against flex,
+// so the op must route there too.
+#![allow(deprecated)]
+
+use burn::backend::NdArray;
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind, unary};
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{Autodiff, Backend, Dispatch, Flex, backend_extension};
+use burn::prelude::*;
+use burn::tensor::{DType, TensorData};
+
+#[backend_extension(Flex, NdArray, Cube, Autodiff)]
+pub trait SwishBackend: Backend {
+    /// (x·σ(x), σ(x)).
+    fn swish_and_sigmoid(x: FloatTensor<Self>) -> (FloatTensor<Self>, FloatTensor<Self>) {
+        composed::<Self>(x)
+    }
+
+    /// x·σ(x).
+    fn swish(x: FloatTensor<Self>) -> FloatTensor<Self> {
+        Self::swish_and_sigmoid(x).0
+    }
+
+    /// The input gradient from the output y = x·σ(x), σ and the output gradient:
+    /// d/dx x·σ(x) = σ + x·σ·(1 − σ) = σ + y·(1 − σ).
+    fn swish_backward(
+        y: FloatTensor<Self>,
+        s: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
+        let one_minus_s = Self::float_add_scalar(Self::float_neg(s.clone()), 1.0.into());
+        let slope = Self::float_add(s, Self::float_mul(y, one_minus_s));
+        Self::float_mul(grad, slope)
+    }
+}
+
+/// Swish from the backend's own sigmoid and multiply.
+fn composed<B: Backend>(x: FloatTensor<B>) -> (FloatTensor<B>, FloatTensor<B>) {
+    let s = B::sigmoid(x.clone());
+    (B::float_mul(x, s.clone()), s)
+}
+
+impl SwishBackend for NdArray {}
+impl SwishBackend for burn::backend::Cube {}
+
+impl SwishBackend for Flex {
+    fn swish_and_sigmoid(x: FloatTensor<Self>) -> (FloatTensor<Self>, FloatTensor<Self>) {
+        if x.dtype() != DType::F32 {
+            return composed::<Self>(x);
+        }
+        let data = x.into_data();
+        let shape = data.shape().clone();
+        let input: &[f32] = data.as_slice().expect("an f32 tensor has f32 data");
+        let mut y = vec![0f32; input.len()];
+        let mut s = vec![0f32; input.len()];
+        swish_slices(input, &mut y, &mut s);
+        (
+            FloatTensor::<Flex>::from_data(TensorData::new(y, shape.clone())),
+            FloatTensor::<Flex>::from_data(TensorData::new(s, shape)),
+        )
+    }
+}
+
+impl<B: SwishBackend, C: CheckpointStrategy> SwishBackend for Autodiff<B, C> {
+    fn swish(x: FloatTensor<Self>) -> FloatTensor<Self> {
+        #[derive(Debug)]
+        struct SwishGrad;
+
+        impl<B: SwishBackend> Backward<B, 1> for SwishGrad {
+            type State = (FloatTensor<B>, FloatTensor<B>);
+
+            fn backward(
+                self,
+                ops: Ops<Self::State, 1>,
+                grads: &mut Gradients,
+                _: &mut Checkpointer,
+            ) {
+                let (y, s) = ops.state;
+                unary::<B, _>(ops.parents, ops.node, grads, |grad| {
+                    B::swish_backward(y, s, grad)
+                });
+            }
+        }
+
+        match SwishGrad
+            .prepare::<C>([x.node()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => {
+                let (y, s) = B::swish_and_sigmoid(x.into_primitive());
+                prep.finish((y.clone(), s), y)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(B::swish(x.into_primitive())),
+        }
+    }
+}
+
+/// Swish on any device: the extension op above.
+pub fn swish<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    Tensor::from_dispatch(<Dispatch as SwishBackend>::swish(x.into_dispatch()))
+}
+
+/// y = x·σ(x) and s = σ(x) for every element, in blocks the compiler vectorises.
+fn swish_slices(x: &[f32], y: &mut [f32], s: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has just been checked for the features the function is built with.
+        return unsafe { swish_slices_avx2(x, y, s) };
+    }
+    swish_slices_portable(x, y, s)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn swish_slices_avx2(x: &[f32], y: &mut [f32], s: &mut [f32]) {
+    swish_slices_portable(x, y, s)
+}
+
+#[inline(always)]
+fn swish_slices_portable(x: &[f32], y: &mut [f32], s: &mut [f32]) {
+    for ((x, y), s) in x.iter().zip(y.iter_mut()).zip(s.iter_mut()) {
+        let sig = 1.0 / (1.0 + exp_approx(-*x));
+        *s = sig;
+        *y = *x * sig;
+    }
+}
+
+/// e^x to about 2 ulp over the range where σ is not saturated, branch-free so that a
+/// loop of it vectorises: x = n·ln 2 + r with |r| ≤ ln 2 / 2, e^r by its degree-6 Taylor
+/// polynomial, 2^n assembled in the exponent bits. Inputs are clamped to ±87, beyond which
+/// σ is 0 or 1 in f32 anyway.
+#[inline(always)]
+fn exp_approx(x: f32) -> f32 {
+    let x = x.clamp(-87.0, 87.0);
+    let n = (x * std::f32::consts::LOG2_E).round();
+    // ln 2 split in a part exact in f32 and a correction (Cody and Waite).
+    let r = x - n * 0.693_145_75 - n * 1.428_606_8e-6;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    p * scale
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::device::{CpuKind, cpu_device};
+
+    #[test]
+    fn exp_approx_is_within_a_few_ulp_of_libm() {
+        let mut worst = 0f32;
+        for i in -8700..=8700 {
+            let x = i as f32 * 0.01;
+            let (a, b) = (exp_approx(x), x.exp());
+            worst = worst.max(((a - b) / b).abs());
+        }
+        assert!(worst < 4.0 * f32::EPSILON, "worst relative error {worst}");
+    }
+
+    /// The fused op and its hand-written backward equal burn's composed silu and its
+    /// autodiff, on flex (the fast path) and ndarray (the composed default).
+    #[test]
+    fn swish_and_its_gradient_match_burns_silu() {
+        for kind in [CpuKind::Flex, CpuKind::Ndarray] {
+            let device = cpu_device(kind).autodiff();
+            let values: Vec<f32> = (0..600).map(|i| (i as f32 - 300.0) * 0.037).collect();
+            let x = crate::learn::tensor2(&values, 20, 30, &device).require_grad();
+            let weights = crate::learn::tensor2(
+                &values.iter().map(|v| v.sin()).collect::<Vec<_>>(),
+                20,
+                30,
+                &device,
+            );
+            let ours = swish(x.clone());
+            let reference = burn::tensor::activation::silu(x.clone());
+            let (ga, gb) = (
+                (ours.clone() * weights.clone()).sum().backward(),
+                (reference.clone() * weights).sum().backward(),
+            );
+            let close = |a: Tensor<2>, b: Tensor<2>, what: &str| {
+                let (a, b) = (
+                    crate::learn::to_vec(a).unwrap(),
+                    crate::learn::to_vec(b).unwrap(),
+                );
+                for (i, (p, q)) in a.iter().zip(&b).enumerate() {
+                    assert!(
+                        (p - q).abs() <= 1e-5 * (1.0 + q.abs()),
+                        "{kind:?} {what}[{i}] (x = {}): {p} vs {q}",
+                        values[i]
+                    );
+                }
+            };
+            close(ours.inner(), reference.inner(), "value");
+            close(x.grad(&ga).unwrap(), x.grad(&gb).unwrap(), "gradient");
+        }
+    }
+}
