@@ -156,7 +156,11 @@ fn exp_approx(x: f32) -> f32 {
         + r * (1.0
             + r * (0.5
                 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
-    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    // 2^n from the biased exponent n + 127, an integer in [2, 253]: adding 2^23 puts it
+    // in the low mantissa bits, which avoids a float-to-int conversion that does not
+    // vectorise.
+    let biased = (n + 127.0 + 8_388_608.0).to_bits() - 0x4B00_0000;
+    let scale = f32::from_bits(biased << 23);
     p * scale
 }
 
