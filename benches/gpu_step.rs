@@ -2,10 +2,11 @@
 //! read back), in agent-steps. Skips cleanly when there is no GPU adapter. On a software
 //! adapter (lavapipe) the sizes are small, since one step of 4096 factories takes seconds.
 
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+mod support;
+
+use criterion::{Criterion, criterion_group, criterion_main};
 use lifters::gpu::{GpuContext, GpuOptions, GpuVecEnv};
 use lifters::scenario;
-use lifters::vecenv::{Actions, VecEnv, random_actions};
 
 fn gpu_step(c: &mut Criterion) {
     let ctx = match GpuContext::new() {
@@ -33,17 +34,10 @@ fn gpu_step(c: &mut Criterion) {
                 continue;
             }
         };
-        let agents = factories * s.lifters();
-        let mut actions = vec![0u32; agents];
-        let mut t = 0;
-        group.throughput(Throughput::Elements(agents as u64));
-        group.bench_function(BenchmarkId::new(name, factories), |b| {
-            b.iter(|| {
-                random_actions(&s, factories, t, &mut actions);
-                t += 1;
-                env.step(Actions::Discrete(&actions)).expect("valid actions");
-                env.wait().expect("the GPU finishes the step");
-            })
+        let ctx = env.context().clone();
+        support::bench_random_steps(&mut group, &s, &mut env, || {
+            ctx.device.poll(wgpu::PollType::wait_indefinitely()).expect("the GPU finishes the step");
+            ctx.take_error().expect("the step ran without a GPU error");
         });
     }
     group.finish();
