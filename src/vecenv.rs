@@ -41,6 +41,11 @@ pub trait VecEnv {
     fn lifters(&self) -> usize {
         self.scenario().lifters()
     }
+    /// The GPU environment behind this trait object, for a trainer that keeps its
+    /// rollout on the device (`learn::gpu_rollout`); `None` for the CPU path.
+    fn as_gpu(&mut self) -> Option<&mut crate::gpu::GpuVecEnv> {
+        None
+    }
 }
 
 /// Checks a step's actions: the right count, and each one valid for the scenario.

@@ -262,6 +262,42 @@ impl GpuVecEnv {
             .collect()
     }
 
+    /// Bytes of the per-factory buffer `b` over all factories (the size of its `World`
+    /// field).
+    pub fn buffer_bytes(&self, b: Buf) -> u64 {
+        bytes_per_factory(&self.dims, b) * self.dims.factories as u64
+    }
+
+    /// Records copies of the per-factory buffer `b` of every chunk into `dst` from byte
+    /// `offset`, in factory order: the layout of the `World` field, so a trainer gets
+    /// the observations, rewards or clocks of all factories in one contiguous range.
+    /// What lands there is what the GPU holds once the queue has run the copies.
+    pub fn encode_copy_out(&self, enc: &mut wgpu::CommandEncoder, b: Buf, dst: &wgpu::Buffer, offset: u64) {
+        for c in &self.chunks {
+            let per = bytes_per_factory(&self.dims, b);
+            enc.copy_buffer_to_buffer(&c.state[&b], 0, dst, offset + per * c.first as u64, per * c.factories as u64);
+        }
+    }
+
+    /// Steps every factory with actions that are already on the device: `actions` holds,
+    /// from byte `offset`, the action words of every lifter as [`encode_actions`] lays
+    /// them out (discrete indices as u32, continuous values as f32 bits). They are copied
+    /// into the chunks' action buffers and the step kernels run after the copies, in
+    /// one submission. Unlike [`VecEnv::step`] nothing checks them here: the caller
+    /// guarantees they are valid (see `learn::gpu_rollout`).
+    pub fn step_with_device_actions(&mut self, actions: &wgpu::Buffer, offset: u64) -> anyhow::Result<()> {
+        let per = bytes_per_factory(&self.dims, Buf::Actions);
+        let copies: Vec<(usize, u64, u64)> = self.chunks.iter().enumerate().map(|(i, c)| (i, offset + per * c.first as u64, per * c.factories as u64)).collect();
+        self.dispatch_after(STEP, |enc, chunks| {
+            for (i, src, len) in copies {
+                enc.copy_buffer_to_buffer(actions, src, &chunks[i].state[&Buf::Actions], 0, len);
+            }
+        })?;
+        // The mirror's actions are not the ones the GPU now holds.
+        self.fresh[Buf::Actions as usize] = false;
+        Ok(())
+    }
+
     /// Blocks until the GPU has finished everything submitted so far.
     pub fn wait(&self) -> anyhow::Result<()> {
         self.ctx.device.poll(wgpu::PollType::wait_indefinitely()).context("waiting for the GPU")?;
@@ -303,11 +339,18 @@ impl GpuVecEnv {
     /// Records and submits the named kernels, in order, in one compute pass: wgpu makes
     /// each dispatch see the writes of the ones before it.
     fn dispatch(&mut self, names: &[&str]) -> anyhow::Result<()> {
+        self.dispatch_after(names, |_, _| {})
+    }
+
+    /// [`Self::dispatch`], with `before` recording commands (copies) ahead of the
+    /// compute pass in the same command buffer, so the kernels see their results.
+    fn dispatch_after(&mut self, names: &[&str], before: impl FnOnce(&mut wgpu::CommandEncoder, &[Chunk])) -> anyhow::Result<()> {
         let mut order = Vec::with_capacity(names.len());
         for name in names {
             order.push(KERNELS.iter().position(|k| k.name == *name).with_context(|| format!("no kernel named `{name}`"))?);
         }
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
+        before(&mut enc, &self.chunks);
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("step"), timestamp_writes: None });
             for &k in &order {
@@ -436,5 +479,8 @@ impl VecEnv for GpuVecEnv {
     fn world(&mut self) -> anyhow::Result<&World> {
         self.download(&WORLD)?;
         Ok(&self.mirror)
+    }
+    fn as_gpu(&mut self) -> Option<&mut GpuVecEnv> {
+        Some(self)
     }
 }
