@@ -171,6 +171,15 @@ impl Collector {
     pub fn set_delivered_before(&mut self, v: u64) {
         self.delivered_before = v;
     }
+
+    /// Counts a finished rollout of `agent_steps` and the bricks delivered during it.
+    pub(crate) fn finish_rollout(&mut self, agent_steps: u64, env: &mut dyn VecEnv) -> anyhow::Result<()> {
+        self.stats.agent_steps += agent_steps;
+        let delivered = bricks_delivered(env)?;
+        self.stats.delivered += delivered - self.delivered_before;
+        self.delivered_before = delivered;
+        Ok(())
+    }
 }
 
 pub struct Ppo {
@@ -267,31 +276,37 @@ impl Ppo {
             ro.values.extend_from_slice(&d.values);
             let dones = env.dones()?;
             let rewards = env.rewards()?;
-            for a in 0..n {
-                let r = rewards[a];
-                ro.rewards[(t * n + a) * heads] = r * self.extrinsic_strength;
-                ro.extrinsic.push(r);
-                ended[a] = dones[a / lifters] != 0;
-                ro.dones.push(ended[a]);
-                col.episode_return[a] += r as f64;
-                col.episode_length[a] += 1;
-                if ended[a] {
-                    col.stats.returns.push(col.episode_return[a]);
-                    col.stats.lengths.push(col.episode_length[a]);
-                    col.episode_return[a] = 0.0;
-                    col.episode_length[a] = 0;
-                }
-            }
+            self.record_step(&mut ro, col, t, lifters, rewards, &dones, &mut ended);
             col.memory = mem.map(|m| policy.reset_memory(m, &ended));
         }
         let obs = env.observations()?.to_vec();
         let (d, _) = policy.act(&obs, col.memory.as_ref(), &mut self.rng, Mode::Greedy, true)?;
         ro.last_values = d.values;
-        col.stats.agent_steps += (steps * n) as u64;
-        let delivered = bricks_delivered(env)?;
-        col.stats.delivered += delivered - col.delivered_before;
-        col.delivered_before = delivered;
+        col.finish_rollout((steps * n) as u64, env)?;
         Ok(ro)
+    }
+
+    /// Books step `t`'s extrinsic rewards (one per agent) and episode ends (one per
+    /// factory) into the rollout and the collector's episode statistics; `ended` is set
+    /// to the agents whose episode ended in it.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn record_step(&self, ro: &mut Rollout, col: &mut Collector, t: usize, lifters: usize, rewards: &[f32], dones: &[u32], ended: &mut [bool]) {
+        let (n, heads) = (ro.agents, ro.heads);
+        for a in 0..n {
+            let r = rewards[a];
+            ro.rewards[(t * n + a) * heads] = r * self.extrinsic_strength;
+            ro.extrinsic.push(r);
+            ended[a] = dones[a / lifters] != 0;
+            ro.dones.push(ended[a]);
+            col.episode_return[a] += r as f64;
+            col.episode_length[a] += 1;
+            if ended[a] {
+                col.stats.returns.push(col.episode_return[a]);
+                col.stats.lengths.push(col.episode_length[a]);
+                col.episode_return[a] = 0.0;
+                col.episode_length[a] = 0;
+            }
+        }
     }
 
     /// Step 3: advantages averaged over signals and normalised; returns per signal.
