@@ -14,6 +14,7 @@ pub mod demos;
 pub mod device;
 pub mod eval;
 pub mod gail;
+pub mod gpu_rollout;
 pub mod model;
 pub mod policy;
 pub mod ppo;

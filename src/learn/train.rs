@@ -476,7 +476,11 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
         let progress = state.step as f64 / max_steps as f64;
         match &mut learner {
             Learner::Ppo { ppo, gail, bc } => {
-                let mut ro = ppo.collect(env.as_mut(), &mut col)?;
+                // --backend gpu: the rollout stays on the simulator's device.
+                let mut ro = match env.as_gpu() {
+                    Some(gpu) => super::gpu_rollout::collect(ppo, gpu, &mut col)?,
+                    None => ppo.collect(env.as_mut(), &mut col)?,
+                };
                 let n_steps = (ro.steps * ro.agents) as u64;
                 window.reward_sum += ro.extrinsic.iter().map(|&r| r as f64).sum::<f64>();
                 if let Some(g) = gail.as_mut() {

@@ -1,0 +1,311 @@
+//! The PPO rollout of `--backend gpu`, kept on the device. The simulator's buffers and
+//! burn's tensors live on one wgpu device and queue (`learn::device`), so one step is
+//! device-to-device copies and kernels, with nothing read back:
+//!
+//! 1. the simulator's observation buffers (one per chunk of factories) are copied into a
+//!    tensor that burn allocated ([`observations`]);
+//! 2. the policy and value networks run on it (the LSTM memory, if any, stays a tensor);
+//! 3. actions are sampled with tensor ops ([`sample`]): the inverse CDF of the
+//!    categorical against a uniform from `Tensor::random` (what `Rng::categorical` does
+//!    on the host), or mean + σ·N(0, 1) for continuous actions;
+//! 4. the action tensor is copied into the simulator's action buffers and the step
+//!    kernels run after the copy, in one submission ([`step`]);
+//! 5. the rewards, the factory clocks (whose `done` word marks an episode end) and the
+//!    next observations are copied into tensors.
+//!
+//! The rollout's tensors are concatenated and read back once, at its end, for the
+//! host-side GAE and update (`ppo::Ppo::update`), along with the bricks delivered.
+//!
+//! # Reaching the buffer behind a tensor
+//!
+//! A float or int tensor on the wgpu device is, under burn's dispatch, a fusion tensor
+//! over the cubecl backend (`burn::backend::Cube` = `Fusion<CubeBackend>`).
+//! `Tensor::try_into_primitive::<Cube>` gives the fusion tensor, the fusion client's
+//! `resolve_tensor_*` runs the operations queued for it and gives the `CubeTensor`
+//! (compute client + memory handle), and `ComputeClient::get_resource` gives the wgpu
+//! buffer, offset and size of that memory, pinned while the resource is held. burn has no
+//! API to adopt a buffer we allocated, so every exchange is a `copy_buffer_to_buffer`
+//! between a simulator buffer and a tensor that burn allocated.
+//!
+//! # Ordering
+//!
+//! burn's runtime and the simulator submit to the same `wgpu::Queue`, and a queue runs
+//! submissions in order, so the only rule is to submit in the order the work must run:
+//!
+//! - before we submit a copy that reads or writes a tensor's memory, burn must have
+//!   submitted every kernel recorded before it: the ones that computed the tensor (for a
+//!   read), and, for a write into fresh memory, the ones that used that memory before it
+//!   was handed to this tensor, which would otherwise run after our copy and see or
+//!   clobber it. `resolve_tensor_*` turns the fusion queue into cubecl work,
+//!   `get_resource` records it, and [`Pinned::of`] then calls `ComputeClient::flush`,
+//!   which submits it;
+//! - a kernel of burn's that reads a tensor we wrote is recorded after our copy was
+//!   submitted (we submit before returning the tensor), so it runs after it;
+//! - a tensor we write into is one we just made with `Tensor::zeros` and have not used,
+//!   and we keep a handle to it (the resolved clone and the tensor itself) until the
+//!   copy is submitted, so its memory is not handed to another tensor meanwhile; the
+//!   copy being the last write of it, burn's in-place reuse of a uniquely held tensor
+//!   later cannot race it.
+
+use super::model::Memory;
+use super::policy::Policy;
+use super::ppo::{Collector, Ppo, Rollout};
+use super::to_vec;
+use crate::gpu::GpuVecEnv;
+use crate::gpu::kernels::Buf;
+use crate::vecenv::{Actions, VecEnv, validate_actions};
+use anyhow::Context as _;
+use burn::backend::Cube;
+use burn::backend::wgpu::{AutoCompiler, CubeBackend, CubeTensor};
+use burn::cubecl::wgpu::WgpuServer;
+use burn::prelude::*;
+use burn::tensor::activation::softmax;
+use burn::backend::TensorMetadata as _;
+use burn::tensor::{Distribution, FloatDType, IntDType};
+
+/// A tensor's memory on the shared device, pinned: while this lives, burn neither frees
+/// nor moves nor hands out that memory.
+pub struct Pinned {
+    pub buffer: wgpu::Buffer,
+    /// Where the tensor's bytes start in `buffer`.
+    pub offset: u64,
+    /// The tensor's bytes (elements × element size).
+    pub size: u64,
+    /// The cubecl resource (the pin) and the resolved tensor (a handle on the memory).
+    _keep: Box<dyn std::any::Any>,
+}
+
+impl Pinned {
+    fn of(cube: CubeTensor, what: &str) -> anyhow::Result<Self> {
+        anyhow::ensure!(cube.is_contiguous(), "{what}: the tensor is not laid out contiguously");
+        let size = (cube.shape().num_elements() * cube.elem_size()) as u64;
+        let resource = cube.client.get_resource::<WgpuServer<AutoCompiler>>(cube.handle.clone()).map_err(|e| anyhow::anyhow!("{what}: burn's wgpu memory is out of reach: {e}"))?;
+        // Everything burn recorded so far goes to the queue before anything we submit.
+        cube.client.flush().map_err(|e| anyhow::anyhow!("{what}: {e}"))?;
+        let r = resource.resource();
+        anyhow::ensure!(r.size >= size, "{what}: the tensor's memory holds {} bytes, not {size}", r.size);
+        Ok(Pinned { buffer: r.buffer.clone(), offset: r.offset, size, _keep: Box::new((resource, cube)) })
+    }
+
+    /// The memory of a float tensor on the wgpu device (the tensor itself stays usable).
+    pub fn float<const D: usize>(t: &Tensor<D>, what: &str) -> anyhow::Result<Self> {
+        // A clone, so that fusion sees the tensor as shared and keeps its memory.
+        let f = t.clone().try_into_primitive::<Cube>().map_err(|e| anyhow::anyhow!("{what}: not a tensor of burn's GPU backend ({e:?})"))?;
+        let cube = f.client.clone().resolve_tensor_float::<CubeBackend>(f);
+        Self::of(cube, what)
+    }
+
+    /// The memory of an int tensor on the wgpu device (the tensor itself stays usable).
+    pub fn int<const D: usize>(t: &Tensor<D, Int>, what: &str) -> anyhow::Result<Self> {
+        let f = t.clone().try_into_primitive::<Cube>().map_err(|e| anyhow::anyhow!("{what}: not a tensor of burn's GPU backend ({e:?})"))?;
+        let cube = f.client.clone().resolve_tensor_int::<CubeBackend>(f);
+        Self::of(cube, what)
+    }
+}
+
+/// A fresh f32 tensor of `shape` and its pinned memory, to copy into.
+fn float_target<const D: usize>(shape: [usize; D], device: &Device, what: &str) -> anyhow::Result<(Tensor<D>, Pinned)> {
+    let t = Tensor::<D>::zeros(shape, device).cast(FloatDType::F32);
+    let p = Pinned::float(&t, what)?;
+    Ok((t, p))
+}
+
+/// A fresh i32 tensor of `shape` and its pinned memory, to copy into.
+fn int_target<const D: usize>(shape: [usize; D], device: &Device, what: &str) -> anyhow::Result<(Tensor<D, Int>, Pinned)> {
+    let t = Tensor::<D, Int>::zeros(shape, device).cast(IntDType::I32);
+    let p = Pinned::int(&t, what)?;
+    Ok((t, p))
+}
+
+/// Copies the simulator's buffers `b` into the pinned tensors, in one submission.
+fn copy_out(env: &GpuVecEnv, copies: &[(Buf, &Pinned)]) -> anyhow::Result<()> {
+    let ctx = env.context();
+    let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("to tensors") });
+    for &(b, dst) in copies {
+        let want = env.buffer_bytes(b);
+        anyhow::ensure!(dst.size == want, "the `{}` tensor holds {} bytes, the simulator's buffers {want}", b.name(), dst.size);
+        env.encode_copy_out(&mut enc, b, &dst.buffer, dst.offset);
+    }
+    // Submitted before the tensors are handed to burn, so its kernels that read them
+    // are submitted (and run) after the copies.
+    ctx.queue.submit([enc.finish()]);
+    ctx.take_error()
+}
+
+/// The simulator's current observations as an `[agents, obs_len]` tensor on `device`,
+/// copied on the GPU.
+pub fn observations(env: &GpuVecEnv, device: &Device) -> anyhow::Result<Tensor<2>> {
+    let n = env.factories() * env.lifters();
+    let (obs, p) = float_target([n, env.scenario().obs_len()], device, "observations")?;
+    copy_out(env, &[(Buf::Obs, &p)])?;
+    Ok(obs)
+}
+
+/// What the last step left, as tensors: rewards `[agents]`, clocks `[factories, 4]`
+/// (`step, episode, collection_delivered, done`) and the next observations.
+fn after_step(env: &GpuVecEnv, device: &Device) -> anyhow::Result<(Tensor<1>, Tensor<2, Int>, Tensor<2>)> {
+    let (f, n) = (env.factories(), env.factories() * env.lifters());
+    let (rewards, pr) = float_target([n], device, "rewards")?;
+    let (clocks, pc) = int_target([f, 4], device, "clocks")?;
+    let (obs, po) = float_target([n, env.scenario().obs_len()], device, "observations")?;
+    copy_out(env, &[(Buf::Reward, &pr), (Buf::Clock, &pc), (Buf::Obs, &po)])?;
+    Ok((rewards, clocks, obs))
+}
+
+/// Actions sampled on the device, one row per agent.
+pub enum SampledActions {
+    /// `[agents, 1]` i32 indices into the discrete actions.
+    Discrete(Tensor<2, Int>),
+    /// `[agents, action_dim]` f32 values (unclipped; the simulator clamps).
+    Continuous(Tensor<2>),
+}
+
+pub struct Sampled {
+    pub actions: SampledActions,
+    /// `[agents]`: the log-probability of each sampled action.
+    pub logp: Tensor<1>,
+}
+
+/// Draws one action per row of the policy output `out` (logits, or Gaussian means),
+/// on the device, from burn's device random numbers (`Device::seed` makes them
+/// reproducible).
+pub fn sample(policy: &Policy, out: Tensor<2>) -> Sampled {
+    let [n, dim] = out.dims();
+    let device = out.device();
+    match &policy.model.log_std {
+        None => {
+            let probs = softmax(out, 1);
+            let cdf = probs.clone().cumsum(1);
+            // As `Rng::categorical`: u uniform over [0, total mass); the action is the
+            // first whose cumulative mass exceeds u, i.e. the count of those at or below
+            // it. The clamp covers u rounding up to the total.
+            let total = cdf.clone().slice([0..n, dim - 1..dim]);
+            let u = Tensor::<2>::random([n, 1], Distribution::Default, &device) * total;
+            let a = cdf.lower_equal(u.repeat_dim(1, dim)).int().sum_dim(1).clamp_max(dim as i64 - 1).cast(IntDType::I32);
+            let logp = probs.gather(1, a.clone()).clamp_min(1e-12).log().reshape([n]);
+            Sampled { actions: SampledActions::Discrete(a), logp }
+        }
+        Some(log_std) => {
+            let log_std = log_std.val().unsqueeze_dim::<2>(0).repeat_dim(0, n);
+            let z = Tensor::<2>::random([n, dim], Distribution::Normal(0.0, 1.0), &device);
+            let actions = (out + log_std.clone().exp() * z.clone()).cast(FloatDType::F32);
+            let half_log_tau = 0.5 * std::f64::consts::TAU.ln();
+            let logp = (z.powi_scalar(2).mul_scalar(-0.5) - log_std).sum_dim(1).sub_scalar(half_log_tau * dim as f64).reshape([n]);
+            Sampled { actions: SampledActions::Continuous(actions), logp }
+        }
+    }
+}
+
+/// Steps the simulator with actions sampled on the device: the action tensor is copied
+/// into its action buffers and the step kernels run after the copy (one submission).
+pub fn step(env: &mut GpuVecEnv, actions: &SampledActions) -> anyhow::Result<()> {
+    // Resolving the action tensor submits the kernels that sampled it first.
+    let p = match actions {
+        SampledActions::Discrete(a) => Pinned::int(a, "actions")?,
+        SampledActions::Continuous(a) => Pinned::float(a, "actions")?,
+    };
+    let want = env.buffer_bytes(Buf::Actions);
+    anyhow::ensure!(p.size == want, "the action tensor holds {} bytes, the simulator's action buffers {want}", p.size);
+    env.step_with_device_actions(&p.buffer, p.offset)
+}
+
+/// 1 where a factory's episode goes on, 0 where it ended in the last step, per agent:
+/// `[agents, 1]`, to zero the LSTM memory of agents starting a new episode.
+fn keep_memory(clocks: Tensor<2, Int>, lifters: usize) -> Tensor<2> {
+    let [f, _] = clocks.dims();
+    let done = clocks.slice([0..f, 3..4]).float();
+    done.neg().add_scalar(1.0).repeat_dim(1, lifters).reshape([f * lifters, 1])
+}
+
+/// Int tensor values on the host.
+fn to_ints<const D: usize>(t: Tensor<D, Int>) -> anyhow::Result<Vec<i64>> {
+    Ok(t.into_data().iter::<i64>().collect())
+}
+
+/// One PPO rollout (what `Ppo::collect` does on the host), on the device: the same
+/// rollout layout, statistics and collector state, with one readback at the end.
+pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector) -> anyhow::Result<Rollout> {
+    let policy = ppo.policy();
+    let device = policy.device.clone();
+    let (f, lifters) = (env.factories(), env.lifters());
+    let n = f * lifters;
+    let steps = ppo.rollout_steps(n);
+    let c = ppo.network.clone();
+    // The device's random numbers, drawn from the trainer's seeded stream: a run is
+    // reproducible from its seed, as on the host.
+    device.seed(ppo.rng.next_u64());
+    // Per step, kept on the device until the end of the rollout.
+    let (mut obs_t, mut values_t, mut continuous_t) = (Vec::<Tensor<2>>::new(), Vec::<Tensor<2>>::new(), Vec::<Tensor<2>>::new());
+    let (mut logp_t, mut rewards_t) = (Vec::<Tensor<1>>::new(), Vec::<Tensor<1>>::new());
+    let (mut discrete_t, mut clocks_t) = (Vec::<Tensor<2, Int>>::new(), Vec::<Tensor<2, Int>>::new());
+    let mut seq_mem = Vec::<Memory>::new();
+    let mut obs = observations(env, &device)?;
+    for t in 0..steps {
+        if t % ppo.sequence_length == 0 {
+            if let Some(m) = &col.memory {
+                seq_mem.push(m.clone());
+            }
+        }
+        let (out, values, mem) = policy.model.step(obs.clone(), col.memory.as_ref());
+        let s = sample(&policy, out);
+        step(env, &s.actions)?;
+        let (rewards, clocks, next) = after_step(env, &device)?;
+        col.memory = mem.map(|m| {
+            let keep = keep_memory(clocks.clone(), lifters);
+            m.map(|x| x * keep.clone())
+        });
+        obs_t.push(std::mem::replace(&mut obs, next));
+        match s.actions {
+            SampledActions::Discrete(a) => discrete_t.push(a),
+            SampledActions::Continuous(a) => continuous_t.push(a),
+        }
+        logp_t.push(s.logp);
+        values_t.push(values);
+        rewards_t.push(rewards);
+        clocks_t.push(clocks);
+    }
+    let (_, last_values, _) = policy.model.step(obs, col.memory.as_ref());
+
+    // The one readback of the rollout.
+    let mut ro = Rollout {
+        steps,
+        agents: n,
+        obs_len: c.obs_len,
+        action_dim: c.action_dim,
+        continuous: c.continuous,
+        heads: c.value_heads,
+        obs: to_vec(Tensor::cat(obs_t, 0))?,
+        logp: to_vec(Tensor::cat(logp_t, 0))?,
+        values: to_vec(Tensor::cat(values_t, 0))?,
+        last_values: to_vec(last_values)?,
+        rewards: vec![0.0; steps * n * c.value_heads],
+        ..Rollout::default()
+    };
+    if c.continuous {
+        ro.actions_continuous = to_vec(Tensor::cat(continuous_t, 0))?;
+    } else {
+        ro.actions = to_ints(Tensor::cat(discrete_t, 0))?.into_iter().map(|a| a as u32).collect();
+    }
+    // The simulator has run these already; one that is not valid means the sampling is
+    // broken, and the run stops rather than learn from it.
+    let ad = c.action_dim;
+    for t in 0..steps {
+        let a = if c.continuous { Actions::Continuous(&ro.actions_continuous[t * n * ad..(t + 1) * n * ad]) } else { Actions::Discrete(&ro.actions[t * n..(t + 1) * n]) };
+        validate_actions(env.scenario(), f, a).with_context(|| format!("step {t} of a rollout sampled on the GPU"))?;
+    }
+    if !seq_mem.is_empty() {
+        let hidden = seq_mem[0][0].dims()[1];
+        let parts = seq_mem.into_iter().flat_map(|m| m.into_iter().map(|p| p.reshape([n * hidden]))).collect();
+        let flat = to_vec(Tensor::cat(parts, 0))?;
+        ro.seq_memory = flat.chunks(4 * n * hidden).map(<[f32]>::to_vec).collect();
+    }
+    let rewards = to_vec(Tensor::cat(rewards_t, 0))?;
+    let clocks = to_ints(Tensor::stack::<3>(clocks_t, 0))?;
+    let mut ended = vec![false; n];
+    for t in 0..steps {
+        let dones: Vec<u32> = (0..f).map(|k| clocks[(t * f + k) * 4 + 3] as u32).collect();
+        ppo.record_step(&mut ro, col, t, lifters, &rewards[t * n..(t + 1) * n], &dones, &mut ended);
+    }
+    col.finish_rollout((steps * n) as u64, env)?;
+    Ok(ro)
+}
