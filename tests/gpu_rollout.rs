@@ -1,0 +1,304 @@
+//! `--backend gpu`'s PPO rollout on the device (`learn::gpu_rollout`), checked against
+//! the host: observations copied on the device, actions sampled on the device and
+//! executed by the simulator (with a CPU twin stepped on the same actions), the sampling
+//! distribution, a whole rollout and a short training run.
+//!
+//! One test function, so that burn's kernel compilation (most of a minute per process
+//! on lavapipe) is paid once. Without a GPU adapter it prints "skipped" and passes;
+//! `LIFTERS_REQUIRE_GPU=1` (CI, on lavapipe) turns that into a failure.
+
+#[path = "../kernels-tests/support.rs"]
+#[allow(dead_code)]
+mod support;
+
+use burn::prelude::*;
+use lifters::cli::Backend;
+use lifters::gpu::kernels::WORLD;
+use lifters::gpu::{GpuContext, GpuOptions, GpuVecEnv};
+use lifters::learn::config::{PpoHyper, Schedule};
+use lifters::learn::device::{DEFAULT_CPU, cpu_device};
+use lifters::learn::eval::{Actor, evaluate};
+use lifters::learn::gpu_rollout::{self, SampledActions};
+use lifters::learn::model::{ActorCritic, NetworkConfig, probabilities};
+use lifters::learn::policy::{Mode, Policy};
+use lifters::learn::ppo::{Collector, Ppo, Signal};
+use lifters::learn::testbed::one_bay;
+use lifters::learn::train::{TrainOptions, read_metrics, train};
+use lifters::learn::{tensor2, to_vec};
+use lifters::scenario::{ActionKind, Scenario, ScenarioConfig};
+use lifters::vecenv::{Actions, CpuVecEnv, VecEnv};
+use std::sync::Arc;
+use std::time::Instant;
+use support::compare;
+
+/// The process's GPU context and burn's device on it, or `None` ("skipped").
+fn gpu(test: &str) -> Option<(Arc<GpuContext>, Device)> {
+    match lifters::cli::simulate::gpu_context().and_then(|c| Ok((c, lifters::learn::device::device(Backend::Gpu)?))) {
+        Ok(x) => Some(x),
+        Err(e) => {
+            if std::env::var("LIFTERS_REQUIRE_GPU").is_ok_and(|v| v == "1") {
+                panic!("{test}: LIFTERS_REQUIRE_GPU=1 but there is no usable GPU adapter: {e:#}");
+            }
+            println!("{test}: skipped (no GPU adapter: {e:#})");
+            None
+        }
+    }
+}
+
+fn ints(t: Tensor<2, Int>) -> Vec<u32> {
+    t.into_data().iter::<i64>().map(|a| a as u32).collect()
+}
+
+/// Four lifters, episodes of `max_steps` steps (so that some end inside a rollout).
+fn paper4(max_steps: u32) -> Scenario {
+    let mut cfg = ScenarioConfig::builtin("paper-4", 3).unwrap().unwrap();
+    cfg.max_steps = max_steps;
+    Scenario::compile(cfg, 3).unwrap()
+}
+
+/// Six factories in two chunks, so that the copies gather several buffers.
+fn six_factories(ctx: &Arc<GpuContext>, s: &Scenario) -> GpuVecEnv {
+    let env = GpuVecEnv::with_context(ctx.clone(), s, 6, GpuOptions { max_chunk_factories: Some(4), ..Default::default() }).unwrap();
+    assert_eq!(env.chunks().len(), 2);
+    env
+}
+
+const TEST: &str = "the_ppo_rollout_stays_on_the_device";
+
+#[test]
+fn the_ppo_rollout_stays_on_the_device() {
+    let Some((ctx, device)) = gpu(TEST) else { return };
+    println!("{TEST}: on {}", ctx.describe());
+    let started = Instant::now();
+    let s = paper4(9);
+    let mut env = six_factories(&ctx, &s);
+    let (n, ol, ad) = (6 * s.lifters(), s.obs_len(), s.action_dim());
+    let c = NetworkConfig::new(ol, ad).with_hidden_units(16).with_seed(3);
+    let policy = Policy::new(c.clone(), ActorCritic::new(&c, &device).unwrap());
+    device.seed(11);
+
+    // Observations copied on the device are the simulator's, bit for bit; actions
+    // sampled on the device are in range and are what the simulator ran: its state
+    // matches a CPU twin stepped with them (through two episode resets).
+    let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
+    for t in 0..20 {
+        let obs = gpu_rollout::observations(&env, &device).unwrap();
+        let copied = to_vec(obs.clone()).unwrap();
+        let host = env.observations().unwrap();
+        assert_eq!(copied.len(), n * ol);
+        assert!(copied.iter().zip(host).all(|(a, b)| a.to_bits() == b.to_bits()), "step {t}: the observation tensor differs from the simulator's observations");
+        let (out, _, _) = policy.model.step(obs, None);
+        let sampled = gpu_rollout::sample(&policy, out);
+        gpu_rollout::step(&mut env, &sampled.actions).unwrap();
+        let SampledActions::Discrete(a) = sampled.actions else { panic!("discrete actions expected") };
+        let a = ints(a);
+        assert!(a.len() == n && a.iter().all(|&x| (x as usize) < ad), "step {t}: sampled actions out of range: {a:?}");
+        twin.step(Actions::Discrete(&a)).unwrap();
+        let g = env.world().unwrap();
+        assert_eq!(g.actions, a, "step {t}: the simulator ran other actions than the ones sampled");
+        compare(&s, twin.world().unwrap(), g, &WORLD, &format!("step {t}")).unwrap_or_else(|e| panic!("{e}"));
+    }
+    println!("{TEST}: 20 device steps checked against the CPU twin ({:.1} s)", started.elapsed().as_secs_f64());
+
+    // The device sampler follows the policy's distribution: logits that differ per agent
+    // and are far from uniform (an untrained policy's are nearly equal), 100 draws for
+    // each of the 24 agents, counts per action within 5 standard deviations of the
+    // expected counts; each draw's log-probability is that of its action.
+    let skewed: Vec<f32> = (0..n * ad).map(|k| ((k / ad * 7 + k % ad * 3) % 5) as f32 * 1.5 - 3.0).collect();
+    let logits = tensor2(&skewed, n, ad, &device);
+    let probs = probabilities(logits.clone()).unwrap();
+    let draws = 100;
+    let mut counts = vec![0f64; ad];
+    for k in 0..draws {
+        let sampled = gpu_rollout::sample(&policy, logits.clone());
+        let SampledActions::Discrete(a) = sampled.actions else { unreachable!() };
+        let a = ints(a);
+        if k == 0 {
+            let logp = to_vec(sampled.logp).unwrap();
+            for i in 0..n {
+                let want = probs[i * ad + a[i] as usize].max(1e-12).ln();
+                assert!((logp[i] - want).abs() < 1e-4, "agent {i}: log-probability {} of action {}, want {want}", logp[i], a[i]);
+            }
+        }
+        for &x in &a {
+            counts[x as usize] += 1.0;
+        }
+    }
+    let mut chi2 = 0.0;
+    for j in 0..ad {
+        let expected: f64 = (0..n).map(|i| probs[i * ad + j] as f64).sum::<f64>() * draws as f64;
+        let var: f64 = (0..n).map(|i| (probs[i * ad + j] as f64) * (1.0 - probs[i * ad + j] as f64)).sum::<f64>() * draws as f64;
+        assert!((counts[j] - expected).abs() <= 5.0 * var.sqrt() + 1.0, "action {j}: drawn {} times, expected {expected:.1} ± {:.1}", counts[j], var.sqrt());
+        chi2 += (counts[j] - expected).powi(2) / var.max(1e-9);
+    }
+    let max_p = probs.iter().cloned().fold(0f32, f32::max);
+    println!("{TEST}: {} draws, largest probability {max_p:.2}, Σ(O−E)²/V = {chi2:.1} over {ad} actions", draws * n);
+    assert!(max_p > 0.5, "the sharpened policy is still close to uniform (largest probability {max_p}): the check above would not tell samplers apart");
+
+    // A whole PPO rollout through the device loop: the same observations, rewards and
+    // episode ends as the CPU twin fed its actions, log-probabilities and values that
+    // are the policy's for those observations and actions, and a finite update.
+    let hyper = PpoHyper {
+        batch_size: 96,
+        buffer_size: 12 * n,
+        learning_rate: 1e-3,
+        learning_rate_schedule: Schedule::Linear,
+        beta: 1e-2,
+        beta_schedule: Schedule::Linear,
+        epsilon: 0.2,
+        epsilon_schedule: Schedule::Linear,
+        lambd: 0.95,
+        num_epoch: 1,
+    };
+    let mut ppo = Ppo::new(hyper, vec![Signal { name: "extrinsic", gamma: 0.99 }], c.clone(), &device, 4).unwrap();
+    let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
+    let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
+    let ro = gpu_rollout::collect(&mut ppo, &mut env, &mut col).unwrap();
+    assert_eq!((ro.steps, ro.agents), (12, n));
+    assert_eq!((ro.obs.len(), ro.actions.len(), ro.logp.len(), ro.values.len(), ro.last_values.len()), (12 * n * ol, 12 * n, 12 * n, 12 * n, n));
+    for t in 0..ro.steps {
+        let host = twin.observations().unwrap();
+        assert!(ro.obs[t * n * ol..(t + 1) * n * ol].iter().zip(host).all(|(a, b)| (a - b).abs() <= 1e-5), "rollout step {t}: observations differ from the CPU twin's");
+        twin.step(Actions::Discrete(&ro.actions[t * n..(t + 1) * n])).unwrap();
+        let r = twin.rewards().unwrap();
+        assert!(ro.extrinsic[t * n..(t + 1) * n].iter().zip(r).all(|(a, b)| (a - b).abs() <= 1e-5), "rollout step {t}: rewards differ from the CPU twin's");
+        let d = twin.dones().unwrap();
+        assert!((0..n).all(|a| ro.dones[t * n + a] == (d[a / s.lifters()] != 0)), "rollout step {t}: episode ends differ from the CPU twin's");
+    }
+    compare(&s, twin.world().unwrap(), env.world().unwrap(), &WORLD, "after the rollout").unwrap_or_else(|e| panic!("{e}"));
+    let ended = ro.dones.iter().filter(|&&d| d).count();
+    assert!(ended > 0, "no episode ended inside the rollout");
+    assert_eq!(col.stats.returns.len(), ended);
+    assert_eq!(col.stats.agent_steps, (12 * n) as u64);
+    let p = ppo.policy();
+    let x = tensor2(&ro.obs, 12 * n, ol, &device);
+    let probs = probabilities(p.model.policy_out(x.clone(), None).0).unwrap();
+    let values = to_vec(p.model.values(x, None).0).unwrap();
+    for i in 0..12 * n {
+        let want = probs[i * ad + ro.actions[i] as usize].max(1e-12).ln();
+        assert!((ro.logp[i] - want).abs() < 1e-4, "rollout row {i}: log-probability {} vs {want}", ro.logp[i]);
+        assert!((ro.values[i] - values[i]).abs() < 1e-4, "rollout row {i}: value {} vs {}", ro.values[i], values[i]);
+    }
+    let l = ppo.update(&ro, 0.0).unwrap();
+    assert!(l.policy.is_finite() && l.value.is_finite() && l.entropy.is_finite(), "{l:?}");
+    println!("{TEST}: a {}-step rollout of {n} agents matches the CPU twin, {ended} episode ends ({:.1} s)", ro.steps, started.elapsed().as_secs_f64());
+
+    // With LSTM memory: the memory stays a tensor and is zeroed on the device where an
+    // episode ended. Replaying the rollout's observations through the policy on the
+    // host path (`Policy::reset_memory` on the rollout's episode ends) gives its
+    // log-probabilities, values and stored sequence-start memories.
+    let cm = c.clone().with_memory_size(16);
+    let hyper = ppo.hyper.clone();
+    let mut ppo = Ppo::new(hyper, vec![Signal { name: "extrinsic", gamma: 0.99 }], cm, &device, 5).unwrap();
+    ppo.sequence_length = 4;
+    let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
+    let ro = gpu_rollout::collect(&mut ppo, &mut env, &mut col).unwrap();
+    assert_eq!(ro.seq_memory.len(), 3);
+    assert!(ro.dones.iter().any(|&d| d), "no episode ended inside the LSTM rollout");
+    let p = ppo.policy();
+    let mut mem = p.model.zero_memory(n, &device);
+    for t in 0..ro.steps {
+        let m = mem.as_ref().unwrap();
+        if t % 4 == 0 {
+            let flat: Vec<f32> = m.iter().flat_map(|x| to_vec(x.clone()).unwrap()).collect();
+            assert!(flat.iter().zip(&ro.seq_memory[t / 4]).all(|(a, b)| (a - b).abs() < 1e-5), "LSTM rollout step {t}: the stored memory differs from the replay's");
+        }
+        let (out, v, next) = p.model.step(tensor2(&ro.obs[t * n * ol..(t + 1) * n * ol], n, ol, &device), Some(m));
+        let (probs, v) = (probabilities(out).unwrap(), to_vec(v).unwrap());
+        for a in 0..n {
+            let i = t * n + a;
+            let want = probs[a * ad + ro.actions[i] as usize].max(1e-12).ln();
+            assert!((ro.logp[i] - want).abs() < 1e-4 && (ro.values[i] - v[a]).abs() < 1e-4, "LSTM rollout step {t}, agent {a}: log-probability {} vs {want}, value {} vs {}", ro.logp[i], ro.values[i], v[a]);
+        }
+        mem = next.map(|m| p.reset_memory(m, &ro.dones[t * n..(t + 1) * n]));
+    }
+    println!("{TEST}: the LSTM rollout replays on the host path ({:.1} s)", started.elapsed().as_secs_f64());
+
+    // Continuous actions: mean + σ·N(0, 1) drawn on the device, written as f32 words
+    // and run by the simulator as the CPU twin runs them; their log-probabilities are
+    // the Gaussian's, and the noise they imply looks like N(0, 1).
+    let mut cfg = ScenarioConfig::builtin("paper-4", 3).unwrap().unwrap();
+    cfg.actions.kind = ActionKind::Continuous;
+    let sc = Scenario::compile(cfg, 3).unwrap();
+    let mut envc = six_factories(&ctx, &sc);
+    let cc = NetworkConfig::new(sc.obs_len(), sc.action_dim()).with_continuous(true).with_hidden_units(16).with_seed(6);
+    let pc = Policy::new(cc.clone(), ActorCritic::new(&cc, &device).unwrap());
+    let dim = sc.action_dim();
+    let mut twin = CpuVecEnv::from_world(&sc, envc.world().unwrap().clone());
+    let log_std = to_vec(pc.model.log_std.as_ref().unwrap().val()).unwrap();
+    let mut zs = vec![];
+    for t in 0..5 {
+        let obs = gpu_rollout::observations(&envc, &device).unwrap();
+        let out = pc.model.policy_out(obs, None).0;
+        let mean = to_vec(out.clone()).unwrap();
+        let sampled = gpu_rollout::sample(&pc, out);
+        gpu_rollout::step(&mut envc, &sampled.actions).unwrap();
+        let SampledActions::Continuous(a) = sampled.actions else { panic!("continuous actions expected") };
+        let (a, logp) = (to_vec(a).unwrap(), to_vec(sampled.logp).unwrap());
+        assert_eq!(a.len(), n * dim);
+        twin.step(Actions::Continuous(&a)).unwrap();
+        compare(&sc, twin.world().unwrap(), envc.world().unwrap(), &WORLD, &format!("continuous step {t}")).unwrap_or_else(|e| panic!("{e}"));
+        for i in 0..n {
+            let mut want = 0.0f64;
+            for j in 0..dim {
+                let z = (a[i * dim + j] - mean[i * dim + j]) as f64 / (log_std[j] as f64).exp();
+                want += -0.5 * z * z - log_std[j] as f64 - 0.5 * std::f64::consts::TAU.ln();
+                zs.push(z);
+            }
+            assert!((logp[i] as f64 - want).abs() < 1e-3, "continuous step {t}, agent {i}: log-probability {} vs {want}", logp[i]);
+        }
+    }
+    let mean_z = zs.iter().sum::<f64>() / zs.len() as f64;
+    let var_z = zs.iter().map(|z| (z - mean_z).powi(2)).sum::<f64>() / zs.len() as f64;
+    assert!(mean_z.abs() < 5.0 / (zs.len() as f64).sqrt() && (0.7..1.4).contains(&var_z), "the action noise has mean {mean_z} and variance {var_z}, not N(0, 1)");
+    println!("{TEST}: continuous actions: {} noise draws, mean {mean_z:.3}, variance {var_z:.3} ({:.1} s)", zs.len(), started.elapsed().as_secs_f64());
+
+    // `lifters train --backend gpu` end to end: the device loop, the step count, a
+    // finite loss, and a policy that loads and acts on the CPU.
+    let dir = std::env::temp_dir().join(format!("lifters-test-gpu-rollout-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = dir.join("one-bay.toml");
+    std::fs::copy(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/one-bay.toml"), &scenario).unwrap();
+    std::fs::write(dir.join("c.yaml"), TRAIN_YAML).unwrap();
+    let mut o = TrainOptions::new(dir.join("c.yaml"), &scenario.display().to_string(), "g");
+    o.runs_dir = dir.clone();
+    o.factories = 4;
+    o.backend = Backend::Gpu;
+    let t0 = Instant::now();
+    let r = train(&o).unwrap();
+    println!("{TEST}: GPU PPO, {} agent steps in {:.1} s", r.steps, t0.elapsed().as_secs_f64());
+    assert_eq!(r.steps, 512);
+    let rows = read_metrics(&r.run_dir).unwrap();
+    assert!(rows.last().unwrap().policy_loss.is_finite());
+    let (policy, _) = lifters::learn::train::load_run_policy(&r.run_dir, &cpu_device(DEFAULT_CPU)).unwrap();
+    let report = evaluate(&one_bay(200), &Actor::Trained(&policy, Mode::Sample), "gpu-trained", 1, 100, 3000, Backend::Cpu, || {}).unwrap();
+    assert_eq!(report.seeds.len(), 1);
+    let _ = std::fs::remove_dir_all(&dir);
+    println!("{TEST}: done in {:.1} s", started.elapsed().as_secs_f64());
+}
+
+const TRAIN_YAML: &str = "
+behaviors:
+  Lifter:
+    trainer_type: ppo
+    hyperparameters:
+      batch_size: 128
+      buffer_size: 256
+      learning_rate: 1.0e-3
+      beta: 1.0e-2
+      epsilon: 0.2
+      lambd: 0.95
+      num_epoch: 1
+      learning_rate_schedule: linear
+    network_settings:
+      hidden_units: 16
+      num_layers: 2
+    reward_signals:
+      extrinsic:
+        gamma: 0.99
+    max_steps: 512
+    time_horizon: 64
+    summary_freq: 8192
+    checkpoint_interval: 20000
+";
