@@ -55,12 +55,12 @@ use crate::gpu::GpuVecEnv;
 use crate::gpu::kernels::Buf;
 use crate::vecenv::{Actions, VecEnv, validate_actions};
 use anyhow::Context as _;
+use burn::backend::TensorMetadata as _;
 use burn::backend::Cube;
 use burn::backend::wgpu::{AutoCompiler, CubeBackend, CubeTensor};
 use burn::cubecl::wgpu::WgpuServer;
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
-use burn::backend::TensorMetadata as _;
 use burn::tensor::{Distribution, FloatDType, IntDType};
 
 /// A tensor's memory on the shared device, pinned: while this lives, burn neither frees
