@@ -61,21 +61,28 @@ behaviors:
     checkpoint_interval: 20000
 ";
 
-#[test]
-fn ppo_beats_the_random_policy() {
-    let dir = scratch("ppo");
-    std::fs::write(dir.join("ppo.yaml"), PPO_YAML).unwrap();
-    let mut o = TrainOptions::new(dir.join("ppo.yaml"), &testbed_file(&dir), "ppo");
+/// Trains `yaml` on the testbed with 16 factories, then evaluates the trained policy and
+/// the random one on 4 seeds each, printing both.
+fn train_and_evaluate(name: &str, yaml: &str) -> (lifters::learn::train::TrainReport, EvalReport, EvalReport) {
+    let dir = scratch(name);
+    std::fs::write(dir.join("c.yaml"), yaml).unwrap();
+    let mut o = TrainOptions::new(dir.join("c.yaml"), &testbed_file(&dir), name);
     o.runs_dir = dir.clone();
     o.factories = 16;
     let r = train(&o).unwrap();
     let (policy, _) = lifters::learn::train::load_run_policy(&r.run_dir, &cpu_device(DEFAULT_CPU)).unwrap();
-    let trained = eval(&Actor::Trained(&policy, Mode::Sample), "ppo", 4);
+    let trained = eval(&Actor::Trained(&policy, Mode::Sample), name, 4);
     let random = eval(&Actor::Random, "random", 4);
     println!(
-        "PPO after {} agent steps ({:.1} s): mean reward {:.2} ± {:.2}, bricks {:.1}; random: mean reward {:.2} ± {:.2}, bricks {:.1}",
+        "{name} after {} agent steps ({:.1} s): mean reward {:.2} ± {:.2}, bricks {:.1}; random: mean reward {:.2} ± {:.2}, bricks {:.1}",
         r.steps, r.seconds, trained.mean_reward.mean, trained.mean_reward.spread, trained.bricks_delivered.mean, random.mean_reward.mean, random.mean_reward.spread, random.bricks_delivered.mean
     );
+    (r, trained, random)
+}
+
+#[test]
+fn ppo_beats_the_random_policy() {
+    let (r, trained, random) = train_and_evaluate("ppo", PPO_YAML);
     assert!(
         trained.mean_reward.mean > random.mean_reward.mean + 20.0 && trained.bricks_delivered.mean > 10.0 * random.bricks_delivered.mean.max(1.0),
         "PPO {:.2} does not clearly beat random {:.2}",
@@ -84,7 +91,7 @@ fn ppo_beats_the_random_policy() {
     );
     let rows = read_metrics(&r.run_dir).unwrap();
     assert!(rows.len() >= 5 && rows.windows(2).all(|w| w[0].step < w[1].step), "metrics rows: {}", rows.len());
-    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(r.run_dir.parent().unwrap());
 }
 
 fn record(episodes: usize) -> Arc<Demos> {
@@ -151,21 +158,9 @@ behaviors:
 
 #[test]
 fn sac_improves_on_the_random_policy() {
-    let dir = scratch("sac");
-    std::fs::write(dir.join("sac.yaml"), SAC_YAML).unwrap();
-    let mut o = TrainOptions::new(dir.join("sac.yaml"), &testbed_file(&dir), "sac");
-    o.runs_dir = dir.clone();
-    o.factories = 16;
-    let r = train(&o).unwrap();
-    let (policy, _) = lifters::learn::train::load_run_policy(&r.run_dir, &cpu_device(DEFAULT_CPU)).unwrap();
-    let trained = eval(&Actor::Trained(&policy, Mode::Sample), "sac", 4);
-    let random = eval(&Actor::Random, "random", 4);
-    println!(
-        "SAC after {} agent steps ({:.1} s): mean reward {:.2} ± {:.2}, bricks {:.1}; random {:.2} ± {:.2}, bricks {:.1}",
-        r.steps, r.seconds, trained.mean_reward.mean, trained.mean_reward.spread, trained.bricks_delivered.mean, random.mean_reward.mean, random.mean_reward.spread, random.bricks_delivered.mean
-    );
+    let (r, trained, random) = train_and_evaluate("sac", SAC_YAML);
     assert!(trained.mean_reward.mean > random.mean_reward.mean + 0.5, "SAC {:.2} vs random {:.2}", trained.mean_reward.mean, random.mean_reward.mean);
-    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(r.run_dir.parent().unwrap());
 }
 
 #[test]

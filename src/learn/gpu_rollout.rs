@@ -268,18 +268,11 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector) -> anyho
 
     // The one readback of the rollout.
     let mut ro = Rollout {
-        steps,
-        agents: n,
-        obs_len: c.obs_len,
-        action_dim: c.action_dim,
-        continuous: c.continuous,
-        heads: c.value_heads,
         obs: to_vec(Tensor::cat(obs_t, 0))?,
         logp: to_vec(Tensor::cat(logp_t, 0))?,
         values: to_vec(Tensor::cat(values_t, 0))?,
         last_values: to_vec(last_values)?,
-        rewards: vec![0.0; steps * n * c.value_heads],
-        ..Rollout::default()
+        ..Rollout::empty(steps, n, &c)
     };
     if c.continuous {
         ro.actions_continuous = to_vec(Tensor::cat(continuous_t, 0))?;

@@ -68,6 +68,21 @@ pub struct Rollout {
 }
 
 impl Rollout {
+    /// A rollout of `steps` steps of `agents` agents of network `c`, with room for the
+    /// rewards of every signal and nothing else recorded yet.
+    pub fn empty(steps: usize, agents: usize, c: &NetworkConfig) -> Self {
+        Rollout {
+            steps,
+            agents,
+            obs_len: c.obs_len,
+            action_dim: c.action_dim,
+            continuous: c.continuous,
+            heads: c.value_heads,
+            rewards: vec![0.0; steps * agents * c.value_heads],
+            ..Rollout::default()
+        }
+    }
+
     /// Policy-head rows of the actions of steps `idx`: one-hot or continuous values.
     fn action_rows(&self, idx: &[usize], out: &mut Vec<f32>) {
         out.clear();
@@ -239,18 +254,8 @@ impl Ppo {
         let lifters = env.lifters();
         let steps = self.rollout_steps(n);
         let c = &self.network;
-        let heads = c.value_heads;
-        let mut ro = Rollout {
-            steps,
-            agents: n,
-            obs_len: c.obs_len,
-            action_dim: c.action_dim,
-            continuous: c.continuous,
-            heads,
-            obs: Vec::with_capacity(steps * n * c.obs_len),
-            rewards: vec![0.0; steps * n * heads],
-            ..Rollout::default()
-        };
+        let mut ro = Rollout::empty(steps, n, c);
+        ro.obs.reserve(steps * n * c.obs_len);
         let mut ended = vec![false; n];
         for t in 0..steps {
             if t % self.sequence_length == 0 {
