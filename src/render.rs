@@ -40,7 +40,7 @@ fn cell_colour(i: usize) -> RGBColor {
     RGBColor(r, g, b)
 }
 
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The font ships inside the `dejavu` crate, so no system fonts are needed.

@@ -1,11 +1,12 @@
-//! The learning subcommands: `record-demos`, `train`, `eval` and `bench-nn`.
+//! The learning subcommands: `record-demos`, `train`, `eval`, `bench-nn` and `plot`.
 
 use super::Backend;
 use crate::learn::demos::Demos;
 use crate::learn::device::{CpuKind, cpu_device, device};
 use crate::learn::eval::{Actor, EvalReport, evaluate};
 use crate::learn::policy::Mode;
-use crate::learn::train::{TrainOptions, load_run_policy, train};
+use crate::learn::curves::{Curves, write_curves};
+use crate::learn::train::{TrainOptions, load_run_policy, read_metrics, train};
 use crate::scenario;
 use std::path::PathBuf;
 
@@ -85,8 +86,40 @@ pub fn run_train(a: TrainArgs) -> anyhow::Result<()> {
     let r = train(&o)?;
     println!("{}: {} agent steps in {} updates, {:.1} s ({:.0} agent-steps/s)", r.run_dir.display(), r.steps, r.updates, r.seconds, r.agent_steps_per_s);
     if let Some(row) = r.last_row {
-        println!("last summary: mean reward {:.3}, {:.2} bricks/lifter/5 min, policy loss {:.4}, value loss {:.4}, entropy {:.3}", row.mean_reward, row.bricks_per_lifter_5min, row.policy_loss, row.value_loss, row.entropy);
+        // Episodes last max_steps steps, so a short window may have seen none end.
+        let episodes = if row.mean_reward.is_finite() { format!("mean episode return {:.3}", row.mean_reward) } else { "no episode ended in the window".into() };
+        println!(
+            "last summary: {episodes}, reward per agent step {:.4}, {:.2} bricks/lifter/5 min, policy loss {:.4}, value loss {:.4}, entropy {:.3}",
+            row.reward_per_step, row.bricks_per_lifter_5min, row.policy_loss, row.value_loss, row.entropy
+        );
     }
+    if !r.interrupted {
+        println!("curves: {}", r.run_dir.join("curves.png").display());
+    }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct PlotArgs {
+    /// Runs to overlay (run ids under --runs-dir, or run directories); repeat the flag.
+    #[arg(long = "run", required = true)]
+    pub runs: Vec<String>,
+    #[arg(long, default_value = "runs")]
+    pub runs_dir: PathBuf,
+    /// The PNG to write.
+    #[arg(long, default_value = "curves.png")]
+    pub out: PathBuf,
+}
+
+pub fn plot(a: PlotArgs) -> anyhow::Result<()> {
+    let mut loaded = vec![];
+    for run in &a.runs {
+        let dir = run_dir(&a.runs_dir, run);
+        loaded.push((run.clone(), read_metrics(&dir)?));
+    }
+    let curves: Vec<_> = loaded.iter().map(|(name, rows)| Curves { name, rows }).collect();
+    write_curves(&a.out, &curves)?;
+    println!("{}: {} runs", a.out.display(), curves.len());
     Ok(())
 }
 
@@ -127,13 +160,17 @@ pub struct EvalArgs {
     pub json: bool,
 }
 
+/// `run` as a run directory when it is one, else a run id under `runs_dir`.
+fn run_dir(runs_dir: &std::path::Path, run: &str) -> PathBuf {
+    if std::path::Path::new(run).join("run.json").exists() { PathBuf::from(run) } else { runs_dir.join(run) }
+}
+
 pub fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
     let nn = device(a.backend)?;
     let loaded = match (a.policy, &a.run) {
         (EvalPolicy::Trained, None) => anyhow::bail!("--policy trained needs --run"),
         (EvalPolicy::Trained, Some(run)) => {
-            let dir = if std::path::Path::new(run).join("run.json").exists() { PathBuf::from(run) } else { a.runs_dir.join(run) };
-            Some(load_run_policy(&dir, &nn)?)
+            Some(load_run_policy(&run_dir(&a.runs_dir, run), &nn)?)
         }
         _ => None,
     };

@@ -64,6 +64,8 @@ pub enum Command {
     Eval(learn::EvalArgs),
     /// Time the networks on burn's CPU backends (flex, ndarray).
     BenchNn(learn::BenchNnArgs),
+    /// Draw training curves of one or more runs (metrics.csv) to a PNG.
+    Plot(learn::PlotArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -75,6 +77,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(a) => learn::run_train(a),
         Command::Eval(a) => learn::run_eval(a),
         Command::BenchNn(a) => learn::bench_nn(a),
+        Command::Plot(a) => learn::plot(a),
     }
 }
 

@@ -10,6 +10,7 @@ pub mod adam;
 pub mod bc;
 pub mod binfile;
 pub mod config;
+pub mod curves;
 pub mod demos;
 pub mod device;
 pub mod eval;

@@ -570,6 +570,10 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
             save_checkpoint(&learner, &mut state, &run_dir, cfg.keep_checkpoints)?;
         }
         learner.policy().save(&run_dir.join("policy.bin"), &o.scenario)?;
+        let rows = read_metrics(&run_dir)?;
+        if !rows.is_empty() {
+            super::curves::write_curves(&run_dir.join("curves.png"), &[super::curves::Curves { name: &o.run_id, rows: &rows }])?;
+        }
     }
     if let Some(b) = bar {
         b.finish_and_clear();
