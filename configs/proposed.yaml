@@ -34,6 +34,10 @@ behaviors:
       demo_path: demos/paper-6.demo
       strength: 0.5
       steps: 150000
+      # ML-Agents' default (0) replays every demo sample each update: 240 k for 8 paper-6
+      # episodes. Table 3 does not say; one PPO buffer's worth keeps BC's cost per update
+      # at PPO's own.
+      samples_per_update: 16384
     max_steps: 5.0e6
     time_horizon: 64
     summary_freq: 50000

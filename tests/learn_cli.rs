@@ -60,3 +60,25 @@ fn eval_json_reports_every_seed_and_the_mean() {
     }
     assert!(v["bricks_delivered"]["mean"].as_f64().unwrap() > 5.0, "the demonstrator delivers: {v}");
 }
+
+/// `eval --run R --policy demonstrator` measures the demonstrator on the run's scenario
+/// (the baseline beside a trained policy), without --scenario.
+#[test]
+fn eval_of_the_demonstrator_takes_the_runs_scenario() {
+    let dir = std::env::temp_dir().join(format!("lifters-eval-run-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let info = lifters::learn::train::RunInfo {
+        scenario: concat!(env!("CARGO_MANIFEST_DIR"), "/configs/one-bay.toml").into(),
+        seed: 0,
+        factories: 1,
+        backend: "cpu".into(),
+        trainer_type: "ppo".into(),
+        obs_len: 81,
+    };
+    std::fs::write(dir.join("run.json"), serde_json::to_string(&info).unwrap()).unwrap();
+    let out = lifters(&["eval", "--run", dir.to_str().unwrap(), "--policy", "demonstrator", "--seeds", "1", "--steps", "600", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["scenario"], "one-bay", "{v}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

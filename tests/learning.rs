@@ -101,7 +101,7 @@ fn record(episodes: usize) -> Arc<Demos> {
 /// BC on the paper's own scenario: demos recorded on `paper-1` (one lifter among
 /// obstacles, heavy machinery, moving machines and humans), cloned, and evaluated there for
 /// the first five minutes (3000 steps). The clone acts by sampling, as ML-Agents' inference
-/// does by default: its greedy twin gets stuck against racks (0.7 bricks in this setup),
+/// does by default: its greedy twin gets stuck against racks (2.8 bricks in this setup),
 /// because the demonstrator's A* choices are not a function of the observation alone.
 #[test]
 fn bc_on_paper_1_reaches_half_of_the_demonstrators_bricks() {
@@ -120,7 +120,7 @@ fn bc_on_paper_1_reaches_half_of_the_demonstrators_bricks() {
         first.get_or_insert(last);
     }
     let policy = Policy::new(c, model);
-    let run = |a: &Actor, name: &str| evaluate(&s, a, name, 3, 100, 3000, Backend::Cpu, || {}).unwrap();
+    let run = |a: &Actor, name: &str| evaluate(&s, a, name, 5, 100, 3000, Backend::Cpu, || {}).unwrap();
     let trained = run(&Actor::Trained(&policy, Mode::Sample), "bc");
     let demo = run(&Actor::Demonstrator, "demonstrator");
     println!(
@@ -131,7 +131,7 @@ fn bc_on_paper_1_reaches_half_of_the_demonstrators_bricks() {
     assert!(trained.bricks_delivered.mean >= 0.5 * demo.bricks_delivered.mean, "BC {} < half of demonstrator {}", trained.bricks_delivered.mean, demo.bricks_delivered.mean);
 }
 const EPISODES_P1: usize = 4;
-const UPDATES_P1: usize = 60;
+const UPDATES_P1: usize = 120;
 
 const SAC_YAML: &str = "
 behaviors:
@@ -189,7 +189,10 @@ fn the_gail_discriminator_separates_demos_from_random_pairs() {
     );
     assert!(last.loss < first.loss * 0.8, "discriminator loss did not fall: {} → {}", first.loss, last.loss);
     assert!(last.expert_estimate > last.policy_estimate + 0.3, "D(expert) {} vs D(policy) {}", last.expert_estimate, last.policy_estimate);
-    assert!(mean_gail_reward > 0.0 && mean_gail_reward.is_finite());
+    // The reward is −log(1 − D) (strength 1 here): policy pairs, which D scores low, must
+    // earn less than a pair scored like the experts would.
+    let expert_pair_reward = -(1.0 - last.expert_estimate as f64).ln();
+    assert!(mean_gail_reward.is_finite() && mean_gail_reward < expert_pair_reward, "GAIL reward on policy pairs {mean_gail_reward} vs {expert_pair_reward} at D(expert)");
 }
 
 #[test]
@@ -211,6 +214,24 @@ fn a_checkpoint_round_trip_gives_identical_action_probabilities() {
     // A freshly built network (other seed) is different, so the test can fail.
     let other = Policy::new(c.clone().with_seed(6), ActorCritic::new(&c.clone().with_seed(6), &dev).unwrap());
     assert_ne!(a, probs(&other));
+}
+
+/// Memory with sequences of one step is a legal config (ML-Agents accepts it), so it must
+/// train: each step replays from its own stored memory.
+#[test]
+fn a_recurrent_policy_trains_with_sequences_of_one_step() {
+    let dir = scratch("seq1");
+    let yaml = PPO_YAML
+        .replace("max_steps: 50000", "max_steps: 4096")
+        .replace("hidden_units: 64", "hidden_units: 16\n      memory:\n        memory_size: 16\n        sequence_length: 1");
+    std::fs::write(dir.join("c.yaml"), &yaml).unwrap();
+    let mut o = TrainOptions::new(dir.join("c.yaml"), &testbed_file(&dir), "s");
+    o.runs_dir = dir.clone();
+    o.factories = 4;
+    let r = train(&o).unwrap();
+    assert_eq!(r.steps, 4096);
+    assert!(r.last_row.unwrap().policy_loss.is_finite());
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -6,7 +6,7 @@ use crate::learn::device::{CpuKind, cpu_device, device};
 use crate::learn::eval::{Actor, EvalReport, evaluate};
 use crate::learn::policy::Mode;
 use crate::learn::curves::{Curves, write_curves};
-use crate::learn::train::{TrainOptions, load_run_policy, read_metrics, train};
+use crate::learn::train::{TrainOptions, load_run_policy, read_metrics, read_run_info, train};
 use crate::scenario;
 use std::path::PathBuf;
 
@@ -169,14 +169,13 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
     let nn = device(a.backend)?;
     let loaded = match (a.policy, &a.run) {
         (EvalPolicy::Trained, None) => anyhow::bail!("--policy trained needs --run"),
-        (EvalPolicy::Trained, Some(run)) => {
-            Some(load_run_policy(&run_dir(&a.runs_dir, run), &nn)?)
-        }
+        (EvalPolicy::Trained, Some(run)) => Some(load_run_policy(&run_dir(&a.runs_dir, run), &nn)?),
         _ => None,
     };
-    let name = match (&loaded, &a.scenario) {
-        (_, Some(s)) => s.clone(),
-        (Some((_, info)), None) => info.scenario.clone(),
+    // With --run, the demonstrator and random actions are measured on the run's scenario.
+    let name = match (&a.scenario, &a.run) {
+        (Some(s), _) => s.clone(),
+        (None, Some(run)) => read_run_info(&run_dir(&a.runs_dir, run))?.scenario,
         (None, None) => anyhow::bail!("--scenario is needed when no --run is given"),
     };
     let s = scenario::load(&name, 0)?;
@@ -294,7 +293,7 @@ pub fn bench_nn(a: BenchNnArgs) -> anyhow::Result<()> {
             let ev = evaluate(out, None, tensor2(&onehot, a.batch_size, 4, &ad));
             let loss = (ev.logp * tensor1(&adv, &ad)).mean().neg() + v.powi_scalar(2).mean() - ev.entropy.mean().mul_scalar(0.005);
             let grads = loss.backward();
-            model = adam.step(3e-4, model.clone(), grads)?.0;
+            model = adam.step(3e-4, model.clone(), grads);
             Ok(())
         }))?;
         rows.push(BenchNnRow { backend: format!("{kind:?}").to_lowercase(), inference_ms, train_step_ms });

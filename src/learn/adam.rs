@@ -1,4 +1,5 @@
-//! Adam with global gradient-norm clipping, its state keyed by parameter id.
+//! Adam, its state keyed by parameter id. Like ML-Agents' torch optimizers, it does not
+//! clip gradients.
 //!
 //! Written here rather than taken from burn-optim because a checkpoint must restore the
 //! moments onto the training device: burn-optim's record loader materialises them on
@@ -17,13 +18,11 @@ pub struct AdamConfig {
     pub beta1: f64,
     pub beta2: f64,
     pub eps: f64,
-    /// Rescale all gradients together when their global L2 norm exceeds this.
-    pub max_grad_norm: Option<f64>,
 }
 
 impl Default for AdamConfig {
     fn default() -> Self {
-        AdamConfig { beta1: 0.9, beta2: 0.999, eps: 1e-8, max_grad_norm: Some(0.5) }
+        AdamConfig { beta1: 0.9, beta2: 0.999, eps: 1e-8 }
     }
 }
 
@@ -46,24 +45,11 @@ impl Adam {
         Adam { config, steps: 0, m: BTreeMap::new(), v: BTreeMap::new() }
     }
 
-    /// One step on the parameters of `module` that `grads` has a gradient for. Returns the
-    /// updated module and the global gradient norm before clipping.
-    pub fn step<M: Module>(&mut self, lr: f64, module: M, grads: Gradients) -> anyhow::Result<(M, f32)> {
+    /// One step on the parameters of `module` that `grads` has a gradient for.
+    pub fn step<M: Module>(&mut self, lr: f64, module: M, grads: Gradients) -> M {
         let mut grads = GradientsParams::from_grads(grads, &module);
-        // The global norm needs every gradient first: one pass to collect the squares.
-        let mut norm_sq = Collect { grads: &grads, sum: None };
-        module.visit(&mut norm_sq);
-        let norm = match norm_sq.sum {
-            Some(s) => super::scalar(s)?.sqrt(),
-            None => return Ok((module, 0.0)),
-        };
-        let scale = match self.config.max_grad_norm {
-            Some(max) if norm as f64 > max => max / (norm as f64 + 1e-6),
-            _ => 1.0,
-        };
         self.steps += 1;
-        let module = module.map(&mut Update { adam: self, grads: &mut grads, lr, scale });
-        Ok((module, norm))
+        module.map(&mut Update { adam: self, grads: &mut grads, lr })
     }
 
     pub fn state(&self) -> anyhow::Result<AdamState> {
@@ -116,28 +102,10 @@ impl AdamState {
     }
 }
 
-struct Collect<'a> {
-    grads: &'a GradientsParams,
-    sum: Option<Tensor<1>>,
-}
-
-impl burn::module::ModuleVisitor for Collect<'_> {
-    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        if let Some(g) = self.grads.get::<D>(param.id) {
-            let s = g.powi_scalar(2).sum();
-            self.sum = Some(match self.sum.take() {
-                Some(acc) => acc + s,
-                None => s,
-            });
-        }
-    }
-}
-
 struct Update<'a> {
     adam: &'a mut Adam,
     grads: &'a mut GradientsParams,
     lr: f64,
-    scale: f64,
 }
 
 impl ModuleMapper for Update<'_> {
@@ -151,7 +119,7 @@ impl ModuleMapper for Update<'_> {
         let shape = tensor.shape();
         let n = shape.num_elements();
         let key = id_key(id);
-        let g = grad.reshape([n]).mul_scalar(self.scale);
+        let g = grad.reshape([n]);
         let device = g.device();
         let m = self.adam.m.remove(&key).unwrap_or_else(|| Tensor::zeros([n], &device));
         let v = self.adam.v.remove(&key).unwrap_or_else(|| Tensor::zeros([n], &device));

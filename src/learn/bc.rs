@@ -76,7 +76,7 @@ impl Bc {
                 }
                 let loss = self.loss(&model, &idx, len, &device);
                 let grads = loss.backward();
-                model = self.optim.step(lr, model, grads)?.0;
+                model = self.optim.step(lr, model, grads);
                 total = Some(match total {
                     Some(t) => t + loss.detach().inner(),
                     None => loss.detach().inner(),

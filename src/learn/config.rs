@@ -152,9 +152,6 @@ fn default_gamma() -> f64 {
 fn one() -> f64 {
     1.0
 }
-fn yes() -> bool {
-    true
-}
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -164,7 +161,7 @@ pub struct GailSettings {
     #[serde(default = "one")]
     pub strength: f64,
     pub demo_path: String,
-    #[serde(default = "yes")]
+    #[serde(default)]
     pub use_actions: bool,
     #[serde(default = "default_gail_lr")]
     pub learning_rate: f64,
@@ -206,7 +203,7 @@ pub struct BcSettings {
     pub batch_size: Option<Count>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub num_epoch: Option<Count>,
-    /// Demo samples per BC update (0: as many as the PPO buffer).
+    /// Demo samples per BC update (0, ML-Agents' default: every demo sample).
     #[serde(default)]
     pub samples_per_update: Count,
 }
@@ -429,6 +426,9 @@ impl BehaviorConfig {
         if memory_size > 0 {
             anyhow::ensure!(self.trainer_type == TrainerType::Ppo, "network_settings.memory: recurrent networks are implemented for PPO only");
         }
+        // SAC's Q networks read raw observations; a normaliser on its actor alone would
+        // make the two disagree, so the key is refused rather than silently ignored.
+        anyhow::ensure!(!(n.normalize && self.trainer_type == TrainerType::Sac), "network_settings.normalize: observation normalisation is implemented for PPO only");
         let r = &self.reward_signals;
         anyhow::ensure!(r.extrinsic.is_some() || r.gail.is_some(), "reward_signals: needs extrinsic, gail or both");
         let extrinsic = r.extrinsic.clone().unwrap_or(ExtrinsicSettings { gamma: 0.99, strength: 0.0 });
@@ -522,6 +522,7 @@ mod tests {
             (format!("{base}    reward_signals:\n      gail:\n        strength: 0.1\n"), "demo_path"),
             (format!("{base}    max_steps: lots\n"), "max_steps"),
             ("behaviors:\n  L:\n    trainer_type: dqn\n".to_string(), "dqn"),
+            ("behaviors:\n  L:\n    trainer_type: sac\n    network_settings:\n      normalize: true\n".to_string(), "normalize"),
         ];
         for (text, needle) in cases {
             let e = TrainerConfig::parse(&text, "c.yaml").unwrap_err().to_string();
@@ -529,5 +530,15 @@ mod tests {
         }
         let ok = TrainerConfig::parse(&format!("{base}    max_steps: 5.0e6\n"), "c.yaml").unwrap();
         assert_eq!(ok.max_steps, 5_000_000);
+    }
+
+    #[test]
+    fn left_out_keys_take_ml_agents_defaults() {
+        let text = "behaviors:\n  L:\n    trainer_type: ppo\n    reward_signals:\n      gail:\n        demo_path: d.demo\n";
+        let c = TrainerConfig::parse(text, "c.yaml").unwrap();
+        let gail = c.gail.as_ref().expect("gail");
+        // GAILSettings.use_actions is False in ML-Agents.
+        assert!(!gail.use_actions);
+        assert_eq!((gail.gamma, gail.strength), (0.99, 1.0));
     }
 }

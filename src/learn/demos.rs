@@ -165,6 +165,8 @@ impl Demos {
         let steps = r.u32("steps per episode")? as usize;
         let seed = r.u32("seed")?;
         let bricks_delivered = r.u64("bricks delivered")?;
+        // BC and GAIL draw from these; a file with none of one would fail them later.
+        anyhow::ensure!(episodes >= 1 && lifters >= 1 && steps >= 1, "{what} holds no samples ({episodes} episodes × {lifters} lifters × {steps} steps)");
         let samples = episodes.checked_mul(lifters).and_then(|x| x.checked_mul(steps));
         let samples = samples.ok_or_else(|| anyhow::anyhow!("{what} is corrupted: impossible sample count"))?;
         let floats = samples.checked_mul(obs_len).ok_or_else(|| anyhow::anyhow!("{what} is corrupted: impossible sample count"))?;

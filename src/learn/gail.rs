@@ -97,7 +97,7 @@ impl Gail {
             strength,
             use_actions,
             learning_rate,
-            optim: Adam::new(AdamConfig { max_grad_norm: None, ..AdamConfig::default() }),
+            optim: Adam::new(AdamConfig::default()),
             rng: Rng::new(seed ^ 0x6a12),
             device: train_device,
             input_len,
@@ -189,9 +189,10 @@ impl Gail {
                 let (loss, grad_mag, de, dp) = self.losses(&xp, &xe);
                 let total = loss.clone() + grad_mag.clone().mul_scalar(GRADIENT_PENALTY_WEIGHT);
                 let grads = total.backward();
-                self.disc = self.optim.step(self.learning_rate, self.disc.clone(), grads)?.0;
+                self.disc = self.optim.step(self.learning_rate, self.disc.clone(), grads);
                 sum_l += super::scalar(loss.detach().inner())?;
-                sum_g += super::scalar(grad_mag.detach().inner())?;
+                // Logged with its weight, as ML-Agents' "GAIL Grad Mag Loss" is.
+                sum_g += GRADIENT_PENALTY_WEIGHT as f32 * super::scalar(grad_mag.detach().inner())?;
                 last = (super::scalar(de.detach().inner().mean())?, super::scalar(dp.detach().inner().mean())?);
                 n += 1;
             }

@@ -378,8 +378,9 @@ impl Ppo {
                 let loss = policy_loss.clone() + value_loss.clone().mul_scalar(0.5) - entropy.clone().mul_scalar(beta);
                 let grads = loss.backward();
                 // Cloning a module clones tensor handles, not data.
-                self.model = self.optim.step(lr, self.model.clone(), grads)?.0;
-                add(&mut sum_p, policy_loss.detach().inner());
+                self.model = self.optim.step(lr, self.model.clone(), grads);
+                // ML-Agents logs the policy loss's magnitude ("Losses/Policy Loss").
+                add(&mut sum_p, policy_loss.detach().inner().abs());
                 add(&mut sum_v, value_loss.detach().inner());
                 add(&mut sum_e, entropy.detach().inner());
                 batches += 1;
@@ -458,7 +459,7 @@ impl Units {
         ro.action_rows(&idx, &mut actions);
         let old_logp: Vec<f32> = idx.iter().map(|&i| ro.logp[i]).collect();
         let a: Vec<f32> = idx.iter().map(|&i| adv[i]).collect();
-        let memory = (self.len > 1 && !ro.seq_memory.is_empty()).then(|| {
+        let memory = (!ro.seq_memory.is_empty()).then(|| {
             let hidden = ro.seq_memory[0].len() / (4 * ro.agents);
             let mut parts: [Vec<f32>; 4] = Default::default();
             for &u in units {

@@ -108,6 +108,8 @@ pub struct SacLosses {
     pub entropy: f32,
     pub alpha: f32,
     pub updates: usize,
+    /// The raw extrinsic rewards of every agent step taken (for the metrics).
+    pub reward_sum: f64,
 }
 
 pub struct Sac {
@@ -141,7 +143,6 @@ impl Sac {
         let critics = TwinQ { q1: QNet::new(&network, &mut rng, &train), q2: QNet::new(&network, &mut rng, &train) };
         let targets = critics.valid();
         let temperature = Temperature { log_alpha: Param::from_tensor(Tensor::from_data(TensorData::new(vec![hyper.init_entcoef.ln() as f32], [1]), &train)) };
-        let no_clip = AdamConfig { max_grad_norm: None, ..AdamConfig::default() };
         Ok(Sac {
             replay: Replay::new(hyper.buffer_size, network.obs_len),
             hyper,
@@ -152,9 +153,9 @@ impl Sac {
             critics,
             temperature,
             targets,
-            actor_optim: Adam::new(no_clip),
-            critic_optim: Adam::new(no_clip),
-            alpha_optim: Adam::new(no_clip),
+            actor_optim: Adam::new(AdamConfig::default()),
+            critic_optim: Adam::new(AdamConfig::default()),
+            alpha_optim: Adam::new(AdamConfig::default()),
             rng: Rng::new(seed ^ 0x5ac1),
             device: train,
             update_credit: 0.0,
@@ -186,6 +187,7 @@ impl Sac {
                     self.replay.push(&obs[a * ol..(a + 1) * ol], d.actions[a], rewards[a] * self.reward_strength, &next[a * ol..(a + 1) * ol]);
                 }
                 col.episode_return[a] += rewards[a] as f64;
+                acc.reward_sum += rewards[a] as f64;
                 col.episode_length[a] += 1;
                 if ended {
                     col.stats.returns.push(col.episode_return[a]);
@@ -267,7 +269,7 @@ impl Sac {
         let q2 = (self.critics.q2.forward(x.clone()) * a).sum_dim(1);
         let q_loss = ((q1 - y.clone()).powi_scalar(2).mean() + (q2 - y).powi_scalar(2).mean()).mul_scalar(0.5);
         let grads = q_loss.backward();
-        self.critics = self.critic_optim.step(lr, self.critics.clone(), grads)?.0;
+        self.critics = self.critic_optim.step(lr, self.critics.clone(), grads);
 
         // Actor, against the updated critics (detached).
         let q_min = Tensor::from_inner(self.critics.q1.forward(x.clone()).min_pair(self.critics.q2.forward(x.clone())).detach().inner());
@@ -276,14 +278,14 @@ impl Sac {
         let policy_loss = (p.clone() * (logp.clone().mul_scalar(alpha_v) - q_min)).sum_dim(1).mean();
         let entropy = -(p.clone() * logp.clone()).sum_dim(1).mean();
         let grads = policy_loss.backward();
-        self.actor = self.actor_optim.step(lr, self.actor.clone(), grads)?.0;
+        self.actor = self.actor_optim.step(lr, self.actor.clone(), grads);
 
         // Temperature: raise α when the entropy is below target, lower it above.
         let target = TARGET_ENTROPY_SCALE * (na as f64).ln();
         let deficit = Tensor::from_inner((p.detach().inner() * logp.detach().inner().add_scalar(target)).sum_dim(1).mean());
         let alpha_loss = -(self.temperature.log_alpha.val() * deficit).mean();
         let grads = alpha_loss.backward();
-        self.temperature = self.alpha_optim.step(lr, self.temperature.clone(), grads)?.0;
+        self.temperature = self.alpha_optim.step(lr, self.temperature.clone(), grads);
 
         self.targets = polyak(std::mem::replace(&mut self.targets, self.critics.valid()), &self.critics.valid(), self.hyper.tau);
         Ok(SacLosses {
@@ -292,6 +294,7 @@ impl Sac {
             entropy: super::scalar(entropy.detach().inner())?,
             alpha: alpha_v,
             updates: 1,
+            reward_sum: 0.0,
         })
     }
 }

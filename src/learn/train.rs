@@ -271,17 +271,21 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
                 None => None,
             };
             let bc = match &cfg.bc {
-                Some(b) => Some(Bc::new(
-                    load_demos(&b.demo_path, s)?,
-                    h.learning_rate,
-                    b.strength,
-                    b.steps.0,
-                    b.batch_size.map(|x| x.0 as usize).unwrap_or(h.batch_size),
-                    b.num_epoch.map(|x| x.0 as usize).unwrap_or(h.num_epoch),
-                    if b.samples_per_update.0 == 0 { h.buffer_size } else { b.samples_per_update.0 as usize },
-                    ppo.sequence_length,
-                    seed,
-                )),
+                Some(b) => {
+                    let demos = load_demos(&b.demo_path, s)?;
+                    let samples = if b.samples_per_update.0 == 0 { demos.samples() } else { b.samples_per_update.0 as usize };
+                    Some(Bc::new(
+                        demos,
+                        h.learning_rate,
+                        b.strength,
+                        b.steps.0,
+                        b.batch_size.map(|x| x.0 as usize).unwrap_or(h.batch_size),
+                        b.num_epoch.map(|x| x.0 as usize).unwrap_or(h.num_epoch),
+                        samples,
+                        ppo.sequence_length,
+                        seed,
+                    ))
+                }
                 None => None,
             };
             Ok(Learner::Ppo { ppo: Box::new(ppo), gail, bc })
@@ -517,6 +521,7 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
                 let env_steps = 1024usize.div_ceil(agents).max(1);
                 let before = col.stats.agent_steps;
                 let l = sac.run(env.as_mut(), &mut col, env_steps, progress)?;
+                window.reward_sum += l.reward_sum;
                 if l.updates > 0 {
                     let mut p = l.policy;
                     if o.poison_update == Some(state.updates + 1) {
@@ -630,11 +635,17 @@ fn save_checkpoint(learner: &Learner, state: &mut TrainState, run_dir: &Path, ke
     Ok(())
 }
 
+/// A run's `run.json`: its scenario, seed, factories, backend and trainer type.
+pub fn read_run_info(run_dir: &Path) -> anyhow::Result<RunInfo> {
+    let path = run_dir.join("run.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("no run at {} (run.json missing)", run_dir.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not a run.json of this version", path.display()))
+}
+
 /// The policy a run produced: `policy.bin`, or the newest checkpoint's policy while the
 /// run has not finished.
 pub fn load_run_policy(run_dir: &Path, device: &burn::prelude::Device) -> anyhow::Result<(Policy, RunInfo)> {
-    let info: RunInfo = serde_json::from_str(&std::fs::read_to_string(run_dir.join("run.json")).with_context(|| format!("no run at {} (run.json missing)", run_dir.display()))?)
-        .with_context(|| format!("{} is not a run.json of this version", run_dir.join("run.json").display()))?;
+    let info = read_run_info(run_dir)?;
     let final_policy = run_dir.join("policy.bin");
     if final_policy.exists() {
         return Ok((Policy::load(&final_policy, device)?.0, info));
