@@ -52,7 +52,7 @@ fn prelude_matches_rust_layouts() {
 #[test]
 fn every_kernel_composes_and_validates() {
     for k in lifters::gpu::kernels::KERNELS {
-        let src = k.compose();
+        let src = k.compose().unwrap_or_else(|e| panic!("{e:#}"));
         check_layouts(&src).unwrap_or_else(|e| panic!("kernel {}: {e}", k.name));
         let module = naga::front::wgsl::parse_str(&src).unwrap();
         naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())

@@ -3,13 +3,7 @@
 // restarting the episode is `reset_factories`' work, one thread per entity; this kernel
 // leaves it a ResetRequest.
 
-@compute @workgroup_size(WORKGROUP)
-fn advance_clock(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-                 @builtin(local_invocation_index) lid: u32) {
-    let f = thread_index(wid, groups, lid);
-    if (f >= chunk.factories) {
-        return;
-    }
+fn advance_clock_at(f: u32) {
     let n = params.lifters;
     var c = clock[f];
     var st = stats[f];

@@ -2,16 +2,7 @@
 // would newly touch a lifter (old positions) or a machine (new positions). One thread per
 // (factory, human).
 
-@compute @workgroup_size(WORKGROUP)
-fn advance_humans(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-                  @builtin(local_invocation_index) lid: u32) {
-    let id = thread_index(wid, groups, lid);
-    let n = params.humans;
-    if (id >= chunk.factories * n) {
-        return;
-    }
-    let f = id / n;
-    let h = id % n;
+fn advance_humans_at(f: u32, h: u32, id: u32) {
     let route = routes[h];
     let w = walk[id];
     if (w.pause > 0u) {

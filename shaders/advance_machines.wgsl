@@ -5,16 +5,7 @@ fn newly_overlaps(now: vec4<i32>, later: vec4<i32>, c: Vec2i, r: i32) -> bool {
     return circle_overlaps_rect(c.x, c.y, r, later) && !circle_overlaps_rect(c.x, c.y, r, now);
 }
 
-@compute @workgroup_size(WORKGROUP)
-fn advance_machines(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-                    @builtin(local_invocation_index) lid: u32) {
-    let id = thread_index(wid, groups, lid);
-    let n = params.machines;
-    if (id >= chunk.factories * n) {
-        return;
-    }
-    let f = id / n;
-    let m = id % n;
+fn advance_machines_at(f: u32, m: u32, id: u32) {
     let path = machines[m];
     let sh = shuttle[id];
     var next = sh.offset + sh.dir * path.speed;

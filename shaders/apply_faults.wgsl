@@ -1,16 +1,7 @@
 // 6a. Scheduled and random failures, and repairs. A failing lifter's brick falls to the
 // floor where it stands. One thread per (factory, lifter).
 
-@compute @workgroup_size(WORKGROUP)
-fn apply_faults(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-                @builtin(local_invocation_index) lid: u32) {
-    let id = thread_index(wid, groups, lid);
-    let n = params.lifters;
-    if (id >= chunk.factories * n) {
-        return;
-    }
-    let f = id / n;
-    let i = id % n;
+fn apply_faults_at(f: u32, i: u32, id: u32) {
     let c = clock[f];
     let step = c.step;
     let h = health[id];

@@ -208,16 +208,8 @@ fn cell_stats(f: u32, i: u32) -> CellStats {
     return CellStats(f32(o.x) + cx / (3.0 * twice_area), f32(o.y) + cy / (3.0 * twice_area), 0.5 * twice_area);
 }
 
-@compute @workgroup_size(WORKGROUP)
-fn assign_partitions(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-                     @builtin(local_invocation_index) lid: u32) {
-    let id = thread_index(wid, groups, lid);
+fn assign_partitions_at(f: u32, i: u32, id: u32) {
     let n = params.lifters;
-    if (id >= chunk.factories * n) {
-        return;
-    }
-    let f = id / n;
-    let i = id % n;
     for (var j = 0u; j < n; j++) {
         lpos[j] = pos[f * n + j];
         lup[j] = health[f * n + j].active_ != 0u;

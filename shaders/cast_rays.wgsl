@@ -115,16 +115,8 @@ fn offer_circle(o: Vec2i, c: Vec2i, r: i32, tag: u32) {
     }
 }
 
-@compute @workgroup_size(WORKGROUP)
-fn cast_rays(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-             @builtin(local_invocation_index) lid: u32) {
-    let id = thread_index(wid, groups, lid);
+fn cast_rays_at(f: u32, i: u32, id: u32) {
     let n = params.lifters;
-    if (id >= chunk.factories * n) {
-        return;
-    }
-    let f = id / n;
-    let i = id % n;
     let o = pos[id];
     let origin = vec2<f32>(f32(o.x), f32(o.y));
     let l = params.ray_length;

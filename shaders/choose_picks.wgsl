@@ -2,16 +2,7 @@
 // lies in its own partition (any brick within reach when partitions are off). One thread
 // per (factory, lifter).
 
-@compute @workgroup_size(WORKGROUP)
-fn choose_picks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-                @builtin(local_invocation_index) lid: u32) {
-    let id = thread_index(wid, groups, lid);
-    let n = params.lifters;
-    if (id >= chunk.factories * n) {
-        return;
-    }
-    let f = id / n;
-    let i = id % n;
+fn choose_picks_at(f: u32, i: u32, id: u32) {
     var c = NONE;
     if (health[id].active_ != 0u && cargo[id] == NONE) {
         let reach = params.lifter_radius + params.pick_reach;

@@ -29,13 +29,7 @@ fn flag(hit: u32, bit: u32) -> u32 {
     return select(0u, 1u, (hit & bit) != 0u);
 }
 
-@compute @workgroup_size(WORKGROUP)
-fn commit_moves(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-                @builtin(local_invocation_index) lid: u32) {
-    let id = thread_index(wid, groups, lid);
-    if (id >= chunk.factories * params.lifters) {
-        return;
-    }
+fn commit_moves_at(f: u32, i: u32, id: u32) {
     let hit = blocked[id];
     let q = proposal[id];
     if (hit == 0u) {

@@ -1,15 +1,7 @@
 // 5. A loaded active lifter whose centre is in a truck's drop zone delivers its brick. One
 // thread per (factory, lifter); a carried brick has exactly one holder.
 
-@compute @workgroup_size(WORKGROUP)
-fn drop_bricks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-               @builtin(local_invocation_index) lid: u32) {
-    let id = thread_index(wid, groups, lid);
-    let n = params.lifters;
-    if (id >= chunk.factories * n) {
-        return;
-    }
-    let f = id / n;
+fn drop_bricks_at(f: u32, i: u32, id: u32) {
     let c = cargo[id];
     if (c == NONE || health[id].active_ == 0u) {
         return;

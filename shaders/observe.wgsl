@@ -42,16 +42,8 @@ fn as_flag(b: bool) -> f32 {
     return select(0.0, 1.0, b);
 }
 
-@compute @workgroup_size(WORKGROUP)
-fn observe(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-           @builtin(local_invocation_index) lid: u32) {
-    let id = thread_index(wid, groups, lid);
+fn observe_at(f: u32, i: u32, id: u32) {
     let n = params.lifters;
-    if (id >= chunk.factories * n) {
-        return;
-    }
-    let f = id / n;
-    let i = id % n;
     let o = id * params.obs_len;
     let k = params.neighbour_slots;
     let fw = f32(params.floor_w);

@@ -19,13 +19,7 @@ fn action_delta(i: u32) -> vec2<i32> {
     }
 }
 
-@compute @workgroup_size(WORKGROUP)
-fn propose_moves(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-                 @builtin(local_invocation_index) lid: u32) {
-    let id = thread_index(wid, groups, lid);
-    if (id >= chunk.factories * params.lifters) {
-        return;
-    }
+fn propose_moves_at(f: u32, i: u32, id: u32) {
     var d = vec2<i32>(0, 0);
     if (health[id].active_ != 0u) {
         d = action_delta(id);

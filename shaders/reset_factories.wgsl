@@ -4,16 +4,7 @@
 // that advance_clock left: the new episode at step 0 after a reset, the step that
 // completed the collection otherwise.
 
-@compute @workgroup_size(WORKGROUP)
-fn reset_factories(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-                   @builtin(local_invocation_index) lid: u32) {
-    let id = thread_index(wid, groups, lid);
-    let per = max(max(params.bricks, params.lifters), max(params.humans, params.machines));
-    if (id >= chunk.factories * per) {
-        return;
-    }
-    let f = id / per;
-    let j = id % per;
+fn reset_factories_at(f: u32, j: u32, id: u32) {
     let rq = requests[f];
     let c = clock[f];
     let gf = chunk.first_factory + f;

@@ -2,16 +2,8 @@
 // moving machine, a human, or another lifter's old or proposed position; the reasons go
 // into `blocked` as a HIT_* mask. One thread per (factory, lifter).
 
-@compute @workgroup_size(WORKGROUP)
-fn resolve_moves(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-                 @builtin(local_invocation_index) lid: u32) {
-    let id = thread_index(wid, groups, lid);
+fn resolve_moves_at(f: u32, i: u32, id: u32) {
     let n = params.lifters;
-    if (id >= chunk.factories * n) {
-        return;
-    }
-    let f = id / n;
-    let i = id % n;
     let q = proposal[id];
     if (same_point(q, pos[id])) {
         blocked[id] = 0u;

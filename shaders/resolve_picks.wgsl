@@ -2,16 +2,8 @@
 // thread per (factory, lifter); only the winner writes its brick, so no two threads write
 // one entry.
 
-@compute @workgroup_size(WORKGROUP)
-fn resolve_picks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,
-                 @builtin(local_invocation_index) lid: u32) {
-    let id = thread_index(wid, groups, lid);
+fn resolve_picks_at(f: u32, i: u32, id: u32) {
     let n = params.lifters;
-    if (id >= chunk.factories * n) {
-        return;
-    }
-    let f = id / n;
-    let i = id % n;
     let c = candidate[id];
     if (c == NONE) {
         return;

@@ -108,16 +108,18 @@ impl GpuContext {
             return Ok(p.clone());
         }
         let kernel = KERNELS.iter().find(|k| k.name == name).with_context(|| format!("no kernel named `{name}`"))?;
-        let p = Arc::new(self.checked(&format!("compiling kernel {name}"), || self.compile(kernel))?);
+        let source = kernel.compose()?;
+        let p = Arc::new(self.checked(&format!("compiling kernel {name}"), || self.compile(kernel, source))?);
         self.pipelines.lock().unwrap_or_else(|p| p.into_inner()).insert(kernel.name, p.clone());
         Ok(p)
     }
 
-    fn compile(&self, kernel: &'static Kernel) -> Pipeline {
+    /// `source`: the kernel's composed WGSL ([`Kernel::compose`]).
+    fn compile(&self, kernel: &'static Kernel, source: String) -> Pipeline {
         let d = &self.device;
         let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(kernel.name),
-            source: wgpu::ShaderSource::Wgsl(kernel.compose().into()),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
         });
         let entries: Vec<wgpu::BindGroupLayoutEntry> = kernel
             .all_bindings()

@@ -1,6 +1,22 @@
 //! The WGSL kernels: which buffers each one binds, how many threads it runs per factory,
 //! and how its shader is composed from the generated prelude, the shared helpers and its
 //! own file in `shaders/` (named like its CPU twin in [`crate::systems`]).
+//!
+//! One name connects a rule, its shader, its CPU twin and its test. Kernel `<name>` lives
+//! in `shaders/<name>.wgsl`, which holds only the rule, for one thread:
+//!
+//! - `fn <name>_at(f: u32, i: u32, id: u32)` for a kernel with a thread per entity: `f` is
+//!   the factory within the chunk, `i` the entity within the factory (lifter, human,
+//!   machine, brick or slot, as [`Threads`] says; the shader may name it `h`, `m`, `j`…),
+//!   and `id = f * n + i` the thread's index in the chunk, which also indexes the
+//!   per-entity buffers;
+//! - `fn <name>_at(f: u32)` for a kernel with a thread per factory ([`Threads::Factory`]).
+//!
+//! [`Kernel::compose`] generates the entry point, `@compute fn <name>`: it computes the
+//! thread's index, returns when it lies beyond the chunk's `factories * n` threads (`n`
+//! from the kernel's [`Threads`], see [`Threads::wgsl_count`]) and calls the body. A
+//! shader therefore declares no `@compute` entry of its own; composing one that does, or
+//! that lacks its body function, fails with an error naming the kernel.
 
 use crate::layout::{self as l, GpuStruct, wgsl_prelude};
 use crate::world::{Dims, World, stride};
@@ -277,9 +293,35 @@ impl Threads {
             Threads::EntitySlot => p.bricks.max(p.lifters).max(p.humans).max(p.machines),
         }
     }
+
+    /// [`Threads::per_factory`] as a WGSL expression over `params`, for the generated entry
+    /// point.
+    pub fn wgsl_count(self) -> &'static str {
+        match self {
+            Threads::Factory => "1u",
+            Threads::Lifter => "params.lifters",
+            Threads::Human => "params.humans",
+            Threads::Machine => "params.machines",
+            Threads::Brick => "params.bricks",
+            Threads::EntitySlot => "max(max(params.bricks, params.lifters), max(params.humans, params.machines))",
+        }
+    }
+
+    /// What one thread stands for, in the generated entry point's comment.
+    fn what(self) -> &'static str {
+        match self {
+            Threads::Factory => "factory",
+            Threads::Lifter => "(factory, lifter)",
+            Threads::Human => "(factory, human)",
+            Threads::Machine => "(factory, machine)",
+            Threads::Brick => "(factory, brick)",
+            Threads::EntitySlot => "(factory, entity slot)",
+        }
+    }
 }
 
-/// One compute kernel: `shaders/<name>.wgsl`, entry point `<name>`.
+/// One compute kernel: `shaders/<name>.wgsl`, body `<name>_at`, generated entry point
+/// `<name>` (see the module docs).
 pub struct Kernel {
     pub name: &'static str,
     source: &'static str,
@@ -542,8 +584,11 @@ impl Kernel {
     }
 
     /// The complete WGSL source: the generated prelude, this kernel's binding
-    /// declarations, the shared helpers and the kernel itself.
-    pub fn compose(&self) -> String {
+    /// declarations, the shared helpers, the kernel's own file and its generated entry
+    /// point. Fails, naming the kernel, when the file declares an entry point itself or
+    /// lacks its body function.
+    pub fn compose(&self) -> anyhow::Result<String> {
+        self.check_source()?;
         let mut s = wgsl_prelude();
         s.push_str(&format!("const WORKGROUP: u32 = {WORKGROUP}u;\n"));
         s.push_str("\n// Bindings of this kernel (src/gpu/kernels.rs).\n");
@@ -564,6 +609,114 @@ impl Kernel {
         }
         s.push('\n');
         s.push_str(self.source);
+        s.push('\n');
+        s.push_str(&self.entry_point());
+        Ok(s)
+    }
+
+    /// The body function's name, `<name>_at`.
+    pub fn body(&self) -> String {
+        format!("{}_at", self.name)
+    }
+
+    /// The shader file defines `<name>_at` and no entry point (neither `@compute` nor a
+    /// function named like the kernel).
+    fn check_source(&self) -> anyhow::Result<()> {
+        let (name, body) = (self.name, self.body());
+        let defines = |f: &str| {
+            self.source.lines().any(|l| {
+                l.trim_start().strip_prefix("fn ").is_some_and(|r| r.trim_start().strip_prefix(f).is_some_and(|r| r.trim_start().starts_with('(')))
+            })
+        };
+        if self.source.lines().any(|l| l.trim_start().starts_with("@compute")) || defines(name) {
+            anyhow::bail!(
+                "kernel {name}: shaders/{name}.wgsl declares its own entry point; the entry `{name}` is generated \
+                 (src/gpu/kernels.rs), the shader defines only `fn {body}(…)`"
+            );
+        }
+        if !defines(&body) {
+            let params = if self.threads == Threads::Factory { "f: u32" } else { "f: u32, i: u32, id: u32" };
+            anyhow::bail!("kernel {name}: shaders/{name}.wgsl defines no `fn {body}({params})`, the rule its generated entry point calls");
+        }
+        Ok(())
+    }
+
+    /// `@compute fn <name>`: the thread's index, the bounds check that [`Self::threads`]
+    /// implies, and the call to `<name>_at`.
+    fn entry_point(&self) -> String {
+        let (name, body) = (self.name, self.body());
+        let indent = " ".repeat("fn (".len() + name.len());
+        let mut s = format!(
+            "// Entry point generated by src/gpu/kernels.rs (Threads::{:?}): one thread per {}.\n\
+             @compute @workgroup_size(WORKGROUP)\n\
+             fn {name}(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,\n\
+             {indent}@builtin(local_invocation_index) lid: u32) {{\n",
+            self.threads,
+            self.threads.what(),
+        );
+        if self.threads == Threads::Factory {
+            s.push_str(&format!(
+                "    let f = thread_index(wid, groups, lid);\n    \
+                 if (f >= chunk.factories) {{\n        return;\n    }}\n    \
+                 {body}(f);\n}}\n"
+            ));
+        } else {
+            s.push_str(&format!(
+                "    let id = thread_index(wid, groups, lid);\n    \
+                 let n = {};\n    \
+                 if (id >= chunk.factories * n) {{\n        return;\n    }}\n    \
+                 {body}(id / n, id % n, id);\n}}\n",
+                self.threads.wgsl_count()
+            ));
+        }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn kernel_with(source: &'static str, threads: Threads) -> Kernel {
+        Kernel { name: "try_rule", source, includes: &[], threads, bindings: &[] }
+    }
+
+    #[test]
+    fn every_kernel_composes_with_one_generated_entry() {
+        for k in KERNELS {
+            let src = k.compose().unwrap();
+            assert_eq!(src.matches("@compute").count(), 1, "kernel {}", k.name);
+            assert!(src.contains(&format!("\nfn {}(@builtin(workgroup_id)", k.name)), "kernel {}", k.name);
+        }
+    }
+
+    #[test]
+    fn generated_entry_checks_bounds_and_calls_the_body() {
+        let src = kernel_with("fn try_rule_at(f: u32, b: u32, id: u32) {\n}\n", Threads::Brick).compose().unwrap();
+        let entry = &src[src.find("@compute").unwrap()..];
+        assert!(entry.contains("fn try_rule(@builtin(workgroup_id) wid: vec3<u32>"));
+        assert!(entry.contains("\n            @builtin(local_invocation_index) lid: u32) {\n"));
+        assert!(entry.contains("let n = params.bricks;\n    if (id >= chunk.factories * n) {"));
+        assert!(entry.contains("try_rule_at(id / n, id % n, id);"));
+        let src = kernel_with("fn try_rule_at(f: u32) {\n}\n", Threads::Factory).compose().unwrap();
+        assert!(src.contains("if (f >= chunk.factories) {\n        return;\n    }\n    try_rule_at(f);\n}\n"));
+    }
+
+    #[test]
+    fn a_shader_without_its_body_is_refused_by_name() {
+        let e = kernel_with("fn try_rule_body(f: u32, i: u32, id: u32) {\n}\n", Threads::Lifter).compose().unwrap_err().to_string();
+        assert!(e.contains("kernel try_rule") && e.contains("no `fn try_rule_at(f: u32, i: u32, id: u32)`"), "{e}");
+        let e = kernel_with("", Threads::Factory).compose().unwrap_err().to_string();
+        assert!(e.contains("kernel try_rule") && e.contains("no `fn try_rule_at(f: u32)`"), "{e}");
+    }
+
+    #[test]
+    fn a_shader_with_its_own_entry_is_refused_by_name() {
+        let own = "@compute @workgroup_size(WORKGROUP)\nfn try_rule(@builtin(workgroup_id) wid: vec3<u32>) {\n}\nfn try_rule_at(f: u32) {\n}\n";
+        let e = kernel_with(own, Threads::Factory).compose().unwrap_err().to_string();
+        assert!(e.contains("kernel try_rule") && e.contains("declares its own entry point"), "{e}");
+        let plain = "fn try_rule(f: u32) {\n}\nfn try_rule_at(f: u32) {\n}\n";
+        let e = kernel_with(plain, Threads::Factory).compose().unwrap_err().to_string();
+        assert!(e.contains("kernel try_rule") && e.contains("declares its own entry point"), "{e}");
     }
 }
