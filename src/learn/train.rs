@@ -674,12 +674,36 @@ mod tests {
         crate::learn::model::probabilities(p.model.policy_out(crate::learn::tensor2(obs, n, p.config.obs_len, &p.device), None).0).unwrap()
     }
 
+    /// One more PPO (+ GAIL + BC) update on `ro`, with every random stream at the state the
+    /// test's checkpoint records.
+    fn one_more_update(l: &mut Learner, mut ro: crate::learn::ppo::Rollout) {
+        let Learner::Ppo { ppo, gail, bc } = l else { unreachable!("a PPO learner") };
+        ppo.rng.state = 11;
+        if let Some(g) = gail.as_mut() {
+            g.rng.state = 12;
+            g.add_rewards(&mut ro, 1).unwrap();
+            g.update(&ro, 64, 1).unwrap();
+        }
+        ppo.update(&ro, 0.5).unwrap();
+        if let Some(b) = bc.as_mut() {
+            b.rng.state = 13;
+            ppo.model = b.update(ppo.model.clone(), 0).unwrap().0;
+        }
+    }
+
     #[test]
     fn a_training_checkpoint_restores_the_policy_and_its_optimizer_exactly() {
         let s = one_bay(50);
         let dev = cpu_device(DEFAULT_CPU);
+        let demo_path = std::env::temp_dir().join(format!("lifters-ckpt-demo-{}.demo", std::process::id()));
+        crate::learn::demos::Demos::record(&s, 1, |_| {}).unwrap().save(&demo_path).unwrap();
+        let with_gail_and_bc = format!(
+            "behaviors:\n  L:\n    trainer_type: ppo\n    hyperparameters:\n      batch_size: 64\n      buffer_size: 128\n      num_epoch: 1\n    network_settings:\n      hidden_units: 16\n    reward_signals:\n      extrinsic:\n        gamma: 0.99\n      gail:\n        demo_path: {0}\n        strength: 0.5\n    behavioral_cloning:\n      demo_path: {0}\n      strength: 0.5\n      samples_per_update: 128\n",
+            demo_path.display()
+        );
         for yaml in [
             "behaviors:\n  L:\n    trainer_type: ppo\n    hyperparameters:\n      batch_size: 64\n      buffer_size: 128\n      num_epoch: 1\n    network_settings:\n      hidden_units: 16\n      normalize: true\n",
+            with_gail_and_bc.as_str(),
             "behaviors:\n  L:\n    trainer_type: sac\n    hyperparameters:\n      batch_size: 32\n      buffer_size: 1000\n      steps_per_update: 4\n    network_settings:\n      hidden_units: 16\n",
         ] {
             let cfg = TrainerConfig::parse(yaml, "t").unwrap();
@@ -690,7 +714,8 @@ mod tests {
                 Learner::Ppo { ppo, .. } => {
                     let ro = ppo.collect(&mut env, &mut col).unwrap();
                     ppo.update_normalizer(&ro.obs).unwrap();
-                    ppo.update(&ro, 0.0).unwrap();
+                    // Every optimizer (PPO's, GAIL's, BC's) then has moments to restore.
+                    one_more_update(&mut a, ro);
                 }
                 Learner::Sac(sac) => {
                     sac.run(&mut env, &mut col, 40, 0.0).unwrap();
@@ -718,11 +743,24 @@ mod tests {
                 }
                 _ => unreachable!(),
             }
+            if let Learner::Ppo { ppo, .. } = &mut a {
+                // Both learners take one more identical update: equal probabilities after it
+                // mean every optimizer's moments (and GAIL's discriminator) came back
+                // attached to the right parameters, not merely that they serialised.
+                let ro = ppo.collect(&mut env, &mut col).unwrap();
+                one_more_update(&mut a, ro.clone());
+                one_more_update(&mut b, ro);
+                assert_eq!(probs(&a.policy(), &obs), probs(&b.policy(), &obs), "after one more update: {yaml}");
+                if let (Learner::Ppo { gail: Some(x), .. }, Learner::Ppo { gail: Some(y), .. }) = (&a, &b) {
+                    assert!(module_bytes(&x.disc).unwrap() == module_bytes(&y.disc).unwrap(), "GAIL's discriminator after one more update differs");
+                }
+            }
             let mut damaged = bytes.clone();
             let k = damaged.len() / 2;
             damaged[k] ^= 1;
             let e = restore(&mut b, &damaged, "ckpt").err().expect("a damaged checkpoint is refused").to_string();
             assert!(e.contains("corrupted"), "{e}");
         }
+        let _ = std::fs::remove_file(&demo_path);
     }
 }
