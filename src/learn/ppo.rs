@@ -63,7 +63,7 @@ pub struct Rollout {
     pub last_values: Vec<f32>,
     /// With memory: the memory at each sequence start, `[chunk][4][agent][hidden]`.
     pub seq_memory: Vec<Vec<f32>>,
-    /// Raw extrinsic reward per step and agent (for the metrics).
+    /// Raw extrinsic reward per step and agent (before `extrinsic_strength`).
     pub extrinsic: Vec<f32>,
 }
 
@@ -145,6 +145,8 @@ pub struct EpisodeStats {
     pub lengths: Vec<u32>,
     pub agent_steps: u64,
     pub delivered: u64,
+    /// The raw extrinsic rewards of every agent step booked.
+    pub reward_sum: f64,
 }
 
 /// Bricks delivered so far over all factories (what `Summary` counts).
@@ -172,6 +174,20 @@ impl Collector {
             stats: EpisodeStats::default(),
             delivered_before,
         })
+    }
+
+    /// Books agent `a`'s reward `r` of one step into its running episode, and the episode
+    /// into the statistics when it `ended` in that step (both trainers call this).
+    pub fn book(&mut self, a: usize, r: f32, ended: bool) {
+        self.stats.reward_sum += r as f64;
+        self.episode_return[a] += r as f64;
+        self.episode_length[a] += 1;
+        if ended {
+            self.stats.returns.push(self.episode_return[a]);
+            self.stats.lengths.push(self.episode_length[a]);
+            self.episode_return[a] = 0.0;
+            self.episode_length[a] = 0;
+        }
     }
 
     pub fn take_stats(&mut self) -> EpisodeStats {
@@ -303,14 +319,7 @@ impl Ppo {
             ro.extrinsic.push(r);
             ended[a] = dones[a / lifters] != 0;
             ro.dones.push(ended[a]);
-            col.episode_return[a] += r as f64;
-            col.episode_length[a] += 1;
-            if ended[a] {
-                col.stats.returns.push(col.episode_return[a]);
-                col.stats.lengths.push(col.episode_length[a]);
-                col.episode_return[a] = 0.0;
-                col.episode_length[a] = 0;
-            }
+            col.book(a, r, ended[a]);
         }
     }
 

@@ -108,8 +108,6 @@ pub struct SacLosses {
     pub entropy: f32,
     pub alpha: f32,
     pub updates: usize,
-    /// The raw extrinsic rewards of every agent step taken (for the metrics).
-    pub reward_sum: f64,
 }
 
 pub struct Sac {
@@ -186,15 +184,7 @@ impl Sac {
                 if !ended {
                     self.replay.push(&obs[a * ol..(a + 1) * ol], d.actions[a], rewards[a] * self.reward_strength, &next[a * ol..(a + 1) * ol]);
                 }
-                col.episode_return[a] += rewards[a] as f64;
-                acc.reward_sum += rewards[a] as f64;
-                col.episode_length[a] += 1;
-                if ended {
-                    col.stats.returns.push(col.episode_return[a]);
-                    col.stats.lengths.push(col.episode_length[a]);
-                    col.episode_return[a] = 0.0;
-                    col.episode_length[a] = 0;
-                }
+                col.book(a, rewards[a], ended);
             }
             col.stats.agent_steps += n as u64;
             self.update_credit += n as f64;
@@ -294,7 +284,6 @@ impl Sac {
             entropy: super::scalar(entropy.detach().inner())?,
             alpha: alpha_v,
             updates: 1,
-            reward_sum: 0.0,
         })
     }
 }

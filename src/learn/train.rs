@@ -175,7 +175,6 @@ struct Window {
     sums: [f64; 6],
     counts: [u32; 6],
     learning_rate: f64,
-    reward_sum: f64,
 }
 
 const POLICY: usize = 0;
@@ -486,7 +485,6 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
                     None => ppo.collect(env.as_mut(), &mut col)?,
                 };
                 let n_steps = (ro.steps * ro.agents) as u64;
-                window.reward_sum += ro.extrinsic.iter().map(|&r| r as f64).sum::<f64>();
                 if let Some(g) = gail.as_mut() {
                     g.add_rewards(&mut ro, 1)?;
                     let l = g.update(&ro, ppo.hyper.batch_size, ppo.hyper.num_epoch)?;
@@ -521,7 +519,6 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
                 let env_steps = 1024usize.div_ceil(agents).max(1);
                 let before = col.stats.agent_steps;
                 let l = sac.run(env.as_mut(), &mut col, env_steps, progress)?;
-                window.reward_sum += l.reward_sum;
                 if l.updates > 0 {
                     let mut p = l.policy;
                     if o.poison_update == Some(state.updates + 1) {
@@ -605,7 +602,7 @@ fn summary_row(state: &TrainState, stats: &EpisodeStats, w: &Window) -> MetricsR
         mean_reward: mean(&stats.returns),
         episode_length: mean(&lengths),
         bricks_per_lifter_5min: per_agent_step(stats.delivered as f64) * 3000.0,
-        reward_per_step: per_agent_step(w.reward_sum),
+        reward_per_step: per_agent_step(stats.reward_sum),
         policy_loss: w.mean(POLICY),
         value_loss: w.mean(VALUE),
         entropy: w.mean(ENTROPY),
