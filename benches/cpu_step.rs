@@ -3,8 +3,8 @@
 mod support;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use lifters::scenario;
-use lifters::vecenv::CpuVecEnv;
+use lifters::sim::scenario;
+use lifters::sim::vecenv::CpuVecEnv;
 
 fn cpu_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("cpu_step");

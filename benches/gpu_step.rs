@@ -6,7 +6,7 @@ mod support;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use lifters::gpu::{GpuContext, GpuOptions, GpuVecEnv};
-use lifters::scenario;
+use lifters::sim::scenario;
 
 fn gpu_step(c: &mut Criterion) {
     let ctx = match GpuContext::new() {

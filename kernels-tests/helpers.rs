@@ -3,7 +3,7 @@
 
 use crate::support::gpu;
 use lifters::gpu::kernels::{COMMON, WORKGROUP};
-use lifters::rng::{RngKey, Sequence, draw};
+use lifters::sim::rng::{RngKey, Sequence, draw};
 use wgpu::util::DeviceExt as _;
 
 const ENTRY: &str = r#"
@@ -39,14 +39,14 @@ fn common_helpers_match_rust() {
             cases.push([a, b, -a.wrapping_add(1), b.wrapping_sub(1)]);
         }
     }
-    let mut rng = Sequence::new(3, lifters::consts::STREAM_TEST);
+    let mut rng = Sequence::new(3, lifters::sim::consts::STREAM_TEST);
     for _ in 0..4000 {
         cases.push([rng.next_u32() as i32, rng.next_u32() as i32, rng.next_u32() as i32, rng.next_u32() as i32]);
         // Near-equal fractions: a/b against (a·k ± 1)/(b·k).
         let (a, b, k) = (rng.range_i32(-40_000, 40_000), rng.range_i32(1, 40_000), rng.range_i32(1, 40_000));
         cases.push([a, b, a * k + rng.range_i32(-1, 1), b * k]);
     }
-    let src = format!("{}const WORKGROUP: u32 = {WORKGROUP}u;\n{COMMON}\n{ENTRY}", lifters::layout::wgsl_prelude());
+    let src = format!("{}const WORKGROUP: u32 = {WORKGROUP}u;\n{COMMON}\n{ENTRY}", lifters::gpu::prelude::wgsl_prelude());
     let d = &ctx.device;
     let module = d.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("helpers"), source: wgpu::ShaderSource::Wgsl(src.into()) });
     let pipeline = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -91,7 +91,7 @@ fn common_helpers_match_rust() {
         let key = RngKey { seed: w[0], factory: w[1], episode: w[2], step: w[3], stream: w[0] ^ w[3], item: t as u32 };
         let (got, wide) = (out[2 * t], out[2 * t + 1]);
         assert_eq!(got[0], draw(key), "draw({key:?})");
-        assert_eq!(got[1] as i32, lifters::geometry::isqrt(a), "isqrt({a})");
+        assert_eq!(got[1] as i32, lifters::sim::geometry::isqrt(a), "isqrt({a})");
         let p = a as i64 * b as i64;
         assert_eq!(((wide[0] as u64) << 32 | wide[1] as u64) as i64, p, "mul_wide({a}, {b})");
         let (bd, yd) = (b.unsigned_abs().max(1) as i64, y.unsigned_abs().max(1) as i64);

@@ -1,21 +1,23 @@
 //! The generated WGSL declarations against the Rust layouts, as naga sees them.
 
-use lifters::layout::{rust_layouts, wgsl_ident, wgsl_prelude};
-use naga::common::wgsl::TypeContext;
+use lifters::gpu::prelude::{scalar, wgsl_ident, wgsl_prelude};
+use lifters::sim::layout::structs;
+use wgpu::naga::common::wgsl::TypeContext;
 
 /// Parses `source` and checks every shared struct's member offsets, types and size
-/// against `rust_layouts()`.
+/// against `structs()`.
 pub fn check_layouts(source: &str) -> Result<(), String> {
-    let module = naga::front::wgsl::parse_str(source).map_err(|e| e.emit_to_string(source))?;
-    let mut layouter = naga::proc::Layouter::default();
+    let module = wgpu::naga::front::wgsl::parse_str(source).map_err(|e| e.emit_to_string(source))?;
+    let mut layouter = wgpu::naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).map_err(|e| format!("layout: {e}"))?;
-    for (name, fields, size) in rust_layouts() {
+    for st in structs() {
+        let (name, fields, size) = (st.name, st.fields, st.size);
         let (handle, ty) = module
             .types
             .iter()
             .find(|(_, t)| t.name.as_deref() == Some(name))
             .ok_or_else(|| format!("struct {name} is missing from the WGSL"))?;
-        let naga::TypeInner::Struct { members, span } = &ty.inner else {
+        let wgpu::naga::TypeInner::Struct { members, span } = &ty.inner else {
             return Err(format!("{name} is not a struct in WGSL"));
         };
         if *span as usize != size || layouter[handle].size as usize != size {
@@ -24,7 +26,8 @@ pub fn check_layouts(source: &str) -> Result<(), String> {
         if members.len() != fields.len() {
             return Err(format!("{name}: WGSL has {} members, Rust {}", members.len(), fields.len()));
         }
-        for (m, (field, wgsl_ty, offset)) in members.iter().zip(&fields) {
+        for (m, (field, ty, offset)) in members.iter().zip(&fields) {
+            let wgsl_ty = scalar(*ty);
             let want = wgsl_ident(field);
             if m.name.as_deref() != Some(want.as_str()) {
                 return Err(format!("{name}: WGSL member {:?} where Rust has `{field}`", m.name));
@@ -54,8 +57,8 @@ fn every_kernel_composes_and_validates() {
     for k in lifters::gpu::kernels::KERNELS {
         let src = k.compose().unwrap_or_else(|e| panic!("{e:#}"));
         check_layouts(&src).unwrap_or_else(|e| panic!("kernel {}: {e}", k.name));
-        let module = naga::front::wgsl::parse_str(&src).unwrap();
-        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+        let module = wgpu::naga::front::wgsl::parse_str(&src).unwrap();
+        wgpu::naga::valid::Validator::new(wgpu::naga::valid::ValidationFlags::all(), wgpu::naga::valid::Capabilities::empty())
             .validate(&module)
             .unwrap_or_else(|e| panic!("kernel {}: {}", k.name, e.emit_to_string(&src)));
         assert!(module.entry_points.iter().any(|e| e.name == k.name), "kernel {} has no entry point of its name", k.name);

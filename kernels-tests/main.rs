@@ -6,4 +6,4 @@ mod helpers;
 mod layout;
 mod rollout;
 mod support;
-mod systems;
+mod rules;

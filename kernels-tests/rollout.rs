@@ -4,10 +4,10 @@
 //! every step, the whole state (observations within 1e-5) every 100 steps and at the end.
 
 use crate::support::*;
-use lifters::gpu::kernels::WORLD;
 use lifters::gpu::{GpuOptions, GpuVecEnv};
-use lifters::scenario::ScenarioConfig;
-use lifters::vecenv::{CpuVecEnv, VecEnv};
+use lifters::sim::scenario::ScenarioConfig;
+use lifters::sim::state::Field;
+use lifters::sim::vecenv::{CpuVecEnv, VecEnv};
 use std::time::Instant;
 
 fn check_step(cpu: &mut dyn VecEnv, gpu: &mut dyn VecEnv, label: &str) -> Result<(), String> {
@@ -41,7 +41,7 @@ fn rollout(name: &str, factories: usize, steps: u32, chunk: Option<usize>, tweak
     let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, GpuOptions { max_chunk_factories: chunk, ..Default::default() }).unwrap();
     let full = |cpu: &mut CpuVecEnv, gpu: &mut GpuVecEnv, label: &str| {
         let (c, g) = (cpu.world().unwrap().clone(), gpu.world().unwrap());
-        compare(&s, &c, g, &WORLD, label).unwrap_or_else(|e| panic!("{e}"));
+        compare(&s, &c, g, Field::ALL, label).unwrap_or_else(|e| panic!("{e}"));
     };
     full(&mut cpu, &mut gpu, &format!("{test}, after the reset"));
     let mut resets = 0;
@@ -95,10 +95,10 @@ fn rollout_paper_6_demonstrator() {
     for t in 0..800u32 {
         let c = cpu.world().unwrap().clone();
         let g = gpu.world().unwrap();
-        compare(&s, &c, g, &WORLD, &format!("{test}, step {t}")).unwrap_or_else(|e| panic!("{e}"));
+        compare(&s, &c, g, Field::ALL, &format!("{test}, step {t}")).unwrap_or_else(|e| panic!("{e}"));
         demo.act(&s, &c, &mut actions);
-        cpu.step(lifters::vecenv::Actions::Discrete(&actions)).unwrap();
-        gpu.step(lifters::vecenv::Actions::Discrete(&actions)).unwrap();
+        cpu.step(lifters::sim::vecenv::Actions::Discrete(&actions)).unwrap();
+        gpu.step(lifters::sim::vecenv::Actions::Discrete(&actions)).unwrap();
         check_step(&mut cpu, &mut gpu, &format!("{test}, step {}", t + 1)).unwrap_or_else(|e| panic!("{e}"));
     }
     let w = cpu.world().unwrap();
@@ -132,5 +132,5 @@ fn full_size_paper_6() {
         step_words(&mut gpu, &a).unwrap();
     }
     let c = cpu.world().unwrap().clone();
-    compare(&s, &c, gpu.world().unwrap(), &WORLD, &format!("{test}, step 33")).unwrap_or_else(|e| panic!("{e}"));
+    compare(&s, &c, gpu.world().unwrap(), Field::ALL, &format!("{test}, step 33")).unwrap_or_else(|e| panic!("{e}"));
 }

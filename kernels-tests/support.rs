@@ -2,13 +2,13 @@
 //! random states, sentinels, and a comparison of two worlds that names the step, the
 //! factory, the entity and the field of every mismatch.
 
-use lifters::consts::*;
-use lifters::gpu::kernels::{Access, Buf, kernel, world_bytes, world_bytes_mut};
 use lifters::gpu::GpuContext;
-use lifters::layout::*;
-use lifters::rng::Sequence;
-use lifters::scenario::{Scenario, ScenarioConfig, ScheduledFaultConfig};
-use lifters::world::{Dims, World};
+use lifters::sim::consts::*;
+use lifters::sim::layout::*;
+use lifters::sim::rng::Sequence;
+use lifters::sim::rules::{Access, Data, Rule};
+use lifters::sim::scenario::{Scenario, ScenarioConfig, ScheduledFaultConfig};
+use lifters::sim::state::{Dims, Field, Per, World};
 use std::ops::Range;
 use std::sync::{Arc, OnceLock};
 
@@ -58,65 +58,38 @@ pub fn faulty_with(name: &str, seed: u32, max_steps: u32, tweak: impl Fn(&mut Sc
 /// A word that no kernel writes: NaN as f32, absurd as an integer.
 pub const SENTINEL: u32 = 0x7fc0_dead;
 
-/// The part of a lifter's observation that `kernel` writes.
-pub fn obs_part(s: &Scenario, kernel: &str) -> Range<usize> {
-    let rays = lifters::rays::rays_offset(&s.params);
-    match kernel {
+/// The part of a lifter's observation that `rule` writes.
+pub fn obs_part(s: &Scenario, rule: &str) -> Range<usize> {
+    let rays = lifters::sim::rules::cast_rays::rays_offset(&s.params);
+    match rule {
         "observe" => 0..rays,
         "cast_rays" => rays..s.obs_len(),
         _ => 0..s.obs_len(),
     }
 }
 
-/// Fills every buffer that `kernels` fully overwrite with the sentinel, so that an entry
-/// a kernel fails to write shows up as a mismatch.
-pub fn fill_outputs(s: &Scenario, w: &mut World, kernels: &[&str]) {
+/// Fills every field that `rule` fully overwrites with the sentinel, so that an entry its
+/// kernel fails to write shows up as a mismatch.
+pub fn fill_outputs(s: &Scenario, w: &mut World, rule: &Rule) {
     let d = w.dims.obs;
-    for name in kernels {
-        let k = kernel(name).expect("a kernel");
-        for &(b, access) in k.bindings {
-            if access != Access::Write {
-                continue;
+    for b in rule.spec.bindings {
+        let (Data::State(f), Access::Write) = (b.data, b.access) else { continue };
+        let words: &mut [u32] = bytemuck::cast_slice_mut(w.bytes_mut(f));
+        if f == Field::Obs {
+            let part = obs_part(s, rule.name);
+            for lifter in words.chunks_exact_mut(d) {
+                lifter[part.clone()].fill(SENTINEL);
             }
-            let Some(bytes) = world_bytes_mut(w, b) else { continue };
-            let words: &mut [u32] = bytemuck::cast_slice_mut(bytes);
-            if b == Buf::Obs {
-                let part = obs_part(s, name);
-                for lifter in words.chunks_exact_mut(d) {
-                    lifter[part.clone()].fill(SENTINEL);
-                }
-            } else {
-                words.fill(SENTINEL);
-            }
+        } else {
+            words.fill(SENTINEL);
         }
-    }
-}
-
-/// (field name, is f32) of each 4-byte word of one element of `b`.
-fn words_of(b: Buf) -> Vec<(&'static str, bool)> {
-    fn of<T: GpuStruct>() -> Vec<(&'static str, bool)> {
-        T::fields().into_iter().map(|(n, t, _)| (n, t == "f32")).collect()
-    }
-    match b {
-        Buf::Pos | Buf::Vel | Buf::Proposal | Buf::HumanPos => of::<Vec2i>(),
-        Buf::Health => of::<Health>(),
-        Buf::Events => of::<StepEvents>(),
-        Buf::Totals => of::<EventTotals>(),
-        Buf::Cells => of::<CellStats>(),
-        Buf::Walk => of::<Walk>(),
-        Buf::Shuttle => of::<Shuttle>(),
-        Buf::Bricks => of::<Brick>(),
-        Buf::Clock => of::<Clock>(),
-        Buf::Stats => of::<FactoryStats>(),
-        Buf::Reward | Buf::Obs => vec![("", true)],
-        _ => vec![("", false)],
     }
 }
 
 /// Names an observation element.
 fn obs_element(s: &Scenario, e: usize) -> String {
     let k = s.params.neighbour_slots as usize;
-    let rays = lifters::rays::rays_offset(&s.params);
+    let rays = lifters::sim::rules::cast_rays::rays_offset(&s.params);
     let names = ["x", "y", "vx", "vy", "carrying", "active", "goal ux", "goal uy", "goal distance", "no goal", "cell dx", "cell dy", "cell area"];
     if e < names.len() {
         format!("obs[{e}] ({})", names[e])
@@ -136,64 +109,59 @@ fn obs_element(s: &Scenario, e: usize) -> String {
     }
 }
 
-/// The entity an element of buffer `b` belongs to, within one factory; `None` for the
+/// The entity an element of field `f` belongs to, within one factory; `None` for the
 /// padding of an empty kind.
-fn entity(s: &Scenario, d: &Dims, b: Buf, item: usize) -> Option<String> {
-    let used = match b {
-        Buf::Neighbours => d.lifters * d.slots,
-        Buf::HumanPos | Buf::Walk => d.humans,
-        Buf::Shuttle => d.machines,
-        _ => b.per_factory(d),
-    };
-    if item >= used {
+fn entity(s: &Scenario, d: &Dims, f: Field, item: usize) -> Option<String> {
+    let per = f.per();
+    if item >= per.used(d) {
         return None;
     }
-    Some(match b {
-        Buf::Neighbours => format!("lifter {} slot {}", item / d.slots, item % d.slots),
-        Buf::HumanPos | Buf::Walk => format!("human {item}"),
-        Buf::Shuttle => format!("machine {item}"),
-        Buf::Bricks | Buf::Owner => format!("brick {item}"),
-        Buf::Clock | Buf::Stats => "the factory".into(),
-        Buf::Obs => format!("lifter {} {}", item / d.obs, obs_element(s, item % d.obs)),
-        Buf::Actions => format!("lifter {} action word {}", item / d.action_words, item % d.action_words),
-        _ => format!("lifter {item}"),
+    Some(match per {
+        Per::Lifter => format!("lifter {item}"),
+        Per::NeighbourSlot => format!("lifter {} slot {}", item / d.slots, item % d.slots),
+        Per::Human => format!("human {item}"),
+        Per::Machine => format!("machine {item}"),
+        Per::Brick => format!("brick {item}"),
+        Per::Factory => "the factory".into(),
+        Per::ObsFloat => format!("lifter {} {}", item / d.obs, obs_element(s, item % d.obs)),
+        Per::ActionWord => format!("lifter {} action word {}", item / d.action_words, item % d.action_words),
     })
 }
 
 /// Whether two f32 words agree: observations and rewards within 1e-5; cell centroids and
 /// areas (cm, cm²) within 1e-5 of their magnitude, the same relative accuracy.
-fn close(b: Buf, cpu: f32, gpu: f32) -> bool {
+fn close(f: Field, cpu: f32, gpu: f32) -> bool {
     if cpu.to_bits() == gpu.to_bits() {
         return true;
     }
-    let tol = if b == Buf::Cells { 1e-5 * cpu.abs().max(1.0) } else { 1e-5 };
+    let tol = if f == Field::Cells { 1e-5 * cpu.abs().max(1.0) } else { 1e-5 };
     (cpu - gpu).abs() <= tol
 }
 
 /// Compares `fields` of two worlds; the error lists the first mismatches, each with the
 /// factory, the entity and the field, under `label` (which names the step).
-pub fn compare(s: &Scenario, cpu: &World, gpu: &World, fields: &[Buf], label: &str) -> Result<(), String> {
+pub fn compare(s: &Scenario, cpu: &World, gpu: &World, fields: &[Field], label: &str) -> Result<(), String> {
     let d = cpu.dims;
     let mut lines = vec![];
     let mut count = 0usize;
-    for &b in fields {
-        let (Some(a), Some(g)) = (world_bytes(cpu, b), world_bytes(gpu, b)) else { continue };
-        let a: &[u32] = bytemuck::cast_slice(a);
-        let g: &[u32] = bytemuck::cast_slice(g);
-        let words = words_of(b);
+    for &f in fields {
+        let a: &[u32] = bytemuck::cast_slice(cpu.bytes(f));
+        let g: &[u32] = bytemuck::cast_slice(gpu.bytes(f));
+        let words = f.words();
         let per_elem = words.len();
-        let per_factory = b.per_factory(&d) * per_elem;
+        let per_factory = f.per().stride(&d) * per_elem;
         for (idx, (&x, &y)) in a.iter().zip(g).enumerate() {
-            let (name, float) = words[idx % per_elem];
-            let same = if float { close(b, f32::from_bits(x), f32::from_bits(y)) } else { x == y };
+            let (name, scalar, _) = words[idx % per_elem];
+            let float = scalar == Scalar::F32;
+            let same = if float { close(f, f32::from_bits(x), f32::from_bits(y)) } else { x == y };
             if same {
                 continue;
             }
-            let f = idx / per_factory;
-            let Some(who) = entity(s, &d, b, (idx % per_factory) / per_elem) else { continue };
+            let factory = idx / per_factory;
+            let Some(who) = entity(s, &d, f, (idx % per_factory) / per_elem) else { continue };
             count += 1;
             if lines.len() < 8 {
-                let field = if name.is_empty() { b.name().to_string() } else { format!("{}.{name}", b.name()) };
+                let field = if name.is_empty() { f.name().to_string() } else { format!("{}.{name}", f.name()) };
                 let show = |v: u32| {
                     if v == SENTINEL {
                         "never written".to_string()
@@ -203,7 +171,7 @@ pub fn compare(s: &Scenario, cpu: &World, gpu: &World, fields: &[Buf], label: &s
                         format!("{}", v as i32)
                     }
                 };
-                lines.push(format!("{label}: factory {f}, {who}, field {field}: cpu {} gpu {}", show(x), show(y)));
+                lines.push(format!("{label}: factory {factory}, {who}, field {field}: cpu {} gpu {}", show(x), show(y)));
             }
         }
     }
@@ -231,7 +199,7 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                 x: t.zone_x0 + (u % (t.zone_x1 - t.zone_x0 + 1) as u32) as i32,
                 y: t.zone_y0 + (v % (t.zone_y1 - t.zone_y0 + 1) as u32) as i32,
             };
-            let give_brick = |w: &mut lifters::world::FactoryMut, i: usize| {
+            let give_brick = |w: &mut lifters::sim::state::FactoryMut, i: usize| {
                 if w.cargo[i] != NONE || w.health[i].active == 0 {
                     return;
                 }
@@ -330,7 +298,7 @@ pub fn action_words(s: &Scenario, factories: usize, step: u32) -> Vec<u32> {
     let n = factories * s.lifters();
     if s.params.continuous == 0 {
         let mut a = vec![0u32; n];
-        lifters::vecenv::random_actions(s, factories, step, &mut a);
+        lifters::sim::vecenv::random_actions(s, factories, step, &mut a);
         return a;
     }
     let mut rng = Sequence::new(step.wrapping_mul(7919) ^ s.params.seed, STREAM_TEST);
@@ -349,8 +317,8 @@ pub fn action_words(s: &Scenario, factories: usize, step: u32) -> Vec<u32> {
 }
 
 /// Steps `env` with action words as `action_words` makes them.
-pub fn step_words(env: &mut dyn lifters::vecenv::VecEnv, words: &[u32]) -> anyhow::Result<()> {
-    use lifters::vecenv::Actions;
+pub fn step_words(env: &mut dyn lifters::sim::vecenv::VecEnv, words: &[u32]) -> anyhow::Result<()> {
+    use lifters::sim::vecenv::Actions;
     if env.scenario().params.continuous == 0 {
         env.step(Actions::Discrete(words))
     } else {

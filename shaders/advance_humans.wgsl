@@ -26,7 +26,7 @@ fn advance_humans_at(f: u32, h: u32, id: u32) {
         let l = pos[f * params.lifters + i];
         hits = hits || (circles_overlap(next, l, rl) && !circles_overlap(here, l, rl));
     }
-    let ms = max(params.machines, 1u);
+    let ms = stride_machine();
     for (var m = 0u; m < params.machines; m++) {
         let b = machine_box(machines[m], shuttle[f * ms + m].offset);
         hits = hits || (circle_overlaps_rect(next.x, next.y, params.human_radius, b)

@@ -24,7 +24,7 @@ fn advance_machines_at(f: u32, m: u32, id: u32) {
     for (var i = 0u; i < params.lifters; i++) {
         blocked = blocked || newly_overlaps(now, later, pos[f * params.lifters + i], params.lifter_radius);
     }
-    let hs = max(params.humans, 1u);
+    let hs = stride_human();
     for (var h = 0u; h < params.humans; h++) {
         blocked = blocked || newly_overlaps(now, later, human_pos[f * hs + h], params.human_radius);
     }

@@ -1,4 +1,4 @@
-// 7b. Every lifter's neighbour slots and partition cell (src/partition.rs). One thread per
+// 7b. Every lifter's neighbour slots and partition cell (src/sim/rules/assign_partitions.rs). One thread per
 // (factory, lifter). Neighbourhood is decided exactly in integers; the cell polygon is
 // clipped in f32 with the CPU's operation order.
 
@@ -122,7 +122,7 @@ fn neighbour_slots(f: u32, i: u32) {
             }
         }
     }
-    let base = f * max(n * k, 1u) + i * k;
+    let base = f * stride_neighbour_slot() + i * k;
     for (var s = 0u; s < k; s++) {
         neighbours[base + s] = slots[s];
     }

@@ -1,4 +1,4 @@
-// 8b. Ray perception (src/rays.rs): per ray a one-hot of the first thing hit, a miss flag
+// 8b. Ray perception (src/sim/rules/cast_rays.rs): per ray a one-hot of the first thing hit, a miss flag
 // and the hit fraction. One thread per (factory, lifter), casting all its rays: each
 // object is read and range-culled once per lifter instead of once per ray (on lavapipe,
 // where storage reads dominate, a thread per ray was 4× slower). Every object is tested
@@ -144,7 +144,7 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
             offer_box(origin, rect, TAG_TRUCK);
         }
     }
-    let ms = max(params.machines, 1u);
+    let ms = stride_machine();
     for (var m = 0u; m < params.machines; m++) {
         let rect = machine_box(machines[m], shuttle[f * ms + m].offset);
         if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
@@ -164,7 +164,7 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
         }
     }
     let hr = params.human_radius;
-    let hs = max(params.humans, 1u);
+    let hs = stride_human();
     for (var h = 0u; h < params.humans; h++) {
         let c = human_pos[f * hs + h];
         let dx = c.x - o.x;

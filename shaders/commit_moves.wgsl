@@ -1,7 +1,7 @@
 // 3b. Accepted proposals become positions; every lifter's step events, collision counters
 // and reward start here. One thread per (factory, lifter).
 
-// systems::collision_reward, summed in the same order so the f32 bits agree.
+// commit_moves::collision_reward, summed in the same order so the f32 bits agree.
 fn collision_reward(hit: u32) -> f32 {
     var r = 0.0;
     if ((hit & HIT_WALL) != 0u) {

@@ -2,7 +2,7 @@
 // cell and neighbour slots. One thread per (factory, lifter); it writes the elements
 // before the first ray slot and nothing else.
 
-// systems::goal_point: the nearest owned floor brick when empty, the nearest point of the
+// observe::goal_point: the nearest owned floor brick when empty, the nearest point of the
 // nearest drop zone when loaded; (found, x, y).
 fn goal_point(f: u32, i: u32) -> vec3<i32> {
     let me = pos[f * params.lifters + i];
@@ -90,7 +90,7 @@ fn observe_at(f: u32, i: u32, id: u32) {
     obs[c] = cdx;
     obs[c + 1u] = cdy;
     obs[c + 2u] = cell.area / (fw * fh);
-    let slots = f * max(n * k, 1u) + i * k;
+    let slots = f * stride_neighbour_slot() + i * k;
     for (var s = 0u; s < k; s++) {
         let at = o + OBS_NEIGHBOURS + s * OBS_NEIGHBOUR_STRIDE;
         let j = neighbours[slots + s];

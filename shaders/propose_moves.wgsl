@@ -1,7 +1,7 @@
 // 2. Every active lifter proposes its next position from its action; a failed one stays.
 // One thread per (factory, lifter).
 
-// systems::action_delta: whole centimetres; WGSL's round() is round-half-to-even, as
+// propose_moves::action_delta: whole centimetres; WGSL's round() is round-half-to-even, as
 // Rust's round_ties_even.
 fn action_delta(i: u32) -> vec2<i32> {
     let s = params.lifter_speed;

@@ -1,5 +1,5 @@
-// The in-place reset that `advance_clock` requests (systems::reset_factory and
-// spawn_collection): one thread per (factory, slot), slot j standing for lifter j, human
+// The in-place reset that `advance_clock` requests (the CPU twin is
+// src/sim/rules/reset_factories.rs): one thread per (factory, slot), slot j standing for lifter j, human
 // j, machine j and brick j of the factory, whichever exist. Draws are keyed on the clock
 // that advance_clock left: the new episode at step 0 after a reset, the step that
 // completed the collection otherwise.
@@ -24,14 +24,14 @@ fn reset_factories_at(f: u32, j: u32, id: u32) {
         if (j < params.humans) {
             let route = routes[j];
             let start = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_HUMAN, j) % route.count;
-            let k = f * max(params.humans, 1u) + j;
+            let k = f * stride_human() + j;
             human_pos[k] = waypoints[route.first + start];
             walk[k] = Walk((start + 1u) % route.count, 0u);
         }
         if (j < params.machines) {
             let path = machines[j];
             let r = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_MACHINE, j);
-            shuttle[f * max(params.machines, 1u) + j] = Shuttle(i32(r >> 1u) % (path.length + 1), select(-1, 1, (r & 1u) == 0u));
+            shuttle[f * stride_machine() + j] = Shuttle(i32(r >> 1u) % (path.length + 1), select(-1, 1, (r & 1u) == 0u));
         }
     }
     if (rq.spawns != 0u) {

@@ -28,14 +28,14 @@ fn resolve_moves_at(f: u32, i: u32, id: u32) {
             break;
         }
     }
-    let ms = max(params.machines, 1u);
+    let ms = stride_machine();
     for (var m = 0u; m < params.machines; m++) {
         if (circle_overlaps_rect(q.x, q.y, r, machine_box(machines[m], shuttle[f * ms + m].offset))) {
             hit |= HIT_MACHINE;
             break;
         }
     }
-    let hs = max(params.humans, 1u);
+    let hs = stride_human();
     for (var h = 0u; h < params.humans; h++) {
         if (circles_overlap(q, human_pos[f * hs + h], r + params.human_radius)) {
             hit |= HIT_HUMAN;

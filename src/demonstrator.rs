@@ -10,13 +10,16 @@
 //! exists. Lifters that make no progress (including shuffling on the spot) back off with a
 //! few random moves and replan.
 
-use crate::consts::*;
-use crate::geometry::*;
-use crate::layout::Vec2i;
-use crate::rng::{RngKey, draw};
-use crate::scenario::Scenario;
-use crate::systems::{action_delta, machine_box};
-use crate::world::World;
+use crate::sim::consts::*;
+use crate::sim::geometry::*;
+use crate::sim::layout::Vec2i;
+use crate::sim::rng::{RngKey, draw};
+use crate::sim::scenario::Scenario;
+use crate::sim::rules::advance_humans::human_move;
+use crate::sim::rules::advance_machines::next_shuttle;
+use crate::sim::rules::propose_moves::action_delta;
+use crate::sim::rules::resolve_moves::{outside_walls, solid_hits};
+use crate::sim::state::{FactoryRef, World};
 use rayon::prelude::*;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -227,23 +230,17 @@ impl Demonstrator {
                 let a = decide(s, grid, &view, &proposals[..i], i, &mut mem[i], f as u32);
                 out[i] = a;
                 let d = action_delta(&s.params, &[a]);
-                let here = view.pos[i];
+                let here = view.w.pos[i];
                 proposals[i] = if view.active(i) { Vec2i { x: here.x + d.x, y: here.y + d.y } } else { here };
             }
         });
     }
 }
 
-/// One factory's slices of the state, read-only, and where its movers will be.
+/// One factory's state, read-only, and where its movers will be.
 struct FactoryView<'a> {
-    pos: &'a [Vec2i],
-    cargo: &'a [i32],
-    active: &'a [crate::layout::Health],
-    bricks: &'a [crate::layout::Brick],
-    owner: &'a [i32],
-    step: u32,
-    episode: u32,
-    /// Every machine's box and every human after the coming step's first systems. Movers
+    w: FactoryRef<'a>,
+    /// Every machine's box and every human after the coming step's first rules. Movers
     /// react only to where lifters are now, so their next positions are known exactly;
     /// margins around where they are now would instead box lifters in beside a waiting
     /// machine or human.
@@ -254,82 +251,33 @@ struct FactoryView<'a> {
 }
 
 impl<'a> FactoryView<'a> {
-    fn new(s: &Scenario, w: &'a World, f: usize) -> Self {
-        let d = w.dims;
-        let l = f * d.lifters..(f + 1) * d.lifters;
-        let per = |count: usize| f * crate::world::stride(count)..f * crate::world::stride(count) + count;
-        let pos = &w.pos[l.clone()];
-        let humans = &w.human_pos[per(d.humans)];
-        let machines_next = predict_machines(s, pos, humans, &w.shuttle[per(d.machines)]);
-        let walk = &w.walk[per(d.humans)];
-        let humans_next = predict_humans(s, pos, humans, walk, &machines_next);
-        let human_ways = humans_next.iter().zip(walk).enumerate().map(|(h, (&at, wk))| walk_ahead(s, h, at, wk.target)).collect();
-        FactoryView {
-            pos,
-            cargo: &w.cargo[l.clone()],
-            active: &w.health[l],
-            bricks: &w.bricks[per(d.bricks)],
-            owner: &w.owner[per(d.bricks)],
-            step: w.clock[f].step,
-            episode: w.clock[f].episode,
-            machines_next,
-            humans_next,
-            human_ways,
-        }
+    fn new(s: &Scenario, world: &'a World, f: usize) -> Self {
+        let w = world.factory(f);
+        let machines_next: Vec<_> = s
+            .machines
+            .iter()
+            .zip(w.shuttle)
+            .map(|(path, &sh)| machine_box(path, next_shuttle(s, path, sh, w.pos, w.human_pos).offset))
+            .collect();
+        let humans_next: Vec<Vec2i> = (0..s.routes.len())
+            .map(|h| {
+                let here = w.human_pos[h];
+                if w.walk[h].pause > 0 {
+                    return here;
+                }
+                human_move(s, h, here, w.walk[h], w.pos, machines_next.iter().copied()).map_or(here, |(next, _)| next)
+            })
+            .collect();
+        let human_ways = humans_next.iter().zip(w.walk).enumerate().map(|(h, (&at, wk))| walk_ahead(s, h, at, wk.target)).collect();
+        FactoryView { w, machines_next, humans_next, human_ways }
     }
     fn active(&self, i: usize) -> bool {
-        self.active[i].active != 0
+        self.w.health[i].active != 0
     }
 }
 
 fn rect_overlaps(c: Vec2i, r: i32, b: (i32, i32, i32, i32)) -> bool {
     circle_overlaps_rect(c.x, c.y, r, b.0, b.1, b.2, b.3)
-}
-
-/// `systems::advance_machines`' outcome: a machine moves on unless that would newly touch
-/// a lifter or a human.
-fn predict_machines(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[crate::layout::Shuttle]) -> Vec<(i32, i32, i32, i32)> {
-    let p = &s.params;
-    s.machines
-        .iter()
-        .zip(shuttle)
-        .map(|(path, sh)| {
-            let now = machine_box(path, sh.offset);
-            let then = machine_box(path, (sh.offset + sh.dir * path.speed).clamp(0, path.length));
-            let newly = |c: Vec2i, r: i32| rect_overlaps(c, r, then) && !rect_overlaps(c, r, now);
-            let waits = pos.iter().any(|&l| newly(l, p.lifter_radius)) || humans.iter().any(|&h| newly(h, p.human_radius));
-            if waits { now } else { then }
-        })
-        .collect()
-}
-
-/// `systems::advance_humans`' outcome: a human walks on towards its waypoint unless it is
-/// pausing or would newly touch a lifter or a machine (where the machines will be).
-fn predict_humans(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], walk: &[crate::layout::Walk], machines: &[(i32, i32, i32, i32)]) -> Vec<Vec2i> {
-    let p = &s.params;
-    s.routes
-        .iter()
-        .enumerate()
-        .map(|(h, route)| {
-            let here = humans[h];
-            if walk[h].pause > 0 {
-                return here;
-            }
-            let goal = s.waypoints[(route.first + walk[h].target) as usize];
-            let (dx, dy) = (goal.x - here.x, goal.y - here.y);
-            let dist = isqrt(dx * dx + dy * dy);
-            let next = if dist <= p.human_speed {
-                goal
-            } else {
-                Vec2i { x: here.x + dx * p.human_speed / dist, y: here.y + dy * p.human_speed / dist }
-            };
-            let rl = p.human_radius + p.lifter_radius;
-            let hits_lifter = pos.iter().any(|&l| circles_overlap(next, l, rl) && !circles_overlap(here, l, rl));
-            let hr = p.human_radius;
-            let hits_machine = machines.iter().any(|&b| rect_overlaps(next, hr, b) && !rect_overlaps(here, hr, b));
-            if hits_lifter || hits_machine { here } else { next }
-        })
-        .collect()
 }
 
 /// The next `HUMAN_LOOKAHEAD` cm of human h's walk from `at`, as a polyline of three
@@ -387,14 +335,13 @@ fn risk(s: &Scenario, v: &FactoryView, chosen: &[Vec2i], i: usize, q: Vec2i) -> 
     let p = &s.params;
     let r = p.lifter_radius;
     // A proposal that overlaps a lifter's position or chosen move rejects that lifter's move too.
-    let lifter = v.pos.iter().enumerate().any(|(j, &l)| j != i && circles_overlap(q, l, 2 * r))
+    let lifter = v.w.pos.iter().enumerate().any(|(j, &l)| j != i && circles_overlap(q, l, 2 * r))
         || chosen.iter().any(|&c| circles_overlap(q, c, 2 * r));
     if lifter {
         return (HITS_LIFTER, 0);
     }
-    let wall = q.x < r || q.y < r || q.x > p.floor_w - r || q.y > p.floor_h - r;
-    let solid = s.boxes.iter().any(|b| circle_overlaps_box(q.x, q.y, r, b))
-        || s.trucks.iter().any(|t| circle_overlaps_rect(q.x, q.y, r, t.x0, t.y0, t.x1, t.y1));
+    let wall = outside_walls(p, q, r);
+    let solid = solid_hits(s, q, r) != 0;
     let machine = v.machines_next.iter().any(|&b| rect_overlaps(q, r, b));
     let human = v.humans_next.iter().any(|&h| circles_overlap(q, h, r + p.human_radius));
     if wall || solid || machine || human {
@@ -415,7 +362,7 @@ const HITS_LIFTER: u32 = 3;
 
 /// The first of `actions` with the lowest risk, and that risk.
 fn least_risky(s: &Scenario, v: &FactoryView, chosen: &[Vec2i], i: usize, actions: impl Iterator<Item = u32>) -> (u32, (u32, i32)) {
-    let here = v.pos[i];
+    let here = v.w.pos[i];
     let p = &s.params;
     actions
         .map(|a| {
@@ -448,7 +395,7 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
         m.path.clear();
         return ACTION_FORWARD;
     }
-    let here = v.pos[i];
+    let here = v.w.pos[i];
     // Progress, not motion: a lifter shuffling between two spots (blocked on one axis, free
     // on the other) never repeats its exact position, yet gets nowhere.
     if (here.x - m.last_pos.x).abs() <= p.lifter_speed && (here.y - m.last_pos.y).abs() <= p.lifter_speed {
@@ -457,7 +404,7 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
         m.still = 0;
         m.last_pos = here;
     }
-    let rnd = |salt: u32| draw(RngKey { seed: p.seed ^ 0x5eed, factory: f, episode: v.episode, step: v.step, stream: STREAM_TEST, item: (i as u32) << 8 | salt });
+    let rnd = |salt: u32| draw(RngKey { seed: p.seed ^ 0x5eed, factory: f, episode: v.w.clock.episode, step: v.w.clock.step, stream: STREAM_TEST, item: (i as u32) << 8 | salt });
     if m.still >= STUCK_AFTER && m.back_off == 0 {
         m.back_off = BACK_OFF;
         m.path.clear();
@@ -468,7 +415,7 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
         return least_risky(s, v, chosen, i, (0..4).map(|k| (start + k) % 4)).0;
     }
 
-    let towards = if v.cargo[i] != NONE {
+    let towards = if v.w.cargo[i] != NONE {
         m.target = NONE;
         m.path.clear();
         drop_direction(s, grid, here)
@@ -488,7 +435,7 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
             if m.clock % 2 == 0 { [ACTION_LEFT, ACTION_RIGHT, ACTION_FORWARD, ACTION_BACKWARD] } else { [ACTION_RIGHT, ACTION_LEFT, ACTION_BACKWARD, ACTION_FORWARD] }
         }
     };
-    if v.cargo[i] != NONE && towards.is_some() {
+    if v.w.cargo[i] != NONE && towards.is_some() {
         // Every move that leads as far down the distance field ranks with the best: when a
         // machine waiting for this lifter blocks the way the field points, the equally
         // short way round comes before stepping back.
@@ -535,11 +482,11 @@ fn drop_direction(s: &Scenario, grid: &NavGrid, here: Vec2i) -> Option<Vec2i> {
 /// when it owns none.
 fn brick_direction(s: &Scenario, grid: &NavGrid, v: &FactoryView, i: usize, m: &mut Memory) -> Option<Vec2i> {
     let p = &s.params;
-    let target = crate::systems::goal_point(s, v.pos, v.cargo, v.bricks, v.owner, i);
+    let target = crate::sim::rules::observe::goal_point(s, v.w.pos, v.w.cargo, v.w.bricks, v.w.owner, i);
     let Some(goal) = target else {
         return home_direction(s, grid, v, i, m);
     };
-    let id = v.bricks.iter().position(|b| b.holder == BRICK_ON_FLOOR && b.x == goal.x && b.y == goal.y).map_or(NONE, |b| b as i32);
+    let id = v.w.bricks.iter().position(|b| b.holder == BRICK_ON_FLOOR && b.x == goal.x && b.y == goal.y).map_or(NONE, |b| b as i32);
     let reach = p.lifter_radius + p.pick_reach;
     travel(s, grid, v, i, m, id, goal, reach + CELL, reach + 2 * CELL)
 }
@@ -553,7 +500,7 @@ const HOME: i32 = -3;
 /// spawn points are validated clear of boxes, machine lanes, waypoints and each other.
 fn home_direction(s: &Scenario, grid: &NavGrid, v: &FactoryView, i: usize, m: &mut Memory) -> Option<Vec2i> {
     let home = s.spawns[i];
-    if dist2(v.pos[i], home) <= (2 * CELL) * (2 * CELL) {
+    if dist2(v.w.pos[i], home) <= (2 * CELL) * (2 * CELL) {
         m.target = NONE;
         m.path.clear();
         return None;
@@ -566,20 +513,20 @@ fn home_direction(s: &Scenario, grid: &NavGrid, v: &FactoryView, i: usize, m: &m
 #[allow(clippy::too_many_arguments)]
 fn travel(s: &Scenario, grid: &NavGrid, v: &FactoryView, i: usize, m: &mut Memory, id: i32, goal: Vec2i, radius: i32, direct: i32) -> Option<Vec2i> {
     let p = &s.params;
-    let here = v.pos[i];
+    let here = v.w.pos[i];
     if dist2(here, goal) <= direct * direct {
         m.path.clear();
         return Some(Vec2i { x: goal.x - here.x, y: goal.y - here.y });
     }
-    let stale = v.step.wrapping_sub(m.planned_at) >= REPLAN_EVERY;
+    let stale = v.w.clock.step.wrapping_sub(m.planned_at) >= REPLAN_EVERY;
     if id != m.target || m.cursor >= m.path.len() || stale {
-        let failed: Vec<Vec2i> = (0..v.pos.len()).filter(|&j| !v.active(j)).map(|j| v.pos[j]).collect();
+        let failed: Vec<Vec2i> = (0..v.w.pos.len()).filter(|&j| !v.active(j)).map(|j| v.w.pos[j]).collect();
         let keep_out = 2 * p.lifter_radius + CELL / 2;
         let blocked = |c: Vec2i| failed.iter().any(|&q| circles_overlap(c, q, keep_out));
         m.path = grid.plan(here, goal, radius, &blocked).unwrap_or_default();
         m.cursor = 0;
         m.target = id;
-        m.planned_at = v.step;
+        m.planned_at = v.w.clock.step;
     }
     while m.cursor < m.path.len() {
         let c = grid.centre_of(m.path[m.cursor]);

@@ -2,22 +2,20 @@
 //! stock to trucks, each in its own Voronoi partition of the floor, among obstacles,
 //! heavy machinery, moving machines and walking humans.
 //!
-//! The factory's rules live in [`systems`], one function per rule; [`vecenv::CpuVecEnv`]
-//! steps many factories in parallel on the CPU.
+//! - [`sim`]: the factory itself — constants, shared layouts, the state, scenarios, the
+//!   rules in step order (one file each, the CPU twins of `shaders/`) and the CPU vector
+//!   environment. It knows nothing of the modules below.
+//! - [`gpu`]: the same rules as WGSL kernels, stepped by `GpuVecEnv`.
+//! - [`demonstrator`]: the scripted expert.
+//! - [`env`]: the simulation path, building environments, one rollout loop for any actor.
+//! - [`learn`]: PPO, SAC, GAIL, BC and the trainer on burn.
+//! - [`render`]: pictures and animations.
+//!
+//! The command line (`src/cli/`) is the binary's, on top of all of these.
 
-pub mod broadphase;
-pub mod cli;
-pub mod consts;
 pub mod demonstrator;
-pub mod geometry;
+pub mod env;
 pub mod gpu;
-pub mod layout;
 pub mod learn;
-pub mod partition;
-pub mod rays;
 pub mod render;
-pub mod rng;
-pub mod scenario;
-pub mod systems;
-pub mod vecenv;
-pub mod world;
+pub mod sim;

@@ -1,12 +1,12 @@
 //! Top-down pictures of one factory: partition cells, every kind of entity in its own
 //! colour, carried bricks, and a heads-up line with the step and the bricks delivered.
 
-use crate::consts::*;
-use crate::layout::Vec2i;
-use crate::partition::cell_polygon;
-use crate::scenario::Scenario;
-use crate::systems::machine_box;
-use crate::world::{World, stride};
+use crate::sim::consts::*;
+use crate::sim::layout::Vec2i;
+use crate::sim::rules::assign_partitions::cell_polygon;
+use crate::sim::scenario::Scenario;
+use crate::sim::geometry::machine_box;
+use crate::sim::state::World;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::sync::Once;
@@ -102,11 +102,9 @@ pub fn draw_factory<DB: DrawingBackend>(
     };
     floor.fill(&BACKGROUND).map_err(err)?;
 
-    let d = w.dims;
-    let n = d.lifters;
-    let pos = &w.pos[f * n..(f + 1) * n];
-    let health = &w.health[f * n..(f + 1) * n];
-    let cargo = &w.cargo[f * n..(f + 1) * n];
+    let one = w.factory(f);
+    let n = w.dims.lifters;
+    let (pos, health, cargo) = (one.pos, one.health, one.cargo);
     for i in 0..n {
         let poly = cell_polygon(&s.params, pos, health, i);
         if poly.len() >= 3 {
@@ -125,18 +123,17 @@ pub fn draw_factory<DB: DrawingBackend>(
         let c = if b.kind == BOX_HEAVY_MACHINE { HEAVY } else { OBSTACLE };
         floor.draw(&rect(b.x0, b.y0, b.x1, b.y1, c, true)).map_err(err)?;
     }
-    let shuttle = &w.shuttle[f * stride(d.machines)..][..d.machines];
-    for (path, sh) in s.machines.iter().zip(shuttle) {
+    for (path, sh) in s.machines.iter().zip(one.shuttle) {
         let (x0, y0, x1, y1) = machine_box(path, sh.offset);
         floor.draw(&rect(x0, y0, x1, y1, MACHINE, true)).map_err(err)?;
     }
     let hb = s.params.brick_half;
-    for b in &w.bricks[f * d.bricks..(f + 1) * d.bricks] {
+    for b in one.bricks {
         if b.holder == BRICK_ON_FLOOR {
             floor.draw(&rect(b.x - hb, b.y - hb, b.x + hb, b.y + hb, BRICK, true)).map_err(err)?;
         }
     }
-    for &h in &w.human_pos[f * stride(d.humans)..][..d.humans] {
+    for &h in one.human_pos {
         floor.draw(&Circle::new(px(h.x, h.y), radius(s.params.human_radius), HUMAN.filled())).map_err(err)?;
     }
     let label = ("sans-serif", (radius(s.params.lifter_radius) as f64 * 1.2).clamp(9.0, 18.0)).into_font();
@@ -154,8 +151,7 @@ pub fn draw_factory<DB: DrawingBackend>(
             floor.draw(&Text::new(format!("{i}"), (c.0 + r, c.1 - r - 4), label.clone())).map_err(err)?;
         }
     }
-    let clock = w.clock[f];
-    let st = w.stats[f];
+    let (clock, st) = (one.clock, one.stats);
     let line = format!(
         "{title}  step {}  episode {}  delivered {}  collections {}  active {}/{}",
         clock.step,

@@ -3,11 +3,11 @@
 //! margin over the random policy, steady progress of every lifter, and coping with faults.
 //! Run with `--nocapture` to see the measured figures.
 
-use lifters::consts::*;
+use lifters::sim::consts::*;
 use lifters::demonstrator::Demonstrator;
-use lifters::layout::Vec2i;
-use lifters::scenario::*;
-use lifters::vecenv::*;
+use lifters::sim::layout::Vec2i;
+use lifters::sim::scenario::*;
+use lifters::sim::vecenv::*;
 
 /// The paper's "first five minutes".
 const STEPS: u32 = 3000;
@@ -46,7 +46,7 @@ impl Record {
 
 /// Runs one factory for `steps` under the demonstrator (or the random policy), calling
 /// `each` after every step.
-fn run(s: &Scenario, steps: u32, demonstrator: bool, mut each: impl FnMut(u32, &lifters::world::World)) -> Record {
+fn run(s: &Scenario, steps: u32, demonstrator: bool, mut each: impl FnMut(u32, &lifters::sim::state::World)) -> Record {
     let n = s.lifters();
     let mut env = CpuVecEnv::new(s, 1).unwrap();
     let mut demo = Demonstrator::new(s, 1);

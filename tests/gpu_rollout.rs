@@ -12,12 +12,12 @@
 mod support;
 
 use burn::prelude::*;
-use lifters::cli::Backend;
-use lifters::gpu::kernels::WORLD;
+use lifters::env::Backend;
+use lifters::sim::state::Field;
 use lifters::gpu::{GpuContext, GpuOptions, GpuVecEnv};
 use lifters::learn::config::{PpoHyper, Schedule};
 use lifters::learn::device::{DEFAULT_CPU, cpu_device};
-use lifters::learn::eval::{Actor, evaluate};
+use lifters::learn::eval::{ActorChoice, evaluate};
 use lifters::learn::gpu_rollout::{self, SampledActions};
 use lifters::learn::model::{ActorCritic, NetworkConfig, probabilities};
 use lifters::learn::policy::{Mode, Policy};
@@ -25,15 +25,15 @@ use lifters::learn::ppo::{Collector, Ppo, Signal};
 use lifters::learn::testbed::one_bay;
 use lifters::learn::train::{TrainOptions, read_metrics, train};
 use lifters::learn::{tensor2, to_vec};
-use lifters::scenario::{ActionKind, Scenario, ScenarioConfig};
-use lifters::vecenv::{Actions, CpuVecEnv, VecEnv};
+use lifters::sim::scenario::{ActionKind, Scenario, ScenarioConfig};
+use lifters::sim::vecenv::{Actions, CpuVecEnv, VecEnv};
 use std::sync::Arc;
 use std::time::Instant;
 use support::compare;
 
 /// The process's GPU context and burn's device on it, or `None` ("skipped").
 fn gpu(test: &str) -> Option<(Arc<GpuContext>, Device)> {
-    match lifters::cli::simulate::gpu_context().and_then(|c| Ok((c, lifters::learn::device::device(Backend::Gpu)?))) {
+    match lifters::env::gpu_context().and_then(|c| Ok((c, lifters::learn::device::device(Backend::Gpu)?))) {
         Ok(x) => Some(x),
         Err(e) => {
             if std::env::var("LIFTERS_REQUIRE_GPU").is_ok_and(|v| v == "1") {
@@ -96,7 +96,7 @@ fn the_ppo_rollout_stays_on_the_device() {
         twin.step(Actions::Discrete(&a)).unwrap();
         let g = env.world().unwrap();
         assert_eq!(g.actions, a, "step {t}: the simulator ran other actions than the ones sampled");
-        compare(&s, twin.world().unwrap(), g, &WORLD, &format!("step {t}")).unwrap_or_else(|e| panic!("{e}"));
+        compare(&s, twin.world().unwrap(), g, Field::ALL, &format!("step {t}")).unwrap_or_else(|e| panic!("{e}"));
     }
     println!("{TEST}: 20 device steps checked against the CPU twin ({:.1} s)", started.elapsed().as_secs_f64());
 
@@ -165,7 +165,7 @@ fn the_ppo_rollout_stays_on_the_device() {
         let d = twin.dones().unwrap();
         assert!((0..n).all(|a| ro.dones[t * n + a] == (d[a / s.lifters()] != 0)), "rollout step {t}: episode ends differ from the CPU twin's");
     }
-    compare(&s, twin.world().unwrap(), env.world().unwrap(), &WORLD, "after the rollout").unwrap_or_else(|e| panic!("{e}"));
+    compare(&s, twin.world().unwrap(), env.world().unwrap(), Field::ALL, "after the rollout").unwrap_or_else(|e| panic!("{e}"));
     let ended = ro.dones.iter().filter(|&&d| d).count();
     assert!(ended > 0, "no episode ended inside the rollout");
     assert_eq!(col.stats.returns.len(), ended);
@@ -237,7 +237,7 @@ fn the_ppo_rollout_stays_on_the_device() {
         let (a, logp) = (to_vec(a).unwrap(), to_vec(sampled.logp).unwrap());
         assert_eq!(a.len(), n * dim);
         twin.step(Actions::Continuous(&a)).unwrap();
-        compare(&sc, twin.world().unwrap(), envc.world().unwrap(), &WORLD, &format!("continuous step {t}")).unwrap_or_else(|e| panic!("{e}"));
+        compare(&sc, twin.world().unwrap(), envc.world().unwrap(), Field::ALL, &format!("continuous step {t}")).unwrap_or_else(|e| panic!("{e}"));
         for i in 0..n {
             let mut want = 0.0f64;
             for j in 0..dim {
@@ -272,7 +272,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     let rows = read_metrics(&r.run_dir).unwrap();
     assert!(rows.last().unwrap().policy_loss.is_finite());
     let (policy, _) = lifters::learn::train::load_run_policy(&r.run_dir, &cpu_device(DEFAULT_CPU)).unwrap();
-    let report = evaluate(&one_bay(200), &Actor::Trained(&policy, Mode::Sample), "gpu-trained", 1, 100, 3000, Backend::Cpu, || {}).unwrap();
+    let report = evaluate(&one_bay(200), ActorChoice::Trained(&policy, Mode::Sample), "gpu-trained", 1, 100, 3000, Backend::Cpu, || {}).unwrap();
     assert_eq!(report.seeds.len(), 1);
     let _ = std::fs::remove_dir_all(&dir);
     println!("{TEST}: done in {:.1} s", started.elapsed().as_secs_f64());

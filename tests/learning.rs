@@ -1,18 +1,19 @@
 //! Tests that show learning, on the small testbed (`src/learn/testbed.rs`), with fixed
 //! seeds. Each prints its figures (`cargo test --release --test learning -- --nocapture`).
 
-use lifters::cli::Backend;
+use lifters::env::Backend;
 use lifters::learn::bc::Bc;
 use lifters::learn::demos::Demos;
 use lifters::learn::device::{DEFAULT_CPU, cpu_device};
-use lifters::learn::eval::{Actor, EvalReport, evaluate};
+use lifters::env::ScriptedPolicy;
+use lifters::learn::eval::{ActorChoice, EvalReport, evaluate};
 use lifters::learn::gail::Gail;
 use lifters::learn::model::{ActorCritic, NetworkConfig};
 use lifters::learn::policy::{Mode, Policy};
 use lifters::learn::ppo::{Collector, Ppo, Signal};
 use lifters::learn::testbed::one_bay;
 use lifters::learn::train::{TrainOptions, checkpoints, read_metrics, train};
-use lifters::vecenv::CpuVecEnv;
+use lifters::sim::vecenv::CpuVecEnv;
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -32,7 +33,7 @@ fn testbed_file(dir: &std::path::Path) -> String {
     p.display().to_string()
 }
 
-fn eval(policy: &Actor, name: &str, seeds: u32) -> EvalReport {
+fn eval(policy: ActorChoice, name: &str, seeds: u32) -> EvalReport {
     evaluate(&one_bay(EPISODE), policy, name, seeds, 100, 3000, Backend::Cpu, || {}).unwrap()
 }
 
@@ -71,8 +72,8 @@ fn train_and_evaluate(name: &str, yaml: &str) -> (lifters::learn::train::TrainRe
     o.factories = 16;
     let r = train(&o).unwrap();
     let (policy, _) = lifters::learn::train::load_run_policy(&r.run_dir, &cpu_device(DEFAULT_CPU)).unwrap();
-    let trained = eval(&Actor::Trained(&policy, Mode::Sample), name, 4);
-    let random = eval(&Actor::Random, "random", 4);
+    let trained = eval(ActorChoice::Trained(&policy, Mode::Sample), name, 4);
+    let random = eval(ActorChoice::Scripted(ScriptedPolicy::Random), "random", 4);
     println!(
         "{name} after {} agent steps ({:.1} s): mean reward {:.2} ± {:.2}, bricks {:.1}; random: mean reward {:.2} ± {:.2}, bricks {:.1}",
         r.steps, r.seconds, trained.mean_reward.mean, trained.mean_reward.spread, trained.bricks_delivered.mean, random.mean_reward.mean, random.mean_reward.spread, random.bricks_delivered.mean
@@ -105,7 +106,7 @@ fn record(episodes: usize) -> Arc<Demos> {
 /// because the demonstrator's A* choices are not a function of the observation alone.
 #[test]
 fn bc_on_paper_1_reaches_half_of_the_demonstrators_bricks() {
-    let s = lifters::scenario::load("paper-1", 0).unwrap();
+    let s = lifters::sim::scenario::load("paper-1", 0).unwrap();
     let demos = Arc::new(Demos::record(&s, EPISODES_P1, |_| {}).unwrap());
     let c = NetworkConfig::new(s.obs_len(), s.action_dim()).with_seed(1);
     let dev = cpu_device(DEFAULT_CPU).autodiff();
@@ -120,9 +121,9 @@ fn bc_on_paper_1_reaches_half_of_the_demonstrators_bricks() {
         first.get_or_insert(last);
     }
     let policy = Policy::new(c, model);
-    let run = |a: &Actor, name: &str| evaluate(&s, a, name, 5, 100, 3000, Backend::Cpu, || {}).unwrap();
-    let trained = run(&Actor::Trained(&policy, Mode::Sample), "bc");
-    let demo = run(&Actor::Demonstrator, "demonstrator");
+    let run = |a: ActorChoice, name: &str| evaluate(&s, a, name, 5, 100, 3000, Backend::Cpu, || {}).unwrap();
+    let trained = run(ActorChoice::Trained(&policy, Mode::Sample), "bc");
+    let demo = run(ActorChoice::Scripted(ScriptedPolicy::Demonstrator), "demonstrator");
     println!(
         "paper-1 BC ({EPISODES_P1} episodes, {UPDATES_P1} updates) loss {:.3} → {:.3}; BC bricks {:.1} ± {:.1}, collisions {:.1}, vs demonstrator {:.1} ± {:.1}",
         first.unwrap(), last, trained.bricks_delivered.mean, trained.bricks_delivered.spread, trained.collisions.mean, demo.bricks_delivered.mean, demo.bricks_delivered.spread
@@ -202,7 +203,7 @@ fn a_checkpoint_round_trip_gives_identical_action_probabilities() {
     let c = NetworkConfig::new(s.obs_len(), s.action_dim()).with_normalize(true).with_seed(5);
     let mut model = ActorCritic::new(&c, &dev.clone().autodiff()).unwrap();
     let mut env = CpuVecEnv::new(&s, 4).unwrap();
-    let obs = lifters::vecenv::VecEnv::observations(&mut env).unwrap().to_vec();
+    let obs = lifters::sim::vecenv::VecEnv::observations(&mut env).unwrap().to_vec();
     model.normalizer = model.normalizer.update(&obs, c.obs_len).unwrap();
     let policy = Policy::new(c.clone(), model);
     let bytes = policy.to_bytes("one-bay").unwrap();

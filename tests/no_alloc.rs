@@ -2,7 +2,7 @@
 //! Only the threads doing the step count (the test thread and the rayon pool's), so the
 //! test harness's own bookkeeping on other threads cannot interfere.
 
-use lifters::vecenv::{Actions, CpuVecEnv, VecEnv, random_actions};
+use lifters::sim::vecenv::{Actions, CpuVecEnv, VecEnv, random_actions};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -34,7 +34,7 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn a_warm_step_does_not_allocate() {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).start_handler(|_| COUNTED.with(|c| c.set(true))).build().unwrap();
-    let s = lifters::scenario::load("paper-6", 1).unwrap();
+    let s = lifters::sim::scenario::load("paper-6", 1).unwrap();
     let factories = 64;
     let mut env = CpuVecEnv::new(&s, factories).unwrap();
     let mut actions = vec![0u32; factories * s.lifters()];

@@ -7,13 +7,15 @@
 //! corner, no jitter. Tests place lifters, bricks and movers by writing into the world,
 //! then step with chosen actions.
 
-use lifters::consts::*;
-use lifters::geometry::{circle_overlaps_box, circle_overlaps_rect, circles_overlap, dist2};
-use lifters::layout::*;
-use lifters::scenario::*;
-use lifters::systems::{collision_reward, machine_box, nearest_active};
-use lifters::vecenv::*;
-use lifters::world::World;
+use lifters::sim::consts::*;
+use lifters::sim::geometry::{circle_overlaps_box, circle_overlaps_rect, circles_overlap, dist2};
+use lifters::sim::layout::*;
+use lifters::sim::scenario::*;
+use lifters::sim::geometry::machine_box;
+use lifters::sim::rules::assign_owners::nearest_active;
+use lifters::sim::rules::commit_moves::collision_reward;
+use lifters::sim::vecenv::*;
+use lifters::sim::state::World;
 use proptest::prelude::*;
 
 const R: i32 = 75; // lifter radius

@@ -2,8 +2,8 @@
 
 use criterion::measurement::WallTime;
 use criterion::{BenchmarkGroup, BenchmarkId, Throughput};
-use lifters::scenario::Scenario;
-use lifters::vecenv::{Actions, VecEnv, random_actions};
+use lifters::sim::scenario::Scenario;
+use lifters::sim::vecenv::{Actions, VecEnv, random_actions};
 
 /// Benches `env.step` with fresh random actions each iteration; `finish` runs after each
 /// step (the GPU bench waits for the queue there).

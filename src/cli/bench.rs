@@ -1,8 +1,8 @@
 //! `lifters bench`: agent-steps per second over a grid of factory counts and sizes.
 
-use super::Backend;
-use crate::scenario;
-use crate::vecenv::{Actions, VecEnv, random_actions};
+use lifters::env::Backend;
+use lifters::sim::scenario;
+use lifters::sim::vecenv::{Actions, VecEnv, random_actions};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -90,15 +90,15 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     // Opened before the loop, so that a machine without an adapter gets one error.
     let adapter = match a.backend {
         Backend::Cpu => None,
-        Backend::Gpu => Some(super::simulate::gpu_context()?.describe()),
+        Backend::Gpu => Some(lifters::env::gpu_context()?.describe()),
     };
     let mut rows = vec![];
-    let bar = (!a.json).then(|| super::progress((lifters.len() * factories.len()) as u64, "benchmarking"));
+    let bar = (!a.json).then(|| lifters::env::progress_bar((lifters.len() * factories.len()) as u64, "benchmarking"));
     for &n in &lifters {
         let name = scenario_for(n);
         let s = scenario::load(&name, 0)?;
         for &f in &factories {
-            let measured = super::simulate::make_env(&s, f, a.backend).and_then(|mut env| measure(env.as_mut(), a.seconds));
+            let measured = lifters::env::make_env(&s, f, a.backend).and_then(|mut env| measure(env.as_mut(), a.seconds));
             match measured {
                 Ok((steps, rate)) => {
                     rows.push(BenchRow { scenario: name.clone(), lifters: n, factories: f, steps, agent_steps_per_s: rate })

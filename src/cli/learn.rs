@@ -1,13 +1,12 @@
 //! The learning subcommands: `record-demos`, `train`, `eval`, `bench-nn` and `plot`.
 
-use super::Backend;
-use crate::learn::demos::Demos;
-use crate::learn::device::{CpuKind, cpu_device, device};
-use crate::learn::eval::{Actor, EvalReport, evaluate};
-use crate::learn::policy::Mode;
-use crate::learn::curves::{Curves, write_curves};
-use crate::learn::train::{TrainOptions, load_run_policy, read_metrics, read_run_info, train};
-use crate::scenario;
+use lifters::env::Backend;
+use lifters::learn::demos::Demos;
+use lifters::learn::device::{CpuKind, cpu_device};
+use lifters::learn::eval::{EvalReport, evaluate};
+use lifters::learn::curves::{Curves, write_curves};
+use lifters::learn::train::{TrainOptions, read_metrics, train};
+use lifters::sim::scenario;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -28,7 +27,7 @@ pub struct RecordDemosArgs {
 pub fn record_demos(a: RecordDemosArgs) -> anyhow::Result<()> {
     let s = scenario::load(&a.scenario, a.seed)?;
     let rounds = a.episodes.div_ceil(16) as u64;
-    let bar = super::progress(rounds * s.params.max_steps as u64, "recording");
+    let bar = lifters::env::progress_bar(rounds * s.params.max_steps as u64, "recording");
     let d = Demos::record(&s, a.episodes, |t| bar.set_position(t))?;
     bar.finish_and_clear();
     d.save(&a.out)?;
@@ -114,7 +113,7 @@ pub struct PlotArgs {
 pub fn plot(a: PlotArgs) -> anyhow::Result<()> {
     let mut loaded = vec![];
     for run in &a.runs {
-        let dir = run_dir(&a.runs_dir, run);
+        let dir = super::policy::run_dir(&a.runs_dir, run);
         loaded.push((run.clone(), read_metrics(&dir)?));
     }
     let curves: Vec<_> = loaded.iter().map(|(name, rows)| Curves { name, rows }).collect();
@@ -123,77 +122,28 @@ pub fn plot(a: PlotArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum EvalPolicy {
-    /// The run's trained policy (needs --run).
-    Trained,
-    /// The scripted demonstrator.
-    Demonstrator,
-    /// Uniformly random actions.
-    Random,
-}
-
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvalArgs {
-    /// The run whose policy to evaluate (a run id under --runs-dir, or a run directory).
-    #[arg(long)]
-    pub run: Option<String>,
-    #[arg(long, default_value = "runs")]
-    pub runs_dir: PathBuf,
-    /// Defaults to the run's scenario.
-    #[arg(long)]
-    pub scenario: Option<String>,
-    #[arg(long, value_enum, default_value = "trained")]
-    pub policy: EvalPolicy,
+    #[command(flatten)]
+    pub who: super::policy::PolicyArgs,
     /// Seeds 0..K, one factory each.
     #[arg(long, default_value_t = 5)]
     pub seeds: u32,
     /// Steps per seed; 3000 is the paper's first five minutes.
     #[arg(long, default_value_t = 3000)]
     pub steps: u32,
-    /// Take the most likely action instead of sampling.
-    #[arg(long)]
-    pub greedy: bool,
     #[arg(long, value_enum, default_value = "cpu")]
     pub backend: Backend,
     #[arg(long)]
     pub json: bool,
 }
 
-/// `run` as a run directory when it is one, else a run id under `runs_dir`.
-fn run_dir(runs_dir: &std::path::Path, run: &str) -> PathBuf {
-    if std::path::Path::new(run).join("run.json").exists() { PathBuf::from(run) } else { runs_dir.join(run) }
-}
-
 pub fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
-    let nn = device(a.backend)?;
-    let loaded = match (a.policy, &a.run) {
-        (EvalPolicy::Trained, None) => anyhow::bail!("--policy trained needs --run"),
-        (EvalPolicy::Trained, Some(run)) => Some(load_run_policy(&run_dir(&a.runs_dir, run), &nn)?),
-        _ => None,
-    };
-    // With --run, the demonstrator and random actions are measured on the run's scenario.
-    let name = match (&a.scenario, &a.run) {
-        (Some(s), _) => s.clone(),
-        (None, Some(run)) => read_run_info(&run_dir(&a.runs_dir, run))?.scenario,
-        (None, None) => anyhow::bail!("--scenario is needed when no --run is given"),
-    };
-    let s = scenario::load(&name, 0)?;
-    if let Some((p, _)) = &loaded {
-        anyhow::ensure!(
-            p.config.obs_len == s.obs_len() && p.config.action_dim == s.action_dim() && p.config.continuous == (s.params.continuous != 0),
-            "the policy takes {} observation floats and {} actions; scenario `{name}` has {} and {}",
-            p.config.obs_len, p.config.action_dim, s.obs_len(), s.action_dim()
-        );
-    }
-    let mode = if a.greedy { Mode::Greedy } else { Mode::Sample };
-    let (actor, label) = match (&loaded, a.policy) {
-        (Some((p, _)), _) => (Actor::Trained(p, mode), format!("trained ({})", a.run.as_deref().unwrap_or(""))),
-        (None, EvalPolicy::Demonstrator) => (Actor::Demonstrator, "demonstrator".to_string()),
-        _ => (Actor::Random, "random".to_string()),
-    };
-    let bar = (!a.json).then(|| super::progress(a.seeds as u64, "evaluating"));
-    let r = evaluate(&s, &actor, &label, a.seeds, 0, a.steps, a.backend, || {
+    let chosen = a.who.choose(a.backend)?;
+    let s = scenario::load(&chosen.scenario, 0)?;
+    let actor = chosen.actor_choice(&s)?;
+    let bar = (!a.json).then(|| lifters::env::progress_bar(a.seeds as u64, "evaluating"));
+    let r = evaluate(&s, actor, &chosen.label, a.seeds, 0, a.steps, a.backend, || {
         if let Some(b) = &bar {
             b.inc(1);
         }
@@ -252,15 +202,15 @@ pub struct BenchNnRow {
 
 /// Times the networks of `lifters train` on each CPU backend.
 pub fn bench_nn(a: BenchNnArgs) -> anyhow::Result<()> {
-    use crate::learn::adam::{Adam, AdamConfig};
-    use crate::learn::model::{ActorCritic, NetworkConfig, evaluate};
-    use crate::learn::{one_hot, tensor1, tensor2};
+    use lifters::learn::adam::{Adam, AdamConfig};
+    use lifters::learn::model::{ActorCritic, NetworkConfig, evaluate};
+    use lifters::learn::{one_hot, tensor1, tensor2};
     use std::time::Instant;
     let c = NetworkConfig::new(a.obs_len, 4);
     let mut rows = vec![];
     for kind in [CpuKind::Flex, CpuKind::Ndarray] {
         let dev = cpu_device(kind);
-        let mut rng = crate::learn::rand::Rng::new(1);
+        let mut rng = lifters::learn::rand::Rng::new(1);
         let obs: Vec<f32> = (0..a.agents.max(a.batch_size) * a.obs_len).map(|_| rng.unit() as f32).collect();
         let infer = ActorCritic::new(&c, &dev)?;
         let time = |mut f: Box<dyn FnMut() -> anyhow::Result<()> + '_>| -> anyhow::Result<f64> {
@@ -276,8 +226,8 @@ pub fn bench_nn(a: BenchNnArgs) -> anyhow::Result<()> {
         let inference_ms = time(Box::new(|| {
             let x = tensor2(&obs[..a.agents * a.obs_len], a.agents, a.obs_len, &dev);
             let (out, v, _) = infer.step(x, None);
-            crate::learn::to_vec(out)?;
-            crate::learn::to_vec(v)?;
+            lifters::learn::to_vec(out)?;
+            lifters::learn::to_vec(v)?;
             Ok(())
         }))?;
         let ad = dev.clone().autodiff();

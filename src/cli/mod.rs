@@ -2,10 +2,12 @@
 
 pub mod bench;
 pub mod learn;
+pub mod policy;
 pub mod render;
 pub mod simulate;
 
 use clap::{Parser, Subcommand, ValueEnum};
+use lifters::env::Backend;
 
 #[derive(Parser, Debug)]
 #[command(name = "lifters", version, about = "Collaborative robot lifters in thousands of digital factories at once")]
@@ -14,33 +16,22 @@ pub struct Cli {
     pub command: Command,
 }
 
-/// Which simulation path steps the factories.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Default)]
-pub enum Backend {
-    /// The plain-Rust reference path, parallel over factories.
-    #[default]
-    Cpu,
-    /// WGSL compute shaders through wgpu.
-    Gpu,
-}
-
-/// Who drives the lifters.
+/// Who drives the lifters in `simulate` and `render`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum PolicyKind {
-    /// Uniformly random discrete actions from the counter RNG.
+    /// Uniformly random moves from the counter RNG.
     Random,
     /// The scripted demonstrator: grid path planning, local avoidance, owned bricks only.
     Demonstrator,
+    /// The trained policy of a run (`--run`).
+    Trained,
 }
 
 /// What every command that steps factories needs: where, driven by whom, on which path.
 #[derive(clap::Args, Debug, Clone)]
 pub struct RunArgs {
-    /// A built-in scenario (paper-1, paper-4, paper-6, factory-N, random-N) or a TOML file.
-    #[arg(long, default_value = "paper-6")]
-    pub scenario: String,
-    #[arg(long, value_enum, default_value = "demonstrator")]
-    pub policy: PolicyKind,
+    #[command(flatten)]
+    pub who: policy::PolicyArgs,
     /// Seeds every random draw (and the layout of random-N).
     #[arg(long, default_value_t = 0)]
     pub seed: u32,
@@ -79,16 +70,4 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::BenchNn(a) => learn::bench_nn(a),
         Command::Plot(a) => learn::plot(a),
     }
-}
-
-/// A progress bar on stderr for `len` units of work (hidden when stderr is not a terminal).
-pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::new(len);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} {per_sec} eta {eta}")
-            .expect("static template")
-            .progress_chars("=> "),
-    );
-    bar.set_message(what.to_string());
-    bar
 }

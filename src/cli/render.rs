@@ -1,7 +1,8 @@
 //! `lifters render`: a PNG of a factory after some steps, or an animated GIF of them.
 
-use crate::render::{GifWriter, View, write_png};
-use crate::scenario;
+use lifters::env::{make_env, rollout};
+use lifters::render::{GifWriter, View, write_png};
+use lifters::sim::scenario;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -35,20 +36,22 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     anyhow::ensure!((200..=4000).contains(&a.width), "--width {} is outside 200..=4000", a.width);
     anyhow::ensure!(a.every >= 1, "--every must be at least 1");
     let run = &a.run;
-    let s = scenario::load(&run.scenario, run.seed)?;
-    let mut env = super::simulate::make_env(&s, 1, run.backend)?;
-    let title = format!("{} seed {}", run.scenario, run.seed);
-    let bar = super::progress(a.steps as u64, "rendering");
+    let chosen = run.who.choose(run.backend)?;
+    let s = scenario::load(&chosen.scenario, run.seed)?;
+    let mut actor = chosen.actor_choice(&s)?.make(&s, 1, run.seed);
+    let mut env = make_env(&s, 1, run.backend)?;
+    let title = format!("{} · {} · seed {}", chosen.scenario, chosen.label, run.seed);
+    let bar = lifters::env::progress_bar(a.steps as u64, "rendering");
     if gif {
         let mut writer = GifWriter::create(&a.out, &s, a.view, a.width, 100 * a.every.min(10))?;
         writer.frame(&s, env.world()?, &title)?;
-        super::simulate::rollout(env.as_mut(), run.policy, a.steps, |t, env| {
-            bar.set_position(t as u64 + 1);
-            if (t + 1) % a.every == 0 { writer.frame(&s, env.world()?, &title) } else { Ok(()) }
+        rollout(env.as_mut(), actor.as_mut(), a.steps, |step| {
+            bar.set_position(step.t as u64 + 1);
+            if (step.t + 1) % a.every == 0 { writer.frame(&s, step.env.world()?, &title) } else { Ok(()) }
         })?;
     } else {
-        super::simulate::rollout(env.as_mut(), run.policy, a.steps, |t, _| {
-            bar.set_position(t as u64 + 1);
+        rollout(env.as_mut(), actor.as_mut(), a.steps, |step| {
+            bar.set_position(step.t as u64 + 1);
             Ok(())
         })?;
         write_png(&a.out, &s, env.world()?, a.view, a.width, &title)?;

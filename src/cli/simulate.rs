@@ -1,11 +1,9 @@
 //! `lifters simulate`: step factories under the random or the scripted policy.
 
-use super::{Backend, PolicyKind};
-use crate::demonstrator::Demonstrator;
-use crate::scenario;
-use crate::vecenv::{Actions, CpuVecEnv, Summary, VecEnv, random_actions};
+use lifters::env::{make_env, rollout};
+use lifters::sim::scenario;
+use lifters::sim::vecenv::Summary;
 use serde::Serialize;
-use std::time::Instant;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct SimulateArgs {
@@ -23,7 +21,7 @@ pub struct SimulateArgs {
 }
 
 /// What `simulate --json` prints. Every field but `agent_steps_per_s` is a function of
-/// the arguments alone.
+/// the arguments alone (and, for a trained policy, of its file).
 #[derive(Serialize, Debug, Clone, PartialEq)]
 pub struct SimulateReport {
     pub scenario: String,
@@ -39,57 +37,17 @@ pub struct SimulateReport {
     pub agent_steps_per_s: f64,
 }
 
-/// Builds the vector environment the backend asks for.
-pub fn make_env(s: &scenario::Scenario, factories: usize, backend: Backend) -> anyhow::Result<Box<dyn VecEnv>> {
-    anyhow::ensure!(factories >= 1, "--factories must be at least 1");
-    match backend {
-        Backend::Cpu => Ok(Box::new(CpuVecEnv::new(s, factories)?)),
-        Backend::Gpu => Ok(Box::new(crate::gpu::GpuVecEnv::with_context(gpu_context()?, s, factories, Default::default())?)),
-    }
-}
-
-/// The process's one GPU device, opened on first use (bench builds many environments).
-pub fn gpu_context() -> anyhow::Result<std::sync::Arc<crate::gpu::GpuContext>> {
-    static CTX: std::sync::OnceLock<Result<std::sync::Arc<crate::gpu::GpuContext>, String>> = std::sync::OnceLock::new();
-    CTX.get_or_init(|| crate::gpu::GpuContext::new().map_err(|e| format!("{e:#}"))).clone().map_err(|e| anyhow::anyhow!(e))
-}
-
-/// Runs `steps` steps, calling `each` after every step with the env. Returns the
-/// agent-steps per second of the stepping alone (policy time excluded for the random
-/// policy, included for the demonstrator).
-pub fn rollout(
-    env: &mut dyn VecEnv,
-    policy: PolicyKind,
-    steps: u32,
-    mut each: impl FnMut(u32, &mut dyn VecEnv) -> anyhow::Result<()>,
-) -> anyhow::Result<f64> {
-    let s = env.scenario().clone();
-    let f = env.factories();
-    let mut actions = vec![0u32; f * s.lifters()];
-    let mut demo = (policy == PolicyKind::Demonstrator).then(|| Demonstrator::new(&s, f));
-    let mut busy = 0.0f64;
-    for t in 0..steps {
-        match demo.as_mut() {
-            Some(d) => d.act(&s, env.world()?, &mut actions),
-            None => random_actions(&s, f, t, &mut actions),
-        }
-        let start = Instant::now();
-        env.step(Actions::Discrete(&actions))?;
-        busy += start.elapsed().as_secs_f64();
-        each(t, env)?;
-    }
-    Ok((steps as f64 * (f * s.lifters()) as f64) / busy.max(1e-9))
-}
-
 pub fn simulate(a: &SimulateArgs, show_progress: bool) -> anyhow::Result<SimulateReport> {
     let run = &a.run;
-    let s = scenario::load(&run.scenario, run.seed)?;
+    let chosen = run.who.choose(run.backend)?;
+    let s = scenario::load(&chosen.scenario, run.seed)?;
+    let mut actor = chosen.actor_choice(&s)?.make(&s, a.factories, run.seed);
     let mut env = make_env(&s, a.factories, run.backend)?;
-    let bar = show_progress.then(|| super::progress(a.steps as u64, "simulating"));
-    let rate = rollout(env.as_mut(), run.policy, a.steps, |t, _| {
+    let bar = show_progress.then(|| lifters::env::progress_bar(a.steps as u64, "simulating"));
+    let rate = rollout(env.as_mut(), actor.as_mut(), a.steps, |step| {
         if let Some(b) = &bar {
-            if t % 50 == 0 {
-                b.set_position(t as u64);
+            if step.t % 50 == 0 {
+                b.set_position(step.t as u64);
             }
         }
         Ok(())
@@ -100,8 +58,8 @@ pub fn simulate(a: &SimulateArgs, show_progress: bool) -> anyhow::Result<Simulat
     let summary = Summary::of(&s, env.world()?);
     let lifters = s.lifters();
     Ok(SimulateReport {
-        scenario: run.scenario.clone(),
-        policy: format!("{:?}", run.policy).to_lowercase(),
+        scenario: chosen.scenario.clone(),
+        policy: chosen.label.clone(),
         backend: format!("{:?}", run.backend).to_lowercase(),
         factories: a.factories,
         lifters,

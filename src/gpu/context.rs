@@ -1,7 +1,8 @@
 //! One wgpu instance, adapter, device and queue, built once and shared by every GPU
 //! vector environment (and, later, the trainer), with the compiled kernels cached.
 
-use super::kernels::{Access, KERNELS, Kernel};
+use super::kernels::{KERNELS, Kernel};
+use crate::sim::rules::Access;
 use anyhow::Context as _;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};

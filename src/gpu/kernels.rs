@@ -1,9 +1,10 @@
-//! The WGSL kernels: which buffers each one binds, how many threads it runs per factory,
-//! and how its shader is composed from the generated prelude, the shared helpers and its
-//! own file in `shaders/` (named like its CPU twin in [`crate::systems`]).
+//! The WGSL kernels, one per rule of [`crate::sim::rules`]: which buffers each binds and
+//! how many threads it runs per factory come from the rule's spec, and its shader is
+//! composed from the generated prelude, the shared helpers and its own file in
+//! `shaders/`, named like the rule.
 //!
-//! One name connects a rule, its shader, its CPU twin and its test. Kernel `<name>` lives
-//! in `shaders/<name>.wgsl`, which holds only the rule, for one thread:
+//! Kernel `<name>` lives in `shaders/<name>.wgsl`, which holds only the rule, for one
+//! thread:
 //!
 //! - `fn <name>_at(f: u32, i: u32, id: u32)` for a kernel with a thread per entity: `f` is
 //!   the factory within the chunk, `i` the entity within the factory (lifter, human,
@@ -14,572 +15,81 @@
 //!
 //! [`Kernel::compose`] generates the entry point, `@compute fn <name>`: it computes the
 //! thread's index, returns when it lies beyond the chunk's `factories * n` threads (`n`
-//! from the kernel's [`Threads`], see [`Threads::wgsl_count`]) and calls the body. A
-//! shader therefore declares no `@compute` entry of its own; composing one that does, or
-//! that lacks its body function, fails with an error naming the kernel.
+//! from the kernel's [`Threads`]) and calls the body. A shader therefore declares no
+//! `@compute` entry of its own; composing one that does, or that lacks its body function,
+//! fails with an error naming the kernel. Helpers in `shaders/lib/` other than
+//! `common.wgsl` touch bindings, so a kernel includes one only when it calls it.
 
-use crate::layout::{self as l, GpuStruct, wgsl_prelude};
-use crate::world::{Dims, World, stride};
+use super::buffers::Buf;
+use super::prelude::{wgsl_prelude, wgsl_strides};
+use crate::sim::rules::{self, Access, Binding, Threads};
 
 /// Threads per workgroup of every kernel (`WORKGROUP` in the shaders).
 pub const WORKGROUP: u32 = 64;
 
-/// Every buffer a kernel can bind. The binding number is the variant's index, the same
-/// in every kernel; the WGSL global has the name of the [`World`] field it mirrors.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Buf {
-    // Uniforms.
-    Params,
-    Chunk,
-    // The scenario, read-only and shared by every chunk.
-    Boxes,
-    Trucks,
-    Machines,
-    Routes,
-    Waypoints,
-    Stock,
-    Spawns,
-    Faults,
-    RayDirs,
-    // Per-factory state, one buffer per chunk of factories.
-    Pos,
-    Vel,
-    Cargo,
-    Health,
-    Proposal,
-    Blocked,
-    Candidate,
-    Events,
-    Totals,
-    Reward,
-    Neighbours,
-    Cells,
-    HumanPos,
-    Walk,
-    Shuttle,
-    Bricks,
-    Owner,
-    Clock,
-    Stats,
-    Obs,
-    Actions,
-    /// GPU-only scratch: what `advance_clock` asks of `reset_factories`.
-    Requests,
-}
+/// `shaders/lib/common.wgsl`, the helpers every kernel includes (public for helper tests).
+pub const COMMON: &str = include_str!("../../shaders/lib/common.wgsl");
 
-use Buf::*;
+/// Helpers that use bindings: (function name, source). A kernel includes each it calls.
+const HELPERS: &[(&str, &str)] = &[("nearest_active", include_str!("../../shaders/lib/nearest_active.wgsl"))];
 
-/// The scenario's arrays.
-pub const SCENARIO: [Buf; 9] = [Boxes, Trucks, Machines, Routes, Waypoints, Stock, Spawns, Faults, RayDirs];
-/// Every per-factory buffer.
-pub const STATE: [Buf; 22] = [
-    Pos, Vel, Cargo, Health, Proposal, Blocked, Candidate, Events, Totals, Reward, Neighbours, Cells, HumanPos,
-    Walk, Shuttle, Bricks, Owner, Clock, Stats, Obs, Actions, Requests,
-];
-/// The per-factory buffers that mirror a [`World`] field (all but `Requests`).
-pub const WORLD: [Buf; 21] = [
-    Pos, Vel, Cargo, Health, Proposal, Blocked, Candidate, Events, Totals, Reward, Neighbours, Cells, HumanPos,
-    Walk, Shuttle, Bricks, Owner, Clock, Stats, Obs, Actions,
-];
-
-impl Buf {
-    pub fn binding(self) -> u32 {
-        self as u32
-    }
-
-    /// The WGSL global's name: the `World` field's.
-    pub fn name(self) -> &'static str {
-        match self {
-            Params => "params",
-            Chunk => "chunk",
-            Boxes => "boxes",
-            Trucks => "trucks",
-            Machines => "machines",
-            Routes => "routes",
-            Waypoints => "waypoints",
-            Stock => "stock",
-            Spawns => "spawns",
-            Faults => "faults",
-            RayDirs => "ray_dirs",
-            Pos => "pos",
-            Vel => "vel",
-            Cargo => "cargo",
-            Health => "health",
-            Proposal => "proposal",
-            Blocked => "blocked",
-            Candidate => "candidate",
-            Events => "events",
-            Totals => "totals",
-            Reward => "reward",
-            Neighbours => "neighbours",
-            Cells => "cells",
-            HumanPos => "human_pos",
-            Walk => "walk",
-            Shuttle => "shuttle",
-            Bricks => "bricks",
-            Owner => "owner",
-            Clock => "clock",
-            Stats => "stats",
-            Obs => "obs",
-            Actions => "actions",
-            Requests => "requests",
-        }
-    }
-
-    /// WGSL type of one element.
-    fn element(self) -> &'static str {
-        match self {
-            Params => l::Params::NAME,
-            Chunk => l::ChunkInfo::NAME,
-            Boxes => l::StaticBox::NAME,
-            Trucks => l::Truck::NAME,
-            Machines => l::MachinePath::NAME,
-            Routes => l::HumanRoute::NAME,
-            Waypoints | Stock | Spawns | Pos | Vel | Proposal | HumanPos => l::Vec2i::NAME,
-            Faults => l::ScheduledFault::NAME,
-            RayDirs => "vec4<f32>",
-            Cargo | Candidate | Neighbours | Owner => "i32",
-            Health => l::Health::NAME,
-            Blocked | Actions => "u32",
-            Events => l::StepEvents::NAME,
-            Totals => l::EventTotals::NAME,
-            Reward | Obs => "f32",
-            Cells => l::CellStats::NAME,
-            Walk => l::Walk::NAME,
-            Shuttle => l::Shuttle::NAME,
-            Bricks => l::Brick::NAME,
-            Clock => l::Clock::NAME,
-            Stats => l::FactoryStats::NAME,
-            Requests => l::ResetRequest::NAME,
-        }
-    }
-
-    /// Bytes of one element.
-    pub fn element_bytes(self) -> usize {
-        use std::mem::size_of;
-        match self {
-            Params => size_of::<l::Params>(),
-            Chunk => size_of::<l::ChunkInfo>(),
-            Boxes => size_of::<l::StaticBox>(),
-            Trucks => size_of::<l::Truck>(),
-            Machines => size_of::<l::MachinePath>(),
-            Routes => size_of::<l::HumanRoute>(),
-            Waypoints | Stock | Spawns | Pos | Vel | Proposal | HumanPos => size_of::<l::Vec2i>(),
-            Faults => size_of::<l::ScheduledFault>(),
-            RayDirs => 16,
-            Cargo | Candidate | Neighbours | Owner | Blocked | Actions | Reward | Obs => 4,
-            Health => size_of::<l::Health>(),
-            Events => size_of::<l::StepEvents>(),
-            Totals => size_of::<l::EventTotals>(),
-            Cells => size_of::<l::CellStats>(),
-            Walk => size_of::<l::Walk>(),
-            Shuttle => size_of::<l::Shuttle>(),
-            Bricks => size_of::<l::Brick>(),
-            Clock => size_of::<l::Clock>(),
-            Stats => size_of::<l::FactoryStats>(),
-            Requests => size_of::<l::ResetRequest>(),
-        }
-    }
-
-    /// Elements per factory of a per-factory buffer, as [`World`] lays them out.
-    pub fn per_factory(self, d: &Dims) -> usize {
-        match self {
-            Pos | Vel | Cargo | Health | Proposal | Blocked | Candidate | Events | Totals | Reward | Cells => d.lifters,
-            Neighbours => stride(d.lifters * d.slots),
-            HumanPos | Walk => stride(d.humans),
-            Shuttle => stride(d.machines),
-            Bricks | Owner => d.bricks,
-            Clock | Stats | Requests => 1,
-            Obs => d.lifters * d.obs,
-            Actions => d.lifters * d.action_words,
-            _ => 0,
-        }
-    }
-
-    pub fn is_uniform(self) -> bool {
-        matches!(self, Params | Chunk)
-    }
-}
-
-/// The bytes of the `World` field a buffer mirrors (`None` for GPU-only buffers).
-pub fn world_bytes(w: &World, b: Buf) -> Option<&[u8]> {
-    use bytemuck::cast_slice as c;
-    Some(match b {
-        Pos => c(&w.pos),
-        Vel => c(&w.vel),
-        Cargo => c(&w.cargo),
-        Health => c(&w.health),
-        Proposal => c(&w.proposal),
-        Blocked => c(&w.blocked),
-        Candidate => c(&w.candidate),
-        Events => c(&w.events),
-        Totals => c(&w.totals),
-        Reward => c(&w.reward),
-        Neighbours => c(&w.neighbours),
-        Cells => c(&w.cells),
-        HumanPos => c(&w.human_pos),
-        Walk => c(&w.walk),
-        Shuttle => c(&w.shuttle),
-        Bricks => c(&w.bricks),
-        Owner => c(&w.owner),
-        Clock => c(&w.clock),
-        Stats => c(&w.stats),
-        Obs => c(&w.obs),
-        Actions => c(&w.actions),
-        _ => return None,
-    })
-}
-
-/// Mutable twin of [`world_bytes`].
-pub fn world_bytes_mut(w: &mut World, b: Buf) -> Option<&mut [u8]> {
-    use bytemuck::cast_slice_mut as c;
-    Some(match b {
-        Pos => c(&mut w.pos),
-        Vel => c(&mut w.vel),
-        Cargo => c(&mut w.cargo),
-        Health => c(&mut w.health),
-        Proposal => c(&mut w.proposal),
-        Blocked => c(&mut w.blocked),
-        Candidate => c(&mut w.candidate),
-        Events => c(&mut w.events),
-        Totals => c(&mut w.totals),
-        Reward => c(&mut w.reward),
-        Neighbours => c(&mut w.neighbours),
-        Cells => c(&mut w.cells),
-        HumanPos => c(&mut w.human_pos),
-        Walk => c(&mut w.walk),
-        Shuttle => c(&mut w.shuttle),
-        Bricks => c(&mut w.bricks),
-        Owner => c(&mut w.owner),
-        Clock => c(&mut w.clock),
-        Stats => c(&mut w.stats),
-        Obs => c(&mut w.obs),
-        Actions => c(&mut w.actions),
-        _ => return None,
-    })
-}
-
-/// How a kernel uses a buffer.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Access {
-    Read,
-    /// Every entry (or, for `obs`, every element of the kernel's part) is written on every
-    /// dispatch whatever it held before: kernel tests pre-fill these with a sentinel.
-    Write,
-    /// Read and written, some entries possibly left as they were.
-    Modify,
-}
-
-/// What one thread of a kernel stands for; the dispatch runs this many threads per factory.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Threads {
-    Factory,
-    Lifter,
-    Human,
-    Machine,
-    Brick,
-    /// slot j = lifter j, human j, machine j and brick j, whichever exist
-    EntitySlot,
-}
-
-impl Threads {
-    pub fn per_factory(self, p: &l::Params) -> u32 {
-        match self {
-            Threads::Factory => 1,
-            Threads::Lifter => p.lifters,
-            Threads::Human => p.humans,
-            Threads::Machine => p.machines,
-            Threads::Brick => p.bricks,
-            Threads::EntitySlot => p.bricks.max(p.lifters).max(p.humans).max(p.machines),
-        }
-    }
-
-    /// [`Threads::per_factory`] as a WGSL expression over `params`, for the generated entry
-    /// point.
-    pub fn wgsl_count(self) -> &'static str {
-        match self {
-            Threads::Factory => "1u",
-            Threads::Lifter => "params.lifters",
-            Threads::Human => "params.humans",
-            Threads::Machine => "params.machines",
-            Threads::Brick => "params.bricks",
-            Threads::EntitySlot => "max(max(params.bricks, params.lifters), max(params.humans, params.machines))",
-        }
-    }
-
-    /// What one thread stands for, in the generated entry point's comment.
-    fn what(self) -> &'static str {
-        match self {
-            Threads::Factory => "factory",
-            Threads::Lifter => "(factory, lifter)",
-            Threads::Human => "(factory, human)",
-            Threads::Machine => "(factory, machine)",
-            Threads::Brick => "(factory, brick)",
-            Threads::EntitySlot => "(factory, entity slot)",
-        }
-    }
-}
-
-/// One compute kernel: `shaders/<name>.wgsl`, body `<name>_at`, generated entry point
-/// `<name>` (see the module docs).
+/// One compute kernel: a rule and its shader.
 pub struct Kernel {
     pub name: &'static str,
     source: &'static str,
-    /// Helper files it needs besides `common.wgsl` (they use bindings it declares).
-    includes: &'static [&'static str],
     pub threads: Threads,
     /// Besides `params` and `chunk`, which every kernel binds.
-    pub bindings: &'static [(Buf, Access)],
+    pub bindings: &'static [Binding],
 }
 
-/// `shaders/common.wgsl`, the helpers every kernel includes (public for helper tests).
-pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
-const NEAREST_ACTIVE: &str = include_str!("../../shaders/nearest_active.wgsl");
-
-macro_rules! shader {
-    ($name:literal) => {
-        include_str!(concat!("../../shaders/", $name, ".wgsl"))
+macro_rules! kernel_list {
+    ($($name:ident),*) => {
+        /// Every kernel, in step order. Each includes its rule's shader, so a rule without
+        /// its file does not compile.
+        pub const KERNELS: &[Kernel] = &[$(Kernel {
+            name: stringify!($name),
+            source: include_str!(concat!("../../shaders/", stringify!($name), ".wgsl")),
+            threads: rules::$name::SPEC.threads,
+            bindings: rules::$name::SPEC.bindings,
+        }),*];
     };
 }
-
-use Access::*;
-
-/// Every kernel, in step order (`reset_factories` belongs to `advance_clock`).
-pub const KERNELS: &[Kernel] = &[
-    Kernel {
-        name: "advance_machines",
-        source: shader!("advance_machines"),
-        includes: &[],
-        threads: Threads::Machine,
-        bindings: &[(Machines, Read), (Pos, Read), (HumanPos, Read), (Shuttle, Modify)],
-    },
-    Kernel {
-        name: "advance_humans",
-        source: shader!("advance_humans"),
-        includes: &[],
-        threads: Threads::Human,
-        bindings: &[
-            (Routes, Read),
-            (Waypoints, Read),
-            (Machines, Read),
-            (Shuttle, Read),
-            (Pos, Read),
-            (Clock, Read),
-            (HumanPos, Modify),
-            (Walk, Modify),
-        ],
-    },
-    Kernel {
-        name: "propose_moves",
-        source: shader!("propose_moves"),
-        includes: &[],
-        threads: Threads::Lifter,
-        bindings: &[(Pos, Read), (Health, Read), (Actions, Read), (Proposal, Write)],
-    },
-    Kernel {
-        name: "resolve_moves",
-        source: shader!("resolve_moves"),
-        includes: &[],
-        threads: Threads::Lifter,
-        bindings: &[
-            (Boxes, Read),
-            (Trucks, Read),
-            (Machines, Read),
-            (Shuttle, Read),
-            (HumanPos, Read),
-            (Pos, Read),
-            (Proposal, Read),
-            (Blocked, Write),
-        ],
-    },
-    Kernel {
-        name: "commit_moves",
-        source: shader!("commit_moves"),
-        includes: &[],
-        threads: Threads::Lifter,
-        bindings: &[
-            (Blocked, Read),
-            (Proposal, Read),
-            (Pos, Modify),
-            (Totals, Modify),
-            (Vel, Write),
-            (Events, Write),
-            (Reward, Write),
-        ],
-    },
-    Kernel {
-        name: "choose_picks",
-        source: shader!("choose_picks"),
-        includes: &[NEAREST_ACTIVE],
-        threads: Threads::Lifter,
-        bindings: &[(Pos, Read), (Health, Read), (Cargo, Read), (Bricks, Read), (Candidate, Write)],
-    },
-    Kernel {
-        name: "resolve_picks",
-        source: shader!("resolve_picks"),
-        includes: &[],
-        threads: Threads::Lifter,
-        bindings: &[
-            (Candidate, Read),
-            (Cargo, Modify),
-            (Bricks, Modify),
-            (Events, Modify),
-            (Reward, Modify),
-            (Totals, Modify),
-        ],
-    },
-    Kernel {
-        name: "drop_bricks",
-        source: shader!("drop_bricks"),
-        includes: &[],
-        threads: Threads::Lifter,
-        bindings: &[
-            (Trucks, Read),
-            (Pos, Read),
-            (Health, Read),
-            (Cargo, Modify),
-            (Bricks, Modify),
-            (Events, Modify),
-            (Reward, Modify),
-            (Totals, Modify),
-        ],
-    },
-    Kernel {
-        name: "apply_faults",
-        source: shader!("apply_faults"),
-        includes: &[],
-        threads: Threads::Lifter,
-        bindings: &[
-            (Faults, Read),
-            (Pos, Read),
-            (Clock, Read),
-            (Health, Modify),
-            (Vel, Modify),
-            (Cargo, Modify),
-            (Bricks, Modify),
-        ],
-    },
-    Kernel {
-        name: "advance_clock",
-        source: shader!("advance_clock"),
-        includes: &[],
-        threads: Threads::Factory,
-        bindings: &[
-            (Bricks, Read),
-            (Clock, Modify),
-            (Stats, Modify),
-            (Events, Modify),
-            (Reward, Modify),
-            (Requests, Write),
-        ],
-    },
-    Kernel {
-        name: "reset_factories",
-        source: shader!("reset_factories"),
-        includes: &[],
-        threads: Threads::EntitySlot,
-        bindings: &[
-            (Spawns, Read),
-            (Routes, Read),
-            (Waypoints, Read),
-            (Machines, Read),
-            (Stock, Read),
-            (Clock, Read),
-            (Requests, Read),
-            (Pos, Modify),
-            (Vel, Modify),
-            (Cargo, Modify),
-            (Health, Modify),
-            (HumanPos, Modify),
-            (Walk, Modify),
-            (Shuttle, Modify),
-            (Bricks, Modify),
-            (Stats, Modify),
-        ],
-    },
-    Kernel {
-        name: "assign_owners",
-        source: shader!("assign_owners"),
-        includes: &[NEAREST_ACTIVE],
-        threads: Threads::Brick,
-        bindings: &[(Bricks, Read), (Pos, Read), (Health, Read), (Owner, Write)],
-    },
-    Kernel {
-        name: "assign_partitions",
-        source: shader!("assign_partitions"),
-        includes: &[],
-        threads: Threads::Lifter,
-        bindings: &[(Pos, Read), (Health, Read), (Neighbours, Write), (Cells, Write)],
-    },
-    Kernel {
-        name: "observe",
-        source: shader!("observe"),
-        includes: &[],
-        threads: Threads::Lifter,
-        bindings: &[
-            (Trucks, Read),
-            (Pos, Read),
-            (Vel, Read),
-            (Cargo, Read),
-            (Health, Read),
-            (Bricks, Read),
-            (Owner, Read),
-            (Cells, Read),
-            (Neighbours, Read),
-            (Obs, Write),
-        ],
-    },
-    Kernel {
-        name: "cast_rays",
-        source: shader!("cast_rays"),
-        includes: &[],
-        threads: Threads::Lifter,
-        bindings: &[
-            (Boxes, Read),
-            (Trucks, Read),
-            (Machines, Read),
-            (Shuttle, Read),
-            (Pos, Read),
-            (HumanPos, Read),
-            (Bricks, Read),
-            (RayDirs, Read),
-            (Obs, Write),
-        ],
-    },
-];
-
-/// One step, in the order of [`crate::systems::step_factory`].
-pub const STEP: &[&str] = &[
-    "advance_machines",
-    "advance_humans",
-    "propose_moves",
-    "resolve_moves",
-    "commit_moves",
-    "choose_picks",
-    "resolve_picks",
-    "drop_bricks",
-    "apply_faults",
-    "advance_clock",
-    "reset_factories",
-    "assign_owners",
-    "assign_partitions",
-    "observe",
-    "cast_rays",
-];
-
-/// [`crate::vecenv::VecEnv::reset`]: every factory restarts (as `reset_factories` does
-/// when asked), then the observations.
-pub const RESET: &[&str] = &["reset_factories", "assign_owners", "assign_partitions", "observe", "cast_rays"];
+crate::with_rules!(kernel_list);
 
 pub fn kernel(name: &str) -> Option<&'static Kernel> {
     KERNELS.iter().find(|k| k.name == name)
 }
 
+/// [`Threads::per_factory`] as a WGSL expression over `params`, for the generated entry
+/// point.
+fn wgsl_count(t: Threads) -> &'static str {
+    match t {
+        Threads::Factory => "1u",
+        Threads::Lifter => "params.lifters",
+        Threads::Human => "params.humans",
+        Threads::Machine => "params.machines",
+        Threads::Brick => "params.bricks",
+        Threads::EntitySlot => "max(max(params.bricks, params.lifters), max(params.humans, params.machines))",
+    }
+}
+
+/// What one thread stands for, in the generated entry point's comment.
+fn what(t: Threads) -> &'static str {
+    match t {
+        Threads::Factory => "factory",
+        Threads::Lifter => "(factory, lifter)",
+        Threads::Human => "(factory, human)",
+        Threads::Machine => "(factory, machine)",
+        Threads::Brick => "(factory, brick)",
+        Threads::EntitySlot => "(factory, entity slot)",
+    }
+}
+
 impl Kernel {
     /// Every binding, `params` and `chunk` first.
     pub fn all_bindings(&self) -> Vec<(Buf, Access)> {
-        let mut v = vec![(Params, Read), (Chunk, Read)];
-        v.extend_from_slice(self.bindings);
+        let mut v = vec![(Buf::Params, Access::Read), (Buf::Chunk, Access::Read)];
+        v.extend(self.bindings.iter().map(|b| (Buf::from(b.data), b.access)));
         v
     }
 
@@ -596,16 +106,19 @@ impl Kernel {
             let space = if b.is_uniform() {
                 "uniform".to_string()
             } else {
-                format!("storage, {}", if access == Read { "read" } else { "read_write" })
+                format!("storage, {}", if access == Access::Read { "read" } else { "read_write" })
             };
-            let ty = if b.is_uniform() { b.element().to_string() } else { format!("array<{}>", b.element()) };
-            s.push_str(&format!("@group(0) @binding({}) var<{space}> {}: {ty};\n", b.binding(), b.name()));
+            s.push_str(&format!("@group(0) @binding({}) var<{space}> {}: {};\n", b.binding(), b.name(), b.wgsl_type()));
         }
+        s.push_str("\n// Per-factory strides (src/sim/state.rs).\n");
+        s.push_str(&wgsl_strides());
         s.push('\n');
         s.push_str(COMMON);
-        for inc in self.includes {
-            s.push('\n');
-            s.push_str(inc);
+        for (function, helper) in HELPERS {
+            if self.source.contains(&format!("{function}(")) {
+                s.push('\n');
+                s.push_str(helper);
+            }
         }
         s.push('\n');
         s.push_str(self.source);
@@ -652,7 +165,7 @@ impl Kernel {
              fn {name}(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,\n\
              {indent}@builtin(local_invocation_index) lid: u32) {{\n",
             self.threads,
-            self.threads.what(),
+            what(self.threads),
         );
         if self.threads == Threads::Factory {
             s.push_str(&format!(
@@ -666,7 +179,7 @@ impl Kernel {
                  let n = {};\n    \
                  if (id >= chunk.factories * n) {{\n        return;\n    }}\n    \
                  {body}(id / n, id % n, id);\n}}\n",
-                self.threads.wgsl_count()
+                wgsl_count(self.threads)
             ));
         }
         s
@@ -678,7 +191,7 @@ mod tests {
     use super::*;
 
     fn kernel_with(source: &'static str, threads: Threads) -> Kernel {
-        Kernel { name: "try_rule", source, includes: &[], threads, bindings: &[] }
+        Kernel { name: "try_rule", source, threads, bindings: &[] }
     }
 
     #[test]
@@ -718,5 +231,27 @@ mod tests {
         let plain = "fn try_rule(f: u32) {\n}\nfn try_rule_at(f: u32) {\n}\n";
         let e = kernel_with(plain, Threads::Factory).compose().unwrap_err().to_string();
         assert!(e.contains("kernel try_rule") && e.contains("declares its own entry point"), "{e}");
+    }
+}
+
+#[cfg(test)]
+mod files {
+    /// `shaders/` holds one file per rule and nothing else (helpers live in `shaders/lib/`),
+    /// so a shader cannot be left behind when its rule goes.
+    #[test]
+    fn every_shader_file_is_a_rule() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/shaders");
+        let mut stray = vec![];
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                continue;
+            }
+            let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+            if path.extension().is_none_or(|e| e != "wgsl") || crate::sim::rules::rule(&name).is_none() {
+                stray.push(path.display().to_string());
+            }
+        }
+        assert!(stray.is_empty(), "files in shaders/ that are no rule of sim::rules: {stray:?}");
     }
 }

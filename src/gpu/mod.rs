@@ -1,9 +1,11 @@
 //! The GPU path (DESIGN §3): the factory's rules as WGSL compute kernels in `shaders/`,
-//! one per system of [`crate::systems`] and named like it, stepped by [`GpuVecEnv`].
+//! one per rule of [`crate::sim::rules`] and named like it, stepped by [`GpuVecEnv`].
 
+pub mod buffers;
 pub mod context;
 pub mod kernels;
+pub mod prelude;
 pub mod vecenv;
 
 pub use context::GpuContext;
-pub use vecenv::{GpuOptions, GpuVecEnv, ObservationChunk};
+pub use vecenv::{GpuOptions, GpuVecEnv};

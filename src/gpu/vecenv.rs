@@ -1,5 +1,5 @@
 //! [`GpuVecEnv`]: the factories stepped by the WGSL kernels, with the semantics of
-//! [`crate::vecenv::CpuVecEnv`].
+//! [`crate::sim::vecenv::CpuVecEnv`].
 //!
 //! Buffers, bind groups and pipelines are created once. A step uploads the actions and
 //! records every kernel into one compute pass, with no readback; results come back only
@@ -8,12 +8,14 @@
 //! factories so that none exceeds the adapter's largest storage binding (observations
 //! for 65 536 × 6 lifters are 247 MB; lavapipe binds at most 128 MiB).
 
+use super::buffers::Buf;
 use super::context::{GpuContext, Pipeline};
-use super::kernels::{self, Access, Buf, KERNELS, RESET, STATE, STEP, WORLD, world_bytes, world_bytes_mut};
-use crate::layout::{ChunkInfo, Params, ResetRequest, StepEvents};
-use crate::scenario::Scenario;
-use crate::vecenv::{Actions, VecEnv, encode_actions, validate_actions};
-use crate::world::{Dims, World};
+use super::kernels::{KERNELS, WORKGROUP};
+use crate::sim::layout::{ChunkInfo, StepEvents};
+use crate::sim::rules::{self, Access, Phase};
+use crate::sim::scenario::{Scenario, SceneArray};
+use crate::sim::state::{Dims, Field, World};
+use crate::sim::vecenv::{Actions, FIRST_EPISODE, VecEnv, encode_actions, validate_actions};
 use anyhow::Context as _;
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -31,21 +33,14 @@ pub struct GpuOptions {
     pub max_workgroups_per_dimension: Option<u32>,
 }
 
-/// One chunk of factories' observations on the GPU: `factories` of them, factory-major,
-/// `obs_len` f32 per lifter, starting at byte 0 of `buffer`.
-pub struct ObservationChunk<'a> {
-    pub factories: Range<usize>,
-    pub buffer: &'a wgpu::Buffer,
-}
-
 struct Chunk {
     first: usize,
     factories: usize,
     /// Bound by every kernel's bind group; kept here so its lifetime is plain.
     _info: wgpu::Buffer,
-    state: BTreeMap<Buf, wgpu::Buffer>,
+    state: BTreeMap<Field, wgpu::Buffer>,
     /// Readback buffers, made on first use.
-    staging: BTreeMap<Buf, wgpu::Buffer>,
+    staging: BTreeMap<Field, wgpu::Buffer>,
     /// One per kernel, in `KERNELS` order.
     groups: Vec<wgpu::BindGroup>,
 }
@@ -59,14 +54,20 @@ pub struct GpuVecEnv {
     pipelines: Vec<Arc<Pipeline>>,
     max_groups: u32,
     _params: wgpu::Buffer,
-    _scene: BTreeMap<Buf, wgpu::Buffer>,
+    _scene: BTreeMap<SceneArray, wgpu::Buffer>,
     mirror: World,
-    /// Per `Buf`: whether the mirror holds what the GPU holds.
+    /// Per field: whether the mirror holds what the GPU holds.
     fresh: Vec<bool>,
 }
 
-fn bytes_per_factory(d: &Dims, b: Buf) -> u64 {
-    (b.per_factory(d) * b.element_bytes()) as u64
+/// The kernels of one step: every rule, in order.
+fn step_kernels() -> Vec<&'static str> {
+    rules::RULES.iter().map(|r| r.name).collect()
+}
+
+/// The kernels of [`VecEnv::reset`]: every factory restarts, then the observations.
+fn reset_kernels() -> Vec<&'static str> {
+    std::iter::once("reset_factories").chain(rules::phase(Phase::Observation).map(|r| r.name)).collect()
 }
 
 /// The most factories one chunk may hold on this device.
@@ -74,17 +75,97 @@ fn chunk_capacity(ctx: &GpuContext, d: &Dims, opts: GpuOptions) -> anyhow::Resul
     let l = ctx.limits();
     let limit = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
     let mut cap = opts.max_chunk_factories.unwrap_or(usize::MAX).max(1);
-    for b in STATE {
-        let per = bytes_per_factory(d, b);
+    for &f in Field::ALL {
+        let per = f.bytes_per_factory(d) as u64;
         anyhow::ensure!(
             per <= limit,
             "one factory's `{}` needs {per} bytes, more than the largest storage binding of {} ({limit} bytes)",
-            b.name(),
+            f.name(),
             ctx.describe()
         );
         cap = cap.min((limit / per) as usize);
     }
     Ok(cap)
+}
+
+/// Every kernel binds no more storage buffers than the device allows.
+fn check_binding_counts(ctx: &GpuContext) -> anyhow::Result<()> {
+    let allowed = ctx.limits().max_storage_buffers_per_shader_stage;
+    for k in KERNELS {
+        let storage = k.all_bindings().iter().filter(|(b, _)| !b.is_uniform()).count() as u32;
+        anyhow::ensure!(storage <= allowed, "kernel {} binds {storage} storage buffers; {} allows {allowed}", k.name, ctx.describe());
+    }
+    Ok(())
+}
+
+/// The scenario's arrays, read-only. A binding cannot be empty: a scenario without
+/// machines still gets one (never read) element.
+fn scene_buffers(device: &wgpu::Device, s: &Scenario) -> BTreeMap<SceneArray, wgpu::Buffer> {
+    SceneArray::ALL
+        .iter()
+        .map(|&a| {
+            let bytes = s.array_bytes(a);
+            let padding = vec![0u8; a.element_bytes()];
+            let buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(a.name()),
+                contents: if bytes.is_empty() { &padding } else { bytes },
+                usage: wgpu::BufferUsages::STORAGE,
+            });
+            (a, buf)
+        })
+        .collect()
+}
+
+/// What a chunk's bind groups point at besides its own state.
+struct Shared<'a> {
+    device: &'a wgpu::Device,
+    pipelines: &'a [Arc<Pipeline>],
+    params: &'a wgpu::Buffer,
+    scene: &'a BTreeMap<SceneArray, wgpu::Buffer>,
+}
+
+/// Factories `first..first + factories`: their state buffers and one bind group per kernel.
+fn make_chunk(sh: &Shared, dims: &Dims, first: usize, factories: usize) -> Chunk {
+    let device = sh.device;
+    let info = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("chunk"),
+        contents: bytemuck::bytes_of(&ChunkInfo { first_factory: first as u32, factories: factories as u32, ..Default::default() }),
+        usage: wgpu::BufferUsages::UNIFORM,
+    });
+    let state: BTreeMap<Field, wgpu::Buffer> = Field::ALL
+        .iter()
+        .map(|&f| {
+            let buf = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(f.name()),
+                size: (f.bytes_per_factory(dims) * factories) as u64,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            (f, buf)
+        })
+        .collect();
+    let groups = sh
+        .pipelines
+        .iter()
+        .map(|p| {
+            let entries: Vec<wgpu::BindGroupEntry> = p
+                .kernel
+                .all_bindings()
+                .iter()
+                .map(|&(b, _)| wgpu::BindGroupEntry {
+                    binding: b.binding(),
+                    resource: match b {
+                        Buf::Params => sh.params.as_entire_binding(),
+                        Buf::Chunk => info.as_entire_binding(),
+                        Buf::Scene(a) => sh.scene[&a].as_entire_binding(),
+                        Buf::State(f) => state[&f].as_entire_binding(),
+                    },
+                })
+                .collect();
+            device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(p.kernel.name), layout: &p.layout, entries: &entries })
+        })
+        .collect();
+    Chunk { first, factories, _info: info, state, staging: BTreeMap::new(), groups }
 }
 
 impl GpuVecEnv {
@@ -104,7 +185,7 @@ impl GpuVecEnv {
         Ok(env)
     }
 
-    /// Starts from a given state, as [`crate::vecenv::CpuVecEnv::from_world`] (kernel
+    /// Starts from a given state, as [`crate::sim::vecenv::CpuVecEnv::from_world`] (kernel
     /// tests, tools). Nothing runs until asked.
     pub fn from_world(ctx: Arc<GpuContext>, scenario: &Scenario, world: World, opts: GpuOptions) -> anyhow::Result<Self> {
         let mut s = scenario.clone();
@@ -116,22 +197,11 @@ impl GpuVecEnv {
     fn build(ctx: Arc<GpuContext>, scenario: Scenario, world: World, opts: GpuOptions) -> anyhow::Result<Self> {
         let dims = world.dims;
         anyhow::ensure!(dims.factories >= 1, "need at least one factory");
-        for b in WORLD {
-            let have = world_bytes(&world, b).map_or(0, |x| x.len()) as u64;
-            let want = bytes_per_factory(&dims, b) * dims.factories as u64;
-            anyhow::ensure!(have == want, "the world's `{}` holds {have} bytes, not the {want} its sizes call for", b.name());
+        for &f in Field::ALL {
+            let (have, want) = (world.bytes(f).len(), f.bytes_per_factory(&dims) * dims.factories);
+            anyhow::ensure!(have == want, "the world's `{}` holds {have} bytes, not the {want} its sizes call for", f.name());
         }
-        let limits = ctx.limits();
-        for k in KERNELS {
-            let storage = k.all_bindings().iter().filter(|(b, _)| !b.is_uniform()).count() as u32;
-            anyhow::ensure!(
-                storage <= limits.max_storage_buffers_per_shader_stage,
-                "kernel {} binds {storage} storage buffers; {} allows {}",
-                k.name,
-                ctx.describe(),
-                limits.max_storage_buffers_per_shader_stage
-            );
-        }
+        check_binding_counts(&ctx)?;
         let pipelines = KERNELS.iter().map(|k| ctx.pipeline(k.name)).collect::<anyhow::Result<Vec<_>>>()?;
         let cap = chunk_capacity(&ctx, &dims, opts)?;
         let count = dims.factories.div_ceil(cap);
@@ -143,92 +213,15 @@ impl GpuVecEnv {
                 contents: bytemuck::bytes_of(&scenario.params),
                 usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             });
-            let scene: BTreeMap<Buf, wgpu::Buffer> = kernels::SCENARIO
-                .iter()
-                .map(|&b| {
-                    let s = &scenario;
-                    let bytes: Vec<u8> = match b {
-                        Buf::Boxes => bytemuck::cast_slice(&s.boxes).to_vec(),
-                        Buf::Trucks => bytemuck::cast_slice(&s.trucks).to_vec(),
-                        Buf::Machines => bytemuck::cast_slice(&s.machines).to_vec(),
-                        Buf::Routes => bytemuck::cast_slice(&s.routes).to_vec(),
-                        Buf::Waypoints => bytemuck::cast_slice(&s.waypoints).to_vec(),
-                        Buf::Stock => bytemuck::cast_slice(&s.stock).to_vec(),
-                        Buf::Spawns => bytemuck::cast_slice(&s.spawns).to_vec(),
-                        Buf::Faults => bytemuck::cast_slice(&s.faults).to_vec(),
-                        Buf::RayDirs => bytemuck::cast_slice(&s.ray_dirs).to_vec(),
-                        _ => unreachable!("not a scenario buffer"),
-                    };
-                    // A binding cannot be empty: a scenario without machines still gets
-                    // one (never read) element.
-                    let bytes = if bytes.is_empty() { vec![0u8; b.element_bytes()] } else { bytes };
-                    let buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                        label: Some(b.name()),
-                        contents: &bytes,
-                        usage: wgpu::BufferUsages::STORAGE,
-                    });
-                    (b, buf)
-                })
-                .collect();
-            let chunks: Vec<Chunk> = (0..count)
-                .map(|c| {
-                    let first = c * size;
-                    let factories = size.min(dims.factories - first);
-                    let info = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                        label: Some("chunk"),
-                        contents: bytemuck::bytes_of(&ChunkInfo {
-                            first_factory: first as u32,
-                            factories: factories as u32,
-                            ..Default::default()
-                        }),
-                        usage: wgpu::BufferUsages::UNIFORM,
-                    });
-                    let state = STATE
-                        .iter()
-                        .map(|&b| {
-                            let buf = device.create_buffer(&wgpu::BufferDescriptor {
-                                label: Some(b.name()),
-                                size: bytes_per_factory(&dims, b) * factories as u64,
-                                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
-                                mapped_at_creation: false,
-                            });
-                            (b, buf)
-                        })
-                        .collect::<BTreeMap<_, _>>();
-                    let groups = pipelines
-                        .iter()
-                        .map(|p| {
-                            let entries: Vec<wgpu::BindGroupEntry> = p
-                                .kernel
-                                .all_bindings()
-                                .iter()
-                                .map(|&(b, _)| wgpu::BindGroupEntry {
-                                    binding: b.binding(),
-                                    resource: match b {
-                                        Buf::Params => params.as_entire_binding(),
-                                        Buf::Chunk => info.as_entire_binding(),
-                                        b if scene.contains_key(&b) => scene[&b].as_entire_binding(),
-                                        b => state[&b].as_entire_binding(),
-                                    },
-                                })
-                                .collect();
-                            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                                label: Some(p.kernel.name),
-                                layout: &p.layout,
-                                entries: &entries,
-                            })
-                        })
-                        .collect();
-                    Chunk { first, factories, _info: info, state, staging: BTreeMap::new(), groups }
-                })
-                .collect();
+            let scene = scene_buffers(device, &scenario);
+            let shared = Shared { device, pipelines: &pipelines, params: &params, scene: &scene };
+            let chunks: Vec<Chunk> =
+                (0..count).map(|c| make_chunk(&shared, &dims, c * size, size.min(dims.factories - c * size))).collect();
             (params, scene, chunks)
         })?;
+        let limits = ctx.limits();
         let mut env = GpuVecEnv {
-            max_groups: opts
-                .max_workgroups_per_dimension
-                .unwrap_or(u32::MAX)
-                .clamp(1, limits.max_compute_workgroups_per_dimension),
+            max_groups: opts.max_workgroups_per_dimension.unwrap_or(u32::MAX).clamp(1, limits.max_compute_workgroups_per_dimension),
             ctx,
             scenario,
             dims,
@@ -237,10 +230,9 @@ impl GpuVecEnv {
             _params: params,
             _scene: scene,
             mirror: world,
-            fresh: vec![true; Buf::Requests as usize + 1],
+            fresh: vec![true; Field::ALL.len()],
         };
-        env.upload(&WORLD);
-        env.write_requests(ResetRequest::default());
+        env.upload(Field::ALL);
         Ok(env)
     }
 
@@ -253,29 +245,19 @@ impl GpuVecEnv {
         self.chunks.iter().map(|c| c.first..c.first + c.factories).collect()
     }
 
-    /// The observation buffers, one per chunk, for a trainer that reads them on the GPU.
-    /// They hold the observations of the last step once the queue has run it.
-    pub fn observation_buffers(&self) -> Vec<ObservationChunk<'_>> {
-        self.chunks
-            .iter()
-            .map(|c| ObservationChunk { factories: c.first..c.first + c.factories, buffer: &c.state[&Buf::Obs] })
-            .collect()
+    /// Bytes of the state field `f` over all factories (the size of its `World` field).
+    pub fn buffer_bytes(&self, f: Field) -> u64 {
+        (f.bytes_per_factory(&self.dims) * self.dims.factories) as u64
     }
 
-    /// Bytes of the per-factory buffer `b` over all factories (the size of its `World`
-    /// field).
-    pub fn buffer_bytes(&self, b: Buf) -> u64 {
-        bytes_per_factory(&self.dims, b) * self.dims.factories as u64
-    }
-
-    /// Records copies of the per-factory buffer `b` of every chunk into `dst` from byte
+    /// Records copies of the state field `f` of every chunk into `dst` from byte
     /// `offset`, in factory order: the layout of the `World` field, so a trainer gets
     /// the observations, rewards or clocks of all factories in one contiguous range.
     /// What lands there is what the GPU holds once the queue has run the copies.
-    pub fn encode_copy_out(&self, enc: &mut wgpu::CommandEncoder, b: Buf, dst: &wgpu::Buffer, offset: u64) {
+    pub fn encode_copy_out(&self, enc: &mut wgpu::CommandEncoder, f: Field, dst: &wgpu::Buffer, offset: u64) {
+        let per = f.bytes_per_factory(&self.dims) as u64;
         for c in &self.chunks {
-            let per = bytes_per_factory(&self.dims, b);
-            enc.copy_buffer_to_buffer(&c.state[&b], 0, dst, offset + per * c.first as u64, per * c.factories as u64);
+            enc.copy_buffer_to_buffer(&c.state[&f], 0, dst, offset + per * c.first as u64, per * c.factories as u64);
         }
     }
 
@@ -286,15 +268,15 @@ impl GpuVecEnv {
     /// one submission. Unlike [`VecEnv::step`] nothing checks them here: the caller
     /// guarantees they are valid (see `learn::gpu_rollout`).
     pub fn step_with_device_actions(&mut self, actions: &wgpu::Buffer, offset: u64) -> anyhow::Result<()> {
-        let per = bytes_per_factory(&self.dims, Buf::Actions);
+        let per = Field::Actions.bytes_per_factory(&self.dims) as u64;
         let copies: Vec<(usize, u64, u64)> = self.chunks.iter().enumerate().map(|(i, c)| (i, offset + per * c.first as u64, per * c.factories as u64)).collect();
-        self.dispatch_after(STEP, |enc, chunks| {
+        self.dispatch_after(&step_kernels(), |enc, chunks| {
             for (i, src, len) in copies {
-                enc.copy_buffer_to_buffer(actions, src, &chunks[i].state[&Buf::Actions], 0, len);
+                enc.copy_buffer_to_buffer(actions, src, &chunks[i].state[&Field::Actions], 0, len);
             }
         })?;
         // The mirror's actions are not the ones the GPU now holds.
-        self.fresh[Buf::Actions as usize] = false;
+        self.fresh[Field::Actions as usize] = false;
         Ok(())
     }
 
@@ -309,30 +291,17 @@ impl GpuVecEnv {
         self.dispatch(names)
     }
 
-    fn params(&self) -> &Params {
-        &self.scenario.params
-    }
-
-    fn byte_range(&self, c: &Chunk, b: Buf) -> Range<usize> {
-        let per = bytes_per_factory(&self.dims, b) as usize;
+    fn byte_range(&self, c: &Chunk, f: Field) -> Range<usize> {
+        let per = f.bytes_per_factory(&self.dims);
         c.first * per..(c.first + c.factories) * per
     }
 
     /// Copies mirror fields to the GPU.
-    fn upload(&mut self, bufs: &[Buf]) {
+    fn upload(&mut self, fields: &[Field]) {
         for c in &self.chunks {
-            for &b in bufs {
-                if let Some(bytes) = world_bytes(&self.mirror, b) {
-                    self.ctx.queue.write_buffer(&c.state[&b], 0, &bytes[self.byte_range(c, b)]);
-                }
+            for &f in fields {
+                self.ctx.queue.write_buffer(&c.state[&f], 0, &self.mirror.bytes(f)[self.byte_range(c, f)]);
             }
-        }
-    }
-
-    fn write_requests(&self, r: ResetRequest) {
-        for c in &self.chunks {
-            let all = vec![r; c.factories];
-            self.ctx.queue.write_buffer(&c.state[&Buf::Requests], 0, bytemuck::cast_slice(&all));
         }
     }
 
@@ -355,9 +324,9 @@ impl GpuVecEnv {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("step"), timestamp_writes: None });
             for &k in &order {
                 let p = &self.pipelines[k];
-                let per = p.kernel.threads.per_factory(self.params()) as u64;
+                let per = p.kernel.threads.per_factory(&self.scenario) as u64;
                 for c in &self.chunks {
-                    let groups = (per * c.factories as u64).div_ceil(kernels::WORKGROUP as u64);
+                    let groups = (per * c.factories as u64).div_ceil(WORKGROUP as u64);
                     if groups == 0 {
                         continue;
                     }
@@ -371,9 +340,9 @@ impl GpuVecEnv {
         }
         self.ctx.queue.submit([enc.finish()]);
         for &k in &order {
-            for &(b, access) in self.pipelines[k].kernel.bindings {
-                if access != Access::Read {
-                    self.fresh[b as usize] = false;
+            for b in self.pipelines[k].kernel.bindings {
+                if let (rules::Data::State(f), Access::Write | Access::Modify) = (b.data, b.access) {
+                    self.fresh[f as usize] = false;
                 }
             }
         }
@@ -381,8 +350,8 @@ impl GpuVecEnv {
     }
 
     /// Brings the mirror's copies of `bufs` up to date.
-    fn download(&mut self, bufs: &[Buf]) -> anyhow::Result<()> {
-        let need: Vec<Buf> = bufs.iter().copied().filter(|&b| !self.fresh[b as usize] && world_bytes(&self.mirror, b).is_some()).collect();
+    fn download(&mut self, fields: &[Field]) -> anyhow::Result<()> {
+        let need: Vec<Field> = fields.iter().copied().filter(|&f| !self.fresh[f as usize]).collect();
         if need.is_empty() {
             return Ok(());
         }
@@ -392,7 +361,7 @@ impl GpuVecEnv {
         self.ctx.checked("allocating readback buffers", || {
             for c in &mut self.chunks {
                 for &b in &need {
-                    let size = bytes_per_factory(&dims, b) * c.factories as u64;
+                    let size = (b.bytes_per_factory(&dims) * c.factories) as u64;
                     let staging = c.staging.entry(b).or_insert_with(|| {
                         device.create_buffer(&wgpu::BufferDescriptor {
                             label: Some(b.name()),
@@ -427,7 +396,7 @@ impl GpuVecEnv {
                 let staging = &self.chunks[ci].staging[&b];
                 {
                     let view = staging.slice(..).get_mapped_range().context("reading results back from the GPU")?;
-                    let dst = world_bytes_mut(&mut self.mirror, b).expect("a world field");
+                    let dst = self.mirror.bytes_mut(b);
                     dst[range].copy_from_slice(&view);
                 }
                 staging.unmap();
@@ -449,38 +418,38 @@ impl VecEnv for GpuVecEnv {
     }
     fn reset(&mut self) -> anyhow::Result<()> {
         self.mirror = World::new(&self.scenario, self.dims.factories);
-        self.upload(&WORLD);
+        self.mirror.requests.fill(FIRST_EPISODE);
+        self.upload(Field::ALL);
         self.fresh.iter_mut().for_each(|f| *f = true);
-        self.write_requests(ResetRequest { reset: 1, spawns: 1, step: 0 });
-        self.dispatch(RESET)
+        self.dispatch(&reset_kernels())
     }
     fn step(&mut self, actions: Actions<'_>) -> anyhow::Result<()> {
         validate_actions(&self.scenario, self.dims.factories, actions)?;
         encode_actions(actions, &mut self.mirror.actions);
-        self.upload(&[Buf::Actions]);
-        self.dispatch(STEP)
+        self.upload(&[Field::Actions]);
+        self.dispatch(&step_kernels())
     }
     fn observations(&mut self) -> anyhow::Result<&[f32]> {
-        self.download(&[Buf::Obs])?;
+        self.download(&[Field::Obs])?;
         Ok(&self.mirror.obs)
     }
     fn rewards(&mut self) -> anyhow::Result<&[f32]> {
-        self.download(&[Buf::Reward])?;
+        self.download(&[Field::Reward])?;
         Ok(&self.mirror.reward)
     }
     fn dones(&mut self) -> anyhow::Result<Vec<u32>> {
-        self.download(&[Buf::Clock])?;
+        self.download(&[Field::Clock])?;
         Ok(self.mirror.clock.iter().map(|c| c.done).collect())
     }
     fn events(&mut self) -> anyhow::Result<&[StepEvents]> {
-        self.download(&[Buf::Events])?;
+        self.download(&[Field::Events])?;
         Ok(&self.mirror.events)
     }
     fn world(&mut self) -> anyhow::Result<&World> {
-        self.download(&WORLD)?;
+        self.download(Field::ALL)?;
         Ok(&self.mirror)
     }
-    fn as_gpu(&mut self) -> Option<&mut GpuVecEnv> {
-        Some(self)
+    fn as_any(&mut self) -> &mut dyn std::any::Any {
+        self
     }
 }

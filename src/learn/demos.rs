@@ -5,9 +5,9 @@
 //! so imitation (BC, GAIL) learns from the same inputs the policy gets.
 
 use super::binfile::{Reader, Writer, write_atomic};
-use crate::demonstrator::Demonstrator;
-use crate::scenario::Scenario;
-use crate::vecenv::{Actions, CpuVecEnv, Summary, VecEnv};
+use crate::env::{DemonstratorActor, rollout};
+use crate::sim::scenario::Scenario;
+use crate::sim::vecenv::{Actions, CpuVecEnv, Summary, VecEnv};
 use anyhow::Context;
 use std::path::Path;
 
@@ -34,17 +34,6 @@ pub struct Demos {
     pub actions: Vec<u32>,
     /// Continuous actions, `action_dim` per sample (empty for discrete demos).
     pub actions_continuous: Vec<f32>,
-}
-
-/// The demonstrator's move as a continuous action: the same displacement at full speed.
-pub fn discrete_to_continuous(a: u32) -> [f32; 2] {
-    match a {
-        0 => [0.0, 1.0],
-        1 => [0.0, -1.0],
-        2 => [-1.0, 0.0],
-        3 => [1.0, 0.0],
-        _ => [0.0, 0.0],
-    }
 }
 
 impl Demos {
@@ -82,39 +71,32 @@ impl Demos {
             let sr = s.with_seed(s.params.seed.wrapping_add(round.wrapping_mul(0x9e37_79b9)));
             let f = per_round.min(episodes - done);
             let mut env = CpuVecEnv::new(&sr, f)?;
-            let mut demo = Demonstrator::new(&sr, f);
-            let mut acts = vec![0u32; f * n];
-            let mut cont = vec![0f32; 2 * f * n];
-            // [factory][lifter] trajectories of this round.
+            let mut actor = DemonstratorActor::new(&sr, f);
+            // [factory][lifter] trajectories of this round; `seen` holds the observations
+            // the step's actions were chosen from.
             let mut obs = vec![Vec::with_capacity(steps * obs_len); f * n];
             let mut act = vec![Vec::with_capacity(steps); f * n];
-            for t in 0..steps {
-                demo.act(&sr, env.world()?, &mut acts);
-                let o = env.observations()?;
+            let mut act_continuous = vec![Vec::with_capacity(steps * 2); f * n];
+            let mut seen = env.observations()?.to_vec();
+            rollout(&mut env, &mut actor, steps as u32, |step| {
                 for a in 0..f * n {
-                    obs[a].extend_from_slice(&o[a * obs_len..(a + 1) * obs_len]);
-                    act[a].push(acts[a]);
-                }
-                if continuous {
-                    for (c, &a) in cont.chunks_mut(2).zip(&acts) {
-                        c.copy_from_slice(&discrete_to_continuous(a));
+                    obs[a].extend_from_slice(&seen[a * obs_len..(a + 1) * obs_len]);
+                    match step.actions {
+                        Actions::Discrete(x) => act[a].push(x[a]),
+                        Actions::Continuous(x) => act_continuous[a].extend_from_slice(&x[2 * a..2 * a + 2]),
                     }
-                    env.step(Actions::Continuous(&cont))?;
-                } else {
-                    env.step(Actions::Discrete(&acts))?;
                 }
-                if t % 100 == 0 {
-                    progress((round as u64 * steps as u64) + t as u64);
+                seen.copy_from_slice(step.env.observations()?);
+                if step.t % 100 == 0 {
+                    progress((round as u64 * steps as u64) + step.t as u64);
                 }
-            }
+                Ok(())
+            })?;
             demos.bricks_delivered += Summary::of(&sr, env.world()?).bricks_delivered;
             for a in 0..f * n {
                 demos.obs.extend_from_slice(&obs[a]);
-                if continuous {
-                    demos.actions_continuous.extend(act[a].iter().flat_map(|&x| discrete_to_continuous(x)));
-                } else {
-                    demos.actions.extend_from_slice(&act[a]);
-                }
+                demos.actions.extend_from_slice(&act[a]);
+                demos.actions_continuous.extend_from_slice(&act_continuous[a]);
             }
             done += f;
             round += 1;

@@ -5,7 +5,7 @@
 //! faster one is [`DEFAULT_CPU`]. `--backend gpu` uses burn's wgpu backend on the
 //! simulator's device.
 
-use crate::cli::Backend;
+use crate::env::Backend;
 use burn::prelude::*;
 
 /// burn's CPU backends.
@@ -30,7 +30,7 @@ pub fn cpu_device(kind: CpuKind) -> Device {
 }
 
 /// The inference device for a backend (add `.autodiff()` for training). For the GPU,
-/// burn adopts the simulator's own wgpu device and queue (`cli::simulate::gpu_context`),
+/// burn adopts the simulator's own wgpu device and queue (`env::gpu_context`),
 /// so networks and factories share one device; a machine without a GPU gets the
 /// simulator's error rather than a panic inside burn.
 pub fn device(backend: Backend) -> anyhow::Result<Device> {
@@ -41,7 +41,7 @@ pub fn device(backend: Backend) -> anyhow::Result<Device> {
             static SHARED: std::sync::OnceLock<Result<Device, String>> = std::sync::OnceLock::new();
             SHARED
                 .get_or_init(|| {
-                    let ctx = crate::cli::simulate::gpu_context().map_err(|e| format!("{e:#}"))?;
+                    let ctx = crate::env::gpu_context().map_err(|e| format!("{e:#}"))?;
                     let setup = burn::tensor::wgpu::WgpuSetup {
                         instance: ctx.instance.clone(),
                         adapter: ctx.adapter.clone(),

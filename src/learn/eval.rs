@@ -3,19 +3,28 @@
 //! mean and spread (sample standard deviation) over seeds. The trained policy, the
 //! demonstrator and the random policy go through the same harness.
 
-use super::policy::{Mode, Policy};
-use super::rand::Rng;
-use crate::cli::Backend;
-use crate::demonstrator::Demonstrator;
-use crate::scenario::Scenario;
-use crate::vecenv::{Actions, Summary, random_actions};
+use super::policy::{Mode, Policy, PolicyActor};
+use crate::env::{Actor, Backend, ScriptedPolicy, make_env, rollout};
+use crate::sim::scenario::Scenario;
+use crate::sim::vecenv::Summary;
 use serde::Serialize;
 
-/// Who acts.
-pub enum Actor<'a> {
+/// Who drives the lifters: a scripted policy or a trained one.
+#[derive(Clone, Copy)]
+pub enum ActorChoice<'a> {
+    Scripted(ScriptedPolicy),
     Trained(&'a Policy, Mode),
-    Demonstrator,
-    Random,
+}
+
+impl<'a> ActorChoice<'a> {
+    /// A fresh actor for `factories` factories of `s`; `seed` seeds a trained policy's
+    /// action sampling.
+    pub fn make(&self, s: &Scenario, factories: usize, seed: u32) -> Box<dyn Actor + 'a> {
+        match *self {
+            ActorChoice::Scripted(p) => p.actor(s, factories),
+            ActorChoice::Trained(policy, mode) => Box::new(PolicyActor::new(policy, mode, factories * s.lifters(), seed as u64 ^ 0xe7a1)),
+        }
+    }
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -52,42 +61,24 @@ pub struct EvalReport {
 }
 
 /// Runs `actor` for `steps` steps on seeds `first_seed..first_seed + seeds`.
-pub fn evaluate(s: &Scenario, actor: &Actor, name: &str, seeds: u32, first_seed: u32, steps: u32, backend: Backend, mut progress: impl FnMut()) -> anyhow::Result<EvalReport> {
+#[allow(clippy::too_many_arguments)] // the evaluation protocol's parameters, all plain
+pub fn evaluate(
+    s: &Scenario,
+    actor: ActorChoice,
+    name: &str,
+    seeds: u32,
+    first_seed: u32,
+    steps: u32,
+    backend: Backend,
+    mut progress: impl FnMut(),
+) -> anyhow::Result<EvalReport> {
     anyhow::ensure!(seeds >= 1, "--seeds must be at least 1");
     let n = s.lifters();
     let mut results = vec![];
     for seed in first_seed..first_seed + seeds {
         let sc = s.with_seed(seed);
-        let mut env = crate::cli::simulate::make_env(&sc, 1, backend)?;
-        let mut rng = Rng::new(seed as u64 ^ 0xe7a1);
-        let mut demo = matches!(actor, Actor::Demonstrator).then(|| Demonstrator::new(&sc, 1));
-        let mut mem = match actor {
-            Actor::Trained(p, _) => p.model.zero_memory(n, &p.device),
-            _ => None,
-        };
-        let mut actions = vec![0u32; n];
-        for t in 0..steps {
-            match actor {
-                Actor::Trained(p, mode) => {
-                    let (d, next) = p.act(env.observations()?, mem.as_ref(), &mut rng, *mode, false)?;
-                    if p.config.continuous {
-                        env.step(Actions::Continuous(&d.actions_continuous))?;
-                    } else {
-                        env.step(Actions::Discrete(&d.actions))?;
-                    }
-                    let ended = env.dones()?[0] != 0;
-                    mem = next.map(|m| p.reset_memory(m, &vec![ended; n]));
-                }
-                Actor::Demonstrator => {
-                    demo.as_mut().expect("demonstrator").act(&sc, env.world()?, &mut actions);
-                    step_discrete(env.as_mut(), &sc, &actions)?;
-                }
-                Actor::Random => {
-                    random_actions(&sc, 1, t, &mut actions);
-                    step_discrete(env.as_mut(), &sc, &actions)?;
-                }
-            }
-        }
+        let mut env = make_env(&sc, 1, backend)?;
+        rollout(env.as_mut(), actor.make(&sc, 1, seed).as_mut(), steps, |_| Ok(()))?;
         let sum = Summary::of(&sc, env.world()?);
         let c = sum.collisions;
         results.push(SeedResult {
@@ -109,14 +100,4 @@ pub fn evaluate(s: &Scenario, actor: &Actor, name: &str, seeds: u32, first_seed:
         mean_reward: col(|r| r.mean_reward),
         seeds: results,
     })
-}
-
-/// Discrete actions, converted for a continuous-action scenario.
-fn step_discrete(env: &mut dyn crate::vecenv::VecEnv, s: &Scenario, actions: &[u32]) -> anyhow::Result<()> {
-    if s.params.continuous != 0 {
-        let c: Vec<f32> = actions.iter().flat_map(|&a| super::demos::discrete_to_continuous(a)).collect();
-        env.step(Actions::Continuous(&c))
-    } else {
-        env.step(Actions::Discrete(actions))
-    }
 }

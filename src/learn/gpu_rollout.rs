@@ -52,8 +52,9 @@ use super::policy::Policy;
 use super::ppo::{Collector, Ppo, Rollout};
 use super::to_vec;
 use crate::gpu::GpuVecEnv;
-use crate::gpu::kernels::Buf;
-use crate::vecenv::{Actions, VecEnv, validate_actions};
+use crate::sim::layout::Clock;
+use crate::sim::state::Field;
+use crate::sim::vecenv::{Actions, VecEnv, validate_actions};
 use anyhow::Context as _;
 use burn::backend::TensorMetadata as _;
 use burn::backend::Cube;
@@ -118,7 +119,7 @@ fn int_target<const D: usize>(shape: [usize; D], device: &Device, what: &str) ->
 }
 
 /// Copies the simulator's buffers `b` into the pinned tensors, in one submission.
-fn copy_out(env: &GpuVecEnv, copies: &[(Buf, &Pinned)]) -> anyhow::Result<()> {
+fn copy_out(env: &GpuVecEnv, copies: &[(Field, &Pinned)]) -> anyhow::Result<()> {
     let ctx = env.context();
     let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("to tensors") });
     for &(b, dst) in copies {
@@ -137,18 +138,22 @@ fn copy_out(env: &GpuVecEnv, copies: &[(Buf, &Pinned)]) -> anyhow::Result<()> {
 pub fn observations(env: &GpuVecEnv, device: &Device) -> anyhow::Result<Tensor<2>> {
     let n = env.factories() * env.lifters();
     let (obs, p) = float_target([n, env.scenario().obs_len()], device, "observations")?;
-    copy_out(env, &[(Buf::Obs, &p)])?;
+    copy_out(env, &[(Field::Obs, &p)])?;
     Ok(obs)
 }
 
-/// What the last step left, as tensors: rewards `[agents]`, clocks `[factories, 4]`
-/// (`step, episode, collection_delivered, done`) and the next observations.
+/// u32 words of one factory's `Clock`, and the index of its `done` word.
+const CLOCK_WORDS: usize = size_of::<Clock>() / 4;
+const DONE_WORD: usize = std::mem::offset_of!(Clock, done) / 4;
+
+/// What the last step left, as tensors: rewards `[agents]`, clocks `[factories,
+/// CLOCK_WORDS]` (the `Clock` words) and the next observations.
 fn after_step(env: &GpuVecEnv, device: &Device) -> anyhow::Result<(Tensor<1>, Tensor<2, Int>, Tensor<2>)> {
     let (f, n) = (env.factories(), env.factories() * env.lifters());
     let (rewards, pr) = float_target([n], device, "rewards")?;
-    let (clocks, pc) = int_target([f, 4], device, "clocks")?;
+    let (clocks, pc) = int_target([f, CLOCK_WORDS], device, "clocks")?;
     let (obs, po) = float_target([n, env.scenario().obs_len()], device, "observations")?;
-    copy_out(env, &[(Buf::Reward, &pr), (Buf::Clock, &pc), (Buf::Obs, &po)])?;
+    copy_out(env, &[(Field::Reward, &pr), (Field::Clock, &pc), (Field::Obs, &po)])?;
     Ok((rewards, clocks, obs))
 }
 
@@ -204,7 +209,7 @@ pub fn step(env: &mut GpuVecEnv, actions: &SampledActions) -> anyhow::Result<()>
         SampledActions::Discrete(a) => Pinned::int(a, "actions")?,
         SampledActions::Continuous(a) => Pinned::float(a, "actions")?,
     };
-    let want = env.buffer_bytes(Buf::Actions);
+    let want = env.buffer_bytes(Field::Actions);
     anyhow::ensure!(p.size == want, "the action tensor holds {} bytes, the simulator's action buffers {want}", p.size);
     env.step_with_device_actions(&p.buffer, p.offset)
 }
@@ -213,7 +218,7 @@ pub fn step(env: &mut GpuVecEnv, actions: &SampledActions) -> anyhow::Result<()>
 /// `[agents, 1]`, to zero the LSTM memory of agents starting a new episode.
 fn keep_memory(clocks: Tensor<2, Int>, lifters: usize) -> Tensor<2> {
     let [f, _] = clocks.dims();
-    let done = clocks.slice([0..f, 3..4]).float();
+    let done = clocks.slice([0..f, DONE_WORD..DONE_WORD + 1]).float();
     done.neg().add_scalar(1.0).repeat_dim(1, lifters).reshape([f * lifters, 1])
 }
 
@@ -296,7 +301,7 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector) -> anyho
     let clocks = to_ints(Tensor::stack::<3>(clocks_t, 0))?;
     let mut ended = vec![false; n];
     for t in 0..steps {
-        let dones: Vec<u32> = (0..f).map(|k| clocks[(t * f + k) * 4 + 3] as u32).collect();
+        let dones: Vec<u32> = (0..f).map(|k| clocks[(t * f + k) * CLOCK_WORDS + DONE_WORD] as u32).collect();
         ppo.record_step(&mut ro, col, t, lifters, &rewards[t * n..(t + 1) * n], &dones, &mut ended);
     }
     col.finish_rollout((steps * n) as u64, env)?;

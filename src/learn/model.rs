@@ -285,10 +285,6 @@ impl ActorCritic {
         Ok(ActorCritic { normalizer: Normalizer::new(c.obs_len, c.normalize, device), actor, policy_head, log_std, critic, value_heads })
     }
 
-    pub fn is_recurrent(&self) -> bool {
-        self.actor.lstm.is_some()
-    }
-
     /// Zero memory for `n` agents.
     pub fn zero_memory(&self, n: usize, device: &Device) -> Option<Memory> {
         let h = self.actor.lstm.as_ref()?.hidden;

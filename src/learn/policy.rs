@@ -118,6 +118,21 @@ impl Policy {
         mem.map(|m| m * keep.clone())
     }
 
+    /// Whether `s` has the observation and action shapes this policy was trained on.
+    pub fn check_fits(&self, s: &crate::sim::scenario::Scenario) -> anyhow::Result<()> {
+        let c = &self.config;
+        anyhow::ensure!(
+            c.obs_len == s.obs_len() && c.action_dim == s.action_dim() && c.continuous == (s.params.continuous != 0),
+            "the policy takes {} observation floats and {} actions; scenario `{}` has {} and {}",
+            c.obs_len,
+            c.action_dim,
+            s.config.name,
+            s.obs_len(),
+            s.action_dim()
+        );
+        Ok(())
+    }
+
     pub fn to_bytes(&self, scenario: &str) -> anyhow::Result<Vec<u8>> {
         let record = self.model.clone().into_record().into_bytes().map_err(|e| anyhow::anyhow!("saving the policy: {e}"))?;
         let meta = serde_json::to_vec(&PolicyMeta { network: self.config.clone(), scenario: scenario.to_string() })?;
@@ -160,4 +175,46 @@ pub fn module_bytes<M: Module>(m: &M) -> anyhow::Result<Vec<u8>> {
 pub fn load_module<M: Module>(fresh: M, bytes: &[u8], what: &str) -> anyhow::Result<M> {
     let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec())).map_err(|e| anyhow::anyhow!("{what} is corrupted: {e}"))?;
     fresh.try_load_record(record).map_err(|e| anyhow::anyhow!("{what} does not fit its network: {e}"))
+}
+
+/// A trained policy driving every lifter of an environment (`eval`, `simulate`,
+/// `render`): it reads the observations, keeps its memory across steps and forgets it
+/// where an episode ended.
+pub struct PolicyActor<'a> {
+    policy: &'a Policy,
+    mode: Mode,
+    rng: Rng,
+    memory: Option<Memory>,
+    /// The memory after the last decision, committed once the step has run.
+    next: Option<Memory>,
+    decision: Decision,
+}
+
+impl<'a> PolicyActor<'a> {
+    pub fn new(policy: &'a Policy, mode: Mode, agents: usize, seed: u64) -> Self {
+        let memory = policy.model.zero_memory(agents, &policy.device);
+        PolicyActor { policy, mode, rng: Rng::new(seed), memory, next: None, decision: Decision::default() }
+    }
+}
+
+impl crate::env::Actor for PolicyActor<'_> {
+    fn act(&mut self, env: &mut dyn crate::sim::vecenv::VecEnv, _t: u32) -> anyhow::Result<crate::sim::vecenv::Actions<'_>> {
+        use crate::sim::vecenv::Actions;
+        let (d, next) = self.policy.act(env.observations()?, self.memory.as_ref(), &mut self.rng, self.mode, false)?;
+        self.decision = d;
+        self.next = next;
+        Ok(if self.policy.config.continuous {
+            Actions::Continuous(&self.decision.actions_continuous)
+        } else {
+            Actions::Discrete(&self.decision.actions)
+        })
+    }
+
+    fn stepped(&mut self, env: &mut dyn crate::sim::vecenv::VecEnv) -> anyhow::Result<()> {
+        let n = env.lifters();
+        let dones = env.dones()?;
+        let ended: Vec<bool> = (0..dones.len() * n).map(|a| dones[a / n] != 0).collect();
+        self.memory = self.next.take().map(|m| self.policy.reset_memory(m, &ended));
+        Ok(())
+    }
 }

@@ -25,7 +25,7 @@ use super::model::{ActorCritic, Memory, NetworkConfig, evaluate};
 use super::policy::{Decision, Mode, Policy};
 use super::rand::Rng;
 use super::{tensor1, tensor2, to_vec};
-use crate::vecenv::{Actions, VecEnv};
+use crate::sim::vecenv::{Actions, VecEnv};
 use burn::prelude::*;
 
 /// The smallest values the linear schedules decay to (ML-Agents' floors).

@@ -19,7 +19,7 @@ use super::policy::{Mode, Policy};
 use super::ppo::Collector;
 use super::rand::Rng;
 use super::tensor2;
-use crate::vecenv::{Actions, VecEnv};
+use crate::sim::vecenv::{Actions, VecEnv};
 use burn::module::Param;
 use burn::nn::Linear;
 use burn::prelude::*;

@@ -4,12 +4,12 @@
 //! machines. Learning is visible within seconds of CPU here; the same file ships as
 //! `configs/one-bay.toml` for the command line.
 
-use crate::scenario::{ActionKind, Edge, ObservationConfig, Scenario, ScenarioConfig, TruckConfig};
+use crate::sim::scenario::{Edge, ObservationConfig, Scenario, ScenarioConfig, TruckConfig};
 
 pub fn one_bay_config(max_steps: u32) -> ScenarioConfig {
     ScenarioConfig {
         name: "one-bay".into(),
-        floor: crate::scenario::Floor { width: 1200, height: 1200 },
+        floor: crate::sim::scenario::Floor { width: 1200, height: 1200 },
         max_steps,
         collection_per_lifter: 3,
         spawns: vec![[600, 700]],
@@ -23,13 +23,6 @@ pub fn one_bay_config(max_steps: u32) -> ScenarioConfig {
 /// The compiled testbed with episodes of `max_steps` steps, seed 0.
 pub fn one_bay(max_steps: u32) -> Scenario {
     Scenario::compile(one_bay_config(max_steps), 0).expect("the built-in testbed is valid")
-}
-
-/// The same room with continuous actions.
-pub fn one_bay_continuous(max_steps: u32) -> Scenario {
-    let mut c = one_bay_config(max_steps);
-    c.actions.kind = ActionKind::Continuous;
-    Scenario::compile(c, 0).expect("the built-in testbed is valid")
 }
 
 #[cfg(test)]

@@ -24,8 +24,8 @@ use super::model::{ActorCritic, NetworkConfig};
 use super::policy::{Policy, load_module, module_bytes};
 use super::ppo::{Collector, EpisodeStats, Ppo, Signal};
 use super::sac::{Sac, Temperature, TwinQ};
-use crate::cli::Backend;
-use crate::scenario::{self, Scenario};
+use crate::env::Backend;
+use crate::sim::scenario::{self, Scenario};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -453,7 +453,7 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
     }
     // A resumed run meets fresh episodes, not a replay of the first ones.
     let env_seed = o.seed.wrapping_add((state.updates as u32).wrapping_mul(7919));
-    let mut env = crate::cli::simulate::make_env(&s.with_seed(env_seed), o.factories, o.backend)?;
+    let mut env = crate::env::make_env(&s.with_seed(env_seed), o.factories, o.backend)?;
     let agents = o.factories * s.lifters();
     if let Learner::Ppo { ppo, .. } = &mut learner {
         if !o.resume && ppo.network.normalize {
@@ -463,7 +463,7 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
     }
     let mut col = Collector::new(&learner.policy(), env.as_mut())?;
     let bar = o.show_progress.then(|| {
-        let b = crate::cli::progress(max_steps, "training");
+        let b = crate::env::progress_bar(max_steps, "training");
         b.set_position(state.step.min(max_steps));
         b
     });
@@ -480,7 +480,7 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
         match &mut learner {
             Learner::Ppo { ppo, gail, bc } => {
                 // --backend gpu: the rollout stays on the simulator's device.
-                let mut ro = match env.as_gpu() {
+                let mut ro = match env.as_any().downcast_mut::<crate::gpu::GpuVecEnv>() {
                     Some(gpu) => super::gpu_rollout::collect(ppo, gpu, &mut col)?,
                     None => ppo.collect(env.as_mut(), &mut col)?,
                 };
@@ -664,7 +664,7 @@ mod tests {
     use super::*;
     use crate::learn::device::{DEFAULT_CPU, cpu_device};
     use crate::learn::testbed::one_bay;
-    use crate::vecenv::{CpuVecEnv, VecEnv};
+    use crate::sim::vecenv::{CpuVecEnv, VecEnv};
 
     fn probs(p: &Policy, obs: &[f32]) -> Vec<f32> {
         let n = obs.len() / p.config.obs_len;

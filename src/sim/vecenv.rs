@@ -3,12 +3,12 @@
 //! [`VecEnv`] is the interface both paths share; [`CpuVecEnv`] is the reference path,
 //! parallel over factories with rayon and allocation-free per step.
 
-use crate::consts::*;
-use crate::layout::StepEvents;
-use crate::rng::{RngKey, draw};
-use crate::scenario::Scenario;
-use crate::systems;
-use crate::world::World;
+use crate::sim::consts::*;
+use crate::sim::layout::{FactoryStats, ResetRequest, StepEvents};
+use crate::sim::rng::{RngKey, draw};
+use crate::sim::scenario::Scenario;
+use crate::sim::rules;
+use crate::sim::state::World;
 use serde::Serialize;
 
 /// One step's actions for every lifter of every factory, factory-major.
@@ -41,11 +41,9 @@ pub trait VecEnv {
     fn lifters(&self) -> usize {
         self.scenario().lifters()
     }
-    /// The GPU environment behind this trait object, for a trainer that keeps its
-    /// rollout on the device (`learn::gpu_rollout`); `None` for the CPU path.
-    fn as_gpu(&mut self) -> Option<&mut crate::gpu::GpuVecEnv> {
-        None
-    }
+    /// The concrete environment, for a caller that can do more with one kind (a trainer
+    /// keeping its rollout on the GPU downcasts to the GPU environment).
+    fn as_any(&mut self) -> &mut dyn std::any::Any;
 }
 
 /// Checks a step's actions: the right count, and each one valid for the scenario.
@@ -79,6 +77,9 @@ pub fn encode_actions(actions: Actions<'_>, words: &mut [u32]) {
         Actions::Continuous(a) => words.iter_mut().zip(a).for_each(|(w, x)| *w = x.to_bits()),
     }
 }
+
+/// The request that starts a fresh world's factories: a new episode and collection.
+pub const FIRST_EPISODE: ResetRequest = ResetRequest { reset: 1, spawns: 1, step: 0 };
 
 /// The reference path.
 pub struct CpuVecEnv {
@@ -120,17 +121,15 @@ impl VecEnv for CpuVecEnv {
         let s = &self.scenario;
         let d = self.world.dims;
         self.world = World::new(s, d.factories);
-        self.world.par_for_each_factory(|mut w| {
-            systems::reset_factory(s, &mut w, 0);
-            systems::observe_factory(s, &mut w);
-        });
+        self.world.requests.fill(FIRST_EPISODE);
+        self.world.par_for_each_factory(|mut w| rules::start_factory(s, &mut w));
         Ok(())
     }
     fn step(&mut self, actions: Actions<'_>) -> anyhow::Result<()> {
         validate_actions(&self.scenario, self.factories(), actions)?;
         encode_actions(actions, &mut self.world.actions);
         let s = &self.scenario;
-        self.world.par_for_each_factory(|mut w| systems::step_factory(s, &mut w));
+        self.world.par_for_each_factory(|mut w| rules::step_factory(s, &mut w));
         Ok(())
     }
     fn observations(&mut self) -> anyhow::Result<&[f32]> {
@@ -147,6 +146,9 @@ impl VecEnv for CpuVecEnv {
     }
     fn world(&mut self) -> anyhow::Result<&World> {
         Ok(&self.world)
+    }
+    fn as_any(&mut self) -> &mut dyn std::any::Any {
+        self
     }
 }
 
@@ -207,7 +209,7 @@ impl Summary {
             }
         }
         let [wall, obstacle, machine, truck, human, lifter, picks, drops] = t;
-        let sum = |f: fn(&crate::layout::FactoryStats) -> u32| w.stats.iter().map(|x| f(x) as u64).sum::<u64>();
+        let sum = |f: fn(&FactoryStats) -> u32| w.stats.iter().map(|x| f(x) as u64).sum::<u64>();
         let collections = sum(|x| x.collections);
         let p = &s.params;
         let agents = (w.dims.factories * w.dims.lifters) as f64;

@@ -1,14 +1,14 @@
-// Helpers shared by every kernel: thread indexing, the counter RNG (src/rng.rs), exact
-// integer geometry (src/geometry.rs) and a 64-bit product compare for the partition test
-// (src/partition.rs). Nothing here touches a binding, so every kernel can include it
-// whatever it binds.
+// Helpers shared by every kernel: thread indexing, the counter RNG (src/sim/rng.rs),
+// exact integer geometry (src/sim/geometry.rs) and a 64-bit product compare for the
+// partition test (src/sim/rules/assign_partitions.rs). Nothing here touches a binding,
+// so every kernel can include it whatever it binds.
 
 // Dispatches larger than 65 535 workgroups spill into y; this is the thread's linear index.
 fn thread_index(wid: vec3<u32>, groups: vec3<u32>, lid: u32) -> u32 {
     return (wid.y * groups.x + wid.x) * WORKGROUP + lid;
 }
 
-// ---- Counter RNG, bit for bit src/rng.rs ----
+// ---- Counter RNG, bit for bit src/sim/rng.rs ----
 
 fn mix32(x0: u32) -> u32 {
     var x = x0;
@@ -35,7 +35,7 @@ fn draw(seed: u32, factory: u32, episode: u32, step: u32, stream: u32, item: u32
     return mix32(h);
 }
 
-// ---- Integer geometry, src/geometry.rs ----
+// ---- Integer geometry, src/sim/geometry.rs ----
 
 fn dist2_point_box(px: i32, py: i32, x0: i32, y0: i32, x1: i32, y1: i32) -> i32 {
     let dx = max(max(x0 - px, 0), px - x1);
@@ -79,7 +79,7 @@ fn signum(v: i32) -> i32 {
     return select(select(0, -1, v < 0), 1, v > 0);
 }
 
-// A moving machine's box at `offset` cm along its lane (systems::machine_box).
+// A moving machine's box at `offset` cm along its lane (geometry::machine_box).
 fn machine_box(p: MachinePath, offset: i32) -> vec4<i32> {
     let x = p.ax + signum(p.bx - p.ax) * offset;
     let y = p.ay + signum(p.by - p.ay) * offset;

@@ -1,4 +1,5 @@
-//! Voronoi partitions of the floor among the active lifters (DESIGN §2.6).
+//! 7b. Every lifter's neighbour slots and partition cell: Voronoi partitions of the floor
+//! among the active lifters (DESIGN §2.6).
 //!
 //! Neighbourhood is decided exactly, in integers: cells i and j share an edge when the
 //! part of their bisector that no other generator's half-plane cuts away, clipped to the
@@ -7,9 +8,30 @@
 //! which the WGSL twin forms from 32-bit halves. The cell polygon itself (for rendering,
 //! its centroid and area) is clipped in f32, where a rounding error only moves a vertex.
 
-use crate::consts::NONE;
-use crate::geometry::dist2;
-use crate::layout::{CellStats, Health, Params, Vec2i};
+use super::{Phase, Spec, Threads};
+use crate::sim::consts::{MAX_CELL_VERTICES, MAX_LIFTERS, NONE};
+use crate::sim::geometry::dist2;
+use crate::sim::layout::{CellStats, Health, Params, Vec2i};
+use crate::sim::scenario::Scenario;
+use crate::sim::state::{FactoryMut, Field as F};
+
+pub const SPEC: Spec = Spec {
+    threads: Threads::Lifter,
+    phase: Phase::Observation,
+    bindings: &[F::Pos.read(), F::Health.read(), F::Neighbours.write(), F::Cells.write()],
+};
+
+pub fn assign_partitions(s: &Scenario, w: &mut FactoryMut) {
+    let p = &s.params;
+    let k = p.neighbour_slots as usize;
+    for i in 0..w.pos.len() {
+        neighbour_slots(p, w.pos, w.health, i, &mut w.neighbours[i * k..(i + 1) * k]);
+        w.cells[i] = cell_stats(p, w.pos, w.health, i);
+    }
+}
+
+/// The most vertices a cell can have, as an array length.
+const MAX_VERTICES: usize = MAX_CELL_VERTICES as usize;
 
 /// A bound `num / den` on the bisector parameter, with `den > 0`.
 #[derive(Clone, Copy, Debug)]
@@ -87,7 +109,7 @@ pub fn neighbour_slots(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, s
     }
     // Candidates in (distance, index) order; the first K that qualify fill the slots, so
     // far lifters are never tested once K neighbours are found.
-    let mut cand = [(0i32, 0u32); crate::consts::MAX_LIFTERS as usize];
+    let mut cand = [(0i32, 0u32); MAX_LIFTERS as usize];
     let mut n = 0;
     for j in 0..pos.len() {
         if j != i && health[j].active != 0 {
@@ -112,13 +134,10 @@ pub fn neighbour_slots(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, s
     }
 }
 
-/// Most vertices a cell can have: the floor's four corners plus one edge per other lifter.
-pub const MAX_CELL_VERTICES: usize = 4 + crate::consts::MAX_LIFTERS as usize;
-
 /// Lifter i's cell as a convex polygon in floor coordinates (cm), counter-clockwise;
 /// empty for a failed lifter.
 pub fn cell_polygon(p: &Params, pos: &[Vec2i], health: &[Health], i: usize) -> Vec<[f32; 2]> {
-    let mut buf = [[0.0f32; 2]; MAX_CELL_VERTICES];
+    let mut buf = [[0.0f32; 2]; MAX_VERTICES];
     let n = clip_cell(p, pos, health, i, &mut buf);
     let o = pos[i];
     buf[..n].iter().map(|v| [v[0] + o.x as f32, v[1] + o.y as f32]).collect()
@@ -126,14 +145,14 @@ pub fn cell_polygon(p: &Params, pos: &[Vec2i], health: &[Health], i: usize) -> V
 
 /// Clips the floor by every other active lifter's bisector, in coordinates relative to
 /// lifter i. Returns the vertex count written to `out`.
-fn clip_cell(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, out: &mut [[f32; 2]; MAX_CELL_VERTICES]) -> usize {
+fn clip_cell(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, out: &mut [[f32; 2]; MAX_VERTICES]) -> usize {
     if health[i].active == 0 {
         return 0;
     }
     let o = pos[i];
     let (x0, y0) = (-o.x as f32, -o.y as f32);
     let (x1, y1) = ((p.floor_w - o.x) as f32, (p.floor_h - o.y) as f32);
-    let mut a = [[0.0f32; 2]; MAX_CELL_VERTICES];
+    let mut a = [[0.0f32; 2]; MAX_VERTICES];
     a[..4].copy_from_slice(&[[x0, y0], [x1, y0], [x1, y1], [x0, y1]]);
     let mut n = 4;
     for (j, (&pj, hj)) in pos.iter().zip(health.iter()).enumerate() {
@@ -175,7 +194,7 @@ fn clip_cell(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, out: &mut [
 
 /// Centroid (floor cm) and area (cm²) of lifter i's cell; zero for a failed lifter.
 pub fn cell_stats(p: &Params, pos: &[Vec2i], health: &[Health], i: usize) -> CellStats {
-    let mut v = [[0.0f32; 2]; MAX_CELL_VERTICES];
+    let mut v = [[0.0f32; 2]; MAX_VERTICES];
     let n = clip_cell(p, pos, health, i, &mut v);
     let mut twice_area = 0.0f32;
     let mut cx = 0.0f32;
@@ -198,7 +217,7 @@ pub fn cell_stats(p: &Params, pos: &[Vec2i], health: &[Health], i: usize) -> Cel
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::load;
+    use crate::sim::scenario::load;
 
     fn params() -> Params {
         load("paper-1", 0).unwrap().params

@@ -1,23 +1,70 @@
-//! Ray perception. Rays start at the lifter's centre and are `ray_length` cm long; each
+//! 8b. Ray perception (ML-Agents' RayPerceptionSensor layout): per ray a one-hot of the
+//! first thing hit, a miss flag and the hit fraction.
+//!
+//! Rays start at the lifter's centre and are `ray_length` cm long; each
 //! reports the first thing it hits. Objects out of range are culled with exact integer
 //! distances (identical on both paths); the rest are intersected in f32 in a fixed order
 //! — walls, static boxes, trucks, moving machines, lifters, humans, bricks — where only a
 //! strictly nearer hit replaces an earlier one. Ray directions and their reciprocals come from the
 //! host, so no shader has to divide to set a ray up.
 
-use crate::consts::*;
-use crate::geometry::dist2_point_box;
-use crate::layout::{Params, Shuttle, Vec2i};
-use crate::scenario::Scenario;
-use crate::systems::machine_box;
+use super::{Phase, Spec, Threads};
+use crate::sim::consts::*;
+use crate::sim::geometry::{dist2_point_box, machine_box};
+use crate::sim::layout::{Params, Shuttle, Vec2i};
+use crate::sim::scenario::{Scenario, SceneArray as S};
+use crate::sim::state::{FactoryMut, Field as F};
+
+pub const SPEC: Spec = Spec {
+    threads: Threads::Lifter,
+    phase: Phase::Observation,
+    bindings: &[
+        S::Boxes.read(),
+        S::Trucks.read(),
+        S::Machines.read(),
+        F::Shuttle.read(),
+        F::Pos.read(),
+        F::HumanPos.read(),
+        F::Bricks.read(),
+        S::RayDirs.read(),
+        F::Obs.write(),
+    ],
+};
+
+pub fn cast_rays(s: &Scenario, w: &mut FactoryMut) {
+    let mut hits = RayHits { dist: [0.0; MAX_RAYS as usize], tag: [0; MAX_RAYS as usize] };
+    FLOOR_BRICKS.with_borrow_mut(|floor| {
+        floor.clear();
+        floor.extend(w.bricks.iter().filter(|b| b.holder == BRICK_ON_FLOOR).map(|b| Vec2i { x: b.x, y: b.y }));
+        let d = s.params.obs_len as usize;
+        let base = rays_offset(&s.params);
+        let length = s.params.ray_length as f32;
+        for i in 0..w.pos.len() {
+            cast_all(s, w.pos, w.human_pos, w.shuttle, floor, i, &mut hits);
+            let out = &mut w.obs[i * d + base..(i + 1) * d];
+            for (r, slot) in out.chunks_exact_mut(RAY_STRIDE as usize).enumerate() {
+                slot.fill(0.0);
+                if hits.tag[r] == NO_HIT {
+                    slot[RAY_TAGS as usize] = 1.0;
+                    slot[RAY_TAGS as usize + 1] = 1.0;
+                } else {
+                    slot[hits.tag[r] as usize] = 1.0;
+                    slot[RAY_TAGS as usize + 1] = hits.dist[r] / length;
+                }
+            }
+        }
+    });
+}
+
+thread_local! {
+    /// Per-thread scratch for `cast_rays`, so that a step allocates nothing once warm.
+    static FLOOR_BRICKS: std::cell::RefCell<Vec<Vec2i>> = const { std::cell::RefCell::new(Vec::new()) };
+}
 
 /// Offset of the first ray's slot in an observation.
 pub fn rays_offset(p: &Params) -> usize {
     (OBS_NEIGHBOURS + OBS_NEIGHBOUR_STRIDE * p.neighbour_slots) as usize
 }
-
-/// Stand-in for infinity: WGSL implementations may assume finite floats.
-pub const FAR: f32 = 1.0e30;
 
 /// min and max as plain comparisons: the values are never NaN, and unlike `f32::min` these
 /// compile to single instructions and treat ±0 the same way everywhere.
@@ -89,8 +136,6 @@ pub struct RayHits {
     pub dist: [f32; MAX_RAYS as usize],
     pub tag: [u32; MAX_RAYS as usize],
 }
-
-pub const NO_HIT: u32 = u32::MAX;
 
 /// atan2 within 1e-5 rad (a minimax polynomial), for conservative culling only.
 #[inline]
@@ -252,12 +297,12 @@ impl Caster<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::dist2;
-    use crate::vecenv::{Actions, CpuVecEnv, VecEnv, random_actions};
+    use crate::sim::geometry::dist2;
+    use crate::sim::vecenv::{Actions, CpuVecEnv, VecEnv, random_actions};
 
     /// The definition, with no culling beyond the integer range tests: every object, in
     /// the fixed order, against every ray.
-    fn cast_naive(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[Shuttle], bricks: &[crate::layout::Brick], i: usize) -> Vec<(u32, f32)> {
+    fn cast_naive(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[Shuttle], bricks: &[crate::sim::layout::Brick], i: usize) -> Vec<(u32, f32)> {
         let p = &s.params;
         let o = pos[i];
         let of = [o.x as f32, o.y as f32];
@@ -323,7 +368,7 @@ mod tests {
     fn culling_never_changes_a_hit() {
         let mut checked = 0;
         for name in ["paper-6", "random-8", "factory-16"] {
-            let s = crate::scenario::load(name, 5).unwrap();
+            let s = crate::sim::scenario::load(name, 5).unwrap();
             let mut env = CpuVecEnv::new(&s, 4).unwrap();
             let mut actions = vec![0u32; 4 * s.lifters()];
             for t in 0..120 {
@@ -363,7 +408,7 @@ mod tests {
 
     #[test]
     fn a_ray_reports_the_nearest_thing() {
-        let s = crate::scenario::load("paper-1", 0).unwrap();
+        let s = crate::sim::scenario::load("paper-1", 0).unwrap();
         // One lifter at the bay's spawn point, a human 5 m east of it: the east ray (ray 0)
         // hits the human at 5 m − 40 cm.
         let pos = [Vec2i { x: s.spawns[0].x, y: s.spawns[0].y }];

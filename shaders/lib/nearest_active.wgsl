@@ -1,4 +1,4 @@
-// systems::nearest_active for kernels that bind `pos` and `health`: the active lifter of
+// assign_owners::nearest_active for kernels that bind `pos` and `health`: the active lifter of
 // local factory `f` nearest to `at` (exact squared distance, ties to the lower index), or
 // NONE when no lifter is active.
 fn nearest_active(f: u32, at: Vec2i) -> i32 {

@@ -1,0 +1,151 @@
+//! Each rule's kernel against its CPU twin — one test per rule, named after it (`cargo
+//! test --test kernels advance_clock`) — from seeded random states: a CPU environment
+//! played for a while under random actions with faults on, then perturbed into rare
+//! situations (see `support::perturb`). The rules run in step order on the CPU; before
+//! each one the GPU gets the same state, with the rule's outputs overwritten by a
+//! sentinel, runs the rule's kernel alone, and its whole world must equal the CPU's after
+//! the twin.
+
+use crate::support::*;
+use lifters::gpu::{GpuOptions, GpuVecEnv};
+use lifters::sim::rules::{RULES, rule};
+use lifters::sim::scenario::{ActionKind, Scenario, ScenarioConfig};
+use lifters::sim::state::{Field, World};
+use lifters::sim::vecenv::{CpuVecEnv, VecEnv};
+use std::sync::OnceLock;
+
+/// A scenario the rules are checked on, and how its factories are laid out on the GPU.
+struct Case {
+    name: &'static str,
+    factories: usize,
+    /// At most this many factories per chunk.
+    chunk: Option<usize>,
+    /// At most this many workgroups per dispatch dimension (folded dispatches).
+    groups: Option<u32>,
+    tweak: fn(&mut ScenarioConfig),
+}
+
+static CASES: &[Case] = &[
+    // Three chunks, and dispatches folded into two dimensions (at most 2 × n groups).
+    Case { name: "paper-6", factories: 96, chunk: Some(40), groups: Some(2), tweak: |_| {} },
+    // The other branches of the rules: continuous actions (with rounding ties), partitions
+    // off (so two lifters can reach for one brick), fewer slots and rays...
+    Case {
+        name: "paper-4",
+        factories: 64,
+        chunk: None,
+        groups: None,
+        tweak: |c| {
+            c.partitions = false;
+            c.actions.kind = ActionKind::Continuous;
+            c.observations.neighbour_slots = 2;
+            c.observations.rays = 12;
+        },
+    },
+    // ... a "stay" action, no neighbour slots at all.
+    Case {
+        name: "paper-6",
+        factories: 48,
+        chunk: None,
+        groups: None,
+        tweak: |c| {
+            c.partitions = false;
+            c.actions.stay = true;
+            c.observations.neighbour_slots = 0;
+            c.observations.rays = 5;
+        },
+    },
+    Case { name: "factory-64", factories: 6, chunk: None, groups: None, tweak: |_| {} },
+    Case { name: "random-6", factories: 48, chunk: None, groups: None, tweak: |_| {} },
+];
+
+/// One random state of one case, and the CPU's state after each rule of the next step:
+/// `states[k]` is what rule `k` starts from, `states[k + 1]` what its twin leaves.
+struct Prepared {
+    case: &'static Case,
+    s: Scenario,
+    label: String,
+    states: Vec<World>,
+}
+
+/// A state after `steps` random steps, perturbed, with the next step's actions in place.
+fn random_state(s: &Scenario, factories: usize, steps: u32, seed: u32, situation: u32) -> World {
+    let mut env = CpuVecEnv::new(s, factories).unwrap();
+    for t in 0..steps {
+        step_words(&mut env, &action_words(s, factories, t + seed)).unwrap();
+    }
+    let mut w = env.world().unwrap().clone();
+    perturb(s, &mut w, seed ^ steps, situation);
+    w.actions.copy_from_slice(&action_words(s, factories, steps + seed));
+    w
+}
+
+/// Every case's three states, computed once and shared by the rules' tests.
+fn prepared() -> &'static [Prepared] {
+    static PREPARED: OnceLock<Vec<Prepared>> = OnceLock::new();
+    PREPARED.get_or_init(|| {
+        let mut all = vec![];
+        for case in CASES {
+            for (round, steps) in [30u32, 160, 290].into_iter().enumerate() {
+                let s = faulty_with(case.name, 11 + round as u32, 300, case.tweak);
+                let mut w = random_state(&s, case.factories, steps, 5 + 17 * round as u32, (round * case.factories) as u32);
+                let mut states = vec![w.clone()];
+                for r in RULES {
+                    w.par_for_each_factory(|mut f| (r.run)(&s, &mut f));
+                    states.push(w.clone());
+                }
+                let label = format!("{}, state after {steps} random steps (perturbed)", case.name);
+                all.push(Prepared { case, s, label, states });
+            }
+        }
+        all
+    })
+}
+
+/// Words of the state that differ between two worlds.
+fn count_changes(a: &World, b: &World) -> usize {
+    Field::ALL
+        .iter()
+        .map(|&f| a.bytes(f).chunks(4).zip(b.bytes(f).chunks(4)).filter(|(p, q)| p != q).count())
+        .sum()
+}
+
+/// Runs rule `name`'s kernel on every prepared state and compares it with the twin.
+fn check_rule(name: &str) {
+    let test = format!("kernel {name} vs its CPU twin");
+    let Some(ctx) = gpu(&test) else { return };
+    let k = RULES.iter().position(|r| r.name == name).expect("a rule");
+    let r = rule(name).expect("a rule");
+    let mut changed = vec![0usize; CASES.len()];
+    for p in prepared() {
+        let mut start = p.states[k].clone();
+        fill_outputs(&p.s, &mut start, r);
+        let opts = GpuOptions { max_chunk_factories: p.case.chunk, max_workgroups_per_dimension: p.case.groups };
+        let mut env = GpuVecEnv::from_world(ctx.clone(), &p.s, start, opts).unwrap();
+        env.run_kernels(&[name]).unwrap();
+        let want = &p.states[k + 1];
+        if let Err(e) = compare(&p.s, want, env.world().unwrap(), Field::ALL, &format!("{}, kernel {name}", p.label)) {
+            panic!("{e}");
+        }
+        let case = CASES.iter().position(|c| std::ptr::eq(c, p.case)).expect("a case");
+        changed[case] += count_changes(&p.states[k], want);
+    }
+    // The rule must have had something to do in these states.
+    for (case, &c) in CASES.iter().zip(&changed) {
+        let s = faulty_with(case.name, 11, 300, case.tweak);
+        let idle = (name == "advance_machines" && s.machines.is_empty()) || (name == "advance_humans" && s.routes.is_empty());
+        assert!(c > 0 || idle, "the random states of {} never exercised {name}", case.name);
+    }
+}
+
+macro_rules! rule_tests {
+    ($($name:ident),*) => {
+        $(
+            #[test]
+            fn $name() {
+                check_rule(stringify!($name));
+            }
+        )*
+    };
+}
+lifters::with_rules!(rule_tests);

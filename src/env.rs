@@ -1,0 +1,169 @@
+//! What every driver of factories shares (`simulate`, `render`, `eval`, `record-demos`,
+//! training): the choice of simulation path, building a vector environment on it, the
+//! process's one GPU device, and one rollout loop that any [`Actor`] drives — random
+//! actions, the scripted demonstrator, or a trained policy (`learn::policy::PolicyActor`).
+
+use crate::demonstrator::Demonstrator;
+use crate::gpu::{GpuContext, GpuVecEnv};
+use crate::sim::scenario::Scenario;
+use crate::sim::vecenv::{Actions, CpuVecEnv, VecEnv, random_actions};
+use std::sync::{Arc, OnceLock};
+use std::time::Instant;
+
+/// Which simulation path steps the factories.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    /// The plain-Rust reference path, parallel over factories.
+    #[default]
+    Cpu,
+    /// WGSL compute shaders through wgpu.
+    Gpu,
+}
+
+/// The vector environment `backend` asks for, at the start of episode 0.
+pub fn make_env(s: &Scenario, factories: usize, backend: Backend) -> anyhow::Result<Box<dyn VecEnv>> {
+    anyhow::ensure!(factories >= 1, "--factories must be at least 1");
+    match backend {
+        Backend::Cpu => Ok(Box::new(CpuVecEnv::new(s, factories)?)),
+        Backend::Gpu => Ok(Box::new(GpuVecEnv::with_context(gpu_context()?, s, factories, Default::default())?)),
+    }
+}
+
+/// The process's one GPU device, opened on first use and shared by every GPU environment
+/// and by burn's wgpu backend.
+pub fn gpu_context() -> anyhow::Result<Arc<GpuContext>> {
+    static CTX: OnceLock<Result<Arc<GpuContext>, String>> = OnceLock::new();
+    CTX.get_or_init(|| GpuContext::new().map_err(|e| format!("{e:#}"))).clone().map_err(|e| anyhow::anyhow!(e))
+}
+
+/// Who drives the lifters: chooses every lifter's action, each step.
+pub trait Actor {
+    /// The actions for step `t` of `env`, for every lifter of every factory.
+    fn act(&mut self, env: &mut dyn VecEnv, t: u32) -> anyhow::Result<Actions<'_>>;
+    /// Called after each step (a recurrent policy forgets where an episode ended).
+    fn stepped(&mut self, _env: &mut dyn VecEnv) -> anyhow::Result<()> {
+        Ok(())
+    }
+}
+
+/// Discrete moves, as the scenario takes them: unchanged, or the same displacement at full
+/// speed as a continuous action.
+pub fn as_scenario_actions<'a>(s: &Scenario, moves: &'a [u32], continuous: &'a mut Vec<f32>) -> Actions<'a> {
+    if s.params.continuous == 0 {
+        return Actions::Discrete(moves);
+    }
+    continuous.clear();
+    continuous.extend(moves.iter().flat_map(|&a| move_as_velocity(a)));
+    Actions::Continuous(continuous)
+}
+
+/// A discrete move as a continuous action: the same displacement at full speed.
+pub fn move_as_velocity(a: u32) -> [f32; 2] {
+    use crate::sim::consts::*;
+    match a {
+        ACTION_FORWARD => [0.0, 1.0],
+        ACTION_BACKWARD => [0.0, -1.0],
+        ACTION_LEFT => [-1.0, 0.0],
+        ACTION_RIGHT => [1.0, 0.0],
+        _ => [0.0, 0.0],
+    }
+}
+
+/// Uniformly random moves from the counter RNG: a function of (seed, factory, step,
+/// lifter), so both paths and every rerun see the same ones.
+#[derive(Default)]
+pub struct RandomActor {
+    moves: Vec<u32>,
+    continuous: Vec<f32>,
+}
+
+impl Actor for RandomActor {
+    fn act(&mut self, env: &mut dyn VecEnv, t: u32) -> anyhow::Result<Actions<'_>> {
+        let s = env.scenario();
+        self.moves.resize(env.factories() * s.lifters(), 0);
+        random_actions(s, env.factories(), t, &mut self.moves);
+        Ok(as_scenario_actions(s, &self.moves, &mut self.continuous))
+    }
+}
+
+/// The scripted demonstrator, reading the full state.
+pub struct DemonstratorActor {
+    scenario: Scenario,
+    demo: Demonstrator,
+    moves: Vec<u32>,
+    continuous: Vec<f32>,
+}
+
+impl DemonstratorActor {
+    pub fn new(s: &Scenario, factories: usize) -> Self {
+        let moves = vec![0; factories * s.lifters()];
+        DemonstratorActor { scenario: s.clone(), demo: Demonstrator::new(s, factories), moves, continuous: vec![] }
+    }
+}
+
+impl Actor for DemonstratorActor {
+    fn act(&mut self, env: &mut dyn VecEnv, _t: u32) -> anyhow::Result<Actions<'_>> {
+        self.demo.act(&self.scenario, env.world()?, &mut self.moves);
+        Ok(as_scenario_actions(&self.scenario, &self.moves, &mut self.continuous))
+    }
+}
+
+/// The built-in actors, by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ScriptedPolicy {
+    /// Uniformly random moves from the counter RNG.
+    Random,
+    /// The scripted demonstrator: grid path planning, local avoidance, owned bricks only.
+    Demonstrator,
+}
+
+impl ScriptedPolicy {
+    pub fn actor(self, s: &Scenario, factories: usize) -> Box<dyn Actor> {
+        match self {
+            ScriptedPolicy::Random => Box::new(RandomActor::default()),
+            ScriptedPolicy::Demonstrator => Box::new(DemonstratorActor::new(s, factories)),
+        }
+    }
+}
+
+/// What one step of a rollout hands its observer: the step's index, the environment after
+/// the step, and the actions it took.
+pub struct Step<'a> {
+    pub t: u32,
+    pub env: &'a mut dyn VecEnv,
+    pub actions: Actions<'a>,
+}
+
+/// Runs `steps` steps of `env` under `actor`, calling `each` after every step. Returns
+/// the agent-steps per second of the stepping alone (the actor's time excluded).
+pub fn rollout(
+    env: &mut dyn VecEnv,
+    actor: &mut dyn Actor,
+    steps: u32,
+    mut each: impl FnMut(Step<'_>) -> anyhow::Result<()>,
+) -> anyhow::Result<f64> {
+    let agents = (env.factories() * env.lifters()) as f64;
+    let mut busy = 0.0f64;
+    for t in 0..steps {
+        let actions = actor.act(env, t)?;
+        let start = Instant::now();
+        env.step(actions)?;
+        busy += start.elapsed().as_secs_f64();
+        each(Step { t, env, actions })?;
+        actor.stepped(env)?;
+    }
+    Ok(steps as f64 * agents / busy.max(1e-9))
+}
+
+/// A progress bar on stderr for `len` units of work (hidden when stderr is not a terminal).
+pub fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} {per_sec} eta {eta}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}

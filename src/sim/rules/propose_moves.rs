@@ -1,0 +1,41 @@
+//! 2. Every active lifter proposes its next position from its action; a failed one stays.
+
+use super::{Phase, Spec, Threads};
+use crate::sim::consts::*;
+use crate::sim::layout::{Params, Vec2i};
+use crate::sim::scenario::Scenario;
+use crate::sim::state::{FactoryMut, Field as F};
+
+pub const SPEC: Spec = Spec {
+    threads: Threads::Lifter,
+    phase: Phase::Dynamics,
+    bindings: &[F::Pos.read(), F::Health.read(), F::Actions.read(), F::Proposal.write()],
+};
+
+pub fn propose_moves(s: &Scenario, w: &mut FactoryMut) {
+    let p = &s.params;
+    let words = if p.continuous != 0 { 2 } else { 1 };
+    for i in 0..w.pos.len() {
+        let d = if w.health[i].active != 0 { action_delta(p, &w.actions[i * words..(i + 1) * words]) } else { Vec2i::default() };
+        w.proposal[i] = Vec2i { x: w.pos[i].x + d.x, y: w.pos[i].y + d.y };
+    }
+}
+
+/// The displacement an action asks for, in whole centimetres: a discrete move at full
+/// speed, or a continuous velocity clamped to [-1, 1]² and rounded half to even.
+#[inline]
+pub fn action_delta(p: &Params, words: &[u32]) -> Vec2i {
+    let s = p.lifter_speed;
+    if p.continuous != 0 {
+        let q = |bits: u32| (f32::from_bits(bits).clamp(-1.0, 1.0) * s as f32).round_ties_even() as i32;
+        Vec2i { x: q(words[0]), y: q(words[1]) }
+    } else {
+        match words[0] {
+            ACTION_FORWARD => Vec2i { x: 0, y: s },
+            ACTION_BACKWARD => Vec2i { x: 0, y: -s },
+            ACTION_LEFT => Vec2i { x: -s, y: 0 },
+            ACTION_RIGHT => Vec2i { x: s, y: 0 },
+            _ => Vec2i { x: 0, y: 0 },
+        }
+    }
+}

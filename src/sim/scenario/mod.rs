@@ -1,0 +1,352 @@
+//! Scenarios: the factory layout and every tunable of DESIGN §2, as a TOML-readable
+//! configuration ([`ScenarioConfig`], `config.rs`; the built-in layouts in `builtin.rs`,
+//! checked by `validate.rs`) and its compiled form ([`Scenario`]): the flat arrays and
+//! [`Params`] that both simulation paths read.
+
+mod builtin;
+mod config;
+mod validate;
+
+pub use builtin::BAY;
+pub use config::*;
+
+use crate::sim::consts::*;
+use crate::sim::geometry::SolidGrid;
+use crate::sim::layout::*;
+use crate::sim::rng::probability_threshold;
+use std::path::Path;
+
+/// The scenario's arrays that the rules read, each a GPU buffer of the same name. The
+/// table names the [`Scenario`] field and its element type; a missing field does not
+/// compile, and every `match` over [`SceneArray`] is exhaustive.
+macro_rules! scene_arrays {
+    ($($variant:ident $field:ident : $ty:ty;)*) => {
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        pub enum SceneArray {
+            $($variant),*
+        }
+
+        impl SceneArray {
+            pub const ALL: &'static [SceneArray] = &[$(SceneArray::$variant),*];
+
+            /// The [`Scenario`] field's name (the WGSL global's, too).
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(SceneArray::$variant => stringify!($field)),*
+                }
+            }
+
+            pub fn shape(self) -> Shape {
+                match self {
+                    $(SceneArray::$variant => <$ty as Element>::SHAPE),*
+                }
+            }
+
+            pub fn element_bytes(self) -> usize {
+                match self {
+                    $(SceneArray::$variant => std::mem::size_of::<$ty>()),*
+                }
+            }
+        }
+
+        impl Scenario {
+            /// The bytes of one of the scenario's arrays.
+            pub fn array_bytes(&self, a: SceneArray) -> &[u8] {
+                match a {
+                    $(SceneArray::$variant => bytemuck::cast_slice::<$ty, u8>(&self.$field)),*
+                }
+            }
+        }
+    };
+}
+
+scene_arrays! {
+    Boxes boxes: StaticBox;
+    Trucks trucks: Truck;
+    Machines machines: MachinePath;
+    Routes routes: HumanRoute;
+    Waypoints waypoints: Vec2i;
+    Stock stock: Vec2i;
+    Spawns spawns: Vec2i;
+    Faults faults: ScheduledFault;
+    RayDirs ray_dirs: [f32; 4];
+}
+
+/// A validated scenario, compiled to the arrays both simulation paths read.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    pub config: ScenarioConfig,
+    pub params: Params,
+    pub boxes: Vec<StaticBox>,
+    pub trucks: Vec<Truck>,
+    pub machines: Vec<MachinePath>,
+    pub routes: Vec<HumanRoute>,
+    pub waypoints: Vec<Vec2i>,
+    pub stock: Vec<Vec2i>,
+    pub spawns: Vec<Vec2i>,
+    pub faults: Vec<ScheduledFault>,
+    /// Per ray: unit direction (dx, dy) and its reciprocals (0 for an axis the ray does
+    /// not move along), computed once on the host so both paths use the same bits.
+    pub ray_dirs: Vec<[f32; 4]>,
+    /// Static solids near each point, for lifter moves (CPU path only; see [`SolidGrid`]).
+    pub move_grid: SolidGrid,
+    /// Static solids within ray range of each point (CPU path only).
+    pub ray_grid: SolidGrid,
+}
+
+/// Reads a built-in name or a TOML file path, validates and compiles it.
+pub fn load(name_or_path: &str, seed: u32) -> anyhow::Result<Scenario> {
+    let cfg = match ScenarioConfig::builtin(name_or_path, seed)? {
+        Some(cfg) => cfg,
+        None => {
+            let path = Path::new(name_or_path);
+            if !path.exists() {
+                anyhow::bail!(
+                    "unknown scenario `{name_or_path}`: not a built-in (paper-1, paper-4, paper-6, factory-N, random-N) and no such file"
+                );
+            }
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| anyhow::anyhow!("cannot read scenario file {}: {e}", path.display()))?;
+            ScenarioConfig::from_toml(&text, &path.display().to_string())?
+        }
+    };
+    Ok(Scenario::compile(cfg, seed)?)
+}
+
+impl Scenario {
+    pub fn lifters(&self) -> usize {
+        self.spawns.len()
+    }
+    pub fn obs_len(&self) -> usize {
+        self.params.obs_len as usize
+    }
+    /// Number of discrete actions (4, or 5 with "stay"); continuous actions have 2 dims.
+    pub fn action_dim(&self) -> usize {
+        match self.config.actions.kind {
+            ActionKind::Continuous => 2,
+            ActionKind::Discrete => 4 + self.config.actions.stay as usize,
+        }
+    }
+
+    /// Validates `cfg` and compiles it; `seed` becomes the seed of every counter-based draw.
+    pub fn compile(cfg: ScenarioConfig, seed: u32) -> Result<Self, ScenarioError> {
+        validate::validate(&cfg)?;
+        let v = |p: [i32; 2]| Vec2i { x: p[0], y: p[1] };
+        let boxes: Vec<StaticBox> = cfg.boxes.iter().map(static_box).collect();
+        let trucks: Vec<Truck> = cfg.trucks.iter().map(truck).collect();
+        let mut routes = vec![];
+        let mut waypoints = vec![];
+        for h in &cfg.humans {
+            routes.push(HumanRoute { first: waypoints.len() as u32, count: h.route.len() as u32 });
+            waypoints.extend(h.route.iter().copied().map(v));
+        }
+        let (fw, fh) = (cfg.floor.width, cfg.floor.height);
+        Ok(Scenario {
+            move_grid: SolidGrid::new(fw, fh, &boxes, &trucks, cfg.lifter.radius),
+            ray_grid: SolidGrid::new(fw, fh, &boxes, &trucks, cfg.observations.ray_length),
+            params: params(&cfg, seed),
+            boxes,
+            trucks,
+            machines: cfg.machines.iter().map(machine_path).collect(),
+            routes,
+            waypoints,
+            stock: cfg.stock.iter().copied().map(v).collect(),
+            spawns: cfg.spawns.iter().copied().map(v).collect(),
+            faults: cfg
+                .faults
+                .scheduled
+                .iter()
+                .map(|f| ScheduledFault { lifter: f.lifter, step: f.step, repair_after: f.repair_after })
+                .collect(),
+            ray_dirs: ray_dirs(cfg.observations.rays),
+            config: cfg,
+        })
+    }
+
+    /// A copy that differs only in its RNG seed.
+    pub fn with_seed(&self, seed: u32) -> Self {
+        let mut s = self.clone();
+        s.params.seed = seed;
+        s
+    }
+}
+
+pub(super) fn truck(t: &TruckConfig) -> Truck {
+    let [x0, y0] = t.min;
+    let [x1, y1] = t.max;
+    let d = t.zone_depth;
+    let (zx0, zy0, zx1, zy1) = match t.loading_edge {
+        Edge::North => (x0, y1, x1, y1 + d),
+        Edge::South => (x0, y0 - d, x1, y0),
+        Edge::East => (x1, y0, x1 + d, y1),
+        Edge::West => (x0 - d, y0, x0, y1),
+    };
+    Truck { x0, y0, x1, y1, zone_x0: zx0, zone_y0: zy0, zone_x1: zx1, zone_y1: zy1 }
+}
+
+
+/// Everything about a scenario that is a single number.
+fn params(cfg: &ScenarioConfig, seed: u32) -> Params {
+    let n = cfg.spawns.len() as u32;
+    let o = &cfg.observations;
+    let r = &cfg.rewards;
+    Params {
+        floor_w: cfg.floor.width,
+        floor_h: cfg.floor.height,
+        lifter_radius: cfg.lifter.radius,
+        lifter_speed: cfg.lifter.speed,
+        human_radius: cfg.human.radius,
+        human_speed: cfg.human.speed,
+        brick_half: 20,
+        pick_reach: cfg.lifter.pick_reach,
+        lifters: n,
+        humans: cfg.humans.len() as u32,
+        machines: cfg.machines.len() as u32,
+        boxes: cfg.boxes.len() as u32,
+        trucks: cfg.trucks.len() as u32,
+        bricks: cfg.collection_per_lifter * n,
+        stock_slots: cfg.stock.len() as u32,
+        scheduled_faults: cfg.faults.scheduled.len() as u32,
+        max_steps: cfg.max_steps,
+        neighbour_slots: o.neighbour_slots,
+        rays: o.rays,
+        ray_length: o.ray_length,
+        obs_len: obs_len(o.neighbour_slots, o.rays),
+        partitions: cfg.partitions as u32,
+        stay_action: cfg.actions.stay as u32,
+        continuous: (cfg.actions.kind == ActionKind::Continuous) as u32,
+        spawn_jitter: cfg.lifter.spawn_jitter,
+        human_pause_threshold: probability_threshold(cfg.human.pause_probability),
+        human_pause_min: cfg.human.pause_min_steps,
+        human_pause_max: cfg.human.pause_max_steps,
+        fault_threshold: probability_threshold(cfg.faults.rate),
+        repair_steps: cfg.faults.repair_steps,
+        seed,
+        factories: 0,
+        reward_wall: r.wall,
+        reward_lifter: r.lifter,
+        reward_human: r.human,
+        reward_truck: r.truck,
+        reward_obstacle: r.obstacle,
+        reward_pick: r.pick,
+        reward_drop: r.drop,
+        reward_collection: r.collection,
+    }
+}
+
+/// Per ray: unit direction (dx, dy) and its reciprocals, evenly spaced over 360°.
+fn ray_dirs(rays: u32) -> Vec<[f32; 4]> {
+    (0..rays)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / rays as f64;
+            // Snap the 1e-17 residue of cos(π/2) to an exact axis-parallel ray.
+            let snap = |v: f64| if v.abs() < 1e-9 { 0.0 } else { v };
+            let (dx, dy) = (snap(a.cos()), snap(a.sin()));
+            let inv = |v: f64| if v == 0.0 { 0.0 } else { (1.0 / v) as f32 };
+            [dx as f32, dy as f32, inv(dx), inv(dy)]
+        })
+        .collect()
+}
+
+fn static_box(b: &BoxConfig) -> StaticBox {
+    let kind = match b.kind {
+        BoxKind::Obstacle => BOX_OBSTACLE,
+        BoxKind::HeavyMachine => BOX_HEAVY_MACHINE,
+    };
+    StaticBox { x0: b.min[0], y0: b.min[1], x1: b.max[0], y1: b.max[1], kind }
+}
+
+fn machine_path(m: &MachineConfig) -> MachinePath {
+    MachinePath {
+        w: m.size[0],
+        h: m.size[1],
+        ax: m.from[0],
+        ay: m.from[1],
+        bx: m.to[0],
+        by: m.to[1],
+        length: (m.to[0] - m.from[0]).abs() + (m.to[1] - m.from[1]).abs(),
+        speed: m.speed,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtins_compile() {
+        for name in ["paper-1", "paper-4", "paper-6", "factory-1", "factory-13", "factory-64", "random-6", "random-64"] {
+            let s = load(name, 3).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(s.lifters() >= 1, "{name}");
+        }
+        assert_eq!(load("factory-64", 0).unwrap().lifters(), 64);
+        assert_eq!(load("paper-6", 0).unwrap().lifters(), 6);
+    }
+
+    #[test]
+    fn unknown_names_and_counts_are_rejected() {
+        let e = load("factory-65", 0).unwrap_err().to_string();
+        assert!(e.contains("1..=64"), "{e}");
+        let e = load("nonsense", 0).unwrap_err().to_string();
+        assert!(e.contains("unknown scenario `nonsense`"), "{e}");
+    }
+
+    fn one_bay_toml(extra: &str) -> String {
+        format!(
+            r#"
+spawns = [[1250, 1400]]
+stock = [[1200, 2100], [1260, 2100], [1320, 2100]]
+collection_per_lifter = 3
+{extra}
+[[trucks]]
+min = [750, 100]
+max = [1750, 500]
+loading_edge = "north"
+"#
+        )
+    }
+
+    #[test]
+    fn the_documented_example_loads() {
+        let doc = include_str!("../../../docs/scenarios.md");
+        let start = doc.find("```toml\n").expect("a toml block") + 8;
+        let end = start + doc[start..].find("```").expect("closed");
+        let cfg = ScenarioConfig::from_toml(&doc[start..end], "docs/scenarios.md").unwrap();
+        let s = Scenario::compile(cfg, 0).unwrap();
+        assert_eq!((s.lifters(), s.machines.len(), s.faults.len()), (1, 1, 1));
+    }
+
+    #[test]
+    fn a_small_file_loads() {
+        let cfg = ScenarioConfig::from_toml(&one_bay_toml(""), "t.toml").unwrap();
+        let s = Scenario::compile(cfg, 1).unwrap();
+        assert_eq!(s.params.bricks, 3);
+        assert_eq!(s.trucks[0].zone_y1, 800);
+    }
+
+    #[test]
+    fn bad_files_name_the_field() {
+        let e = ScenarioConfig::from_toml(&one_bay_toml("colour = 3"), "t.toml").unwrap_err().to_string();
+        assert!(e.contains("unknown field `colour`") && e.contains("line"), "{e}");
+        assert!(!e.contains('\n'), "one line: {e}");
+        let e = ScenarioConfig::from_toml(&one_bay_toml("max_steps = \"long\""), "t.toml").unwrap_err().to_string();
+        assert!(e.contains("line 5"), "{e}");
+
+        let check = |extra: &str, field: &str| {
+            let cfg = ScenarioConfig::from_toml(&one_bay_toml(extra), "t.toml").unwrap();
+            let e = Scenario::compile(cfg, 0).unwrap_err();
+            assert_eq!(e.field, field, "{extra}: {e}");
+        };
+        check("[floor]\nwidth = 50", "floor.width");
+        check("[[boxes]]\nmin = [10, 10]\nmax = [5, 20]", "boxes[0].max");
+        check("[[boxes]]\nmin = [1100, 1300]\nmax = [1400, 1500]", "spawns[0]");
+        check("[observations]\nrays = 0", "observations.rays");
+        check("[[faults.scheduled]]\nlifter = 3\nstep = 10", "faults.scheduled[0].lifter");
+        check("[[machines]]\nsize = [100, 100]\nfrom = [0, 0]\nto = [500, 500]", "machines[0].to");
+        check("[[humans]]\nroute = [[100, 100], [100, 900]]\n[[boxes]]\nmin = [50, 400]\nmax = [300, 500]", "humans[0].route[0]");
+        check("[[humans]]\nroute = [[100, 1000], [2400, 1000]]\n[[machines]]\nsize = [300, 150]\nfrom = [100, 880]\nto = [2000, 880]", "humans[0].route[0]");
+        let mut cfg = ScenarioConfig::from_toml(&one_bay_toml(""), "t.toml").unwrap();
+        cfg.collection_per_lifter = 4;
+        assert_eq!(Scenario::compile(cfg, 0).unwrap_err().field, "stock");
+    }
+}
