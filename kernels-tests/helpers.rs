@@ -31,7 +31,23 @@ fn helpers(@builtin(global_invocation_id) gid: vec3<u32>) {
 #[test]
 fn common_helpers_match_rust() {
     let Some(ctx) = gpu("common helpers") else { return };
-    let edge = [0, 1, -1, 2, 3, 46_340, 46_341, 65_535, 65_536, 1_600_000_000, -1_600_000_000, i32::MAX, i32::MIN + 1, 800_000_000, 799_999_999];
+    let edge = [
+        0,
+        1,
+        -1,
+        2,
+        3,
+        46_340,
+        46_341,
+        65_535,
+        65_536,
+        1_600_000_000,
+        -1_600_000_000,
+        i32::MAX,
+        i32::MIN + 1,
+        800_000_000,
+        799_999_999,
+    ];
     let mut cases: Vec<[i32; 4]> = vec![];
     for &a in &edge {
         for &b in &edge {
@@ -46,9 +62,13 @@ fn common_helpers_match_rust() {
         let (a, b, k) = (rng.range_i32(-40_000, 40_000), rng.range_i32(1, 40_000), rng.range_i32(1, 40_000));
         cases.push([a, b, a * k + rng.range_i32(-1, 1), b * k]);
     }
-    let src = format!("{}const WORKGROUP: u32 = {WORKGROUP}u;\n{COMMON}\n{ENTRY}", lifters::gpu::prelude::wgsl_prelude());
+    let src =
+        format!("{}const WORKGROUP: u32 = {WORKGROUP}u;\n{COMMON}\n{ENTRY}", lifters::gpu::prelude::wgsl_prelude());
     let d = &ctx.device;
-    let module = d.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("helpers"), source: wgpu::ShaderSource::Wgsl(src.into()) });
+    let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("helpers"),
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    });
     let pipeline = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
         label: Some("helpers"),
         layout: None,
@@ -63,8 +83,18 @@ fn common_helpers_match_rust() {
         usage: wgpu::BufferUsages::STORAGE,
     });
     let size = (cases.len() * 32) as u64;
-    let output = d.create_buffer(&wgpu::BufferDescriptor { label: Some("output"), size, usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC, mapped_at_creation: false });
-    let staging = d.create_buffer(&wgpu::BufferDescriptor { label: Some("staging"), size, usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
+    let output = d.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("output"),
+        size,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let staging = d.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("staging"),
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
     let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
         label: None,
         layout: &pipeline.get_bind_group_layout(0),

@@ -49,7 +49,6 @@ fn prelude_matches_rust_layouts() {
     check_layouts(&wgsl_prelude()).unwrap();
 }
 
-
 /// Every kernel's composed source parses, validates, and declares the shared structs
 /// exactly as Rust lays them out; needs no adapter.
 #[test]
@@ -58,9 +57,16 @@ fn every_kernel_composes_and_validates() {
         let src = k.compose().unwrap_or_else(|e| panic!("{e:#}"));
         check_layouts(&src).unwrap_or_else(|e| panic!("kernel {}: {e}", k.name));
         let module = wgpu::naga::front::wgsl::parse_str(&src).unwrap();
-        wgpu::naga::valid::Validator::new(wgpu::naga::valid::ValidationFlags::all(), wgpu::naga::valid::Capabilities::empty())
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("kernel {}: {}", k.name, e.emit_to_string(&src)));
-        assert!(module.entry_points.iter().any(|e| e.name == k.name), "kernel {} has no entry point of its name", k.name);
+        wgpu::naga::valid::Validator::new(
+            wgpu::naga::valid::ValidationFlags::all(),
+            wgpu::naga::valid::Capabilities::empty(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("kernel {}: {}", k.name, e.emit_to_string(&src)));
+        assert!(
+            module.entry_points.iter().any(|e| e.name == k.name),
+            "kernel {} has no entry point of its name",
+            k.name
+        );
     }
 }

@@ -5,5 +5,5 @@
 mod helpers;
 mod layout;
 mod rollout;
-mod support;
 mod rules;
+mod support;

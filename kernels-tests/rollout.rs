@@ -38,7 +38,9 @@ fn rollout(name: &str, factories: usize, steps: u32, chunk: Option<usize>, tweak
     let start = Instant::now();
     let s = faulty_with(name, 7, 300, tweak);
     let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
-    let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, GpuOptions { max_chunk_factories: chunk, ..Default::default() }).unwrap();
+    let mut gpu =
+        GpuVecEnv::with_context(ctx, &s, factories, GpuOptions { max_chunk_factories: chunk, ..Default::default() })
+            .unwrap();
     let full = |cpu: &mut CpuVecEnv, gpu: &mut GpuVecEnv, label: &str| {
         let (c, g) = (cpu.world().unwrap().clone(), gpu.world().unwrap());
         compare(&s, &c, g, Field::ALL, label).unwrap_or_else(|e| panic!("{e}"));
@@ -60,7 +62,11 @@ fn rollout(name: &str, factories: usize, steps: u32, chunk: Option<usize>, tweak
     let w = cpu.world().unwrap();
     let delivered: u32 = w.stats.iter().map(|x| x.delivered).sum();
     let picks: u32 = w.totals.iter().map(|x| x.picks).sum();
-    eprintln!("{test}: {factories} factories × {} lifters × {steps} steps in {:.1} s; {picks} picks, {delivered} deliveries, {resets} resets", s.lifters(), start.elapsed().as_secs_f64());
+    eprintln!(
+        "{test}: {factories} factories × {} lifters × {steps} steps in {:.1} s; {picks} picks, {delivered} deliveries, {resets} resets",
+        s.lifters(),
+        start.elapsed().as_secs_f64()
+    );
 }
 
 #[test]

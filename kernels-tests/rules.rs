@@ -88,7 +88,8 @@ fn prepared() -> &'static [Prepared] {
         for case in CASES {
             for (round, steps) in [30u32, 160, 290].into_iter().enumerate() {
                 let s = faulty_with(case.name, 11 + round as u32, 300, case.tweak);
-                let mut w = random_state(&s, case.factories, steps, 5 + 17 * round as u32, (round * case.factories) as u32);
+                let mut w =
+                    random_state(&s, case.factories, steps, 5 + 17 * round as u32, (round * case.factories) as u32);
                 let mut states = vec![w.clone()];
                 for r in RULES {
                     w.par_for_each_factory(|mut f| (r.run)(&s, &mut f));
@@ -104,10 +105,7 @@ fn prepared() -> &'static [Prepared] {
 
 /// Words of the state that differ between two worlds.
 fn count_changes(a: &World, b: &World) -> usize {
-    Field::ALL
-        .iter()
-        .map(|&f| a.bytes(f).chunks(4).zip(b.bytes(f).chunks(4)).filter(|(p, q)| p != q).count())
-        .sum()
+    Field::ALL.iter().map(|&f| a.bytes(f).chunks(4).zip(b.bytes(f).chunks(4)).filter(|(p, q)| p != q).count()).sum()
 }
 
 /// Runs rule `name`'s kernel on every prepared state and compares it with the twin.
@@ -133,7 +131,8 @@ fn check_rule(name: &str) {
     // The rule must have had something to do in these states.
     for (case, &c) in CASES.iter().zip(&changed) {
         let s = faulty_with(case.name, 11, 300, case.tweak);
-        let idle = (name == "advance_machines" && s.machines.is_empty()) || (name == "advance_humans" && s.routes.is_empty());
+        let idle =
+            (name == "advance_machines" && s.machines.is_empty()) || (name == "advance_humans" && s.routes.is_empty());
         assert!(c > 0 || idle, "the random states of {} never exercised {name}", case.name);
     }
 }

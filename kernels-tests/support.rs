@@ -90,7 +90,21 @@ pub fn fill_outputs(s: &Scenario, w: &mut World, rule: &Rule) {
 fn obs_element(s: &Scenario, e: usize) -> String {
     let k = s.params.neighbour_slots as usize;
     let rays = lifters::sim::rules::cast_rays::rays_offset(&s.params);
-    let names = ["x", "y", "vx", "vy", "carrying", "active", "goal ux", "goal uy", "goal distance", "no goal", "cell dx", "cell dy", "cell area"];
+    let names = [
+        "x",
+        "y",
+        "vx",
+        "vy",
+        "carrying",
+        "active",
+        "goal ux",
+        "goal uy",
+        "goal distance",
+        "no goal",
+        "cell dx",
+        "cell dy",
+        "cell area",
+    ];
     if e < names.len() {
         format!("obs[{e}] ({})", names[e])
     } else if e < rays {
@@ -171,7 +185,11 @@ pub fn compare(s: &Scenario, cpu: &World, gpu: &World, fields: &[Field], label: 
                         format!("{}", v as i32)
                     }
                 };
-                lines.push(format!("{label}: factory {factory}, {who}, field {field}: cpu {} gpu {}", show(x), show(y)));
+                lines.push(format!(
+                    "{label}: factory {factory}, {who}, field {field}: cpu {} gpu {}",
+                    show(x),
+                    show(y)
+                ));
             }
         }
     }
@@ -211,7 +229,10 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
             match choice {
                 0 => {
                     // Several lifters within reach of one floor brick (pick contention).
-                    if let Some(b) = (0..bricks).map(|k| (k + picks[0] as usize) % bricks).find(|&k| w.bricks[k].holder == BRICK_ON_FLOOR) {
+                    if let Some(b) = (0..bricks)
+                        .map(|k| (k + picks[0] as usize) % bricks)
+                        .find(|&k| w.bricks[k].holder == BRICK_ON_FLOOR)
+                    {
                         let at = w.bricks[b];
                         for (k, i) in [0, n / 2, n - 1].into_iter().enumerate() {
                             let dx = (picks[1 + k] % 200) as i32 - 100;
@@ -240,7 +261,10 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                     for i in 0..n {
                         let roll = picks[i % 16] % 4;
                         if roll == 0 && w.health[i].active != 0 {
-                            w.health[i] = Health { active: 0, repair_at: if picks[15].is_multiple_of(2) { 0 } else { w.clock.step + 5 } };
+                            w.health[i] = Health {
+                                active: 0,
+                                repair_at: if picks[15].is_multiple_of(2) { 0 } else { w.clock.step + 5 },
+                            };
                             let c = w.cargo[i];
                             if c != NONE {
                                 w.bricks[c as usize] = Brick { x: w.pos[i].x, y: w.pos[i].y, holder: BRICK_ON_FLOOR };
@@ -259,10 +283,9 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                         }
                     }
                 }
-                5
-                    if !s.faults.is_empty() => {
-                        w.clock.step = s.faults[picks[0] as usize % s.faults.len()].step;
-                    }
+                5 if !s.faults.is_empty() => {
+                    w.clock.step = s.faults[picks[0] as usize % s.faults.len()].step;
+                }
                 6 => {
                     // Humans about to reach their waypoint, or next to a lifter.
                     for (h, route) in s.routes.iter().enumerate() {
@@ -272,7 +295,8 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                             w.human_pos[h] = Vec2i { x: goal.x + (picks[(h + 1) % 16] % 7) as i32 - 3, y: goal.y };
                         } else {
                             let l = w.pos[h % n];
-                            w.human_pos[h] = Vec2i { x: inside(l.x + p.lifter_radius + p.human_radius + 5, p.floor_w), y: l.y };
+                            w.human_pos[h] =
+                                Vec2i { x: inside(l.x + p.lifter_radius + p.human_radius + 5, p.floor_w), y: l.y };
                         }
                     }
                 }

@@ -14,11 +14,11 @@ use crate::sim::consts::*;
 use crate::sim::geometry::*;
 use crate::sim::layout::Vec2i;
 use crate::sim::rng::{RngKey, draw};
-use crate::sim::scenario::Scenario;
 use crate::sim::rules::advance_humans::human_move;
 use crate::sim::rules::advance_machines::next_shuttle;
 use crate::sim::rules::propose_moves::action_delta;
 use crate::sim::rules::resolve_moves::{outside_walls, solid_hits};
+use crate::sim::scenario::Scenario;
 use crate::sim::state::{FactoryRef, World};
 use rayon::prelude::*;
 use std::cmp::Reverse;
@@ -96,7 +96,8 @@ impl NavGrid {
             for cx in 0..nx {
                 let (x, y) = centre(cx, cy);
                 let i = cy * nx + cx;
-                let in_zone = s.trucks.iter().any(|t| x >= t.zone_x0 && x <= t.zone_x1 && y >= t.zone_y0 && y <= t.zone_y1);
+                let in_zone =
+                    s.trucks.iter().any(|t| x >= t.zone_x0 && x <= t.zone_x1 && y >= t.zone_y0 && y <= t.zone_y1);
                 if free[i] && in_zone {
                     to_drop[i] = 0;
                     open.push(Reverse((0u32, i)));
@@ -216,7 +217,11 @@ pub struct Demonstrator {
 impl Demonstrator {
     pub fn new(s: &Scenario, factories: usize) -> Self {
         let n = s.lifters();
-        Demonstrator { grid: Arc::new(NavGrid::new(s)), memory: vec![Memory { target: NONE, ..Memory::default() }; factories * n], lifters: n }
+        Demonstrator {
+            grid: Arc::new(NavGrid::new(s)),
+            memory: vec![Memory { target: NONE, ..Memory::default() }; factories * n],
+            lifters: n,
+        }
     }
 
     /// Chooses every lifter's discrete action from the full state.
@@ -268,7 +273,8 @@ impl<'a> FactoryView<'a> {
                 human_move(s, h, here, w.walk[h], w.pos, machines_next.iter().copied()).map_or(here, |(next, _)| next)
             })
             .collect();
-        let human_ways = humans_next.iter().zip(w.walk).enumerate().map(|(h, (&at, wk))| walk_ahead(s, h, at, wk.target)).collect();
+        let human_ways =
+            humans_next.iter().zip(w.walk).enumerate().map(|(h, (&at, wk))| walk_ahead(s, h, at, wk.target)).collect();
         FactoryView { w, machines_next, humans_next, human_ways }
     }
     fn active(&self, i: usize) -> bool {
@@ -361,7 +367,13 @@ const HITS_SOMETHING: u32 = 2;
 const HITS_LIFTER: u32 = 3;
 
 /// The first of `actions` with the lowest risk, and that risk.
-fn least_risky(s: &Scenario, v: &FactoryView, chosen: &[Vec2i], i: usize, actions: impl Iterator<Item = u32>) -> (u32, (u32, i32)) {
+fn least_risky(
+    s: &Scenario,
+    v: &FactoryView,
+    chosen: &[Vec2i],
+    i: usize,
+    actions: impl Iterator<Item = u32>,
+) -> (u32, (u32, i32)) {
     let here = v.w.pos[i];
     let p = &s.params;
     actions
@@ -404,7 +416,16 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
         m.still = 0;
         m.last_pos = here;
     }
-    let rnd = |salt: u32| draw(RngKey { seed: p.seed ^ 0x5eed, factory: f, episode: v.w.clock.episode, step: v.w.clock.step, stream: STREAM_TEST, item: (i as u32) << 8 | salt });
+    let rnd = |salt: u32| {
+        draw(RngKey {
+            seed: p.seed ^ 0x5eed,
+            factory: f,
+            episode: v.w.clock.episode,
+            step: v.w.clock.step,
+            stream: STREAM_TEST,
+            item: (i as u32) << 8 | salt,
+        })
+    };
     if m.still >= STUCK_AFTER && m.back_off == 0 {
         m.back_off = BACK_OFF;
         m.path.clear();
@@ -432,7 +453,11 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
         None if stay() == Some((SAFE, 0)) => return ACTION_STAY,
         // Idle with only the four moves: step back and forth on the spot.
         None => {
-            if m.clock % 2 == 0 { [ACTION_LEFT, ACTION_RIGHT, ACTION_FORWARD, ACTION_BACKWARD] } else { [ACTION_RIGHT, ACTION_LEFT, ACTION_BACKWARD, ACTION_FORWARD] }
+            if m.clock % 2 == 0 {
+                [ACTION_LEFT, ACTION_RIGHT, ACTION_FORWARD, ACTION_BACKWARD]
+            } else {
+                [ACTION_RIGHT, ACTION_LEFT, ACTION_BACKWARD, ACTION_FORWARD]
+            }
         }
     };
     if v.w.cargo[i] != NONE && towards.is_some() {
@@ -473,7 +498,9 @@ fn drop_direction(s: &Scenario, grid: &NavGrid, here: Vec2i) -> Option<Vec2i> {
         let best = t.min_by_key(|&q| dist2(q, here))?;
         return Some(Vec2i { x: best.x - here.x, y: best.y - here.y });
     }
-    let next = neighbours4(c, grid.nx, grid.ny).filter(|&j| grid.free[j] && grid.to_drop[j] != u32::MAX).min_by_key(|&j| grid.to_drop[j] + grid.cost[j])?;
+    let next = neighbours4(c, grid.nx, grid.ny)
+        .filter(|&j| grid.free[j] && grid.to_drop[j] != u32::MAX)
+        .min_by_key(|&j| grid.to_drop[j] + grid.cost[j])?;
     let t = grid.centre_of(next);
     Some(Vec2i { x: t.x - here.x, y: t.y - here.y })
 }
@@ -486,7 +513,11 @@ fn brick_direction(s: &Scenario, grid: &NavGrid, v: &FactoryView, i: usize, m: &
     let Some(goal) = target else {
         return home_direction(s, grid, v, i, m);
     };
-    let id = v.w.bricks.iter().position(|b| b.holder == BRICK_ON_FLOOR && b.x == goal.x && b.y == goal.y).map_or(NONE, |b| b as i32);
+    let id =
+        v.w.bricks
+            .iter()
+            .position(|b| b.holder == BRICK_ON_FLOOR && b.x == goal.x && b.y == goal.y)
+            .map_or(NONE, |b| b as i32);
     let reach = p.lifter_radius + p.pick_reach;
     travel(s, grid, v, i, m, id, goal, reach + CELL, reach + 2 * CELL)
 }
@@ -511,7 +542,17 @@ fn home_direction(s: &Scenario, grid: &NavGrid, v: &FactoryView, i: usize, m: &m
 /// Along a planned path towards `goal` (target `id`), replanned when the target changes,
 /// the path runs out or it is stale; straight at `goal` within `direct` of it.
 #[allow(clippy::too_many_arguments)]
-fn travel(s: &Scenario, grid: &NavGrid, v: &FactoryView, i: usize, m: &mut Memory, id: i32, goal: Vec2i, radius: i32, direct: i32) -> Option<Vec2i> {
+fn travel(
+    s: &Scenario,
+    grid: &NavGrid,
+    v: &FactoryView,
+    i: usize,
+    m: &mut Memory,
+    id: i32,
+    goal: Vec2i,
+    radius: i32,
+    direct: i32,
+) -> Option<Vec2i> {
     let p = &s.params;
     let here = v.w.pos[i];
     if dist2(here, goal) <= direct * direct {

@@ -2,10 +2,10 @@
 //! colour, carried bricks, and a heads-up line with the step and the bricks delivered.
 
 use crate::sim::consts::*;
+use crate::sim::geometry::machine_box;
 use crate::sim::layout::Vec2i;
 use crate::sim::rules::assign_partitions::cell_polygon;
 use crate::sim::scenario::Scenario;
-use crate::sim::geometry::machine_box;
 use crate::sim::state::World;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -93,7 +93,10 @@ pub fn draw_factory<DB: DrawingBackend>(
     let (bx0, by0, bx1, _) = bounds;
     let scale = width as f64 / (bx1 - bx0) as f64;
     let px = |x: i32, y: i32| -> (i32, i32) {
-        (((x - bx0) as f64 * scale).round() as i32, (height as f64 - HUD_HEIGHT as f64 - (y - by0) as f64 * scale).round() as i32)
+        (
+            ((x - bx0) as f64 * scale).round() as i32,
+            (height as f64 - HUD_HEIGHT as f64 - (y - by0) as f64 * scale).round() as i32,
+        )
     };
     let radius = |r: i32| ((r as f64 * scale).round() as i32).max(2);
     let rect = |x0: i32, y0: i32, x1: i32, y1: i32, c: RGBColor, filled: bool| {
@@ -166,7 +169,14 @@ pub fn draw_factory<DB: DrawingBackend>(
 }
 
 /// Writes a PNG of factory 0.
-pub fn write_png(path: &std::path::Path, s: &Scenario, w: &World, view: View, width: u32, title: &str) -> anyhow::Result<()> {
+pub fn write_png(
+    path: &std::path::Path,
+    s: &Scenario,
+    w: &World,
+    view: View,
+    width: u32,
+    title: &str,
+) -> anyhow::Result<()> {
     let bounds = view_bounds(s, view);
     let size = picture_size(bounds, width);
     let area = BitMapBackend::new(path, size).into_drawing_area();
@@ -182,10 +192,17 @@ pub struct GifWriter<'a> {
 }
 
 impl<'a> GifWriter<'a> {
-    pub fn create(path: &'a std::path::Path, s: &Scenario, view: View, width: u32, frame_ms: u32) -> anyhow::Result<Self> {
+    pub fn create(
+        path: &'a std::path::Path,
+        s: &Scenario,
+        view: View,
+        width: u32,
+        frame_ms: u32,
+    ) -> anyhow::Result<Self> {
         let bounds = view_bounds(s, view);
         let size = picture_size(bounds, width);
-        let backend = BitMapBackend::gif(path, size, frame_ms).map_err(|e| anyhow::anyhow!("cannot create {}: {e}", path.display()))?;
+        let backend = BitMapBackend::gif(path, size, frame_ms)
+            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", path.display()))?;
         Ok(GifWriter { area: backend.into_drawing_area(), bounds, path: path.to_path_buf() })
     }
     pub fn frame(&mut self, s: &Scenario, w: &World, title: &str) -> anyhow::Result<()> {

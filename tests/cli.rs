@@ -15,12 +15,37 @@ fn json(args: &[&str]) -> serde_json::Value {
 
 #[test]
 fn simulate_json_has_the_documented_fields_and_is_deterministic() {
-    let args = ["simulate", "--scenario", "paper-4", "--policy", "demonstrator", "--factories", "3", "--steps", "400", "--seed", "7", "--json"];
+    let args = [
+        "simulate",
+        "--scenario",
+        "paper-4",
+        "--policy",
+        "demonstrator",
+        "--factories",
+        "3",
+        "--steps",
+        "400",
+        "--seed",
+        "7",
+        "--json",
+    ];
     let mut a = json(&args);
     let mut b = json(&args);
     for field in [
-        "scenario", "factories", "lifters", "steps", "seed", "bricks_delivered", "picks", "collections_completed",
-        "bricks_on_floor", "bricks_carried", "bricks_spawned", "collisions", "mean_reward_per_lifter", "agent_steps_per_s",
+        "scenario",
+        "factories",
+        "lifters",
+        "steps",
+        "seed",
+        "bricks_delivered",
+        "picks",
+        "collections_completed",
+        "bricks_on_floor",
+        "bricks_carried",
+        "bricks_spawned",
+        "collisions",
+        "mean_reward_per_lifter",
+        "agent_steps_per_s",
     ] {
         assert!(a.get(field).is_some(), "missing field `{field}` in {a}");
     }
@@ -39,7 +64,20 @@ fn simulate_json_has_the_documented_fields_and_is_deterministic() {
     b.as_object_mut().unwrap().remove("agent_steps_per_s");
     assert_eq!(a, b, "identical arguments must give identical results");
 
-    let c = json(&["simulate", "--scenario", "paper-4", "--policy", "random", "--factories", "3", "--steps", "400", "--seed", "8", "--json"]);
+    let c = json(&[
+        "simulate",
+        "--scenario",
+        "paper-4",
+        "--policy",
+        "random",
+        "--factories",
+        "3",
+        "--steps",
+        "400",
+        "--seed",
+        "8",
+        "--json",
+    ]);
     assert_ne!(a["collisions"], c["collisions"], "a different seed and policy should change the run");
 }
 
@@ -80,7 +118,19 @@ fn render_writes_a_png_and_a_gif() {
     std::fs::create_dir_all(&dir).unwrap();
     for (name, steps) in [("f.png", "50"), ("f.gif", "30")] {
         let path = dir.join(name);
-        let out = lifters(&["render", "--scenario", "paper-4", "--steps", steps, "--every", "10", "--width", "400", "--out", path.to_str().unwrap()]);
+        let out = lifters(&[
+            "render",
+            "--scenario",
+            "paper-4",
+            "--steps",
+            steps,
+            "--every",
+            "10",
+            "--width",
+            "400",
+            "--out",
+            path.to_str().unwrap(),
+        ]);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let bytes = std::fs::read(&path).unwrap();
         let magic: &[u8] = if name.ends_with("png") { b"\x89PNG" } else { b"GIF8" };

@@ -3,8 +3,8 @@
 //! margin over the random policy, steady progress of every lifter, and coping with faults.
 //! Run with `--nocapture` to see the measured figures.
 
-use lifters::sim::consts::*;
 use lifters::demonstrator::Demonstrator;
+use lifters::sim::consts::*;
 use lifters::sim::layout::Vec2i;
 use lifters::sim::scenario::*;
 use lifters::sim::vecenv::*;
@@ -110,8 +110,18 @@ fn report(what: &str, r: &Record) {
 /// `max_stall` steps within a metre of one spot.
 fn assert_steady(what: &str, r: &Record, max_gap: u32, max_stall: u32) {
     for (i, l) in r.lifters.iter().enumerate() {
-        assert!(l.worst_gap <= max_gap, "{what}: lifter {i} went {} steps with work but no delivery (until step {})", l.worst_gap, l.worst_gap_at);
-        assert!(l.worst_stall <= max_stall, "{what}: lifter {i} stalled {} steps within 1 m with work to do (until step {})", l.worst_stall, l.worst_stall_at);
+        assert!(
+            l.worst_gap <= max_gap,
+            "{what}: lifter {i} went {} steps with work but no delivery (until step {})",
+            l.worst_gap,
+            l.worst_gap_at
+        );
+        assert!(
+            l.worst_stall <= max_stall,
+            "{what}: lifter {i} stalled {} steps within 1 m with work to do (until step {})",
+            l.worst_stall,
+            l.worst_stall_at
+        );
     }
 }
 
@@ -135,7 +145,12 @@ fn delivers_fifteen_bricks_per_lifter_in_five_minutes_on_the_paper_layouts() {
                 assert!(l.drops >= 15, "{what}: lifter {i} delivered {} bricks in {STEPS} steps (want ≥ 15)", l.drops);
             }
             // Collisions are possible only when boxed in with no safe move; allow one per lifter.
-            assert!(r.collisions() as usize <= s.lifters(), "{what}: {} collision steps (want ≤ {})", r.collisions(), s.lifters());
+            assert!(
+                r.collisions() as usize <= s.lifters(),
+                "{what}: {} collision steps (want ≤ {})",
+                r.collisions(),
+                s.lifters()
+            );
             assert_conserved(&what, &r.summary);
         }
     }
@@ -157,7 +172,12 @@ fn beats_the_random_policy_by_a_wide_margin() {
         );
         let (dr, rr) = (demo.summary.mean_reward_per_lifter, random.summary.mean_reward_per_lifter);
         assert!(dr >= rr + 10.0, "{name}: mean reward per lifter {dr:.2} (demonstrator) vs {rr:.2} (random)");
-        assert!(demo.collisions() * 20 <= random.collisions().max(20), "{name}: {} collision steps vs random's {}", demo.collisions(), random.collisions());
+        assert!(
+            demo.collisions() * 20 <= random.collisions().max(20),
+            "{name}: {} collision steps vs random's {}",
+            demo.collisions(),
+            random.collisions()
+        );
     }
 }
 
@@ -228,13 +248,24 @@ fn copes_with_failures_and_loses_no_brick() {
             drops_after_repair += w.events[3].dropped;
         }
     });
-    report(&format!("paper-4 seed 0, {steps} steps, lifter 1 fails at step {t_fail}, lifter 3 down {t_down}..{t_up}"), &r);
+    report(
+        &format!("paper-4 seed 0, {steps} steps, lifter 1 fails at step {t_fail}, lifter 3 down {t_down}..{t_up}"),
+        &r,
+    );
     let (b, at) = dropped.unwrap();
-    let (who, when) = picked_by.unwrap_or_else(|| panic!("brick {b} dropped at {at:?} by lifter 1 at step {t_fail} was never picked up again"));
-    let delivered = delivered_at.unwrap_or_else(|| panic!("brick {b}, picked up again by lifter {who} at step {when}, was never delivered"));
-    println!("brick {b} dropped at step {t_fail}, picked up by lifter {who} at step {when}, delivered by step {delivered}");
+    let (who, when) = picked_by.unwrap_or_else(|| {
+        panic!("brick {b} dropped at {at:?} by lifter 1 at step {t_fail} was never picked up again")
+    });
+    let delivered = delivered_at
+        .unwrap_or_else(|| panic!("brick {b}, picked up again by lifter {who} at step {when}, was never delivered"));
+    println!(
+        "brick {b} dropped at step {t_fail}, picked up by lifter {who} at step {when}, delivered by step {delivered}"
+    );
     assert_ne!(who, 1, "the failed lifter cannot pick");
-    assert!(collections_after_fault >= 1, "no collection completed after lifter 1 failed: the others did not clear its bay");
+    assert!(
+        collections_after_fault >= 1,
+        "no collection completed after lifter 1 failed: the others did not clear its bay"
+    );
     assert!(drops_after_repair >= 5, "lifter 3 delivered {drops_after_repair} bricks after its repair at step {t_up}");
     let others: u32 = [0, 2, 3].iter().map(|&i| r.lifters[i].drops).sum();
     assert!(others >= 3 * 15 * steps / STEPS, "lifters 0, 2 and 3 delivered {others} bricks in {steps} steps");

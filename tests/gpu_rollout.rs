@@ -13,7 +13,6 @@ mod support;
 
 use burn::prelude::*;
 use lifters::env::Backend;
-use lifters::sim::state::Field;
 use lifters::gpu::{GpuContext, GpuOptions, GpuVecEnv};
 use lifters::learn::config::{PpoHyper, Schedule};
 use lifters::learn::device::{DEFAULT_CPU, cpu_device};
@@ -26,6 +25,7 @@ use lifters::learn::testbed::one_bay;
 use lifters::learn::train::{TrainOptions, read_metrics, train};
 use lifters::learn::{tensor2, to_vec};
 use lifters::sim::scenario::{ActionKind, Scenario, ScenarioConfig};
+use lifters::sim::state::Field;
 use lifters::sim::vecenv::{Actions, CpuVecEnv, VecEnv};
 use std::sync::Arc;
 use std::time::Instant;
@@ -58,7 +58,9 @@ fn paper4(max_steps: u32) -> Scenario {
 
 /// Six factories in two chunks, so that the copies gather several buffers.
 fn six_factories(ctx: &Arc<GpuContext>, s: &Scenario) -> GpuVecEnv {
-    let env = GpuVecEnv::with_context(ctx.clone(), s, 6, GpuOptions { max_chunk_factories: Some(4), ..Default::default() }).unwrap();
+    let env =
+        GpuVecEnv::with_context(ctx.clone(), s, 6, GpuOptions { max_chunk_factories: Some(4), ..Default::default() })
+            .unwrap();
     assert_eq!(env.chunks().len(), 2);
     env
 }
@@ -86,7 +88,10 @@ fn the_ppo_rollout_stays_on_the_device() {
         let copied = to_vec(obs.clone()).unwrap();
         let host = env.observations().unwrap();
         assert_eq!(copied.len(), n * ol);
-        assert!(copied.iter().zip(host).all(|(a, b)| a.to_bits() == b.to_bits()), "step {t}: the observation tensor differs from the simulator's observations");
+        assert!(
+            copied.iter().zip(host).all(|(a, b)| a.to_bits() == b.to_bits()),
+            "step {t}: the observation tensor differs from the simulator's observations"
+        );
         let (out, _, _) = policy.model.step(obs, None);
         let sampled = gpu_rollout::sample(&policy, out);
         gpu_rollout::step(&mut env, &sampled.actions).unwrap();
@@ -117,7 +122,12 @@ fn the_ppo_rollout_stays_on_the_device() {
             let logp = to_vec(sampled.logp).unwrap();
             for i in 0..n {
                 let want = probs[i * ad + a[i] as usize].max(1e-12).ln();
-                assert!((logp[i] - want).abs() < 1e-4, "agent {i}: log-probability {} of action {}, want {want}", logp[i], a[i]);
+                assert!(
+                    (logp[i] - want).abs() < 1e-4,
+                    "agent {i}: log-probability {} of action {}, want {want}",
+                    logp[i],
+                    a[i]
+                );
             }
         }
         for &x in &a {
@@ -127,13 +137,22 @@ fn the_ppo_rollout_stays_on_the_device() {
     let mut chi2 = 0.0;
     for j in 0..ad {
         let expected: f64 = (0..n).map(|i| probs[i * ad + j] as f64).sum::<f64>() * draws as f64;
-        let var: f64 = (0..n).map(|i| (probs[i * ad + j] as f64) * (1.0 - probs[i * ad + j] as f64)).sum::<f64>() * draws as f64;
-        assert!((counts[j] - expected).abs() <= 5.0 * var.sqrt() + 1.0, "action {j}: drawn {} times, expected {expected:.1} ± {:.1}", counts[j], var.sqrt());
+        let var: f64 =
+            (0..n).map(|i| (probs[i * ad + j] as f64) * (1.0 - probs[i * ad + j] as f64)).sum::<f64>() * draws as f64;
+        assert!(
+            (counts[j] - expected).abs() <= 5.0 * var.sqrt() + 1.0,
+            "action {j}: drawn {} times, expected {expected:.1} ± {:.1}",
+            counts[j],
+            var.sqrt()
+        );
         chi2 += (counts[j] - expected).powi(2) / var.max(1e-9);
     }
     let max_p = probs.iter().cloned().fold(0f32, f32::max);
     println!("{TEST}: {} draws, largest probability {max_p:.2}, Σ(O−E)²/V = {chi2:.1} over {ad} actions", draws * n);
-    assert!(max_p > 0.5, "the sharpened policy is still close to uniform (largest probability {max_p}): the check above would not tell samplers apart");
+    assert!(
+        max_p > 0.5,
+        "the sharpened policy is still close to uniform (largest probability {max_p}): the check above would not tell samplers apart"
+    );
 
     // A whole PPO rollout through the device loop: the same observations, rewards and
     // episode ends as the CPU twin fed its actions, log-probabilities and values that
@@ -155,17 +174,30 @@ fn the_ppo_rollout_stays_on_the_device() {
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
     let ro = gpu_rollout::collect(&mut ppo, &mut env, &mut col).unwrap();
     assert_eq!((ro.steps, ro.agents), (12, n));
-    assert_eq!((ro.obs.len(), ro.actions.len(), ro.logp.len(), ro.values.len(), ro.last_values.len()), (12 * n * ol, 12 * n, 12 * n, 12 * n, n));
+    assert_eq!(
+        (ro.obs.len(), ro.actions.len(), ro.logp.len(), ro.values.len(), ro.last_values.len()),
+        (12 * n * ol, 12 * n, 12 * n, 12 * n, n)
+    );
     for t in 0..ro.steps {
         let host = twin.observations().unwrap();
-        assert!(ro.obs[t * n * ol..(t + 1) * n * ol].iter().zip(host).all(|(a, b)| (a - b).abs() <= 1e-5), "rollout step {t}: observations differ from the CPU twin's");
+        assert!(
+            ro.obs[t * n * ol..(t + 1) * n * ol].iter().zip(host).all(|(a, b)| (a - b).abs() <= 1e-5),
+            "rollout step {t}: observations differ from the CPU twin's"
+        );
         twin.step(Actions::Discrete(&ro.actions[t * n..(t + 1) * n])).unwrap();
         let r = twin.rewards().unwrap();
-        assert!(ro.extrinsic[t * n..(t + 1) * n].iter().zip(r).all(|(a, b)| (a - b).abs() <= 1e-5), "rollout step {t}: rewards differ from the CPU twin's");
+        assert!(
+            ro.extrinsic[t * n..(t + 1) * n].iter().zip(r).all(|(a, b)| (a - b).abs() <= 1e-5),
+            "rollout step {t}: rewards differ from the CPU twin's"
+        );
         let d = twin.dones().unwrap();
-        assert!((0..n).all(|a| ro.dones[t * n + a] == (d[a / s.lifters()] != 0)), "rollout step {t}: episode ends differ from the CPU twin's");
+        assert!(
+            (0..n).all(|a| ro.dones[t * n + a] == (d[a / s.lifters()] != 0)),
+            "rollout step {t}: episode ends differ from the CPU twin's"
+        );
     }
-    compare(&s, twin.world().unwrap(), env.world().unwrap(), Field::ALL, "after the rollout").unwrap_or_else(|e| panic!("{e}"));
+    compare(&s, twin.world().unwrap(), env.world().unwrap(), Field::ALL, "after the rollout")
+        .unwrap_or_else(|e| panic!("{e}"));
     let ended = ro.dones.iter().filter(|&&d| d).count();
     assert!(ended > 0, "no episode ended inside the rollout");
     assert_eq!(col.stats.returns.len(), ended);
@@ -181,7 +213,11 @@ fn the_ppo_rollout_stays_on_the_device() {
     }
     let l = ppo.update(&ro, 0.0).unwrap();
     assert!(l.policy.is_finite() && l.value.is_finite() && l.entropy.is_finite(), "{l:?}");
-    println!("{TEST}: a {}-step rollout of {n} agents matches the CPU twin, {ended} episode ends ({:.1} s)", ro.steps, started.elapsed().as_secs_f64());
+    println!(
+        "{TEST}: a {}-step rollout of {n} agents matches the CPU twin, {ended} episode ends ({:.1} s)",
+        ro.steps,
+        started.elapsed().as_secs_f64()
+    );
 
     // With LSTM memory: the memory stays a tensor and is zeroed on the device where an
     // episode ended. Replaying the rollout's observations through the policy on the
@@ -201,14 +237,23 @@ fn the_ppo_rollout_stays_on_the_device() {
         let m = mem.as_ref().unwrap();
         if t % 4 == 0 {
             let flat: Vec<f32> = m.iter().flat_map(|x| to_vec(x.clone()).unwrap()).collect();
-            assert!(flat.iter().zip(&ro.seq_memory[t / 4]).all(|(a, b)| (a - b).abs() < 1e-5), "LSTM rollout step {t}: the stored memory differs from the replay's");
+            assert!(
+                flat.iter().zip(&ro.seq_memory[t / 4]).all(|(a, b)| (a - b).abs() < 1e-5),
+                "LSTM rollout step {t}: the stored memory differs from the replay's"
+            );
         }
         let (out, v, next) = p.model.step(tensor2(&ro.obs[t * n * ol..(t + 1) * n * ol], n, ol, &device), Some(m));
         let (probs, v) = (probabilities(out).unwrap(), to_vec(v).unwrap());
         for a in 0..n {
             let i = t * n + a;
             let want = probs[a * ad + ro.actions[i] as usize].max(1e-12).ln();
-            assert!((ro.logp[i] - want).abs() < 1e-4 && (ro.values[i] - v[a]).abs() < 1e-4, "LSTM rollout step {t}, agent {a}: log-probability {} vs {want}, value {} vs {}", ro.logp[i], ro.values[i], v[a]);
+            assert!(
+                (ro.logp[i] - want).abs() < 1e-4 && (ro.values[i] - v[a]).abs() < 1e-4,
+                "LSTM rollout step {t}, agent {a}: log-probability {} vs {want}, value {} vs {}",
+                ro.logp[i],
+                ro.values[i],
+                v[a]
+            );
         }
         mem = next.map(|m| p.reset_memory(m, &ro.dones[t * n..(t + 1) * n]));
     }
@@ -237,7 +282,8 @@ fn the_ppo_rollout_stays_on_the_device() {
         let (a, logp) = (to_vec(a).unwrap(), to_vec(sampled.logp).unwrap());
         assert_eq!(a.len(), n * dim);
         twin.step(Actions::Continuous(&a)).unwrap();
-        compare(&sc, twin.world().unwrap(), envc.world().unwrap(), Field::ALL, &format!("continuous step {t}")).unwrap_or_else(|e| panic!("{e}"));
+        compare(&sc, twin.world().unwrap(), envc.world().unwrap(), Field::ALL, &format!("continuous step {t}"))
+            .unwrap_or_else(|e| panic!("{e}"));
         for i in 0..n {
             let mut want = 0.0f64;
             for j in 0..dim {
@@ -245,13 +291,24 @@ fn the_ppo_rollout_stays_on_the_device() {
                 want += -0.5 * z * z - log_std[j] as f64 - 0.5 * std::f64::consts::TAU.ln();
                 zs.push(z);
             }
-            assert!((logp[i] as f64 - want).abs() < 1e-3, "continuous step {t}, agent {i}: log-probability {} vs {want}", logp[i]);
+            assert!(
+                (logp[i] as f64 - want).abs() < 1e-3,
+                "continuous step {t}, agent {i}: log-probability {} vs {want}",
+                logp[i]
+            );
         }
     }
     let mean_z = zs.iter().sum::<f64>() / zs.len() as f64;
     let var_z = zs.iter().map(|z| (z - mean_z).powi(2)).sum::<f64>() / zs.len() as f64;
-    assert!(mean_z.abs() < 5.0 / (zs.len() as f64).sqrt() && (0.7..1.4).contains(&var_z), "the action noise has mean {mean_z} and variance {var_z}, not N(0, 1)");
-    println!("{TEST}: continuous actions: {} noise draws, mean {mean_z:.3}, variance {var_z:.3} ({:.1} s)", zs.len(), started.elapsed().as_secs_f64());
+    assert!(
+        mean_z.abs() < 5.0 / (zs.len() as f64).sqrt() && (0.7..1.4).contains(&var_z),
+        "the action noise has mean {mean_z} and variance {var_z}, not N(0, 1)"
+    );
+    println!(
+        "{TEST}: continuous actions: {} noise draws, mean {mean_z:.3}, variance {var_z:.3} ({:.1} s)",
+        zs.len(),
+        started.elapsed().as_secs_f64()
+    );
 
     // `lifters train --backend gpu` end to end: the device loop, the step count, a
     // finite loss, and a policy that loads and acts on the CPU.
@@ -272,7 +329,17 @@ fn the_ppo_rollout_stays_on_the_device() {
     let rows = read_metrics(&r.run_dir).unwrap();
     assert!(rows.last().unwrap().policy_loss.is_finite());
     let (policy, _) = lifters::learn::train::load_run_policy(&r.run_dir, &cpu_device(DEFAULT_CPU)).unwrap();
-    let report = evaluate(&one_bay(200), ActorChoice::Trained(&policy, Mode::Sample), "gpu-trained", 1, 100, 3000, Backend::Cpu, || {}).unwrap();
+    let report = evaluate(
+        &one_bay(200),
+        ActorChoice::Trained(&policy, Mode::Sample),
+        "gpu-trained",
+        1,
+        100,
+        3000,
+        Backend::Cpu,
+        || {},
+    )
+    .unwrap();
     assert_eq!(report.seeds.len(), 1);
     let _ = std::fs::remove_dir_all(&dir);
     println!("{TEST}: done in {:.1} s", started.elapsed().as_secs_f64());

@@ -27,23 +27,82 @@ fn damaged_demo_files_stop_training_with_one_line_saying_how() {
     let bytes = std::fs::read(&demo).unwrap();
     let variants = [
         ("truncated.demo", bytes[..bytes.len() / 2].to_vec(), "truncated"),
-        ("corrupted.demo", { let mut b = bytes.clone(); b[100] ^= 0x10; b }, "corrupted"),
+        (
+            "corrupted.demo",
+            {
+                let mut b = bytes.clone();
+                b[100] ^= 0x10;
+                b
+            },
+            "corrupted",
+        ),
         ("notademo.demo", b"hello world, this is not a demo file".to_vec(), "not a lifters demonstration file"),
     ];
     for (name, data, needle) in variants {
         let path = dir.join(name);
         std::fs::write(&path, data).unwrap();
         let cfg = dir.join(format!("{name}.yaml"));
-        std::fs::write(&cfg, format!("behaviors:\n  L:\n    trainer_type: ppo\n    behavioral_cloning:\n      demo_path: {}\n", path.display())).unwrap();
+        std::fs::write(
+            &cfg,
+            format!(
+                "behaviors:\n  L:\n    trainer_type: ppo\n    behavioral_cloning:\n      demo_path: {}\n",
+                path.display()
+            ),
+        )
+        .unwrap();
         let runs = dir.join("runs");
-        one_line_error(&["train", "--config", cfg.to_str().unwrap(), "--scenario", scenario, "--run-id", name, "--runs-dir", runs.to_str().unwrap()], needle);
+        one_line_error(
+            &[
+                "train",
+                "--config",
+                cfg.to_str().unwrap(),
+                "--scenario",
+                scenario,
+                "--run-id",
+                name,
+                "--runs-dir",
+                runs.to_str().unwrap(),
+            ],
+            needle,
+        );
         assert!(!runs.join(name).exists(), "a failed start must not leave a run directory");
     }
     // The intact file on a scenario with other observations: a mismatch, naming both sizes.
     let cfg = dir.join("ok.yaml");
-    std::fs::write(&cfg, format!("behaviors:\n  L:\n    trainer_type: ppo\n    reward_signals:\n      gail:\n        demo_path: {}\n", demo.display())).unwrap();
-    one_line_error(&["train", "--config", cfg.to_str().unwrap(), "--scenario", "paper-1", "--run-id", "m", "--runs-dir", dir.join("runs").to_str().unwrap()], "81 observation floats, the scenario has 157");
-    one_line_error(&["train", "--config", concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml"), "--scenario", "paper-1", "--run-id", "c"], "trainer config");
+    std::fs::write(
+        &cfg,
+        format!(
+            "behaviors:\n  L:\n    trainer_type: ppo\n    reward_signals:\n      gail:\n        demo_path: {}\n",
+            demo.display()
+        ),
+    )
+    .unwrap();
+    one_line_error(
+        &[
+            "train",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--scenario",
+            "paper-1",
+            "--run-id",
+            "m",
+            "--runs-dir",
+            dir.join("runs").to_str().unwrap(),
+        ],
+        "81 observation floats, the scenario has 157",
+    );
+    one_line_error(
+        &[
+            "train",
+            "--config",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml"),
+            "--scenario",
+            "paper-1",
+            "--run-id",
+            "c",
+        ],
+        "trainer config",
+    );
     one_line_error(&["eval", "--policy", "trained"], "needs --run");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -51,7 +110,18 @@ fn damaged_demo_files_stop_training_with_one_line_saying_how() {
 #[test]
 fn eval_json_reports_every_seed_and_the_mean() {
     let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/one-bay.toml");
-    let out = lifters(&["eval", "--policy", "demonstrator", "--scenario", scenario, "--seeds", "2", "--steps", "600", "--json"]);
+    let out = lifters(&[
+        "eval",
+        "--policy",
+        "demonstrator",
+        "--scenario",
+        scenario,
+        "--seeds",
+        "2",
+        "--steps",
+        "600",
+        "--json",
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["seeds"].as_array().unwrap().len(), 2);
@@ -76,7 +146,18 @@ fn eval_of_the_demonstrator_takes_the_runs_scenario() {
         obs_len: 81,
     };
     std::fs::write(dir.join("run.json"), serde_json::to_string(&info).unwrap()).unwrap();
-    let out = lifters(&["eval", "--run", dir.to_str().unwrap(), "--policy", "demonstrator", "--seeds", "1", "--steps", "600", "--json"]);
+    let out = lifters(&[
+        "eval",
+        "--run",
+        dir.to_str().unwrap(),
+        "--policy",
+        "demonstrator",
+        "--seeds",
+        "1",
+        "--steps",
+        "600",
+        "--json",
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["scenario"], "one-bay", "{v}");

@@ -2,10 +2,10 @@
 //! seeds. Each prints its figures (`cargo test --release --test learning -- --nocapture`).
 
 use lifters::env::Backend;
+use lifters::env::ScriptedPolicy;
 use lifters::learn::bc::Bc;
 use lifters::learn::demos::Demos;
 use lifters::learn::device::{DEFAULT_CPU, cpu_device};
-use lifters::env::ScriptedPolicy;
 use lifters::learn::eval::{ActorChoice, EvalReport, evaluate};
 use lifters::learn::gail::Gail;
 use lifters::learn::model::{ActorCritic, NetworkConfig};
@@ -76,7 +76,14 @@ fn train_and_evaluate(name: &str, yaml: &str) -> (lifters::learn::train::TrainRe
     let random = eval(ActorChoice::Scripted(ScriptedPolicy::Random), "random", 4);
     println!(
         "{name} after {} agent steps ({:.1} s): mean reward {:.2} ± {:.2}, bricks {:.1}; random: mean reward {:.2} ± {:.2}, bricks {:.1}",
-        r.steps, r.seconds, trained.mean_reward.mean, trained.mean_reward.spread, trained.bricks_delivered.mean, random.mean_reward.mean, random.mean_reward.spread, random.bricks_delivered.mean
+        r.steps,
+        r.seconds,
+        trained.mean_reward.mean,
+        trained.mean_reward.spread,
+        trained.bricks_delivered.mean,
+        random.mean_reward.mean,
+        random.mean_reward.spread,
+        random.bricks_delivered.mean
     );
     (r, trained, random)
 }
@@ -85,7 +92,8 @@ fn train_and_evaluate(name: &str, yaml: &str) -> (lifters::learn::train::TrainRe
 fn ppo_beats_the_random_policy() {
     let (r, trained, random) = train_and_evaluate("ppo", PPO_YAML);
     assert!(
-        trained.mean_reward.mean > random.mean_reward.mean + 20.0 && trained.bricks_delivered.mean > 10.0 * random.bricks_delivered.mean.max(1.0),
+        trained.mean_reward.mean > random.mean_reward.mean + 20.0
+            && trained.bricks_delivered.mean > 10.0 * random.bricks_delivered.mean.max(1.0),
         "PPO {:.2} does not clearly beat random {:.2}",
         trained.mean_reward.mean,
         random.mean_reward.mean
@@ -126,10 +134,21 @@ fn bc_on_paper_1_reaches_half_of_the_demonstrators_bricks() {
     let demo = run(ActorChoice::Scripted(ScriptedPolicy::Demonstrator), "demonstrator");
     println!(
         "paper-1 BC ({EPISODES_P1} episodes, {UPDATES_P1} updates) loss {:.3} → {:.3}; BC bricks {:.1} ± {:.1}, collisions {:.1}, vs demonstrator {:.1} ± {:.1}",
-        first.unwrap(), last, trained.bricks_delivered.mean, trained.bricks_delivered.spread, trained.collisions.mean, demo.bricks_delivered.mean, demo.bricks_delivered.spread
+        first.unwrap(),
+        last,
+        trained.bricks_delivered.mean,
+        trained.bricks_delivered.spread,
+        trained.collisions.mean,
+        demo.bricks_delivered.mean,
+        demo.bricks_delivered.spread
     );
     assert!(last < first.unwrap() * 0.6, "BC loss did not fall: {} → {last}", first.unwrap());
-    assert!(trained.bricks_delivered.mean >= 0.5 * demo.bricks_delivered.mean, "BC {} < half of demonstrator {}", trained.bricks_delivered.mean, demo.bricks_delivered.mean);
+    assert!(
+        trained.bricks_delivered.mean >= 0.5 * demo.bricks_delivered.mean,
+        "BC {} < half of demonstrator {}",
+        trained.bricks_delivered.mean,
+        demo.bricks_delivered.mean
+    );
 }
 const EPISODES_P1: usize = 4;
 const UPDATES_P1: usize = 120;
@@ -160,7 +179,12 @@ behaviors:
 #[test]
 fn sac_improves_on_the_random_policy() {
     let (r, trained, random) = train_and_evaluate("sac", SAC_YAML);
-    assert!(trained.mean_reward.mean > random.mean_reward.mean + 0.5, "SAC {:.2} vs random {:.2}", trained.mean_reward.mean, random.mean_reward.mean);
+    assert!(
+        trained.mean_reward.mean > random.mean_reward.mean + 0.5,
+        "SAC {:.2} vs random {:.2}",
+        trained.mean_reward.mean,
+        random.mean_reward.mean
+    );
     let _ = std::fs::remove_dir_all(r.run_dir.parent().unwrap());
 }
 
@@ -172,7 +196,9 @@ fn the_gail_discriminator_separates_demos_from_random_pairs() {
     let c = NetworkConfig::new(s.obs_len(), s.action_dim()).with_hidden_units(32).with_value_heads(2);
     let h = lifters::learn::config::TrainerConfig::parse(PPO_YAML, "t").unwrap().ppo().unwrap().clone();
     // An untrained policy is close to uniform: its pairs stand in for random ones.
-    let mut ppo = Ppo::new(h, vec![Signal { name: "extrinsic", gamma: 0.99 }, Signal { name: "gail", gamma: 0.99 }], c, &dev, 2).unwrap();
+    let mut ppo =
+        Ppo::new(h, vec![Signal { name: "extrinsic", gamma: 0.99 }, Signal { name: "gail", gamma: 0.99 }], c, &dev, 2)
+            .unwrap();
     let mut env = CpuVecEnv::new(&s, 16).unwrap();
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
     let mut ro = ppo.collect(&mut env, &mut col).unwrap();
@@ -183,17 +209,32 @@ fn the_gail_discriminator_separates_demos_from_random_pairs() {
         last = gail.update(&ro, 256, 1).unwrap();
     }
     gail.add_rewards(&mut ro, 1).unwrap();
-    let mean_gail_reward = (0..ro.steps * ro.agents).map(|i| ro.rewards[i * 2 + 1] as f64).sum::<f64>() / (ro.steps * ro.agents) as f64;
+    let mean_gail_reward =
+        (0..ro.steps * ro.agents).map(|i| ro.rewards[i * 2 + 1] as f64).sum::<f64>() / (ro.steps * ro.agents) as f64;
     println!(
         "GAIL loss {:.3} → {:.3}, grad mag loss {:.3} → {:.3}; D(expert) {:.2}, D(policy) {:.2}; mean GAIL reward on policy pairs {:.3}",
-        first.loss, last.loss, first.grad_mag_loss, last.grad_mag_loss, last.expert_estimate, last.policy_estimate, mean_gail_reward
+        first.loss,
+        last.loss,
+        first.grad_mag_loss,
+        last.grad_mag_loss,
+        last.expert_estimate,
+        last.policy_estimate,
+        mean_gail_reward
     );
     assert!(last.loss < first.loss * 0.8, "discriminator loss did not fall: {} → {}", first.loss, last.loss);
-    assert!(last.expert_estimate > last.policy_estimate + 0.3, "D(expert) {} vs D(policy) {}", last.expert_estimate, last.policy_estimate);
+    assert!(
+        last.expert_estimate > last.policy_estimate + 0.3,
+        "D(expert) {} vs D(policy) {}",
+        last.expert_estimate,
+        last.policy_estimate
+    );
     // The reward is −log(1 − D) (strength 1 here): policy pairs, which D scores low, must
     // earn less than a pair scored like the experts would.
     let expert_pair_reward = -(1.0 - last.expert_estimate as f64).ln();
-    assert!(mean_gail_reward.is_finite() && mean_gail_reward < expert_pair_reward, "GAIL reward on policy pairs {mean_gail_reward} vs {expert_pair_reward} at D(expert)");
+    assert!(
+        mean_gail_reward.is_finite() && mean_gail_reward < expert_pair_reward,
+        "GAIL reward on policy pairs {mean_gail_reward} vs {expert_pair_reward} at D(expert)"
+    );
 }
 
 #[test]
@@ -209,7 +250,12 @@ fn a_checkpoint_round_trip_gives_identical_action_probabilities() {
     let bytes = policy.to_bytes("one-bay").unwrap();
     let (loaded, scenario) = Policy::from_bytes(&bytes, "policy", &dev).unwrap();
     assert_eq!(scenario, "one-bay");
-    let probs = |p: &Policy| lifters::learn::model::probabilities(p.model.policy_out(lifters::learn::tensor2(&obs, 4, c.obs_len, &dev), None).0).unwrap();
+    let probs = |p: &Policy| {
+        lifters::learn::model::probabilities(
+            p.model.policy_out(lifters::learn::tensor2(&obs, 4, c.obs_len, &dev), None).0,
+        )
+        .unwrap()
+    };
     let (a, b) = (probs(&policy), probs(&loaded));
     assert_eq!(a, b, "probabilities differ after the round trip");
     // A freshly built network (other seed) is different, so the test can fail.
@@ -222,9 +268,10 @@ fn a_checkpoint_round_trip_gives_identical_action_probabilities() {
 #[test]
 fn a_recurrent_policy_trains_with_sequences_of_one_step() {
     let dir = scratch("seq1");
-    let yaml = PPO_YAML
-        .replace("max_steps: 50000", "max_steps: 4096")
-        .replace("hidden_units: 64", "hidden_units: 16\n      memory:\n        memory_size: 16\n        sequence_length: 1");
+    let yaml = PPO_YAML.replace("max_steps: 50000", "max_steps: 4096").replace(
+        "hidden_units: 64",
+        "hidden_units: 16\n      memory:\n        memory_size: 16\n        sequence_length: 1",
+    );
     std::fs::write(dir.join("c.yaml"), &yaml).unwrap();
     let mut o = TrainOptions::new(dir.join("c.yaml"), &testbed_file(&dir), "s");
     o.runs_dir = dir.clone();
@@ -238,7 +285,10 @@ fn a_recurrent_policy_trains_with_sequences_of_one_step() {
 #[test]
 fn resume_continues_the_step_count_and_the_metrics() {
     let dir = scratch("resume");
-    let yaml = PPO_YAML.replace("max_steps: 50000", "max_steps: 16384").replace("summary_freq: 8192", "summary_freq: 2048").replace("checkpoint_interval: 20000", "checkpoint_interval: 4096");
+    let yaml = PPO_YAML
+        .replace("max_steps: 50000", "max_steps: 16384")
+        .replace("summary_freq: 8192", "summary_freq: 2048")
+        .replace("checkpoint_interval: 20000", "checkpoint_interval: 4096");
     std::fs::write(dir.join("c.yaml"), &yaml).unwrap();
     let mut o = TrainOptions::new(dir.join("c.yaml"), &testbed_file(&dir), "r");
     o.runs_dir = dir.clone();
@@ -269,7 +319,9 @@ fn resume_continues_the_step_count_and_the_metrics() {
 #[test]
 fn a_nan_loss_stops_the_run_naming_the_loss_and_keeps_the_good_checkpoint() {
     let dir = scratch("nan");
-    let yaml = PPO_YAML.replace("max_steps: 50000", "max_steps: 16384").replace("checkpoint_interval: 20000", "checkpoint_interval: 2048");
+    let yaml = PPO_YAML
+        .replace("max_steps: 50000", "max_steps: 16384")
+        .replace("checkpoint_interval: 20000", "checkpoint_interval: 2048");
     std::fs::write(dir.join("c.yaml"), &yaml).unwrap();
     let mut o = TrainOptions::new(dir.join("c.yaml"), &testbed_file(&dir), "n");
     o.runs_dir = dir.clone();

@@ -33,7 +33,11 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn a_warm_step_does_not_allocate() {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).start_handler(|_| COUNTED.with(|c| c.set(true))).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .start_handler(|_| COUNTED.with(|c| c.set(true)))
+        .build()
+        .unwrap();
     let s = lifters::sim::scenario::load("paper-6", 1).unwrap();
     let factories = 64;
     let mut env = CpuVecEnv::new(&s, factories).unwrap();
@@ -52,6 +56,11 @@ fn a_warm_step_does_not_allocate() {
         }
         let during = ALLOCATIONS.load(Ordering::Relaxed) - before;
         COUNTED.with(|c| c.set(false));
-        assert_eq!(during, 0, "{during} allocations in 100 warm steps, the last of {} bytes", LAST_SIZE.load(Ordering::Relaxed));
+        assert_eq!(
+            during,
+            0,
+            "{during} allocations in 100 warm steps, the last of {} bytes",
+            LAST_SIZE.load(Ordering::Relaxed)
+        );
     });
 }

@@ -8,14 +8,14 @@
 //! then step with chosen actions.
 
 use lifters::sim::consts::*;
+use lifters::sim::geometry::machine_box;
 use lifters::sim::geometry::{circle_overlaps_box, circle_overlaps_rect, circles_overlap, dist2};
 use lifters::sim::layout::*;
-use lifters::sim::scenario::*;
-use lifters::sim::geometry::machine_box;
 use lifters::sim::rules::assign_owners::nearest_active;
 use lifters::sim::rules::commit_moves::collision_reward;
-use lifters::sim::vecenv::*;
+use lifters::sim::scenario::*;
 use lifters::sim::state::World;
+use lifters::sim::vecenv::*;
 use proptest::prelude::*;
 
 const R: i32 = 75; // lifter radius
@@ -113,7 +113,8 @@ enum Hit {
     Machine,
     Lifter,
 }
-const ALL_HITS: [Hit; 7] = [Hit::Wall, Hit::Obstacle, Hit::HeavyMachine, Hit::Truck, Hit::Human, Hit::Machine, Hit::Lifter];
+const ALL_HITS: [Hit; 7] =
+    [Hit::Wall, Hit::Obstacle, Hit::HeavyMachine, Hit::Truck, Hit::Human, Hit::Machine, Hit::Lifter];
 
 struct Crash {
     mask: u32,
@@ -210,13 +211,26 @@ fn every_collision_is_rejected_and_costs_its_table_reward() {
         assert_eq!((c.other_mask, c.other_reward), (0, 0.0), "{hit:?}: lifter 1 (standing still)");
         // The summary recomputes rewards from the counters alone.
         let mean = (c.reward + c.other_reward) as f64 / 2.0;
-        assert!((c.summary.mean_reward_per_lifter - mean).abs() < 1e-6, "{hit:?}: summary mean reward {} vs {mean}", c.summary.mean_reward_per_lifter);
+        assert!(
+            (c.summary.mean_reward_per_lifter - mean).abs() < 1e-6,
+            "{hit:?}: summary mean reward {} vs {mean}",
+            c.summary.mean_reward_per_lifter
+        );
     }
 }
 
 #[test]
 fn each_collision_reward_comes_from_its_own_field() {
-    let r = Rewards { wall: -0.11, lifter: -0.12, human: -0.13, truck: -0.14, obstacle: -0.15, pick: 0.31, drop: 0.52, collection: 1.7 };
+    let r = Rewards {
+        wall: -0.11,
+        lifter: -0.12,
+        human: -0.13,
+        truck: -0.14,
+        obstacle: -0.15,
+        pick: 0.31,
+        drop: 0.52,
+        collection: 1.7,
+    };
     for hit in ALL_HITS {
         let c = crash(r.clone(), hit);
         let want = match hit {
@@ -339,8 +353,14 @@ fn moving_machines_wait_for_lifters_and_never_overlap_them() {
         let w = f.w();
         let (x0, y0, x1, y1) = machine_box(&path, w.shuttle[0].offset);
         let l = w.pos[0];
-        assert!(!circle_overlaps_rect(l.x, l.y, R, x0, y0, x1, y1), "step {t}: machine {x0}..{x1} overlaps lifter 0 at {l:?}");
-        assert_eq!(w.events[0].collisions, 0, "step {t}: a standing lifter never collides with a machine driving at it");
+        assert!(
+            !circle_overlaps_rect(l.x, l.y, R, x0, y0, x1, y1),
+            "step {t}: machine {x0}..{x1} overlaps lifter 0 at {l:?}"
+        );
+        assert_eq!(
+            w.events[0].collisions, 0,
+            "step {t}: a standing lifter never collides with a machine driving at it"
+        );
     }
     // 10 cm a step: offset 520 leaves 5 cm, 530 would overlap.
     assert_eq!(f.w().shuttle[0].offset, 520, "the machine must stop just short of the lifter");
@@ -378,7 +398,11 @@ fn an_empty_lifter_picks_a_brick_within_reach_once() {
     f.step(&[STAY]);
     let w = f.w();
     assert_eq!((w.cargo[0], w.bricks[1].holder), (0, BRICK_ON_FLOOR), "a loaded lifter picks nothing more");
-    assert_eq!((w.events[0].picked, w.reward[0], w.totals[0].picks), (0, 0.0, 1), "second step: no pick event or reward");
+    assert_eq!(
+        (w.events[0].picked, w.reward[0], w.totals[0].picks),
+        (0, 0.0, 1),
+        "second step: no pick event or reward"
+    );
 }
 
 #[test]
@@ -458,7 +482,11 @@ fn only_the_nearest_active_lifter_may_pick() {
             assert_eq!((w.cargo[0], w.cargo[1]), (1, 0), "partitions on: each lifter picks the brick it owns");
         } else {
             // Anyone within reach may pick: lifter 0 takes the lowest-index brick it reaches.
-            assert_eq!((w.cargo[0], w.cargo[1]), (0, NONE), "partitions off: lifter 0 takes brick 0, lifter 1 loses it");
+            assert_eq!(
+                (w.cargo[0], w.cargo[1]),
+                (0, NONE),
+                "partitions off: lifter 0 takes brick 0, lifter 1 loses it"
+            );
         }
     }
 }
@@ -561,12 +589,20 @@ fn a_failure_drops_the_brick_grows_the_neighbours_and_a_neighbour_picks_it_up() 
         assert_eq!(w.health[1].active, 0, "lifter 1 failed");
         assert_eq!(w.pos[1], dropped_at, "lifter 1 moved this step, then failed");
         assert_eq!(w.cargo[1], NONE, "a failed lifter carries nothing");
-        assert_eq!(w.bricks[0], Brick { x: dropped_at.x, y: dropped_at.y, holder: BRICK_ON_FLOOR }, "its brick fell where it stands");
+        assert_eq!(
+            w.bricks[0],
+            Brick { x: dropped_at.x, y: dropped_at.y, holder: BRICK_ON_FLOOR },
+            "its brick fell where it stands"
+        );
         assert_eq!(w.cells[1].area, 0.0, "a failed lifter has no cell");
         area_close(w.cells[0].area, 2000.0 * 4000.0, "lifter 0 after");
         area_close(w.cells[2].area, 2000.0 * 4000.0, "lifter 2 after");
         area_close(w.cells[0].area + w.cells[2].area, FLOOR, "the two active cells tile the floor");
-        assert_eq!(w.neighbours[..4], [2, NONE, NONE, NONE], "lifter 0's neighbours after: lifter 2, across the vanished cell");
+        assert_eq!(
+            w.neighbours[..4],
+            [2, NONE, NONE, NONE],
+            "lifter 0's neighbours after: lifter 2, across the vanished cell"
+        );
         assert_eq!(w.neighbours[4..8], [NONE; 4], "a failed lifter has no neighbours");
         assert_eq!(w.owner[0], 2, "the dropped brick belongs to the nearest active lifter (2 at 970 cm, 0 at 1030 cm)");
     }
@@ -691,7 +727,10 @@ fn resets_jitter_spawns_within_bounds_and_differently_per_episode() {
         assert_eq!(w.clock[0].episode, episode, "episode counter");
         for (i, s) in spawns.iter().enumerate() {
             let p = w.pos[i];
-            assert!((p.x - s.x).abs() <= 100 && (p.y - s.y).abs() <= 100, "episode {episode}, lifter {i}: {p:?} is not within 100 cm of spawn {s:?}");
+            assert!(
+                (p.x - s.x).abs() <= 100 && (p.y - s.y).abs() <= 100,
+                "episode {episode}, lifter {i}: {p:?} is not within 100 cm of spawn {s:?}"
+            );
         }
         starts.push(w.pos.clone());
         for _ in 0..3 {
@@ -738,7 +777,11 @@ fn the_same_seed_gives_the_same_state_and_another_seed_another() {
     let alone = random_run(&s, 1, 600);
     let n = s.lifters();
     assert_eq!(alone.pos[..], a.pos[..n], "factory 0 depends on the number of factories");
-    assert_eq!(alone.bricks[..], a.bricks[..alone.bricks.len()], "factory 0's bricks depend on the number of factories");
+    assert_eq!(
+        alone.bricks[..],
+        a.bricks[..alone.bricks.len()],
+        "factory 0's bricks depend on the number of factories"
+    );
     assert_eq!(alone.stats[0], a.stats[0], "factory 0's stats depend on the number of factories");
     assert_ne!(a.pos[..n], a.pos[n..2 * n], "factories 0 and 1 behave identically");
 }
@@ -842,7 +885,10 @@ fn check_invariants(s: &Scenario, w: &World, step: u32, seen: &mut [EventTotals]
             if brick.holder >= 0 {
                 let h = brick.holder as usize;
                 if cargo[h] != b as i32 {
-                    return Err(format!("step {step}, factory {f}: brick {b} held by lifter {h}, whose cargo is {}", cargo[h]));
+                    return Err(format!(
+                        "step {step}, factory {f}: brick {b} held by lifter {h}, whose cargo is {}",
+                        cargo[h]
+                    ));
                 }
             } else if brick.holder != BRICK_ON_FLOOR && brick.holder != BRICK_DELIVERED {
                 return Err(format!("step {step}, factory {f}: brick {b} has holder {}", brick.holder));
@@ -853,18 +899,29 @@ fn check_invariants(s: &Scenario, w: &World, step: u32, seen: &mut [EventTotals]
             let q = pos[i];
             let who = format!("step {step}, factory {f}, lifter {i} at {q:?}");
             if cargo[i] != NONE && (bricks[cargo[i] as usize].holder != i as i32 || health[i].active == 0) {
-                return Err(format!("{who}: cargo {} but brick holder {} / active {}", cargo[i], bricks[cargo[i] as usize].holder, health[i].active));
+                return Err(format!(
+                    "{who}: cargo {} but brick holder {} / active {}",
+                    cargo[i], bricks[cargo[i] as usize].holder, health[i].active
+                ));
             }
-            if q.x < p.lifter_radius || q.y < p.lifter_radius || q.x > p.floor_w - p.lifter_radius || q.y > p.floor_h - p.lifter_radius {
+            if q.x < p.lifter_radius
+                || q.y < p.lifter_radius
+                || q.x > p.floor_w - p.lifter_radius
+                || q.y > p.floor_h - p.lifter_radius
+            {
                 return Err(format!("{who}: overlaps a wall"));
             }
             if let Some(b) = s.boxes.iter().position(|b| circle_overlaps_box(q.x, q.y, p.lifter_radius, b)) {
                 return Err(format!("{who}: overlaps box {b}"));
             }
-            if let Some(t) = s.trucks.iter().position(|t| circle_overlaps_rect(q.x, q.y, p.lifter_radius, t.x0, t.y0, t.x1, t.y1)) {
+            if let Some(t) =
+                s.trucks.iter().position(|t| circle_overlaps_rect(q.x, q.y, p.lifter_radius, t.x0, t.y0, t.x1, t.y1))
+            {
                 return Err(format!("{who}: overlaps truck {t}"));
             }
-            if let Some(m) = machine_boxes.iter().position(|b| circle_overlaps_rect(q.x, q.y, p.lifter_radius, b.0, b.1, b.2, b.3)) {
+            if let Some(m) =
+                machine_boxes.iter().position(|b| circle_overlaps_rect(q.x, q.y, p.lifter_radius, b.0, b.1, b.2, b.3))
+            {
                 return Err(format!("{who}: overlaps machine {m}"));
             }
             if let Some(h) = humans.iter().position(|&h| circles_overlap(q, h, p.lifter_radius + p.human_radius)) {
@@ -876,7 +933,9 @@ fn check_invariants(s: &Scenario, w: &World, step: u32, seen: &mut [EventTotals]
             let k = f * n + i;
             let e = w.events[k];
             let mut want = collision_reward(p, e.collisions);
-            want += e.picked as f32 * p.reward_pick + e.dropped as f32 * p.reward_drop + e.bonus as f32 * p.reward_collection;
+            want += e.picked as f32 * p.reward_pick
+                + e.dropped as f32 * p.reward_drop
+                + e.bonus as f32 * p.reward_collection;
             if (w.reward[k] - want).abs() > 1e-5 {
                 return Err(format!("{who}: reward {} but its events {e:?} are worth {want}", w.reward[k]));
             }
@@ -898,7 +957,9 @@ fn check_invariants(s: &Scenario, w: &World, step: u32, seen: &mut [EventTotals]
             if let Some(b) = s.boxes.iter().position(|b| circle_overlaps_box(c.x, c.y, p.human_radius, b)) {
                 return Err(format!("{who}: inside box {b}"));
             }
-            if let Some(m) = machine_boxes.iter().position(|b| circle_overlaps_rect(c.x, c.y, p.human_radius, b.0, b.1, b.2, b.3)) {
+            if let Some(m) =
+                machine_boxes.iter().position(|b| circle_overlaps_rect(c.x, c.y, p.human_radius, b.0, b.1, b.2, b.3))
+            {
                 return Err(format!("{who}: overlaps machine {m}"));
             }
         }

@@ -7,7 +7,12 @@ use lifters::sim::vecenv::{Actions, VecEnv, random_actions};
 
 /// Benches `env.step` with fresh random actions each iteration; `finish` runs after each
 /// step (the GPU bench waits for the queue there).
-pub fn bench_random_steps(group: &mut BenchmarkGroup<'_, WallTime>, s: &Scenario, env: &mut dyn VecEnv, mut finish: impl FnMut()) {
+pub fn bench_random_steps(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    s: &Scenario,
+    env: &mut dyn VecEnv,
+    mut finish: impl FnMut(),
+) {
     let factories = env.factories();
     let agents = factories * s.lifters();
     let mut actions = vec![0u32; agents];

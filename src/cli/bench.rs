@@ -98,11 +98,16 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         let name = scenario_for(n);
         let s = scenario::load(&name, 0)?;
         for &f in &factories {
-            let measured = lifters::env::make_env(&s, f, a.backend).and_then(|mut env| measure(env.as_mut(), a.seconds));
+            let measured =
+                lifters::env::make_env(&s, f, a.backend).and_then(|mut env| measure(env.as_mut(), a.seconds));
             match measured {
-                Ok((steps, rate)) => {
-                    rows.push(BenchRow { scenario: name.clone(), lifters: n, factories: f, steps, agent_steps_per_s: rate })
-                }
+                Ok((steps, rate)) => rows.push(BenchRow {
+                    scenario: name.clone(),
+                    lifters: n,
+                    factories: f,
+                    steps,
+                    agent_steps_per_s: rate,
+                }),
                 // A size beyond this GPU's memory or limits is reported; the others still run.
                 Err(e) if a.backend == Backend::Gpu => {
                     eprintln!("error: {name} × {f} factories: {}", format!("{e:#}").replace('\n', " "))
@@ -118,8 +123,12 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         b.finish_and_clear();
     }
     anyhow::ensure!(!rows.is_empty(), "no configuration could be measured");
-    let report =
-        BenchReport { backend: format!("{:?}", a.backend).to_lowercase(), adapter, threads: rayon::current_num_threads(), rows };
+    let report = BenchReport {
+        backend: format!("{:?}", a.backend).to_lowercase(),
+        adapter,
+        threads: rayon::current_num_threads(),
+        rows,
+    };
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {

@@ -1,10 +1,10 @@
 //! The learning subcommands: `record-demos`, `train`, `eval`, `bench-nn` and `plot`.
 
 use lifters::env::Backend;
+use lifters::learn::curves::{Curves, write_curves};
 use lifters::learn::demos::Demos;
 use lifters::learn::device::{CpuKind, cpu_device};
 use lifters::learn::eval::{EvalReport, evaluate};
-use lifters::learn::curves::{Curves, write_curves};
 use lifters::learn::train::{TrainOptions, read_metrics, train};
 use lifters::sim::scenario;
 use std::path::PathBuf;
@@ -83,10 +83,21 @@ pub fn run_train(a: TrainArgs) -> anyhow::Result<()> {
     o.max_steps = a.max_steps;
     o.show_progress = true;
     let r = train(&o)?;
-    println!("{}: {} agent steps in {} updates, {:.1} s ({:.0} agent-steps/s)", r.run_dir.display(), r.steps, r.updates, r.seconds, r.agent_steps_per_s);
+    println!(
+        "{}: {} agent steps in {} updates, {:.1} s ({:.0} agent-steps/s)",
+        r.run_dir.display(),
+        r.steps,
+        r.updates,
+        r.seconds,
+        r.agent_steps_per_s
+    );
     if let Some(row) = r.last_row {
         // Episodes last max_steps steps, so a short window may have seen none end.
-        let episodes = if row.mean_reward.is_finite() { format!("mean episode return {:.3}", row.mean_reward) } else { "no episode ended in the window".into() };
+        let episodes = if row.mean_reward.is_finite() {
+            format!("mean episode return {:.3}", row.mean_reward)
+        } else {
+            "no episode ended in the window".into()
+        };
         println!(
             "last summary: {episodes}, reward per agent step {:.4}, {:.2} bricks/lifter/5 min, policy loss {:.4}, value loss {:.4}, entropy {:.3}",
             row.reward_per_step, row.bricks_per_lifter_5min, row.policy_loss, row.value_loss, row.entropy
@@ -241,7 +252,8 @@ pub fn bench_nn(a: BenchNnArgs) -> anyhow::Result<()> {
             let (out, _) = model.policy_out(x.clone(), None);
             let (v, _) = model.values(x, None);
             let ev = evaluate(out, None, tensor2(&onehot, a.batch_size, 4, &ad));
-            let loss = (ev.logp * tensor1(&adv, &ad)).mean().neg() + v.powi_scalar(2).mean() - ev.entropy.mean().mul_scalar(0.005);
+            let loss = (ev.logp * tensor1(&adv, &ad)).mean().neg() + v.powi_scalar(2).mean()
+                - ev.entropy.mean().mul_scalar(0.005);
             let grads = loss.backward();
             model = adam.step(3e-4, model.clone(), grads);
             Ok(())
@@ -251,7 +263,10 @@ pub fn bench_nn(a: BenchNnArgs) -> anyhow::Result<()> {
     if a.json {
         println!("{}", serde_json::to_string(&rows)?);
     } else {
-        println!("MLP {}→{}×{}→heads; inference on {} agents, training minibatch of {} (ms, mean)", a.obs_len, c.hidden_units, c.num_layers, a.agents, a.batch_size);
+        println!(
+            "MLP {}→{}×{}→heads; inference on {} agents, training minibatch of {} (ms, mean)",
+            a.obs_len, c.hidden_units, c.num_layers, a.agents, a.batch_size
+        );
         println!("{:>8} {:>14} {:>14}", "backend", "inference", "train step");
         for r in &rows {
             println!("{:>8} {:>14.3} {:>14.3}", r.backend, r.inference_ms, r.train_step_ms);

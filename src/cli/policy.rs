@@ -47,7 +47,8 @@ pub struct Chosen {
 impl PolicyArgs {
     /// Loads what the arguments name; `backend` is where a trained network runs.
     pub fn choose(&self, backend: Backend) -> anyhow::Result<Chosen> {
-        let kind = self.policy.unwrap_or(if self.run.is_some() { PolicyKind::Trained } else { PolicyKind::Demonstrator });
+        let kind =
+            self.policy.unwrap_or(if self.run.is_some() { PolicyKind::Trained } else { PolicyKind::Demonstrator });
         let run = self.run.as_ref().map(|r| run_dir(&self.runs_dir, r));
         let policy = match (kind, &run) {
             (PolicyKind::Trained, None) => anyhow::bail!("--policy trained needs --run"),

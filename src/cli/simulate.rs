@@ -78,13 +78,19 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let c = &r.summary.collisions;
-    println!("scenario {} · {} policy · {} factories × {} lifters · {} steps · seed {}", r.scenario, r.policy, r.factories, r.lifters, r.steps, r.seed);
+    println!(
+        "scenario {} · {} policy · {} factories × {} lifters · {} steps · seed {}",
+        r.scenario, r.policy, r.factories, r.lifters, r.steps, r.seed
+    );
     println!("bricks delivered      {:>10}  ({:.1} per lifter)", r.summary.bricks_delivered, r.bricks_per_lifter);
     println!("picks                 {:>10}", r.summary.picks);
     println!("collections completed {:>10}", r.summary.collections_completed);
     println!("bricks on floor       {:>10}", r.summary.bricks_on_floor);
     println!("bricks carried        {:>10}", r.summary.bricks_carried);
-    println!("collisions            wall {} · lifter {} · human {} · truck {} · obstacle {} · machine {}", c.wall, c.lifter, c.human, c.truck, c.obstacle, c.machine);
+    println!(
+        "collisions            wall {} · lifter {} · human {} · truck {} · obstacle {} · machine {}",
+        c.wall, c.lifter, c.human, c.truck, c.obstacle, c.machine
+    );
     println!("mean reward / lifter  {:>10.3}", r.summary.mean_reward_per_lifter);
     println!("agent-steps / s       {:>10.0}", r.agent_steps_per_s);
     Ok(())

@@ -44,7 +44,9 @@ impl GpuContext {
                     ..Default::default()
                 })
                 .await
-                .context("no GPU adapter found (on a machine without a GPU, install Mesa's lavapipe: mesa-vulkan-drivers)")?,
+                .context(
+                    "no GPU adapter found (on a machine without a GPU, install Mesa's lavapipe: mesa-vulkan-drivers)",
+                )?,
         };
         let info = adapter.get_info();
         let (device, queue) = adapter
@@ -67,7 +69,15 @@ impl GpuContext {
                 *s = Some(e.to_string().replace('\n', " "));
             }
         }));
-        Ok(Arc::new(GpuContext { instance, adapter, device, queue, info, pipelines: Mutex::new(HashMap::new()), uncaptured }))
+        Ok(Arc::new(GpuContext {
+            instance,
+            adapter,
+            device,
+            queue,
+            info,
+            pipelines: Mutex::new(HashMap::new()),
+            uncaptured,
+        }))
     }
 
     /// "name (backend)" of the adapter.
@@ -140,7 +150,8 @@ impl GpuContext {
                 count: None,
             })
             .collect();
-        let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(kernel.name), entries: &entries });
+        let layout = d
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(kernel.name), entries: &entries });
         let pipeline_layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some(kernel.name),
             bind_group_layouts: &[Some(&layout)],

@@ -138,7 +138,9 @@ impl Kernel {
         let (name, body) = (self.name, self.body());
         let defines = |f: &str| {
             self.source.lines().any(|l| {
-                l.trim_start().strip_prefix("fn ").is_some_and(|r| r.trim_start().strip_prefix(f).is_some_and(|r| r.trim_start().starts_with('(')))
+                l.trim_start()
+                    .strip_prefix("fn ")
+                    .is_some_and(|r| r.trim_start().strip_prefix(f).is_some_and(|r| r.trim_start().starts_with('(')))
             })
         };
         if self.source.lines().any(|l| l.trim_start().starts_with("@compute")) || defines(name) {
@@ -149,7 +151,9 @@ impl Kernel {
         }
         if !defines(&body) {
             let params = if self.threads == Threads::Factory { "f: u32" } else { "f: u32, i: u32, id: u32" };
-            anyhow::bail!("kernel {name}: shaders/{name}.wgsl defines no `fn {body}({params})`, the rule its generated entry point calls");
+            anyhow::bail!(
+                "kernel {name}: shaders/{name}.wgsl defines no `fn {body}({params})`, the rule its generated entry point calls"
+            );
         }
         Ok(())
     }
@@ -217,7 +221,10 @@ mod tests {
 
     #[test]
     fn a_shader_without_its_body_is_refused_by_name() {
-        let e = kernel_with("fn try_rule_body(f: u32, i: u32, id: u32) {\n}\n", Threads::Lifter).compose().unwrap_err().to_string();
+        let e = kernel_with("fn try_rule_body(f: u32, i: u32, id: u32) {\n}\n", Threads::Lifter)
+            .compose()
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("kernel try_rule") && e.contains("no `fn try_rule_at(f: u32, i: u32, id: u32)`"), "{e}");
         let e = kernel_with("", Threads::Factory).compose().unwrap_err().to_string();
         assert!(e.contains("kernel try_rule") && e.contains("no `fn try_rule_at(f: u32)`"), "{e}");

@@ -93,7 +93,12 @@ fn check_binding_counts(ctx: &GpuContext) -> anyhow::Result<()> {
     let allowed = ctx.limits().max_storage_buffers_per_shader_stage;
     for k in KERNELS {
         let storage = k.all_bindings().iter().filter(|(b, _)| !b.is_uniform()).count() as u32;
-        anyhow::ensure!(storage <= allowed, "kernel {} binds {storage} storage buffers; {} allows {allowed}", k.name, ctx.describe());
+        anyhow::ensure!(
+            storage <= allowed,
+            "kernel {} binds {storage} storage buffers; {} allows {allowed}",
+            k.name,
+            ctx.describe()
+        );
     }
     Ok(())
 }
@@ -129,7 +134,11 @@ fn make_chunk(sh: &Shared, dims: &Dims, first: usize, factories: usize) -> Chunk
     let device = sh.device;
     let info = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("chunk"),
-        contents: bytemuck::bytes_of(&ChunkInfo { first_factory: first as u32, factories: factories as u32, ..Default::default() }),
+        contents: bytemuck::bytes_of(&ChunkInfo {
+            first_factory: first as u32,
+            factories: factories as u32,
+            ..Default::default()
+        }),
         usage: wgpu::BufferUsages::UNIFORM,
     });
     let state: BTreeMap<Field, wgpu::Buffer> = Field::ALL
@@ -162,7 +171,11 @@ fn make_chunk(sh: &Shared, dims: &Dims, first: usize, factories: usize) -> Chunk
                     },
                 })
                 .collect();
-            device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(p.kernel.name), layout: &p.layout, entries: &entries })
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(p.kernel.name),
+                layout: &p.layout,
+                entries: &entries,
+            })
         })
         .collect();
     Chunk { first, factories, _info: info, state, staging: BTreeMap::new(), groups }
@@ -175,7 +188,12 @@ impl GpuVecEnv {
     }
 
     /// F factories at the start of episode 0, on a shared device.
-    pub fn with_context(ctx: Arc<GpuContext>, scenario: &Scenario, factories: usize, opts: GpuOptions) -> anyhow::Result<Self> {
+    pub fn with_context(
+        ctx: Arc<GpuContext>,
+        scenario: &Scenario,
+        factories: usize,
+        opts: GpuOptions,
+    ) -> anyhow::Result<Self> {
         anyhow::ensure!(factories >= 1, "need at least one factory");
         let mut s = scenario.clone();
         s.params.factories = factories as u32;
@@ -187,10 +205,18 @@ impl GpuVecEnv {
 
     /// Starts from a given state, as [`crate::sim::vecenv::CpuVecEnv::from_world`] (kernel
     /// tests, tools). Nothing runs until asked.
-    pub fn from_world(ctx: Arc<GpuContext>, scenario: &Scenario, world: World, opts: GpuOptions) -> anyhow::Result<Self> {
+    pub fn from_world(
+        ctx: Arc<GpuContext>,
+        scenario: &Scenario,
+        world: World,
+        opts: GpuOptions,
+    ) -> anyhow::Result<Self> {
         let mut s = scenario.clone();
         s.params.factories = world.dims.factories as u32;
-        anyhow::ensure!(world.dims == Dims::new(&s, world.dims.factories), "the world's sizes do not match the scenario");
+        anyhow::ensure!(
+            world.dims == Dims::new(&s, world.dims.factories),
+            "the world's sizes do not match the scenario"
+        );
         Self::build(ctx, s, world, opts)
     }
 
@@ -199,7 +225,11 @@ impl GpuVecEnv {
         anyhow::ensure!(dims.factories >= 1, "need at least one factory");
         for &f in Field::ALL {
             let (have, want) = (world.bytes(f).len(), f.bytes_per_factory(&dims) * dims.factories);
-            anyhow::ensure!(have == want, "the world's `{}` holds {have} bytes, not the {want} its sizes call for", f.name());
+            anyhow::ensure!(
+                have == want,
+                "the world's `{}` holds {have} bytes, not the {want} its sizes call for",
+                f.name()
+            );
         }
         check_binding_counts(&ctx)?;
         let pipelines = KERNELS.iter().map(|k| ctx.pipeline(k.name)).collect::<anyhow::Result<Vec<_>>>()?;
@@ -207,21 +237,26 @@ impl GpuVecEnv {
         let count = dims.factories.div_ceil(cap);
         let size = dims.factories.div_ceil(count);
         let device = &ctx.device;
-        let (params, scene, chunks) = ctx.checked(&format!("allocating {} factories on {}", dims.factories, ctx.describe()), || {
-            let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("params"),
-                contents: bytemuck::bytes_of(&scenario.params),
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            });
-            let scene = scene_buffers(device, &scenario);
-            let shared = Shared { device, pipelines: &pipelines, params: &params, scene: &scene };
-            let chunks: Vec<Chunk> =
-                (0..count).map(|c| make_chunk(&shared, &dims, c * size, size.min(dims.factories - c * size))).collect();
-            (params, scene, chunks)
-        })?;
+        let (params, scene, chunks) =
+            ctx.checked(&format!("allocating {} factories on {}", dims.factories, ctx.describe()), || {
+                let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("params"),
+                    contents: bytemuck::bytes_of(&scenario.params),
+                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                });
+                let scene = scene_buffers(device, &scenario);
+                let shared = Shared { device, pipelines: &pipelines, params: &params, scene: &scene };
+                let chunks: Vec<Chunk> = (0..count)
+                    .map(|c| make_chunk(&shared, &dims, c * size, size.min(dims.factories - c * size)))
+                    .collect();
+                (params, scene, chunks)
+            })?;
         let limits = ctx.limits();
         let mut env = GpuVecEnv {
-            max_groups: opts.max_workgroups_per_dimension.unwrap_or(u32::MAX).clamp(1, limits.max_compute_workgroups_per_dimension),
+            max_groups: opts
+                .max_workgroups_per_dimension
+                .unwrap_or(u32::MAX)
+                .clamp(1, limits.max_compute_workgroups_per_dimension),
             ctx,
             scenario,
             dims,
@@ -269,7 +304,12 @@ impl GpuVecEnv {
     /// guarantees they are valid (see `learn::gpu_rollout`).
     pub fn step_with_device_actions(&mut self, actions: &wgpu::Buffer, offset: u64) -> anyhow::Result<()> {
         let per = Field::Actions.bytes_per_factory(&self.dims) as u64;
-        let copies: Vec<(usize, u64, u64)> = self.chunks.iter().enumerate().map(|(i, c)| (i, offset + per * c.first as u64, per * c.factories as u64)).collect();
+        let copies: Vec<(usize, u64, u64)> = self
+            .chunks
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (i, offset + per * c.first as u64, per * c.factories as u64))
+            .collect();
         self.dispatch_after(&step_kernels(), |enc, chunks| {
             for (i, src, len) in copies {
                 enc.copy_buffer_to_buffer(actions, src, &chunks[i].state[&Field::Actions], 0, len);
@@ -313,15 +353,22 @@ impl GpuVecEnv {
 
     /// [`Self::dispatch`], with `before` recording commands (copies) ahead of the
     /// compute pass in the same command buffer, so the kernels see their results.
-    fn dispatch_after(&mut self, names: &[&str], before: impl FnOnce(&mut wgpu::CommandEncoder, &[Chunk])) -> anyhow::Result<()> {
+    fn dispatch_after(
+        &mut self,
+        names: &[&str],
+        before: impl FnOnce(&mut wgpu::CommandEncoder, &[Chunk]),
+    ) -> anyhow::Result<()> {
         let mut order = Vec::with_capacity(names.len());
         for name in names {
-            order.push(KERNELS.iter().position(|k| k.name == *name).with_context(|| format!("no kernel named `{name}`"))?);
+            order.push(
+                KERNELS.iter().position(|k| k.name == *name).with_context(|| format!("no kernel named `{name}`"))?,
+            );
         }
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         before(&mut enc, &self.chunks);
         {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("step"), timestamp_writes: None });
+            let mut pass =
+                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("step"), timestamp_writes: None });
             for &k in &order {
                 let p = &self.pipelines[k];
                 let per = p.kernel.threads.per_factory(&self.scenario) as u64;

@@ -29,7 +29,17 @@ pub struct Bc {
 
 impl Bc {
     #[allow(clippy::too_many_arguments)]
-    pub fn new(demos: Arc<Demos>, policy_lr: f64, strength: f64, anneal_steps: u64, batch_size: usize, num_epoch: usize, samples_per_update: usize, sequence_length: usize, seed: u64) -> Self {
+    pub fn new(
+        demos: Arc<Demos>,
+        policy_lr: f64,
+        strength: f64,
+        anneal_steps: u64,
+        batch_size: usize,
+        num_epoch: usize,
+        samples_per_update: usize,
+        sequence_length: usize,
+        seed: u64,
+    ) -> Self {
         Bc {
             demos,
             base_lr: policy_lr * strength,

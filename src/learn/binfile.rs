@@ -92,7 +92,12 @@ impl<'a> Reader<'a> {
     pub fn take(&mut self, n: usize, field: &str) -> anyhow::Result<&'a [u8]> {
         let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
         let Some(end) = end else {
-            anyhow::bail!("{} is truncated: it ends inside the {field} ({} bytes long, {} more needed)", self.what, self.bytes.len(), self.at + n - self.bytes.len());
+            anyhow::bail!(
+                "{} is truncated: it ends inside the {field} ({} bytes long, {} more needed)",
+                self.what,
+                self.bytes.len(),
+                self.at + n - self.bytes.len()
+            );
         };
         let s = &self.bytes[self.at..end];
         self.at = end;
@@ -108,11 +113,13 @@ impl<'a> Reader<'a> {
         Ok(u64::from_le_bytes(self.take(8, field)?.try_into().unwrap()))
     }
     pub fn f32s(&mut self, n: usize, field: &str) -> anyhow::Result<Vec<f32>> {
-        let b = self.take(n.checked_mul(4).ok_or_else(|| anyhow::anyhow!("{}: {field} too large", self.what))?, field)?;
+        let b =
+            self.take(n.checked_mul(4).ok_or_else(|| anyhow::anyhow!("{}: {field} too large", self.what))?, field)?;
         Ok(b.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect())
     }
     pub fn u32s(&mut self, n: usize, field: &str) -> anyhow::Result<Vec<u32>> {
-        let b = self.take(n.checked_mul(4).ok_or_else(|| anyhow::anyhow!("{}: {field} too large", self.what))?, field)?;
+        let b =
+            self.take(n.checked_mul(4).ok_or_else(|| anyhow::anyhow!("{}: {field} too large", self.what))?, field)?;
         Ok(b.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().unwrap())).collect())
     }
     pub fn blob(&mut self, field: &str) -> anyhow::Result<&'a [u8]> {
@@ -123,9 +130,18 @@ impl<'a> Reader<'a> {
     pub fn finish(mut self) -> anyhow::Result<()> {
         let body = self.at;
         let stored = self.u32("checksum")?;
-        anyhow::ensure!(self.at == self.bytes.len(), "{} is corrupted: {} unexpected bytes after the checksum", self.what, self.bytes.len() - self.at);
+        anyhow::ensure!(
+            self.at == self.bytes.len(),
+            "{} is corrupted: {} unexpected bytes after the checksum",
+            self.what,
+            self.bytes.len() - self.at
+        );
         let actual = crc32(&self.bytes[..body]);
-        anyhow::ensure!(stored == actual, "{} is corrupted: checksum {actual:08x} does not match the stored {stored:08x}", self.what);
+        anyhow::ensure!(
+            stored == actual,
+            "{} is corrupted: checksum {actual:08x} does not match the stored {stored:08x}",
+            self.what
+        );
         Ok(())
     }
 }
@@ -145,10 +161,19 @@ pub fn write_sections(magic: &[u8; 8], version: u32, sections: &[(&str, Vec<u8>)
     w.finish()
 }
 
-pub fn read_sections(bytes: &[u8], magic: &[u8; 8], version: u32, what: &str) -> anyhow::Result<Vec<(String, Vec<u8>)>> {
+pub fn read_sections(
+    bytes: &[u8],
+    magic: &[u8; 8],
+    version: u32,
+    what: &str,
+) -> anyhow::Result<Vec<(String, Vec<u8>)>> {
     let mut r = Reader::new(bytes, what);
     let m = r.take(8, "magic number")?;
-    anyhow::ensure!(m == magic, "{what} is not a {} file (wrong magic number)", String::from_utf8_lossy(magic).trim_end_matches('\0'));
+    anyhow::ensure!(
+        m == magic,
+        "{what} is not a {} file (wrong magic number)",
+        String::from_utf8_lossy(magic).trim_end_matches('\0')
+    );
     let v = r.u32("version")?;
     anyhow::ensure!(v == version, "{what} has format version {v}; this build reads version {version}");
     let n = r.u32("section count")?;

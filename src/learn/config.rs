@@ -29,7 +29,9 @@ impl<'de> Deserialize<'de> for Count {
                 Ok(Count(v))
             }
             fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Count, E> {
-                u64::try_from(v).map(Count).map_err(|_| E::custom(format!("{v} is negative; expected a non-negative whole number")))
+                u64::try_from(v)
+                    .map(Count)
+                    .map_err(|_| E::custom(format!("{v} is negative; expected a non-negative whole number")))
             }
             fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Count, E> {
                 if v >= 0.0 && v.fract() == 0.0 && v < 1.8e19 {
@@ -314,12 +316,14 @@ pub struct TrainerConfig {
 impl TrainerConfig {
     /// Reads and resolves a YAML file; every error is one line naming the file and key.
     pub fn load(path: &Path) -> anyhow::Result<TrainerConfig> {
-        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read trainer config {}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("cannot read trainer config {}: {e}", path.display()))?;
         Self::parse(&text, &path.display().to_string())
     }
 
     pub fn parse(text: &str, origin: &str) -> anyhow::Result<TrainerConfig> {
-        let file: TrainerFile = serde_yaml_ng::from_str(text).map_err(|e| anyhow::anyhow!("trainer config {origin}: {}", e.to_string().replace('\n', " ")))?;
+        let file: TrainerFile = serde_yaml_ng::from_str(text)
+            .map_err(|e| anyhow::anyhow!("trainer config {origin}: {}", e.to_string().replace('\n', " ")))?;
         anyhow::ensure!(
             file.behaviors.len() == 1,
             "trainer config {origin}: `behaviors` must hold exactly one behaviour (all lifters share one policy), found {}",
@@ -361,8 +365,22 @@ impl BehaviorConfig {
     /// `behaviors.<name>.`.
     pub fn resolve(mut self, name: &str) -> anyhow::Result<TrainerConfig> {
         let h = &mut self.hyperparameters;
-        let ppo_only = [("beta", h.beta.is_some()), ("epsilon", h.epsilon.is_some()), ("lambd", h.lambd.is_some()), ("num_epoch", h.num_epoch.is_some()), ("beta_schedule", h.beta_schedule.is_some()), ("epsilon_schedule", h.epsilon_schedule.is_some())];
-        let sac_only = [("buffer_init_steps", h.buffer_init_steps.is_some()), ("tau", h.tau.is_some()), ("steps_per_update", h.steps_per_update.is_some()), ("init_entcoef", h.init_entcoef.is_some()), ("save_replay_buffer", h.save_replay_buffer.is_some()), ("reward_signal_steps_per_update", h.reward_signal_steps_per_update.is_some())];
+        let ppo_only = [
+            ("beta", h.beta.is_some()),
+            ("epsilon", h.epsilon.is_some()),
+            ("lambd", h.lambd.is_some()),
+            ("num_epoch", h.num_epoch.is_some()),
+            ("beta_schedule", h.beta_schedule.is_some()),
+            ("epsilon_schedule", h.epsilon_schedule.is_some()),
+        ];
+        let sac_only = [
+            ("buffer_init_steps", h.buffer_init_steps.is_some()),
+            ("tau", h.tau.is_some()),
+            ("steps_per_update", h.steps_per_update.is_some()),
+            ("init_entcoef", h.init_entcoef.is_some()),
+            ("save_replay_buffer", h.save_replay_buffer.is_some()),
+            ("reward_signal_steps_per_update", h.reward_signal_steps_per_update.is_some()),
+        ];
         let (wrong, kind) = match self.trainer_type {
             TrainerType::Ppo => (sac_only, "a SAC"),
             TrainerType::Sac => (ppo_only, "a PPO"),
@@ -378,8 +396,12 @@ impl BehaviorConfig {
         let algorithm = match self.trainer_type {
             TrainerType::Ppo => {
                 let batch_size = at_least_one("hyperparameters.batch_size", *h.batch_size.get_or_insert(Count(1024)))?;
-                let buffer_size = at_least_one("hyperparameters.buffer_size", *h.buffer_size.get_or_insert(Count(10_240)))?;
-                anyhow::ensure!(buffer_size >= batch_size, "hyperparameters.buffer_size: {buffer_size} is smaller than batch_size {batch_size}");
+                let buffer_size =
+                    at_least_one("hyperparameters.buffer_size", *h.buffer_size.get_or_insert(Count(10_240)))?;
+                anyhow::ensure!(
+                    buffer_size >= batch_size,
+                    "hyperparameters.buffer_size: {buffer_size} is smaller than batch_size {batch_size}"
+                );
                 Algorithm::Ppo(PpoHyper {
                     batch_size,
                     buffer_size,
@@ -395,10 +417,18 @@ impl BehaviorConfig {
             }
             TrainerType::Sac => {
                 let batch_size = at_least_one("hyperparameters.batch_size", *h.batch_size.get_or_insert(Count(128)))?;
-                let buffer_size = at_least_one("hyperparameters.buffer_size", *h.buffer_size.get_or_insert(Count(50_000)))?;
-                anyhow::ensure!(buffer_size >= batch_size, "hyperparameters.buffer_size: {buffer_size} is smaller than batch_size {batch_size}");
-                anyhow::ensure!(!*h.save_replay_buffer.get_or_insert(false), "hyperparameters.save_replay_buffer: saving the replay buffer is not supported; set it to false");
-                let steps_per_update = positive("hyperparameters.steps_per_update", *h.steps_per_update.get_or_insert(1.0))?;
+                let buffer_size =
+                    at_least_one("hyperparameters.buffer_size", *h.buffer_size.get_or_insert(Count(50_000)))?;
+                anyhow::ensure!(
+                    buffer_size >= batch_size,
+                    "hyperparameters.buffer_size: {buffer_size} is smaller than batch_size {batch_size}"
+                );
+                anyhow::ensure!(
+                    !*h.save_replay_buffer.get_or_insert(false),
+                    "hyperparameters.save_replay_buffer: saving the replay buffer is not supported; set it to false"
+                );
+                let steps_per_update =
+                    positive("hyperparameters.steps_per_update", *h.steps_per_update.get_or_insert(1.0))?;
                 Algorithm::Sac(SacHyper {
                     batch_size,
                     buffer_size,
@@ -408,7 +438,10 @@ impl BehaviorConfig {
                     tau: unit("hyperparameters.tau", *h.tau.get_or_insert(0.005))?,
                     steps_per_update,
                     init_entcoef: positive("hyperparameters.init_entcoef", *h.init_entcoef.get_or_insert(1.0))?,
-                    reward_signal_steps_per_update: positive("hyperparameters.reward_signal_steps_per_update", *h.reward_signal_steps_per_update.get_or_insert(steps_per_update))?,
+                    reward_signal_steps_per_update: positive(
+                        "hyperparameters.reward_signal_steps_per_update",
+                        *h.reward_signal_steps_per_update.get_or_insert(steps_per_update),
+                    )?,
                 })
             }
         };
@@ -419,21 +452,33 @@ impl BehaviorConfig {
             None => (0, 0),
             Some(m) => {
                 let size = at_least_one("network_settings.memory.memory_size", m.memory_size)?;
-                anyhow::ensure!(size >= 2 && size % 2 == 0, "network_settings.memory.memory_size: {size} must be even (half hidden state, half cell state)");
+                anyhow::ensure!(
+                    size >= 2 && size % 2 == 0,
+                    "network_settings.memory.memory_size: {size} must be even (half hidden state, half cell state)"
+                );
                 (size, at_least_one("network_settings.memory.sequence_length", m.sequence_length)?)
             }
         };
         if memory_size > 0 {
-            anyhow::ensure!(self.trainer_type == TrainerType::Ppo, "network_settings.memory: recurrent networks are implemented for PPO only");
+            anyhow::ensure!(
+                self.trainer_type == TrainerType::Ppo,
+                "network_settings.memory: recurrent networks are implemented for PPO only"
+            );
         }
         // SAC's Q networks read raw observations; a normaliser on its actor alone would
         // make the two disagree, so the key is refused rather than silently ignored.
-        anyhow::ensure!(!(n.normalize && self.trainer_type == TrainerType::Sac), "network_settings.normalize: observation normalisation is implemented for PPO only");
+        anyhow::ensure!(
+            !(n.normalize && self.trainer_type == TrainerType::Sac),
+            "network_settings.normalize: observation normalisation is implemented for PPO only"
+        );
         let r = &self.reward_signals;
         anyhow::ensure!(r.extrinsic.is_some() || r.gail.is_some(), "reward_signals: needs extrinsic, gail or both");
         let extrinsic = r.extrinsic.clone().unwrap_or(ExtrinsicSettings { gamma: 0.99, strength: 0.0 });
         unit("reward_signals.extrinsic.gamma", extrinsic.gamma)?;
-        anyhow::ensure!(extrinsic.strength.is_finite() && extrinsic.strength >= 0.0, "reward_signals.extrinsic.strength: must be a non-negative number");
+        anyhow::ensure!(
+            extrinsic.strength.is_finite() && extrinsic.strength >= 0.0,
+            "reward_signals.extrinsic.strength: must be a non-negative number"
+        );
         if let Some(g) = &r.gail {
             unit("reward_signals.gail.gamma", g.gamma)?;
             positive("reward_signals.gail.strength", g.strength)?;
@@ -491,7 +536,11 @@ mod tests {
             let c = shipped(name);
             let h = c.ppo().unwrap();
             assert_eq!((h.batch_size, h.buffer_size, h.num_epoch), (1024, 16_384, 3), "{name}");
-            assert_eq!((h.learning_rate, c.hidden_units, c.num_layers, c.extrinsic.gamma), (3e-4, 128, 2, 0.99), "{name}");
+            assert_eq!(
+                (h.learning_rate, c.hidden_units, c.num_layers, c.extrinsic.gamma),
+                (3e-4, 128, 2, 0.99),
+                "{name}"
+            );
         }
         let p = shipped("proposed.yaml");
         assert_eq!(p.gail.as_ref().unwrap().strength, 0.01);
@@ -522,7 +571,10 @@ mod tests {
             (format!("{base}    reward_signals:\n      gail:\n        strength: 0.1\n"), "demo_path"),
             (format!("{base}    max_steps: lots\n"), "max_steps"),
             ("behaviors:\n  L:\n    trainer_type: dqn\n".to_string(), "dqn"),
-            ("behaviors:\n  L:\n    trainer_type: sac\n    network_settings:\n      normalize: true\n".to_string(), "normalize"),
+            (
+                "behaviors:\n  L:\n    trainer_type: sac\n    network_settings:\n      normalize: true\n".to_string(),
+                "normalize",
+            ),
         ];
         for (text, needle) in cases {
             let e = TrainerConfig::parse(&text, "c.yaml").unwrap_err().to_string();
@@ -534,7 +586,8 @@ mod tests {
 
     #[test]
     fn left_out_keys_take_ml_agents_defaults() {
-        let text = "behaviors:\n  L:\n    trainer_type: ppo\n    reward_signals:\n      gail:\n        demo_path: d.demo\n";
+        let text =
+            "behaviors:\n  L:\n    trainer_type: ppo\n    reward_signals:\n      gail:\n        demo_path: d.demo\n";
         let c = TrainerConfig::parse(text, "c.yaml").unwrap();
         let gail = c.gail.as_ref().expect("gail");
         // GAILSettings.use_actions is False in ML-Agents.

@@ -21,7 +21,14 @@ const PANELS: &[(&str, fn(&MetricsRow) -> f64)] = &[
 ];
 
 /// Line colours, dark enough on white; runs beyond these reuse them.
-const COLOURS: &[RGBColor] = &[RGBColor(200, 30, 50), RGBColor(30, 90, 200), RGBColor(30, 140, 60), RGBColor(230, 120, 0), RGBColor(130, 50, 160), RGBColor(40, 40, 40)];
+const COLOURS: &[RGBColor] = &[
+    RGBColor(200, 30, 50),
+    RGBColor(30, 90, 200),
+    RGBColor(30, 140, 60),
+    RGBColor(230, 120, 0),
+    RGBColor(130, 50, 160),
+    RGBColor(40, 40, 40),
+];
 
 const COLUMNS: usize = 2;
 const PANEL_SIZE: (u32, u32) = (560, 260);
@@ -50,9 +57,12 @@ pub fn write_curves(path: &Path, runs: &[Curves<'_>]) -> anyhow::Result<()> {
     let root = BitMapBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let max_step = runs.iter().flat_map(|r| r.rows.iter().map(|x| x.step)).max().unwrap_or(1).max(1) as f64;
-    for (panel, (area, (title, metric))) in root.split_evenly((rows_of_panels, COLUMNS)).into_iter().zip(panels).enumerate() {
+    for (panel, (area, (title, metric))) in
+        root.split_evenly((rows_of_panels, COLUMNS)).into_iter().zip(panels).enumerate()
+    {
         let series: Vec<_> = runs.iter().map(|r| points(r.rows, *metric)).collect();
-        let (lo, hi) = series.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+        let (lo, hi) =
+            series.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
         // A flat line still needs a visible range.
         let pad = ((hi - lo) * 0.05).max(hi.abs().max(1e-9) * 0.05);
         let mut chart = ChartBuilder::on(&area)
@@ -62,17 +72,35 @@ pub fn write_curves(path: &Path, runs: &[Curves<'_>]) -> anyhow::Result<()> {
             .y_label_area_size(64)
             .build_cartesian_2d(0.0..max_step, (lo - pad)..(hi + pad))
             .map_err(err)?;
-        chart.configure_mesh().x_labels(5).y_labels(5).x_label_formatter(&|x| format_steps(*x)).label_style(("sans-serif", 12)).draw().map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_labels(5)
+            .y_labels(5)
+            .x_label_formatter(&|x| format_steps(*x))
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(err)?;
         for (k, (run, pts)) in runs.iter().zip(series).enumerate() {
             let colour = COLOURS[k % COLOURS.len()];
-            chart.draw_series(LineSeries::new(pts.iter().copied(), colour.stroke_width(2))).map_err(err)?.label(run.name).legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2)));
+            chart
+                .draw_series(LineSeries::new(pts.iter().copied(), colour.stroke_width(2)))
+                .map_err(err)?
+                .label(run.name)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2)));
             if pts.len() == 1 {
                 chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled()))).map_err(err)?;
             }
         }
         // One legend, on the first panel, is enough: every panel uses the same colours.
         if runs.len() > 1 && panel == 0 {
-            chart.configure_series_labels().position(SeriesLabelPosition::UpperLeft).background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 12)).draw().map_err(err)?;
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 12))
+                .draw()
+                .map_err(err)?;
         }
     }
     root.present().map_err(err)?;
@@ -93,7 +121,19 @@ mod tests {
     use super::*;
 
     fn row(step: u64, reward: f64) -> MetricsRow {
-        MetricsRow { step, mean_reward: reward, reward_per_step: reward / 100.0, policy_loss: 0.1, value_loss: 0.2, entropy: 1.3, gail_loss: f64::NAN, gail_grad_mag_loss: f64::NAN, bc_loss: f64::NAN, learning_rate: 3e-4, ..MetricsRow::default() }
+        MetricsRow {
+            step,
+            mean_reward: reward,
+            reward_per_step: reward / 100.0,
+            policy_loss: 0.1,
+            value_loss: 0.2,
+            entropy: 1.3,
+            gail_loss: f64::NAN,
+            gail_grad_mag_loss: f64::NAN,
+            bc_loss: f64::NAN,
+            learning_rate: 3e-4,
+            ..MetricsRow::default()
+        }
     }
 
     #[test]
@@ -107,7 +147,8 @@ mod tests {
         let png = std::fs::read(&path).unwrap();
         assert_eq!(&png[1..4], b"PNG");
         // The IHDR chunk: width and height, big-endian, at bytes 16..24.
-        let size = (u32::from_be_bytes(png[16..20].try_into().unwrap()), u32::from_be_bytes(png[20..24].try_into().unwrap()));
+        let size =
+            (u32::from_be_bytes(png[16..20].try_into().unwrap()), u32::from_be_bytes(png[20..24].try_into().unwrap()));
         // mean return, reward per step, bricks, policy loss, value loss, entropy, learning
         // rate: 7 panels (no GAIL or BC) in rows of 2.
         assert_eq!(size, (PANEL_SIZE.0 * 2, PANEL_SIZE.1 * 4));

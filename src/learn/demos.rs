@@ -135,11 +135,18 @@ impl Demos {
         let magic = r.take(8, "magic number")?;
         anyhow::ensure!(magic == MAGIC, "{what} is not a lifters demonstration file (wrong magic number)");
         let version = r.u32("version")?;
-        anyhow::ensure!(version == VERSION, "{what} has demo format version {version}; this build reads version {VERSION}");
-        let scenario = String::from_utf8(r.blob("scenario name")?.to_vec()).map_err(|_| anyhow::anyhow!("{what} is corrupted: the scenario name is not UTF-8"))?;
+        anyhow::ensure!(
+            version == VERSION,
+            "{what} has demo format version {version}; this build reads version {VERSION}"
+        );
+        let scenario = String::from_utf8(r.blob("scenario name")?.to_vec())
+            .map_err(|_| anyhow::anyhow!("{what} is corrupted: the scenario name is not UTF-8"))?;
         let obs_len = r.u32("observation length")? as usize;
         let kind = r.u8("action kind")?;
-        anyhow::ensure!(kind <= 1, "{what} is corrupted: action kind {kind} is neither 0 (discrete) nor 1 (continuous)");
+        anyhow::ensure!(
+            kind <= 1,
+            "{what} is corrupted: action kind {kind} is neither 0 (discrete) nor 1 (continuous)"
+        );
         let continuous = kind == 1;
         let action_dim = r.u32("action size")? as usize;
         let lifters = r.u32("lifter count")? as usize;
@@ -148,10 +155,15 @@ impl Demos {
         let seed = r.u32("seed")?;
         let bricks_delivered = r.u64("bricks delivered")?;
         // BC and GAIL draw from these; a file with none of one would fail them later.
-        anyhow::ensure!(episodes >= 1 && lifters >= 1 && steps >= 1, "{what} holds no samples ({episodes} episodes × {lifters} lifters × {steps} steps)");
+        anyhow::ensure!(
+            episodes >= 1 && lifters >= 1 && steps >= 1,
+            "{what} holds no samples ({episodes} episodes × {lifters} lifters × {steps} steps)"
+        );
         let samples = episodes.checked_mul(lifters).and_then(|x| x.checked_mul(steps));
         let samples = samples.ok_or_else(|| anyhow::anyhow!("{what} is corrupted: impossible sample count"))?;
-        let floats = samples.checked_mul(obs_len).ok_or_else(|| anyhow::anyhow!("{what} is corrupted: impossible sample count"))?;
+        let floats = samples
+            .checked_mul(obs_len)
+            .ok_or_else(|| anyhow::anyhow!("{what} is corrupted: impossible sample count"))?;
         let obs = r.f32s(floats, "observations")?;
         let (actions, actions_continuous) = if continuous {
             (vec![], r.f32s(samples * action_dim, "actions")?)
@@ -164,7 +176,20 @@ impl Demos {
                 anyhow::bail!("{what} is corrupted: sample {i} has action {} of {action_dim}", actions[i]);
             }
         }
-        Ok(Demos { scenario, obs_len, continuous, action_dim, lifters, episodes, steps, seed, bricks_delivered, obs, actions, actions_continuous })
+        Ok(Demos {
+            scenario,
+            obs_len,
+            continuous,
+            action_dim,
+            lifters,
+            episodes,
+            steps,
+            seed,
+            bricks_delivered,
+            obs,
+            actions,
+            actions_continuous,
+        })
     }
 
     pub fn load(path: &Path) -> anyhow::Result<Demos> {
@@ -179,12 +204,19 @@ impl Demos {
         anyhow::ensure!(
             self.obs_len == s.obs_len(),
             "{what} does not match scenario `{}`: it was recorded on `{}` with {} observation floats, the scenario has {}",
-            s.config.name, self.scenario, self.obs_len, s.obs_len()
+            s.config.name,
+            self.scenario,
+            self.obs_len,
+            s.obs_len()
         );
         anyhow::ensure!(
             self.continuous == continuous && self.action_dim == s.action_dim(),
             "{what} does not match scenario `{}`: it holds {} actions of size {}, the scenario takes {} actions of size {}",
-            s.config.name, kind(self.continuous), self.action_dim, kind(continuous), s.action_dim()
+            s.config.name,
+            kind(self.continuous),
+            self.action_dim,
+            kind(continuous),
+            s.action_dim()
         );
         Ok(())
     }

@@ -49,7 +49,10 @@ pub fn device(backend: Backend) -> anyhow::Result<Device> {
                         queue: ctx.queue.clone(),
                         backend: ctx.info.backend,
                     };
-                    Device::wgpu_options().setup(setup).init().map_err(|e| format!("burn cannot adopt the simulator's GPU device: {e:?}"))
+                    Device::wgpu_options()
+                        .setup(setup)
+                        .init()
+                        .map_err(|e| format!("burn cannot adopt the simulator's GPU device: {e:?}"))
                 })
                 .clone()
                 .map_err(|e| anyhow::anyhow!("--backend gpu: {e}"))

@@ -22,7 +22,9 @@ impl<'a> ActorChoice<'a> {
     pub fn make(&self, s: &Scenario, factories: usize, seed: u32) -> Box<dyn Actor + 'a> {
         match *self {
             ActorChoice::Scripted(p) => p.actor(s, factories),
-            ActorChoice::Trained(policy, mode) => Box::new(PolicyActor::new(policy, mode, factories * s.lifters(), seed as u64 ^ 0xe7a1)),
+            ActorChoice::Trained(policy, mode) => {
+                Box::new(PolicyActor::new(policy, mode, factories * s.lifters(), seed as u64 ^ 0xe7a1))
+            }
         }
     }
 }

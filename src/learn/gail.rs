@@ -38,7 +38,11 @@ fn silu_grad(u: Tensor<2>) -> Tensor<2> {
 impl Discriminator {
     pub fn new(d_in: usize, hidden: usize, seed: u64, device: &Device) -> Self {
         let mut rng = Rng::new(seed ^ 0x6a11);
-        Discriminator { l1: linear(d_in, hidden, 1.0, &mut rng, device), l2: linear(hidden, hidden, 1.0, &mut rng, device), out: linear(hidden, 1, 1.0, &mut rng, device) }
+        Discriminator {
+            l1: linear(d_in, hidden, 1.0, &mut rng, device),
+            l2: linear(hidden, hidden, 1.0, &mut rng, device),
+            out: linear(hidden, 1, 1.0, &mut rng, device),
+        }
     }
 
     /// Logits z `[B, 1]`.
@@ -88,7 +92,15 @@ pub struct Gail {
 }
 
 impl Gail {
-    pub fn new(demos: Arc<Demos>, strength: f64, use_actions: bool, learning_rate: f64, hidden: usize, seed: u64, device: &Device) -> Self {
+    pub fn new(
+        demos: Arc<Demos>,
+        strength: f64,
+        use_actions: bool,
+        learning_rate: f64,
+        hidden: usize,
+        seed: u64,
+        device: &Device,
+    ) -> Self {
         let input_len = demos.obs_len + if use_actions { demos.action_dim } else { 0 };
         let train_device = device.clone().autodiff();
         Gail {
@@ -205,8 +217,8 @@ impl Gail {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::device::cpu_device;
     use crate::learn::device::DEFAULT_CPU;
+    use crate::learn::device::cpu_device;
 
     #[test]
     fn the_closed_form_input_gradient_matches_finite_differences_and_autodiff() {
@@ -229,7 +241,10 @@ mod tests {
             for r in 0..b {
                 let fd = (du[r] - dd[r]) / (2.0 * h);
                 let cf = g[r * d_in + j];
-                assert!((fd - cf).abs() < 2e-4 + 1e-2 * cf.abs(), "row {r} input {j}: finite difference {fd}, closed form {cf}");
+                assert!(
+                    (fd - cf).abs() < 2e-4 + 1e-2 * cf.abs(),
+                    "row {r} input {j}: finite difference {fd}, closed form {cf}"
+                );
             }
         }
         // burn's own first-order gradient of ΣD agrees too.

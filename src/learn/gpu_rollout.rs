@@ -56,8 +56,8 @@ use crate::sim::layout::Clock;
 use crate::sim::state::Field;
 use crate::sim::vecenv::{Actions, VecEnv, validate_actions};
 use anyhow::Context as _;
-use burn::backend::TensorMetadata as _;
 use burn::backend::Cube;
+use burn::backend::TensorMetadata as _;
 use burn::backend::wgpu::{AutoCompiler, CubeBackend, CubeTensor};
 use burn::cubecl::wgpu::WgpuServer;
 use burn::prelude::*;
@@ -80,7 +80,10 @@ impl Pinned {
     fn of(cube: CubeTensor, what: &str) -> anyhow::Result<Self> {
         anyhow::ensure!(cube.is_contiguous(), "{what}: the tensor is not laid out contiguously");
         let size = (cube.shape().num_elements() * cube.elem_size()) as u64;
-        let resource = cube.client.get_resource::<WgpuServer<AutoCompiler>>(cube.handle.clone()).map_err(|e| anyhow::anyhow!("{what}: burn's wgpu memory is out of reach: {e}"))?;
+        let resource = cube
+            .client
+            .get_resource::<WgpuServer<AutoCompiler>>(cube.handle.clone())
+            .map_err(|e| anyhow::anyhow!("{what}: burn's wgpu memory is out of reach: {e}"))?;
         // Everything burn recorded so far goes to the queue before anything we submit.
         cube.client.flush().map_err(|e| anyhow::anyhow!("{what}: {e}"))?;
         let r = resource.resource();
@@ -91,14 +94,20 @@ impl Pinned {
     /// The memory of a float tensor on the wgpu device (the tensor itself stays usable).
     pub fn float<const D: usize>(t: &Tensor<D>, what: &str) -> anyhow::Result<Self> {
         // A clone, so that fusion sees the tensor as shared and keeps its memory.
-        let f = t.clone().try_into_primitive::<Cube>().map_err(|e| anyhow::anyhow!("{what}: not a tensor of burn's GPU backend ({e:?})"))?;
+        let f = t
+            .clone()
+            .try_into_primitive::<Cube>()
+            .map_err(|e| anyhow::anyhow!("{what}: not a tensor of burn's GPU backend ({e:?})"))?;
         let cube = f.client.clone().resolve_tensor_float::<CubeBackend>(f);
         Self::of(cube, what)
     }
 
     /// The memory of an int tensor on the wgpu device (the tensor itself stays usable).
     pub fn int<const D: usize>(t: &Tensor<D, Int>, what: &str) -> anyhow::Result<Self> {
-        let f = t.clone().try_into_primitive::<Cube>().map_err(|e| anyhow::anyhow!("{what}: not a tensor of burn's GPU backend ({e:?})"))?;
+        let f = t
+            .clone()
+            .try_into_primitive::<Cube>()
+            .map_err(|e| anyhow::anyhow!("{what}: not a tensor of burn's GPU backend ({e:?})"))?;
         let cube = f.client.clone().resolve_tensor_int::<CubeBackend>(f);
         Self::of(cube, what)
     }
@@ -112,7 +121,11 @@ fn float_target<const D: usize>(shape: [usize; D], device: &Device, what: &str) 
 }
 
 /// A fresh i32 tensor of `shape` and its pinned memory, to copy into.
-fn int_target<const D: usize>(shape: [usize; D], device: &Device, what: &str) -> anyhow::Result<(Tensor<D, Int>, Pinned)> {
+fn int_target<const D: usize>(
+    shape: [usize; D],
+    device: &Device,
+    what: &str,
+) -> anyhow::Result<(Tensor<D, Int>, Pinned)> {
     let t = Tensor::<D, Int>::zeros(shape, device).cast(IntDType::I32);
     let p = Pinned::int(&t, what)?;
     Ok((t, p))
@@ -124,7 +137,12 @@ fn copy_out(env: &GpuVecEnv, copies: &[(Field, &Pinned)]) -> anyhow::Result<()> 
     let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("to tensors") });
     for &(b, dst) in copies {
         let want = env.buffer_bytes(b);
-        anyhow::ensure!(dst.size == want, "the `{}` tensor holds {} bytes, the simulator's buffers {want}", b.name(), dst.size);
+        anyhow::ensure!(
+            dst.size == want,
+            "the `{}` tensor holds {} bytes, the simulator's buffers {want}",
+            b.name(),
+            dst.size
+        );
         env.encode_copy_out(&mut enc, b, &dst.buffer, dst.offset);
     }
     // Submitted before the tensors are handed to burn, so its kernels that read them
@@ -186,7 +204,8 @@ pub fn sample(policy: &Policy, out: Tensor<2>) -> Sampled {
             // it. The clamp covers u rounding up to the total.
             let total = cdf.clone().slice([0..n, dim - 1..dim]);
             let u = Tensor::<2>::random([n, 1], Distribution::Default, &device) * total;
-            let a = cdf.lower_equal(u.repeat_dim(1, dim)).int().sum_dim(1).clamp_max(dim as i64 - 1).cast(IntDType::I32);
+            let a =
+                cdf.lower_equal(u.repeat_dim(1, dim)).int().sum_dim(1).clamp_max(dim as i64 - 1).cast(IntDType::I32);
             let logp = probs.gather(1, a.clone()).clamp_min(1e-12).log().reshape([n]);
             Sampled { actions: SampledActions::Discrete(a), logp }
         }
@@ -195,7 +214,10 @@ pub fn sample(policy: &Policy, out: Tensor<2>) -> Sampled {
             let z = Tensor::<2>::random([n, dim], Distribution::Normal(0.0, 1.0), &device);
             let actions = (out + log_std.clone().exp() * z.clone()).cast(FloatDType::F32);
             let half_log_tau = 0.5 * std::f64::consts::TAU.ln();
-            let logp = (z.powi_scalar(2).mul_scalar(-0.5) - log_std).sum_dim(1).sub_scalar(half_log_tau * dim as f64).reshape([n]);
+            let logp = (z.powi_scalar(2).mul_scalar(-0.5) - log_std)
+                .sum_dim(1)
+                .sub_scalar(half_log_tau * dim as f64)
+                .reshape([n]);
             Sampled { actions: SampledActions::Continuous(actions), logp }
         }
     }
@@ -240,7 +262,8 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector) -> anyho
     // reproducible from its seed, as on the host.
     device.seed(ppo.rng.next_u64());
     // Per step, kept on the device until the end of the rollout.
-    let (mut obs_t, mut values_t, mut continuous_t) = (Vec::<Tensor<2>>::new(), Vec::<Tensor<2>>::new(), Vec::<Tensor<2>>::new());
+    let (mut obs_t, mut values_t, mut continuous_t) =
+        (Vec::<Tensor<2>>::new(), Vec::<Tensor<2>>::new(), Vec::<Tensor<2>>::new());
     let (mut logp_t, mut rewards_t) = (Vec::<Tensor<1>>::new(), Vec::<Tensor<1>>::new());
     let (mut discrete_t, mut clocks_t) = (Vec::<Tensor<2, Int>>::new(), Vec::<Tensor<2, Int>>::new());
     let mut seq_mem = Vec::<Memory>::new();
@@ -288,7 +311,11 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector) -> anyho
     // broken, and the run stops rather than learn from it.
     let ad = c.action_dim;
     for t in 0..steps {
-        let a = if c.continuous { Actions::Continuous(&ro.actions_continuous[t * n * ad..(t + 1) * n * ad]) } else { Actions::Discrete(&ro.actions[t * n..(t + 1) * n]) };
+        let a = if c.continuous {
+            Actions::Continuous(&ro.actions_continuous[t * n * ad..(t + 1) * n * ad])
+        } else {
+            Actions::Discrete(&ro.actions[t * n..(t + 1) * n])
+        };
         validate_actions(env.scenario(), f, a).with_context(|| format!("step {t} of a rollout sampled on the GPU"))?;
     }
     if !seq_mem.is_empty() {

@@ -15,11 +15,11 @@
 //! run in parallel threads.
 
 use super::rand::Rng;
+use super::swish::swish;
 use super::{tensor1, tensor2};
 use burn::module::Param;
 use burn::nn::Linear;
 use burn::prelude::*;
-use super::swish::swish;
 use burn::tensor::activation::{log_softmax, sigmoid, softmax, tanh};
 
 /// Everything needed to rebuild a network; saved beside every checkpoint.
@@ -140,7 +140,8 @@ impl Normalizer {
             new_var[j] = (m2 / total) as f32;
         }
         let total = (count + rows as f64) as f32;
-        let set = |p: Param<Tensor<1>>, v: &[f32]| Param::initialized(p.id, tensor1(v, &device).set_require_grad(false));
+        let set =
+            |p: Param<Tensor<1>>, v: &[f32]| Param::initialized(p.id, tensor1(v, &device).set_require_grad(false));
         Ok(Normalizer {
             mean: set(self.mean, &new_mean),
             var: set(self.var, &new_var),
@@ -214,7 +215,11 @@ impl Trunk {
 
     /// Features of a batch of single steps. With memory, `state` is (h, c) per row and the
     /// new state is returned.
-    pub fn forward(&self, x: Tensor<2>, state: Option<(Tensor<2>, Tensor<2>)>) -> (Tensor<2>, Option<(Tensor<2>, Tensor<2>)>) {
+    pub fn forward(
+        &self,
+        x: Tensor<2>,
+        state: Option<(Tensor<2>, Tensor<2>)>,
+    ) -> (Tensor<2>, Option<(Tensor<2>, Tensor<2>)>) {
         let x = self.mlp(x);
         match (&self.lstm, state) {
             (Some(cell), Some((h, c))) => {
@@ -230,7 +235,15 @@ impl Trunk {
     /// ([seqs·len, obs]); `h0`, `c0` are each sequence's stored initial state, and `keep`
     /// ([seqs·len, 1]) is 0 where an episode starts inside a sequence, zeroing the memory
     /// before that step. Returns the features in the same row order.
-    pub fn forward_sequences(&self, x: Tensor<2>, seqs: usize, len: usize, h0: Tensor<2>, c0: Tensor<2>, keep: Tensor<2>) -> Tensor<2> {
+    pub fn forward_sequences(
+        &self,
+        x: Tensor<2>,
+        seqs: usize,
+        len: usize,
+        h0: Tensor<2>,
+        c0: Tensor<2>,
+        keep: Tensor<2>,
+    ) -> Tensor<2> {
         let x = self.mlp(x);
         let Some(cell) = &self.lstm else { return x };
         let d = x.dims()[1];
@@ -282,7 +295,14 @@ impl ActorCritic {
         let policy_head = linear(d, c.action_dim, 0.01, &mut rng, device);
         let value_heads = linear(d, c.value_heads, 1.0, &mut rng, device);
         let log_std = c.continuous.then(|| Param::from_tensor(Tensor::zeros([c.action_dim], device)));
-        Ok(ActorCritic { normalizer: Normalizer::new(c.obs_len, c.normalize, device), actor, policy_head, log_std, critic, value_heads })
+        Ok(ActorCritic {
+            normalizer: Normalizer::new(c.obs_len, c.normalize, device),
+            actor,
+            policy_head,
+            log_std,
+            critic,
+            value_heads,
+        })
     }
 
     /// Zero memory for `n` agents.
@@ -318,13 +338,27 @@ impl ActorCritic {
     }
 
     /// Policy output over stored sequences (see [`Trunk::forward_sequences`]).
-    pub fn policy_out_sequences(&self, obs: Tensor<2>, seqs: usize, len: usize, mem0: &Memory, keep: Tensor<2>) -> Tensor<2> {
+    pub fn policy_out_sequences(
+        &self,
+        obs: Tensor<2>,
+        seqs: usize,
+        len: usize,
+        mem0: &Memory,
+        keep: Tensor<2>,
+    ) -> Tensor<2> {
         let x = self.normalizer.forward(obs);
         self.policy_head.forward(self.actor.forward_sequences(x, seqs, len, mem0[0].clone(), mem0[1].clone(), keep))
     }
 
     /// Values over stored sequences.
-    pub fn values_sequences(&self, obs: Tensor<2>, seqs: usize, len: usize, mem0: &Memory, keep: Tensor<2>) -> Tensor<2> {
+    pub fn values_sequences(
+        &self,
+        obs: Tensor<2>,
+        seqs: usize,
+        len: usize,
+        mem0: &Memory,
+        keep: Tensor<2>,
+    ) -> Tensor<2> {
         let x = self.normalizer.forward(obs);
         self.value_heads.forward(self.critic.forward_sequences(x, seqs, len, mem0[2].clone(), mem0[3].clone(), keep))
     }
@@ -352,7 +386,8 @@ pub fn evaluate(out: Tensor<2>, log_std: Option<Tensor<1>>, actions: Tensor<2>) 
             let ls2 = ls.unsqueeze_dim::<2>(0).expand([b, d]);
             let z = (actions - out) / ls2.clone().exp();
             let half_log_tau = 0.5 * std::f32::consts::TAU.ln();
-            let logp = (z.powi_scalar(2).mul_scalar(-0.5) - ls2.clone()).sub_scalar(half_log_tau).sum_dim(1).squeeze_dim(1);
+            let logp =
+                (z.powi_scalar(2).mul_scalar(-0.5) - ls2.clone()).sub_scalar(half_log_tau).sum_dim(1).squeeze_dim(1);
             let entropy = ls2.add_scalar(0.5 + half_log_tau).sum_dim(1).squeeze_dim(1);
             Evaluated { logp, entropy }
         }
@@ -380,7 +415,10 @@ mod tests {
     fn sampled_log_probabilities_match_the_training_evaluation() {
         let dev = cpu_device(DEFAULT_CPU);
         for continuous in [false, true] {
-            let c = NetworkConfig::new(9, if continuous { 2 } else { 4 }).with_continuous(continuous).with_hidden_units(8).with_seed(3);
+            let c = NetworkConfig::new(9, if continuous { 2 } else { 4 })
+                .with_continuous(continuous)
+                .with_hidden_units(8)
+                .with_seed(3);
             let mut m = ActorCritic::new(&c, &dev).unwrap();
             if let Some(ls) = m.log_std.take() {
                 m.log_std = Some(Param::initialized(ls.id, tensor1(&[-0.3, 0.4], &dev)));
@@ -413,7 +451,12 @@ mod tests {
             let xs: Vec<f64> = all.chunks(3).map(|r| r[j] as f64).collect();
             let m = xs.iter().sum::<f64>() / xs.len() as f64;
             let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / xs.len() as f64;
-            assert!((mean[j] as f64 - m).abs() < 1e-4 && (var[j] as f64 - v).abs() < 1e-3, "column {j}: {} {} vs {m} {v}", mean[j], var[j]);
+            assert!(
+                (mean[j] as f64 - m).abs() < 1e-4 && (var[j] as f64 - v).abs() < 1e-3,
+                "column {j}: {} {} vs {m} {v}",
+                mean[j],
+                var[j]
+            );
         }
         assert_eq!(to_vec(n.count.val()).unwrap(), vec![120.0]);
         let y = to_vec(n.forward(tensor2(&all, 120, 3, &dev))).unwrap();
@@ -432,7 +475,14 @@ mod tests {
         let mut keep = vec![1f32; seqs * len];
         keep[len + 2] = 0.0;
         let mem0 = m.zero_memory(seqs, &dev).unwrap();
-        let replay = to_vec(m.policy_out_sequences(tensor2(&x, seqs * len, 5, &dev), seqs, len, &mem0, tensor2(&keep, seqs * len, 1, &dev))).unwrap();
+        let replay = to_vec(m.policy_out_sequences(
+            tensor2(&x, seqs * len, 5, &dev),
+            seqs,
+            len,
+            &mem0,
+            tensor2(&keep, seqs * len, 1, &dev),
+        ))
+        .unwrap();
         for s in 0..seqs {
             let mut mem = m.zero_memory(1, &dev).unwrap();
             for t in 0..len {

@@ -52,7 +52,14 @@ impl Policy {
     }
 
     /// Decides for `obs.len() / obs_len` agents. With memory, returns the next memory.
-    pub fn act(&self, obs: &[f32], mem: Option<&Memory>, rng: &mut Rng, mode: Mode, with_values: bool) -> anyhow::Result<(Decision, Option<Memory>)> {
+    pub fn act(
+        &self,
+        obs: &[f32],
+        mem: Option<&Memory>,
+        rng: &mut Rng,
+        mode: Mode,
+        with_values: bool,
+    ) -> anyhow::Result<(Decision, Option<Memory>)> {
         let c = &self.config;
         let n = obs.len() / c.obs_len;
         let x = tensor2(obs, n, c.obs_len, &self.device);
@@ -87,7 +94,8 @@ impl Policy {
                         Mode::Greedy => 0.0,
                     };
                     let ls = log_std[j] as f64;
-                    d.actions_continuous[i * c.action_dim + j] = (mean[i * c.action_dim + j] as f64 + ls.exp() * z) as f32;
+                    d.actions_continuous[i * c.action_dim + j] =
+                        (mean[i * c.action_dim + j] as f64 + ls.exp() * z) as f32;
                     lp += -0.5 * z * z - ls - half_log_tau;
                 }
                 d.logp[i] = lp as f32;
@@ -134,7 +142,8 @@ impl Policy {
     }
 
     pub fn to_bytes(&self, scenario: &str) -> anyhow::Result<Vec<u8>> {
-        let record = self.model.clone().into_record().into_bytes().map_err(|e| anyhow::anyhow!("saving the policy: {e}"))?;
+        let record =
+            self.model.clone().into_record().into_bytes().map_err(|e| anyhow::anyhow!("saving the policy: {e}"))?;
         let meta = serde_json::to_vec(&PolicyMeta { network: self.config.clone(), scenario: scenario.to_string() })?;
         Ok(write_sections(MAGIC, VERSION, &[("meta", meta), ("model", record.to_vec())]))
     }
@@ -147,9 +156,14 @@ impl Policy {
     pub fn from_bytes(bytes: &[u8], what: &str, device: &Device) -> anyhow::Result<(Policy, String)> {
         let sections = read_sections(bytes, MAGIC, VERSION, what)?;
         let get = |name: &str| {
-            sections.iter().find(|(n, _)| n == name).map(|(_, b)| b.clone()).ok_or_else(|| anyhow::anyhow!("{what} is corrupted: no `{name}` section"))
+            sections
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, b)| b.clone())
+                .ok_or_else(|| anyhow::anyhow!("{what} is corrupted: no `{name}` section"))
         };
-        let meta: PolicyMeta = serde_json::from_slice(&get("meta")?).map_err(|e| anyhow::anyhow!("{what} is corrupted: bad metadata: {e}"))?;
+        let meta: PolicyMeta = serde_json::from_slice(&get("meta")?)
+            .map_err(|e| anyhow::anyhow!("{what} is corrupted: bad metadata: {e}"))?;
         let model = load_module(ActorCritic::new(&meta.network, device)?, &get("model")?, what)?;
         Ok((Policy::new(meta.network, model), meta.scenario))
     }
@@ -173,7 +187,8 @@ pub fn module_bytes<M: Module>(m: &M) -> anyhow::Result<Vec<u8>> {
 
 /// Loads burnpack bytes into a freshly built module of the same shape.
 pub fn load_module<M: Module>(fresh: M, bytes: &[u8], what: &str) -> anyhow::Result<M> {
-    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec())).map_err(|e| anyhow::anyhow!("{what} is corrupted: {e}"))?;
+    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
+        .map_err(|e| anyhow::anyhow!("{what} is corrupted: {e}"))?;
     fresh.try_load_record(record).map_err(|e| anyhow::anyhow!("{what} does not fit its network: {e}"))
 }
 
@@ -198,7 +213,11 @@ impl<'a> PolicyActor<'a> {
 }
 
 impl crate::env::Actor for PolicyActor<'_> {
-    fn act(&mut self, env: &mut dyn crate::sim::vecenv::VecEnv, _t: u32) -> anyhow::Result<crate::sim::vecenv::Actions<'_>> {
+    fn act(
+        &mut self,
+        env: &mut dyn crate::sim::vecenv::VecEnv,
+        _t: u32,
+    ) -> anyhow::Result<crate::sim::vecenv::Actions<'_>> {
         use crate::sim::vecenv::Actions;
         let (d, next) = self.policy.act(env.observations()?, self.memory.as_ref(), &mut self.rng, self.mode, false)?;
         self.decision = d;

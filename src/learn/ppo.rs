@@ -101,7 +101,17 @@ impl Rollout {
 /// Generalised advantage estimation for one signal (see the module docs for the
 /// truncation rule). Returns (advantages, returns), indexed like the rollout.
 #[allow(clippy::too_many_arguments)]
-pub fn gae(steps: usize, n: usize, rewards: &[f32], values: &[f32], dones: &[bool], last_values: &[f32], gamma: f64, lambda: f64, time_horizon: usize) -> (Vec<f32>, Vec<f32>) {
+pub fn gae(
+    steps: usize,
+    n: usize,
+    rewards: &[f32],
+    values: &[f32],
+    dones: &[bool],
+    last_values: &[f32],
+    gamma: f64,
+    lambda: f64,
+    time_horizon: usize,
+) -> (Vec<f32>, Vec<f32>) {
     let mut adv = vec![0f32; steps * n];
     let mut ret = vec![0f32; steps * n];
     for a in 0..n {
@@ -230,7 +240,13 @@ pub struct Ppo {
 
 impl Ppo {
     /// `device` is the inference device; training runs on its autodiff twin.
-    pub fn new(hyper: PpoHyper, signals: Vec<Signal>, network: NetworkConfig, device: &Device, seed: u64) -> anyhow::Result<Self> {
+    pub fn new(
+        hyper: PpoHyper,
+        signals: Vec<Signal>,
+        network: NetworkConfig,
+        device: &Device,
+        seed: u64,
+    ) -> anyhow::Result<Self> {
         anyhow::ensure!(network.value_heads == signals.len(), "one value head per reward signal");
         let train_device = device.clone().autodiff();
         let model = ActorCritic::new(&network, &train_device)?;
@@ -311,7 +327,16 @@ impl Ppo {
     /// factory) into the rollout and the collector's episode statistics; `ended` is set
     /// to the agents whose episode ended in it.
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn record_step(&self, ro: &mut Rollout, col: &mut Collector, t: usize, lifters: usize, rewards: &[f32], dones: &[u32], ended: &mut [bool]) {
+    pub(crate) fn record_step(
+        &self,
+        ro: &mut Rollout,
+        col: &mut Collector,
+        t: usize,
+        lifters: usize,
+        rewards: &[f32],
+        dones: &[u32],
+        ended: &mut [bool],
+    ) {
         let (n, heads) = (ro.agents, ro.heads);
         for a in 0..n {
             let r = rewards[a];
@@ -332,7 +357,17 @@ impl Ppo {
         for (k, sig) in self.signals.iter().enumerate() {
             let column = |v: &[f32]| (0..len).map(|i| v[i * h + k]).collect::<Vec<f32>>();
             let last: Vec<f32> = (0..n).map(|a| ro.last_values[a * h + k]).collect();
-            let (a, r) = gae(steps, n, &column(&ro.rewards), &column(&ro.values), &ro.dones, &last, sig.gamma, self.hyper.lambd, self.time_horizon);
+            let (a, r) = gae(
+                steps,
+                n,
+                &column(&ro.rewards),
+                &column(&ro.values),
+                &ro.dones,
+                &last,
+                sig.gamma,
+                self.hyper.lambd,
+                self.time_horizon,
+            );
             for i in 0..len {
                 adv[i] += a[i] / h as f32;
                 returns[i * h + k] = r[i];
@@ -357,8 +392,14 @@ impl Ppo {
         let (adv, returns) = self.advantages(ro);
         let units = Units::new(ro, self.sequence_length);
         let per_batch = (h.batch_size / units.len).max(1);
-        let (mut sum_p, mut sum_v, mut sum_e, mut batches) = (None::<Tensor<1>>, None::<Tensor<1>>, None::<Tensor<1>>, 0usize);
-        let add = |acc: &mut Option<Tensor<1>>, x: Tensor<1>| *acc = Some(match acc.take() { Some(a) => a + x, None => x });
+        let (mut sum_p, mut sum_v, mut sum_e, mut batches) =
+            (None::<Tensor<1>>, None::<Tensor<1>>, None::<Tensor<1>>, 0usize);
+        let add = |acc: &mut Option<Tensor<1>>, x: Tensor<1>| {
+            *acc = Some(match acc.take() {
+                Some(a) => a + x,
+                None => x,
+            })
+        };
         for _ in 0..h.num_epoch {
             let order = self.rng.permutation(units.count);
             for chunk in order.chunks(per_batch) {
@@ -395,8 +436,17 @@ impl Ppo {
                 batches += 1;
             }
         }
-        let mean = |acc: Option<Tensor<1>>| -> anyhow::Result<f32> { Ok(acc.map(super::scalar).transpose()?.unwrap_or(f32::NAN) / batches as f32) };
-        Ok(PpoLosses { policy: mean(sum_p)?, value: mean(sum_v)?, entropy: mean(sum_e)?, learning_rate: lr, epsilon: eps, beta })
+        let mean = |acc: Option<Tensor<1>>| -> anyhow::Result<f32> {
+            Ok(acc.map(super::scalar).transpose()?.unwrap_or(f32::NAN) / batches as f32)
+        };
+        Ok(PpoLosses {
+            policy: mean(sum_p)?,
+            value: mean(sum_v)?,
+            entropy: mean(sum_e)?,
+            learning_rate: lr,
+            epsilon: eps,
+            beta,
+        })
     }
 }
 
@@ -502,10 +552,26 @@ mod tests {
 
     /// The definition, term by term: A_t = Σ_k (γλ)^k δ_{t+k} up to and including the
     /// first step that does not continue.
-    fn naive(steps: usize, n: usize, r: &[f32], v: &[f32], d: &[bool], last: &[f32], g: f64, l: f64, th: usize) -> Vec<f32> {
+    fn naive(
+        steps: usize,
+        n: usize,
+        r: &[f32],
+        v: &[f32],
+        d: &[bool],
+        last: &[f32],
+        g: f64,
+        l: f64,
+        th: usize,
+    ) -> Vec<f32> {
         let next_v = |t: usize, a: usize| {
             let i = t * n + a;
-            if d[i] { v[i] as f64 } else if t + 1 == steps { last[a] as f64 } else { v[i + n] as f64 }
+            if d[i] {
+                v[i] as f64
+            } else if t + 1 == steps {
+                last[a] as f64
+            } else {
+                v[i + n] as f64
+            }
         };
         let cont = |t: usize, a: usize| !d[t * n + a] && t + 1 < steps && (t + 1) % th != 0;
         let mut out = vec![0f32; steps * n];

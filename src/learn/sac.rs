@@ -59,7 +59,9 @@ fn mix(target: Linear, online: &Linear, tau: f64) -> Linear {
     let m = |t: Tensor<2>, o: Tensor<2>| t.mul_scalar(1.0 - tau) + o.mul_scalar(tau);
     let w = Param::initialized(target.weight.id, m(target.weight.val(), online.weight.val().inner()));
     let b = match (target.bias, &online.bias) {
-        (Some(tb), Some(ob)) => Some(Param::initialized(tb.id, tb.val().mul_scalar(1.0 - tau) + ob.val().inner().mul_scalar(tau))),
+        (Some(tb), Some(ob)) => {
+            Some(Param::initialized(tb.id, tb.val().mul_scalar(1.0 - tau) + ob.val().inner().mul_scalar(tau)))
+        }
         (tb, _) => tb,
     };
     Linear { weight: w, bias: b }
@@ -68,7 +70,10 @@ fn mix(target: Linear, online: &Linear, tau: f64) -> Linear {
 /// target ← τ·online + (1 − τ)·target, layer by layer.
 fn polyak(target: TwinQ, online: &TwinQ, tau: f64) -> TwinQ {
     let q = |t: QNet, o: &QNet| QNet {
-        trunk: Trunk { layers: t.trunk.layers.into_iter().zip(&o.trunk.layers).map(|(a, b)| mix(a, b, tau)).collect(), lstm: None },
+        trunk: Trunk {
+            layers: t.trunk.layers.into_iter().zip(&o.trunk.layers).map(|(a, b)| mix(a, b, tau)).collect(),
+            lstm: None,
+        },
         head: mix(t.head, &o.head, tau),
     };
     TwinQ { q1: q(target.q1, &online.q1), q2: q(target.q2, &online.q2) }
@@ -88,7 +93,16 @@ pub struct Replay {
 
 impl Replay {
     pub fn new(capacity: usize, obs_len: usize) -> Self {
-        Replay { capacity, obs_len, obs: vec![0.0; capacity * obs_len], next_obs: vec![0.0; capacity * obs_len], actions: vec![0; capacity], rewards: vec![0.0; capacity], len: 0, next: 0 }
+        Replay {
+            capacity,
+            obs_len,
+            obs: vec![0.0; capacity * obs_len],
+            next_obs: vec![0.0; capacity * obs_len],
+            actions: vec![0; capacity],
+            rewards: vec![0.0; capacity],
+            len: 0,
+            next: 0,
+        }
     }
     pub fn push(&mut self, obs: &[f32], action: u32, reward: f32, next_obs: &[f32]) {
         let (i, l) = (self.next, self.obs_len);
@@ -132,15 +146,29 @@ pub struct Sac {
 }
 
 impl Sac {
-    pub fn new(hyper: SacHyper, network: NetworkConfig, gamma: f64, device: &Device, seed: u64) -> anyhow::Result<Self> {
-        anyhow::ensure!(!network.continuous, "SAC is implemented for discrete actions only; this scenario's actions are continuous");
+    pub fn new(
+        hyper: SacHyper,
+        network: NetworkConfig,
+        gamma: f64,
+        device: &Device,
+        seed: u64,
+    ) -> anyhow::Result<Self> {
+        anyhow::ensure!(
+            !network.continuous,
+            "SAC is implemented for discrete actions only; this scenario's actions are continuous"
+        );
         anyhow::ensure!(network.memory_size == 0, "SAC with memory is not implemented");
         let train = device.clone().autodiff();
         let actor = ActorCritic::new(&network, &train)?;
         let mut rng = Rng::new(network.seed ^ 0x5ac);
         let critics = TwinQ { q1: QNet::new(&network, &mut rng, &train), q2: QNet::new(&network, &mut rng, &train) };
         let targets = critics.valid();
-        let temperature = Temperature { log_alpha: Param::from_tensor(Tensor::from_data(TensorData::new(vec![hyper.init_entcoef.ln() as f32], [1]), &train)) };
+        let temperature = Temperature {
+            log_alpha: Param::from_tensor(Tensor::from_data(
+                TensorData::new(vec![hyper.init_entcoef.ln() as f32], [1]),
+                &train,
+            )),
+        };
         Ok(Sac {
             replay: Replay::new(hyper.buffer_size, network.obs_len),
             hyper,
@@ -165,7 +193,13 @@ impl Sac {
     }
 
     /// Runs `steps` environment steps, updating as the credit allows.
-    pub fn run(&mut self, env: &mut dyn VecEnv, col: &mut Collector, steps: usize, progress: f64) -> anyhow::Result<SacLosses> {
+    pub fn run(
+        &mut self,
+        env: &mut dyn VecEnv,
+        col: &mut Collector,
+        steps: usize,
+        progress: f64,
+    ) -> anyhow::Result<SacLosses> {
         let lr = self.hyper.learning_rate_schedule.at(self.hyper.learning_rate, 1e-10, progress);
         let lifters = env.lifters();
         let n = env.factories() * lifters;
@@ -182,7 +216,12 @@ impl Sac {
             for a in 0..n {
                 let ended = dones[a / lifters] != 0;
                 if !ended {
-                    self.replay.push(&obs[a * ol..(a + 1) * ol], d.actions[a], rewards[a] * self.reward_strength, &next[a * ol..(a + 1) * ol]);
+                    self.replay.push(
+                        &obs[a * ol..(a + 1) * ol],
+                        d.actions[a],
+                        rewards[a] * self.reward_strength,
+                        &next[a * ol..(a + 1) * ol],
+                    );
                 }
                 col.book(a, rewards[a], ended);
             }
@@ -262,7 +301,9 @@ impl Sac {
         self.critics = self.critic_optim.step(lr, self.critics.clone(), grads);
 
         // Actor, against the updated critics (detached).
-        let q_min = Tensor::from_inner(self.critics.q1.forward(x.clone()).min_pair(self.critics.q2.forward(x.clone())).detach().inner());
+        let q_min = Tensor::from_inner(
+            self.critics.q1.forward(x.clone()).min_pair(self.critics.q2.forward(x.clone())).detach().inner(),
+        );
         let logp = log_softmax(self.actor.policy_out(x, None).0, 1);
         let p = logp.clone().exp();
         let policy_loss = (p.clone() * (logp.clone().mul_scalar(alpha_v) - q_min)).sum_dim(1).mean();
@@ -272,12 +313,14 @@ impl Sac {
 
         // Temperature: raise α when the entropy is below target, lower it above.
         let target = TARGET_ENTROPY_SCALE * (na as f64).ln();
-        let deficit = Tensor::from_inner((p.detach().inner() * logp.detach().inner().add_scalar(target)).sum_dim(1).mean());
+        let deficit =
+            Tensor::from_inner((p.detach().inner() * logp.detach().inner().add_scalar(target)).sum_dim(1).mean());
         let alpha_loss = -(self.temperature.log_alpha.val() * deficit).mean();
         let grads = alpha_loss.backward();
         self.temperature = self.alpha_optim.step(lr, self.temperature.clone(), grads);
 
-        self.targets = polyak(std::mem::replace(&mut self.targets, self.critics.valid()), &self.critics.valid(), self.hyper.tau);
+        self.targets =
+            polyak(std::mem::replace(&mut self.targets, self.critics.valid()), &self.critics.valid(), self.hyper.tau);
         Ok(SacLosses {
             policy: super::scalar(policy_loss.detach().inner())?,
             q: super::scalar(q_loss.detach().inner())?,

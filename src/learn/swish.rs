@@ -39,11 +39,7 @@ pub trait SwishBackend: Backend {
 
     /// The input gradient from the output y = x·σ(x), σ and the output gradient:
     /// d/dx x·σ(x) = σ + x·σ·(1 − σ) = σ + y·(1 − σ).
-    fn swish_backward(
-        y: FloatTensor<Self>,
-        s: FloatTensor<Self>,
-        grad: FloatTensor<Self>,
-    ) -> FloatTensor<Self> {
+    fn swish_backward(y: FloatTensor<Self>, s: FloatTensor<Self>, grad: FloatTensor<Self>) -> FloatTensor<Self> {
         let one_minus_s = Self::float_add_scalar(Self::float_neg(s.clone()), 1.0.into());
         let slope = Self::float_add(s, Self::float_mul(y, one_minus_s));
         Self::float_mul(grad, slope)
@@ -85,24 +81,13 @@ impl<B: SwishBackend, C: CheckpointStrategy> SwishBackend for Autodiff<B, C> {
         impl<B: SwishBackend> Backward<B, 1> for SwishGrad {
             type State = (FloatTensor<B>, FloatTensor<B>);
 
-            fn backward(
-                self,
-                ops: Ops<Self::State, 1>,
-                grads: &mut Gradients,
-                _: &mut Checkpointer,
-            ) {
+            fn backward(self, ops: Ops<Self::State, 1>, grads: &mut Gradients, _: &mut Checkpointer) {
                 let (y, s) = ops.state;
-                unary::<B, _>(ops.parents, ops.node, grads, |grad| {
-                    B::swish_backward(y, s, grad)
-                });
+                unary::<B, _>(ops.parents, ops.node, grads, |grad| B::swish_backward(y, s, grad));
             }
         }
 
-        match SwishGrad
-            .prepare::<C>([x.node()])
-            .compute_bound()
-            .stateful()
-        {
+        match SwishGrad.prepare::<C>([x.node()]).compute_bound().stateful() {
             OpsKind::Tracked(prep) => {
                 let (y, s) = B::swish_and_sigmoid(x.into_primitive());
                 prep.finish((y.clone(), s), y)
@@ -152,10 +137,7 @@ fn exp_approx(x: f32) -> f32 {
     let n = (x * std::f32::consts::LOG2_E).round();
     // ln 2 split in a part exact in f32 and a correction (Cody and Waite).
     let r = x - n * 0.693_145_75 - n * 1.428_606_8e-6;
-    let p = 1.0
-        + r * (1.0
-            + r * (0.5
-                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
     // 2^n from the biased exponent n + 127, an integer in [2, 253]: adding 2^23 puts it
     // in the low mantissa bits, which avoids a float-to-int conversion that does not
     // vectorise.
@@ -188,23 +170,13 @@ mod tests {
             let device = cpu_device(kind).autodiff();
             let values: Vec<f32> = (0..600).map(|i| (i as f32 - 300.0) * 0.037).collect();
             let x = crate::learn::tensor2(&values, 20, 30, &device).require_grad();
-            let weights = crate::learn::tensor2(
-                &values.iter().map(|v| v.sin()).collect::<Vec<_>>(),
-                20,
-                30,
-                &device,
-            );
+            let weights = crate::learn::tensor2(&values.iter().map(|v| v.sin()).collect::<Vec<_>>(), 20, 30, &device);
             let ours = swish(x.clone());
             let reference = burn::tensor::activation::silu(x.clone());
-            let (ga, gb) = (
-                (ours.clone() * weights.clone()).sum().backward(),
-                (reference.clone() * weights).sum().backward(),
-            );
+            let (ga, gb) =
+                ((ours.clone() * weights.clone()).sum().backward(), (reference.clone() * weights).sum().backward());
             let close = |a: Tensor<2>, b: Tensor<2>, what: &str| {
-                let (a, b) = (
-                    crate::learn::to_vec(a).unwrap(),
-                    crate::learn::to_vec(b).unwrap(),
-                );
+                let (a, b) = (crate::learn::to_vec(a).unwrap(), crate::learn::to_vec(b).unwrap());
                 for (i, (p, q)) in a.iter().zip(&b).enumerate() {
                     assert!(
                         (p - q).abs() <= 1e-5 * (1.0 + q.abs()),

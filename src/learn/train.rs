@@ -141,7 +141,13 @@ impl MetricsRow {
     pub fn parse(line: &str) -> anyhow::Result<MetricsRow> {
         let f: Vec<&str> = line.split(',').collect();
         anyhow::ensure!(f.len() == 13, "metrics row has {} fields, expected 13: {line}", f.len());
-        let num = |s: &str| -> anyhow::Result<f64> { if s.is_empty() { Ok(f64::NAN) } else { s.parse::<f64>().with_context(|| format!("bad number `{s}` in metrics row")) } };
+        let num = |s: &str| -> anyhow::Result<f64> {
+            if s.is_empty() {
+                Ok(f64::NAN)
+            } else {
+                s.parse::<f64>().with_context(|| format!("bad number `{s}` in metrics row"))
+            }
+        };
         Ok(MetricsRow {
             step: f[0].parse().with_context(|| format!("bad step `{}` in metrics row", f[0]))?,
             wall_seconds: num(f[1])?,
@@ -266,13 +272,22 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
             ppo.sequence_length = if cfg.memory_size > 0 { cfg.sequence_length } else { 1 };
             ppo.extrinsic_strength = cfg.extrinsic.strength as f32;
             let gail = match &cfg.gail {
-                Some(g) => Some(Gail::new(load_demos(&g.demo_path, s)?, g.strength, g.use_actions, g.learning_rate, g.encoding_size.0 as usize, seed, nn_device)),
+                Some(g) => Some(Gail::new(
+                    load_demos(&g.demo_path, s)?,
+                    g.strength,
+                    g.use_actions,
+                    g.learning_rate,
+                    g.encoding_size.0 as usize,
+                    seed,
+                    nn_device,
+                )),
                 None => None,
             };
             let bc = match &cfg.bc {
                 Some(b) => {
                     let demos = load_demos(&b.demo_path, s)?;
-                    let samples = if b.samples_per_update.0 == 0 { demos.samples() } else { b.samples_per_update.0 as usize };
+                    let samples =
+                        if b.samples_per_update.0 == 0 { demos.samples() } else { b.samples_per_update.0 as usize };
                     Some(Bc::new(
                         demos,
                         h.learning_rate,
@@ -332,12 +347,24 @@ fn same_shape(a: &NetworkConfig, b: &NetworkConfig) -> bool {
 
 fn restore(learner: &mut Learner, bytes: &[u8], what: &str) -> anyhow::Result<TrainState> {
     let sections = read_sections(bytes, CKPT_MAGIC, CKPT_VERSION, what)?;
-    let get = |name: &str| sections.iter().find(|(n, _)| n == name).map(|(_, b)| b.as_slice()).ok_or_else(|| anyhow::anyhow!("{what} has no `{name}` section"));
-    let state: TrainState = serde_json::from_slice(get("state")?).with_context(|| format!("{what}: bad state section"))?;
-    let adam = |name: &str, config: AdamConfig, device: &burn::prelude::Device| -> anyhow::Result<Adam> { Ok(Adam::load(config, &AdamState::from_bytes(get(name)?, what)?, device)) };
+    let get = |name: &str| {
+        sections
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, b)| b.as_slice())
+            .ok_or_else(|| anyhow::anyhow!("{what} has no `{name}` section"))
+    };
+    let state: TrainState =
+        serde_json::from_slice(get("state")?).with_context(|| format!("{what}: bad state section"))?;
+    let adam = |name: &str, config: AdamConfig, device: &burn::prelude::Device| -> anyhow::Result<Adam> {
+        Ok(Adam::load(config, &AdamState::from_bytes(get(name)?, what)?, device))
+    };
     match learner {
         Learner::Ppo { ppo, gail, bc } => {
-            anyhow::ensure!(same_shape(&state.network, &ppo.network), "{what} holds a network of another shape than this config builds");
+            anyhow::ensure!(
+                same_shape(&state.network, &ppo.network),
+                "{what} holds a network of another shape than this config builds"
+            );
             let fresh = ActorCritic::new(&ppo.network, &ppo.device)?;
             ppo.model = load_module(fresh, get("policy")?, what)?;
             ppo.optim = adam("policy_adam", ppo.optim.config, &ppo.device)?;
@@ -354,7 +381,10 @@ fn restore(learner: &mut Learner, bytes: &[u8], what: &str) -> anyhow::Result<Tr
             }
         }
         Learner::Sac(s) => {
-            anyhow::ensure!(same_shape(&state.network, &s.network), "{what} holds a network of another shape than this config builds");
+            anyhow::ensure!(
+                same_shape(&state.network, &s.network),
+                "{what} holds a network of another shape than this config builds"
+            );
             let fresh = ActorCritic::new(&s.network, &s.device)?;
             s.actor = load_module(fresh, get("policy")?, what)?;
             s.critics = load_module::<TwinQ>(s.critics.clone(), get("sac_critics")?, what)?;
@@ -389,7 +419,8 @@ fn finite(name: &str, v: f32, step: u64, run_dir: &Path) -> anyhow::Result<()> {
     if v.is_finite() {
         return Ok(());
     }
-    let last = checkpoints(run_dir)?.pop().map(|p| p.display().to_string()).unwrap_or_else(|| "none written yet".into());
+    let last =
+        checkpoints(run_dir)?.pop().map(|p| p.display().to_string()).unwrap_or_else(|| "none written yet".into());
     anyhow::bail!("{name} became {v} at step {step}; training stopped (last good checkpoint: {last})")
 }
 
@@ -412,13 +443,32 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
     let nn_device = device(o.backend)?;
     let mut learner = build(&cfg, &s, &nn_device, o.seed as u64)?;
     if o.resume {
-        let saved = std::fs::read_to_string(run_dir.join("config.yaml")).with_context(|| format!("--resume: no run at {}", run_dir.display()))?;
-        anyhow::ensure!(saved == resolved, "--resume: {} resolves differently from the run's {}; resume with the same config", o.config.display(), run_dir.join("config.yaml").display());
-        let saved: RunInfo = serde_json::from_str(&std::fs::read_to_string(run_dir.join("run.json")).with_context(|| format!("--resume: {} has no run.json", run_dir.display()))?)?;
-        anyhow::ensure!(saved.scenario == info.scenario && saved.seed == info.seed, "--resume: the run was started with --scenario {} --seed {}", saved.scenario, saved.seed);
+        let saved = std::fs::read_to_string(run_dir.join("config.yaml"))
+            .with_context(|| format!("--resume: no run at {}", run_dir.display()))?;
+        anyhow::ensure!(
+            saved == resolved,
+            "--resume: {} resolves differently from the run's {}; resume with the same config",
+            o.config.display(),
+            run_dir.join("config.yaml").display()
+        );
+        let saved: RunInfo = serde_json::from_str(
+            &std::fs::read_to_string(run_dir.join("run.json"))
+                .with_context(|| format!("--resume: {} has no run.json", run_dir.display()))?,
+        )?;
+        anyhow::ensure!(
+            saved.scenario == info.scenario && saved.seed == info.seed,
+            "--resume: the run was started with --scenario {} --seed {}",
+            saved.scenario,
+            saved.seed
+        );
     } else {
-        anyhow::ensure!(!run_dir.exists(), "run directory {} already exists; pass --resume to continue it or choose another --run-id", run_dir.display());
-        std::fs::create_dir_all(run_dir.join("checkpoints")).with_context(|| format!("cannot create {}", run_dir.display()))?;
+        anyhow::ensure!(
+            !run_dir.exists(),
+            "run directory {} already exists; pass --resume to continue it or choose another --run-id",
+            run_dir.display()
+        );
+        std::fs::create_dir_all(run_dir.join("checkpoints"))
+            .with_context(|| format!("cannot create {}", run_dir.display()))?;
         write_atomic(&run_dir.join("config.yaml"), resolved.as_bytes())?;
         write_atomic(&run_dir.join("run.json"), serde_json::to_string_pretty(&info)?.as_bytes())?;
         write_atomic(&run_dir.join("metrics.csv"), format!("{METRICS_HEADER}\n").as_bytes())?;
@@ -472,7 +522,10 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
     let steps_before = state.step;
     let mut window = Window::default();
     let mut last_row = None;
-    let mut metrics = std::fs::OpenOptions::new().append(true).open(run_dir.join("metrics.csv")).with_context(|| format!("cannot append to {}", run_dir.join("metrics.csv").display()))?;
+    let mut metrics = std::fs::OpenOptions::new()
+        .append(true)
+        .open(run_dir.join("metrics.csv"))
+        .with_context(|| format!("cannot append to {}", run_dir.join("metrics.csv").display()))?;
     let mut interrupted = false;
     let mut last_checkpoint_step = state.step;
     while state.step < max_steps {
@@ -544,10 +597,14 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
             let row = summary_row(&state, &stats, &window);
             if let Some(b) = &bar {
                 let r = if row.mean_reward.is_nan() { "—".to_string() } else { format!("{:.2}", row.mean_reward) };
-                b.set_message(format!("training · mean reward {r} · {:.2} bricks/lifter/5 min", row.bricks_per_lifter_5min));
+                b.set_message(format!(
+                    "training · mean reward {r} · {:.2} bricks/lifter/5 min",
+                    row.bricks_per_lifter_5min
+                ));
             }
             use std::io::Write;
-            writeln!(metrics, "{}", row.csv()).with_context(|| format!("writing {}", run_dir.join("metrics.csv").display()))?;
+            writeln!(metrics, "{}", row.csv())
+                .with_context(|| format!("writing {}", run_dir.join("metrics.csv").display()))?;
             last_row = Some(row);
             window = Window::default();
             while state.next_summary <= state.step {
@@ -574,7 +631,10 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
         learner.policy().save(&run_dir.join("policy.bin"), &o.scenario)?;
         let rows = read_metrics(&run_dir)?;
         if !rows.is_empty() {
-            super::curves::write_curves(&run_dir.join("curves.png"), &[super::curves::Curves { name: &o.run_id, rows: &rows }])?;
+            super::curves::write_curves(
+                &run_dir.join("curves.png"),
+                &[super::curves::Curves { name: &o.run_id, rows: &rows }],
+            )?;
         }
     }
     if let Some(b) = bar {
@@ -615,7 +675,9 @@ fn summary_row(state: &TrainState, stats: &EpisodeStats, w: &Window) -> MetricsR
 
 fn save_checkpoint(learner: &Learner, state: &mut TrainState, run_dir: &Path, keep: usize) -> anyhow::Result<()> {
     state.rngs = match learner {
-        Learner::Ppo { ppo, gail, bc } => vec![ppo.rng.state, gail.as_ref().map_or(0, |g| g.rng.state), bc.as_ref().map_or(0, |b| b.rng.state)],
+        Learner::Ppo { ppo, gail, bc } => {
+            vec![ppo.rng.state, gail.as_ref().map_or(0, |g| g.rng.state), bc.as_ref().map_or(0, |b| b.rng.state)]
+        }
         Learner::Sac(s) => vec![s.rng.state],
     };
     if let Learner::Sac(s) = learner {
@@ -635,7 +697,8 @@ fn save_checkpoint(learner: &Learner, state: &mut TrainState, run_dir: &Path, ke
 /// A run's `run.json`: its scenario, seed, factories, backend and trainer type.
 pub fn read_run_info(run_dir: &Path) -> anyhow::Result<RunInfo> {
     let path = run_dir.join("run.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("no run at {} (run.json missing)", run_dir.display()))?;
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("no run at {} (run.json missing)", run_dir.display()))?;
     serde_json::from_str(&text).with_context(|| format!("{} is not a run.json of this version", path.display()))
 }
 
@@ -653,8 +716,15 @@ pub fn load_run_policy(run_dir: &Path, device: &burn::prelude::Device) -> anyhow
     let what = format!("checkpoint {}", path.display());
     let bytes = std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
     let sections = read_sections(&bytes, CKPT_MAGIC, CKPT_VERSION, &what)?;
-    let get = |name: &str| sections.iter().find(|(n, _)| n == name).map(|(_, b)| b.as_slice()).ok_or_else(|| anyhow::anyhow!("{what} has no `{name}` section"));
-    let state: TrainState = serde_json::from_slice(get("state")?).with_context(|| format!("{what}: bad state section"))?;
+    let get = |name: &str| {
+        sections
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, b)| b.as_slice())
+            .ok_or_else(|| anyhow::anyhow!("{what} has no `{name}` section"))
+    };
+    let state: TrainState =
+        serde_json::from_slice(get("state")?).with_context(|| format!("{what}: bad state section"))?;
     let model = load_module(ActorCritic::new(&state.network, device)?, get("policy")?, &what)?;
     Ok((Policy::new(state.network, model), info))
 }
@@ -668,7 +738,10 @@ mod tests {
 
     fn probs(p: &Policy, obs: &[f32]) -> Vec<f32> {
         let n = obs.len() / p.config.obs_len;
-        crate::learn::model::probabilities(p.model.policy_out(crate::learn::tensor2(obs, n, p.config.obs_len, &p.device), None).0).unwrap()
+        crate::learn::model::probabilities(
+            p.model.policy_out(crate::learn::tensor2(obs, n, p.config.obs_len, &p.device), None).0,
+        )
+        .unwrap()
     }
 
     /// One more PPO (+ GAIL + BC) update on `ro`, with every random stream at the state the
@@ -718,7 +791,16 @@ mod tests {
                     sac.run(&mut env, &mut col, 40, 0.0).unwrap();
                 }
             }
-            let state = TrainState { step: 7, updates: 1, wall_seconds: 1.5, next_summary: 9, next_checkpoint: 9, rngs: vec![11, 12, 13], sac_update_credit: 2.0, network: a.policy().config };
+            let state = TrainState {
+                step: 7,
+                updates: 1,
+                wall_seconds: 1.5,
+                next_summary: 9,
+                next_checkpoint: 9,
+                rngs: vec![11, 12, 13],
+                sac_update_credit: 2.0,
+                network: a.policy().config,
+            };
             let bytes = checkpoint_bytes(&a, &state).unwrap();
             // A learner built from another seed becomes the checkpointed one.
             let mut b = build(&cfg, &s, &dev, 99).unwrap();
@@ -749,7 +831,10 @@ mod tests {
                 one_more_update(&mut b, ro);
                 assert_eq!(probs(&a.policy(), &obs), probs(&b.policy(), &obs), "after one more update: {yaml}");
                 if let (Learner::Ppo { gail: Some(x), .. }, Learner::Ppo { gail: Some(y), .. }) = (&a, &b) {
-                    assert!(module_bytes(&x.disc).unwrap() == module_bytes(&y.disc).unwrap(), "GAIL's discriminator after one more update differs");
+                    assert!(
+                        module_bytes(&x.disc).unwrap() == module_bytes(&y.disc).unwrap(),
+                        "GAIL's discriminator after one more update differs"
+                    );
                 }
             }
             let mut damaged = bytes.clone();

@@ -97,7 +97,8 @@ impl SolidGrid {
     pub fn new(floor_w: i32, floor_h: i32, boxes: &[StaticBox], trucks: &[Truck], range: i32) -> Self {
         let nx = (floor_w + GRID_CELL - 1) / GRID_CELL;
         let ny = (floor_h + GRID_CELL - 1) / GRID_CELL;
-        let rects = boxes.iter().map(|b| (b.x0, b.y0, b.x1, b.y1)).chain(trucks.iter().map(|t| (t.x0, t.y0, t.x1, t.y1)));
+        let rects =
+            boxes.iter().map(|b| (b.x0, b.y0, b.x1, b.y1)).chain(trucks.iter().map(|t| (t.x0, t.y0, t.x1, t.y1)));
         let rects: Vec<_> = rects.collect();
         let mut offsets = vec![0u32];
         let mut ids = vec![];

@@ -98,10 +98,18 @@ macro_rules! factory_ref {
 /// One factory's part of a slice: the element itself for a one-per-factory field, the
 /// used elements otherwise.
 macro_rules! one_factory {
-    (Factory, $slice:expr, $used:expr) => { &mut $slice[0] };
-    ($per:ident, $slice:expr, $used:expr) => { &mut $slice[..$used] };
-    (ref Factory, $slice:expr, $used:expr) => { &$slice[0] };
-    (ref $per:ident, $slice:expr, $used:expr) => { &$slice[..$used] };
+    (Factory, $slice:expr, $used:expr) => {
+        &mut $slice[0]
+    };
+    ($per:ident, $slice:expr, $used:expr) => {
+        &mut $slice[..$used]
+    };
+    (ref Factory, $slice:expr, $used:expr) => {
+        &$slice[0]
+    };
+    (ref $per:ident, $slice:expr, $used:expr) => {
+        &$slice[..$used]
+    };
 }
 
 macro_rules! state {

@@ -6,8 +6,8 @@
 use crate::sim::consts::*;
 use crate::sim::layout::{FactoryStats, ResetRequest, StepEvents};
 use crate::sim::rng::{RngKey, draw};
-use crate::sim::scenario::Scenario;
 use crate::sim::rules;
+use crate::sim::scenario::Scenario;
 use crate::sim::state::World;
 use serde::Serialize;
 
@@ -61,7 +61,12 @@ pub fn validate_actions(s: &Scenario, factories: usize, actions: Actions<'_>) ->
         }
         Actions::Continuous(a) => {
             anyhow::ensure!(continuous, "this scenario takes discrete actions, got continuous ones");
-            anyhow::ensure!(a.len() == 2 * agents, "expected {} action values (2 per lifter), got {}", 2 * agents, a.len());
+            anyhow::ensure!(
+                a.len() == 2 * agents,
+                "expected {} action values (2 per lifter), got {}",
+                2 * agents,
+                a.len()
+            );
             if let Some(i) = a.iter().position(|x| !x.is_finite()) {
                 anyhow::bail!("action value {i} is {}, not a finite number", a[i]);
             }
@@ -204,7 +209,9 @@ impl Summary {
     pub fn of(s: &Scenario, w: &World) -> Self {
         let mut t = [0u64; 8];
         for x in &w.totals {
-            for (acc, v) in t.iter_mut().zip([x.wall, x.obstacle, x.machine, x.truck, x.human, x.lifter, x.picks, x.drops]) {
+            for (acc, v) in
+                t.iter_mut().zip([x.wall, x.obstacle, x.machine, x.truck, x.human, x.lifter, x.picks, x.drops])
+            {
                 *acc += v as u64;
             }
         }

@@ -75,7 +75,12 @@ fn bays(n: usize) -> ScenarioConfig {
     }
     for row in 0..n.div_ceil(BAYS_PER_ROW) as i32 {
         let y = row * BAY + 880;
-        cfg.machines.push(MachineConfig { size: [300, 150], from: [x0 + 100, y], to: [x0 + cols * BAY - 400, y], speed: 10 });
+        cfg.machines.push(MachineConfig {
+            size: [300, 150],
+            from: [x0 + 100, y],
+            to: [x0 + cols * BAY - 400, y],
+            speed: 10,
+        });
     }
     cfg
 }
@@ -95,7 +100,8 @@ fn paper(n: usize) -> ScenarioConfig {
     }
     cfg.machines.push(MachineConfig { size: [600, 400], from: [1000, 12_500], to: [18_000, 12_500], speed: 15 });
     cfg.humans.push(HumanRouteConfig { route: vec![[1000, 4000], [19_000, 4000], [19_000, 7500], [1000, 7500]] });
-    cfg.humans.push(HumanRouteConfig { route: vec![[3000, 16_000], [17_000, 16_000], [17_000, 18_500], [3000, 18_500]] });
+    cfg.humans
+        .push(HumanRouteConfig { route: vec![[3000, 16_000], [17_000, 16_000], [17_000, 18_500], [3000, 18_500]] });
     cfg
 }
 

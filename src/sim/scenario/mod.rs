@@ -184,7 +184,6 @@ pub(super) fn truck(t: &TruckConfig) -> Truck {
     Truck { x0, y0, x1, y1, zone_x0: zx0, zone_y0: zy0, zone_x1: zx1, zone_y1: zy1 }
 }
 
-
 /// Everything about a scenario that is a single number.
 fn params(cfg: &ScenarioConfig, seed: u32) -> Params {
     let n = cfg.spawns.len() as u32;
@@ -275,7 +274,8 @@ mod tests {
 
     #[test]
     fn builtins_compile() {
-        for name in ["paper-1", "paper-4", "paper-6", "factory-1", "factory-13", "factory-64", "random-6", "random-64"] {
+        for name in ["paper-1", "paper-4", "paper-6", "factory-1", "factory-13", "factory-64", "random-6", "random-64"]
+        {
             let s = load(name, 3).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert!(s.lifters() >= 1, "{name}");
         }
@@ -343,8 +343,14 @@ loading_edge = "north"
         check("[observations]\nrays = 0", "observations.rays");
         check("[[faults.scheduled]]\nlifter = 3\nstep = 10", "faults.scheduled[0].lifter");
         check("[[machines]]\nsize = [100, 100]\nfrom = [0, 0]\nto = [500, 500]", "machines[0].to");
-        check("[[humans]]\nroute = [[100, 100], [100, 900]]\n[[boxes]]\nmin = [50, 400]\nmax = [300, 500]", "humans[0].route[0]");
-        check("[[humans]]\nroute = [[100, 1000], [2400, 1000]]\n[[machines]]\nsize = [300, 150]\nfrom = [100, 880]\nto = [2000, 880]", "humans[0].route[0]");
+        check(
+            "[[humans]]\nroute = [[100, 100], [100, 900]]\n[[boxes]]\nmin = [50, 400]\nmax = [300, 500]",
+            "humans[0].route[0]",
+        );
+        check(
+            "[[humans]]\nroute = [[100, 1000], [2400, 1000]]\n[[machines]]\nsize = [300, 150]\nfrom = [100, 880]\nto = [2000, 880]",
+            "humans[0].route[0]",
+        );
         let mut cfg = ScenarioConfig::from_toml(&one_bay_toml(""), "t.toml").unwrap();
         cfg.collection_per_lifter = 4;
         assert_eq!(Scenario::compile(cfg, 0).unwrap_err().field, "stock");

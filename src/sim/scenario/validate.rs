@@ -52,7 +52,10 @@ fn check_numbers(cfg: &ScenarioConfig) -> Result<(), ScenarioError> {
     }
     let o = &cfg.observations;
     if o.neighbour_slots > MAX_NEIGHBOUR_SLOTS {
-        return Err(bad("observations.neighbour_slots", format!("{} exceeds {MAX_NEIGHBOUR_SLOTS}", o.neighbour_slots)));
+        return Err(bad(
+            "observations.neighbour_slots",
+            format!("{} exceeds {MAX_NEIGHBOUR_SLOTS}", o.neighbour_slots),
+        ));
     }
     if !(1..=MAX_RAYS).contains(&o.rays) {
         return Err(bad("observations.rays", format!("{} is outside 1..={MAX_RAYS}", o.rays)));
@@ -81,7 +84,10 @@ fn check_numbers(cfg: &ScenarioConfig) -> Result<(), ScenarioError> {
     }
     for (i, f) in cfg.faults.scheduled.iter().enumerate() {
         if f.lifter as usize >= n {
-            return Err(bad(format!("faults.scheduled[{i}].lifter"), format!("{} but there are {n} lifters", f.lifter)));
+            return Err(bad(
+                format!("faults.scheduled[{i}].lifter"),
+                format!("{} but there are {n} lifters", f.lifter),
+            ));
         }
     }
     Ok(())
@@ -158,7 +164,10 @@ fn check_spawns(cfg: &ScenarioConfig, solid: &Solids) -> Result<(), ScenarioErro
 fn check_stock(cfg: &ScenarioConfig, solid: &Solids) -> Result<(), ScenarioError> {
     let bricks = cfg.collection_per_lifter as usize * cfg.spawns.len();
     if cfg.stock.len() < bricks {
-        return Err(bad("stock", format!("{} slots for {bricks} bricks (collection_per_lifter × lifters)", cfg.stock.len())));
+        return Err(bad(
+            "stock",
+            format!("{} slots for {bricks} bricks (collection_per_lifter × lifters)", cfg.stock.len()),
+        ));
     }
     let r = cfg.lifter.radius;
     for (i, p) in cfg.stock.iter().enumerate() {
