@@ -453,7 +453,7 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
         None if stay() == Some((SAFE, 0)) => return ACTION_STAY,
         // Idle with only the four moves: step back and forth on the spot.
         None => {
-            if m.clock % 2 == 0 {
+            if m.clock.is_multiple_of(2) {
                 [ACTION_LEFT, ACTION_RIGHT, ACTION_FORWARD, ACTION_BACKWARD]
             } else {
                 [ACTION_RIGHT, ACTION_LEFT, ACTION_BACKWARD, ACTION_FORWARD]

@@ -695,12 +695,12 @@ fn an_episode_ends_after_max_steps_and_the_factory_resets_in_place() {
     assert_eq!(w.stats[0].spawned, 2 * bricks, "stats.spawned: a fresh collection");
     assert_eq!(w.stats[0].delivered, 1, "stats.delivered survives the reset");
     assert_eq!(w.totals[0].drops, 1, "totals survive the reset");
-    for i in 0..2 {
-        assert_eq!(w.pos[i], spawns[i], "lifter {i} back at its spawn (no jitter)");
+    for (i, &spawn) in spawns.iter().enumerate().take(2) {
+        assert_eq!(w.pos[i], spawn, "lifter {i} back at its spawn (no jitter)");
         assert_eq!(w.cargo[i], NONE, "lifter {i} cargo");
         assert_eq!(w.health[i].active, 1, "lifter {i} is active again");
         let o = &w.obs[i * w.dims.obs..(i + 1) * w.dims.obs];
-        let want = [spawns[i].x as f32 / 4000.0, spawns[i].y as f32 / 4000.0, 0.0, 0.0, 0.0, 1.0];
+        let want = [spawn.x as f32 / 4000.0, spawn.y as f32 / 4000.0, 0.0, 0.0, 0.0, 1.0];
         assert_eq!(o[..6], want, "lifter {i}: observation (x, y, vx, vy, carrying, active) of the new episode");
     }
     for (b, brick) in w.bricks.iter().enumerate() {

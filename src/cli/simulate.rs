@@ -45,10 +45,10 @@ pub fn simulate(a: &SimulateArgs, show_progress: bool) -> anyhow::Result<Simulat
     let mut env = make_env(&s, a.factories, run.backend)?;
     let bar = show_progress.then(|| lifters::env::progress_bar(a.steps as u64, "simulating"));
     let rate = rollout(env.as_mut(), actor.as_mut(), a.steps, |step| {
-        if let Some(b) = &bar {
-            if step.t % 50 == 0 {
-                b.set_position(step.t as u64);
-            }
+        if let Some(b) = &bar
+            && step.t % 50 == 0
+        {
+            b.set_position(step.t as u64);
         }
         Ok(())
     })?;

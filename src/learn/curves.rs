@@ -7,7 +7,10 @@ use plotters::prelude::*;
 use std::path::Path;
 
 /// The panels, in reading order: title and the column it plots.
-const PANELS: &[(&str, fn(&MetricsRow) -> f64)] = &[
+/// A panel of the figure: its title and the metric it plots.
+type Panel = (&'static str, fn(&MetricsRow) -> f64);
+
+const PANELS: &[Panel] = &[
     ("mean episode return", |r| r.mean_reward),
     ("extrinsic reward per agent step", |r| r.reward_per_step),
     ("bricks per lifter per 5 min", |r| r.bricks_per_lifter_5min),

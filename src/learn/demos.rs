@@ -171,10 +171,8 @@ impl Demos {
             (r.u32s(samples, "actions")?, vec![])
         };
         r.finish()?;
-        if !continuous {
-            if let Some(i) = actions.iter().position(|&a| a as usize >= action_dim) {
-                anyhow::bail!("{what} is corrupted: sample {i} has action {} of {action_dim}", actions[i]);
-            }
+        if !continuous && let Some(i) = actions.iter().position(|&a| a as usize >= action_dim) {
+            anyhow::bail!("{what} is corrupted: sample {i} has action {} of {action_dim}", actions[i]);
         }
         Ok(Demos {
             scenario,

@@ -269,10 +269,10 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector) -> anyho
     let mut seq_mem = Vec::<Memory>::new();
     let mut obs = observations(env, &device)?;
     for t in 0..steps {
-        if t % ppo.sequence_length == 0 {
-            if let Some(m) = &col.memory {
-                seq_mem.push(m.clone());
-            }
+        if t % ppo.sequence_length == 0
+            && let Some(m) = &col.memory
+        {
+            seq_mem.push(m.clone());
         }
         let (out, values, mem) = policy.model.step(obs.clone(), col.memory.as_ref());
         let s = sample(&policy, out);

@@ -59,7 +59,7 @@ impl NetworkConfig {
         anyhow::ensure!(self.num_layers > 0, "network_settings.num_layers must be at least 1");
         anyhow::ensure!(self.value_heads > 0, "network: need at least one value head");
         anyhow::ensure!(
-            self.memory_size == 0 || (self.memory_size >= 2 && self.memory_size % 2 == 0),
+            self.memory_size == 0 || (self.memory_size >= 2 && self.memory_size.is_multiple_of(2)),
             "network_settings.memory.memory_size must be an even number of at least 2 (half hidden, half cell state), got {}",
             self.memory_size
         );

@@ -114,7 +114,7 @@ pub fn gae(
 ) -> (Vec<f32>, Vec<f32>) {
     let mut adv = vec![0f32; steps * n];
     let mut ret = vec![0f32; steps * n];
-    for a in 0..n {
+    for (a, &last_value) in last_values.iter().enumerate().take(n) {
         let mut next_adv = 0f64;
         for t in (0..steps).rev() {
             let i = t * n + a;
@@ -122,7 +122,7 @@ pub fn gae(
             let next_value = if dones[i] {
                 values[i] as f64
             } else if last {
-                last_values[a] as f64
+                last_value as f64
             } else {
                 values[i + n] as f64
             };
@@ -290,14 +290,14 @@ impl Ppo {
         ro.obs.reserve(steps * n * c.obs_len);
         let mut ended = vec![false; n];
         for t in 0..steps {
-            if t % self.sequence_length == 0 {
-                if let Some(m) = &col.memory {
-                    let mut flat = vec![];
-                    for part in m.iter() {
-                        flat.extend(to_vec(part.clone())?);
-                    }
-                    ro.seq_memory.push(flat);
+            if t % self.sequence_length == 0
+                && let Some(m) = &col.memory
+            {
+                let mut flat = vec![];
+                for part in m.iter() {
+                    flat.extend(to_vec(part.clone())?);
                 }
+                ro.seq_memory.push(flat);
             }
             let obs = env.observations()?.to_vec();
             let (d, mem): (Decision, _) = policy.act(&obs, col.memory.as_ref(), &mut self.rng, Mode::Sample, true)?;
@@ -552,6 +552,7 @@ mod tests {
 
     /// The definition, term by term: A_t = Σ_k (γλ)^k δ_{t+k} up to and including the
     /// first step that does not continue.
+    #[allow(clippy::too_many_arguments)] // gae's own arguments, so the two compare directly
     fn naive(
         steps: usize,
         n: usize,
@@ -573,7 +574,7 @@ mod tests {
                 v[i + n] as f64
             }
         };
-        let cont = |t: usize, a: usize| !d[t * n + a] && t + 1 < steps && (t + 1) % th != 0;
+        let cont = |t: usize, a: usize| !d[t * n + a] && t + 1 < steps && !(t + 1).is_multiple_of(th);
         let mut out = vec![0f32; steps * n];
         for a in 0..n {
             for t in 0..steps {

@@ -203,6 +203,7 @@ impl Window {
 }
 
 /// The trainer of either kind.
+#[allow(clippy::large_enum_variant)] // one per process: its size does not matter
 enum Learner {
     Ppo { ppo: Box<Ppo>, gail: Option<Gail>, bc: Option<Bc> },
     Sac(Box<Sac>),
@@ -505,11 +506,12 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
     let env_seed = o.seed.wrapping_add((state.updates as u32).wrapping_mul(7919));
     let mut env = crate::env::make_env(&s.with_seed(env_seed), o.factories, o.backend)?;
     let agents = o.factories * s.lifters();
-    if let Learner::Ppo { ppo, .. } = &mut learner {
-        if !o.resume && ppo.network.normalize {
-            let first = env.observations()?.to_vec();
-            ppo.update_normalizer(&first)?;
-        }
+    if let Learner::Ppo { ppo, .. } = &mut learner
+        && !o.resume
+        && ppo.network.normalize
+    {
+        let first = env.observations()?.to_vec();
+        ppo.update_normalizer(&first)?;
     }
     let mut col = Collector::new(&learner.policy(), env.as_mut())?;
     let bar = o.show_progress.then(|| {
@@ -840,7 +842,7 @@ mod tests {
             let mut damaged = bytes.clone();
             let k = damaged.len() / 2;
             damaged[k] ^= 1;
-            let e = restore(&mut b, &damaged, "ckpt").err().expect("a damaged checkpoint is refused").to_string();
+            let e = restore(&mut b, &damaged, "ckpt").expect_err("a damaged checkpoint is refused").to_string();
             assert!(e.contains("corrupted"), "{e}");
         }
         let _ = std::fs::remove_file(&demo_path);

@@ -1,4 +1,4 @@
-//! 6b. The factory's clock: deliveries complete collections (bonus to every lifter), and
+//! The factory's clock: deliveries complete collections (bonus to every lifter), and
 //! the episode ends after `max_steps`. Laying out the new bricks and restarting the
 //! episode is `reset_factories`' work, which this rule asks for in `requests`.
 

@@ -1,4 +1,4 @@
-//! 1b. Humans walk their loops, pause at random on reaching a waypoint, and wait when
+//! Humans walk their loops, pause at random on reaching a waypoint, and wait when
 //! they would newly touch a lifter (old positions) or a machine (new positions).
 
 use super::{Phase, Spec, Threads, key};

@@ -1,4 +1,4 @@
-//! 1a. Moving machines advance along their lanes, or wait when they would newly touch a
+//! Moving machines advance along their lanes, or wait when they would newly touch a
 //! lifter or a human (old positions).
 
 use super::{Phase, Spec, Threads};

@@ -1,4 +1,4 @@
-//! 6a. Scheduled and random failures, and repairs. A failing lifter's brick falls to the
+//! Scheduled and random failures, and repairs. A failing lifter's brick falls to the
 //! floor where it stands.
 
 use super::{Phase, Spec, Threads, key};

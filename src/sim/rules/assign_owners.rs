@@ -1,4 +1,4 @@
-//! 7a. Every floor brick's owner: the nearest active lifter (`NONE` for bricks that are
+//! Every floor brick's owner: the nearest active lifter (`NONE` for bricks that are
 //! carried or delivered), DESIGN §2.6.
 
 use super::{Phase, Spec, Threads};

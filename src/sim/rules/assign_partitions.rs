@@ -1,4 +1,4 @@
-//! 7b. Every lifter's neighbour slots and partition cell: Voronoi partitions of the floor
+//! Every lifter's neighbour slots and partition cell: Voronoi partitions of the floor
 //! among the active lifters (DESIGN §2.6).
 //!
 //! Neighbourhood is decided exactly, in integers: cells i and j share an edge when the

@@ -1,4 +1,4 @@
-//! 8b. Ray perception (ML-Agents' RayPerceptionSensor layout): per ray a one-hot of the
+//! Ray perception (ML-Agents' RayPerceptionSensor layout): per ray a one-hot of the
 //! first thing hit, a miss flag and the hit fraction.
 //!
 //! Rays start at the lifter's centre and are `ray_length` cm long; each
@@ -187,12 +187,11 @@ fn visit<F: Fn(&[f32; 4]) -> Option<f32>>(hits: &mut RayHits, dirs: &[[f32; 4]],
     let (k0, count) = ray_range(centre[0] - of[0], centre[1] - of[1], rho, rays, rays_per_radian);
     let mut k = k0.rem_euclid(rays as i32) as usize;
     for _ in 0..count {
-        if let Some(d) = test(&dirs[k]) {
-            if d < hits.dist[k] || (hits.tag[k] == NO_HIT && d <= hits.dist[k]) {
+        if let Some(d) = test(&dirs[k])
+            && (d < hits.dist[k] || (hits.tag[k] == NO_HIT && d <= hits.dist[k])) {
                 hits.dist[k] = d;
                 hits.tag[k] = tag;
             }
-        }
         k += 1;
         if k == rays as usize {
             k = 0;
@@ -337,12 +336,11 @@ mod tests {
                 let wall = ray_walls(p, of, dir);
                 let (mut best, mut tag) = if wall <= l as f32 { (wall, TAG_OBSTACLE) } else { (l as f32, NO_HIT) };
                 let mut take = |d: Option<f32>, t: u32| {
-                    if let Some(d) = d {
-                        if d < best || (tag == NO_HIT && d <= best) {
+                    if let Some(d) = d
+                        && (d < best || (tag == NO_HIT && d <= best)) {
                             best = d;
                             tag = t;
                         }
-                    }
                 };
                 for &(b, t) in &solids {
                     if in_range(b) {

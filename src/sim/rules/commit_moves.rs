@@ -1,4 +1,4 @@
-//! 3b. Accepted proposals become positions; every lifter's step events, collision counters
+//! Accepted proposals become positions; every lifter's step events, collision counters
 //! and reward start here.
 
 use super::{Phase, Spec, Threads};

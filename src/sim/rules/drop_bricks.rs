@@ -1,4 +1,4 @@
-//! 5. A loaded active lifter whose centre is in a truck's drop zone delivers its brick.
+//! A loaded active lifter whose centre is in a truck's drop zone delivers its brick.
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::*;

@@ -1,4 +1,4 @@
-//! 8a. Every lifter's observation except the rays (DESIGN §2.8, `docs/observations.md`).
+//! Every lifter's observation except the rays (DESIGN §2.8, `docs/observations.md`).
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::*;

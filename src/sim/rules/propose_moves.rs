@@ -1,4 +1,4 @@
-//! 2. Every active lifter proposes its next position from its action; a failed one stays.
+//! Every active lifter proposes its next position from its action; a failed one stays.
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::*;

@@ -1,4 +1,4 @@
-//! 4b. A lifter picks its candidate unless a lower-index lifter chose the same brick.
+//! A lifter picks its candidate unless a lower-index lifter chose the same brick.
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::NONE;

@@ -131,7 +131,7 @@ fn random(n: usize, seed: u32) -> ScenarioConfig {
         let h = rng.range_i32(300, 1500);
         let x = ox + rng.range_i32(200, BAY - 200 - w);
         let y = oy + rng.range_i32(200, BAY - 200 - h);
-        let kind = if rng.next_u32() % 2 == 0 { BoxKind::Obstacle } else { BoxKind::HeavyMachine };
+        let kind = if rng.next_u32().is_multiple_of(2) { BoxKind::Obstacle } else { BoxKind::HeavyMachine };
         cfg.boxes.push(BoxConfig { min: [x, y], max: [x + w, y + h], kind });
     }
     cfg
