@@ -16,7 +16,7 @@ use crate::sim::layout::Vec2i;
 use crate::sim::rng::{RngKey, draw};
 use crate::sim::rules::advance_humans::human_move;
 use crate::sim::rules::advance_machines::next_shuttle;
-use crate::sim::rules::propose_moves::action_delta;
+use crate::sim::rules::propose_moves::move_delta;
 use crate::sim::rules::resolve_moves::{outside_walls, solid_hits};
 use crate::sim::scenario::Scenario;
 use crate::sim::state::{FactoryRef, World};
@@ -234,7 +234,7 @@ impl Demonstrator {
             for i in 0..n {
                 let a = decide(s, grid, &view, &proposals[..i], i, &mut mem[i], f as u32);
                 out[i] = a;
-                let d = action_delta(&s.params, &[a]);
+                let d = move_delta(&s.params, a);
                 let here = view.w.pos[i];
                 proposals[i] = if view.active(i) { Vec2i { x: here.x + d.x, y: here.y + d.y } } else { here };
             }
@@ -378,7 +378,7 @@ fn least_risky(
     let p = &s.params;
     actions
         .map(|a| {
-            let d = action_delta(p, &[a]);
+            let d = move_delta(p, a);
             (a, risk(s, v, chosen, i, Vec2i { x: here.x + d.x, y: here.y + d.y }))
         })
         .min_by_key(|&(_, r)| r)
@@ -464,7 +464,7 @@ fn decide(s: &Scenario, grid: &NavGrid, v: &FactoryView, chosen: &[Vec2i], i: us
         // Every move that leads as far down the distance field ranks with the best: when a
         // machine waiting for this lifter blocks the way the field points, the equally
         // short way round comes before stepping back.
-        order.sort_by_key(|&a| drop_rank(grid, here, action_delta(p, &[a])));
+        order.sort_by_key(|&a| drop_rank(grid, here, move_delta(p, a)));
     }
     let (a, r) = least_risky(s, v, chosen, i, order.into_iter());
     // Standing still never collides, but may stand in a human's way as much as moving does.

@@ -25,17 +25,24 @@ pub fn propose_moves(s: &Scenario, w: &mut FactoryMut) {
 /// speed, or a continuous velocity clamped to [-1, 1]² and rounded half to even.
 #[inline]
 pub fn action_delta(p: &Params, words: &[u32]) -> Vec2i {
-    let s = p.lifter_speed;
     if p.continuous != 0 {
-        let q = |bits: u32| (f32::from_bits(bits).clamp(-1.0, 1.0) * s as f32).round_ties_even() as i32;
+        let q = |bits: u32| (f32::from_bits(bits).clamp(-1.0, 1.0) * p.lifter_speed as f32).round_ties_even() as i32;
         Vec2i { x: q(words[0]), y: q(words[1]) }
     } else {
-        match words[0] {
-            ACTION_FORWARD => Vec2i { x: 0, y: s },
-            ACTION_BACKWARD => Vec2i { x: 0, y: -s },
-            ACTION_LEFT => Vec2i { x: -s, y: 0 },
-            ACTION_RIGHT => Vec2i { x: s, y: 0 },
-            _ => Vec2i { x: 0, y: 0 },
-        }
+        move_delta(p, words[0])
+    }
+}
+
+/// The displacement of discrete move `a` at full speed (nothing for "stay"). A
+/// continuous-action scenario moves the same way for the unit velocity in its direction.
+#[inline]
+pub fn move_delta(p: &Params, a: u32) -> Vec2i {
+    let s = p.lifter_speed;
+    match a {
+        ACTION_FORWARD => Vec2i { x: 0, y: s },
+        ACTION_BACKWARD => Vec2i { x: 0, y: -s },
+        ACTION_LEFT => Vec2i { x: -s, y: 0 },
+        ACTION_RIGHT => Vec2i { x: s, y: 0 },
+        _ => Vec2i { x: 0, y: 0 },
     }
 }
