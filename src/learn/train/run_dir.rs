@@ -1,0 +1,204 @@
+//! The run directory's files besides the checkpoints: `config.yaml`, `run.json` and
+//! `metrics.csv`, and the policy a run left behind.
+
+use super::checkpoint::{CKPT_MAGIC, CKPT_VERSION, TrainState, checkpoints, section};
+use crate::learn::binfile::{read_sections, write_atomic};
+use crate::learn::model::ActorCritic;
+use crate::learn::policy::{Policy, load_module};
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// What `run.json` records about a run.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RunInfo {
+    pub scenario: String,
+    pub seed: u32,
+    pub factories: usize,
+    pub backend: String,
+    pub trainer_type: String,
+    pub obs_len: usize,
+}
+
+/// One row of `metrics.csv`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MetricsRow {
+    pub step: u64,
+    pub wall_seconds: f64,
+    /// Mean return of the episodes completed since the last row (NaN when none were).
+    pub mean_reward: f64,
+    pub episode_length: f64,
+    /// Bricks delivered per lifter per 3000 steps (five minutes), over the window.
+    pub bricks_per_lifter_5min: f64,
+    /// Mean extrinsic reward per agent step over the window.
+    pub reward_per_step: f64,
+    pub policy_loss: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    pub gail_loss: f64,
+    pub gail_grad_mag_loss: f64,
+    pub bc_loss: f64,
+    pub learning_rate: f64,
+}
+
+pub const METRICS_HEADER: &str = "step,wall_seconds,mean_reward,episode_length,bricks_per_lifter_5min,reward_per_step,policy_loss,value_loss,entropy,gail_loss,gail_grad_mag_loss,bc_loss,learning_rate";
+
+fn field(v: f64) -> String {
+    if v.is_nan() { String::new() } else { format!("{v}") }
+}
+
+impl MetricsRow {
+    pub fn csv(&self) -> String {
+        let v = [
+            self.wall_seconds,
+            self.mean_reward,
+            self.episode_length,
+            self.bricks_per_lifter_5min,
+            self.reward_per_step,
+            self.policy_loss,
+            self.value_loss,
+            self.entropy,
+            self.gail_loss,
+            self.gail_grad_mag_loss,
+            self.bc_loss,
+            self.learning_rate,
+        ];
+        let mut s = self.step.to_string();
+        for x in v {
+            s.push(',');
+            s.push_str(&field(x));
+        }
+        s
+    }
+
+    pub fn parse(line: &str) -> anyhow::Result<MetricsRow> {
+        let f: Vec<&str> = line.split(',').collect();
+        anyhow::ensure!(f.len() == 13, "metrics row has {} fields, expected 13: {line}", f.len());
+        let num = |s: &str| -> anyhow::Result<f64> {
+            if s.is_empty() {
+                Ok(f64::NAN)
+            } else {
+                s.parse::<f64>().with_context(|| format!("bad number `{s}` in metrics row"))
+            }
+        };
+        Ok(MetricsRow {
+            step: f[0].parse().with_context(|| format!("bad step `{}` in metrics row", f[0]))?,
+            wall_seconds: num(f[1])?,
+            mean_reward: num(f[2])?,
+            episode_length: num(f[3])?,
+            bricks_per_lifter_5min: num(f[4])?,
+            reward_per_step: num(f[5])?,
+            policy_loss: num(f[6])?,
+            value_loss: num(f[7])?,
+            entropy: num(f[8])?,
+            gail_loss: num(f[9])?,
+            gail_grad_mag_loss: num(f[10])?,
+            bc_loss: num(f[11])?,
+            learning_rate: num(f[12])?,
+        })
+    }
+}
+
+/// Reads a run's metrics.
+pub fn read_metrics(run_dir: &Path) -> anyhow::Result<Vec<MetricsRow>> {
+    let path = run_dir.join("metrics.csv");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut lines = text.lines();
+    anyhow::ensure!(lines.next() == Some(METRICS_HEADER), "{} does not start with the metrics header", path.display());
+    lines.filter(|l| !l.is_empty()).map(MetricsRow::parse).collect()
+}
+
+/// Replaces `metrics.csv` with the header and `rows`.
+fn write_metrics(run_dir: &Path, rows: &[MetricsRow]) -> anyhow::Result<()> {
+    let mut text = format!("{METRICS_HEADER}\n");
+    for r in rows {
+        text.push_str(&r.csv());
+        text.push('\n');
+    }
+    write_atomic(&run_dir.join("metrics.csv"), text.as_bytes())
+}
+
+/// Drops the rows written after `step`: a resumed run redoes them.
+pub(super) fn truncate_metrics(run_dir: &Path, step: u64) -> anyhow::Result<()> {
+    let kept: Vec<MetricsRow> = read_metrics(run_dir)?.into_iter().filter(|r| r.step <= step).collect();
+    write_metrics(run_dir, &kept)
+}
+
+/// `metrics.csv`, opened for the rows of this process.
+pub(super) fn open_metrics(run_dir: &Path) -> anyhow::Result<std::fs::File> {
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(run_dir.join("metrics.csv"))
+        .with_context(|| format!("cannot append to {}", run_dir.join("metrics.csv").display()))
+}
+
+pub(super) fn append_metrics(metrics: &mut std::fs::File, row: &MetricsRow, run_dir: &Path) -> anyhow::Result<()> {
+    use std::io::Write;
+    writeln!(metrics, "{}", row.csv()).with_context(|| format!("writing {}", run_dir.join("metrics.csv").display()))
+}
+
+/// A new run's directory with its config, `run.json` and an empty `metrics.csv`; an
+/// existing directory is refused rather than mixed into.
+pub(super) fn create_run_dir(run_dir: &Path, resolved: &str, info: &RunInfo) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        !run_dir.exists(),
+        "run directory {} already exists; pass --resume to continue it or choose another --run-id",
+        run_dir.display()
+    );
+    std::fs::create_dir_all(run_dir.join("checkpoints"))
+        .with_context(|| format!("cannot create {}", run_dir.display()))?;
+    write_atomic(&run_dir.join("config.yaml"), resolved.as_bytes())?;
+    write_atomic(&run_dir.join("run.json"), serde_json::to_string_pretty(info)?.as_bytes())?;
+    write_metrics(run_dir, &[])
+}
+
+/// `--resume` continues only the run this config and these options would start.
+pub(super) fn check_resumable(run_dir: &Path, config: &Path, resolved: &str, info: &RunInfo) -> anyhow::Result<()> {
+    let saved = std::fs::read_to_string(run_dir.join("config.yaml"))
+        .with_context(|| format!("--resume: no run at {}", run_dir.display()))?;
+    anyhow::ensure!(
+        saved == resolved,
+        "--resume: {} resolves differently from the run's {}; resume with the same config",
+        config.display(),
+        run_dir.join("config.yaml").display()
+    );
+    let saved: RunInfo = serde_json::from_str(
+        &std::fs::read_to_string(run_dir.join("run.json"))
+            .with_context(|| format!("--resume: {} has no run.json", run_dir.display()))?,
+    )?;
+    anyhow::ensure!(
+        saved.scenario == info.scenario && saved.seed == info.seed,
+        "--resume: the run was started with --scenario {} --seed {}",
+        saved.scenario,
+        saved.seed
+    );
+    Ok(())
+}
+
+/// A run's `run.json`: its scenario, seed, factories, backend and trainer type.
+pub fn read_run_info(run_dir: &Path) -> anyhow::Result<RunInfo> {
+    let path = run_dir.join("run.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("no run at {} (run.json missing)", run_dir.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not a run.json of this version", path.display()))
+}
+
+/// The policy a run produced: `policy.bin`, or the newest checkpoint's policy while the
+/// run has not finished.
+pub fn load_run_policy(run_dir: &Path, device: &burn::prelude::Device) -> anyhow::Result<(Policy, RunInfo)> {
+    let info = read_run_info(run_dir)?;
+    let final_policy = run_dir.join("policy.bin");
+    if final_policy.exists() {
+        return Ok((Policy::load(&final_policy, device)?.0, info));
+    }
+    let Some(path) = checkpoints(run_dir)?.pop() else {
+        anyhow::bail!("run {} has neither a policy.bin nor a checkpoint yet", run_dir.display());
+    };
+    let what = format!("checkpoint {}", path.display());
+    let bytes = std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let sections = read_sections(&bytes, CKPT_MAGIC, CKPT_VERSION, &what)?;
+    let state: TrainState = serde_json::from_slice(section(&sections, "state", &what)?)
+        .with_context(|| format!("{what}: bad state section"))?;
+    let model = load_module(ActorCritic::new(&state.network, device)?, section(&sections, "policy", &what)?, &what)?;
+    Ok((Policy::new(state.network, model), info))
+}
