@@ -364,138 +364,20 @@ impl BehaviorConfig {
     /// Applies defaults and checks values. Errors start with the key path below
     /// `behaviors.<name>.`.
     pub fn resolve(mut self, name: &str) -> anyhow::Result<TrainerConfig> {
-        let h = &mut self.hyperparameters;
-        let ppo_only = [
-            ("beta", h.beta.is_some()),
-            ("epsilon", h.epsilon.is_some()),
-            ("lambd", h.lambd.is_some()),
-            ("num_epoch", h.num_epoch.is_some()),
-            ("beta_schedule", h.beta_schedule.is_some()),
-            ("epsilon_schedule", h.epsilon_schedule.is_some()),
-        ];
-        let sac_only = [
-            ("buffer_init_steps", h.buffer_init_steps.is_some()),
-            ("tau", h.tau.is_some()),
-            ("steps_per_update", h.steps_per_update.is_some()),
-            ("init_entcoef", h.init_entcoef.is_some()),
-            ("save_replay_buffer", h.save_replay_buffer.is_some()),
-            ("reward_signal_steps_per_update", h.reward_signal_steps_per_update.is_some()),
-        ];
-        let (wrong, kind) = match self.trainer_type {
-            TrainerType::Ppo => (sac_only, "a SAC"),
-            TrainerType::Sac => (ppo_only, "a PPO"),
-        };
-        if let Some((key, _)) = wrong.iter().find(|(_, set)| *set) {
-            anyhow::bail!("hyperparameters.{key}: is {kind} key, but trainer_type is {:?}", self.trainer_type);
-        }
-        let lr = positive("hyperparameters.learning_rate", *h.learning_rate.get_or_insert(3e-4))?;
-        let lr_schedule = *h.learning_rate_schedule.get_or_insert(match self.trainer_type {
-            TrainerType::Ppo => Schedule::Linear,
-            TrainerType::Sac => Schedule::Constant,
-        });
-        let algorithm = match self.trainer_type {
-            TrainerType::Ppo => {
-                let batch_size = at_least_one("hyperparameters.batch_size", *h.batch_size.get_or_insert(Count(1024)))?;
-                let buffer_size =
-                    at_least_one("hyperparameters.buffer_size", *h.buffer_size.get_or_insert(Count(10_240)))?;
-                anyhow::ensure!(
-                    buffer_size >= batch_size,
-                    "hyperparameters.buffer_size: {buffer_size} is smaller than batch_size {batch_size}"
-                );
-                Algorithm::Ppo(PpoHyper {
-                    batch_size,
-                    buffer_size,
-                    learning_rate: lr,
-                    learning_rate_schedule: lr_schedule,
-                    beta: positive("hyperparameters.beta", *h.beta.get_or_insert(5e-3))?,
-                    beta_schedule: *h.beta_schedule.get_or_insert(lr_schedule),
-                    epsilon: positive("hyperparameters.epsilon", *h.epsilon.get_or_insert(0.2))?,
-                    epsilon_schedule: *h.epsilon_schedule.get_or_insert(lr_schedule),
-                    lambd: unit("hyperparameters.lambd", *h.lambd.get_or_insert(0.95))?,
-                    num_epoch: at_least_one("hyperparameters.num_epoch", *h.num_epoch.get_or_insert(Count(3)))?,
-                })
-            }
-            TrainerType::Sac => {
-                let batch_size = at_least_one("hyperparameters.batch_size", *h.batch_size.get_or_insert(Count(128)))?;
-                let buffer_size =
-                    at_least_one("hyperparameters.buffer_size", *h.buffer_size.get_or_insert(Count(50_000)))?;
-                anyhow::ensure!(
-                    buffer_size >= batch_size,
-                    "hyperparameters.buffer_size: {buffer_size} is smaller than batch_size {batch_size}"
-                );
-                anyhow::ensure!(
-                    !*h.save_replay_buffer.get_or_insert(false),
-                    "hyperparameters.save_replay_buffer: saving the replay buffer is not supported; set it to false"
-                );
-                let steps_per_update =
-                    positive("hyperparameters.steps_per_update", *h.steps_per_update.get_or_insert(1.0))?;
-                Algorithm::Sac(SacHyper {
-                    batch_size,
-                    buffer_size,
-                    learning_rate: lr,
-                    learning_rate_schedule: lr_schedule,
-                    buffer_init_steps: h.buffer_init_steps.get_or_insert(Count(0)).0,
-                    tau: unit("hyperparameters.tau", *h.tau.get_or_insert(0.005))?,
-                    steps_per_update,
-                    init_entcoef: positive("hyperparameters.init_entcoef", *h.init_entcoef.get_or_insert(1.0))?,
-                    reward_signal_steps_per_update: positive(
-                        "hyperparameters.reward_signal_steps_per_update",
-                        *h.reward_signal_steps_per_update.get_or_insert(steps_per_update),
-                    )?,
-                })
-            }
-        };
+        let algorithm = self.hyperparameters.resolve(self.trainer_type)?;
         let n = &self.network_settings;
         let hidden_units = at_least_one("network_settings.hidden_units", n.hidden_units)?;
         let num_layers = at_least_one("network_settings.num_layers", n.num_layers)?;
-        let (memory_size, sequence_length) = match &n.memory {
-            None => (0, 0),
-            Some(m) => {
-                let size = at_least_one("network_settings.memory.memory_size", m.memory_size)?;
-                anyhow::ensure!(
-                    size >= 2 && size % 2 == 0,
-                    "network_settings.memory.memory_size: {size} must be even (half hidden state, half cell state)"
-                );
-                (size, at_least_one("network_settings.memory.sequence_length", m.sequence_length)?)
-            }
-        };
-        if memory_size > 0 {
-            anyhow::ensure!(
-                self.trainer_type == TrainerType::Ppo,
-                "network_settings.memory: recurrent networks are implemented for PPO only"
-            );
-        }
+        let (memory_size, sequence_length) = n.memory_sizes(self.trainer_type)?;
         // SAC's Q networks read raw observations; a normaliser on its actor alone would
         // make the two disagree, so the key is refused rather than silently ignored.
         anyhow::ensure!(
             !(n.normalize && self.trainer_type == TrainerType::Sac),
             "network_settings.normalize: observation normalisation is implemented for PPO only"
         );
-        let r = &self.reward_signals;
-        anyhow::ensure!(r.extrinsic.is_some() || r.gail.is_some(), "reward_signals: needs extrinsic, gail or both");
-        let extrinsic = r.extrinsic.clone().unwrap_or(ExtrinsicSettings { gamma: 0.99, strength: 0.0 });
-        unit("reward_signals.extrinsic.gamma", extrinsic.gamma)?;
-        anyhow::ensure!(
-            extrinsic.strength.is_finite() && extrinsic.strength >= 0.0,
-            "reward_signals.extrinsic.strength: must be a non-negative number"
-        );
-        if let Some(g) = &r.gail {
-            unit("reward_signals.gail.gamma", g.gamma)?;
-            positive("reward_signals.gail.strength", g.strength)?;
-            positive("reward_signals.gail.learning_rate", g.learning_rate)?;
-            at_least_one("reward_signals.gail.encoding_size", g.encoding_size)?;
-            anyhow::ensure!(!g.demo_path.is_empty(), "reward_signals.gail.demo_path: must name a demo file");
-        }
+        let extrinsic = self.reward_signals.resolve()?;
         if let Some(b) = &self.behavioral_cloning {
-            anyhow::ensure!(self.trainer_type == TrainerType::Ppo, "behavioral_cloning: implemented for PPO only");
-            positive("behavioral_cloning.strength", b.strength)?;
-            anyhow::ensure!(!b.demo_path.is_empty(), "behavioral_cloning.demo_path: must name a demo file");
-            if let Some(x) = b.batch_size {
-                at_least_one("behavioral_cloning.batch_size", x)?;
-            }
-            if let Some(x) = b.num_epoch {
-                at_least_one("behavioral_cloning.num_epoch", x)?;
-            }
+            b.check(self.trainer_type)?;
         }
         let time_horizon = at_least_one("time_horizon", self.time_horizon)?;
         let summary_freq = at_least_one("summary_freq", self.summary_freq)? as u64;
@@ -510,7 +392,7 @@ impl BehaviorConfig {
             memory_size,
             sequence_length,
             extrinsic,
-            gail: r.gail.clone(),
+            gail: self.reward_signals.gail.clone(),
             bc: self.behavioral_cloning.clone(),
             max_steps: self.max_steps.0,
             time_horizon,
@@ -519,6 +401,164 @@ impl BehaviorConfig {
             keep_checkpoints,
             file: self,
         })
+    }
+}
+
+impl Hyperparameters {
+    /// The trainer's hyperparameters. The defaults are written into `self` too, so that
+    /// the resolved file spells out every key.
+    fn resolve(&mut self, trainer: TrainerType) -> anyhow::Result<Algorithm> {
+        self.refuse_other_trainers_keys(trainer)?;
+        let lr = positive("hyperparameters.learning_rate", *self.learning_rate.get_or_insert(3e-4))?;
+        let lr_schedule = *self.learning_rate_schedule.get_or_insert(match trainer {
+            TrainerType::Ppo => Schedule::Linear,
+            TrainerType::Sac => Schedule::Constant,
+        });
+        Ok(match trainer {
+            TrainerType::Ppo => Algorithm::Ppo(self.ppo(lr, lr_schedule)?),
+            TrainerType::Sac => Algorithm::Sac(self.sac(lr, lr_schedule)?),
+        })
+    }
+
+    fn refuse_other_trainers_keys(&self, trainer: TrainerType) -> anyhow::Result<()> {
+        let ppo_only = [
+            ("beta", self.beta.is_some()),
+            ("epsilon", self.epsilon.is_some()),
+            ("lambd", self.lambd.is_some()),
+            ("num_epoch", self.num_epoch.is_some()),
+            ("beta_schedule", self.beta_schedule.is_some()),
+            ("epsilon_schedule", self.epsilon_schedule.is_some()),
+        ];
+        let sac_only = [
+            ("buffer_init_steps", self.buffer_init_steps.is_some()),
+            ("tau", self.tau.is_some()),
+            ("steps_per_update", self.steps_per_update.is_some()),
+            ("init_entcoef", self.init_entcoef.is_some()),
+            ("save_replay_buffer", self.save_replay_buffer.is_some()),
+            ("reward_signal_steps_per_update", self.reward_signal_steps_per_update.is_some()),
+        ];
+        let (wrong, kind) = match trainer {
+            TrainerType::Ppo => (sac_only, "a SAC"),
+            TrainerType::Sac => (ppo_only, "a PPO"),
+        };
+        if let Some((key, _)) = wrong.iter().find(|(_, set)| *set) {
+            anyhow::bail!("hyperparameters.{key}: is {kind} key, but trainer_type is {trainer:?}");
+        }
+        Ok(())
+    }
+
+    /// `batch_size` and `buffer_size` with the trainer's defaults.
+    fn batch_and_buffer(&mut self, batch: u64, buffer: u64) -> anyhow::Result<(usize, usize)> {
+        let batch_size = at_least_one("hyperparameters.batch_size", *self.batch_size.get_or_insert(Count(batch)))?;
+        let buffer_size = at_least_one("hyperparameters.buffer_size", *self.buffer_size.get_or_insert(Count(buffer)))?;
+        anyhow::ensure!(
+            buffer_size >= batch_size,
+            "hyperparameters.buffer_size: {buffer_size} is smaller than batch_size {batch_size}"
+        );
+        Ok((batch_size, buffer_size))
+    }
+
+    fn ppo(&mut self, learning_rate: f64, learning_rate_schedule: Schedule) -> anyhow::Result<PpoHyper> {
+        let (batch_size, buffer_size) = self.batch_and_buffer(1024, 10_240)?;
+        Ok(PpoHyper {
+            batch_size,
+            buffer_size,
+            learning_rate,
+            learning_rate_schedule,
+            beta: positive("hyperparameters.beta", *self.beta.get_or_insert(5e-3))?,
+            beta_schedule: *self.beta_schedule.get_or_insert(learning_rate_schedule),
+            epsilon: positive("hyperparameters.epsilon", *self.epsilon.get_or_insert(0.2))?,
+            epsilon_schedule: *self.epsilon_schedule.get_or_insert(learning_rate_schedule),
+            lambd: unit("hyperparameters.lambd", *self.lambd.get_or_insert(0.95))?,
+            num_epoch: at_least_one("hyperparameters.num_epoch", *self.num_epoch.get_or_insert(Count(3)))?,
+        })
+    }
+
+    fn sac(&mut self, learning_rate: f64, learning_rate_schedule: Schedule) -> anyhow::Result<SacHyper> {
+        let (batch_size, buffer_size) = self.batch_and_buffer(128, 50_000)?;
+        anyhow::ensure!(
+            !*self.save_replay_buffer.get_or_insert(false),
+            "hyperparameters.save_replay_buffer: saving the replay buffer is not supported; set it to false"
+        );
+        let steps_per_update = positive("hyperparameters.steps_per_update", *self.steps_per_update.get_or_insert(1.0))?;
+        Ok(SacHyper {
+            batch_size,
+            buffer_size,
+            learning_rate,
+            learning_rate_schedule,
+            buffer_init_steps: self.buffer_init_steps.get_or_insert(Count(0)).0,
+            tau: unit("hyperparameters.tau", *self.tau.get_or_insert(0.005))?,
+            steps_per_update,
+            init_entcoef: positive("hyperparameters.init_entcoef", *self.init_entcoef.get_or_insert(1.0))?,
+            reward_signal_steps_per_update: positive(
+                "hyperparameters.reward_signal_steps_per_update",
+                *self.reward_signal_steps_per_update.get_or_insert(steps_per_update),
+            )?,
+        })
+    }
+}
+
+impl NetworkSettings {
+    /// `memory`'s `memory_size` and `sequence_length`; both 0 without memory.
+    fn memory_sizes(&self, trainer: TrainerType) -> anyhow::Result<(usize, usize)> {
+        let (memory_size, sequence_length) = match &self.memory {
+            None => (0, 0),
+            Some(m) => {
+                let size = at_least_one("network_settings.memory.memory_size", m.memory_size)?;
+                anyhow::ensure!(
+                    size >= 2 && size % 2 == 0,
+                    "network_settings.memory.memory_size: {size} must be even (half hidden state, half cell state)"
+                );
+                (size, at_least_one("network_settings.memory.sequence_length", m.sequence_length)?)
+            }
+        };
+        if memory_size > 0 {
+            anyhow::ensure!(
+                trainer == TrainerType::Ppo,
+                "network_settings.memory: recurrent networks are implemented for PPO only"
+            );
+        }
+        Ok((memory_size, sequence_length))
+    }
+}
+
+impl RewardSignals {
+    /// The extrinsic signal; with GAIL alone, one of strength 0, since the trainers always
+    /// carry an extrinsic value head.
+    fn resolve(&self) -> anyhow::Result<ExtrinsicSettings> {
+        anyhow::ensure!(
+            self.extrinsic.is_some() || self.gail.is_some(),
+            "reward_signals: needs extrinsic, gail or both"
+        );
+        let extrinsic = self.extrinsic.clone().unwrap_or(ExtrinsicSettings { gamma: 0.99, strength: 0.0 });
+        unit("reward_signals.extrinsic.gamma", extrinsic.gamma)?;
+        anyhow::ensure!(
+            extrinsic.strength.is_finite() && extrinsic.strength >= 0.0,
+            "reward_signals.extrinsic.strength: must be a non-negative number"
+        );
+        if let Some(g) = &self.gail {
+            unit("reward_signals.gail.gamma", g.gamma)?;
+            positive("reward_signals.gail.strength", g.strength)?;
+            positive("reward_signals.gail.learning_rate", g.learning_rate)?;
+            at_least_one("reward_signals.gail.encoding_size", g.encoding_size)?;
+            anyhow::ensure!(!g.demo_path.is_empty(), "reward_signals.gail.demo_path: must name a demo file");
+        }
+        Ok(extrinsic)
+    }
+}
+
+impl BcSettings {
+    fn check(&self, trainer: TrainerType) -> anyhow::Result<()> {
+        anyhow::ensure!(trainer == TrainerType::Ppo, "behavioral_cloning: implemented for PPO only");
+        positive("behavioral_cloning.strength", self.strength)?;
+        anyhow::ensure!(!self.demo_path.is_empty(), "behavioral_cloning.demo_path: must name a demo file");
+        if let Some(x) = self.batch_size {
+            at_least_one("behavioral_cloning.batch_size", x)?;
+        }
+        if let Some(x) = self.num_epoch {
+            at_least_one("behavioral_cloning.num_epoch", x)?;
+        }
+        Ok(())
     }
 }
 
