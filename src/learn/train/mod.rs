@@ -1,0 +1,530 @@
+//! `lifters train`: the training loop around PPO (with GAIL and BC) or SAC, and the run
+//! directory it leaves behind (`docs/learning.md`):
+//!
+//! ```text
+//! runs/R/config.yaml        the resolved trainer config (every key filled in)
+//! runs/R/run.json           scenario, seed, factories, backend
+//! runs/R/metrics.csv        one row every summary_freq agent steps
+//! runs/R/checkpoints/*.ckpt every checkpoint_interval agent steps, written atomically
+//! runs/R/policy.bin         the final policy
+//! ```
+//!
+//! `--resume` reloads the newest checkpoint (networks, optimizer moments, normaliser,
+//! random states, step count), drops metrics rows written after it and continues. The
+//! factories restart from fresh episodes: their state is not part of a checkpoint.
+//!
+//! The checkpoint format is in `checkpoint.rs`, the run directory's other files in
+//! `run_dir.rs`; this file holds the loop.
+
+mod checkpoint;
+mod run_dir;
+
+pub use checkpoint::checkpoints;
+pub use run_dir::{METRICS_HEADER, MetricsRow, RunInfo, load_run_policy, read_metrics, read_run_info};
+
+use super::bc::Bc;
+use super::config::{Algorithm, TrainerConfig};
+use super::demos::Demos;
+use super::device::device;
+use super::gail::Gail;
+use super::model::NetworkConfig;
+use super::policy::Policy;
+use super::ppo::{Collector, EpisodeStats, Ppo, Signal};
+use super::sac::Sac;
+use crate::env::Backend;
+use crate::sim::scenario::{self, Scenario};
+use crate::sim::vecenv::VecEnv;
+use anyhow::Context;
+use checkpoint::{TrainState, restore, save_checkpoint};
+use run_dir::{append_metrics, check_resumable, create_run_dir, open_metrics, truncate_metrics};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Clone, Debug)]
+pub struct TrainOptions {
+    pub config: PathBuf,
+    pub scenario: String,
+    pub run_id: String,
+    pub runs_dir: PathBuf,
+    pub backend: Backend,
+    pub factories: usize,
+    pub seed: u32,
+    pub resume: bool,
+    /// Overrides the config's `max_steps` (measurements, smoke runs).
+    pub max_steps: Option<u64>,
+    pub show_progress: bool,
+    /// Stop after this many updates, as if interrupted (tests of `--resume`).
+    pub stop_after_updates: Option<u64>,
+    /// Make the policy loss NaN at this update (tests of the NaN guard).
+    pub poison_update: Option<u64>,
+}
+
+impl TrainOptions {
+    pub fn new(config: impl Into<PathBuf>, scenario: &str, run_id: &str) -> Self {
+        TrainOptions {
+            config: config.into(),
+            scenario: scenario.to_string(),
+            run_id: run_id.to_string(),
+            runs_dir: PathBuf::from("runs"),
+            backend: Backend::Cpu,
+            factories: 16,
+            seed: 0,
+            resume: false,
+            max_steps: None,
+            show_progress: false,
+            stop_after_updates: None,
+            poison_update: None,
+        }
+    }
+    pub fn run_dir(&self) -> PathBuf {
+        self.runs_dir.join(&self.run_id)
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct TrainReport {
+    pub run_dir: PathBuf,
+    pub steps: u64,
+    pub updates: u64,
+    pub seconds: f64,
+    /// Agent steps per second of this process's training (simulation + learning).
+    pub agent_steps_per_s: f64,
+    pub last_row: Option<MetricsRow>,
+    /// True when `stop_after_updates` ended the run early.
+    pub interrupted: bool,
+}
+
+/// Means of the losses since the last row.
+#[derive(Default)]
+struct Window {
+    sums: [f64; 6],
+    counts: [u32; 6],
+    learning_rate: f64,
+}
+
+const POLICY: usize = 0;
+const VALUE: usize = 1;
+const ENTROPY: usize = 2;
+const GAIL: usize = 3;
+const GAIL_GP: usize = 4;
+const BC: usize = 5;
+
+impl Window {
+    fn add(&mut self, k: usize, v: f32) {
+        if !v.is_nan() {
+            self.sums[k] += v as f64;
+            self.counts[k] += 1;
+        }
+    }
+    fn mean(&self, k: usize) -> f64 {
+        if self.counts[k] == 0 { f64::NAN } else { self.sums[k] / self.counts[k] as f64 }
+    }
+}
+
+/// The trainer of either kind.
+#[allow(clippy::large_enum_variant)] // one per process: its size does not matter
+enum Learner {
+    Ppo { ppo: Box<Ppo>, gail: Option<Gail>, bc: Option<Bc> },
+    Sac(Box<Sac>),
+}
+
+impl Learner {
+    fn policy(&self) -> Policy {
+        match self {
+            Learner::Ppo { ppo, .. } => ppo.policy(),
+            Learner::Sac(s) => s.policy(),
+        }
+    }
+}
+
+fn load_demos(path: &str, s: &Scenario) -> anyhow::Result<Arc<Demos>> {
+    let d = Demos::load(Path::new(path))?;
+    d.check_matches(s, &format!("demo file {path}"))?;
+    Ok(Arc::new(d))
+}
+
+fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, seed: u64) -> anyhow::Result<Learner> {
+    let mut signals = vec![Signal { name: "extrinsic", gamma: cfg.extrinsic.gamma }];
+    if let Some(g) = &cfg.gail {
+        signals.push(Signal { name: "gail", gamma: g.gamma });
+    }
+    let network = NetworkConfig {
+        obs_len: s.obs_len(),
+        action_dim: s.action_dim(),
+        continuous: s.params.continuous != 0,
+        hidden_units: cfg.hidden_units,
+        num_layers: cfg.num_layers,
+        value_heads: signals.len(),
+        normalize: cfg.normalize,
+        memory_size: cfg.memory_size,
+        seed,
+    };
+    match &cfg.algorithm {
+        Algorithm::Ppo(h) => {
+            let mut ppo = Ppo::new(h.clone(), signals, network, nn_device, seed)?;
+            ppo.time_horizon = cfg.time_horizon;
+            ppo.sequence_length = if cfg.memory_size > 0 { cfg.sequence_length } else { 1 };
+            ppo.extrinsic_strength = cfg.extrinsic.strength as f32;
+            let gail = match &cfg.gail {
+                Some(g) => Some(Gail::new(
+                    load_demos(&g.demo_path, s)?,
+                    g.strength,
+                    g.use_actions,
+                    g.learning_rate,
+                    g.encoding_size.0 as usize,
+                    seed,
+                    nn_device,
+                )),
+                None => None,
+            };
+            let bc = match &cfg.bc {
+                Some(b) => {
+                    let demos = load_demos(&b.demo_path, s)?;
+                    let samples =
+                        if b.samples_per_update.0 == 0 { demos.samples() } else { b.samples_per_update.0 as usize };
+                    Some(Bc::new(
+                        demos,
+                        h.learning_rate,
+                        b.strength,
+                        b.steps.0,
+                        b.batch_size.map(|x| x.0 as usize).unwrap_or(h.batch_size),
+                        b.num_epoch.map(|x| x.0 as usize).unwrap_or(h.num_epoch),
+                        samples,
+                        ppo.sequence_length,
+                        seed,
+                    ))
+                }
+                None => None,
+            };
+            Ok(Learner::Ppo { ppo: Box::new(ppo), gail, bc })
+        }
+        Algorithm::Sac(h) => {
+            anyhow::ensure!(cfg.gail.is_none(), "trainer config: reward_signals.gail is implemented for PPO only");
+            let mut sac = Sac::new(h.clone(), network, cfg.extrinsic.gamma, nn_device, seed)?;
+            sac.reward_strength = cfg.extrinsic.strength as f32;
+            Ok(Learner::Sac(Box::new(sac)))
+        }
+    }
+}
+
+fn finite(name: &str, v: f32, step: u64, run_dir: &Path) -> anyhow::Result<()> {
+    if v.is_finite() {
+        return Ok(());
+    }
+    let last =
+        checkpoints(run_dir)?.pop().map(|p| p.display().to_string()).unwrap_or_else(|| "none written yet".into());
+    anyhow::bail!("{name} became {v} at step {step}; training stopped (last good checkpoint: {last})")
+}
+
+pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
+    let cfg = TrainerConfig::load(&o.config)?;
+    let s = scenario::load(&o.scenario, o.seed)?;
+    let run_dir = o.run_dir();
+    let info = RunInfo {
+        scenario: o.scenario.clone(),
+        seed: o.seed,
+        factories: o.factories,
+        backend: format!("{:?}", o.backend).to_lowercase(),
+        trainer_type: format!("{:?}", cfg.file.trainer_type).to_lowercase(),
+        obs_len: s.obs_len(),
+    };
+    let resolved = cfg.to_yaml()?;
+    // Everything that can fail on bad input (demo files, the device) fails before the run
+    // directory exists, so a corrected retry does not need --resume.
+    let max_steps = o.max_steps.unwrap_or(cfg.max_steps);
+    let nn_device = device(o.backend)?;
+    let mut learner = build(&cfg, &s, &nn_device, o.seed as u64)?;
+    let state = if o.resume {
+        check_resumable(&run_dir, &o.config, &resolved, &info)?;
+        resume(&mut learner, &run_dir)?
+    } else {
+        create_run_dir(&run_dir, &resolved, &info)?;
+        fresh_state(&cfg, &learner)
+    };
+    let mut run = Run::start(o, &cfg, &s, &mut learner, state, run_dir, max_steps)?;
+    let mut interrupted = false;
+    while run.state.step < max_steps {
+        run.update(&mut learner)?;
+        if run.after_update(&learner)? {
+            interrupted = true;
+            break;
+        }
+    }
+    run.finish(&learner, interrupted)
+}
+
+/// The loop's state at the start of a new run.
+fn fresh_state(cfg: &TrainerConfig, learner: &Learner) -> TrainState {
+    TrainState {
+        step: 0,
+        updates: 0,
+        wall_seconds: 0.0,
+        next_summary: cfg.summary_freq,
+        next_checkpoint: cfg.checkpoint_interval,
+        rngs: vec![],
+        sac_update_credit: 0.0,
+        network: match learner {
+            Learner::Ppo { ppo, .. } => ppo.network.clone(),
+            Learner::Sac(s) => s.network.clone(),
+        },
+    }
+}
+
+/// `--resume`: the learner and the loop's state as the run's newest checkpoint left them.
+fn resume(learner: &mut Learner, run_dir: &Path) -> anyhow::Result<TrainState> {
+    let Some(path) = checkpoints(run_dir)?.pop() else {
+        anyhow::bail!("--resume: {} has no checkpoint to resume from", run_dir.display());
+    };
+    let bytes = std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let state = restore(learner, &bytes, &format!("checkpoint {}", path.display()))?;
+    // Rows after the checkpoint are redone by this process.
+    truncate_metrics(run_dir, state.step)?;
+    Ok(state)
+}
+
+/// The loop's state besides the learner, kept apart so that an iteration can borrow both.
+struct Run<'a> {
+    o: &'a TrainOptions,
+    cfg: &'a TrainerConfig,
+    run_dir: PathBuf,
+    max_steps: u64,
+    agents: usize,
+    env: Box<dyn VecEnv>,
+    col: Collector,
+    bar: Option<indicatif::ProgressBar>,
+    started: Instant,
+    /// The run's wall time and step count when this process took it over.
+    wall_before: f64,
+    steps_before: u64,
+    state: TrainState,
+    window: Window,
+    last_row: Option<MetricsRow>,
+    metrics: std::fs::File,
+    last_checkpoint_step: u64,
+}
+
+impl<'a> Run<'a> {
+    /// The factories, the collector and the progress bar, from `state` on.
+    fn start(
+        o: &'a TrainOptions,
+        cfg: &'a TrainerConfig,
+        s: &Scenario,
+        learner: &mut Learner,
+        state: TrainState,
+        run_dir: PathBuf,
+        max_steps: u64,
+    ) -> anyhow::Result<Self> {
+        // A resumed run meets fresh episodes, not a replay of the first ones.
+        let env_seed = o.seed.wrapping_add((state.updates as u32).wrapping_mul(7919));
+        let mut env = crate::env::make_env(&s.with_seed(env_seed), o.factories, o.backend)?;
+        let agents = o.factories * s.lifters();
+        if let Learner::Ppo { ppo, .. } = learner
+            && !o.resume
+            && ppo.network.normalize
+        {
+            let first = env.observations()?.to_vec();
+            ppo.update_normalizer(&first)?;
+        }
+        let col = Collector::new(&learner.policy(), env.as_mut())?;
+        let bar = o.show_progress.then(|| {
+            let b = crate::env::progress_bar(max_steps, "training");
+            b.set_position(state.step.min(max_steps));
+            b
+        });
+        let started = Instant::now();
+        let metrics = open_metrics(&run_dir)?;
+        Ok(Run {
+            o,
+            cfg,
+            run_dir,
+            max_steps,
+            agents,
+            env,
+            col,
+            bar,
+            started,
+            wall_before: state.wall_seconds,
+            steps_before: state.step,
+            last_checkpoint_step: state.step,
+            state,
+            window: Window::default(),
+            last_row: None,
+            metrics,
+        })
+    }
+
+    /// One update of either trainer, with the agent steps it took.
+    fn update(&mut self, learner: &mut Learner) -> anyhow::Result<()> {
+        let progress = self.state.step as f64 / self.max_steps as f64;
+        match learner {
+            Learner::Ppo { ppo, gail, bc } => self.ppo_update(ppo, gail.as_mut(), bc.as_mut(), progress),
+            Learner::Sac(sac) => self.sac_update(sac, progress),
+        }
+    }
+
+    /// One PPO update on a fresh rollout, with GAIL's rewards and BC's update when
+    /// configured.
+    fn ppo_update(
+        &mut self,
+        ppo: &mut Ppo,
+        gail: Option<&mut Gail>,
+        bc: Option<&mut Bc>,
+        progress: f64,
+    ) -> anyhow::Result<()> {
+        let Run { o, env, col, state, window, run_dir, .. } = self;
+        // --backend gpu: the rollout stays on the simulator's device.
+        let mut ro = match env.as_any().downcast_mut::<crate::gpu::GpuVecEnv>() {
+            Some(gpu) => super::gpu_rollout::collect(ppo, gpu, col)?,
+            None => ppo.collect(env.as_mut(), col)?,
+        };
+        let n_steps = (ro.steps * ro.agents) as u64;
+        if let Some(g) = gail {
+            g.add_rewards(&mut ro, 1)?;
+            let l = g.update(&ro, ppo.hyper.batch_size, ppo.hyper.num_epoch)?;
+            finite("GAIL loss", l.loss, state.step, run_dir)?;
+            finite("GAIL grad mag loss", l.grad_mag_loss, state.step, run_dir)?;
+            window.add(GAIL, l.loss);
+            window.add(GAIL_GP, l.grad_mag_loss);
+        }
+        let mut l = ppo.update(&ro, progress)?;
+        if o.poison_update == Some(state.updates + 1) {
+            l.policy = f32::NAN;
+        }
+        finite("policy loss", l.policy, state.step, run_dir)?;
+        finite("value loss", l.value, state.step, run_dir)?;
+        finite("entropy", l.entropy, state.step, run_dir)?;
+        window.add(POLICY, l.policy);
+        window.add(VALUE, l.value);
+        window.add(ENTROPY, l.entropy);
+        window.learning_rate = l.learning_rate;
+        if let Some(b) = bc {
+            let (model, loss) = b.update(ppo.model.clone(), state.step)?;
+            ppo.model = model;
+            if let Some(loss) = loss {
+                finite("BC loss", loss, state.step, run_dir)?;
+                window.add(BC, loss);
+            }
+        }
+        ppo.update_normalizer(&ro.obs)?;
+        state.step += n_steps;
+        Ok(())
+    }
+
+    /// About 1024 agent steps of SAC, with the updates its `steps_per_update` makes due.
+    fn sac_update(&mut self, sac: &mut Sac, progress: f64) -> anyhow::Result<()> {
+        let Run { o, env, col, state, window, run_dir, agents, .. } = self;
+        let env_steps = 1024usize.div_ceil(*agents).max(1);
+        let before = col.stats.agent_steps;
+        let l = sac.run(env.as_mut(), col, env_steps, progress)?;
+        if l.updates > 0 {
+            let mut p = l.policy;
+            if o.poison_update == Some(state.updates + 1) {
+                p = f32::NAN;
+            }
+            finite("policy loss", p, state.step, run_dir)?;
+            finite("Q loss", l.q, state.step, run_dir)?;
+            window.add(POLICY, p);
+            window.add(VALUE, l.q);
+            window.add(ENTROPY, l.entropy);
+        }
+        window.learning_rate = sac.hyper.learning_rate_schedule.at(sac.hyper.learning_rate, 1e-10, progress);
+        state.step += col.stats.agent_steps - before;
+        Ok(())
+    }
+
+    /// Counts the update and writes the summary row and the checkpoint that are due; true
+    /// when `stop_after_updates` interrupts the run here.
+    fn after_update(&mut self, learner: &Learner) -> anyhow::Result<bool> {
+        self.state.updates += 1;
+        self.state.wall_seconds = self.wall_before + self.started.elapsed().as_secs_f64();
+        if let Some(b) = &self.bar {
+            b.set_position(self.state.step.min(self.max_steps));
+        }
+        if self.state.step >= self.state.next_summary || self.state.step >= self.max_steps {
+            self.write_summary()?;
+        }
+        let interrupt = self.o.stop_after_updates.is_some_and(|k| self.state.updates >= k);
+        if self.state.step >= self.state.next_checkpoint || self.state.step >= self.max_steps || interrupt {
+            while self.state.next_checkpoint <= self.state.step {
+                self.state.next_checkpoint += self.cfg.checkpoint_interval;
+            }
+            save_checkpoint(learner, &mut self.state, &self.run_dir, self.cfg.keep_checkpoints)?;
+            self.last_checkpoint_step = self.state.step;
+        }
+        Ok(interrupt)
+    }
+
+    /// Appends the window's row to `metrics.csv` and starts the next window.
+    fn write_summary(&mut self) -> anyhow::Result<()> {
+        let stats = self.col.take_stats();
+        let row = summary_row(&self.state, &stats, &self.window);
+        if let Some(b) = &self.bar {
+            let r = if row.mean_reward.is_nan() { "—".to_string() } else { format!("{:.2}", row.mean_reward) };
+            b.set_message(format!(
+                "training · mean reward {r} · {:.2} bricks/lifter/5 min",
+                row.bricks_per_lifter_5min
+            ));
+        }
+        append_metrics(&mut self.metrics, &row, &self.run_dir)?;
+        self.last_row = Some(row);
+        self.window = Window::default();
+        while self.state.next_summary <= self.state.step {
+            self.state.next_summary += self.cfg.summary_freq;
+        }
+        Ok(())
+    }
+
+    /// Leaves a finished run's last checkpoint, `policy.bin` and curves; an interrupted run
+    /// keeps only its checkpoints, as a killed one would.
+    fn finish(self, learner: &Learner, interrupted: bool) -> anyhow::Result<TrainReport> {
+        let Run { o, cfg, mut state, run_dir, bar, started, steps_before, last_row, last_checkpoint_step, .. } = self;
+        if !interrupted {
+            if last_checkpoint_step != state.step {
+                save_checkpoint(learner, &mut state, &run_dir, cfg.keep_checkpoints)?;
+            }
+            learner.policy().save(&run_dir.join("policy.bin"), &o.scenario)?;
+            let rows = read_metrics(&run_dir)?;
+            if !rows.is_empty() {
+                super::curves::write_curves(
+                    &run_dir.join("curves.png"),
+                    &[super::curves::Curves { name: &o.run_id, rows: &rows }],
+                )?;
+            }
+        }
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
+        let seconds = started.elapsed().as_secs_f64();
+        Ok(TrainReport {
+            run_dir,
+            steps: state.step,
+            updates: state.updates,
+            seconds,
+            agent_steps_per_s: (state.step - steps_before) as f64 / seconds.max(1e-9),
+            last_row,
+            interrupted,
+        })
+    }
+}
+
+fn summary_row(state: &TrainState, stats: &EpisodeStats, w: &Window) -> MetricsRow {
+    let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+    let lengths: Vec<f64> = stats.lengths.iter().map(|&x| x as f64).collect();
+    let per_agent_step = |x: f64| if stats.agent_steps == 0 { f64::NAN } else { x / stats.agent_steps as f64 };
+    MetricsRow {
+        step: state.step,
+        wall_seconds: state.wall_seconds,
+        mean_reward: mean(&stats.returns),
+        episode_length: mean(&lengths),
+        bricks_per_lifter_5min: per_agent_step(stats.delivered as f64) * 3000.0,
+        reward_per_step: per_agent_step(stats.reward_sum),
+        policy_loss: w.mean(POLICY),
+        value_loss: w.mean(VALUE),
+        entropy: w.mean(ENTROPY),
+        gail_loss: w.mean(GAIL),
+        gail_grad_mag_loss: w.mean(GAIL_GP),
+        bc_loss: w.mean(BC),
+        learning_rate: w.learning_rate,
+    }
+}
