@@ -2,7 +2,7 @@
 //! agent steps — what TensorBoard shows an ML-Agents user, without a server. `train`
 //! draws its own run's curves at the end; `lifters plot` overlays several runs.
 
-use super::train::MetricsRow;
+use super::metrics::MetricsRow;
 use plotters::prelude::*;
 use std::path::Path;
 

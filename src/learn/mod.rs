@@ -16,6 +16,7 @@ pub mod device;
 pub mod eval;
 pub mod gail;
 pub mod gpu_rollout;
+pub mod metrics;
 pub mod model;
 pub mod policy;
 pub mod ppo;

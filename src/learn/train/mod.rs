@@ -19,8 +19,9 @@
 mod checkpoint;
 mod run_dir;
 
+pub use crate::learn::metrics::{METRICS_HEADER, MetricsRow, read_metrics};
 pub use checkpoint::checkpoints;
-pub use run_dir::{METRICS_HEADER, MetricsRow, RunInfo, load_run_policy, read_metrics, read_run_info};
+pub use run_dir::{RunInfo, load_run_policy, read_run_info};
 
 use super::bc::Bc;
 use super::config::{Algorithm, TrainerConfig};
