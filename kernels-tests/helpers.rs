@@ -28,6 +28,8 @@ fn helpers(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 "#;
 
+/// One test (~100 lines): it builds the edge cases, runs them in one dispatch and
+/// compares each helper's results, in that order.
 #[test]
 fn common_helpers_match_rust() {
     let Some(ctx) = gpu("common helpers") else { return };

@@ -201,7 +201,8 @@ pub fn compare(s: &Scenario, cpu: &World, gpu: &World, fields: &[Field], label: 
 /// about to end, failures and repairs, scheduled-fault steps, humans arriving at
 /// waypoints or brushing lifters, machines at the ends of their lanes. Keeps the state's
 /// invariants (a brick's holder and its lifter's cargo agree; failed lifters carry nothing).
-/// Factory f gets situation `(first + f) % 9`, so a few factories cover them all.
+/// Factory f gets situation `(first + f) % 9`, so a few factories cover them all. One
+/// `match` over the situations, so the catalogue reads in one place (~110 lines).
 pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
     let mut rng = Sequence::new(seed, STREAM_TEST);
     let p = s.params;

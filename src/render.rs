@@ -76,7 +76,9 @@ pub fn picture_size(bounds: (i32, i32, i32, i32), width: u32) -> (u32, u32) {
 
 const HUD_HEIGHT: u32 = 28;
 
-/// Draws factory `f` of `w` onto `area`, with a heads-up line.
+/// Draws factory `f` of `w` onto `area`, with a heads-up line. One function of ~90 lines
+/// on purpose: it reads top to bottom in drawing order (cells, solids, movers, bricks,
+/// lifters, text), every layer using the same pixel-mapping closures.
 pub fn draw_factory<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     s: &Scenario,

@@ -67,6 +67,8 @@ fn six_factories(ctx: &Arc<GpuContext>, s: &Scenario) -> GpuVecEnv {
 
 const TEST: &str = "the_ppo_rollout_stays_on_the_device";
 
+/// Long (~280 lines) on purpose: one test function pays burn's kernel compilation once
+/// (see the module docs); its parts are the sections below, in order.
 #[test]
 fn the_ppo_rollout_stays_on_the_device() {
     let Some((ctx, device)) = gpu(TEST) else { return };

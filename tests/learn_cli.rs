@@ -15,6 +15,7 @@ fn one_line_error(args: &[&str], needle: &str) {
     assert_eq!(err.lines().filter(|l| l.starts_with("error")).count(), 1, "{err}");
 }
 
+/// A table of damages and the line each must produce (~90 lines, most of it the table).
 #[test]
 fn damaged_demo_files_stop_training_with_one_line_saying_how() {
     let dir = std::env::temp_dir().join(format!("lifters-learn-cli-{}", std::process::id()));

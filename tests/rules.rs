@@ -862,6 +862,8 @@ fn invalid_actions_are_refused_with_a_clear_message() {
 // Conservation and no-overlap, over long random runs
 
 /// Every invariant of one world after a step, or what broke it (factory, lifter, field).
+/// The invariants are listed one after another in one function (~110 lines) so that the
+/// whole list reads as a checklist.
 fn check_invariants(s: &Scenario, w: &World, step: u32, seen: &mut [EventTotals]) -> Result<(), String> {
     let p = &s.params;
     let d = w.dims;

@@ -195,6 +195,8 @@ mod tests {
         }
     }
 
+    /// Over 80 lines: the three trainer configs are written out inline, so the test shows
+    /// exactly what it restores.
     #[test]
     fn a_training_checkpoint_restores_the_policy_and_its_optimizer_exactly() {
         let s = one_bay(50);
