@@ -1,7 +1,8 @@
 //! Free-running rollouts: the GPU environment and the CPU reference stepped side by side
-//! for 1000 steps under seeded actions, with faults on and episodes of 300 steps, so that
-//! every factory auto-resets three times. Rewards, events and dones are compared after
-//! every step, the whole state (observations within 1e-5) every 100 steps and at the end.
+//! for 1000 steps (200 decisions of the default period 5, or 1000 of period 1) under
+//! seeded actions, with faults on and episodes of 300 steps, so that every factory
+//! auto-resets three times. Rewards, events and dones are compared after every decision,
+//! the whole state (observations within 1e-5) every 100 decisions and at the end.
 
 use crate::support::*;
 use lifters::gpu::{GpuOptions, GpuVecEnv};
@@ -32,7 +33,7 @@ fn check_step(cpu: &mut dyn VecEnv, gpu: &mut dyn VecEnv, label: &str) -> Result
     Ok(())
 }
 
-fn rollout(name: &str, factories: usize, steps: u32, chunk: Option<usize>, tweak: fn(&mut ScenarioConfig)) {
+fn rollout(name: &str, factories: usize, decisions: u32, chunk: Option<usize>, tweak: fn(&mut ScenarioConfig)) {
     let test = format!("{name} rollout");
     let Some(ctx) = gpu(&test) else { return };
     let start = Instant::now();
@@ -47,23 +48,23 @@ fn rollout(name: &str, factories: usize, steps: u32, chunk: Option<usize>, tweak
     };
     full(&mut cpu, &mut gpu, &format!("{test}, after the reset"));
     let mut resets = 0;
-    for t in 0..steps {
+    for t in 0..decisions {
         let a = action_words(&s, factories, t);
         step_words(&mut cpu, &a).unwrap();
         step_words(&mut gpu, &a).unwrap();
-        let label = format!("{test}, step {}", t + 1);
+        let label = format!("{test}, decision {}", t + 1);
         check_step(&mut cpu, &mut gpu, &label).unwrap_or_else(|e| panic!("{e}"));
         resets += cpu.dones().unwrap().iter().filter(|&&d| d == 1).count();
-        if (t + 1) % 100 == 0 || t + 1 == steps {
+        if (t + 1) % 100 == 0 || t + 1 == decisions {
             full(&mut cpu, &mut gpu, &label);
         }
     }
-    assert!(resets >= factories, "{test}: only {resets} episode ends in {steps} steps");
+    assert!(resets >= factories, "{test}: only {resets} episode ends in {decisions} decisions");
     let w = cpu.world().unwrap();
     let delivered: u32 = w.stats.iter().map(|x| x.delivered).sum();
     let picks: u32 = w.totals.iter().map(|x| x.picks).sum();
     eprintln!(
-        "{test}: {factories} factories × {} lifters × {steps} steps in {:.1} s; {picks} picks, {delivered} deliveries, {resets} resets",
+        "{test}: {factories} factories × {} lifters × {decisions} decisions in {:.1} s; {picks} picks, {delivered} deliveries, {resets} resets",
         s.lifters(),
         start.elapsed().as_secs_f64()
     );
@@ -72,17 +73,27 @@ fn rollout(name: &str, factories: usize, steps: u32, chunk: Option<usize>, tweak
 #[test]
 fn rollout_paper_6() {
     // Three chunks, so the RNG's global factory index is exercised across chunk bounds.
-    rollout("paper-6", 256, 1000, Some(100), |_| {});
+    rollout("paper-6", 256, 200, Some(100), |_| {});
 }
 
 #[test]
 fn rollout_factory_64() {
-    rollout("factory-64", 2, 1000, None, |_| {});
+    rollout("factory-64", 2, 200, None, |_| {});
 }
 
 #[test]
 fn rollout_random_6() {
-    rollout("random-6", 32, 1000, None, |_| {});
+    rollout("random-6", 32, 200, None, |_| {});
+}
+
+/// A decision every step, and episodes that start staggered over whole decisions.
+#[test]
+fn rollout_paper_4_every_step_and_staggered() {
+    rollout("paper-4", 32, 1000, None, |c| {
+        c.decision_period = 1;
+        c.stagger_starts = true;
+    });
+    rollout("paper-4", 32, 200, None, |c| c.stagger_starts = true);
 }
 
 /// The scripted demonstrator drives both paths (it reads the whole state every step), so
@@ -98,14 +109,14 @@ fn rollout_paper_6_demonstrator() {
     let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, GpuOptions::default()).unwrap();
     let mut demo = lifters::demonstrator::Demonstrator::new(&s, factories);
     let mut actions = vec![0u32; factories * s.lifters()];
-    for t in 0..800u32 {
+    for t in 0..160u32 {
         let c = cpu.world().unwrap().clone();
         let g = gpu.world().unwrap();
         compare(&s, &c, g, Field::ALL, &format!("{test}, step {t}")).unwrap_or_else(|e| panic!("{e}"));
         demo.act(&s, &c, &mut actions);
         cpu.step(lifters::sim::vecenv::Actions::Discrete(&actions)).unwrap();
         gpu.step(lifters::sim::vecenv::Actions::Discrete(&actions)).unwrap();
-        check_step(&mut cpu, &mut gpu, &format!("{test}, step {}", t + 1)).unwrap_or_else(|e| panic!("{e}"));
+        check_step(&mut cpu, &mut gpu, &format!("{test}, decision {}", t + 1)).unwrap_or_else(|e| panic!("{e}"));
     }
     let w = cpu.world().unwrap();
     let collections: u32 = w.stats.iter().map(|x| x.collections).sum();

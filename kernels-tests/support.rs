@@ -288,10 +288,12 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                     w.clock.step = s.faults[picks[0] as usize % s.faults.len()].step;
                 }
                 6 => {
-                    // Humans about to reach their waypoint, or next to a lifter.
+                    // Humans about to reach their waypoint, or next to a lifter — some of
+                    // them about to give way after waiting.
                     for (h, route) in s.routes.iter().enumerate() {
                         let goal = s.waypoints[(route.first + w.walk[h].target) as usize];
                         w.walk[h].pause = 0;
+                        w.walk[h].waited = if picks[(h + 2) % 16].is_multiple_of(2) { p.yield_patience - 1 } else { 0 };
                         if picks[h % 16].is_multiple_of(2) {
                             w.human_pos[h] = Vec2i { x: goal.x + (picks[(h + 1) % 16] % 7) as i32 - 3, y: goal.y };
                         } else {
@@ -302,13 +304,22 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                     }
                 }
                 7 => {
-                    // Machines at the ends of their lanes.
+                    // Machines at the ends of their lanes, some about to give way; and
+                    // lifters in front of some of them, so that they wait.
                     for (m, path) in s.machines.iter().enumerate() {
+                        let waited = if picks[(m + 5) % 16].is_multiple_of(2) { p.yield_patience - 1 } else { 0 };
                         w.shuttle[m] = if picks[m % 16].is_multiple_of(2) {
-                            Shuttle { offset: (path.length - path.speed / 2).max(0), dir: 1 }
+                            Shuttle { offset: (path.length - path.speed / 2).max(0), dir: 1, waited }
                         } else {
-                            Shuttle { offset: (path.speed / 2).min(path.length), dir: -1 }
+                            Shuttle { offset: (path.speed / 2).min(path.length), dir: -1, waited }
                         };
+                        let (x0, y0, x1, _) = lifters::sim::geometry::machine_box(path, w.shuttle[m].offset);
+                        let i = m % n;
+                        if w.health[i].active != 0 && picks[(m + 9) % 16].is_multiple_of(2) {
+                            let x =
+                                if w.shuttle[m].dir > 0 { x1 + p.lifter_radius + 5 } else { x0 - p.lifter_radius - 5 };
+                            w.pos[i] = Vec2i { x: inside(x, p.floor_w), y: inside(y0 + 20, p.floor_h) };
+                        }
                     }
                 }
                 _ => {}

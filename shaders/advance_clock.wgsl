@@ -1,5 +1,6 @@
-// 6b. The factory's clock: deliveries complete collections (bonus to every lifter), and
-// the episode ends after max_steps. One thread per factory. Laying out the new bricks and
+// The factory's clock: deliveries complete collections (bonus to every lifter), every
+// lifter's step reward joins what it earned since the last decision, and the episode
+// ends after max_steps. One thread per factory. Laying out the new bricks and
 // restarting the episode is `reset_factories`' work, one thread per entity; this kernel
 // leaves it a ResetRequest.
 
@@ -23,6 +24,13 @@ fn advance_clock_at(f: u32) {
         st.collections += 1u;
         c.collection_delivered = 0u;
         rq.spawns = 1u;
+    }
+    // Decisions start on steps that are multiples of the period (episodes, and staggered
+    // starts, begin on one).
+    let first_of_decision = c.step % params.decision_period == 0u;
+    for (var i = 0u; i < n; i++) {
+        let k = f * n + i;
+        decision_reward[k] = select(decision_reward[k] + reward[k], reward[k], first_of_decision);
     }
     c.step += 1u;
     c.done = select(0u, 1u, c.step >= params.max_steps);

@@ -1,6 +1,6 @@
-// 1b. Humans walk their loops, pause at random on reaching a waypoint, and wait when they
-// would newly touch a lifter (old positions) or a machine (new positions). One thread per
-// (factory, human).
+// Humans walk their loops, pause at random on reaching a waypoint, and wait when they
+// would newly touch a lifter (old positions) or a machine (new positions); after
+// `yield_patience` steps of waiting one turns back. One thread per (factory, human).
 
 fn advance_humans_at(f: u32, h: u32, id: u32) {
     let route = routes[h];
@@ -33,11 +33,24 @@ fn advance_humans_at(f: u32, h: u32, id: u32) {
             && !circle_overlaps_rect(here.x, here.y, params.human_radius, b));
     }
     if (hits) {
+        if (w.waited + 1u >= params.yield_patience) {
+            // Back the way it came: to the previous waypoint, or the one before when it
+            // stands on that one already.
+            var back = (w.target_ + route.count - 1u) % route.count;
+            let at = waypoints[route.first + back];
+            if (at.x == here.x && at.y == here.y) {
+                back = (w.target_ + route.count - 2u) % route.count;
+            }
+            walk[id] = Walk(back, 0u, 0u);
+        } else {
+            walk[id].waited = w.waited + 1u;
+        }
         return;
     }
     human_pos[id] = next;
+    walk[id].waited = 0u;
     if (arrived) {
-        var nw = Walk((w.target_ + 1u) % route.count, 0u);
+        var nw = Walk((w.target_ + 1u) % route.count, 0u, 0u);
         let c = clock[f];
         let gf = chunk.first_factory + f;
         if (draw(params.seed, gf, c.episode, c.step, STREAM_HUMAN_PAUSE, 2u * h) < params.human_pause_threshold) {

@@ -1,5 +1,6 @@
-// 1a. Moving machines advance along their lanes, or wait when they would newly touch a
-// lifter or a human (old positions). One thread per (factory, machine).
+// Moving machines advance along their lanes, or wait when they would newly touch a
+// lifter or a human (old positions); after `yield_patience` steps of waiting one
+// reverses. One thread per (factory, machine).
 
 fn newly_overlaps(now: vec4<i32>, later: vec4<i32>, c: Vec2i, r: i32) -> bool {
     return circle_overlaps_rect(c.x, c.y, r, later) && !circle_overlaps_rect(c.x, c.y, r, now);
@@ -29,6 +30,10 @@ fn advance_machines_at(f: u32, m: u32, id: u32) {
         blocked = blocked || newly_overlaps(now, later, human_pos[f * hs + h], params.human_radius);
     }
     if (!blocked) {
-        shuttle[id] = Shuttle(next, dir);
+        shuttle[id] = Shuttle(next, dir, 0u);
+    } else if (sh.waited + 1u >= params.yield_patience) {
+        shuttle[id] = Shuttle(sh.offset, -sh.dir, 0u);
+    } else {
+        shuttle[id].waited = sh.waited + 1u;
     }
 }

@@ -1,4 +1,4 @@
-// 6a. Scheduled and random failures, and repairs. A failing lifter's brick falls to the
+// Scheduled and random failures, and repairs. A failing lifter's brick falls to the
 // floor where it stands. One thread per (factory, lifter).
 
 fn apply_faults_at(f: u32, i: u32, id: u32) {

@@ -1,4 +1,4 @@
-// 7a. Every floor brick's owner: the nearest active lifter (NONE for bricks that are
+// Every floor brick's owner: the nearest active lifter (NONE for bricks that are
 // carried or delivered). One thread per (factory, brick).
 
 fn assign_owners_at(f: u32, b: u32, id: u32) {

@@ -1,5 +1,5 @@
-// 7b. Every lifter's neighbour slots and partition cell (src/sim/rules/assign_partitions.rs). One thread per
-// (factory, lifter). Neighbourhood is decided exactly in integers; the cell polygon is
+// Every lifter's neighbour slots and partition cell (src/sim/rules/assign_partitions.rs).
+// One thread per (factory, lifter). Neighbourhood is decided exactly in integers; the cell polygon is
 // clipped in f32 with the CPU's operation order.
 
 // The factory's lifters, read once per thread: every test below visits them many times.

@@ -1,4 +1,4 @@
-// 8b. Ray perception (src/sim/rules/cast_rays.rs): per ray a one-hot of the first thing hit, a miss flag
+// Ray perception (src/sim/rules/cast_rays.rs): per ray a one-hot of the first thing hit, a miss flag
 // and the hit fraction. One thread per (factory, lifter), casting all its rays: each
 // object is read and range-culled once per lifter instead of once per ray (on lavapipe,
 // where storage reads dominate, a thread per ray was 4× slower). Every object is tested

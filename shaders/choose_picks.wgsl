@@ -1,4 +1,4 @@
-// 4a. Every empty active lifter chooses the lowest-index floor brick within reach that
+// Every empty active lifter chooses the lowest-index floor brick within reach that
 // lies in its own partition (any brick within reach when partitions are off). One thread
 // per (factory, lifter).
 

@@ -1,4 +1,4 @@
-// 3b. Accepted proposals become positions; every lifter's step events, collision counters
+// Accepted proposals become positions; every lifter's step events, collision counters
 // and reward start here. One thread per (factory, lifter).
 
 // commit_moves::collision_reward, summed in the same order so the f32 bits agree.

@@ -1,4 +1,4 @@
-// 5. A loaded active lifter whose centre is in a truck's drop zone delivers its brick. One
+// A loaded active lifter whose centre is in a truck's drop zone delivers its brick. One
 // thread per (factory, lifter); a carried brick has exactly one holder.
 
 fn drop_bricks_at(f: u32, i: u32, id: u32) {

@@ -1,4 +1,4 @@
-// 2. Every active lifter proposes its next position from its action; a failed one stays.
+// Every active lifter proposes its next position from its action; a failed one stays.
 // One thread per (factory, lifter).
 
 // propose_moves::action_delta: whole centimetres; WGSL's round() is round-half-to-even, as

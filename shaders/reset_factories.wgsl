@@ -26,12 +26,12 @@ fn reset_factories_at(f: u32, j: u32, id: u32) {
             let start = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_HUMAN, j) % route.count;
             let k = f * stride_human() + j;
             human_pos[k] = waypoints[route.first + start];
-            walk[k] = Walk((start + 1u) % route.count, 0u);
+            walk[k] = Walk((start + 1u) % route.count, 0u, 0u);
         }
         if (j < params.machines) {
             let path = machines[j];
             let r = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_MACHINE, j);
-            shuttle[f * stride_machine() + j] = Shuttle(i32(r >> 1u) % (path.length + 1), select(-1, 1, (r & 1u) == 0u));
+            shuttle[f * stride_machine() + j] = Shuttle(i32(r >> 1u) % (path.length + 1), select(-1, 1, (r & 1u) == 0u), 0u);
         }
     }
     if (rq.spawns != 0u) {

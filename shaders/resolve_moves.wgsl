@@ -1,4 +1,4 @@
-// 3. A proposal is rejected when the new circle would overlap a wall, a box, a truck, a
+// A proposal is rejected when the new circle would overlap a wall, a box, a truck, a
 // moving machine, a human, or another lifter's old or proposed position; the reasons go
 // into `blocked` as a HIT_* mask. One thread per (factory, lifter).
 

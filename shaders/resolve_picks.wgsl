@@ -1,4 +1,4 @@
-// 4b. A lifter picks its candidate unless a lower-index lifter chose the same brick. One
+// A lifter picks its candidate unless a lower-index lifter chose the same brick. One
 // thread per (factory, lifter); only the winner writes its brick, so no two threads write
 // one entry.
 

@@ -58,17 +58,7 @@ pub fn as_scenario_actions<'a>(s: &Scenario, moves: &'a [u32], continuous: &'a m
     Actions::Continuous(continuous)
 }
 
-/// A discrete move as a continuous action: the same displacement at full speed.
-pub fn move_as_velocity(a: u32) -> [f32; 2] {
-    use crate::sim::consts::*;
-    match a {
-        ACTION_FORWARD => [0.0, 1.0],
-        ACTION_BACKWARD => [0.0, -1.0],
-        ACTION_LEFT => [-1.0, 0.0],
-        ACTION_RIGHT => [1.0, 0.0],
-        _ => [0.0, 0.0],
-    }
-}
+pub use crate::sim::rules::propose_moves::move_as_velocity;
 
 /// Uniformly random moves from the counter RNG: a function of (seed, factory, step,
 /// lifter), so both paths and every rerun see the same ones.
@@ -127,25 +117,38 @@ impl ScriptedPolicy {
     }
 }
 
-/// What one step of a rollout hands its observer: the step's index, the environment after
-/// the step, and the actions it took.
+/// What one decision of a rollout hands its observer: the decision's index, the
+/// environment after it, and the actions it held.
 pub struct Step<'a> {
     pub t: u32,
     pub env: &'a mut dyn VecEnv,
     pub actions: Actions<'a>,
 }
 
-/// Runs `steps` steps of `env` under `actor`, calling `each` after every step. Returns
-/// the agent-steps per second of the stepping alone (the actor's time excluded).
+/// The decisions that make `steps` simulated steps of `s`, or an error naming `flag`
+/// when `steps` is not a whole number of decisions.
+pub fn decisions_in(s: &Scenario, steps: u32, flag: &str) -> anyhow::Result<u32> {
+    let period = s.params.decision_period;
+    anyhow::ensure!(
+        steps.is_multiple_of(period),
+        "{flag} {steps} is not a whole number of decisions: scenario `{}` decides every {period} steps",
+        s.config.name
+    );
+    Ok(steps / period)
+}
+
+/// Runs `decisions` decisions of `env` under `actor`, calling `each` after every one.
+/// Returns the simulated agent-steps per second of the stepping alone (the actor's time
+/// excluded); a decision is `decision_period` steps.
 pub fn rollout(
     env: &mut dyn VecEnv,
     actor: &mut dyn Actor,
-    steps: u32,
+    decisions: u32,
     mut each: impl FnMut(Step<'_>) -> anyhow::Result<()>,
 ) -> anyhow::Result<f64> {
-    let agents = (env.factories() * env.lifters()) as f64;
+    let agent_steps = (env.factories() * env.lifters()) as f64 * env.scenario().params.decision_period as f64;
     let mut busy = 0.0f64;
-    for t in 0..steps {
+    for t in 0..decisions {
         let actions = actor.act(env, t)?;
         let start = Instant::now();
         env.step(actions)?;
@@ -153,7 +156,7 @@ pub fn rollout(
         each(Step { t, env, actions })?;
         actor.stepped(env)?;
     }
-    Ok(steps as f64 * agents / busy.max(1e-9))
+    Ok(decisions as f64 * agent_steps / busy.max(1e-9))
 }
 
 /// A progress bar on stderr for `len` units of work (hidden when stderr is not a terminal).

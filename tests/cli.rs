@@ -60,8 +60,10 @@ fn simulate_json_has_the_documented_fields_and_is_deterministic() {
         + a["bricks_delivered"].as_u64().unwrap()
         + a["bricks_retired"].as_u64().unwrap();
     assert_eq!(conserved, a["bricks_spawned"].as_u64().unwrap(), "{a}");
-    a.as_object_mut().unwrap().remove("agent_steps_per_s");
-    b.as_object_mut().unwrap().remove("agent_steps_per_s");
+    for speed in ["agent_steps_per_s", "decisions_per_s"] {
+        a.as_object_mut().unwrap().remove(speed);
+        b.as_object_mut().unwrap().remove(speed);
+    }
     assert_eq!(a, b, "identical arguments must give identical results");
 
     let c = json(&[

@@ -5,7 +5,7 @@
 
 use lifters::demonstrator::Demonstrator;
 use lifters::sim::consts::*;
-use lifters::sim::layout::Vec2i;
+use lifters::sim::layout::{EventTotals, Vec2i};
 use lifters::sim::scenario::*;
 use lifters::sim::vecenv::*;
 
@@ -16,7 +16,7 @@ const STEPS: u32 = 3000;
 #[derive(Clone, Debug, Default)]
 struct LifterRecord {
     drops: u32,
-    /// Steps with a collision of any kind.
+    /// Collisions of any kind.
     collisions: u32,
     /// Longest run of steps with work to do (carrying, or owning a floor brick) and no
     /// delivery; `worst_gap_at` is the step it ended or was measured at.
@@ -44,10 +44,11 @@ impl Record {
     }
 }
 
-/// Runs one factory for `steps` under the demonstrator (or the random policy), calling
-/// `each` after every step.
+/// Runs one factory for `steps` simulated steps (whole decisions) under the demonstrator
+/// (or the random policy), calling `each` after every decision with its first step.
 fn run(s: &Scenario, steps: u32, demonstrator: bool, mut each: impl FnMut(u32, &lifters::sim::state::World)) -> Record {
     let n = s.lifters();
+    let period = s.params.decision_period;
     let mut env = CpuVecEnv::new(s, 1).unwrap();
     let mut demo = Demonstrator::new(s, 1);
     let mut a = vec![0u32; n];
@@ -55,22 +56,26 @@ fn run(s: &Scenario, steps: u32, demonstrator: bool, mut each: impl FnMut(u32, &
     let mut gap = vec![0u32; n];
     let mut stall = vec![0u32; n];
     let mut anchor: Vec<Vec2i> = env.world().unwrap().pos.clone();
-    for t in 0..steps {
+    let mut before = env.world().unwrap().totals.clone();
+    for d in 0..steps / period {
+        let t = d * period;
         if demonstrator {
             demo.act(s, env.world().unwrap(), &mut a);
         } else {
-            random_actions(s, 1, t, &mut a);
+            random_actions(s, 1, d, &mut a);
         }
         env.step(Actions::Discrete(&a)).unwrap();
         let w = env.world().unwrap();
         for i in 0..n {
             let r = &mut rec[i];
-            let e = w.events[i];
-            r.drops += e.dropped;
-            r.collisions += (e.collisions != 0) as u32;
+            let (now, was) = (w.totals[i], before[i]);
+            let dropped = now.drops - was.drops;
+            let hits = |t: &EventTotals| t.wall + t.obstacle + t.machine + t.truck + t.human + t.lifter;
+            r.drops += dropped;
+            r.collisions += hits(&now) - hits(&was);
             let owns = w.bricks.iter().zip(&w.owner).any(|(b, &o)| b.holder == BRICK_ON_FLOOR && o == i as i32);
             let work = w.health[i].active != 0 && (w.cargo[i] != NONE || owns);
-            gap[i] = if e.dropped != 0 { 0 } else { gap[i] + work as u32 };
+            gap[i] = if dropped != 0 { 0 } else { gap[i] + period * work as u32 };
             if gap[i] > r.worst_gap {
                 (r.worst_gap, r.worst_gap_at) = (gap[i], t);
             }
@@ -79,12 +84,13 @@ fn run(s: &Scenario, steps: u32, demonstrator: bool, mut each: impl FnMut(u32, &
                 anchor[i] = p;
                 stall[i] = 0;
             } else {
-                stall[i] += 1;
+                stall[i] += period;
             }
             if stall[i] > r.worst_stall {
                 (r.worst_stall, r.worst_stall_at) = (stall[i], t);
             }
         }
+        before.copy_from_slice(&w.totals);
         each(t, w);
     }
     let summary = Summary::of(s, env.world().unwrap());
@@ -98,8 +104,9 @@ fn scenario(name: &str, seed: u32) -> Scenario {
 fn report(what: &str, r: &Record) {
     let worst_gap = r.lifters.iter().map(|l| l.worst_gap).max().unwrap();
     let worst_stall = r.lifters.iter().map(|l| l.worst_stall).max().unwrap();
+    let each: Vec<u32> = r.lifters.iter().map(|l| l.drops).collect();
     println!(
-        "{what}: {:.1} bricks/lifter, {} collision steps, worst gap {worst_gap}, worst stall {worst_stall}, collections {}",
+        "{what}: {:.1} bricks/lifter {each:?}, {} collisions, worst gap {worst_gap}, worst stall {worst_stall}, collections {}",
         r.per_lifter(),
         r.collisions(),
         r.summary.collections_completed
@@ -195,12 +202,14 @@ fn every_lifter_makes_steady_progress() {
 #[test]
 fn copes_with_failures_and_loses_no_brick() {
     let clean = scenario("paper-4", 0);
-    // Fail lifter 1 while it carries a brick: find such a step in the fault-free run, which
-    // the faulted run repeats exactly up to the fault.
+    // Fail lifter 1 while it carries a brick: find a decision that it starts loaded in the
+    // fault-free run, which the faulted run repeats exactly up to the fault (at that
+    // decision's first step).
+    let period = clean.params.decision_period;
     let mut carrying_at = None;
     run(&clean, 1000, true, |t, w| {
         if carrying_at.is_none() && t >= 300 && w.cargo[1] != NONE {
-            carrying_at = Some(t);
+            carrying_at = Some(t + period);
         }
     });
     let t_fail = carrying_at.expect("lifter 1 never carries a brick after step 300");
@@ -217,8 +226,10 @@ fn copes_with_failures_and_loses_no_brick() {
     let mut dropped: Option<(usize, Vec2i)> = None;
     let mut picked_by = None;
     let mut delivered_at = None;
-    let mut collections_after_fault = 0;
-    let mut drops_after_repair = 0;
+    // Counters at the fault and at the repair; what happened since is the difference.
+    let (mut collections_at_fault, mut collections_now) = (0, 0);
+    let (mut drops_at_repair, mut drops_now) = (None, 0);
+    let mut lifter_1_at_fault = None;
     let r = run(&s, steps, true, |t, w| {
         assert_conserved(&format!("step {t}"), &Summary::of(&s, w));
         if t == t_fail {
@@ -227,33 +238,39 @@ fn copes_with_failures_and_loses_no_brick() {
             let at = w.pos[1];
             let b = w.bricks.iter().position(|b| b.holder == BRICK_ON_FLOOR && b.x == at.x && b.y == at.y);
             dropped = Some((b.expect("the failed lifter's brick must lie on the floor where it stands"), at));
+            collections_at_fault = w.stats[0].collections;
+            lifter_1_at_fault = Some((w.totals[1].picks, w.totals[1].drops));
         }
         if t > t_fail {
-            assert_eq!(w.events[1].dropped + w.events[1].picked, 0, "step {t}: failed lifter 1 picked or dropped");
-            collections_after_fault += w.events[0].bonus;
+            let now = (w.totals[1].picks, w.totals[1].drops);
+            assert_eq!(Some(now), lifter_1_at_fault, "step {t}: failed lifter 1 picked or dropped");
         }
+        collections_now = w.stats[0].collections;
         if let Some((b, _)) = dropped {
             let holder = w.bricks[b].holder;
             if picked_by.is_none() && holder >= 0 {
-                picked_by = Some((holder, t));
+                picked_by = Some((holder, t, w.stats[0].collections));
             }
-            if picked_by.is_some() && delivered_at.is_none() && (holder == BRICK_DELIVERED || w.events[0].bonus != 0) {
+            // Delivered, or laid out afresh because its collection was completed.
+            let completed = picked_by.is_some_and(|(_, _, c)| w.stats[0].collections > c);
+            if picked_by.is_some() && delivered_at.is_none() && (holder == BRICK_DELIVERED || completed) {
                 delivered_at = Some(t);
             }
         }
         if (t_down..t_up).contains(&t) {
             assert_eq!(w.health[3].active, 0, "step {t}: lifter 3 should be down");
         }
-        if t > t_up {
-            drops_after_repair += w.events[3].dropped;
+        if t >= t_up && drops_at_repair.is_none() {
+            drops_at_repair = Some(w.totals[3].drops);
         }
+        drops_now = w.totals[3].drops;
     });
     report(
         &format!("paper-4 seed 0, {steps} steps, lifter 1 fails at step {t_fail}, lifter 3 down {t_down}..{t_up}"),
         &r,
     );
     let (b, at) = dropped.unwrap();
-    let (who, when) = picked_by.unwrap_or_else(|| {
+    let (who, when, _) = picked_by.unwrap_or_else(|| {
         panic!("brick {b} dropped at {at:?} by lifter 1 at step {t_fail} was never picked up again")
     });
     let delivered = delivered_at
@@ -263,9 +280,10 @@ fn copes_with_failures_and_loses_no_brick() {
     );
     assert_ne!(who, 1, "the failed lifter cannot pick");
     assert!(
-        collections_after_fault >= 1,
+        collections_now > collections_at_fault,
         "no collection completed after lifter 1 failed: the others did not clear its bay"
     );
+    let drops_after_repair = drops_now - drops_at_repair.expect("the run reaches the repair");
     assert!(drops_after_repair >= 5, "lifter 3 delivered {drops_after_repair} bricks after its repair at step {t_up}");
     let others: u32 = [0, 2, 3].iter().map(|&i| r.lifters[i].drops).sum();
     assert!(others >= 3 * 15 * steps / STEPS, "lifters 0, 2 and 3 delivered {others} bricks in {steps} steps");

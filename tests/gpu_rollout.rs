@@ -49,7 +49,8 @@ fn ints(t: Tensor<2, Int>) -> Vec<u32> {
     t.into_data().iter::<i64>().map(|a| a as u32).collect()
 }
 
-/// Four lifters, episodes of `max_steps` steps (so that some end inside a rollout).
+/// Four lifters, episodes of `max_steps` steps (a few decisions, so that some end inside
+/// a rollout).
 fn paper4(max_steps: u32) -> Scenario {
     let mut cfg = ScenarioConfig::builtin("paper-4", 3).unwrap().unwrap();
     cfg.max_steps = max_steps;
@@ -74,7 +75,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     let Some((ctx, device)) = gpu(TEST) else { return };
     println!("{TEST}: on {}", ctx.describe());
     let started = Instant::now();
-    let s = paper4(9);
+    let s = paper4(10);
     let mut env = six_factories(&ctx, &s);
     let (n, ol, ad) = (6 * s.lifters(), s.obs_len(), s.action_dim());
     let c = NetworkConfig::new(ol, ad).with_hidden_units(16).with_seed(3);

@@ -11,6 +11,7 @@ use lifters::sim::consts::*;
 use lifters::sim::geometry::machine_box;
 use lifters::sim::geometry::{circle_overlaps_box, circle_overlaps_rect, circles_overlap, dist2};
 use lifters::sim::layout::*;
+use lifters::sim::rules;
 use lifters::sim::rules::assign_owners::nearest_active;
 use lifters::sim::rules::commit_moves::collision_reward;
 use lifters::sim::scenario::*;
@@ -28,9 +29,11 @@ const DOWN: u32 = ACTION_BACKWARD;
 const LEFT: u32 = ACTION_LEFT;
 const RIGHT: u32 = ACTION_RIGHT;
 
+/// A decision every step, so that each `Factory::step` below is one step of the rules.
 fn tiny(lifters: usize) -> ScenarioConfig {
     ScenarioConfig {
         name: "tiny".into(),
+        decision_period: 1,
         floor: Floor { width: 4000, height: 4000 },
         collection_per_lifter: 2,
         lifter: LifterConfig { spawn_jitter: 0, ..LifterConfig::default() },
@@ -135,9 +138,9 @@ fn crash(rewards: Rewards, hit: Hit) -> Crash {
     {
         let w = f.w();
         w.human_pos[0] = at(2000, 3300);
-        w.walk[0] = Walk { target: 1, pause: 100 };
+        w.walk[0] = Walk { target: 1, pause: 100, waited: 0 };
         // Machine box x 1100..1400, moving +x: 1110..1410 after this step's advance.
-        w.shuttle[0] = Shuttle { offset: 500, dir: 1 };
+        w.shuttle[0] = Shuttle { offset: 500, dir: 1, waited: 0 };
     }
     f.put(1, 3000, 2000);
     let (start, action) = match hit {
@@ -249,8 +252,8 @@ fn touching_is_not_colliding() {
     // Exact integer geometry: a circle exactly touching a wall, box, human or lifter is free.
     let mut f = Factory::new(furnished(Rewards::default()));
     f.w().human_pos[0] = at(2000, 3300);
-    f.w().walk[0] = Walk { target: 1, pause: 100 };
-    f.w().shuttle[0] = Shuttle { offset: 0, dir: -1 };
+    f.w().walk[0] = Walk { target: 1, pause: 100, waited: 0 };
+    f.w().shuttle[0] = Shuttle { offset: 0, dir: -1, waited: 0 };
     let cases = [
         ("wall", at(R + 30, 1500), LEFT, at(R, 1500)),
         ("obstacle", at(800, 2600 - R - 30), UP, at(800, 2600 - R)),
@@ -315,10 +318,11 @@ fn two_lifters_proposing_overlapping_positions_are_both_rejected() {
 
 #[test]
 fn humans_wait_for_lifters_and_never_overlap_them() {
-    let mut f = Factory::new(furnished(Rewards::default()));
+    // Patient beyond the test's length: giving way has a test of its own.
+    let mut f = Factory::new(ScenarioConfig { yield_patience: 1000, ..furnished(Rewards::default()) });
     f.w().human_pos[0] = at(1500, 3300);
-    f.w().walk[0] = Walk { target: 1, pause: 0 };
-    f.w().shuttle[0] = Shuttle { offset: 0, dir: -1 };
+    f.w().walk[0] = Walk { target: 1, pause: 0, waited: 0 };
+    f.w().shuttle[0] = Shuttle { offset: 0, dir: -1, waited: 0 };
     f.put(0, 1800, 3300);
     for t in 0..40 {
         f.step(&[STAY, STAY]);
@@ -342,10 +346,11 @@ fn humans_wait_for_lifters_and_never_overlap_them() {
 
 #[test]
 fn moving_machines_wait_for_lifters_and_never_overlap_them() {
-    let mut f = Factory::new(furnished(Rewards::default()));
-    f.w().walk[0] = Walk { target: 1, pause: 1000 };
+    // Patient beyond the test's length: giving way has a test of its own.
+    let mut f = Factory::new(ScenarioConfig { yield_patience: 1000, ..furnished(Rewards::default()) });
+    f.w().walk[0] = Walk { target: 1, pause: 1000, waited: 0 };
     // Machine box x 1100..1400, y 1200..1350, moving +x; lifter 25 cm ahead of it in the lane.
-    f.w().shuttle[0] = Shuttle { offset: 500, dir: 1 };
+    f.w().shuttle[0] = Shuttle { offset: 500, dir: 1, waited: 0 };
     f.put(0, 1400 + R + 25, 1275);
     let path = f.s.machines[0];
     for t in 0..30 {
@@ -368,6 +373,94 @@ fn moving_machines_wait_for_lifters_and_never_overlap_them() {
         f.step(&[UP, STAY]);
     }
     assert!(f.w().shuttle[0].offset > 520, "the machine must move on once the lifter has left its lane");
+}
+
+#[test]
+fn a_human_or_machine_kept_waiting_gives_way() {
+    let patience = 20;
+    let mut f = Factory::new(ScenarioConfig { yield_patience: patience, ..furnished(Rewards::default()) });
+    // The human of `humans_wait_…` and, in the machine's lane, the machine of
+    // `moving_machines_wait_…`: both stop short of a lifter that stands in their way.
+    f.w().human_pos[0] = at(1500, 3300);
+    f.w().walk[0] = Walk { target: 1, pause: 0, waited: 0 };
+    f.put(0, 1800, 3300);
+    f.w().shuttle[0] = Shuttle { offset: 500, dir: 1, waited: 0 };
+    f.put(1, 1400 + R + 25, 1275);
+    let mut human_waited = 0;
+    let mut machine_waited = 0;
+    for t in 0..3 * patience {
+        let (h0, m0) = (f.w().human_pos[0], f.w().shuttle[0].offset);
+        f.step(&[STAY, STAY]);
+        let w = f.w();
+        human_waited = if w.human_pos[0] == h0 { human_waited + 1 } else { 0 };
+        machine_waited = if w.shuttle[0].offset == m0 { machine_waited + 1 } else { 0 };
+        assert!(human_waited <= patience, "step {t}: the human has waited {human_waited} steps");
+        assert!(machine_waited <= patience, "step {t}: the machine has waited {machine_waited} steps");
+    }
+    // The human turned back towards its first waypoint (x 600), the machine reversed.
+    let w = f.w();
+    assert!(w.human_pos[0].x < 1680 - 12 * patience as i32 / 2, "the human went back: {:?}", w.human_pos[0]);
+    assert_eq!(w.walk[0].target, 0, "the human heads for the waypoint it came from");
+    assert!(w.shuttle[0].dir == -1 && w.shuttle[0].offset < 500, "the machine reversed: {:?}", w.shuttle[0]);
+    assert_eq!(w.totals[0].human + w.totals[1].machine, 0, "giving way touches no one");
+}
+
+// ---------------------------------------------------------------------------------------
+// Decisions: actions held for `decision_period` steps (DESIGN §2.1)
+
+/// A paper-4 factory with faults and short episodes, at decision period `period`.
+fn held(period: u32) -> Scenario {
+    let mut cfg = busy_paper_4();
+    cfg.decision_period = period;
+    Scenario::compile(cfg, 5).unwrap()
+}
+
+#[test]
+fn a_decision_is_its_steps_with_the_action_held_and_their_rewards_summed() {
+    let (five, one) = (held(5), held(1));
+    let (factories, decisions) = (3, 160);
+    let mut by_decision = CpuVecEnv::new(&five, factories).unwrap();
+    let mut by_step = CpuVecEnv::new(&one, factories).unwrap();
+    let mut a = vec![0u32; factories * five.lifters()];
+    let mut episodes = 0;
+    for d in 0..decisions {
+        random_actions(&five, factories, d, &mut a);
+        by_decision.step(Actions::Discrete(&a)).unwrap();
+        // Five single steps with the same actions, their rewards summed in order.
+        let mut sum = vec![0f32; a.len()];
+        for k in 0..5 {
+            by_step.step(Actions::Discrete(&a)).unwrap();
+            for (s, &r) in sum.iter_mut().zip(by_step.rewards().unwrap()) {
+                *s = if k == 0 { r } else { *s + r };
+            }
+        }
+        let (x, y) = (by_decision.world().unwrap().clone(), by_step.world().unwrap().clone());
+        let bits = |v: &[f32]| v.iter().map(|r| r.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&x.decision_reward), bits(&sum), "decision {d}: the decision's reward is its steps' sum");
+        // Everything else is the same state, observations included.
+        let same_but_reward = World { decision_reward: y.decision_reward.clone(), ..x.clone() };
+        assert!(same_but_reward == y, "decision {d}: the states differ");
+        assert_eq!(by_decision.dones().unwrap(), by_step.dones().unwrap(), "decision {d}: episode ends");
+        episodes = x.stats.iter().map(|s| s.episodes).sum::<u32>();
+    }
+    assert!(episodes >= 3 * factories as u32, "the runs must cross episode resets: {episodes}");
+}
+
+#[test]
+fn staggered_starts_spread_the_first_episodes_over_whole_decisions() {
+    let mut cfg = busy_paper_4();
+    cfg.decision_period = 5;
+    cfg.stagger_starts = true;
+    let s = Scenario::compile(cfg, 3).unwrap();
+    let env = CpuVecEnv::new(&s, 64).unwrap();
+    let w = env.world_ref();
+    let starts: Vec<u32> = w.clock.iter().map(|c| c.step).collect();
+    assert!(starts.iter().all(|&t| t % 5 == 0 && t < s.params.max_steps), "{starts:?}");
+    let distinct: std::collections::BTreeSet<u32> = starts.iter().copied().collect();
+    assert!(distinct.len() > 20, "64 factories start at only {} different steps: {starts:?}", distinct.len());
+    // Off, every factory starts at step 0.
+    let plain = CpuVecEnv::new(&held(5), 8).unwrap();
+    assert!(plain.world_ref().clock.iter().all(|c| c.step == 0));
 }
 
 // ---------------------------------------------------------------------------------------
@@ -745,8 +838,10 @@ fn resets_jitter_spawns_within_bounds_and_differently_per_episode() {
 // ---------------------------------------------------------------------------------------
 // Reproducibility
 
+/// A decision every step, episodes of 250 steps, faults on.
 fn busy_paper_4() -> ScenarioConfig {
     let mut cfg = ScenarioConfig::builtin("paper-4", 0).unwrap().unwrap();
+    cfg.decision_period = 1;
     cfg.max_steps = 250;
     cfg.faults.rate = 0.002;
     cfg.faults.repair_steps = 120;
@@ -988,13 +1083,15 @@ proptest! {
         rate in prop::sample::select(vec![0.0, 0.002, 0.02]),
         repair in prop::sample::select(vec![0u32, 25, 300]),
         max_steps in 80u32..400,
+        period in prop::sample::select(vec![1u32, 2, 5]),
         demonstrator in any::<bool>(),
         partitions in any::<bool>(),
         stay in any::<bool>(),
     ) {
         let name = if random_layout { format!("random-{bays}") } else { "paper-4".to_string() };
         let mut cfg = ScenarioConfig::builtin(&name, seed).unwrap().unwrap();
-        cfg.max_steps = max_steps;
+        cfg.decision_period = period;
+        cfg.max_steps = max_steps - max_steps % period;
         cfg.partitions = partitions;
         cfg.actions.stay = stay;
         cfg.faults.rate = rate;
@@ -1005,15 +1102,88 @@ proptest! {
         let mut demo = lifters::demonstrator::Demonstrator::new(&s, factories);
         let mut a = vec![0u32; factories * s.lifters()];
         let mut seen = vec![EventTotals::default(); factories * s.lifters()];
-        for t in 0..500 {
+        // A decision as `VecEnv::step` makes it, checked after each of its steps.
+        for d in 0..500 / period {
             if demonstrator {
                 demo.act(&s, env.world().unwrap(), &mut a);
             } else {
-                random_actions(&s, factories, t, &mut a);
+                random_actions(&s, factories, d, &mut a);
             }
+            let w = env.world_mut();
+            encode_actions(Actions::Discrete(&a), &mut w.actions);
+            for k in 0..period {
+                w.par_for_each_factory(|mut f| rules::dynamics_step(&s, &mut f));
+                let r = check_invariants(&s, w, d * period + k, &mut seen);
+                prop_assert!(r.is_ok(), "{name}, seed {seed}, demonstrator {demonstrator}: {}", r.unwrap_err());
+            }
+            w.par_for_each_factory(|mut f| rules::observe_factory(&s, &mut f));
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 8, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Nobody waits forever. Lifters parked on the humans' walkways, standing still: no
+    /// human holds its ground (not moving, not pausing, heading the same way) longer than
+    /// it may wait before it turns back. And with the demonstrator driving, no lifter with
+    /// work goes long without a delivery.
+    #[test]
+    fn no_lifter_or_human_waits_forever(seed in any::<u32>(), bays in 3usize..8, patience in 5u32..60) {
+        let mut cfg = ScenarioConfig::builtin(&format!("random-{bays}"), seed).unwrap().unwrap();
+        cfg.yield_patience = patience;
+        cfg.actions.stay = true;
+        // Parked lifters, each on a random point of a random walkway; a decision every step,
+        // so that every step of the humans is seen.
+        let s = Scenario::compile(ScenarioConfig { decision_period: 1, ..cfg.clone() }, seed).unwrap();
+        let mut env = CpuVecEnv::new(&s, 1).unwrap();
+        let mut rng = lifters::sim::rng::Sequence::new(seed, STREAM_TEST);
+        for i in 0..s.lifters() {
+            let route = s.routes[rng.next_u32() as usize % s.routes.len()];
+            let k = rng.next_u32() % route.count;
+            let (p0, p1) = (s.waypoints[(route.first + k) as usize], s.waypoints[(route.first + (k + 1) % route.count) as usize]);
+            let u = rng.unit_f64();
+            let at = Vec2i { x: p0.x + ((p1.x - p0.x) as f64 * u) as i32, y: p0.y + ((p1.y - p0.y) as f64 * u) as i32 };
+            let w = env.world_mut();
+            let clear = (0..i).all(|j| dist2(w.pos[j], at) >= (2 * R).pow(2)) && w.human_pos.iter().all(|&h| dist2(h, at) >= (R + HR).pow(2));
+            if clear {
+                w.pos[i] = at;
+            }
+        }
+        let stay = vec![STAY; s.lifters()];
+        let mut standing = vec![0u32; s.routes.len()];
+        for t in 0..2000 {
+            let before = env.world().unwrap().clone();
+            env.step(Actions::Discrete(&stay)).unwrap();
+            let w = env.world().unwrap();
+            for (h, standing) in standing.iter_mut().enumerate() {
+                let holds = w.human_pos[h] == before.human_pos[h]
+                    && w.walk[h].target == before.walk[h].target
+                    && w.walk[h].pause == 0
+                    && before.walk[h].pause == 0;
+                *standing = if holds { *standing + 1 } else { 0 };
+                prop_assert!(*standing <= patience, "step {t}: human {h} has held its ground {standing} steps");
+            }
+        }
+        // The demonstrator at work, at the default decision period.
+        let s = Scenario::compile(cfg, seed).unwrap();
+        let period = s.params.decision_period;
+        let mut env = CpuVecEnv::new(&s, 1).unwrap();
+        let mut demo = lifters::demonstrator::Demonstrator::new(&s, 1);
+        let mut a = vec![0u32; s.lifters()];
+        let mut without_delivery = vec![0u32; s.lifters()];
+        for d in 0..2000 / period {
+            let before = env.world().unwrap().clone();
+            demo.act(&s, &before, &mut a);
             env.step(Actions::Discrete(&a)).unwrap();
-            let r = check_invariants(&s, env.world().unwrap(), t, &mut seen);
-            prop_assert!(r.is_ok(), "{name}, seed {seed}, demonstrator {demonstrator}: {}", r.unwrap_err());
+            let w = env.world().unwrap();
+            for (i, waiting) in without_delivery.iter_mut().enumerate() {
+                let delivered = w.totals[i].drops > before.totals[i].drops;
+                let owns = w.bricks.iter().zip(&w.owner).any(|(b, &o)| b.holder == BRICK_ON_FLOOR && o == i as i32);
+                let work = w.cargo[i] != NONE || owns;
+                *waiting = if delivered || !work { 0 } else { *waiting + period };
+                prop_assert!(*waiting <= 1200, "decision {d}: lifter {i} has had work and no delivery for {waiting} steps");
+            }
         }
     }
 }

@@ -29,9 +29,14 @@ pub struct BenchRow {
     pub scenario: String,
     pub lifters: usize,
     pub factories: usize,
-    pub steps: u32,
-    /// Median over the timed steps of (agents / step time).
+    /// Decisions timed (each `decision_period` simulated steps).
+    pub decisions: u32,
+    pub decision_period: u32,
+    /// Median over the timed decisions of (agents × decision_period / decision time):
+    /// simulated agent-steps per second, observations included.
     pub agent_steps_per_s: f64,
+    /// The same median in agent decisions per second.
+    pub decisions_per_s: f64,
 }
 
 #[derive(Serialize, Debug, Clone)]
@@ -52,10 +57,12 @@ pub fn scenario_for(lifters: usize) -> String {
     }
 }
 
-/// Steps `env` under random actions for about `seconds`, returning (steps, median rate).
+/// Steps `env` under random actions for about `seconds`, returning (decisions stepped,
+/// median simulated agent-steps per second).
 pub fn measure(env: &mut dyn VecEnv, seconds: f64) -> anyhow::Result<(u32, f64)> {
     let s = env.scenario().clone();
     let agents = env.factories() * s.lifters();
+    let agent_steps = (agents * s.params.decision_period as usize) as f64;
     let mut actions = vec![0u32; agents];
     random_actions(&s, env.factories(), 0, &mut actions);
     env.step(Actions::Discrete(&actions))?;
@@ -69,7 +76,7 @@ pub fn measure(env: &mut dyn VecEnv, seconds: f64) -> anyhow::Result<(u32, f64)>
         env.step(Actions::Discrete(&actions))?;
         // Observations included: on the GPU this waits for the step to finish.
         env.observations()?;
-        rates.push(agents as f64 / t0.elapsed().as_secs_f64());
+        rates.push(agent_steps / t0.elapsed().as_secs_f64());
         t += 1;
     }
     rates.sort_by(f64::total_cmp);
@@ -101,12 +108,14 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             let measured =
                 lifters::env::make_env(&s, f, a.backend).and_then(|mut env| measure(env.as_mut(), a.seconds));
             match measured {
-                Ok((steps, rate)) => rows.push(BenchRow {
+                Ok((decisions, rate)) => rows.push(BenchRow {
                     scenario: name.clone(),
                     lifters: n,
                     factories: f,
-                    steps,
+                    decisions,
+                    decision_period: s.params.decision_period,
                     agent_steps_per_s: rate,
+                    decisions_per_s: rate / s.params.decision_period as f64,
                 }),
                 // A size beyond this GPU's memory or limits is reported; the others still run.
                 Err(e) if a.backend == Backend::Gpu => {

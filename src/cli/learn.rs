@@ -27,12 +27,13 @@ pub struct RecordDemosArgs {
 pub fn record_demos(a: RecordDemosArgs) -> anyhow::Result<()> {
     let s = scenario::load(&a.scenario, a.seed)?;
     let rounds = a.episodes.div_ceil(16) as u64;
-    let bar = lifters::env::progress_bar(rounds * s.params.max_steps as u64, "recording");
+    let decisions = (s.params.max_steps / s.params.decision_period) as u64;
+    let bar = lifters::env::progress_bar(rounds * decisions, "recording");
     let d = Demos::record(&s, a.episodes, |t| bar.set_position(t))?;
     bar.finish_and_clear();
     d.save(&a.out)?;
     println!(
-        "{}: {} episodes × {} lifters × {} steps of `{}` ({} observation floats, {} bricks delivered)",
+        "{}: {} episodes × {} lifters × {} decisions of `{}` ({} observation floats, {} bricks delivered)",
         a.out.display(),
         d.episodes,
         d.lifters,

@@ -1,6 +1,6 @@
 //! `lifters render`: a PNG of a factory after some steps, or an animated GIF of them.
 
-use lifters::env::{make_env, rollout};
+use lifters::env::{decisions_in, make_env, rollout};
 use lifters::render::{GifWriter, View, write_png};
 use lifters::sim::scenario;
 use std::path::PathBuf;
@@ -39,18 +39,20 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     let chosen = run.who.choose(run.backend)?;
     let s = scenario::load(&chosen.scenario, run.seed)?;
     let mut actor = chosen.actor_choice(&s)?.make(&s, 1, run.seed);
+    let decisions = decisions_in(&s, a.steps, "--steps")?;
+    let frame_every = decisions_in(&s, a.every, "--every")?;
     let mut env = make_env(&s, 1, run.backend)?;
     let title = format!("{} · {} · seed {}", chosen.scenario, chosen.label, run.seed);
-    let bar = lifters::env::progress_bar(a.steps as u64, "rendering");
+    let bar = lifters::env::progress_bar(decisions as u64, "rendering");
     if gif {
         let mut writer = GifWriter::create(&a.out, &s, a.view, a.width, 100 * a.every.min(10))?;
         writer.frame(&s, env.world()?, &title)?;
-        rollout(env.as_mut(), actor.as_mut(), a.steps, |step| {
+        rollout(env.as_mut(), actor.as_mut(), decisions, |step| {
             bar.set_position(step.t as u64 + 1);
-            if (step.t + 1) % a.every == 0 { writer.frame(&s, step.env.world()?, &title) } else { Ok(()) }
+            if (step.t + 1) % frame_every == 0 { writer.frame(&s, step.env.world()?, &title) } else { Ok(()) }
         })?;
     } else {
-        rollout(env.as_mut(), actor.as_mut(), a.steps, |step| {
+        rollout(env.as_mut(), actor.as_mut(), decisions, |step| {
             bar.set_position(step.t as u64 + 1);
             Ok(())
         })?;

@@ -1,6 +1,6 @@
 //! `lifters simulate`: step factories under the random or the scripted policy.
 
-use lifters::env::{make_env, rollout};
+use lifters::env::{decisions_in, make_env, rollout};
 use lifters::sim::scenario;
 use lifters::sim::vecenv::Summary;
 use serde::Serialize;
@@ -12,7 +12,7 @@ pub struct SimulateArgs {
     /// Factories stepped together.
     #[arg(long, default_value_t = 1)]
     pub factories: usize,
-    /// Steps of 0.1 s; 3000 is the paper's "first five minutes".
+    /// Steps of 0.1 s, a whole number of decisions; 3000 is the paper's "first five minutes".
     #[arg(long, default_value_t = 3000)]
     pub steps: u32,
     /// Print one JSON object instead of a table.
@@ -20,8 +20,8 @@ pub struct SimulateArgs {
     pub json: bool,
 }
 
-/// What `simulate --json` prints. Every field but `agent_steps_per_s` is a function of
-/// the arguments alone (and, for a trained policy, of its file).
+/// What `simulate --json` prints. Every field but the two speeds is a function of the
+/// arguments alone (and, for a trained policy, of its file).
 #[derive(Serialize, Debug, Clone, PartialEq)]
 pub struct SimulateReport {
     pub scenario: String,
@@ -29,12 +29,19 @@ pub struct SimulateReport {
     pub backend: String,
     pub factories: usize,
     pub lifters: usize,
+    /// Simulated steps of 0.1 s.
     pub steps: u32,
+    /// Decisions the policy took per lifter: `steps / decision_period`.
+    pub decisions: u32,
+    pub decision_period: u32,
     pub seed: u32,
     #[serde(flatten)]
     pub summary: Summary,
     pub bricks_per_lifter: f64,
+    /// Simulated agent-steps per second (the policy's time excluded).
     pub agent_steps_per_s: f64,
+    /// Agent decisions per second: `agent_steps_per_s / decision_period`.
+    pub decisions_per_s: f64,
 }
 
 pub fn simulate(a: &SimulateArgs, show_progress: bool) -> anyhow::Result<SimulateReport> {
@@ -42,9 +49,10 @@ pub fn simulate(a: &SimulateArgs, show_progress: bool) -> anyhow::Result<Simulat
     let chosen = run.who.choose(run.backend)?;
     let s = scenario::load(&chosen.scenario, run.seed)?;
     let mut actor = chosen.actor_choice(&s)?.make(&s, a.factories, run.seed);
+    let decisions = decisions_in(&s, a.steps, "--steps")?;
     let mut env = make_env(&s, a.factories, run.backend)?;
-    let bar = show_progress.then(|| lifters::env::progress_bar(a.steps as u64, "simulating"));
-    let rate = rollout(env.as_mut(), actor.as_mut(), a.steps, |step| {
+    let bar = show_progress.then(|| lifters::env::progress_bar(decisions as u64, "simulating"));
+    let rate = rollout(env.as_mut(), actor.as_mut(), decisions, |step| {
         if let Some(b) = &bar
             && step.t % 50 == 0
         {
@@ -64,10 +72,13 @@ pub fn simulate(a: &SimulateArgs, show_progress: bool) -> anyhow::Result<Simulat
         factories: a.factories,
         lifters,
         steps: a.steps,
+        decisions,
+        decision_period: s.params.decision_period,
         seed: run.seed,
         bricks_per_lifter: summary.bricks_delivered as f64 / (a.factories * lifters) as f64,
         summary,
         agent_steps_per_s: rate,
+        decisions_per_s: rate / s.params.decision_period as f64,
     })
 }
 
@@ -79,8 +90,8 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
     }
     let c = &r.summary.collisions;
     println!(
-        "scenario {} · {} policy · {} factories × {} lifters · {} steps · seed {}",
-        r.scenario, r.policy, r.factories, r.lifters, r.steps, r.seed
+        "scenario {} · {} policy · {} factories × {} lifters · {} steps ({} decisions) · seed {}",
+        r.scenario, r.policy, r.factories, r.lifters, r.steps, r.decisions, r.seed
     );
     println!("bricks delivered      {:>10}  ({:.1} per lifter)", r.summary.bricks_delivered, r.bricks_per_lifter);
     println!("picks                 {:>10}", r.summary.picks);
@@ -92,6 +103,6 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
         c.wall, c.lifter, c.human, c.truck, c.obstacle, c.machine
     );
     println!("mean reward / lifter  {:>10.3}", r.summary.mean_reward_per_lifter);
-    println!("agent-steps / s       {:>10.0}", r.agent_steps_per_s);
+    println!("agent-steps / s       {:>10.0}  ({:.0} decisions / s)", r.agent_steps_per_s, r.decisions_per_s);
     Ok(())
 }

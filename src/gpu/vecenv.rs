@@ -15,7 +15,7 @@ use crate::sim::layout::{ChunkInfo, StepEvents};
 use crate::sim::rules::{self, Access, Phase};
 use crate::sim::scenario::{Scenario, SceneArray};
 use crate::sim::state::{Dims, Field, World};
-use crate::sim::vecenv::{Actions, FIRST_EPISODE, VecEnv, encode_actions, validate_actions};
+use crate::sim::vecenv::{Actions, VecEnv, encode_actions, fresh_world, validate_actions};
 use anyhow::Context as _;
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -60,9 +60,13 @@ pub struct GpuVecEnv {
     fresh: Vec<bool>,
 }
 
-/// The kernels of one step: every rule, in order.
-fn step_kernels() -> Vec<&'static str> {
-    rules::RULES.iter().map(|r| r.name).collect()
+/// The kernels of one decision: the dynamics `decision_period` times, then the
+/// observations (as `rules::step_factory`).
+fn step_kernels(s: &Scenario) -> Vec<&'static str> {
+    let dynamics: Vec<&str> = rules::phase(Phase::Dynamics).map(|r| r.name).collect();
+    let mut names = dynamics.repeat(s.params.decision_period as usize);
+    names.extend(rules::phase(Phase::Observation).map(|r| r.name));
+    names
 }
 
 /// The kernels of [`VecEnv::reset`]: every factory restarts, then the observations.
@@ -217,6 +221,10 @@ impl GpuVecEnv {
             world.dims == Dims::new(&s, world.dims.factories),
             "the world's sizes do not match the scenario"
         );
+        anyhow::ensure!(
+            world.first_factory == 0,
+            "a GPU environment starts from a whole world, not one cut from another"
+        );
         Self::build(ctx, s, world, opts)
     }
 
@@ -310,7 +318,7 @@ impl GpuVecEnv {
             .enumerate()
             .map(|(i, c)| (i, offset + per * c.first as u64, per * c.factories as u64))
             .collect();
-        self.dispatch_after(&step_kernels(), |enc, chunks| {
+        self.dispatch_after(&step_kernels(&self.scenario), |enc, chunks| {
             for (i, src, len) in copies {
                 enc.copy_buffer_to_buffer(actions, src, &chunks[i].state[&Field::Actions], 0, len);
             }
@@ -464,8 +472,7 @@ impl VecEnv for GpuVecEnv {
         self.dims.factories
     }
     fn reset(&mut self) -> anyhow::Result<()> {
-        self.mirror = World::new(&self.scenario, self.dims.factories);
-        self.mirror.requests.fill(FIRST_EPISODE);
+        self.mirror = fresh_world(&self.scenario, self.dims.factories);
         self.upload(Field::ALL);
         self.fresh.iter_mut().for_each(|f| *f = true);
         self.dispatch(&reset_kernels())
@@ -474,15 +481,15 @@ impl VecEnv for GpuVecEnv {
         validate_actions(&self.scenario, self.dims.factories, actions)?;
         encode_actions(actions, &mut self.mirror.actions);
         self.upload(&[Field::Actions]);
-        self.dispatch(&step_kernels())
+        self.dispatch(&step_kernels(&self.scenario))
     }
     fn observations(&mut self) -> anyhow::Result<&[f32]> {
         self.download(&[Field::Obs])?;
         Ok(&self.mirror.obs)
     }
     fn rewards(&mut self) -> anyhow::Result<&[f32]> {
-        self.download(&[Field::Reward])?;
-        Ok(&self.mirror.reward)
+        self.download(&[Field::DecisionReward])?;
+        Ok(&self.mirror.decision_reward)
     }
     fn dones(&mut self) -> anyhow::Result<Vec<u32>> {
         self.download(&[Field::Clock])?;

@@ -12,7 +12,7 @@ use anyhow::Context;
 use std::path::Path;
 
 pub const MAGIC: &[u8; 8] = b"LFTRDEMO";
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// Recorded episodes. Samples are ordered episode, then lifter, then step, so every
 /// lifter's trajectory is contiguous.
@@ -25,8 +25,13 @@ pub struct Demos {
     pub action_dim: usize,
     pub lifters: usize,
     pub episodes: usize,
+    /// Decisions (samples per lifter) per episode: `max_steps / decision_period`.
     pub steps: usize,
+    /// Simulated steps each recorded action was held for.
+    pub decision_period: u32,
     pub seed: u32,
+    /// The probability that a random move was executed in place of the recorded one.
+    pub noise: f32,
     /// Bricks the demonstrator delivered over all recorded episodes.
     pub bricks_delivered: u64,
     pub obs: Vec<f32>,
@@ -47,7 +52,7 @@ impl Demos {
         anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
         let continuous = s.params.continuous != 0;
         let n = s.lifters();
-        let steps = s.params.max_steps as usize;
+        let steps = (s.params.max_steps / s.params.decision_period) as usize;
         let obs_len = s.obs_len();
         let per_round = episodes.min(16);
         let mut demos = Demos {
@@ -58,7 +63,9 @@ impl Demos {
             lifters: n,
             episodes,
             steps,
+            decision_period: s.params.decision_period,
             seed: s.params.seed,
+            noise: 0.0,
             bricks_delivered: 0,
             obs: Vec::with_capacity(episodes * n * steps * obs_len),
             actions: vec![],
@@ -115,7 +122,9 @@ impl Demos {
         w.u32(self.lifters as u32);
         w.u32(self.episodes as u32);
         w.u32(self.steps as u32);
+        w.u32(self.decision_period);
         w.u32(self.seed);
+        w.f32s(&[self.noise]);
         w.u64(self.bricks_delivered);
         w.f32s(&self.obs);
         if self.continuous {
@@ -151,13 +160,15 @@ impl Demos {
         let action_dim = r.u32("action size")? as usize;
         let lifters = r.u32("lifter count")? as usize;
         let episodes = r.u32("episode count")? as usize;
-        let steps = r.u32("steps per episode")? as usize;
+        let steps = r.u32("decisions per episode")? as usize;
+        let decision_period = r.u32("decision period")?;
         let seed = r.u32("seed")?;
+        let noise = r.f32s(1, "recording noise")?[0];
         let bricks_delivered = r.u64("bricks delivered")?;
         // BC and GAIL draw from these; a file with none of one would fail them later.
         anyhow::ensure!(
             episodes >= 1 && lifters >= 1 && steps >= 1,
-            "{what} holds no samples ({episodes} episodes × {lifters} lifters × {steps} steps)"
+            "{what} holds no samples ({episodes} episodes × {lifters} lifters × {steps} decisions)"
         );
         let samples = episodes.checked_mul(lifters).and_then(|x| x.checked_mul(steps));
         let samples = samples.ok_or_else(|| anyhow::anyhow!("{what} is corrupted: impossible sample count"))?;
@@ -182,7 +193,9 @@ impl Demos {
             lifters,
             episodes,
             steps,
+            decision_period,
             seed,
+            noise,
             bricks_delivered,
             obs,
             actions,
@@ -206,6 +219,13 @@ impl Demos {
             self.scenario,
             self.obs_len,
             s.obs_len()
+        );
+        anyhow::ensure!(
+            self.decision_period == s.params.decision_period,
+            "{what} does not match scenario `{}`: its actions were held for {} steps, the scenario decides every {}",
+            s.config.name,
+            self.decision_period,
+            s.params.decision_period
         );
         anyhow::ensure!(
             self.continuous == continuous && self.action_dim == s.action_dim(),
@@ -243,7 +263,9 @@ mod tests {
             lifters: 1,
             episodes: 2,
             steps: 2,
+            decision_period: 5,
             seed: 5,
+            noise: 0.0,
             bricks_delivered: 7,
             obs: (0..12).map(|x| x as f32).collect(),
             actions: vec![0, 1, 2, 3],

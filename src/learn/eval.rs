@@ -54,7 +54,9 @@ fn mean_spread(v: &[f64]) -> MeanSpread {
 pub struct EvalReport {
     pub scenario: String,
     pub policy: String,
+    /// Simulated steps per seed, and the decisions they make.
     pub steps: u32,
+    pub decisions: u32,
     pub lifters: usize,
     pub seeds: Vec<SeedResult>,
     pub bricks_delivered: MeanSpread,
@@ -62,7 +64,8 @@ pub struct EvalReport {
     pub mean_reward: MeanSpread,
 }
 
-/// Runs `actor` for `steps` steps on seeds `first_seed..first_seed + seeds`.
+/// Runs `actor` for `steps` simulated steps (a whole number of decisions) on seeds
+/// `first_seed..first_seed + seeds`.
 #[allow(clippy::too_many_arguments)] // the evaluation protocol's parameters, all plain
 pub fn evaluate(
     s: &Scenario,
@@ -76,11 +79,12 @@ pub fn evaluate(
 ) -> anyhow::Result<EvalReport> {
     anyhow::ensure!(seeds >= 1, "--seeds must be at least 1");
     let n = s.lifters();
+    let decisions = crate::env::decisions_in(s, steps, "--steps")?;
     let mut results = vec![];
     for seed in first_seed..first_seed + seeds {
         let sc = s.with_seed(seed);
         let mut env = make_env(&sc, 1, backend)?;
-        rollout(env.as_mut(), actor.make(&sc, 1, seed).as_mut(), steps, |_| Ok(()))?;
+        rollout(env.as_mut(), actor.make(&sc, 1, seed).as_mut(), decisions, |_| Ok(()))?;
         let sum = Summary::of(&sc, env.world()?);
         let c = sum.collisions;
         results.push(SeedResult {
@@ -96,6 +100,7 @@ pub fn evaluate(
         scenario: s.config.name.clone(),
         policy: name.to_string(),
         steps,
+        decisions,
         lifters: n,
         bricks_delivered: col(|r| r.bricks_delivered as f64),
         collisions: col(|r| r.collisions as f64),

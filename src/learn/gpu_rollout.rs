@@ -171,7 +171,7 @@ fn after_step(env: &GpuVecEnv, device: &Device) -> anyhow::Result<(Tensor<1>, Te
     let (rewards, pr) = float_target([n], device, "rewards")?;
     let (clocks, pc) = int_target([f, CLOCK_WORDS], device, "clocks")?;
     let (obs, po) = float_target([n, env.scenario().obs_len()], device, "observations")?;
-    copy_out(env, &[(Field::Reward, &pr), (Field::Clock, &pc), (Field::Obs, &po)])?;
+    copy_out(env, &[(Field::DecisionReward, &pr), (Field::Clock, &pc), (Field::Obs, &po)])?;
     Ok((rewards, clocks, obs))
 }
 
@@ -250,7 +250,8 @@ fn to_ints<const D: usize>(t: Tensor<D, Int>) -> anyhow::Result<Vec<i64>> {
 }
 
 /// One PPO rollout (what `Ppo::collect` does on the host), on the device: the same
-/// rollout layout, statistics and collector state, with one readback at the end.
+/// rollout layout, statistics and collector state, with one readback at the end. It is
+/// kept as one function (~80 lines) so that it reads beside `Ppo::collect`, step by step.
 pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector) -> anyhow::Result<Rollout> {
     let policy = ppo.policy();
     let device = policy.device.clone();

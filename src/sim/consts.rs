@@ -33,6 +33,8 @@ constants! {
     MAX_NEIGHBOUR_SLOTS: u32 = 16;
     /// Largest number of rays per lifter.
     MAX_RAYS: u32 = 64;
+    /// Longest decision period, steps (ML-Agents allows 1..=20).
+    MAX_DECISION_PERIOD: u32 = 20;
     /// Largest floor side in centimetres. Partition arithmetic works in coordinates relative
     /// to one lifter, and every product it forms stays within i32 only up to this size
     /// (2 · 20 000² · 2 < i32::MAX), because WGSL has no portable 64-bit integers.
@@ -99,6 +101,7 @@ constants! {
     STREAM_RANDOM_ACTION: u32 = 7;
     STREAM_LAYOUT: u32 = 8;
     STREAM_TEST: u32 = 9;
+    STREAM_STAGGER: u32 = 10;
 
     /// A ray that hits nothing (`RayHits::tag`).
     NO_HIT: u32 = u32::MAX;

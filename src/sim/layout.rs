@@ -177,8 +177,12 @@ shared_structs! {
         pub reward_pick: f32,
         pub reward_drop: f32,
         pub reward_collection: f32,
+        pub decision_period: u32,
+        pub yield_patience: u32,
+        pub _pad0: u32,
+        pub _pad1: u32,
     }
-    size 160;
+    size 176;
 
     /// A lifter's operating state. `repair_at` is the episode step at which a failed
     /// lifter comes back (0: it does not).
@@ -196,15 +200,15 @@ shared_structs! {
     }
     size 32;
 
-    /// Where a human is on its loop: the waypoint it walks to, and how many more steps it
-    /// stands still.
-    pub struct Walk { pub target: u32, pub pause: u32 }
-    size 8;
+    /// Where a human is on its loop: the waypoint it walks to, how many more steps it
+    /// stands still, and how many steps it has waited for a lifter in its way.
+    pub struct Walk { pub target: u32, pub pause: u32, pub waited: u32 }
+    size 12;
 
-    /// A moving machine's progress along its segment, in cm from `a`, and its direction
-    /// (+1 towards b, -1 towards a).
-    pub struct Shuttle { pub offset: i32, pub dir: i32 }
-    size 8;
+    /// A moving machine's progress along its segment, in cm from `a`, its direction (+1
+    /// towards b, -1 towards a), and how many steps it has waited for what is in its way.
+    pub struct Shuttle { pub offset: i32, pub dir: i32, pub waited: u32 }
+    size 12;
 
     /// One brick: where it lies and who holds it (`BRICK_ON_FLOOR`, `BRICK_DELIVERED`, or
     /// the index of the lifter carrying it).

@@ -168,6 +168,10 @@ macro_rules! state {
         #[derive(Clone, Debug, PartialEq)]
         pub struct World {
             pub dims: Dims,
+            /// The index, among all factories, of this world's factory 0: nonzero for one
+            /// factory taken out of a larger world ([`World::one`]). The counter RNG keys on
+            /// it, so the copy steps exactly as the original would.
+            pub first_factory: u32,
             $($(#[$meta])* pub $field: Vec<$ty>,)*
         }
 
@@ -199,7 +203,29 @@ macro_rules! state {
                 let dims = Dims::new(s, factories);
                 World {
                     dims,
+                    first_factory: 0,
                     $($field: vec![state!(@init $ty $(, $init)?); factories * Per::$per.stride(&dims)],)*
+                }
+            }
+
+            /// Makes this world equal to `other`, reusing its allocations.
+            pub fn copy_from(&mut self, other: &World) {
+                self.dims = other.dims;
+                self.first_factory = other.first_factory;
+                $(self.$field.clone_from(&other.$field);)*
+            }
+
+            /// A world of factory `f` alone, which steps as `f` would (the demonstrator
+            /// looks ahead in such copies).
+            pub fn one(&self, f: usize) -> World {
+                let dims = Dims { factories: 1, ..self.dims };
+                World {
+                    dims,
+                    first_factory: self.first_factory + f as u32,
+                    $($field: {
+                        let n = Per::$per.stride(&dims);
+                        self.$field[f * n..(f + 1) * n].to_vec()
+                    },)*
                 }
             }
 
@@ -220,7 +246,7 @@ macro_rules! state {
             pub fn factory(&self, f: usize) -> FactoryRef<'_> {
                 let d = self.dims;
                 FactoryRef {
-                    f: f as u32,
+                    f: self.first_factory + f as u32,
                     $($field: {
                         let at = f * Per::$per.stride(&d);
                         one_factory!(ref $per, self.$field[at..], Per::$per.used(&d))
@@ -229,7 +255,8 @@ macro_rules! state {
             }
 
             fn all_factories(&mut self) -> Factories<'_> {
-                Factories { first: 0, count: self.dims.factories, dims: self.dims, $($field: &mut self.$field,)* }
+                let first = self.first_factory as usize;
+                Factories { first, count: self.dims.factories, dims: self.dims, $($field: &mut self.$field,)* }
             }
         }
 
@@ -269,7 +296,10 @@ state! {
     Candidate candidate: i32, per Lifter, init NONE;
     Events events: StepEvents, per Lifter;
     Totals totals: EventTotals, per Lifter;
+    /// The reward of the last step.
     Reward reward: f32, per Lifter;
+    /// The rewards of the steps since the last decision, summed: what the policy gets.
+    DecisionReward decision_reward: f32, per Lifter;
     /// `slots` entries per lifter, nearest first, `NONE` when empty.
     Neighbours neighbours: i32, per NeighbourSlot, init NONE;
     Cells cells: CellStats, per Lifter;
@@ -310,7 +340,7 @@ impl World {
         run(self.all_factories(), grain, &body);
     }
 
-    /// Runs `body` on factory `f` alone (tests and tools).
+    /// Runs `body` on factory `f` of this world alone (tests and tools).
     pub fn with_factory<R>(&mut self, f: usize, body: impl FnOnce(FactoryMut<'_>) -> R) -> R {
         let (_, from_f) = self.all_factories().split_at(f);
         body(from_f.into_first())

@@ -26,15 +26,16 @@ pub trait VecEnv {
     fn factories(&self) -> usize;
     /// Resets every factory to episode 0 and computes the first observations.
     fn reset(&mut self) -> anyhow::Result<()>;
-    /// Advances every factory one step; finished episodes reset in place.
+    /// Advances every factory by one decision — `decision_period` steps with the actions
+    /// held — and observes; finished episodes reset in place.
     fn step(&mut self, actions: Actions<'_>) -> anyhow::Result<()>;
     /// `obs_len` floats per lifter, factory-major.
     fn observations(&mut self) -> anyhow::Result<&[f32]>;
-    /// Last step's reward per lifter.
+    /// The last decision's reward per lifter: its steps' rewards summed.
     fn rewards(&mut self) -> anyhow::Result<&[f32]>;
-    /// 1 for each factory whose episode ended in the last step.
+    /// 1 for each factory whose episode ended with the last decision.
     fn dones(&mut self) -> anyhow::Result<Vec<u32>>;
-    /// Last step's events per lifter.
+    /// The events of the last decision's last step, per lifter.
     fn events(&mut self) -> anyhow::Result<&[StepEvents]>;
     /// The whole integer state.
     fn world(&mut self) -> anyhow::Result<&World>;
@@ -83,8 +84,27 @@ pub fn encode_actions(actions: Actions<'_>, words: &mut [u32]) {
     }
 }
 
-/// The request that starts a fresh world's factories: a new episode and collection.
-pub const FIRST_EPISODE: ResetRequest = ResetRequest { reset: 1, spawns: 1, step: 0 };
+/// A world whose factories are all about to start their first episode: asked for a new
+/// episode and collection, each at the step its start is staggered to.
+pub fn fresh_world(s: &Scenario, factories: usize) -> World {
+    let mut w = World::new(s, factories);
+    w.requests.fill(ResetRequest { reset: 1, spawns: 1, step: 0 });
+    for (f, c) in w.clock.iter_mut().enumerate() {
+        c.step = first_step(s, f as u32);
+    }
+    w
+}
+
+/// The step at which factory `f` starts its first episode: 0, or with staggered starts a
+/// random whole number of decisions before the episode's end.
+pub fn first_step(s: &Scenario, f: u32) -> u32 {
+    if !s.config.stagger_starts {
+        return 0;
+    }
+    let p = &s.params;
+    let key = RngKey { seed: p.seed, factory: f, episode: 0, step: 0, stream: STREAM_STAGGER, item: 0 };
+    p.decision_period * (draw(key) % (p.max_steps / p.decision_period))
+}
 
 /// The reference path.
 pub struct CpuVecEnv {
@@ -113,6 +133,11 @@ impl CpuVecEnv {
     pub fn world_mut(&mut self) -> &mut World {
         &mut self.world
     }
+
+    /// The state, without the `&mut` that [`VecEnv::world`] needs for the GPU path.
+    pub fn world_ref(&self) -> &World {
+        &self.world
+    }
 }
 
 impl VecEnv for CpuVecEnv {
@@ -125,8 +150,7 @@ impl VecEnv for CpuVecEnv {
     fn reset(&mut self) -> anyhow::Result<()> {
         let s = &self.scenario;
         let d = self.world.dims;
-        self.world = World::new(s, d.factories);
-        self.world.requests.fill(FIRST_EPISODE);
+        self.world = fresh_world(s, d.factories);
         self.world.par_for_each_factory(|mut w| rules::start_factory(s, &mut w));
         Ok(())
     }
@@ -141,7 +165,7 @@ impl VecEnv for CpuVecEnv {
         Ok(&self.world.obs)
     }
     fn rewards(&mut self) -> anyhow::Result<&[f32]> {
-        Ok(&self.world.reward)
+        Ok(&self.world.decision_reward)
     }
     fn dones(&mut self) -> anyhow::Result<Vec<u32>> {
         Ok(self.world.clock.iter().map(|c| c.done).collect())

@@ -1,6 +1,7 @@
-//! The factory's clock: deliveries complete collections (bonus to every lifter), and
-//! the episode ends after `max_steps`. Laying out the new bricks and restarting the
-//! episode is `reset_factories`' work, which this rule asks for in `requests`.
+//! The factory's clock: deliveries complete collections (bonus to every lifter), every
+//! lifter's step reward is added to what it earned since the last decision, and the
+//! episode ends after `max_steps`. Laying out the new bricks and restarting the episode
+//! is `reset_factories`' work, which this rule asks for in `requests`.
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::BRICK_DELIVERED;
@@ -17,6 +18,7 @@ pub const SPEC: Spec = Spec {
         F::Stats.modify(),
         F::Events.modify(),
         F::Reward.modify(),
+        F::DecisionReward.modify(),
         F::Requests.write(),
     ],
 };
@@ -37,6 +39,12 @@ pub fn advance_clock(s: &Scenario, w: &mut FactoryMut) {
         w.stats.collections += 1;
         c.collection_delivered = 0;
         request.spawns = 1;
+    }
+    // Decisions start on steps that are multiples of the period (episodes, and staggered
+    // starts, begin on one).
+    let first_of_decision = c.step.is_multiple_of(p.decision_period);
+    for (sum, &r) in w.decision_reward.iter_mut().zip(w.reward.iter()) {
+        *sum = if first_of_decision { r } else { *sum + r };
     }
     c.step += 1;
     c.done = (c.step >= p.max_steps) as u32;

@@ -1,5 +1,7 @@
-//! Humans walk their loops, pause at random on reaching a waypoint, and wait when
-//! they would newly touch a lifter (old positions) or a machine (new positions).
+//! Humans walk their loops, pause at random on reaching a waypoint, and wait when they
+//! would newly touch a lifter (old positions) or a machine (new positions); one that has
+//! waited `yield_patience` steps turns back towards the waypoint it came from, so that no
+//! lifter stays cornered by it.
 
 use super::{Phase, Spec, Threads, key};
 use crate::sim::consts::STREAM_HUMAN_PAUSE;
@@ -33,11 +35,24 @@ pub fn advance_humans(s: &Scenario, w: &mut FactoryMut) {
             continue;
         }
         let machines = s.machines.iter().zip(w.shuttle.iter()).map(|(path, sh)| machine_box(path, sh.offset));
-        let Some((next, arrived)) = human_move(s, h, w.human_pos[h], walk, w.pos, machines) else { continue };
+        let route = s.routes[h];
+        let Some((next, arrived)) = human_move(s, h, w.human_pos[h], walk, w.pos, machines) else {
+            w.walk[h] = if walk.waited + 1 >= p.yield_patience {
+                // Back the way it came: to the previous waypoint, or the one before when it
+                // stands on that one already.
+                let back = |k: u32| (walk.target + route.count - k) % route.count;
+                let here = w.human_pos[h];
+                let target = if s.waypoints[(route.first + back(1)) as usize] == here { back(2) } else { back(1) };
+                Walk { target, pause: 0, waited: 0 }
+            } else {
+                Walk { waited: walk.waited + 1, ..walk }
+            };
+            continue;
+        };
         w.human_pos[h] = next;
+        w.walk[h].waited = 0;
         if arrived {
-            let route = s.routes[h];
-            let mut walk = Walk { target: (walk.target + 1) % route.count, pause: 0 };
+            let mut walk = Walk { target: (walk.target + 1) % route.count, pause: 0, waited: 0 };
             if draw(key(s, w, STREAM_HUMAN_PAUSE, 2 * h as u32)) < p.human_pause_threshold {
                 let span = p.human_pause_max - p.human_pause_min + 1;
                 walk.pause = p.human_pause_min + draw(key(s, w, STREAM_HUMAN_PAUSE, 2 * h as u32 + 1)) % span;

@@ -1,5 +1,6 @@
 //! Moving machines advance along their lanes, or wait when they would newly touch a
-//! lifter or a human (old positions).
+//! lifter or a human (old positions); one that has waited `yield_patience` steps
+//! reverses, so that nothing it blocks is blocked for good.
 
 use super::{Phase, Spec, Threads};
 use crate::sim::geometry::{circle_overlaps_rect, machine_box};
@@ -20,7 +21,8 @@ pub fn advance_machines(s: &Scenario, w: &mut FactoryMut) {
 }
 
 /// Where a machine will be after this rule: moved on, or where it was when that would
-/// newly touch a lifter or a human. (The demonstrator predicts machines with it.)
+/// newly touch a lifter or a human — reversed once it has waited long enough. (The
+/// demonstrator predicts machines with it.)
 pub fn next_shuttle(s: &Scenario, path: &MachinePath, sh: Shuttle, lifters: &[Vec2i], humans: &[Vec2i]) -> Shuttle {
     let p = &s.params;
     let mut next = sh.offset + sh.dir * path.speed;
@@ -37,7 +39,13 @@ pub fn next_shuttle(s: &Scenario, path: &MachinePath, sh: Shuttle, lifters: &[Ve
     let then = machine_box(path, next);
     let blocked = lifters.iter().any(|&l| newly_overlaps(now, then, l, p.lifter_radius))
         || humans.iter().any(|&h| newly_overlaps(now, then, h, p.human_radius));
-    if blocked { sh } else { Shuttle { offset: next, dir } }
+    if !blocked {
+        Shuttle { offset: next, dir, waited: 0 }
+    } else if sh.waited + 1 >= p.yield_patience {
+        Shuttle { offset: sh.offset, dir: -sh.dir, waited: 0 }
+    } else {
+        Shuttle { waited: sh.waited + 1, ..sh }
+    }
 }
 
 /// Whether a moving box would newly overlap a circle: overlapping at `next` but not at

@@ -157,9 +157,25 @@ pub fn phase(phase: Phase) -> impl Iterator<Item = &'static Rule> {
     RULES.iter().filter(move |r| r.spec.phase == phase)
 }
 
-/// One whole step of one factory: every rule, in order.
+/// One decision of one factory: `decision_period` steps with the actions held, then
+/// the observations.
 pub fn step_factory(s: &Scenario, w: &mut FactoryMut) {
-    for rule in RULES {
+    for _ in 0..s.params.decision_period {
+        dynamics_step(s, w);
+    }
+    observe_factory(s, w);
+}
+
+/// One step of the factory's dynamics (0.1 s), observations aside.
+pub fn dynamics_step(s: &Scenario, w: &mut FactoryMut) {
+    for rule in phase(Phase::Dynamics) {
+        (rule.run)(s, w);
+    }
+}
+
+/// What the policy observes, from the state.
+pub fn observe_factory(s: &Scenario, w: &mut FactoryMut) {
+    for rule in phase(Phase::Observation) {
         (rule.run)(s, w);
     }
 }
@@ -168,9 +184,7 @@ pub fn step_factory(s: &Scenario, w: &mut FactoryMut) {
 /// and collection), then the observations.
 pub fn start_factory(s: &Scenario, w: &mut FactoryMut) {
     reset_factories::reset_factories(s, w);
-    for rule in phase(Phase::Observation) {
-        (rule.run)(s, w);
-    }
+    observe_factory(s, w);
 }
 
 /// The counter-RNG key of a draw in factory `w` at its current episode and step.

@@ -33,6 +33,29 @@ pub fn action_delta(p: &Params, words: &[u32]) -> Vec2i {
     }
 }
 
+/// The action words that make a lifter of this scenario do discrete move `a`: the move's
+/// index, or in a continuous-action scenario the unit velocity in its direction (f32 bits).
+pub fn move_words(p: &Params, a: u32, out: &mut [u32]) {
+    if p.continuous != 0 {
+        let [vx, vy] = move_as_velocity(a);
+        out[0] = vx.to_bits();
+        out[1] = vy.to_bits();
+    } else {
+        out[0] = a;
+    }
+}
+
+/// A discrete move as a continuous action: the same displacement at full speed.
+pub fn move_as_velocity(a: u32) -> [f32; 2] {
+    match a {
+        ACTION_FORWARD => [0.0, 1.0],
+        ACTION_BACKWARD => [0.0, -1.0],
+        ACTION_LEFT => [-1.0, 0.0],
+        ACTION_RIGHT => [1.0, 0.0],
+        _ => [0.0, 0.0],
+    }
+}
+
 /// The displacement of discrete move `a` at full speed (nothing for "stay"). A
 /// continuous-action scenario moves the same way for the unit velocity in its direction.
 #[inline]

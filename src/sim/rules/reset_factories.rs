@@ -55,11 +55,12 @@ pub fn reset_factories(s: &Scenario, w: &mut FactoryMut) {
         for (h, route) in s.routes.iter().enumerate() {
             let start = draw(key(c.step, STREAM_RESET_HUMAN, h as u32)) % route.count;
             w.human_pos[h] = s.waypoints[(route.first + start) as usize];
-            w.walk[h] = Walk { target: (start + 1) % route.count, pause: 0 };
+            w.walk[h] = Walk { target: (start + 1) % route.count, pause: 0, waited: 0 };
         }
         for (m, path) in s.machines.iter().enumerate() {
             let r = draw(key(c.step, STREAM_RESET_MACHINE, m as u32));
-            w.shuttle[m] = Shuttle { offset: (r >> 1) as i32 % (path.length + 1), dir: if r & 1 == 0 { 1 } else { -1 } };
+            let dir = if r & 1 == 0 { 1 } else { -1 };
+            w.shuttle[m] = Shuttle { offset: (r >> 1) as i32 % (path.length + 1), dir, waited: 0 };
         }
     }
     if rq.spawns != 0 {

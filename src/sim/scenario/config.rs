@@ -216,8 +216,21 @@ pub struct HumanRouteConfig {
 pub struct ScenarioConfig {
     pub name: String,
     pub floor: Floor,
-    /// Steps of 0.1 s before an episode ends and the factory resets.
+    /// Steps of 0.1 s before an episode ends and the factory resets; a multiple of
+    /// `decision_period`.
     pub max_steps: u32,
+    /// Steps per decision: the policy acts every this many steps and its action is held in
+    /// between, the rewards of those steps summed (ML-Agents' `DecisionRequester`, whose
+    /// default period is 5; the paper does not state its own). 1: a decision every step.
+    pub decision_period: u32,
+    /// Steps a human or moving machine waits for a lifter in its way before it gives way
+    /// (a human turns back to its previous waypoint, a machine reverses), so that no
+    /// lifter is cornered for good.
+    pub yield_patience: u32,
+    /// When a vector environment starts, each factory begins its first episode at its own
+    /// random point (a whole number of decisions in), so that a trainer's batch covers
+    /// every phase of an episode rather than the same one in every factory.
+    pub stagger_starts: bool,
     /// Bricks per lifter in one collection.
     pub collection_per_lifter: u32,
     /// Only a brick's owner (nearest active lifter) may pick it.
@@ -244,6 +257,9 @@ impl Default for ScenarioConfig {
             name: "custom".into(),
             floor: Floor::default(),
             max_steps: 5000,
+            decision_period: 5,
+            yield_patience: 30,
+            stagger_starts: false,
             collection_per_lifter: 12,
             partitions: true,
             lifter: LifterConfig::default(),
@@ -268,8 +284,13 @@ impl ScenarioConfig {
         toml::from_str::<ScenarioConfig>(text).map_err(|e| {
             let line = e.span().map(|s| text[..s.start].lines().count().max(1));
             let msg = e.message().replace('\n', " ");
+            // The line itself names the field (`decision_period = -5`).
+            let shown = |l: usize| text.lines().nth(l - 1).map(str::trim).filter(|t| !t.is_empty() && t.len() <= 80);
             match line {
-                Some(l) => anyhow::anyhow!("scenario file {origin}, line {l}: {msg}"),
+                Some(l) => match shown(l) {
+                    Some(t) => anyhow::anyhow!("scenario file {origin}, line {l} (`{t}`): {msg}"),
+                    None => anyhow::anyhow!("scenario file {origin}, line {l}: {msg}"),
+                },
                 None => anyhow::anyhow!("scenario file {origin}: {msg}"),
             }
         })

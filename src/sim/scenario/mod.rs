@@ -230,6 +230,10 @@ fn params(cfg: &ScenarioConfig, seed: u32) -> Params {
         reward_pick: r.pick,
         reward_drop: r.drop,
         reward_collection: r.collection,
+        decision_period: cfg.decision_period,
+        yield_patience: cfg.yield_patience,
+        _pad0: 0,
+        _pad1: 0,
     }
 }
 
@@ -354,5 +358,24 @@ loading_edge = "north"
         let mut cfg = ScenarioConfig::from_toml(&one_bay_toml(""), "t.toml").unwrap();
         cfg.collection_per_lifter = 4;
         assert_eq!(Scenario::compile(cfg, 0).unwrap_err().field, "stock");
+    }
+
+    #[test]
+    fn a_bad_decision_period_is_refused_naming_the_field() {
+        // A negative number does not even parse as a count; the line shows the field.
+        let e = ScenarioConfig::from_toml(&one_bay_toml("decision_period = -5"), "t.toml").unwrap_err().to_string();
+        assert!(e.contains("decision_period = -5") && !e.contains('\n'), "{e}");
+        let compile = |extra: &str| {
+            let cfg = ScenarioConfig::from_toml(&one_bay_toml(extra), "t.toml").unwrap();
+            Scenario::compile(cfg, 0).map(|s| s.params.decision_period)
+        };
+        assert_eq!(compile("decision_period = 0").unwrap_err().field, "decision_period");
+        assert_eq!(compile("decision_period = 21").unwrap_err().field, "decision_period");
+        // Episodes end on a decision: 200 steps in decisions of 3 do not.
+        let e = compile("decision_period = 3").unwrap_err();
+        assert!(e.field == "max_steps" && e.reason.contains("multiple of decision_period 3"), "{e}");
+        assert_eq!(compile("decision_period = 4").unwrap(), 4);
+        assert_eq!(compile("yield_patience = 0").unwrap_err().field, "yield_patience");
+        assert_eq!(compile("").unwrap(), 5, "ML-Agents' default period");
     }
 }

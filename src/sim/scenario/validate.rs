@@ -47,6 +47,21 @@ fn check_numbers(cfg: &ScenarioConfig) -> Result<(), ScenarioError> {
     if cfg.max_steps == 0 {
         return Err(bad("max_steps", "must be at least 1"));
     }
+    if !(1..=MAX_DECISION_PERIOD).contains(&cfg.decision_period) {
+        return Err(bad("decision_period", format!("{} is outside 1..={MAX_DECISION_PERIOD}", cfg.decision_period)));
+    }
+    if !cfg.max_steps.is_multiple_of(cfg.decision_period) {
+        return Err(bad(
+            "max_steps",
+            format!(
+                "{} is not a multiple of decision_period {}: episodes end on a decision",
+                cfg.max_steps, cfg.decision_period
+            ),
+        ));
+    }
+    if cfg.yield_patience == 0 {
+        return Err(bad("yield_patience", "must be at least 1"));
+    }
     if cfg.collection_per_lifter == 0 {
         return Err(bad("collection_per_lifter", "must be at least 1"));
     }
