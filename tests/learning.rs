@@ -104,7 +104,7 @@ fn ppo_beats_the_random_policy() {
 }
 
 fn record(episodes: usize) -> Arc<Demos> {
-    Arc::new(Demos::record(&one_bay(EPISODE), episodes, |_| {}).unwrap())
+    Arc::new(Demos::record(&one_bay(EPISODE), episodes, 0.0, |_| {}).unwrap())
 }
 
 /// BC on the paper's own scenario: demos recorded on `paper-1` (one lifter among
@@ -115,11 +115,11 @@ fn record(episodes: usize) -> Arc<Demos> {
 #[test]
 fn bc_on_paper_1_reaches_half_of_the_demonstrators_bricks() {
     let s = lifters::sim::scenario::load("paper-1", 0).unwrap();
-    let demos = Arc::new(Demos::record(&s, EPISODES_P1, |_| {}).unwrap());
+    let demos = Arc::new(Demos::record(&s, EPISODES_P1, 0.0, |_| {}).unwrap());
     let c = NetworkConfig::new(s.obs_len(), s.action_dim()).with_seed(1);
     let dev = cpu_device(DEFAULT_CPU).autodiff();
     let mut model = ActorCritic::new(&c, &dev).unwrap();
-    let mut bc = Bc::new(demos.clone(), 1e-3, 1.0, 0, 512, 1, 8192, 1, 1);
+    let mut bc = Bc::new(&demos, 1e-3, 1.0, 0, 512, 1, 8192, 1, 1);
     let mut first = None;
     let mut last = 0.0;
     for _ in 0..UPDATES_P1 {

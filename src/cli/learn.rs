@@ -22,14 +22,20 @@ pub struct RecordDemosArgs {
     /// The demo file to write (format: docs/demos.md).
     #[arg(long)]
     pub out: PathBuf,
+    /// Probability that a lifter executes a random move instead of the demonstrator's at a
+    /// decision (the demonstrator's is still what is recorded): demonstrations of getting
+    /// back on track.
+    #[arg(long, default_value_t = 0.0)]
+    pub noise: f64,
 }
 
 pub fn record_demos(a: RecordDemosArgs) -> anyhow::Result<()> {
+    anyhow::ensure!((0.0..=1.0).contains(&a.noise), "--noise {} is outside 0..=1", a.noise);
     let s = scenario::load(&a.scenario, a.seed)?;
     let rounds = a.episodes.div_ceil(16) as u64;
     let decisions = (s.params.max_steps / s.params.decision_period) as u64;
     let bar = lifters::env::progress_bar(rounds * decisions, "recording");
-    let d = Demos::record(&s, a.episodes, |t| bar.set_position(t))?;
+    let d = Demos::record(&s, a.episodes, a.noise, |t| bar.set_position(t))?;
     bar.finish_and_clear();
     d.save(&a.out)?;
     println!(
@@ -85,11 +91,12 @@ pub fn run_train(a: TrainArgs) -> anyhow::Result<()> {
     o.show_progress = true;
     let r = train(&o)?;
     println!(
-        "{}: {} agent steps in {} updates, {:.1} s ({:.0} agent-steps/s)",
+        "{}: {} agent decisions in {} updates, {:.1} s ({:.0} decisions/s, {:.0} simulated agent-steps/s)",
         r.run_dir.display(),
         r.steps,
         r.updates,
         r.seconds,
+        r.decisions_per_s,
         r.agent_steps_per_s
     );
     if let Some(row) = r.last_row {

@@ -2,7 +2,13 @@
 //! steps the policy towards the demonstrator's actions — cross-entropy for discrete
 //! actions, mean squared error of the Gaussian mean for continuous ones. As in ML-Agents,
 //! `strength` scales BC's learning rate (the policy's × strength), which anneals linearly
-//! to zero over `steps` agent steps (constant when `steps` is 0).
+//! to zero over `steps` decisions (constant when `steps` is 0).
+//!
+//! Beyond ML-Agents, DAgger: the demonstrator is a planner that can act from any state,
+//! so the trainer may label the learner's own visited states with its actions
+//! ([`Bc::add_labelled`]). Those samples join the recorded ones, so the policy also learns
+//! what to do once it is off the demonstrator's path; the oldest give way to new ones
+//! beyond `max_labelled`.
 
 use super::adam::{Adam, AdamConfig};
 use super::demos::Demos;
@@ -11,12 +17,85 @@ use super::rand::Rng;
 use super::tensor2;
 use burn::prelude::*;
 use burn::tensor::activation::log_softmax;
-use std::sync::Arc;
+use std::collections::VecDeque;
+
+/// Observations and the demonstrator's actions, in trajectories (each contiguous, in
+/// time order, with no episode start inside).
+#[derive(Clone, Debug, Default)]
+pub struct Samples {
+    pub obs_len: usize,
+    pub action_dim: usize,
+    pub continuous: bool,
+    obs: Vec<f32>,
+    /// Discrete: one index per sample; continuous: `action_dim` values per sample.
+    actions: Vec<u32>,
+    actions_continuous: Vec<f32>,
+    /// (first sample, length) of each trajectory.
+    trajectories: Vec<(usize, usize)>,
+}
+
+impl Samples {
+    /// Every recorded trajectory (one per episode and lifter).
+    pub fn from_demos(d: &Demos) -> Self {
+        let trajectories = (0..d.episodes * d.lifters).map(|k| (k * d.steps, d.steps)).collect();
+        Samples {
+            obs_len: d.obs_len,
+            action_dim: d.action_dim,
+            continuous: d.continuous,
+            obs: d.obs.clone(),
+            actions: d.actions.clone(),
+            actions_continuous: d.actions_continuous.clone(),
+            trajectories,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.trajectories.iter().map(|t| t.1).sum()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.trajectories.is_empty()
+    }
+
+    /// The trajectory holding the `k`-th sample counted over all trajectories.
+    fn locate(&self, mut k: usize) -> (usize, usize) {
+        for &(start, len) in &self.trajectories {
+            if k < len {
+                return (start, len);
+            }
+            k -= len;
+        }
+        *self.trajectories.last().expect("a sample to locate")
+    }
+
+    fn push(&mut self, obs: &[f32], discrete: &[u32], continuous: &[f32]) {
+        let start = self.obs.len() / self.obs_len;
+        let len = obs.len() / self.obs_len;
+        self.obs.extend_from_slice(obs);
+        self.actions.extend_from_slice(discrete);
+        self.actions_continuous.extend_from_slice(continuous);
+        self.trajectories.push((start, len));
+    }
+
+    /// The action of sample `i` as a policy-head row: one-hot or the continuous values.
+    fn action_row(&self, i: usize, out: &mut [f32]) {
+        if self.continuous {
+            out.copy_from_slice(&self.actions_continuous[i * self.action_dim..(i + 1) * self.action_dim]);
+        } else {
+            out.fill(0.0);
+            out[self.actions[i] as usize] = 1.0;
+        }
+    }
+}
 
 pub struct Bc {
-    pub demos: Arc<Demos>,
+    pub demos: Samples,
+    /// DAgger's labelled samples, oldest first, a [`Samples`] each round.
+    pub labelled: VecDeque<Samples>,
+    /// At most this many labelled samples are kept.
+    pub max_labelled: usize,
     pub base_lr: f64,
-    /// Agent steps over which the learning rate anneals (0: constant).
+    /// Decisions over which the learning rate anneals (0: constant).
     pub anneal_steps: u64,
     pub batch_size: usize,
     pub num_epoch: usize,
@@ -30,7 +109,7 @@ pub struct Bc {
 impl Bc {
     #[allow(clippy::too_many_arguments)]
     pub fn new(
-        demos: Arc<Demos>,
+        demos: &Demos,
         policy_lr: f64,
         strength: f64,
         anneal_steps: u64,
@@ -41,7 +120,9 @@ impl Bc {
         seed: u64,
     ) -> Self {
         Bc {
-            demos,
+            demos: Samples::from_demos(demos),
+            labelled: VecDeque::new(),
+            max_labelled: 0,
             base_lr: policy_lr * strength,
             anneal_steps,
             batch_size,
@@ -60,31 +141,96 @@ impl Bc {
         (self.base_lr * (1.0 - agent_steps as f64 / self.anneal_steps as f64)).max(0.0)
     }
 
-    /// One BC update; returns the model and the mean loss. Skipped (loss NaN-free 0
-    /// steps) once the learning rate has annealed to zero.
+    /// DAgger: the learner's rollout of `steps` decisions of `agents` agents (step-major,
+    /// index `t·agents + a`), labelled with the demonstrator's discrete moves (or, for a
+    /// continuous-action scenario, `action_dim` values each). Each agent's trajectory is
+    /// cut where an episode ended (`dones`, also step-major); pieces shorter than a
+    /// training sequence are left out.
+    #[allow(clippy::too_many_arguments)]
+    pub fn add_labelled(
+        &mut self,
+        obs: &[f32],
+        labels: &[u32],
+        labels_continuous: &[f32],
+        dones: &[bool],
+        steps: usize,
+        agents: usize,
+    ) {
+        let d = &self.demos;
+        let (ol, ad, cont) = (d.obs_len, d.action_dim, d.continuous);
+        let mut round = Samples { obs_len: ol, action_dim: ad, continuous: cont, ..Samples::default() };
+        let (mut o, mut a, mut c) = (vec![], vec![], vec![]);
+        for agent in 0..agents {
+            for t in 0..steps {
+                let i = t * agents + agent;
+                o.extend_from_slice(&obs[i * ol..(i + 1) * ol]);
+                if cont {
+                    c.extend_from_slice(&labels_continuous[i * ad..(i + 1) * ad]);
+                } else {
+                    a.push(labels[i]);
+                }
+                // The decision that ended an episode closes the piece.
+                if dones[i] || t + 1 == steps {
+                    if o.len() / ol >= self.sequence_length {
+                        round.push(&o, &a, &c);
+                    }
+                    o.clear();
+                    a.clear();
+                    c.clear();
+                }
+            }
+        }
+        if round.is_empty() {
+            return;
+        }
+        self.labelled.push_back(round);
+        while self.labelled.iter().map(Samples::len).sum::<usize>() > self.max_labelled && self.labelled.len() > 1 {
+            self.labelled.pop_front();
+        }
+    }
+
+    /// Every source of samples: the recordings, then DAgger's rounds.
+    fn sources(&self) -> impl Iterator<Item = &Samples> {
+        std::iter::once(&self.demos).chain(self.labelled.iter())
+    }
+
+    /// A random sequence of `len` samples (one sample without memory), uniform over
+    /// every sample of every source: (source, first sample).
+    fn draw(&mut self, len: usize) -> (usize, usize) {
+        let total: usize = self.sources().map(Samples::len).sum();
+        let mut k = self.rng.below(total);
+        let mut found = None;
+        for (s, src) in self.sources().enumerate() {
+            if k < src.len() {
+                found = Some((s, src.locate(k)));
+                break;
+            }
+            k -= src.len();
+        }
+        let (s, (start, tl)) = found.expect("k is below the total");
+        (s, start + self.rng.below(tl.saturating_sub(len) + 1))
+    }
+
+    /// One BC update; returns the model and the mean loss. Skipped once the learning rate
+    /// has annealed to zero.
     pub fn update(&mut self, mut model: ActorCritic, agent_steps: u64) -> anyhow::Result<(ActorCritic, Option<f32>)> {
         let lr = self.learning_rate(agent_steps);
         if lr <= 0.0 {
             return Ok((model, None));
         }
-        let d = self.demos.clone();
         let device = model.policy_head.weight.val().device();
-        let len = self.sequence_length.min(d.steps).max(1);
+        let shortest = self.sources().flat_map(|s| s.trajectories.iter().map(|t| t.1)).min().unwrap_or(1);
+        let len = self.sequence_length.min(shortest).max(1);
         let seqs_per_batch = (self.batch_size / len).max(1);
-        let batches = (self.samples_per_update / (seqs_per_batch * len)).max(1);
-        let trajectories = d.episodes * d.lifters;
+        let every: usize = self.sources().map(Samples::len).sum();
+        let per_update = if self.samples_per_update == 0 { every } else { self.samples_per_update };
+        let batches = (per_update / (seqs_per_batch * len)).max(1);
         let mut total = None::<Tensor<1>>;
         let mut count = 0;
         for _ in 0..self.num_epoch {
             for _ in 0..batches {
-                // Random sequences (single steps without memory) inside random trajectories.
-                let mut idx = Vec::with_capacity(seqs_per_batch * len);
-                for _ in 0..seqs_per_batch {
-                    let tr = self.rng.below(trajectories);
-                    let start = self.rng.below(d.steps - len + 1);
-                    idx.extend((0..len).map(|k| tr * d.steps + start + k));
-                }
-                let loss = self.loss(&model, &idx, len, &device);
+                let picks: Vec<(usize, usize)> = (0..seqs_per_batch).map(|_| self.draw(len)).collect();
+                let loss = self.loss(&model, &picks, len, &device);
                 let grads = loss.backward();
                 model = self.optim.step(lr, model, grads);
                 total = Some(match total {
@@ -98,23 +244,28 @@ impl Bc {
         Ok((model, Some(mean)))
     }
 
-    /// The loss of demo samples `idx` (whole sequences of `len` when recurrent).
-    pub fn loss(&self, model: &ActorCritic, idx: &[usize], len: usize, device: &Device) -> Tensor<1> {
-        let d = &self.demos;
-        let rows = idx.len();
-        let mut obs = Vec::with_capacity(rows * d.obs_len);
-        let mut target = vec![0f32; rows * d.action_dim];
-        for (r, &i) in idx.iter().enumerate() {
-            obs.extend_from_slice(&d.obs[i * d.obs_len..(i + 1) * d.obs_len]);
-            d.action_row(i, &mut target[r * d.action_dim..(r + 1) * d.action_dim]);
+    /// The loss of sequences of `len` samples starting at `picks` (source, first sample).
+    pub fn loss(&self, model: &ActorCritic, picks: &[(usize, usize)], len: usize, device: &Device) -> Tensor<1> {
+        let sources: Vec<&Samples> = self.sources().collect();
+        let (ol, ad) = (self.demos.obs_len, self.demos.action_dim);
+        let rows = picks.len() * len;
+        let mut obs = Vec::with_capacity(rows * ol);
+        let mut target = vec![0f32; rows * ad];
+        let mut r = 0;
+        for &(s, first) in picks {
+            for i in first..first + len {
+                obs.extend_from_slice(&sources[s].obs[i * ol..(i + 1) * ol]);
+                sources[s].action_row(i, &mut target[r * ad..(r + 1) * ad]);
+                r += 1;
+            }
         }
-        let x = tensor2(&obs, rows, d.obs_len, device);
-        let target = tensor2(&target, rows, d.action_dim, device);
-        let out = match model.zero_memory(rows / len, device) {
-            Some(mem) => model.policy_out_sequences(x, rows / len, len, &mem, Tensor::ones([rows, 1], device)),
+        let x = tensor2(&obs, rows, ol, device);
+        let target = tensor2(&target, rows, ad, device);
+        let out = match model.zero_memory(picks.len(), device) {
+            Some(mem) => model.policy_out_sequences(x, picks.len(), len, &mem, Tensor::ones([rows, 1], device)),
             None => model.policy_out(x, None).0,
         };
-        if d.continuous {
+        if self.demos.continuous {
             (out - target).powi_scalar(2).mean()
         } else {
             -(log_softmax(out, 1) * target).sum_dim(1).mean()

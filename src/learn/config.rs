@@ -167,7 +167,8 @@ pub struct GailSettings {
     pub use_actions: bool,
     #[serde(default = "default_gail_lr")]
     pub learning_rate: f64,
-    /// Hidden units of the discriminator's two layers.
+    /// Hidden units of the discriminator's two layers (ML-Agents: the signal's
+    /// `network_settings.hidden_units`, 128; `encoding_size` is its deprecated name).
     #[serde(default = "default_encoding")]
     pub encoding_size: Count,
 }
@@ -175,7 +176,7 @@ fn default_gail_lr() -> f64 {
     3e-4
 }
 fn default_encoding() -> Count {
-    Count(64)
+    Count(128)
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -185,11 +186,50 @@ pub struct RewardSignals {
     pub extrinsic: Option<ExtrinsicSettings>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gail: Option<GailSettings>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curiosity: Option<CuriositySettings>,
+    /// Not in ML-Agents: potential-based shaping from the observed goal distance.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shaping: Option<ShapingSettings>,
 }
 impl Default for RewardSignals {
     fn default() -> Self {
-        RewardSignals { extrinsic: Some(ExtrinsicSettings { gamma: 0.99, strength: 1.0 }), gail: None }
+        RewardSignals {
+            extrinsic: Some(ExtrinsicSettings { gamma: 0.99, strength: 1.0 }),
+            gail: None,
+            curiosity: None,
+            shaping: None,
+        }
     }
+}
+
+/// ML-Agents' curiosity signal (an intrinsic curiosity module): forward and inverse
+/// models on a learned encoding; the reward is the forward model's surprise.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CuriositySettings {
+    #[serde(default = "default_gamma")]
+    pub gamma: f64,
+    #[serde(default = "one")]
+    pub strength: f64,
+    /// Units of the encoder's layers (ML-Agents: the signal's `network_settings.hidden_units`).
+    #[serde(default = "default_encoding")]
+    pub encoding_size: Count,
+    #[serde(default = "default_gail_lr")]
+    pub learning_rate: f64,
+}
+
+/// Potential-based shaping (Ng, Harada and Russell, 1999): F = γ·Φ(s′) − Φ(s) with
+/// Φ(s) = −strength × the goal distance the lifter observes (to its nearest owned brick
+/// when empty, to a drop zone when loaded; 0 with no goal), which leaves the optimal policy
+/// unchanged. `gamma` defaults to the extrinsic signal's, as the invariance asks.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapingSettings {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gamma: Option<f64>,
+    #[serde(default = "one")]
+    pub strength: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -208,6 +248,17 @@ pub struct BcSettings {
     /// Demo samples per BC update (0, ML-Agents' default: every demo sample).
     #[serde(default)]
     pub samples_per_update: Count,
+    /// DAgger (not in ML-Agents): the first this many PPO updates also have the scripted
+    /// demonstrator label the states their rollout visited, and the labelled samples join
+    /// BC's (0: off).
+    #[serde(default)]
+    pub dagger_rounds: Count,
+    /// At most this many labelled samples are kept, the oldest dropped first.
+    #[serde(default = "default_dagger_samples")]
+    pub dagger_samples: Count,
+}
+fn default_dagger_samples() -> Count {
+    Count(500_000)
 }
 
 /// One behaviour, as written under `behaviors.<name>`.
@@ -305,6 +356,9 @@ pub struct TrainerConfig {
     pub sequence_length: usize,
     pub extrinsic: ExtrinsicSettings,
     pub gail: Option<GailSettings>,
+    pub curiosity: Option<CuriositySettings>,
+    /// Shaping with its γ resolved.
+    pub shaping: Option<ShapingSettings>,
     pub bc: Option<BcSettings>,
     pub max_steps: u64,
     pub time_horizon: usize,
@@ -376,6 +430,7 @@ impl BehaviorConfig {
             "network_settings.normalize: observation normalisation is implemented for PPO only"
         );
         let extrinsic = self.reward_signals.resolve()?;
+        let extrinsic_gamma = extrinsic.gamma;
         if let Some(b) = &self.behavioral_cloning {
             b.check(self.trainer_type)?;
         }
@@ -391,9 +446,15 @@ impl BehaviorConfig {
             normalize: n.normalize,
             memory_size,
             sequence_length,
-            extrinsic,
             gail: self.reward_signals.gail.clone(),
+            curiosity: self.reward_signals.curiosity.clone(),
+            shaping: self
+                .reward_signals
+                .shaping
+                .clone()
+                .map(|sh| ShapingSettings { gamma: Some(sh.gamma.unwrap_or(extrinsic_gamma)), ..sh }),
             bc: self.behavioral_cloning.clone(),
+            extrinsic,
             max_steps: self.max_steps.0,
             time_horizon,
             summary_freq,
@@ -542,6 +603,18 @@ impl RewardSignals {
             positive("reward_signals.gail.learning_rate", g.learning_rate)?;
             at_least_one("reward_signals.gail.encoding_size", g.encoding_size)?;
             anyhow::ensure!(!g.demo_path.is_empty(), "reward_signals.gail.demo_path: must name a demo file");
+        }
+        if let Some(c) = &self.curiosity {
+            unit("reward_signals.curiosity.gamma", c.gamma)?;
+            positive("reward_signals.curiosity.strength", c.strength)?;
+            positive("reward_signals.curiosity.learning_rate", c.learning_rate)?;
+            at_least_one("reward_signals.curiosity.encoding_size", c.encoding_size)?;
+        }
+        if let Some(sh) = &self.shaping {
+            if let Some(g) = sh.gamma {
+                unit("reward_signals.shaping.gamma", g)?;
+            }
+            positive("reward_signals.shaping.strength", sh.strength)?;
         }
         Ok(extrinsic)
     }

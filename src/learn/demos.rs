@@ -5,9 +5,66 @@
 //! so imitation (BC, GAIL) learns from the same inputs the policy gets.
 
 use super::binfile::{Reader, Writer, write_atomic};
-use crate::env::{DemonstratorActor, rollout};
+use crate::demonstrator::Demonstrator;
+use crate::env::{Actor, as_scenario_actions, rollout};
+use crate::sim::consts::STREAM_DEMO_NOISE;
+use crate::sim::rng::{RngKey, draw, probability_threshold};
+use crate::sim::rules::propose_moves::move_as_velocity;
 use crate::sim::scenario::Scenario;
 use crate::sim::vecenv::{Actions, CpuVecEnv, Summary, VecEnv};
+
+/// The demonstrator, recording its moves per lifter, with a random move executed instead
+/// at a rate of `noise` (see [`Demos::record`]).
+struct Recorder {
+    scenario: Scenario,
+    demo: Demonstrator,
+    threshold: u32,
+    moves: Vec<u32>,
+    executed: Vec<u32>,
+    continuous: Vec<f32>,
+    /// Per lifter: the demonstrator's moves, and what was executed.
+    labels: Vec<Vec<u32>>,
+    executed_log: Vec<Vec<u32>>,
+}
+
+impl Recorder {
+    fn new(s: &Scenario, factories: usize, noise: f64, steps: usize) -> Self {
+        let n = factories * s.lifters();
+        Recorder {
+            scenario: s.clone(),
+            demo: Demonstrator::new(s, factories),
+            threshold: probability_threshold(noise),
+            moves: vec![0; n],
+            executed: vec![0; n],
+            continuous: vec![],
+            labels: vec![Vec::with_capacity(steps); n],
+            executed_log: vec![Vec::with_capacity(steps); n],
+        }
+    }
+}
+
+impl Actor for Recorder {
+    fn act(&mut self, env: &mut dyn VecEnv, t: u32) -> anyhow::Result<Actions<'_>> {
+        let s = &self.scenario;
+        self.demo.act(s, env.world()?, &mut self.moves);
+        let n = s.lifters();
+        let choices = 4 + s.params.stay_action;
+        for (a, (&m, out)) in self.moves.iter().zip(self.executed.iter_mut()).enumerate() {
+            let key = |item: u32| RngKey {
+                seed: s.params.seed,
+                factory: (a / n) as u32,
+                episode: 0,
+                step: t,
+                stream: STREAM_DEMO_NOISE,
+                item: 2 * (a % n) as u32 + item,
+            };
+            *out = if self.threshold != 0 && draw(key(0)) < self.threshold { draw(key(1)) % choices } else { m };
+            self.labels[a].push(m);
+            self.executed_log[a].push(*out);
+        }
+        Ok(as_scenario_actions(s, &self.executed, &mut self.continuous))
+    }
+}
 use anyhow::Context;
 use std::path::Path;
 
@@ -47,9 +104,24 @@ impl Demos {
     }
 
     /// Runs the demonstrator for `episodes` whole episodes of `s` (on up to 16 factories at
-    /// once), calling `progress` with the steps done.
-    pub fn record(s: &Scenario, episodes: usize, mut progress: impl FnMut(u64)) -> anyhow::Result<Demos> {
+    /// once), calling `progress` with the decisions done. With `noise` p > 0, each lifter
+    /// executes a random move instead of the demonstrator's with probability p at every
+    /// decision, while the demonstrator's move is what is recorded: the demonstrations
+    /// then hold states off its path, and how it gets back.
+    pub fn record(s: &Scenario, episodes: usize, noise: f64, progress: impl FnMut(u64)) -> anyhow::Result<Demos> {
+        Ok(Self::recording(s, episodes, noise, progress)?.0)
+    }
+
+    /// [`Demos::record`], and the moves executed at each sample (the recorded ones where no
+    /// noise struck), so that a check can replay the episodes.
+    pub fn recording(
+        s: &Scenario,
+        episodes: usize,
+        noise: f64,
+        mut progress: impl FnMut(u64),
+    ) -> anyhow::Result<(Demos, Vec<u32>)> {
         anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
+        anyhow::ensure!((0.0..=1.0).contains(&noise), "--noise {noise} is outside 0..=1");
         let continuous = s.params.continuous != 0;
         let n = s.lifters();
         let steps = (s.params.max_steps / s.params.decision_period) as usize;
@@ -65,12 +137,13 @@ impl Demos {
             steps,
             decision_period: s.params.decision_period,
             seed: s.params.seed,
-            noise: 0.0,
+            noise: noise as f32,
             bricks_delivered: 0,
             obs: Vec::with_capacity(episodes * n * steps * obs_len),
             actions: vec![],
             actions_continuous: vec![],
         };
+        let mut executed_all = Vec::with_capacity(episodes * n * steps);
         let mut done = 0usize;
         let mut round = 0u32;
         while done < episodes {
@@ -78,20 +151,14 @@ impl Demos {
             let sr = s.with_seed(s.params.seed.wrapping_add(round.wrapping_mul(0x9e37_79b9)));
             let f = per_round.min(episodes - done);
             let mut env = CpuVecEnv::new(&sr, f)?;
-            let mut actor = DemonstratorActor::new(&sr, f);
-            // [factory][lifter] trajectories of this round; `seen` holds the observations
-            // the step's actions were chosen from.
+            let mut actor = Recorder::new(&sr, f, noise, steps);
+            // [factory][lifter] observations of this round; `seen` holds the observations
+            // the decision's moves were chosen from.
             let mut obs = vec![Vec::with_capacity(steps * obs_len); f * n];
-            let mut act = vec![Vec::with_capacity(steps); f * n];
-            let mut act_continuous = vec![Vec::with_capacity(steps * 2); f * n];
             let mut seen = env.observations()?.to_vec();
             rollout(&mut env, &mut actor, steps as u32, |step| {
-                for a in 0..f * n {
-                    obs[a].extend_from_slice(&seen[a * obs_len..(a + 1) * obs_len]);
-                    match step.actions {
-                        Actions::Discrete(x) => act[a].push(x[a]),
-                        Actions::Continuous(x) => act_continuous[a].extend_from_slice(&x[2 * a..2 * a + 2]),
-                    }
+                for (a, o) in obs.iter_mut().enumerate() {
+                    o.extend_from_slice(&seen[a * obs_len..(a + 1) * obs_len]);
                 }
                 seen.copy_from_slice(step.env.observations()?);
                 if step.t % 100 == 0 {
@@ -100,15 +167,19 @@ impl Demos {
                 Ok(())
             })?;
             demos.bricks_delivered += Summary::of(&sr, env.world()?).bricks_delivered;
-            for a in 0..f * n {
-                demos.obs.extend_from_slice(&obs[a]);
-                demos.actions.extend_from_slice(&act[a]);
-                demos.actions_continuous.extend_from_slice(&act_continuous[a]);
+            for ((o, labels), executed) in obs.iter().zip(&actor.labels).zip(&actor.executed_log) {
+                demos.obs.extend_from_slice(o);
+                if continuous {
+                    demos.actions_continuous.extend(labels.iter().flat_map(|&m| move_as_velocity(m)));
+                } else {
+                    demos.actions.extend_from_slice(labels);
+                }
+                executed_all.extend_from_slice(executed);
             }
             done += f;
             round += 1;
         }
-        Ok(demos)
+        Ok((demos, executed_all))
     }
 
     pub fn to_bytes(&self) -> Vec<u8> {

@@ -3,8 +3,9 @@
 //! −log(1 − D) × strength for looking like the demonstrator, with its own γ and value head.
 //!
 //! Discriminator loss: −mean(log D_expert + log(1 − D_policy)), plus the gradient penalty
-//! 10 · mean((‖∇ₓD(x̂)‖ − 1)²) on inputs x̂ interpolated between expert and policy pairs
-//! (logged as "GAIL grad mag loss"). burn has first-order autodiff only, so ∇ₓD is written
+//! 10 · mean((‖∇ₒD(x̂)‖ − 1)²) on inputs x̂ interpolated between expert and policy pairs,
+//! one uniform draw per input element, and the gradient's norm over the observation part
+//! only, as ML-Agents takes it (logged as "GAIL grad mag loss"). burn has first-order autodiff only, so ∇ₓD is written
 //! out in closed form as tensor ops ([`Discriminator::input_gradient`]: backpropagation
 //! through the MLP by hand) and that expression is differentiated once by autodiff.
 
@@ -177,11 +178,12 @@ impl Gail {
         let ze = self.disc.logits(xe.clone());
         // log σ(z) = −softplus(−z), log(1 − σ(z)) = −softplus(z): stable for large |z|.
         let loss = (softplus(ze.clone().neg(), 1.0) + softplus(zp.clone(), 1.0)).mean();
-        let alpha: Vec<f32> = (0..b).map(|_| self.rng.unit() as f32).collect();
-        let alpha = tensor2(&alpha, b, 1, &self.device);
+        let alpha: Vec<f32> = (0..b * self.input_len).map(|_| self.rng.unit() as f32).collect();
+        let alpha = tensor2(&alpha, b, self.input_len, &self.device);
         let mixed = xe * alpha.clone() + xp * alpha.neg().add_scalar(1.0);
         let (_, grad) = self.disc.input_gradient(mixed);
-        let norm = grad.powi_scalar(2).sum_dim(1).add_scalar(1e-12).sqrt();
+        let obs_grad = grad.slice([0..b, 0..self.demos.obs_len]);
+        let norm = obs_grad.powi_scalar(2).sum_dim(1).add_scalar(1e-12).sqrt();
         let grad_mag = norm.sub_scalar(1.0).powi_scalar(2).mean();
         (loss, grad_mag, sigmoid(ze), sigmoid(zp))
     }

@@ -293,11 +293,12 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector) -> anyho
         rewards_t.push(rewards);
         clocks_t.push(clocks);
     }
-    let (_, last_values, _) = policy.model.step(obs, col.memory.as_ref());
+    let (_, last_values, _) = policy.model.step(obs.clone(), col.memory.as_ref());
 
     // The one readback of the rollout.
     let mut ro = Rollout {
         obs: to_vec(Tensor::cat(obs_t, 0))?,
+        last_obs: to_vec(obs)?,
         logp: to_vec(Tensor::cat(logp_t, 0))?,
         values: to_vec(Tensor::cat(values_t, 0))?,
         last_values: to_vec(last_values)?,

@@ -14,13 +14,14 @@
 //! one, so that two runs with the same seed start from identical networks even when tests
 //! run in parallel threads.
 
+use super::lstm::lstm_cell;
 use super::rand::Rng;
 use super::swish::swish;
 use super::{tensor1, tensor2};
 use burn::module::Param;
 use burn::nn::Linear;
 use burn::prelude::*;
-use burn::tensor::activation::{log_softmax, sigmoid, softmax, tanh};
+use burn::tensor::activation::{log_softmax, softmax};
 
 /// Everything needed to rebuild a network; saved beside every checkpoint.
 #[derive(Config, Debug, PartialEq)]
@@ -152,8 +153,9 @@ impl Normalizer {
 }
 
 /// A hand-written LSTM cell: gates = x·Wx + h·Wh + b, in the order input, forget, cell,
-/// output. Written out (rather than burn's sequence LSTM) because PPO needs it one step at
-/// a time during rollouts and over stored sequences with stored initial states in updates.
+/// output, the nonlinear part one fused op ([`super::lstm`]). Written out (rather than
+/// burn's sequence LSTM) because PPO needs it one step at a time during rollouts and over
+/// stored sequences with stored initial states in updates.
 #[derive(Module, Debug)]
 pub struct LstmCell {
     pub input: Linear,
@@ -174,16 +176,15 @@ impl LstmCell {
 
     /// One step: returns (h', c').
     pub fn step(&self, x: Tensor<2>, h: Tensor<2>, c: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+        self.step_projected(self.input.forward(x), h, c)
+    }
+
+    /// One step from the input already projected, `x·Wx` `[B, 4H]`.
+    pub fn step_projected(&self, xw: Tensor<2>, h: Tensor<2>, c: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
         let hs = self.hidden;
-        let gates = self.input.forward(x) + self.recurrent.forward(h);
-        let [b, _] = gates.dims();
-        let i = sigmoid(gates.clone().slice([0..b, 0..hs]));
-        let f = sigmoid(gates.clone().slice([0..b, hs..2 * hs]));
-        let g = tanh(gates.clone().slice([0..b, 2 * hs..3 * hs]));
-        let o = sigmoid(gates.slice([0..b, 3 * hs..4 * hs]));
-        let c = f * c + i * g;
-        let h = o * tanh(c.clone());
-        (h, c)
+        let [b, _] = xw.dims();
+        let hc = lstm_cell(xw + self.recurrent.forward(h), c);
+        (hc.clone().slice([0..b, 0..hs]), hc.slice([0..b, hs..2 * hs]))
     }
 }
 
@@ -246,19 +247,22 @@ impl Trunk {
     ) -> Tensor<2> {
         let x = self.mlp(x);
         let Some(cell) = &self.lstm else { return x };
-        let d = x.dims()[1];
-        let x = x.reshape([seqs, len, d]);
-        let keep = keep.reshape([seqs, len, 1]);
+        // The input projection of every step at once, then time-major, so that each step
+        // of the loop reads one contiguous block.
+        let xw = cell.input.forward(x);
+        let g = xw.dims()[1];
+        let xw = xw.reshape([seqs, len, g]).swap_dims(0, 1);
+        let keep = keep.reshape([seqs, len]).swap_dims(0, 1);
         let (mut h, mut c) = (h0, c0);
         let mut outs = Vec::with_capacity(len);
         for t in 0..len {
-            let xt = x.clone().slice([0..seqs, t..t + 1, 0..d]).reshape([seqs, d]);
-            let kt = keep.clone().slice([0..seqs, t..t + 1, 0..1]).reshape([seqs, 1]);
-            (h, c) = cell.step(xt, h * kt.clone(), c * kt);
-            outs.push(h.clone().unsqueeze_dim::<3>(1));
+            let xt = xw.clone().slice([t..t + 1, 0..seqs, 0..g]).reshape([seqs, g]);
+            let kt = keep.clone().slice([t..t + 1, 0..seqs]).reshape([seqs, 1]);
+            (h, c) = cell.step_projected(xt, h * kt.clone(), c * kt);
+            outs.push(h.clone());
         }
         let hs = cell.hidden;
-        Tensor::cat(outs, 1).reshape([seqs * len, hs])
+        Tensor::stack::<3>(outs, 1).reshape([seqs * len, hs])
     }
 
     pub fn out_dim(&self, c: &NetworkConfig) -> usize {

@@ -61,6 +61,8 @@ pub struct Rollout {
     pub dones: Vec<bool>,
     /// V(observation after the last step), `heads` per agent.
     pub last_values: Vec<f32>,
+    /// The observation after the last step, per agent.
+    pub last_obs: Vec<f32>,
     /// With memory: the memory at each sequence start, `[chunk][4][agent][hidden]`.
     pub seq_memory: Vec<Vec<f32>>,
     /// Raw extrinsic reward per step and agent (before `extrinsic_strength`).
@@ -83,8 +85,18 @@ impl Rollout {
         }
     }
 
+    /// The observation that followed sample `i` (the same agent's next one).
+    pub fn next_obs(&self, i: usize) -> &[f32] {
+        let (t, a, ol) = (i / self.agents, i % self.agents, self.obs_len);
+        if t + 1 < self.steps {
+            &self.obs[(i + self.agents) * ol..(i + self.agents + 1) * ol]
+        } else {
+            &self.last_obs[a * ol..(a + 1) * ol]
+        }
+    }
+
     /// Policy-head rows of the actions of steps `idx`: one-hot or continuous values.
-    fn action_rows(&self, idx: &[usize], out: &mut Vec<f32>) {
+    pub fn action_rows(&self, idx: &[usize], out: &mut Vec<f32>) {
         out.clear();
         for &i in idx {
             if self.continuous {
@@ -268,9 +280,10 @@ impl Ppo {
         Policy::new(self.network.clone(), self.model.clone())
     }
 
-    /// Steps per agent in one rollout.
+    /// Steps per agent in one rollout: the buffer's share, rounded up to whole training
+    /// sequences (ML-Agents keeps whole trajectories too), so that no sequence is padding.
     pub fn rollout_steps(&self, agents: usize) -> usize {
-        self.hyper.buffer_size.div_ceil(agents).max(1)
+        self.hyper.buffer_size.div_ceil(agents).max(1).next_multiple_of(self.sequence_length.max(1))
     }
 
     /// Folds observations into the normaliser (a no-op unless `normalize` is on).
@@ -281,6 +294,17 @@ impl Ppo {
 
     /// Step 1: one rollout of `rollout_steps` steps with the current policy.
     pub fn collect(&mut self, env: &mut dyn VecEnv, col: &mut Collector) -> anyhow::Result<Rollout> {
+        self.collect_seeing(env, col, &mut |_| Ok(()))
+    }
+
+    /// [`Ppo::collect`], with `see` shown the environment before each decision (DAgger's
+    /// labelling reads the state there).
+    pub fn collect_seeing(
+        &mut self,
+        env: &mut dyn VecEnv,
+        col: &mut Collector,
+        see: &mut dyn FnMut(&mut dyn VecEnv) -> anyhow::Result<()>,
+    ) -> anyhow::Result<Rollout> {
         let policy = self.policy();
         let n = env.factories() * env.lifters();
         let lifters = env.lifters();
@@ -299,6 +323,7 @@ impl Ppo {
                 }
                 ro.seq_memory.push(flat);
             }
+            see(env)?;
             let obs = env.observations()?.to_vec();
             let (d, mem): (Decision, _) = policy.act(&obs, col.memory.as_ref(), &mut self.rng, Mode::Sample, true)?;
             ro.obs.extend_from_slice(&obs);
@@ -319,6 +344,7 @@ impl Ppo {
         let obs = env.observations()?.to_vec();
         let (d, _) = policy.act(&obs, col.memory.as_ref(), &mut self.rng, Mode::Greedy, true)?;
         ro.last_values = d.values;
+        ro.last_obs = obs;
         col.finish_rollout((steps * n) as u64, env)?;
         Ok(ro)
     }
@@ -400,9 +426,12 @@ impl Ppo {
                 None => x,
             })
         };
+        // As ML-Agents, whole minibatches only: the remainder of an epoch's shuffle waits
+        // for the next epoch (a buffer smaller than one minibatch is one minibatch).
+        let whole = (units.count / per_batch).max(1);
         for _ in 0..h.num_epoch {
             let order = self.rng.permutation(units.count);
-            for chunk in order.chunks(per_batch) {
+            for chunk in order.chunks(per_batch).take(whole) {
                 let mb = units.gather(ro, chunk, &adv, &returns, &self.device);
                 let (out, values) = match &mb.memory {
                     None => (self.model.policy_out(mb.obs.clone(), None).0, self.model.values(mb.obs.clone(), None).0),

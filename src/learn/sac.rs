@@ -8,9 +8,10 @@
 //! - policy loss Σₐ π(a|s)(α log π(a|s) − min Q₁,₂(s, a));
 //! - automatic temperature: log α is trained so that the policy's entropy tracks
 //!   0.2 · log |A| (ML-Agents' discrete target-entropy scale);
-//! - a replay buffer of `buffer_size` transitions; one gradient update per
-//!   `steps_per_update` agent steps once the buffer holds `max(batch_size,
-//!   buffer_init_steps)` transitions.
+//! - a replay buffer of `buffer_size` transitions ([`Replay`], compact); one gradient
+//!   update per `steps_per_update` agent decisions once the buffer holds
+//!   `max(batch_size, buffer_init_steps)` transitions, with no readback until the end of
+//!   a [`Sac::run`].
 
 use super::adam::{Adam, AdamConfig};
 use super::config::SacHyper;
@@ -24,6 +25,7 @@ use burn::module::Param;
 use burn::nn::Linear;
 use burn::prelude::*;
 use burn::tensor::activation::log_softmax;
+use burn::tensor::f16;
 
 pub const TARGET_ENTROPY_SCALE: f64 = 0.2;
 
@@ -79,39 +81,79 @@ fn polyak(target: TwinQ, online: &TwinQ, tau: f64) -> TwinQ {
     TwinQ { q1: q(target.q1, &online.q1), q2: q(target.q2, &online.q2) }
 }
 
-/// Transitions (s, a, r, s′) in a ring.
+/// Transitions (s, a, r, s′) of every agent, in a ring of decisions. Each decision's
+/// observations are stored once, as f16 (half the memory, and s′ is the next decision's
+/// row rather than a second copy), so a million transitions of 157 floats take about
+/// 300 MB. A transition is drawn only when its next row is there and its episode did not
+/// end in it (the simulator resets a factory inside that decision, so the next row
+/// belongs to a new episode).
 pub struct Replay {
-    pub capacity: usize,
-    pub obs_len: usize,
-    pub obs: Vec<f32>,
-    pub next_obs: Vec<f32>,
-    pub actions: Vec<u32>,
-    pub rewards: Vec<f32>,
-    pub len: usize,
-    pub next: usize,
+    agents: usize,
+    obs_len: usize,
+    slots: usize,
+    obs: Vec<f16>,
+    actions: Vec<u32>,
+    rewards: Vec<f32>,
+    ended: Vec<bool>,
+    /// Decisions written so far.
+    written: usize,
 }
 
 impl Replay {
-    pub fn new(capacity: usize, obs_len: usize) -> Self {
+    /// Room for at least `capacity` transitions of `agents` agents.
+    pub fn new(capacity: usize, agents: usize, obs_len: usize) -> Self {
+        let slots = capacity.div_ceil(agents).max(2);
         Replay {
-            capacity,
+            agents,
             obs_len,
-            obs: vec![0.0; capacity * obs_len],
-            next_obs: vec![0.0; capacity * obs_len],
-            actions: vec![0; capacity],
-            rewards: vec![0.0; capacity],
-            len: 0,
-            next: 0,
+            slots,
+            obs: vec![f16::ZERO; slots * agents * obs_len],
+            actions: vec![0; slots * agents],
+            rewards: vec![0.0; slots * agents],
+            ended: vec![false; slots * agents],
+            written: 0,
         }
     }
-    pub fn push(&mut self, obs: &[f32], action: u32, reward: f32, next_obs: &[f32]) {
-        let (i, l) = (self.next, self.obs_len);
-        self.obs[i * l..(i + 1) * l].copy_from_slice(obs);
-        self.next_obs[i * l..(i + 1) * l].copy_from_slice(next_obs);
-        self.actions[i] = action;
-        self.rewards[i] = reward;
-        self.next = (i + 1) % self.capacity;
-        self.len = (self.len + 1).min(self.capacity);
+
+    /// One decision of every agent: what it saw, did and got, and whether its episode ended.
+    pub fn push(&mut self, obs: &[f32], actions: &[u32], rewards: &[f32], ended: &[bool]) {
+        let row = self.written % self.slots;
+        let (n, l) = (self.agents, self.obs_len);
+        for (o, &x) in self.obs[row * n * l..(row + 1) * n * l].iter_mut().zip(obs) {
+            *o = f16::from_f32(x);
+        }
+        self.actions[row * n..(row + 1) * n].copy_from_slice(actions);
+        self.rewards[row * n..(row + 1) * n].copy_from_slice(rewards);
+        self.ended[row * n..(row + 1) * n].copy_from_slice(ended);
+        self.written += 1;
+    }
+
+    /// Transitions that can be drawn (those of ended episodes among them).
+    pub fn len(&self) -> usize {
+        self.written.min(self.slots).saturating_sub(1) * self.agents
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// A random usable transition: (row index of s, agent). `None` when all are unusable.
+    fn draw(&self, rng: &mut Rng) -> Option<(usize, usize)> {
+        let rows = self.written.min(self.slots).checked_sub(1)?;
+        let oldest = self.written - rows - 1;
+        for _ in 0..64 {
+            let (r, a) = ((oldest + rng.below(rows)) % self.slots, rng.below(self.agents));
+            if !self.ended[r * self.agents + a] {
+                return Some((r, a));
+            }
+        }
+        None
+    }
+
+    fn obs_into(&self, row: usize, agent: usize, out: &mut Vec<f32>) {
+        let l = self.obs_len;
+        let start = (row * self.agents + agent) * l;
+        out.extend(self.obs[start..start + l].iter().map(|x| x.to_f32()));
     }
 }
 
@@ -122,6 +164,22 @@ pub struct SacLosses {
     pub entropy: f32,
     pub alpha: f32,
     pub updates: usize,
+}
+
+/// Loss sums kept on the device until a `run` is over, so that updates do not wait for
+/// the host.
+#[derive(Default)]
+struct Sums {
+    policy: Option<Tensor<1>>,
+    q: Option<Tensor<1>>,
+    entropy: Option<Tensor<1>>,
+}
+
+fn add(acc: &mut Option<Tensor<1>>, x: Tensor<1>) {
+    *acc = Some(match acc.take() {
+        Some(a) => a + x,
+        None => x,
+    });
 }
 
 pub struct Sac {
@@ -170,7 +228,8 @@ impl Sac {
             )),
         };
         Ok(Sac {
-            replay: Replay::new(hyper.buffer_size, network.obs_len),
+            // Sized for the environment at the first `run`.
+            replay: Replay::new(2, 1, network.obs_len),
             hyper,
             network,
             gamma,
@@ -192,7 +251,7 @@ impl Sac {
         Policy::new(self.network.clone(), self.actor.clone())
     }
 
-    /// Runs `steps` environment steps, updating as the credit allows.
+    /// Runs `steps` decisions of the environment, updating as the credit allows.
     pub fn run(
         &mut self,
         env: &mut dyn VecEnv,
@@ -203,40 +262,34 @@ impl Sac {
         let lr = self.hyper.learning_rate_schedule.at(self.hyper.learning_rate, 1e-10, progress);
         let lifters = env.lifters();
         let n = env.factories() * lifters;
-        let ol = self.network.obs_len;
+        if self.replay.agents != n {
+            self.replay = Replay::new(self.hyper.buffer_size, n, self.network.obs_len);
+        }
         let mut policy = self.policy();
-        let mut acc = SacLosses::default();
+        let mut sums = Sums::default();
+        let mut updates = 0;
+        let mut ended = vec![false; n];
+        let mut scaled = vec![0f32; n];
         for _ in 0..steps {
             let obs = env.observations()?.to_vec();
             let (d, _) = policy.act(&obs, None, &mut self.rng, Mode::Sample, false)?;
             env.step(Actions::Discrete(&d.actions))?;
             let rewards = env.rewards()?.to_vec();
             let dones = env.dones()?;
-            let next = env.observations()?.to_vec();
             for a in 0..n {
-                let ended = dones[a / lifters] != 0;
-                if !ended {
-                    self.replay.push(
-                        &obs[a * ol..(a + 1) * ol],
-                        d.actions[a],
-                        rewards[a] * self.reward_strength,
-                        &next[a * ol..(a + 1) * ol],
-                    );
-                }
-                col.book(a, rewards[a], ended);
+                ended[a] = dones[a / lifters] != 0;
+                scaled[a] = rewards[a] * self.reward_strength;
+                col.book(a, rewards[a], ended[a]);
             }
+            self.replay.push(&obs, &d.actions, &scaled, &ended);
             col.stats.agent_steps += n as u64;
             self.update_credit += n as f64;
-            let ready = self.replay.len >= self.hyper.batch_size.max(self.hyper.buffer_init_steps as usize);
+            let ready = self.replay.len() >= self.hyper.batch_size.max(self.hyper.buffer_init_steps as usize);
             let mut updated = false;
             while ready && self.update_credit >= self.hyper.steps_per_update {
                 self.update_credit -= self.hyper.steps_per_update;
-                let l = self.update(lr)?;
-                acc.policy += l.policy;
-                acc.q += l.q;
-                acc.entropy += l.entropy;
-                acc.alpha = l.alpha;
-                acc.updates += 1;
+                self.update(lr, &mut sums)?;
+                updates += 1;
                 updated = true;
             }
             if !ready {
@@ -250,21 +303,21 @@ impl Sac {
         let delivered = super::ppo::bricks_delivered(env)?;
         col.stats.delivered += delivered.saturating_sub(col.delivered_before());
         col.set_delivered_before(delivered);
-        if acc.updates > 0 {
-            let k = acc.updates as f32;
-            acc.policy /= k;
-            acc.q /= k;
-            acc.entropy /= k;
-        } else {
-            acc.policy = f32::NAN;
-            acc.q = f32::NAN;
-            acc.entropy = f32::NAN;
-        }
-        Ok(acc)
+        let mean = |acc: Option<Tensor<1>>| -> anyhow::Result<f32> {
+            Ok(acc.map(super::scalar).transpose()?.map_or(f32::NAN, |x| x / updates as f32))
+        };
+        Ok(SacLosses {
+            policy: mean(sums.policy)?,
+            q: mean(sums.q)?,
+            entropy: mean(sums.entropy)?,
+            alpha: super::scalar(self.temperature.log_alpha.val().inner().exp())?,
+            updates,
+        })
     }
 
-    /// One gradient update of the critics, the actor and the temperature.
-    pub fn update(&mut self, lr: f64) -> anyhow::Result<SacLosses> {
+    /// One gradient update of the critics, the actor and the temperature; its losses join
+    /// `sums` without a readback.
+    fn update(&mut self, lr: f64, sums: &mut Sums) -> anyhow::Result<()> {
         let b = self.hyper.batch_size;
         let ol = self.network.obs_len;
         let na = self.network.action_dim;
@@ -273,23 +326,25 @@ impl Sac {
         let mut onehot = vec![0f32; b * na];
         let mut rew = Vec::with_capacity(b);
         for r in 0..b {
-            let i = self.rng.below(self.replay.len);
-            obs.extend_from_slice(&self.replay.obs[i * ol..(i + 1) * ol]);
-            next.extend_from_slice(&self.replay.next_obs[i * ol..(i + 1) * ol]);
-            onehot[r * na + self.replay.actions[i] as usize] = 1.0;
-            rew.push(self.replay.rewards[i]);
+            let Some((row, agent)) = self.replay.draw(&mut self.rng) else {
+                anyhow::bail!("the replay buffer holds only transitions that end an episode");
+            };
+            self.replay.obs_into(row, agent, &mut obs);
+            self.replay.obs_into((row + 1) % self.replay.slots, agent, &mut next);
+            let k = row * self.replay.agents + agent;
+            onehot[r * na + self.replay.actions[k] as usize] = 1.0;
+            rew.push(self.replay.rewards[k]);
         }
         let dev = &self.device;
         let inner = dev.clone().inner();
-        let alpha = self.temperature.log_alpha.val().inner().exp();
-        let alpha_v = super::scalar(alpha.clone())?;
+        let alpha = self.temperature.log_alpha.val().inner().exp().reshape([1, 1]);
 
         // Critics.
         let x_next = tensor2(&next, b, ol, &inner);
         let actor_inf = self.actor.valid();
         let logp_next = log_softmax(actor_inf.policy_out(x_next.clone(), None).0, 1);
         let q_next = self.targets.q1.forward(x_next.clone()).min_pair(self.targets.q2.forward(x_next));
-        let v_next = (logp_next.clone().exp() * (q_next - logp_next.mul_scalar(alpha_v))).sum_dim(1);
+        let v_next = (logp_next.clone().exp() * (q_next - logp_next * alpha.clone())).sum_dim(1);
         let y = tensor2(&rew, b, 1, &inner) + v_next.mul_scalar(self.gamma);
         let y = Tensor::from_inner(y);
         let x = tensor2(&obs, b, ol, dev);
@@ -306,7 +361,7 @@ impl Sac {
         );
         let logp = log_softmax(self.actor.policy_out(x, None).0, 1);
         let p = logp.clone().exp();
-        let policy_loss = (p.clone() * (logp.clone().mul_scalar(alpha_v) - q_min)).sum_dim(1).mean();
+        let policy_loss = (p.clone() * (logp.clone() * Tensor::from_inner(alpha) - q_min)).sum_dim(1).mean();
         let entropy = -(p.clone() * logp.clone()).sum_dim(1).mean();
         let grads = policy_loss.backward();
         self.actor = self.actor_optim.step(lr, self.actor.clone(), grads);
@@ -319,14 +374,11 @@ impl Sac {
         let grads = alpha_loss.backward();
         self.temperature = self.alpha_optim.step(lr, self.temperature.clone(), grads);
 
-        self.targets =
-            polyak(std::mem::replace(&mut self.targets, self.critics.valid()), &self.critics.valid(), self.hyper.tau);
-        Ok(SacLosses {
-            policy: super::scalar(policy_loss.detach().inner())?,
-            q: super::scalar(q_loss.detach().inner())?,
-            entropy: super::scalar(entropy.detach().inner())?,
-            alpha: alpha_v,
-            updates: 1,
-        })
+        let online = self.critics.valid();
+        self.targets = polyak(std::mem::replace(&mut self.targets, online.clone()), &online, self.hyper.tau);
+        add(&mut sums.policy, policy_loss.detach().inner());
+        add(&mut sums.q, q_loss.detach().inner());
+        add(&mut sums.entropy, entropy.detach().inner());
+        Ok(())
     }
 }

@@ -132,7 +132,7 @@ fn swish_slices_portable(x: &[f32], y: &mut [f32], s: &mut [f32]) {
 /// polynomial, 2^n assembled in the exponent bits. Inputs are clamped to ±87, beyond which
 /// σ is 0 or 1 in f32 anyway.
 #[inline(always)]
-fn exp_approx(x: f32) -> f32 {
+pub(crate) fn exp_approx(x: f32) -> f32 {
     let x = x.clamp(-87.0, 87.0);
     let n = (x * std::f32::consts::LOG2_E).round();
     // ln 2 split in a part exact in f32 and a correction (Cody and Waite).

@@ -102,6 +102,7 @@ constants! {
     STREAM_LAYOUT: u32 = 8;
     STREAM_TEST: u32 = 9;
     STREAM_STAGGER: u32 = 10;
+    STREAM_DEMO_NOISE: u32 = 11;
 
     /// A ray that hits nothing (`RayHits::tag`).
     NO_HIT: u32 = u32::MAX;

@@ -40,7 +40,7 @@ pub(super) fn section<'a>(sections: &'a [(String, Vec<u8>)], name: &str, what: &
 pub(super) fn checkpoint_bytes(learner: &Learner, state: &TrainState) -> anyhow::Result<Vec<u8>> {
     let mut sections: Vec<(&str, Vec<u8>)> = vec![("state", serde_json::to_vec(state)?)];
     match learner {
-        Learner::Ppo { ppo, gail, bc } => {
+        Learner::Ppo { ppo, gail, bc, curiosity, .. } => {
             sections.push(("policy", module_bytes(&ppo.model)?));
             sections.push(("policy_adam", ppo.optim.state()?.to_bytes()));
             if let Some(g) = gail {
@@ -49,6 +49,10 @@ pub(super) fn checkpoint_bytes(learner: &Learner, state: &TrainState) -> anyhow:
             }
             if let Some(b) = bc {
                 sections.push(("bc_adam", b.optim.state()?.to_bytes()));
+            }
+            if let Some(c) = curiosity {
+                sections.push(("curiosity_icm", module_bytes(&c.model)?));
+                sections.push(("curiosity_adam", c.optim.state()?.to_bytes()));
             }
         }
         Learner::Sac(s) => {
@@ -77,8 +81,12 @@ pub(super) fn restore(learner: &mut Learner, bytes: &[u8], what: &str) -> anyhow
     let adam = |name: &str, config: AdamConfig, device: &burn::prelude::Device| -> anyhow::Result<Adam> {
         Ok(Adam::load(config, &AdamState::from_bytes(get(name)?, what)?, device))
     };
+    // Random streams by position: PPO, GAIL, BC, curiosity (SAC: its own).
+    let rng = |k: usize| {
+        state.rngs.get(k).copied().ok_or_else(|| anyhow::anyhow!("{what}: its state records no random stream {k}"))
+    };
     match learner {
-        Learner::Ppo { ppo, gail, bc } => {
+        Learner::Ppo { ppo, gail, bc, curiosity, .. } => {
             anyhow::ensure!(
                 same_shape(&state.network, &ppo.network),
                 "{what} holds a network of another shape than this config builds"
@@ -86,16 +94,22 @@ pub(super) fn restore(learner: &mut Learner, bytes: &[u8], what: &str) -> anyhow
             let fresh = ActorCritic::new(&ppo.network, &ppo.device)?;
             ppo.model = load_module(fresh, get("policy")?, what)?;
             ppo.optim = adam("policy_adam", ppo.optim.config, &ppo.device)?;
-            ppo.rng.state = state.rngs[0];
+            ppo.rng.state = rng(0)?;
             if let Some(g) = gail {
                 g.disc = load_module(g.disc.clone(), get("gail_disc")?, what)?;
                 g.optim = adam("gail_adam", g.optim.config, &g.device)?;
-                g.rng.state = state.rngs[1];
+                g.rng.state = rng(1)?;
             }
             if let Some(b) = bc {
                 let device = ppo.device.clone();
                 b.optim = adam("bc_adam", b.optim.config, &device)?;
-                b.rng.state = state.rngs[2];
+                b.rng.state = rng(2)?;
+            }
+            if let Some(c) = curiosity {
+                c.model = load_module(c.model.clone(), get("curiosity_icm")?, what)?;
+                c.optim = adam("curiosity_adam", c.optim.config, &c.device)?;
+                c.rng.state = rng(3)?;
+                c.mark_trained();
             }
         }
         Learner::Sac(s) => {
@@ -111,7 +125,7 @@ pub(super) fn restore(learner: &mut Learner, bytes: &[u8], what: &str) -> anyhow
             s.actor_optim = adam("policy_adam", s.actor_optim.config, &s.device)?;
             s.critic_optim = adam("sac_critic_adam", s.critic_optim.config, &s.device)?;
             s.alpha_optim = adam("sac_alpha_adam", s.alpha_optim.config, &s.device)?;
-            s.rng.state = state.rngs[0];
+            s.rng.state = rng(0)?;
             s.update_credit = state.sac_update_credit;
         }
     }
@@ -140,9 +154,12 @@ pub(super) fn save_checkpoint(
     keep: usize,
 ) -> anyhow::Result<()> {
     state.rngs = match learner {
-        Learner::Ppo { ppo, gail, bc } => {
-            vec![ppo.rng.state, gail.as_ref().map_or(0, |g| g.rng.state), bc.as_ref().map_or(0, |b| b.rng.state)]
-        }
+        Learner::Ppo { ppo, gail, bc, curiosity, .. } => vec![
+            ppo.rng.state,
+            gail.as_ref().map_or(0, |g| g.rng.state),
+            bc.as_ref().map_or(0, |b| b.rng.state),
+            curiosity.as_ref().map_or(0, |c| c.rng.state),
+        ],
         Learner::Sac(s) => vec![s.rng.state],
     };
     if let Learner::Sac(s) = learner {
@@ -181,7 +198,7 @@ mod tests {
     /// One more PPO (+ GAIL + BC) update on `ro`, with every random stream at the state the
     /// test's checkpoint records.
     fn one_more_update(l: &mut Learner, mut ro: crate::learn::ppo::Rollout) {
-        let Learner::Ppo { ppo, gail, bc } = l else { unreachable!("a PPO learner") };
+        let Learner::Ppo { ppo, gail, bc, .. } = l else { unreachable!("a PPO learner") };
         ppo.rng.state = 11;
         if let Some(g) = gail.as_mut() {
             g.rng.state = 12;
@@ -202,7 +219,7 @@ mod tests {
         let s = one_bay(50);
         let dev = cpu_device(DEFAULT_CPU);
         let demo_path = std::env::temp_dir().join(format!("lifters-ckpt-demo-{}.demo", std::process::id()));
-        crate::learn::demos::Demos::record(&s, 1, |_| {}).unwrap().save(&demo_path).unwrap();
+        crate::learn::demos::Demos::record(&s, 1, 0.0, |_| {}).unwrap().save(&demo_path).unwrap();
         let with_gail_and_bc = format!(
             "behaviors:\n  L:\n    trainer_type: ppo\n    hyperparameters:\n      batch_size: 64\n      buffer_size: 128\n      num_epoch: 1\n    network_settings:\n      hidden_units: 16\n    reward_signals:\n      extrinsic:\n        gamma: 0.99\n      gail:\n        demo_path: {0}\n        strength: 0.5\n    behavioral_cloning:\n      demo_path: {0}\n      strength: 0.5\n      samples_per_update: 128\n",
             demo_path.display()

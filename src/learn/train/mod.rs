@@ -25,6 +25,8 @@ pub use run_dir::{RunInfo, load_run_policy, read_run_info};
 
 use super::bc::Bc;
 use super::config::{Algorithm, TrainerConfig};
+use super::curiosity::Curiosity;
+use super::dagger::Labeller;
 use super::demos::Demos;
 use super::device::device;
 use super::gail::Gail;
@@ -86,10 +88,13 @@ impl TrainOptions {
 #[derive(Clone, Debug)]
 pub struct TrainReport {
     pub run_dir: PathBuf,
+    /// Agent decisions trained on (what the config's `max_steps` counts, as in ML-Agents).
     pub steps: u64,
     pub updates: u64,
     pub seconds: f64,
-    /// Agent steps per second of this process's training (simulation + learning).
+    /// Agent decisions per second of this process's training (simulation + learning).
+    pub decisions_per_s: f64,
+    /// Simulated agent-steps per second: `decisions_per_s × decision_period`.
     pub agent_steps_per_s: f64,
     pub last_row: Option<MetricsRow>,
     /// True when `stop_after_updates` ended the run early.
@@ -126,7 +131,14 @@ impl Window {
 /// The trainer of either kind.
 #[allow(clippy::large_enum_variant)] // one per process: its size does not matter
 enum Learner {
-    Ppo { ppo: Box<Ppo>, gail: Option<Gail>, bc: Option<Bc> },
+    Ppo {
+        ppo: Box<Ppo>,
+        gail: Option<Gail>,
+        bc: Option<Bc>,
+        curiosity: Option<Curiosity>,
+        /// Shaping's (γ, strength).
+        shaping: Option<(f64, f64)>,
+    },
     Sac(Box<Sac>),
 }
 
@@ -146,9 +158,16 @@ fn load_demos(path: &str, s: &Scenario) -> anyhow::Result<Arc<Demos>> {
 }
 
 fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, seed: u64) -> anyhow::Result<Learner> {
+    // One value head per signal, in this order: extrinsic, GAIL, curiosity, shaping.
     let mut signals = vec![Signal { name: "extrinsic", gamma: cfg.extrinsic.gamma }];
     if let Some(g) = &cfg.gail {
         signals.push(Signal { name: "gail", gamma: g.gamma });
+    }
+    if let Some(c) = &cfg.curiosity {
+        signals.push(Signal { name: "curiosity", gamma: c.gamma });
+    }
+    if let Some(sh) = &cfg.shaping {
+        signals.push(Signal { name: "shaping", gamma: sh.gamma.expect("resolved") });
     }
     let network = NetworkConfig {
         obs_len: s.obs_len(),
@@ -182,26 +201,35 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
             let bc = match &cfg.bc {
                 Some(b) => {
                     let demos = load_demos(&b.demo_path, s)?;
-                    let samples =
-                        if b.samples_per_update.0 == 0 { demos.samples() } else { b.samples_per_update.0 as usize };
-                    Some(Bc::new(
-                        demos,
+                    let mut bc = Bc::new(
+                        &demos,
                         h.learning_rate,
                         b.strength,
                         b.steps.0,
                         b.batch_size.map(|x| x.0 as usize).unwrap_or(h.batch_size),
                         b.num_epoch.map(|x| x.0 as usize).unwrap_or(h.num_epoch),
-                        samples,
+                        b.samples_per_update.0 as usize,
                         ppo.sequence_length,
                         seed,
-                    ))
+                    );
+                    bc.max_labelled = b.dagger_samples.0 as usize;
+                    Some(bc)
                 }
                 None => None,
             };
-            Ok(Learner::Ppo { ppo: Box::new(ppo), gail, bc })
+            let curiosity = cfg.curiosity.as_ref().map(|c| {
+                let (obs, actions) = (s.obs_len(), s.action_dim());
+                Curiosity::new(obs, actions, c.strength, c.learning_rate, c.encoding_size.0 as usize, seed, nn_device)
+            });
+            let shaping = cfg.shaping.as_ref().map(|sh| (sh.gamma.expect("resolved"), sh.strength));
+            Ok(Learner::Ppo { ppo: Box::new(ppo), gail, bc, curiosity, shaping })
         }
         Algorithm::Sac(h) => {
             anyhow::ensure!(cfg.gail.is_none(), "trainer config: reward_signals.gail is implemented for PPO only");
+            anyhow::ensure!(
+                cfg.curiosity.is_none() && cfg.shaping.is_none(),
+                "trainer config: reward_signals.curiosity and shaping are implemented for PPO only"
+            );
             let mut sac = Sac::new(h.clone(), network, cfg.extrinsic.gamma, nn_device, seed)?;
             sac.reward_strength = cfg.extrinsic.strength as f32;
             Ok(Learner::Sac(Box::new(sac)))
@@ -303,6 +331,8 @@ struct Run<'a> {
     last_row: Option<MetricsRow>,
     metrics: std::fs::File,
     last_checkpoint_step: u64,
+    /// DAgger's labeller, while its rounds last.
+    labeller: Option<Labeller>,
 }
 
 impl<'a> Run<'a> {
@@ -316,9 +346,12 @@ impl<'a> Run<'a> {
         run_dir: PathBuf,
         max_steps: u64,
     ) -> anyhow::Result<Self> {
-        // A resumed run meets fresh episodes, not a replay of the first ones.
+        // A resumed run meets fresh episodes, not a replay of the first ones; staggered
+        // starts put every phase of an episode into every buffer.
         let env_seed = o.seed.wrapping_add((state.updates as u32).wrapping_mul(7919));
-        let mut env = crate::env::make_env(&s.with_seed(env_seed), o.factories, o.backend)?;
+        let mut training = s.with_seed(env_seed);
+        training.config.stagger_starts = true;
+        let mut env = crate::env::make_env(&training, o.factories, o.backend)?;
         let agents = o.factories * s.lifters();
         if let Learner::Ppo { ppo, .. } = learner
             && !o.resume
@@ -352,6 +385,7 @@ impl<'a> Run<'a> {
             window: Window::default(),
             last_row: None,
             metrics,
+            labeller: None,
         })
     }
 
@@ -359,7 +393,9 @@ impl<'a> Run<'a> {
     fn update(&mut self, learner: &mut Learner) -> anyhow::Result<()> {
         let progress = self.state.step as f64 / self.max_steps as f64;
         match learner {
-            Learner::Ppo { ppo, gail, bc } => self.ppo_update(ppo, gail.as_mut(), bc.as_mut(), progress),
+            Learner::Ppo { ppo, gail, bc, curiosity, shaping } => {
+                self.ppo_update(ppo, gail.as_mut(), bc.as_mut(), curiosity.as_mut(), *shaping, progress)
+            }
             Learner::Sac(sac) => self.sac_update(sac, progress),
         }
     }
@@ -370,23 +406,54 @@ impl<'a> Run<'a> {
         &mut self,
         ppo: &mut Ppo,
         gail: Option<&mut Gail>,
-        bc: Option<&mut Bc>,
+        mut bc: Option<&mut Bc>,
+        curiosity: Option<&mut Curiosity>,
+        shaping: Option<(f64, f64)>,
         progress: f64,
     ) -> anyhow::Result<()> {
-        let Run { o, env, col, state, window, run_dir, .. } = self;
-        // --backend gpu: the rollout stays on the simulator's device.
-        let mut ro = match env.as_any().downcast_mut::<crate::gpu::GpuVecEnv>() {
-            Some(gpu) => super::gpu_rollout::collect(ppo, gpu, col)?,
-            None => ppo.collect(env.as_mut(), col)?,
+        let Run { o, cfg, env, col, state, window, run_dir, labeller, .. } = self;
+        let dagger_rounds = cfg.bc.as_ref().map_or(0, |b| b.dagger_rounds.0);
+        let labelling = bc.is_some() && state.updates < dagger_rounds;
+        if labelling && labeller.is_none() {
+            *labeller = Some(Labeller::new(env.as_ref()));
+        }
+        let gpu = env.as_any().downcast_mut::<crate::gpu::GpuVecEnv>();
+        let mut ro = match (labeller.as_mut().filter(|_| labelling), gpu) {
+            // DAgger reads the whole state before every decision: the host rollout.
+            (Some(l), _) => ppo.collect_seeing(env.as_mut(), col, &mut |e| l.label(e))?,
+            // --backend gpu: the rollout stays on the simulator's device.
+            (None, Some(gpu)) => super::gpu_rollout::collect(ppo, gpu, col)?,
+            (None, None) => ppo.collect(env.as_mut(), col)?,
         };
+        if let (true, Some(l), Some(b)) = (labelling, labeller.as_mut(), bc.as_deref_mut()) {
+            let (labels, labels_continuous) = l.take();
+            b.add_labelled(&ro.obs, &labels, &labels_continuous, &ro.dones, ro.steps, ro.agents);
+        }
+        if !labelling {
+            *labeller = None;
+        }
         let n_steps = (ro.steps * ro.agents) as u64;
+        // As ML-Agents, the normaliser takes in the new observations before the update.
+        ppo.update_normalizer(&ro.obs)?;
+        // The other signals' rewards, in the order of their value heads.
+        let mut head = 1;
         if let Some(g) = gail {
-            g.add_rewards(&mut ro, 1)?;
+            g.add_rewards(&mut ro, head)?;
+            head += 1;
             let l = g.update(&ro, ppo.hyper.batch_size, ppo.hyper.num_epoch)?;
             finite("GAIL loss", l.loss, state.step, run_dir)?;
             finite("GAIL grad mag loss", l.grad_mag_loss, state.step, run_dir)?;
             window.add(GAIL, l.loss);
             window.add(GAIL_GP, l.grad_mag_loss);
+        }
+        if let Some(c) = curiosity {
+            c.add_rewards(&mut ro, head)?;
+            let loss = c.update(&ro, ppo.hyper.batch_size, ppo.hyper.num_epoch)?;
+            finite("curiosity loss", loss, state.step, run_dir)?;
+            head += 1;
+        }
+        if let Some((gamma, strength)) = shaping {
+            super::shaping::add_rewards(&mut ro, head, gamma, strength);
         }
         let mut l = ppo.update(&ro, progress)?;
         if o.poison_update == Some(state.updates + 1) {
@@ -407,7 +474,6 @@ impl<'a> Run<'a> {
                 window.add(BC, loss);
             }
         }
-        ppo.update_normalizer(&ro.obs)?;
         state.step += n_steps;
         Ok(())
     }
@@ -459,7 +525,8 @@ impl<'a> Run<'a> {
     /// Appends the window's row to `metrics.csv` and starts the next window.
     fn write_summary(&mut self) -> anyhow::Result<()> {
         let stats = self.col.take_stats();
-        let row = summary_row(&self.state, &stats, &self.window);
+        let period = self.env.scenario().params.decision_period;
+        let row = summary_row(&self.state, &stats, &self.window, period);
         if let Some(b) = &self.bar {
             let r = if row.mean_reward.is_nan() { "—".to_string() } else { format!("{:.2}", row.mean_reward) };
             b.set_message(format!(
@@ -479,7 +546,8 @@ impl<'a> Run<'a> {
     /// Leaves a finished run's last checkpoint, `policy.bin` and curves; an interrupted run
     /// keeps only its checkpoints, as a killed one would.
     fn finish(self, learner: &Learner, interrupted: bool) -> anyhow::Result<TrainReport> {
-        let Run { o, cfg, mut state, run_dir, bar, started, steps_before, last_row, last_checkpoint_step, .. } = self;
+        let Run { o, cfg, mut state, run_dir, bar, started, steps_before, last_row, last_checkpoint_step, env, .. } =
+            self;
         if !interrupted {
             if last_checkpoint_step != state.step {
                 save_checkpoint(learner, &mut state, &run_dir, cfg.keep_checkpoints)?;
@@ -497,19 +565,22 @@ impl<'a> Run<'a> {
             b.finish_and_clear();
         }
         let seconds = started.elapsed().as_secs_f64();
+        let decisions_per_s = (state.step - steps_before) as f64 / seconds.max(1e-9);
         Ok(TrainReport {
             run_dir,
             steps: state.step,
             updates: state.updates,
             seconds,
-            agent_steps_per_s: (state.step - steps_before) as f64 / seconds.max(1e-9),
+            decisions_per_s,
+            agent_steps_per_s: decisions_per_s * env.scenario().params.decision_period as f64,
             last_row,
             interrupted,
         })
     }
 }
 
-fn summary_row(state: &TrainState, stats: &EpisodeStats, w: &Window) -> MetricsRow {
+/// The summary of a window; `period` steps make a decision (what the trainer counts).
+fn summary_row(state: &TrainState, stats: &EpisodeStats, w: &Window, period: u32) -> MetricsRow {
     let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
     let lengths: Vec<f64> = stats.lengths.iter().map(|&x| x as f64).collect();
     let per_agent_step = |x: f64| if stats.agent_steps == 0 { f64::NAN } else { x / stats.agent_steps as f64 };
@@ -518,7 +589,7 @@ fn summary_row(state: &TrainState, stats: &EpisodeStats, w: &Window) -> MetricsR
         wall_seconds: state.wall_seconds,
         mean_reward: mean(&stats.returns),
         episode_length: mean(&lengths),
-        bricks_per_lifter_5min: per_agent_step(stats.delivered as f64) * 3000.0,
+        bricks_per_lifter_5min: per_agent_step(stats.delivered as f64) * (3000 / period) as f64,
         reward_per_step: per_agent_step(stats.reward_sum),
         policy_loss: w.mean(POLICY),
         value_loss: w.mean(VALUE),
