@@ -99,6 +99,12 @@ pub fn run_train(a: TrainArgs) -> anyhow::Result<()> {
         r.decisions_per_s,
         r.agent_steps_per_s
     );
+    let spent: f64 = r.phases.iter().map(|(_, t)| t).sum();
+    if spent > 0.0 {
+        let parts: Vec<String> =
+            r.phases.iter().map(|(name, t)| format!("{name} {t:.1} s ({:.0}%)", 100.0 * t / spent)).collect();
+        println!("time spent: {}", parts.join(", "));
+    }
     if let Some(row) = r.last_row {
         // Episodes last max_steps steps, so a short window may have seen none end.
         let episodes = if row.mean_reward.is_finite() {

@@ -193,8 +193,14 @@ impl Gail {
     pub fn update(&mut self, ro: &Rollout, batch_size: usize, num_epoch: usize) -> anyhow::Result<GailLosses> {
         let len = ro.steps * ro.agents;
         let b = batch_size.min(len).max(1);
-        let (mut sum_l, mut sum_g, mut n) = (0f32, 0f32, 0);
-        let mut last = (0f32, 0f32);
+        // Sums stay on the device until the end: no readback per minibatch.
+        let (mut sum_l, mut sum_g, mut last, mut n) = (None::<Tensor<1>>, None::<Tensor<1>>, None, 0);
+        let add = |acc: &mut Option<Tensor<1>>, x: Tensor<1>| {
+            *acc = Some(match acc.take() {
+                Some(a) => a + x,
+                None => x,
+            })
+        };
         for _ in 0..num_epoch {
             let order = self.rng.permutation(len);
             for idx in order.chunks_exact(b) {
@@ -204,15 +210,27 @@ impl Gail {
                 let total = loss.clone() + grad_mag.clone().mul_scalar(GRADIENT_PENALTY_WEIGHT);
                 let grads = total.backward();
                 self.disc = self.optim.step(self.learning_rate, self.disc.clone(), grads);
-                sum_l += super::scalar(loss.detach().inner())?;
-                // Logged with its weight, as ML-Agents' "GAIL Grad Mag Loss" is.
-                sum_g += GRADIENT_PENALTY_WEIGHT as f32 * super::scalar(grad_mag.detach().inner())?;
-                last = (super::scalar(de.detach().inner().mean())?, super::scalar(dp.detach().inner().mean())?);
+                add(&mut sum_l, loss.detach().inner());
+                add(&mut sum_g, grad_mag.detach().inner());
+                last = Some((de.detach().inner().mean(), dp.detach().inner().mean()));
                 n += 1;
             }
         }
         let n = n.max(1) as f32;
-        Ok(GailLosses { loss: sum_l / n, grad_mag_loss: sum_g / n, expert_estimate: last.0, policy_estimate: last.1 })
+        let mean = |acc: Option<Tensor<1>>| -> anyhow::Result<f32> {
+            Ok(acc.map(super::scalar).transpose()?.unwrap_or(f32::NAN) / n)
+        };
+        let (expert_estimate, policy_estimate) = match last {
+            Some((e, p)) => (super::scalar(e)?, super::scalar(p)?),
+            None => (f32::NAN, f32::NAN),
+        };
+        Ok(GailLosses {
+            loss: mean(sum_l)?,
+            // Logged with its weight, as ML-Agents' "GAIL Grad Mag Loss" is.
+            grad_mag_loss: GRADIENT_PENALTY_WEIGHT as f32 * mean(sum_g)?,
+            expert_estimate,
+            policy_estimate,
+        })
     }
 }
 

@@ -124,6 +124,62 @@ fn tanh(x: f32) -> f32 {
     2.0 * sigmoid(2.0 * x) - 1.0
 }
 
+/// Whether the loops below may run their AVX2 + FMA builds, in which they (and
+/// `exp_approx`'s rounding) vectorise.
+fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn forward_rows_avx2(a: &[f32], c: &[f32], hc: &mut [f32], saved: &mut [f32], h: usize) {
+    forward_rows(a, c, hc, saved, h)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn backward_rows_avx2(s: &[f32], c: &[f32], d: &[f32], da: &mut [f32], dc: &mut [f32], h: usize) {
+    backward_rows(s, c, d, da, dc, h)
+}
+
+/// The cell forward of every row: gates `a` `[B, 4H]`, old `c` `[B, H]` into `hc` and `saved`.
+#[inline(always)]
+fn forward_rows(a: &[f32], c: &[f32], hc: &mut [f32], saved: &mut [f32], h: usize) {
+    for (((a, c), out), keep) in
+        a.chunks_exact(4 * h).zip(c.chunks_exact(h)).zip(hc.chunks_exact_mut(2 * h)).zip(saved.chunks_exact_mut(5 * h))
+    {
+        for k in 0..h {
+            let (i, f, g, o) = (sigmoid(a[k]), sigmoid(a[h + k]), tanh(a[2 * h + k]), sigmoid(a[3 * h + k]));
+            let c2 = f * c[k] + i * g;
+            let tc = tanh(c2);
+            out[k] = o * tc;
+            out[h + k] = c2;
+            (keep[k], keep[h + k], keep[2 * h + k], keep[3 * h + k], keep[4 * h + k]) = (i, f, g, o, tc);
+        }
+    }
+}
+
+/// The cell backward of every row (see the module docs for the formulas).
+#[inline(always)]
+fn backward_rows(s: &[f32], c: &[f32], d: &[f32], da: &mut [f32], dc: &mut [f32], h: usize) {
+    let rows = s.chunks_exact(5 * h).zip(c.chunks_exact(h)).zip(d.chunks_exact(2 * h));
+    for (((s, c), d), (da, dc)) in rows.zip(da.chunks_exact_mut(4 * h).zip(dc.chunks_exact_mut(h))) {
+        for k in 0..h {
+            let (i, f, g, o, tc) = (s[k], s[h + k], s[2 * h + k], s[3 * h + k], s[4 * h + k]);
+            let (dh, dc2) = (d[k], d[h + k]);
+            let total = dc2 + dh * o * (1.0 - tc * tc);
+            da[k] = total * g * i * (1.0 - i);
+            da[h + k] = total * c[k] * f * (1.0 - f);
+            da[2 * h + k] = total * i * (1.0 - g * g);
+            da[3 * h + k] = dh * tc * o * (1.0 - o);
+            dc[k] = total * f;
+        }
+    }
+}
+
 impl LstmBackend for Flex {
     fn lstm_cell_saving(gates: FloatTensor<Self>, c: FloatTensor<Self>) -> (FloatTensor<Self>, FloatTensor<Self>) {
         if gates.dtype() != DType::F32 || c.dtype() != DType::F32 {
@@ -134,18 +190,13 @@ impl LstmBackend for Flex {
         let (b, h) = (shape[0], shape[1] / 4);
         let mut hc = vec![0f32; b * 2 * h];
         let mut saved = vec![0f32; b * 5 * h];
-        for r in 0..b {
-            let (a, c) = (&a[r * 4 * h..(r + 1) * 4 * h], &c[r * h..(r + 1) * h]);
-            let (out, keep) = (&mut hc[r * 2 * h..(r + 1) * 2 * h], &mut saved[r * 5 * h..(r + 1) * 5 * h]);
-            for k in 0..h {
-                let (i, f, g, o) = (sigmoid(a[k]), sigmoid(a[h + k]), tanh(a[2 * h + k]), sigmoid(a[3 * h + k]));
-                let c2 = f * c[k] + i * g;
-                let tc = tanh(c2);
-                out[k] = o * tc;
-                out[h + k] = c2;
-                (keep[k], keep[h + k], keep[2 * h + k], keep[3 * h + k], keep[4 * h + k]) = (i, f, g, o, tc);
-            }
+        #[cfg(target_arch = "x86_64")]
+        if avx2() {
+            // SAFETY: the CPU has the features the function is built with (just checked).
+            unsafe { forward_rows_avx2(&a, &c, &mut hc, &mut saved, h) };
+            return (flex(hc, b, 2 * h), flex(saved, b, 5 * h));
         }
+        forward_rows(&a, &c, &mut hc, &mut saved, h);
         (flex(hc, b, 2 * h), flex(saved, b, 5 * h))
     }
 
@@ -163,20 +214,13 @@ impl LstmBackend for Flex {
         let (b, h) = (shape[0], shape[1] / 5);
         let mut da = vec![0f32; b * 4 * h];
         let mut dc = vec![0f32; b * h];
-        for r in 0..b {
-            let (s, c, d) = (&s[r * 5 * h..(r + 1) * 5 * h], &c[r * h..(r + 1) * h], &d[r * 2 * h..(r + 1) * 2 * h]);
-            let (da, dc) = (&mut da[r * 4 * h..(r + 1) * 4 * h], &mut dc[r * h..(r + 1) * h]);
-            for k in 0..h {
-                let (i, f, g, o, tc) = (s[k], s[h + k], s[2 * h + k], s[3 * h + k], s[4 * h + k]);
-                let (dh, dc2) = (d[k], d[h + k]);
-                let total = dc2 + dh * o * (1.0 - tc * tc);
-                da[k] = total * g * i * (1.0 - i);
-                da[h + k] = total * c[k] * f * (1.0 - f);
-                da[2 * h + k] = total * i * (1.0 - g * g);
-                da[3 * h + k] = dh * tc * o * (1.0 - o);
-                dc[k] = total * f;
-            }
+        #[cfg(target_arch = "x86_64")]
+        if avx2() {
+            // SAFETY: the CPU has the features the function is built with (just checked).
+            unsafe { backward_rows_avx2(&s, &c, &d, &mut da, &mut dc, h) };
+            return (flex(da, b, 4 * h), flex(dc, b, h));
         }
+        backward_rows(&s, &c, &d, &mut da, &mut dc, h);
         (flex(da, b, 4 * h), flex(dc, b, h))
     }
 }

@@ -40,6 +40,7 @@ use crate::sim::vecenv::VecEnv;
 use anyhow::Context;
 use checkpoint::{TrainState, restore, save_checkpoint};
 use run_dir::{append_metrics, check_resumable, create_run_dir, open_metrics, truncate_metrics};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -96,6 +97,9 @@ pub struct TrainReport {
     pub decisions_per_s: f64,
     /// Simulated agent-steps per second: `decisions_per_s × decision_period`.
     pub agent_steps_per_s: f64,
+    /// Seconds of this process spent in each part of the updates (rollout, GAIL, PPO
+    /// update, BC, …), in the order of the loop.
+    pub phases: Vec<(String, f64)>,
     pub last_row: Option<MetricsRow>,
     /// True when `stop_after_updates` ended the run early.
     pub interrupted: bool,
@@ -333,6 +337,8 @@ struct Run<'a> {
     last_checkpoint_step: u64,
     /// DAgger's labeller, while its rounds last.
     labeller: Option<Labeller>,
+    /// Seconds spent in each part of an update, this process.
+    phases: BTreeMap<&'static str, f64>,
 }
 
 impl<'a> Run<'a> {
@@ -386,6 +392,7 @@ impl<'a> Run<'a> {
             last_row: None,
             metrics,
             labeller: None,
+            phases: BTreeMap::new(),
         })
     }
 
@@ -411,7 +418,13 @@ impl<'a> Run<'a> {
         shaping: Option<(f64, f64)>,
         progress: f64,
     ) -> anyhow::Result<()> {
-        let Run { o, cfg, env, col, state, window, run_dir, labeller, .. } = self;
+        let Run { o, cfg, env, col, state, window, run_dir, labeller, phases, .. } = self;
+        let mut clock = Instant::now();
+        let mut lap = |phase: &'static str| {
+            let now = Instant::now();
+            *phases.entry(phase).or_default() += (now - clock).as_secs_f64();
+            clock = now;
+        };
         let dagger_rounds = cfg.bc.as_ref().map_or(0, |b| b.dagger_rounds.0);
         let labelling = bc.is_some() && state.updates < dagger_rounds;
         if labelling && labeller.is_none() {
@@ -432,6 +445,7 @@ impl<'a> Run<'a> {
         if !labelling {
             *labeller = None;
         }
+        lap(if labelling { "rollout with DAgger labels" } else { "rollout" });
         let n_steps = (ro.steps * ro.agents) as u64;
         // As ML-Agents, the normaliser takes in the new observations before the update.
         ppo.update_normalizer(&ro.obs)?;
@@ -445,12 +459,14 @@ impl<'a> Run<'a> {
             finite("GAIL grad mag loss", l.grad_mag_loss, state.step, run_dir)?;
             window.add(GAIL, l.loss);
             window.add(GAIL_GP, l.grad_mag_loss);
+            lap("GAIL");
         }
         if let Some(c) = curiosity {
             c.add_rewards(&mut ro, head)?;
             let loss = c.update(&ro, ppo.hyper.batch_size, ppo.hyper.num_epoch)?;
             finite("curiosity loss", loss, state.step, run_dir)?;
             head += 1;
+            lap("curiosity");
         }
         if let Some((gamma, strength)) = shaping {
             super::shaping::add_rewards(&mut ro, head, gamma, strength);
@@ -466,6 +482,7 @@ impl<'a> Run<'a> {
         window.add(VALUE, l.value);
         window.add(ENTROPY, l.entropy);
         window.learning_rate = l.learning_rate;
+        lap("PPO update");
         if let Some(b) = bc {
             let (model, loss) = b.update(ppo.model.clone(), state.step)?;
             ppo.model = model;
@@ -473,6 +490,7 @@ impl<'a> Run<'a> {
                 finite("BC loss", loss, state.step, run_dir)?;
                 window.add(BC, loss);
             }
+            lap("BC");
         }
         state.step += n_steps;
         Ok(())
@@ -480,10 +498,13 @@ impl<'a> Run<'a> {
 
     /// About 1024 agent steps of SAC, with the updates its `steps_per_update` makes due.
     fn sac_update(&mut self, sac: &mut Sac, progress: f64) -> anyhow::Result<()> {
-        let Run { o, env, col, state, window, run_dir, agents, .. } = self;
+        let Run { o, env, col, state, window, run_dir, agents, phases, .. } = self;
         let env_steps = 1024usize.div_ceil(*agents).max(1);
         let before = col.stats.agent_steps;
+        let clock = Instant::now();
         let l = sac.run(env.as_mut(), col, env_steps, progress)?;
+        // SAC interleaves acting and updating, so it is one phase.
+        *phases.entry("SAC").or_default() += clock.elapsed().as_secs_f64();
         if l.updates > 0 {
             let mut p = l.policy;
             if o.poison_update == Some(state.updates + 1) {
@@ -546,8 +567,20 @@ impl<'a> Run<'a> {
     /// Leaves a finished run's last checkpoint, `policy.bin` and curves; an interrupted run
     /// keeps only its checkpoints, as a killed one would.
     fn finish(self, learner: &Learner, interrupted: bool) -> anyhow::Result<TrainReport> {
-        let Run { o, cfg, mut state, run_dir, bar, started, steps_before, last_row, last_checkpoint_step, env, .. } =
-            self;
+        let Run {
+            o,
+            cfg,
+            mut state,
+            run_dir,
+            bar,
+            started,
+            steps_before,
+            last_row,
+            last_checkpoint_step,
+            env,
+            phases,
+            ..
+        } = self;
         if !interrupted {
             if last_checkpoint_step != state.step {
                 save_checkpoint(learner, &mut state, &run_dir, cfg.keep_checkpoints)?;
@@ -573,11 +606,15 @@ impl<'a> Run<'a> {
             seconds,
             decisions_per_s,
             agent_steps_per_s: decisions_per_s * env.scenario().params.decision_period as f64,
+            phases: PHASE_ORDER.iter().filter_map(|&p| phases.get(p).map(|&t| (p.to_string(), t))).collect(),
             last_row,
             interrupted,
         })
     }
 }
+
+/// The parts of an update, in the loop's order.
+const PHASE_ORDER: &[&str] = &["rollout", "rollout with DAgger labels", "SAC", "GAIL", "curiosity", "PPO update", "BC"];
 
 /// The summary of a window; `period` steps make a decision (what the trainer counts).
 fn summary_row(state: &TrainState, stats: &EpisodeStats, w: &Window, period: u32) -> MetricsRow {
