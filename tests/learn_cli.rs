@@ -109,6 +109,23 @@ fn damaged_demo_files_stop_training_with_one_line_saying_how() {
 }
 
 #[test]
+fn a_bad_noise_or_decision_period_is_one_line_naming_it() {
+    for noise in ["1.5", "-0.1"] {
+        one_line_error(&["record-demos", "--scenario", "paper-1", "--noise", noise, "--out", "x.demo"], "--noise");
+    }
+    let dir = std::env::temp_dir().join(format!("lifters-period-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (period, needle) in [("0", "decision_period"), ("-5", "decision_period"), ("7", "multiple of decision_period")]
+    {
+        let path = dir.join(format!("period{period}.toml"));
+        std::fs::write(&path, format!("decision_period = {period}\n")).unwrap();
+        one_line_error(&["record-demos", "--scenario", path.to_str().unwrap(), "--out", "x.demo"], needle);
+    }
+    assert!(!std::path::Path::new("x.demo").exists(), "a refused recording writes nothing");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn eval_json_reports_every_seed_and_the_mean() {
     let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/one-bay.toml");
     let out = lifters(&[

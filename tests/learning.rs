@@ -1,5 +1,6 @@
-//! Tests that show learning, on the small testbed (`src/learn/testbed.rs`), with fixed
-//! seeds. Each prints its figures (`cargo test --release --test learning -- --nocapture`).
+//! Tests that show learning, on the small testbed (`src/learn/testbed.rs`) and on
+//! `paper-1`, with fixed seeds. Each prints its figures
+//! (`cargo test --release --test learning -- --nocapture`).
 
 use lifters::env::Backend;
 use lifters::env::ScriptedPolicy;
@@ -152,6 +153,81 @@ fn bc_on_paper_1_reaches_half_of_the_demonstrators_bricks() {
 }
 const EPISODES_P1: usize = 4;
 const UPDATES_P1: usize = 120;
+
+/// The proposed model (Table 3: PPO + extrinsic + GAIL + BC + LSTM), small and short, on
+/// the paper's own single-lifter factory: through `train` as a user runs it, with the
+/// shipped model's choices (normalised inputs, constant BC, DAgger every update). On
+/// this seed it goes from ~0.1 bricks/lifter/5 min in its first summary to ~14 after
+/// 82 k decisions (~16 s on 2 cores).
+#[test]
+fn the_proposed_model_learns_paper_1_from_demonstrations() {
+    let dir = scratch("proposed-p1");
+    let s = lifters::sim::scenario::load("paper-1", 0).unwrap();
+    let demo_path = dir.join("paper-1.demo");
+    Demos::record(&s, EPISODES_P1, 0.0, |_| {}).unwrap().save(&demo_path).unwrap();
+    std::fs::write(dir.join("c.yaml"), PROPOSED_YAML.replace("DEMO", &demo_path.display().to_string())).unwrap();
+    let mut o = TrainOptions::new(dir.join("c.yaml"), "paper-1", "proposed");
+    o.runs_dir = dir.clone();
+    o.factories = 16;
+    let r = train(&o).unwrap();
+    let rows = read_metrics(&r.run_dir).unwrap();
+    let (first, last) = (rows[0].bricks_per_lifter_5min, rows[rows.len() - 1].bricks_per_lifter_5min);
+    let (policy, _) = lifters::learn::train::load_run_policy(&r.run_dir, &cpu_device(DEFAULT_CPU)).unwrap();
+    let run = |a: ActorChoice, name: &str| evaluate(&s, a, name, 3, 100, 3000, Backend::Cpu, || {}).unwrap();
+    let trained = run(ActorChoice::Trained(&policy, Mode::Sample), "proposed");
+    let demo = run(ActorChoice::Scripted(ScriptedPolicy::Demonstrator), "demonstrator");
+    println!(
+        "paper-1 proposed, {} decisions ({:.1} s): training bricks/lifter/5 min {first:.2} → {last:.2}; eval {:.1} ± {:.1} bricks, {:.0} collisions; demonstrator {:.1}",
+        r.steps,
+        r.seconds,
+        trained.bricks_delivered.mean,
+        trained.bricks_delivered.spread,
+        trained.collisions.mean,
+        demo.bricks_delivered.mean
+    );
+    assert!(first < 1.0 && last > 8.0 && last > 5.0 * first, "training bricks/lifter/5 min went {first} → {last}");
+    assert!(
+        trained.bricks_delivered.mean >= 0.5 * demo.bricks_delivered.mean,
+        "proposed {} < half of the demonstrator's {}",
+        trained.bricks_delivered.mean,
+        demo.bricks_delivered.mean
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+const PROPOSED_YAML: &str = "
+behaviors:
+  Lifter:
+    trainer_type: ppo
+    hyperparameters:
+      batch_size: 512
+      buffer_size: 4096
+      learning_rate: 1.0e-3
+      num_epoch: 3
+      learning_rate_schedule: constant
+    network_settings:
+      normalize: true
+      hidden_units: 64
+      num_layers: 2
+      memory:
+        memory_size: 32
+        sequence_length: 16
+    reward_signals:
+      extrinsic:
+        gamma: 0.99
+      gail:
+        strength: 0.01
+        demo_path: DEMO
+    behavioral_cloning:
+      demo_path: DEMO
+      strength: 0.5
+      samples_per_update: 4096
+      dagger_rounds: 100
+    max_steps: 81920
+    time_horizon: 64
+    summary_freq: 8192
+    checkpoint_interval: 81920
+";
 
 const SAC_YAML: &str = "
 behaviors:

@@ -25,7 +25,7 @@ pub struct RecordDemosArgs {
     /// Probability that a lifter executes a random move instead of the demonstrator's at a
     /// decision (the demonstrator's is still what is recorded): demonstrations of getting
     /// back on track.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub noise: f64,
 }
 

@@ -187,6 +187,9 @@ pub struct Sac {
     pub network: NetworkConfig,
     pub gamma: f64,
     pub reward_strength: f32,
+    /// Potential-based shaping's strength, added to the extrinsic reward (SAC has one Q, so
+    /// the shaping discounts with SAC's own γ, which keeps it policy-invariant).
+    pub shaping_strength: Option<f64>,
     /// Training (autodiff) device copies.
     pub actor: ActorCritic,
     pub critics: TwinQ,
@@ -234,6 +237,7 @@ impl Sac {
             network,
             gamma,
             reward_strength: 1.0,
+            shaping_strength: None,
             actor,
             critics,
             temperature,
@@ -270,18 +274,25 @@ impl Sac {
         let mut updates = 0;
         let mut ended = vec![false; n];
         let mut scaled = vec![0f32; n];
+        let ol = self.network.obs_len;
+        let mut obs = env.observations()?.to_vec();
         for _ in 0..steps {
-            let obs = env.observations()?.to_vec();
             let (d, _) = policy.act(&obs, None, &mut self.rng, Mode::Sample, false)?;
             env.step(Actions::Discrete(&d.actions))?;
             let rewards = env.rewards()?.to_vec();
-            let dones = env.dones()?;
+            let dones = env.dones()?.to_vec();
+            let next = env.observations()?.to_vec();
             for a in 0..n {
                 ended[a] = dones[a / lifters] != 0;
                 scaled[a] = rewards[a] * self.reward_strength;
+                if let Some(strength) = self.shaping_strength {
+                    let (s, s2) = (&obs[a * ol..(a + 1) * ol], &next[a * ol..(a + 1) * ol]);
+                    scaled[a] += super::shaping::reward(s, s2, ended[a], self.gamma, strength);
+                }
                 col.book(a, rewards[a], ended[a]);
             }
             self.replay.push(&obs, &d.actions, &scaled, &ended);
+            obs = next;
             col.stats.agent_steps += n as u64;
             self.update_credit += n as f64;
             let ready = self.replay.len() >= self.hyper.batch_size.max(self.hyper.buffer_init_steps as usize);

@@ -231,11 +231,18 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
         Algorithm::Sac(h) => {
             anyhow::ensure!(cfg.gail.is_none(), "trainer config: reward_signals.gail is implemented for PPO only");
             anyhow::ensure!(
-                cfg.curiosity.is_none() && cfg.shaping.is_none(),
-                "trainer config: reward_signals.curiosity and shaping are implemented for PPO only"
+                cfg.curiosity.is_none(),
+                "trainer config: reward_signals.curiosity is implemented for PPO only"
             );
             let mut sac = Sac::new(h.clone(), network, cfg.extrinsic.gamma, nn_device, seed)?;
             sac.reward_strength = cfg.extrinsic.strength as f32;
+            if let Some(sh) = &cfg.shaping {
+                anyhow::ensure!(
+                    sh.gamma == Some(cfg.extrinsic.gamma),
+                    "trainer config: reward_signals.shaping.gamma must equal extrinsic.gamma for SAC, which has one Q"
+                );
+                sac.shaping_strength = Some(sh.strength);
+            }
             Ok(Learner::Sac(Box::new(sac)))
         }
     }
