@@ -219,10 +219,9 @@ pub struct CuriositySettings {
     pub learning_rate: f64,
 }
 
-/// Potential-based shaping (Ng, Harada and Russell, 1999): F = γ·Φ(s′) − Φ(s) with
-/// Φ(s) = −strength × the goal distance the lifter observes (to its nearest owned brick
-/// when empty, to a drop zone when loaded; 0 with no goal), which leaves the optimal policy
-/// unchanged. `gamma` defaults to the extrinsic signal's, as the invariance asks.
+/// Shaping from the goal distance (`src/learn/shaping.rs`): F = γ·Φ(s′) − Φ(s) with
+/// Φ(s) = −strength × the goal distance the lifter observes. `gamma` defaults to the
+/// extrinsic signal's, as the invariance asks.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShapingSettings {
@@ -230,6 +229,11 @@ pub struct ShapingSettings {
     pub gamma: Option<f64>,
     #[serde(default = "one")]
     pub strength: f64,
+    /// F on the decisions that pick or deliver too, where the goal changes: strictly
+    /// potential-based, so the optimal policy is exactly unchanged, but every pick and
+    /// delivery then costs the distance to the next goal. Off: those decisions get no F.
+    #[serde(default)]
+    pub strict: bool,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -2,10 +2,11 @@
 //!
 //! - a categorical policy π(·|s) (the actor half of [`ActorCritic`]) and twin Q networks
 //!   that output Q(s, ·) for every action at once, with Polyak-averaged targets (τ);
-//! - target y = r + γ Σₐ′ π(a′|s′) (min Q̄₁,₂(s′, a′) − α log π(a′|s′)); every episode end
-//!   here is a time-out, so the target always bootstraps, and the transition whose next
-//!   observation was replaced by the factory's reset is not stored;
-//! - policy loss Σₐ π(a|s)(α log π(a|s) − min Q₁,₂(s, a));
+//! - one Q stream per reward signal, as ML-Agents (extrinsic, then shaping), each with its
+//!   own γ: target y_k = r_k + γ_k Σₐ′ π(a′|s′) (min Q̄₁,₂,k(s′, a′) − α log π(a′|s′));
+//!   every episode end here is a time-out, so the target always bootstraps, and the
+//!   transition whose next observation was replaced by the factory's reset is never drawn;
+//! - policy loss Σₐ π(a|s)(α log π(a|s) − mean_k min Q₁,₂,k(s, a));
 //! - automatic temperature: log α is trained so that the policy's entropy tracks
 //!   0.2 · log |A| (ML-Agents' discrete target-entropy scale);
 //! - a replay buffer of `buffer_size` transitions ([`Replay`], compact); one gradient
@@ -29,7 +30,8 @@ use burn::tensor::f16;
 
 pub const TARGET_ENTROPY_SCALE: f64 = 0.2;
 
-/// Q(s, ·): an MLP trunk and one output per action.
+/// Q(s, ·) of every stream: an MLP trunk and one output per stream and action
+/// (stream-major).
 #[derive(Module, Debug)]
 pub struct QNet {
     pub trunk: Trunk,
@@ -37,9 +39,10 @@ pub struct QNet {
 }
 
 impl QNet {
-    fn new(c: &NetworkConfig, rng: &mut Rng, device: &Device) -> Self {
+    fn new(c: &NetworkConfig, streams: usize, rng: &mut Rng, device: &Device) -> Self {
         let c = NetworkConfig { memory_size: 0, ..c.clone() };
-        QNet { trunk: Trunk::new(&c, rng, device), head: linear(c.hidden_units, c.action_dim, 1.0, rng, device) }
+        let head = linear(c.hidden_units, streams * c.action_dim, 1.0, rng, device);
+        QNet { trunk: Trunk::new(&c, rng, device), head }
     }
     pub fn forward(&self, obs: Tensor<2>) -> Tensor<2> {
         self.head.forward(self.trunk.mlp(obs))
@@ -93,15 +96,18 @@ pub struct Replay {
     slots: usize,
     obs: Vec<f16>,
     actions: Vec<u32>,
+    /// `streams` per transition.
     rewards: Vec<f32>,
+    streams: usize,
     ended: Vec<bool>,
     /// Decisions written so far.
     written: usize,
 }
 
 impl Replay {
-    /// Room for at least `capacity` transitions of `agents` agents.
-    pub fn new(capacity: usize, agents: usize, obs_len: usize) -> Self {
+    /// Room for at least `capacity` transitions of `agents` agents, with `streams` rewards
+    /// each.
+    pub fn new(capacity: usize, agents: usize, obs_len: usize, streams: usize) -> Self {
         let slots = capacity.div_ceil(agents).max(2);
         Replay {
             agents,
@@ -109,13 +115,15 @@ impl Replay {
             slots,
             obs: vec![f16::ZERO; slots * agents * obs_len],
             actions: vec![0; slots * agents],
-            rewards: vec![0.0; slots * agents],
+            rewards: vec![0.0; slots * agents * streams],
+            streams,
             ended: vec![false; slots * agents],
             written: 0,
         }
     }
 
-    /// One decision of every agent: what it saw, did and got, and whether its episode ended.
+    /// One decision of every agent: what it saw, did and got (`streams` rewards each), and
+    /// whether its episode ended.
     pub fn push(&mut self, obs: &[f32], actions: &[u32], rewards: &[f32], ended: &[bool]) {
         let row = self.written % self.slots;
         let (n, l) = (self.agents, self.obs_len);
@@ -123,7 +131,8 @@ impl Replay {
             *o = f16::from_f32(x);
         }
         self.actions[row * n..(row + 1) * n].copy_from_slice(actions);
-        self.rewards[row * n..(row + 1) * n].copy_from_slice(rewards);
+        let h = self.streams;
+        self.rewards[row * n * h..(row + 1) * n * h].copy_from_slice(rewards);
         self.ended[row * n..(row + 1) * n].copy_from_slice(ended);
         self.written += 1;
     }
@@ -185,11 +194,11 @@ fn add(acc: &mut Option<Tensor<1>>, x: Tensor<1>) {
 pub struct Sac {
     pub hyper: SacHyper,
     pub network: NetworkConfig,
-    pub gamma: f64,
+    /// γ of each Q stream: the extrinsic signal's, then the shaping's.
+    pub gammas: Vec<f64>,
     pub reward_strength: f32,
-    /// Potential-based shaping's strength, added to the extrinsic reward (SAC has one Q, so
-    /// the shaping discounts with SAC's own γ, which keeps it policy-invariant).
-    pub shaping_strength: Option<f64>,
+    /// Goal-distance shaping, the second stream when on.
+    pub shaping: Option<super::shaping::Shaping>,
     /// Training (autodiff) device copies.
     pub actor: ActorCritic,
     pub critics: TwinQ,
@@ -210,10 +219,12 @@ impl Sac {
     pub fn new(
         hyper: SacHyper,
         network: NetworkConfig,
-        gamma: f64,
+        gammas: Vec<f64>,
+        shaping: Option<super::shaping::Shaping>,
         device: &Device,
         seed: u64,
     ) -> anyhow::Result<Self> {
+        anyhow::ensure!(gammas.len() == 1 + shaping.is_some() as usize, "one γ per Q stream");
         anyhow::ensure!(
             !network.continuous,
             "SAC is implemented for discrete actions only; this scenario's actions are continuous"
@@ -222,7 +233,11 @@ impl Sac {
         let train = device.clone().autodiff();
         let actor = ActorCritic::new(&network, &train)?;
         let mut rng = Rng::new(network.seed ^ 0x5ac);
-        let critics = TwinQ { q1: QNet::new(&network, &mut rng, &train), q2: QNet::new(&network, &mut rng, &train) };
+        let streams = gammas.len();
+        let critics = TwinQ {
+            q1: QNet::new(&network, streams, &mut rng, &train),
+            q2: QNet::new(&network, streams, &mut rng, &train),
+        };
         let targets = critics.valid();
         let temperature = Temperature {
             log_alpha: Param::from_tensor(Tensor::from_data(
@@ -232,12 +247,12 @@ impl Sac {
         };
         Ok(Sac {
             // Sized for the environment at the first `run`.
-            replay: Replay::new(2, 1, network.obs_len),
+            replay: Replay::new(2, 1, network.obs_len, streams),
             hyper,
             network,
-            gamma,
+            gammas,
             reward_strength: 1.0,
-            shaping_strength: None,
+            shaping,
             actor,
             critics,
             temperature,
@@ -267,13 +282,14 @@ impl Sac {
         let lifters = env.lifters();
         let n = env.factories() * lifters;
         if self.replay.agents != n {
-            self.replay = Replay::new(self.hyper.buffer_size, n, self.network.obs_len);
+            self.replay = Replay::new(self.hyper.buffer_size, n, self.network.obs_len, self.gammas.len());
         }
         let mut policy = self.policy();
         let mut sums = Sums::default();
         let mut updates = 0;
         let mut ended = vec![false; n];
-        let mut scaled = vec![0f32; n];
+        let h = self.gammas.len();
+        let mut scaled = vec![0f32; n * h];
         let ol = self.network.obs_len;
         let mut obs = env.observations()?.to_vec();
         for _ in 0..steps {
@@ -284,10 +300,9 @@ impl Sac {
             let next = env.observations()?.to_vec();
             for a in 0..n {
                 ended[a] = dones[a / lifters] != 0;
-                scaled[a] = rewards[a] * self.reward_strength;
-                if let Some(strength) = self.shaping_strength {
-                    let (s, s2) = (&obs[a * ol..(a + 1) * ol], &next[a * ol..(a + 1) * ol]);
-                    scaled[a] += super::shaping::reward(s, s2, ended[a], self.gamma, strength);
+                scaled[a * h] = rewards[a] * self.reward_strength;
+                if let Some(sh) = &self.shaping {
+                    scaled[a * h + 1] = sh.reward(&obs[a * ol..(a + 1) * ol], &next[a * ol..(a + 1) * ol], ended[a]);
                 }
                 col.book(a, rewards[a], ended[a]);
             }
@@ -332,10 +347,11 @@ impl Sac {
         let b = self.hyper.batch_size;
         let ol = self.network.obs_len;
         let na = self.network.action_dim;
+        let h = self.gammas.len();
         let mut obs = Vec::with_capacity(b * ol);
         let mut next = Vec::with_capacity(b * ol);
         let mut onehot = vec![0f32; b * na];
-        let mut rew = Vec::with_capacity(b);
+        let mut rew = Vec::with_capacity(b * h);
         for r in 0..b {
             let Some((row, agent)) = self.replay.draw(&mut self.rng) else {
                 anyhow::bail!("the replay buffer holds only transitions that end an episode");
@@ -344,32 +360,36 @@ impl Sac {
             self.replay.obs_into((row + 1) % self.replay.slots, agent, &mut next);
             let k = row * self.replay.agents + agent;
             onehot[r * na + self.replay.actions[k] as usize] = 1.0;
-            rew.push(self.replay.rewards[k]);
+            rew.extend_from_slice(&self.replay.rewards[k * h..(k + 1) * h]);
         }
         let dev = &self.device;
         let inner = dev.clone().inner();
         let alpha = self.temperature.log_alpha.val().inner().exp().reshape([1, 1]);
 
-        // Critics.
+        // Critics, every stream at once as [batch, stream, action].
+        let streams = |q: Tensor<2>| -> Tensor<3> { q.reshape([b, h, na]) };
         let x_next = tensor2(&next, b, ol, &inner);
         let actor_inf = self.actor.valid();
-        let logp_next = log_softmax(actor_inf.policy_out(x_next.clone(), None).0, 1);
-        let q_next = self.targets.q1.forward(x_next.clone()).min_pair(self.targets.q2.forward(x_next));
-        let v_next = (logp_next.clone().exp() * (q_next - logp_next * alpha.clone())).sum_dim(1);
-        let y = tensor2(&rew, b, 1, &inner) + v_next.mul_scalar(self.gamma);
+        let logp_next: Tensor<3> = log_softmax(actor_inf.policy_out(x_next.clone(), None).0, 1).reshape([b, 1, na]);
+        let q_next = streams(self.targets.q1.forward(x_next.clone()).min_pair(self.targets.q2.forward(x_next)));
+        let soft = q_next - logp_next.clone() * alpha.clone().reshape([1, 1, 1]);
+        let v_next: Tensor<2> = (logp_next.exp() * soft).sum_dim(2).reshape([b, h]);
+        let gammas: Vec<f32> = self.gammas.iter().map(|&g| g as f32).collect();
+        let y = tensor2(&rew, b, h, &inner) + v_next * tensor2(&gammas, 1, h, &inner);
         let y = Tensor::from_inner(y);
         let x = tensor2(&obs, b, ol, dev);
-        let a = tensor2(&onehot, b, na, dev);
-        let q1 = (self.critics.q1.forward(x.clone()) * a.clone()).sum_dim(1);
-        let q2 = (self.critics.q2.forward(x.clone()) * a).sum_dim(1);
+        let a: Tensor<3> = tensor2(&onehot, b, na, dev).reshape([b, 1, na]);
+        let taken = |q: Tensor<2>| -> Tensor<2> { (streams(q) * a.clone()).sum_dim(2).reshape([b, h]) };
+        let q1 = taken(self.critics.q1.forward(x.clone()));
+        let q2 = taken(self.critics.q2.forward(x.clone()));
         let q_loss = ((q1 - y.clone()).powi_scalar(2).mean() + (q2 - y).powi_scalar(2).mean()).mul_scalar(0.5);
         let grads = q_loss.backward();
         self.critics = self.critic_optim.step(lr, self.critics.clone(), grads);
 
-        // Actor, against the updated critics (detached).
-        let q_min = Tensor::from_inner(
-            self.critics.q1.forward(x.clone()).min_pair(self.critics.q2.forward(x.clone())).detach().inner(),
-        );
+        // Actor, against the updated critics (detached), their streams averaged as ML-Agents.
+        let q_min = self.critics.q1.forward(x.clone()).min_pair(self.critics.q2.forward(x.clone()));
+        let q_min: Tensor<2> = streams(q_min).mean_dim(1).reshape([b, na]);
+        let q_min = Tensor::from_inner(q_min.detach().inner());
         let logp = log_softmax(self.actor.policy_out(x, None).0, 1);
         let p = logp.clone().exp();
         let policy_loss = (p.clone() * (logp.clone() * Tensor::from_inner(alpha) - q_min)).sum_dim(1).mean();

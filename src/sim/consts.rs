@@ -74,6 +74,7 @@ constants! {
     /// See `docs/observations.md` for the meaning of every element.
     OBS_SELF: u32 = 0; // x, y, vx, vy, carrying, active
     OBS_SELF_LEN: u32 = 6;
+    OBS_CARRYING: u32 = OBS_SELF + 4;
     OBS_GOAL: u32 = OBS_SELF + OBS_SELF_LEN; // ux, uy, distance, no_goal
     OBS_GOAL_LEN: u32 = 4;
     OBS_CELL: u32 = OBS_GOAL + OBS_GOAL_LEN; // centroid dx, dy, area fraction

@@ -24,7 +24,7 @@ pub use checkpoint::checkpoints;
 pub use run_dir::{RunInfo, load_run_policy, read_run_info};
 
 use super::bc::Bc;
-use super::config::{Algorithm, TrainerConfig};
+use super::config::{Algorithm, ShapingSettings, TrainerConfig};
 use super::curiosity::Curiosity;
 use super::dagger::Labeller;
 use super::demos::Demos;
@@ -34,6 +34,7 @@ use super::model::NetworkConfig;
 use super::policy::Policy;
 use super::ppo::{Collector, EpisodeStats, Ppo, Signal};
 use super::sac::Sac;
+use super::shaping::Shaping;
 use crate::env::Backend;
 use crate::sim::scenario::{self, Scenario};
 use crate::sim::vecenv::VecEnv;
@@ -141,7 +142,7 @@ enum Learner {
         bc: Option<Bc>,
         curiosity: Option<Curiosity>,
         /// Shaping's (γ, strength).
-        shaping: Option<(f64, f64)>,
+        shaping: Option<Shaping>,
     },
     Sac(Box<Sac>),
 }
@@ -225,7 +226,7 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
                 let (obs, actions) = (s.obs_len(), s.action_dim());
                 Curiosity::new(obs, actions, c.strength, c.learning_rate, c.encoding_size.0 as usize, seed, nn_device)
             });
-            let shaping = cfg.shaping.as_ref().map(|sh| (sh.gamma.expect("resolved"), sh.strength));
+            let shaping = cfg.shaping.as_ref().map(|sh| shaping_signal(sh, cfg.extrinsic.gamma));
             Ok(Learner::Ppo { ppo: Box::new(ppo), gail, bc, curiosity, shaping })
         }
         Algorithm::Sac(h) => {
@@ -234,18 +235,20 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
                 cfg.curiosity.is_none(),
                 "trainer config: reward_signals.curiosity is implemented for PPO only"
             );
-            let mut sac = Sac::new(h.clone(), network, cfg.extrinsic.gamma, nn_device, seed)?;
+            let shaping = cfg.shaping.as_ref().map(|sh| shaping_signal(sh, cfg.extrinsic.gamma));
+            let mut gammas = vec![cfg.extrinsic.gamma];
+            gammas.extend(cfg.shaping.as_ref().map(|sh| sh.gamma.expect("resolved")));
+            let mut sac = Sac::new(h.clone(), network, gammas, shaping, nn_device, seed)?;
             sac.reward_strength = cfg.extrinsic.strength as f32;
-            if let Some(sh) = &cfg.shaping {
-                anyhow::ensure!(
-                    sh.gamma == Some(cfg.extrinsic.gamma),
-                    "trainer config: reward_signals.shaping.gamma must equal extrinsic.gamma for SAC, which has one Q"
-                );
-                sac.shaping_strength = Some(sh.strength);
-            }
             Ok(Learner::Sac(Box::new(sac)))
         }
     }
+}
+
+/// The potential's γ is the extrinsic signal's, whatever the shaping head's own discount
+/// (`reward_signals.shaping.gamma`), so that F is potential-based for the task's return.
+fn shaping_signal(sh: &ShapingSettings, extrinsic_gamma: f64) -> Shaping {
+    Shaping { gamma: extrinsic_gamma, strength: sh.strength, strict: sh.strict }
 }
 
 fn finite(name: &str, v: f32, step: u64, run_dir: &Path) -> anyhow::Result<()> {
@@ -422,7 +425,7 @@ impl<'a> Run<'a> {
         gail: Option<&mut Gail>,
         mut bc: Option<&mut Bc>,
         curiosity: Option<&mut Curiosity>,
-        shaping: Option<(f64, f64)>,
+        shaping: Option<Shaping>,
         progress: f64,
     ) -> anyhow::Result<()> {
         let Run { o, cfg, env, col, state, window, run_dir, labeller, phases, .. } = self;
@@ -475,8 +478,8 @@ impl<'a> Run<'a> {
             head += 1;
             lap("curiosity");
         }
-        if let Some((gamma, strength)) = shaping {
-            super::shaping::add_rewards(&mut ro, head, gamma, strength);
+        if let Some(sh) = shaping {
+            sh.add_rewards(&mut ro, head);
         }
         let mut l = ppo.update(&ro, progress)?;
         if o.poison_update == Some(state.updates + 1) {
