@@ -19,7 +19,7 @@ behaviors:
       extrinsic:
         gamma: 0.99
         strength: 1.0
-    max_steps: 5.0e6
+    max_steps: 1.5e6
     time_horizon: 64
     summary_freq: 50000
     checkpoint_interval: 500000

@@ -1,16 +1,25 @@
-# Discrete SAC with the paper's Table 3 values where they apply (batch, buffer, learning
-# rate, network, γ) and ML-Agents' SAC defaults for the rest.
+# Discrete SAC. The paper's Table 3 gives SAC's network, γ and learning rate; the rest are
+# ML-Agents' SAC defaults except where a reason is given (measurements: docs/learning.md).
 behaviors:
   Lifter:
     trainer_type: sac
     hyperparameters:
-      batch_size: 1024
-      buffer_size: 16384
+      # ML-Agents: 128; Table 3: 1024 (PPO's). With steps_per_update 16, a batch of 256
+      # replays every transition 16 times on average, and an update costs a quarter of
+      # Table 3's.
+      batch_size: 256
+      # ML-Agents: 50 000; Table 3: 16 384. paper-6 with 64 factories makes 384 decisions
+      # per step, so 50 000 transitions are 130 decisions of every factory, a fifth of one
+      # episode. A million (f16, about 300 MB) hold four episodes of every factory.
+      buffer_size: 1000000
       learning_rate: 3.0e-4
       learning_rate_schedule: constant
       buffer_init_steps: 0
       tau: 0.005
-      steps_per_update: 10.0
+      # ML-Agents: 1, an update per decision: 384 updates of 128 per simulator decision on
+      # paper-6 × 64, 16 times the updates of this setting and 8 times its replayed
+      # samples; 16 keeps SAC within the speed budget (≥ 2 k decisions/s on 2 cores).
+      steps_per_update: 16.0
       init_entcoef: 1.0
       save_replay_buffer: false
     network_settings:
@@ -21,7 +30,7 @@ behaviors:
       extrinsic:
         gamma: 0.99
         strength: 1.0
-    max_steps: 5.0e6
+    max_steps: 1.5e6
     time_horizon: 64
     summary_freq: 50000
     checkpoint_interval: 500000

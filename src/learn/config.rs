@@ -665,11 +665,21 @@ mod tests {
         assert_eq!((p.memory_size, p.sequence_length), (128, 64));
         let s = shipped("sac.yaml");
         assert!(matches!(s.algorithm, Algorithm::Sac(SacHyper { tau: 0.005, .. })));
+        let sh = shipped("ppo-shaping.yaml").shaping.expect("shaping");
+        assert_eq!((sh.gamma, sh.strength, sh.strict), (Some(0.0), 10.0, false));
     }
 
     #[test]
-    fn the_resolved_config_reads_back_unchanged() {
-        for name in ["ppo.yaml", "sac.yaml", "proposed.yaml"] {
+    fn every_shipped_config_resolves_and_reads_back_unchanged() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+        let mut names: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".yaml"))
+            .collect();
+        names.sort();
+        assert_eq!(names, ["ppo-shaping.yaml", "ppo.yaml", "proposed.yaml", "sac.yaml"]);
+        for name in &names {
             let c = shipped(name);
             let again = TrainerConfig::parse(&c.to_yaml().unwrap(), "resolved").unwrap();
             assert_eq!(again, c, "{name}");
