@@ -22,9 +22,9 @@ behaviors:
         gamma: 0.99
         strength: 1.0
       # F = 0.99·Φ(s′) − Φ(s), Φ = −10 × the observed goal distance, none on a pick or a
-      # delivery. Its own value head discounts with γ = 0: with the extrinsic γ, a learned
-      # critic learns V = −Φ and the advantages it gives cancel (measured: 0 bricks); with
-      # γ = 0 each decision's advantage is its own progress toward the goal.
+      # delivery. Its own value head discounts with γ = 0 (the default, written out): with
+      # the extrinsic γ, a learned critic learns V = −Φ and the advantages it gives cancel
+      # (measured: 0 bricks); with γ = 0 each decision's advantage is its own progress.
       shaping:
         strength: 10.0
         gamma: 0.0

@@ -220,8 +220,11 @@ pub struct CuriositySettings {
 }
 
 /// Shaping from the goal distance (`src/learn/shaping.rs`): F = γ·Φ(s′) − Φ(s) with
-/// Φ(s) = −strength × the goal distance the lifter observes. `gamma` defaults to the
-/// extrinsic signal's, as the invariance asks.
+/// Φ(s) = −strength × the goal distance the lifter observes and γ the extrinsic signal's.
+/// `gamma` is the discount of the shaping's own value head (SAC: Q stream), 0 by default
+/// (unlike the other signals' 0.99): with the extrinsic γ a learned critic learns −Φ and
+/// cancels the advantage the shaping would give, and on paper-1 PPO then delivered no
+/// brick; with 0 each decision's advantage is its own progress toward the goal.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShapingSettings {
@@ -434,7 +437,6 @@ impl BehaviorConfig {
             "network_settings.normalize: observation normalisation is implemented for PPO only"
         );
         let extrinsic = self.reward_signals.resolve()?;
-        let extrinsic_gamma = extrinsic.gamma;
         if let Some(b) = &self.behavioral_cloning {
             b.check(self.trainer_type)?;
         }
@@ -456,7 +458,7 @@ impl BehaviorConfig {
                 .reward_signals
                 .shaping
                 .clone()
-                .map(|sh| ShapingSettings { gamma: Some(sh.gamma.unwrap_or(extrinsic_gamma)), ..sh }),
+                .map(|sh| ShapingSettings { gamma: Some(sh.gamma.unwrap_or(0.0)), ..sh }),
             bc: self.behavioral_cloning.clone(),
             extrinsic,
             max_steps: self.max_steps.0,
