@@ -17,7 +17,8 @@ use super::rand::Rng;
 use super::{tensor2, to_vec};
 use burn::nn::Linear;
 use burn::prelude::*;
-use burn::tensor::activation::{sigmoid, silu, softplus};
+use super::swish::swish;
+use burn::tensor::activation::{sigmoid, softplus};
 use std::sync::Arc;
 
 pub const GRADIENT_PENALTY_WEIGHT: f64 = 10.0;
@@ -30,10 +31,12 @@ pub struct Discriminator {
     pub out: Linear,
 }
 
-/// Swish′(u) = σ(u)(1 + u(1 − σ(u))).
-fn silu_grad(u: Tensor<2>) -> Tensor<2> {
+/// (swish(u), swish′(u)) = (u·σ(u), σ(u)(1 + u(1 − σ(u)))) from one σ, which is most of
+/// their cost.
+fn swish_and_slope(u: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
     let s = sigmoid(u.clone());
-    s.clone() * (u * s.neg().add_scalar(1.0)).add_scalar(1.0)
+    let slope = s.clone() * (u.clone() * s.clone().neg().add_scalar(1.0)).add_scalar(1.0);
+    (u * s, slope)
 }
 
 impl Discriminator {
@@ -48,7 +51,7 @@ impl Discriminator {
 
     /// Logits z `[B, 1]`.
     pub fn logits(&self, x: Tensor<2>) -> Tensor<2> {
-        self.out.forward(silu(self.l2.forward(silu(self.l1.forward(x)))))
+        self.out.forward(swish(self.l2.forward(swish(self.l1.forward(x)))))
     }
 
     /// (D(x) `[B, 1]`, ∇ₓD(x) `[B, d_in]`), the gradient by the chain rule written out:
@@ -56,16 +59,14 @@ impl Discriminator {
     /// ∂D/∂z = D(1 − D), ∇h₂ = ∂D/∂z · w₃ᵀ, ∇u₂ = ∇h₂ ⊙ swish′(u₂), ∇h₁ = ∇u₂W₂ᵀ,
     /// ∇u₁ = ∇h₁ ⊙ swish′(u₁), ∇x = ∇u₁W₁ᵀ. (burn's weights are [in, out]: y = xW + b.)
     pub fn input_gradient(&self, x: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
-        let u1 = self.l1.forward(x);
-        let h1 = silu(u1.clone());
-        let u2 = self.l2.forward(h1);
-        let h2 = silu(u2.clone());
+        let (h1, slope1) = swish_and_slope(self.l1.forward(x));
+        let (h2, slope2) = swish_and_slope(self.l2.forward(h1));
         let d = sigmoid(self.out.forward(h2));
         let dz = d.clone() * d.clone().neg().add_scalar(1.0);
         let g_h2 = dz.matmul(self.out.weight.val().transpose());
-        let g_u2 = g_h2 * silu_grad(u2);
+        let g_u2 = g_h2 * slope2;
         let g_h1 = g_u2.matmul(self.l2.weight.val().transpose());
-        let g_u1 = g_h1 * silu_grad(u1);
+        let g_u1 = g_h1 * slope1;
         (d, g_u1.matmul(self.l1.weight.val().transpose()))
     }
 }
