@@ -63,14 +63,21 @@ behaviors:
     checkpoint_interval: 20000
 ";
 
+/// Options for training `yaml` (written to `dir/c.yaml`) on `scenario` with `factories`
+/// factories, the run under `dir/run_id`.
+fn options_in(dir: &std::path::Path, yaml: &str, scenario: &str, run_id: &str, factories: usize) -> TrainOptions {
+    std::fs::write(dir.join("c.yaml"), yaml).unwrap();
+    let mut o = TrainOptions::new(dir.join("c.yaml"), scenario, run_id);
+    o.runs_dir = dir.to_path_buf();
+    o.factories = factories;
+    o
+}
+
 /// Trains `yaml` on the testbed with 16 factories, then evaluates the trained policy and
 /// the random one on 4 seeds each, printing both.
 fn train_and_evaluate(name: &str, yaml: &str) -> (lifters::learn::train::TrainReport, EvalReport, EvalReport) {
     let dir = scratch(name);
-    std::fs::write(dir.join("c.yaml"), yaml).unwrap();
-    let mut o = TrainOptions::new(dir.join("c.yaml"), &testbed_file(&dir), name);
-    o.runs_dir = dir.clone();
-    o.factories = 16;
+    let o = options_in(&dir, yaml, &testbed_file(&dir), name, 16);
     let r = train(&o).unwrap();
     let (policy, _) = lifters::learn::train::load_run_policy(&r.run_dir, &cpu_device(DEFAULT_CPU)).unwrap();
     let trained = eval(ActorChoice::Trained(&policy, Mode::Sample), name, 4);
@@ -165,10 +172,8 @@ fn the_proposed_model_learns_paper_1_from_demonstrations() {
     let s = lifters::sim::scenario::load("paper-1", 0).unwrap();
     let demo_path = dir.join("paper-1.demo");
     Demos::record(&s, EPISODES_P1, 0.0, |_| {}).unwrap().save(&demo_path).unwrap();
-    std::fs::write(dir.join("c.yaml"), PROPOSED_YAML.replace("DEMO", &demo_path.display().to_string())).unwrap();
-    let mut o = TrainOptions::new(dir.join("c.yaml"), "paper-1", "proposed");
-    o.runs_dir = dir.clone();
-    o.factories = 16;
+    let o =
+        options_in(&dir, &PROPOSED_YAML.replace("DEMO", &demo_path.display().to_string()), "paper-1", "proposed", 16);
     let r = train(&o).unwrap();
     let rows = read_metrics(&r.run_dir).unwrap();
     let (first, last) = (rows[0].bricks_per_lifter_5min, rows[rows.len() - 1].bricks_per_lifter_5min);
@@ -348,10 +353,7 @@ fn a_recurrent_policy_trains_with_sequences_of_one_step() {
         "hidden_units: 64",
         "hidden_units: 16\n      memory:\n        memory_size: 16\n        sequence_length: 1",
     );
-    std::fs::write(dir.join("c.yaml"), &yaml).unwrap();
-    let mut o = TrainOptions::new(dir.join("c.yaml"), &testbed_file(&dir), "s");
-    o.runs_dir = dir.clone();
-    o.factories = 4;
+    let o = options_in(&dir, &yaml, &testbed_file(&dir), "s", 4);
     let r = train(&o).unwrap();
     assert_eq!(r.steps, 4096);
     assert!(r.last_row.unwrap().policy_loss.is_finite());
@@ -365,10 +367,7 @@ fn resume_continues_the_step_count_and_the_metrics() {
         .replace("max_steps: 50000", "max_steps: 16384")
         .replace("summary_freq: 8192", "summary_freq: 2048")
         .replace("checkpoint_interval: 20000", "checkpoint_interval: 4096");
-    std::fs::write(dir.join("c.yaml"), &yaml).unwrap();
-    let mut o = TrainOptions::new(dir.join("c.yaml"), &testbed_file(&dir), "r");
-    o.runs_dir = dir.clone();
-    o.factories = 8;
+    let mut o = options_in(&dir, &yaml, &testbed_file(&dir), "r", 8);
     o.stop_after_updates = Some(3);
     let first = train(&o).unwrap();
     assert!(first.interrupted && first.steps == 3 * 2048, "stopped at {}", first.steps);
@@ -398,10 +397,7 @@ fn a_nan_loss_stops_the_run_naming_the_loss_and_keeps_the_good_checkpoint() {
     let yaml = PPO_YAML
         .replace("max_steps: 50000", "max_steps: 16384")
         .replace("checkpoint_interval: 20000", "checkpoint_interval: 2048");
-    std::fs::write(dir.join("c.yaml"), &yaml).unwrap();
-    let mut o = TrainOptions::new(dir.join("c.yaml"), &testbed_file(&dir), "n");
-    o.runs_dir = dir.clone();
-    o.factories = 8;
+    let mut o = options_in(&dir, &yaml, &testbed_file(&dir), "n", 8);
     o.poison_update = Some(3);
     let e = train(&o).unwrap_err().to_string();
     assert!(e.contains("policy loss became NaN") && e.contains("step-000000004096.ckpt"), "{e}");

@@ -14,10 +14,10 @@ use super::demos::Demos;
 use super::model::linear;
 use super::ppo::Rollout;
 use super::rand::Rng;
+use super::swish::swish;
 use super::{tensor2, to_vec};
 use burn::nn::Linear;
 use burn::prelude::*;
-use super::swish::swish;
 use burn::tensor::activation::{sigmoid, softplus};
 use std::sync::Arc;
 
