@@ -83,7 +83,7 @@ fn train_and_evaluate(name: &str, yaml: &str) -> (lifters::learn::train::TrainRe
     let trained = eval(ActorChoice::Trained(&policy, Mode::Sample), name, 4);
     let random = eval(ActorChoice::Scripted(ScriptedPolicy::Random), "random", 4);
     println!(
-        "{name} after {} agent steps ({:.1} s): mean reward {:.2} ± {:.2}, bricks {:.1}; random: mean reward {:.2} ± {:.2}, bricks {:.1}",
+        "{name} after {} decisions ({:.1} s): mean reward {:.2} ± {:.2}, bricks {:.1}; random: mean reward {:.2} ± {:.2}, bricks {:.1}",
         r.steps,
         r.seconds,
         trained.mean_reward.mean,

@@ -667,8 +667,10 @@ mod tests {
         assert_eq!((p.memory_size, p.sequence_length), (128, 64));
         let s = shipped("sac.yaml");
         assert!(matches!(s.algorithm, Algorithm::Sac(SacHyper { tau: 0.005, .. })));
-        let sh = shipped("ppo-shaping.yaml").shaping.expect("shaping");
-        assert_eq!((sh.gamma, sh.strength, sh.strict), (Some(0.0), 10.0, false));
+        for name in ["ppo-shaping.yaml", "sac-shaping.yaml"] {
+            let sh = shipped(name).shaping.expect("shaping");
+            assert_eq!((sh.gamma, sh.strength, sh.strict), (Some(0.0), 10.0, false), "{name}");
+        }
     }
 
     #[test]
@@ -680,7 +682,7 @@ mod tests {
             .filter(|n| n.ends_with(".yaml"))
             .collect();
         names.sort();
-        assert_eq!(names, ["ppo-shaping.yaml", "ppo.yaml", "proposed.yaml", "sac.yaml"]);
+        assert_eq!(names, ["ppo-shaping.yaml", "ppo.yaml", "proposed.yaml", "sac-shaping.yaml", "sac.yaml"]);
         for name in &names {
             let c = shipped(name);
             let again = TrainerConfig::parse(&c.to_yaml().unwrap(), "resolved").unwrap();
