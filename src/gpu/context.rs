@@ -25,6 +25,19 @@ pub struct GpuContext {
     uncaptured: Arc<Mutex<Option<String>>>,
 }
 
+/// The features the device is opened with, from the adapter's. burn's wgpu runtime shares
+/// this device (the trainer's networks) and decides what its kernels may use from the
+/// adapter's features, so the device enables what the adapter has, as cubecl's own device
+/// request does, but for two kinds: `MAPPABLE_PRIMARY_BUFFERS` (wgpu warns that it can
+/// severely slow a GPU that does not share memory with the CPU) and the experimental
+/// features. NVIDIA's drivers report some of those
+/// (cooperative matrices, mesh shaders), and wgpu refuses a device that asks for them
+/// without the unsafe opt-in, which cubecl gives for its SPIR-V passthrough and we have no
+/// use for: burn's WGSL kernels and ours use none of them.
+pub fn device_features(adapter: wgpu::Features) -> wgpu::Features {
+    adapter.difference(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS | wgpu::Features::all_experimental_mask())
+}
+
 impl GpuContext {
     /// The adapter wgpu picks by default (`WGPU_BACKEND`, `WGPU_ADAPTER_NAME` and
     /// `WGPU_POWER_PREF` steer it), with a device that has all of the adapter's limits:
@@ -52,10 +65,7 @@ impl GpuContext {
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("lifters"),
-                // burn's wgpu runtime shares this device (the trainer's networks) and
-                // decides what its kernels may use from the adapter's features, so the
-                // device enables them all, as cubecl's own device request does.
-                required_features: adapter.features().difference(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS),
+                required_features: device_features(adapter.features()),
                 required_limits: adapter.limits(),
                 ..Default::default()
             })
@@ -166,5 +176,25 @@ impl GpuContext {
             cache: None,
         });
         Pipeline { kernel, layout, pipeline }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::device_features;
+    use wgpu::Features;
+
+    /// An adapter reporting everything, as NVIDIA's drivers report cooperative matrices and
+    /// mesh shaders: the device asks for none of the experimental features (wgpu would
+    /// refuse it) and for every other feature but `MAPPABLE_PRIMARY_BUFFERS`.
+    #[test]
+    fn the_device_asks_for_no_experimental_feature() {
+        let asked = device_features(Features::all());
+        assert!(Features::all_experimental_mask().contains(Features::EXPERIMENTAL_COOPERATIVE_MATRIX));
+        assert_eq!(asked.intersection(Features::all_experimental_mask()), Features::empty());
+        let expected =
+            Features::all().difference(Features::all_experimental_mask() | Features::MAPPABLE_PRIMARY_BUFFERS);
+        assert_eq!(asked, expected);
+        assert!(asked.contains(Features::SHADER_F16 | Features::TIMESTAMP_QUERY));
     }
 }
