@@ -30,10 +30,10 @@ pub struct GpuContext {
 /// adapter's features, so the device enables what the adapter has, as cubecl's own device
 /// request does, but for two kinds: `MAPPABLE_PRIMARY_BUFFERS` (wgpu warns that it can
 /// severely slow a GPU that does not share memory with the CPU) and the experimental
-/// features. NVIDIA's drivers report some of those
-/// (cooperative matrices, mesh shaders), and wgpu refuses a device that asks for them
-/// without the unsafe opt-in, which cubecl gives for its SPIR-V passthrough and we have no
-/// use for: burn's WGSL kernels and ours use none of them.
+/// features. NVIDIA's drivers report some of those (cooperative matrices, mesh shaders),
+/// and wgpu refuses a device that asks for them without an unsafe opt-in, which cubecl
+/// gives for its SPIR-V passthrough and we have no use for: burn's WGSL kernels and ours
+/// use none of them.
 pub fn device_features(adapter: wgpu::Features) -> wgpu::Features {
     adapter.difference(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS | wgpu::Features::all_experimental_mask())
 }
