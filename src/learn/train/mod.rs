@@ -136,14 +136,7 @@ impl Window {
 /// The trainer of either kind.
 #[allow(clippy::large_enum_variant)] // one per process: its size does not matter
 enum Learner {
-    Ppo {
-        ppo: Box<Ppo>,
-        gail: Option<Gail>,
-        bc: Option<Bc>,
-        curiosity: Option<Curiosity>,
-        /// Shaping's (γ, strength).
-        shaping: Option<Shaping>,
-    },
+    Ppo { ppo: Box<Ppo>, gail: Option<Gail>, bc: Option<Bc>, curiosity: Option<Curiosity>, shaping: Option<Shaping> },
     Sac(Box<Sac>),
 }
 
@@ -185,6 +178,7 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
         memory_size: cfg.memory_size,
         seed,
     };
+    let shaping = cfg.shaping.as_ref().map(|sh| shaping_signal(sh, cfg.extrinsic.gamma));
     match &cfg.algorithm {
         Algorithm::Ppo(h) => {
             let mut ppo = Ppo::new(h.clone(), signals, network, nn_device, seed)?;
@@ -226,7 +220,6 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
                 let (obs, actions) = (s.obs_len(), s.action_dim());
                 Curiosity::new(obs, actions, c.strength, c.learning_rate, c.encoding_size.0 as usize, seed, nn_device)
             });
-            let shaping = cfg.shaping.as_ref().map(|sh| shaping_signal(sh, cfg.extrinsic.gamma));
             Ok(Learner::Ppo { ppo: Box::new(ppo), gail, bc, curiosity, shaping })
         }
         Algorithm::Sac(h) => {
@@ -235,9 +228,8 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
                 cfg.curiosity.is_none(),
                 "trainer config: reward_signals.curiosity is implemented for PPO only"
             );
-            let shaping = cfg.shaping.as_ref().map(|sh| shaping_signal(sh, cfg.extrinsic.gamma));
-            let mut gammas = vec![cfg.extrinsic.gamma];
-            gammas.extend(cfg.shaping.as_ref().map(|sh| sh.gamma.expect("resolved")));
+            // One Q stream per signal: extrinsic and shaping, the only ones SAC takes.
+            let gammas = signals.iter().map(|sig| sig.gamma).collect();
             let mut sac = Sac::new(h.clone(), network, gammas, shaping, nn_device, seed)?;
             sac.reward_strength = cfg.extrinsic.strength as f32;
             Ok(Learner::Sac(Box::new(sac)))
