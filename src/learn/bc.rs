@@ -30,7 +30,8 @@ pub struct Samples {
     /// Discrete: one index per sample; continuous: `action_dim` values per sample.
     actions: Vec<u32>,
     actions_continuous: Vec<f32>,
-    /// (first sample, length) of each trajectory.
+    /// (first sample, length) of each trajectory, back to back in sample order, so the
+    /// `k`-th sample counted over all trajectories is sample `k`.
     trajectories: Vec<(usize, usize)>,
 }
 
@@ -50,22 +51,18 @@ impl Samples {
     }
 
     pub fn len(&self) -> usize {
-        self.trajectories.iter().map(|t| t.1).sum()
+        self.trajectories.last().map_or(0, |&(start, len)| start + len)
     }
 
     pub fn is_empty(&self) -> bool {
         self.trajectories.is_empty()
     }
 
-    /// The trajectory holding the `k`-th sample counted over all trajectories.
-    fn locate(&self, mut k: usize) -> (usize, usize) {
-        for &(start, len) in &self.trajectories {
-            if k < len {
-                return (start, len);
-            }
-            k -= len;
-        }
-        *self.trajectories.last().expect("a sample to locate")
+    /// The trajectory holding sample `k` (BC draws one per sequence, so a search, not a
+    /// walk over every DAgger piece).
+    fn locate(&self, k: usize) -> (usize, usize) {
+        let after = self.trajectories.partition_point(|&(start, _)| start <= k);
+        self.trajectories[after.checked_sub(1).expect("a sample to locate")]
     }
 
     fn push(&mut self, obs: &[f32], discrete: &[u32], continuous: &[f32]) {
