@@ -10,11 +10,14 @@
 //! - [`env`]: the simulation path, building environments, one rollout loop for any actor.
 //! - [`learn`]: PPO, SAC, GAIL, BC and the trainer on burn.
 //! - [`render`]: pictures and animations.
+//! - [`experiment`]: the paper's whole evaluation from one spec: matrix, faults, scaling,
+//!   figures and report.
 //!
 //! The command line (`src/cli/`) is the binary's, on top of all of these.
 
 pub mod demonstrator;
 pub mod env;
+pub mod experiment;
 pub mod gpu;
 pub mod learn;
 pub mod render;

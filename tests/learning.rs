@@ -388,6 +388,23 @@ fn resume_continues_the_step_count_and_the_metrics() {
     assert_eq!(csv(&rows[..3]), csv(&rows_before), "rows before the interruption changed");
     assert!(rows[3].wall_seconds >= rows[2].wall_seconds, "wall time restarted");
     assert!(second.run_dir.join("policy.bin").exists());
+    // TensorBoard: one event file per process, whose rows are the metrics rows each wrote.
+    use lifters::learn::tensorboard::{event_files, read_events};
+    let files = event_files(&second.run_dir).unwrap();
+    assert_eq!(files.len(), 2, "{files:?}");
+    let mut seen = vec![];
+    for f in &files {
+        for e in read_events(f).unwrap().into_iter().filter(|e| e.summary.is_some()) {
+            let row = rows.iter().find(|r| r.step as i64 == e.step).expect("an event at a metrics step");
+            let value = |tag: &str| {
+                e.summary.as_ref().unwrap().value.iter().find(|v| v.tag == tag).and_then(|v| v.simple_value)
+            };
+            assert_eq!(value("Losses/Policy Loss"), Some(row.policy_loss as f32), "step {}", e.step);
+            assert_eq!(value("Policy/Entropy"), Some(row.entropy as f32), "step {}", e.step);
+            seen.push(e.step as u64);
+        }
+    }
+    assert_eq!(seen, steps, "the events' steps");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

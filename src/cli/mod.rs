@@ -1,6 +1,7 @@
 //! Subcommands of the `lifters` binary.
 
 pub mod bench;
+pub mod experiment;
 pub mod learn;
 pub mod policy;
 pub mod render;
@@ -57,6 +58,9 @@ pub enum Command {
     BenchNn(learn::BenchNnArgs),
     /// Draw training curves of one or more runs (metrics.csv) to a PNG.
     Plot(learn::PlotArgs),
+    /// Run a whole experiment from a spec: train and evaluate a matrix, measure faults and
+    /// scaling, draw the figures and write the report.
+    Experiment(experiment::ExperimentArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -69,5 +73,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(a) => learn::run_eval(a),
         Command::BenchNn(a) => learn::bench_nn(a),
         Command::Plot(a) => learn::plot(a),
+        Command::Experiment(a) => experiment::run_experiment(a),
     }
 }

@@ -2,13 +2,12 @@
 //! agent steps — what TensorBoard shows an ML-Agents user, without a server. `train`
 //! draws its own run's curves at the end; `lifters plot` overlays several runs.
 
-use super::metrics::MetricsRow;
+use super::metrics::{Column, MetricsRow};
 use plotters::prelude::*;
 use std::path::Path;
 
-/// The panels, in reading order: title and the column it plots.
 /// A panel of the figure: its title and the metric it plots.
-type Panel = (&'static str, fn(&MetricsRow) -> f64);
+type Panel = (&'static str, Column);
 
 const PANELS: &[Panel] = &[
     ("mean episode return", |r| r.mean_reward),
@@ -24,7 +23,7 @@ const PANELS: &[Panel] = &[
 ];
 
 /// Line colours, dark enough on white; runs beyond these reuse them.
-const COLOURS: &[RGBColor] = &[
+pub const COLOURS: &[RGBColor] = &[
     RGBColor(200, 30, 50),
     RGBColor(30, 90, 200),
     RGBColor(30, 140, 60),
@@ -43,7 +42,7 @@ pub struct Curves<'a> {
 }
 
 /// The finite (step, value) points of one metric of one run.
-fn points(rows: &[MetricsRow], metric: fn(&MetricsRow) -> f64) -> Vec<(f64, f64)> {
+fn points(rows: &[MetricsRow], metric: Column) -> Vec<(f64, f64)> {
     rows.iter().map(|r| (r.step as f64, metric(r))).filter(|p| p.1.is_finite()).collect()
 }
 
@@ -110,11 +109,12 @@ pub fn write_curves(path: &Path, runs: &[Curves<'_>]) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// 2500000 → "2.5M", 64000 → "64k".
-fn format_steps(x: f64) -> String {
+/// 2500000 → "2.5M", 64000 → "64k", 1200 → "1.2k".
+pub fn format_steps(x: f64) -> String {
     match x.abs() {
         a if a >= 1e6 => format!("{:.1}M", x / 1e6),
-        a if a >= 1e3 => format!("{:.0}k", x / 1e3),
+        a if a >= 1e4 => format!("{:.0}k", x / 1e3),
+        a if a >= 1e3 => format!("{:.1}k", x / 1e3),
         _ => format!("{x:.0}"),
     }
 }

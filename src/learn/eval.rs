@@ -7,7 +7,7 @@ use super::policy::{Mode, Policy, PolicyActor};
 use crate::env::{Actor, Backend, ScriptedPolicy, make_env, rollout};
 use crate::sim::scenario::Scenario;
 use crate::sim::vecenv::Summary;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Who drives the lifters: a scripted policy or a trained one.
 #[derive(Clone, Copy)]
@@ -29,7 +29,7 @@ impl<'a> ActorChoice<'a> {
     }
 }
 
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SeedResult {
     pub seed: u32,
     pub bricks_delivered: u64,
@@ -37,20 +37,21 @@ pub struct SeedResult {
     pub mean_reward: f64,
 }
 
-#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
 pub struct MeanSpread {
     pub mean: f64,
     pub spread: f64,
 }
 
-fn mean_spread(v: &[f64]) -> MeanSpread {
+/// The mean and the sample standard deviation (0 for one value).
+pub fn mean_spread(v: &[f64]) -> MeanSpread {
     let n = v.len() as f64;
     let mean = v.iter().sum::<f64>() / n;
     let spread = if v.len() > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
     MeanSpread { mean, spread }
 }
 
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct EvalReport {
     pub scenario: String,
     pub policy: String,

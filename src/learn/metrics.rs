@@ -25,6 +25,9 @@ pub struct MetricsRow {
     pub learning_rate: f64,
 }
 
+/// A column of `metrics.csv`, read from a row.
+pub type Column = fn(&MetricsRow) -> f64;
+
 pub const METRICS_HEADER: &str = "step,wall_seconds,mean_reward,episode_length,bricks_per_lifter_5min,reward_per_step,policy_loss,value_loss,entropy,gail_loss,gail_grad_mag_loss,bc_loss,learning_rate";
 
 fn field(v: f64) -> String {

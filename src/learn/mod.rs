@@ -27,6 +27,7 @@ pub mod rand;
 pub mod sac;
 pub mod shaping;
 pub mod swish;
+pub mod tensorboard;
 pub mod testbed;
 pub mod train;
 

@@ -5,6 +5,7 @@
 //! runs/R/config.yaml        the resolved trainer config (every key filled in)
 //! runs/R/run.json           scenario, seed, factories, backend
 //! runs/R/metrics.csv        one row every summary_freq agent steps
+//! runs/R/events.out.tfevents.*  the same rows for TensorBoard, one file per process
 //! runs/R/checkpoints/*.ckpt every checkpoint_interval agent steps, written atomically
 //! runs/R/policy.bin         the final policy
 //! ```
@@ -59,6 +60,9 @@ pub struct TrainOptions {
     /// Overrides the config's `max_steps` (measurements, smoke runs).
     pub max_steps: Option<u64>,
     pub show_progress: bool,
+    /// A bar to drive instead of the run's own (`lifters experiment` shows one per cell);
+    /// it is left to its owner to finish.
+    pub progress: Option<indicatif::ProgressBar>,
     /// Stop after this many updates, as if interrupted (tests of `--resume`).
     pub stop_after_updates: Option<u64>,
     /// Make the policy loss NaN at this update (tests of the NaN guard).
@@ -78,6 +82,7 @@ impl TrainOptions {
             resume: false,
             max_steps: None,
             show_progress: false,
+            progress: None,
             stop_after_updates: None,
             poison_update: None,
         }
@@ -336,6 +341,7 @@ struct Run<'a> {
     window: Window,
     last_row: Option<MetricsRow>,
     metrics: std::fs::File,
+    events: super::tensorboard::EventWriter,
     last_checkpoint_step: u64,
     /// DAgger's labeller, while its rounds last.
     labeller: Option<Labeller>,
@@ -369,13 +375,19 @@ impl<'a> Run<'a> {
             ppo.update_normalizer(&first)?;
         }
         let col = Collector::new(&learner.policy(), env.as_mut())?;
-        let bar = o.show_progress.then(|| {
-            let b = crate::env::progress_bar(max_steps, "training");
+        let bar = match &o.progress {
+            Some(b) => {
+                b.set_length(max_steps);
+                Some(b.clone())
+            }
+            None => o.show_progress.then(|| crate::env::progress_bar(max_steps, "training")),
+        };
+        if let Some(b) = &bar {
             b.set_position(state.step.min(max_steps));
-            b
-        });
+        }
         let started = Instant::now();
         let metrics = open_metrics(&run_dir)?;
+        let events = super::tensorboard::EventWriter::create(&run_dir)?;
         Ok(Run {
             o,
             cfg,
@@ -393,6 +405,7 @@ impl<'a> Run<'a> {
             window: Window::default(),
             last_row: None,
             metrics,
+            events,
             labeller: None,
             phases: BTreeMap::new(),
         })
@@ -558,6 +571,7 @@ impl<'a> Run<'a> {
             ));
         }
         append_metrics(&mut self.metrics, &row, &self.run_dir)?;
+        self.events.write_row(&row)?;
         self.last_row = Some(row);
         self.window = Window::default();
         while self.state.next_summary <= self.state.step {
@@ -596,7 +610,7 @@ impl<'a> Run<'a> {
                 )?;
             }
         }
-        if let Some(b) = bar {
+        if let Some(b) = bar.filter(|_| o.progress.is_none()) {
             b.finish_and_clear();
         }
         let seconds = started.elapsed().as_secs_f64();

@@ -1,0 +1,209 @@
+//! Fault tolerance, measured: the paper claims that a failed lifter's neighbours take over
+//! its partition. Each policy runs each variant's scheduled failures on the spec's eval
+//! seeds; per run: bricks delivered, bricks lost (spawned − delivered − on the floor −
+//! carried − retired, which must be 0), and how long after the first failure a brick on
+//! the floor still had no active owner. Seed 0 of the first policy also records every
+//! lifter's cell area at each decision (`faults.png`) and, for the first variant with a
+//! failure, an animation of the cells (`faults.gif`).
+
+use super::spec::PolicyRef;
+use super::{Experiment, read_result, write_result};
+use crate::env::{Actor, ScriptedPolicy, make_env, rollout};
+use crate::learn::eval::{ActorChoice, MeanSpread, mean_spread};
+use crate::learn::policy::{Mode, Policy};
+use crate::sim::consts::{BRICK_ON_FLOOR, NONE};
+use crate::sim::scenario::{self, Scenario};
+use crate::sim::state::World;
+use crate::sim::vecenv::Summary;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaultRun {
+    pub seed: u32,
+    pub bricks_delivered: u64,
+    pub bricks_lost: i64,
+    /// Bricks on the floor owned by a lifter at the moment it failed.
+    pub orphaned_at_failure: u64,
+    /// Seconds from the first failure until every brick on the floor had an active owner,
+    /// seen at the ends of decisions, so at most one decision late (`None`: no failure,
+    /// or still unowned at the end of the run).
+    pub seconds_to_new_owners: Option<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaultCell {
+    pub policy: String,
+    pub variant: String,
+    pub runs: Vec<FaultRun>,
+    pub bricks_delivered: MeanSpread,
+    /// Mean bricks over the same policy's first variant's.
+    pub bricks_vs_first_variant: f64,
+    /// Every lifter's cell area (m²) at each decision of seed 0, first policy only.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub areas: Vec<Vec<f32>>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaultsResult {
+    pub scenario: String,
+    pub steps: u32,
+    pub seconds_per_decision: f64,
+    pub cells: Vec<FaultCell>,
+}
+
+/// Seconds per simulated step (the paper's physics step).
+const STEP_SECONDS: f64 = 0.1;
+
+/// Floor bricks with no active owner.
+fn unowned_floor_bricks(w: &World) -> u64 {
+    w.bricks
+        .iter()
+        .zip(&w.owner)
+        .filter(|&(b, &o)| b.holder == BRICK_ON_FLOOR && (o == NONE || w.health[o as usize].active == 0))
+        .count() as u64
+}
+
+/// The policy a reference names, loaded (trained ones from their run directory).
+pub fn load_policy(ctx: &Experiment, p: &PolicyRef, scenario: &str) -> anyhow::Result<Option<Policy>> {
+    let dir = match p {
+        PolicyRef::Demonstrator | PolicyRef::Random => return Ok(None),
+        PolicyRef::Trainer(t) => {
+            let m = ctx.spec.matrix.as_ref().expect("checked: trainers come from the matrix");
+            ctx.layout.run(&super::cell_id(scenario, t, m.seeds[0]))
+        }
+        PolicyRef::Run(d) => d.clone(),
+    };
+    let nn = crate::learn::device::device(ctx.backend)?;
+    Ok(Some(crate::learn::train::load_run_policy(&dir, &nn)?.0))
+}
+
+pub fn actor_choice<'a>(p: &PolicyRef, policy: Option<&'a Policy>) -> ActorChoice<'a> {
+    match (p, policy) {
+        (_, Some(policy)) => ActorChoice::Trained(policy, Mode::Sample),
+        (PolicyRef::Random, None) => ActorChoice::Scripted(ScriptedPolicy::Random),
+        _ => ActorChoice::Scripted(ScriptedPolicy::Demonstrator),
+    }
+}
+
+/// One run of one variant; `areas` and `gif` are filled for the recorded seed.
+fn fault_run(
+    ctx: &Experiment,
+    s: &Scenario,
+    actor: ActorChoice,
+    seed: u32,
+    mut areas: Option<&mut Vec<Vec<f32>>>,
+    gif: Option<&std::path::Path>,
+) -> anyhow::Result<FaultRun> {
+    let sc = s.with_seed(seed);
+    let period = sc.params.decision_period;
+    let decisions = crate::env::decisions_in(&sc, ctx.spec.eval.steps, "eval.steps")?;
+    let first_failure = sc.config.faults.scheduled.iter().map(|f| f.step).min();
+    let mut env = make_env(&sc, 1, ctx.backend)?;
+    let mut a: Box<dyn Actor> = actor.make(&sc, 1, seed);
+    let mut orphaned_at_failure = 0;
+    // The first decision's end after the failure from which on every floor brick had an
+    // active owner.
+    let mut resolved_at: Option<u32> = None;
+    let mut animation = match gif {
+        Some(path) => Some(crate::render::GifWriter::create(path, &sc, crate::render::View::Work, 480, 150)?),
+        None => None,
+    };
+    let mut owner_before: Vec<i32> = vec![];
+    rollout(env.as_mut(), a.as_mut(), decisions, |step| {
+        let w = step.env.world()?;
+        // The decision just taken covered the steps now − period .. now − 1.
+        let now = w.clock[0].step;
+        if let Some(f) = first_failure.filter(|&f| f < now) {
+            if f + period >= now {
+                orphaned_at_failure = w
+                    .bricks
+                    .iter()
+                    .zip(&owner_before)
+                    .filter(|&(b, &o)| b.holder == BRICK_ON_FLOOR && o != NONE && w.health[o as usize].active == 0)
+                    .count() as u64;
+            }
+            if unowned_floor_bricks(w) > 0 {
+                resolved_at = None;
+            } else if resolved_at.is_none() {
+                resolved_at = Some(now);
+            }
+        }
+        owner_before.clone_from(&w.owner);
+        if let Some(areas) = areas.as_deref_mut() {
+            areas.push(w.cells.iter().map(|c| c.area / 1e4).collect());
+        }
+        if let Some(g) = animation.as_mut()
+            && step.t % 6 == 0
+        {
+            g.frame(&sc, w, &format!("{} · t = {:.0} s", sc.config.name, now as f64 * STEP_SECONDS))?;
+        }
+        Ok(())
+    })?;
+    let sum = Summary::of(&sc, env.world()?);
+    let accounted = sum.bricks_delivered + sum.bricks_on_floor + sum.bricks_carried + sum.bricks_retired;
+    let seconds_to_new_owners = first_failure.zip(resolved_at).map(|(f, t)| (t - f) as f64 * STEP_SECONDS);
+    Ok(FaultRun {
+        seed,
+        bricks_delivered: sum.bricks_delivered,
+        bricks_lost: sum.bricks_spawned as i64 - accounted as i64,
+        orphaned_at_failure,
+        seconds_to_new_owners,
+    })
+}
+
+/// Runs the spec's fault measurement; `None` when it has none, `Some(false)` when its
+/// result was already there.
+pub fn run(ctx: &Experiment) -> anyhow::Result<Option<bool>> {
+    let Some(f) = &ctx.spec.faults else { return Ok(None) };
+    let path = ctx.layout.faults();
+    if read_result::<FaultsResult>(&path).is_some() {
+        return Ok(Some(false));
+    }
+    let base = scenario::load(&f.scenario, 0)?;
+    let mut cells: Vec<FaultCell> = vec![];
+    let gif_variant = f.variants.iter().position(|v| !v.faults.is_empty());
+    let bar = ctx.bar((f.policies.len() * f.variants.len()) as u64, "fault measurement");
+    for (pk, name) in f.policies.iter().enumerate() {
+        let p = PolicyRef::parse(name);
+        let policy = load_policy(ctx, &p, &f.scenario)?;
+        if let Some(policy) = &policy {
+            policy.check_fits(&base)?;
+        }
+        let actor = actor_choice(&p, policy.as_ref());
+        let mut first_mean = f64::NAN;
+        for (vk, v) in f.variants.iter().enumerate() {
+            let mut cfg = base.config.clone();
+            cfg.faults.scheduled = v.faults.clone();
+            let s = Scenario::compile(cfg, 0)?;
+            let mut areas = vec![];
+            let mut runs = vec![];
+            for seed in 0..ctx.spec.eval.seeds {
+                let record = pk == 0 && seed == 0;
+                let gif = (record && gif_variant == Some(vk)).then(|| ctx.layout.dir.join("faults.gif"));
+                runs.push(fault_run(ctx, &s, actor, seed, record.then_some(&mut areas), gif.as_deref())?);
+            }
+            let bricks = mean_spread(&runs.iter().map(|r| r.bricks_delivered as f64).collect::<Vec<_>>());
+            if vk == 0 {
+                first_mean = bricks.mean;
+            }
+            cells.push(FaultCell {
+                policy: p.label(),
+                variant: v.name.clone(),
+                bricks_vs_first_variant: bricks.mean / first_mean,
+                bricks_delivered: bricks,
+                runs,
+                areas,
+            });
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+    let r = FaultsResult {
+        scenario: f.scenario.clone(),
+        steps: ctx.spec.eval.steps,
+        seconds_per_decision: base.params.decision_period as f64 * STEP_SECONDS,
+        cells,
+    };
+    write_result(&path, &r)?;
+    Ok(Some(true))
+}

@@ -1,0 +1,497 @@
+//! `DIR/report.md` and its figures, generated from the result files alone: every number
+//! in the report is read from `DIR/results/` and the cells' `metrics.csv`, none is typed
+//! by hand, except the paper's own published figures, which are cited where they appear.
+
+use super::faults::FaultsResult;
+use super::figures::{self, Bar, Group, Line};
+use super::scaling::ScalingResult;
+use super::spec::{Spec, cell_name};
+use super::{CellResult, Layout, ReferenceResult, cell_id, read_result};
+use crate::env::Backend;
+use crate::learn::eval::{MeanSpread, mean_spread};
+use crate::learn::metrics::{Column, MetricsRow};
+use crate::learn::train::read_metrics;
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+/// Bricks moved in the first five minutes of testing, as the paper publishes them:
+/// (scenario, trainer, bricks, where).
+pub const PAPER_BRICKS: &[(&str, &str, f64, &str)] = &[
+    ("paper-1", "proposed", 20.0, "Fig. 6"),
+    ("paper-4", "proposed", 155.0, "Fig. 7"),
+    ("paper-6", "proposed", 405.0, "Fig. 8"),
+    ("paper-6", "ppo", 252.0, "Fig. 8"),
+    ("paper-6", "sac", 63.0, "Fig. 8"),
+];
+
+/// The paper's test: the first five minutes, 3000 steps of 0.1 s.
+pub const PAPER_EVAL_STEPS: u32 = 3000;
+
+/// `3000` steps → "5 min", `150` → "15 s".
+pub fn duration(steps: u32) -> String {
+    if steps.is_multiple_of(600) { format!("{} min", steps / 600) } else { format!("{:.0} s", steps as f64 / 10.0) }
+}
+
+/// What the report says about the process that ran the experiment.
+pub struct RunFacts {
+    pub backend: Backend,
+    pub seconds: f64,
+    pub notices: Vec<String>,
+}
+
+/// One row of the matrix table: a trainer (or reference policy) on a scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MatrixRow {
+    pub scenario: String,
+    pub policy: String,
+    /// Over training seeds of each cell's eval mean (one seed, and references: over the
+    /// eval seeds).
+    pub bricks: MeanSpread,
+    pub collisions: MeanSpread,
+    pub seeds: usize,
+    /// Training decisions per second over the row's cells (references: none).
+    pub decisions_per_s: Option<f64>,
+}
+
+/// `12.3 ± 0.4`
+pub fn pm(m: MeanSpread) -> String {
+    format!("{:.1} ± {:.1}", m.mean, m.spread)
+}
+
+/// The finished cells of the matrix, in the spec's order, and the unfinished ones' ids.
+pub fn finished_cells(spec: &Spec, layout: &Layout) -> (Vec<CellResult>, Vec<String>) {
+    let (mut done, mut missing) = (vec![], vec![]);
+    let Some(m) = &spec.matrix else { return (done, missing) };
+    let names: Vec<String> =
+        m.trainers.iter().map(|p| p.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default()).collect();
+    for scenario in &m.scenarios {
+        for trainer in &names {
+            for &seed in &m.seeds {
+                let id = cell_id(scenario, trainer, seed);
+                match read_result::<CellResult>(&layout.cell_result(&id)) {
+                    Some(r) => done.push(r),
+                    None => missing.push(id),
+                }
+            }
+        }
+    }
+    (done, missing)
+}
+
+/// The matrix table's rows, from the result files: per scenario, each trainer, then the
+/// demonstrator and random.
+pub fn matrix_rows(spec: &Spec, layout: &Layout) -> Vec<MatrixRow> {
+    let Some(m) = &spec.matrix else { return vec![] };
+    let (cells, _) = finished_cells(spec, layout);
+    let mut rows = vec![];
+    for scenario in &m.scenarios {
+        let mut trainers: Vec<&str> = vec![];
+        for c in cells.iter().filter(|c| &c.scenario == scenario) {
+            if !trainers.contains(&c.trainer.as_str()) {
+                trainers.push(&c.trainer);
+            }
+        }
+        for t in trainers {
+            let mine: Vec<&CellResult> = cells.iter().filter(|c| &c.scenario == scenario && c.trainer == t).collect();
+            // One training seed has no spread of its own: its eval seeds' is shown.
+            let over = |f: fn(&CellResult) -> MeanSpread| match mine.as_slice() {
+                [one] => f(one),
+                _ => mean_spread(&mine.iter().map(|c| f(c).mean).collect::<Vec<_>>()),
+            };
+            let (decisions, seconds) =
+                mine.iter().fold((0.0, 0.0), |(d, s), c| (d + c.decisions as f64, s + c.train_seconds));
+            rows.push(MatrixRow {
+                scenario: scenario.clone(),
+                policy: t.to_string(),
+                bricks: over(|c| c.eval.bricks_delivered),
+                collisions: over(|c| c.eval.collisions),
+                seeds: mine.len(),
+                decisions_per_s: Some(decisions / seconds.max(1e-9)),
+            });
+        }
+        for policy in ["demonstrator", "random"] {
+            if let Some(r) = read_result::<ReferenceResult>(&layout.reference(scenario, policy)) {
+                rows.push(MatrixRow {
+                    scenario: scenario.clone(),
+                    policy: policy.into(),
+                    bricks: r.eval.bricks_delivered,
+                    collisions: r.eval.collisions,
+                    seeds: r.eval.seeds.len(),
+                    decisions_per_s: None,
+                });
+            }
+        }
+    }
+    rows
+}
+
+/// The paper's figure for a row, if it publishes one.
+pub fn paper_bricks(scenario: &str, policy: &str) -> Option<(f64, &'static str)> {
+    PAPER_BRICKS.iter().find(|p| p.0 == scenario && p.1 == policy).map(|p| (p.2, p.3))
+}
+
+/// The matrix table's line for a row, exactly as the report writes it; the paper's
+/// figure only where the protocol is the paper's.
+pub fn matrix_line(r: &MatrixRow, demonstrator: Option<f64>, comparable: bool) -> String {
+    let vs = match demonstrator {
+        Some(d) if d > 0.0 && r.policy != "demonstrator" => format!("{:.0} %", 100.0 * r.bricks.mean / d),
+        _ => "—".into(),
+    };
+    let paper = paper_bricks(&r.scenario, &r.policy)
+        .filter(|_| comparable)
+        .map_or("—".to_string(), |(v, fig)| format!("{v:.0} ({fig})"));
+    let speed = r.decisions_per_s.map_or("—".to_string(), |v| format!("{v:.0}"));
+    format!(
+        "| {} | {} | {} | {} | {vs} | {} | {paper} | {speed} |",
+        r.scenario,
+        r.policy,
+        r.seeds,
+        pm(r.bricks),
+        pm(r.collisions)
+    )
+}
+
+/// One line per trainer (per scenario and trainer when `scenario` is `None`), a series
+/// per training seed.
+fn metric_lines(layout: &Layout, cells: &[CellResult], scenario: Option<&str>, metric: Column) -> Vec<Line> {
+    let mut out: Vec<Line> = vec![];
+    for c in cells.iter().filter(|c| scenario.is_none_or(|s| s == c.scenario)) {
+        let Ok(rows) = read_metrics(&layout.run(&cell_id(&c.scenario, &c.trainer, c.seed))) else { continue };
+        let pts: Vec<(f64, f64)> =
+            rows.iter().map(|r| (r.step as f64, metric(r))).filter(|p| p.1.is_finite()).collect();
+        if pts.is_empty() {
+            continue;
+        }
+        let label = if scenario.is_some() { c.trainer.clone() } else { format!("{} · {}", c.scenario, c.trainer) };
+        match out.iter_mut().find(|l| l.label == label) {
+            Some(l) => l.seeds.push(pts),
+            None => out.push(Line { label, seeds: vec![pts] }),
+        }
+    }
+    out
+}
+
+/// Draws every figure the results allow and returns the ones written, with captions.
+fn draw_figures(spec: &Spec, layout: &Layout, rows: &[MatrixRow]) -> anyhow::Result<Vec<(String, String)>> {
+    let mut written = vec![];
+    let Some(m) = &spec.matrix else { return Ok(written) };
+    let (cells, _) = finished_cells(spec, layout);
+    for scenario in &m.scenarios {
+        let name = cell_name(scenario);
+        let file = format!("reward-{name}.png");
+        let lines = metric_lines(layout, &cells, Some(scenario), |r| r.mean_reward);
+        if figures::lines(
+            &layout.dir.join(&file),
+            &format!("Mean episode return over training, {scenario}"),
+            "mean episode return",
+            &lines,
+        )? {
+            written.push((file, format!("Mean reward over training on {scenario} (the paper's Figs 3–5)")));
+        }
+        let mine: Vec<&MatrixRow> = rows.iter().filter(|r| &r.scenario == scenario).collect();
+        if !mine.is_empty() {
+            let groups: Vec<Group> = mine
+                .iter()
+                .map(|r| Group {
+                    label: r.policy.clone(),
+                    bars: vec![Bar {
+                        value: r.bricks.mean,
+                        error: r.bricks.spread,
+                        colour: match r.policy.as_str() {
+                            "demonstrator" => 5,
+                            "random" => 4,
+                            _ => 1,
+                        },
+                    }],
+                })
+                .collect();
+            let file = format!("bricks-{name}.png");
+            figures::bars(
+                &layout.dir.join(&file),
+                &format!("Bricks delivered in the first {} of testing, {scenario}", duration(spec.eval.steps)),
+                "bricks per factory",
+                &groups,
+                &[("trained (± sd, see the table)", 1), ("demonstrator (± sd over eval seeds)", 5), ("random", 4)],
+            )?;
+            written.push((
+                file,
+                format!("Bricks in the first {} on {scenario} (the paper's Figs 6–8)", duration(spec.eval.steps)),
+            ));
+        }
+    }
+    for (file, title, metric, caption) in [
+        (
+            "gail-loss.png",
+            "GAIL loss over training",
+            (|r: &MetricsRow| r.gail_loss) as Column,
+            "GAIL loss (the paper's Fig. 9)",
+        ),
+        (
+            "gail-grad-mag.png",
+            "GAIL gradient-magnitude loss over training",
+            |r: &MetricsRow| r.gail_grad_mag_loss,
+            "GAIL grad-mag loss (the paper's Fig. 10)",
+        ),
+    ] {
+        let lines = metric_lines(layout, &cells, None, metric);
+        if figures::lines(&layout.dir.join(file), title, "loss", &lines)? {
+            written.push((file.to_string(), caption.to_string()));
+        }
+    }
+    // The paper counts the first five minutes; other protocols are not comparable.
+    let comparable = spec.eval.steps == PAPER_EVAL_STEPS;
+    let mut pairs = vec![];
+    for r in rows.iter().filter(|_| comparable) {
+        if let Some((v, _)) = paper_bricks(&r.scenario, &r.policy) {
+            pairs.push(Group {
+                label: format!("{} {}", r.scenario, r.policy),
+                bars: vec![
+                    Bar { value: v, error: 0.0, colour: 0 },
+                    Bar { value: r.bricks.mean, error: r.bricks.spread, colour: 1 },
+                ],
+            });
+        }
+    }
+    if !pairs.is_empty() {
+        let file = "paper-vs-lifters.png";
+        figures::bars(
+            &layout.dir.join(file),
+            "Bricks in the first 5 min of testing: the paper's published figures and ours",
+            "bricks per factory",
+            &pairs,
+            &[("the paper (Figs 6–8)", 0), ("lifters (± sd, see the table)", 1)],
+        )?;
+        written.push((file.into(), "The paper's bricks beside ours".into()));
+    }
+    Ok(written)
+}
+
+fn git_revision() -> String {
+    std::process::Command::new("git")
+        .args(["rev-parse", "--short", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown (not run from a git checkout)".into())
+}
+
+fn machine(backend: Backend) -> String {
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    let adapter = match backend {
+        Backend::Cpu => "CPU path (no GPU used)".to_string(),
+        Backend::Gpu => crate::env::gpu_context().map_or_else(|e| format!("GPU unavailable: {e}"), |c| c.describe()),
+    };
+    format!("{cores} cores ({cpu}), {}, backend {:?}: {adapter}", std::env::consts::OS, backend)
+}
+
+fn hms(seconds: f64) -> String {
+    let s = seconds.round() as u64;
+    if s >= 3600 {
+        format!("{}h{:02}m{:02}s", s / 3600, s / 60 % 60, s % 60)
+    } else {
+        format!("{}m{:02}s", s / 60, s % 60)
+    }
+}
+
+/// Writes the figures and `report.md` (atomically) from the result files.
+pub fn write(spec: &Spec, layout: &Layout, facts: &RunFacts) -> anyhow::Result<PathBuf> {
+    let rows = matrix_rows(spec, layout);
+    let figures = draw_figures(spec, layout, &rows)?;
+    let (cells, missing) = finished_cells(spec, layout);
+    let mut md = String::new();
+    let w = &mut md;
+    writeln!(w, "# Experiment `{}`\n", spec.name)?;
+    writeln!(
+        w,
+        "Generated by `lifters experiment` from the files in this folder; every number below is read from \
+         `results/` and the runs' `metrics.csv`, except the paper's published figures, cited by figure.\n"
+    )?;
+    writeln!(w, "- git revision: {}", git_revision())?;
+    writeln!(w, "- machine: {}", machine(facts.backend))?;
+    writeln!(w, "- wall time of the last `lifters experiment` process: {}", hms(facts.seconds))?;
+    writeln!(
+        w,
+        "- eval protocol: {} seeds × {} steps ({:.0} s) on one factory each, sampled actions\n",
+        spec.eval.seeds,
+        spec.eval.steps,
+        spec.eval.steps as f64 / 10.0
+    )?;
+    if let Some(m) = &spec.matrix {
+        writeln!(w, "## Matrix\n")?;
+        writeln!(
+            w,
+            "{} scenarios × {} trainers × {} seeds, {} decisions per run, {} factories. Bricks and collisions per factory \
+             in the eval protocol; ± is the sample standard deviation over the training seeds (of each seed's mean over the \
+             eval seeds), or over the eval seeds for a single training seed and for the reference policies. The paper's \
+             figures are shown when the protocol is its own (the first 5 minutes).\n",
+            m.scenarios.len(),
+            m.trainers.len(),
+            m.seeds.len(),
+            m.max_steps.0,
+            m.factories
+        )?;
+        writeln!(
+            w,
+            "| scenario | policy | seeds | bricks | of demonstrator | collisions | paper's bricks | train decisions/s |"
+        )?;
+        writeln!(w, "| --- | --- | --- | --- | --- | --- | --- | --- |")?;
+        for r in &rows {
+            let demo =
+                rows.iter().find(|d| d.scenario == r.scenario && d.policy == "demonstrator").map(|d| d.bricks.mean);
+            writeln!(w, "{}", matrix_line(r, demo, spec.eval.steps == PAPER_EVAL_STEPS))?;
+        }
+        if !missing.is_empty() {
+            writeln!(w, "\nNot finished (left out above): {}.", missing.join(", "))?;
+        }
+        writeln!(w, "\n### Cells\n")?;
+        writeln!(w, "| cell | decisions | train wall | decisions/s | bricks (eval seeds) | collisions | eval wall |")?;
+        writeln!(w, "| --- | --- | --- | --- | --- | --- | --- |")?;
+        for c in &cells {
+            writeln!(
+                w,
+                "| {} | {} | {} | {:.0} | {} | {} | {} |",
+                cell_id(&c.scenario, &c.trainer, c.seed),
+                c.decisions,
+                hms(c.train_seconds),
+                c.decisions as f64 / c.train_seconds.max(1e-9),
+                pm(c.eval.bricks_delivered),
+                pm(c.eval.collisions),
+                hms(c.eval_seconds)
+            )?;
+        }
+    }
+    if !figures.is_empty() {
+        writeln!(w, "\n## Figures\n")?;
+        for (file, caption) in &figures {
+            writeln!(w, "**{caption}**\n\n![{caption}]({file})\n")?;
+        }
+    }
+    if let Some(f) = read_result::<FaultsResult>(&layout.faults()) {
+        figures::faults(&layout.dir.join("faults.png"), &f)?;
+        write_faults(w, &f)?;
+    }
+    if let Some(s) = read_result::<ScalingResult>(&layout.scaling()) {
+        figures::scaling(&layout.dir.join("scaling.png"), &s)?;
+        write_scaling(w, &s)?;
+    }
+    write_commands(w, spec, layout)?;
+    if !facts.notices.is_empty() {
+        writeln!(w, "\n## Notices of the last process\n")?;
+        for n in &facts.notices {
+            writeln!(w, "- {n}")?;
+        }
+    }
+    let path = layout.report();
+    crate::learn::binfile::write_atomic(&path, md.as_bytes())?;
+    Ok(path)
+}
+
+fn write_faults(w: &mut String, f: &FaultsResult) -> anyhow::Result<()> {
+    writeln!(w, "\n## Fault tolerance ({})\n", f.scenario)?;
+    writeln!(
+        w,
+        "Bricks per factory in {:.0} s; lost = spawned − delivered − on the floor − carried − retired (summed over seeds); \
+         new owners: the longest time over the seeds from the first failure until every brick on the floor had an active \
+         owner.\n",
+        f.steps as f64 / 10.0
+    )?;
+    writeln!(
+        w,
+        "| policy | variant | bricks | vs. first variant | bricks lost | orphaned at failure | new owners after |"
+    )?;
+    writeln!(w, "| --- | --- | --- | --- | --- | --- | --- |")?;
+    for c in &f.cells {
+        let lost: i64 = c.runs.iter().map(|r| r.bricks_lost).sum();
+        let orphaned: u64 = c.runs.iter().map(|r| r.orphaned_at_failure).sum();
+        let times: Vec<Option<f64>> = c.runs.iter().map(|r| r.seconds_to_new_owners).collect();
+        let after = if times.iter().all(|t| t.is_none()) {
+            "—".to_string()
+        } else if times.iter().any(|t| t.is_none()) {
+            "not within the run".to_string()
+        } else {
+            format!("{:.1} s", times.iter().flatten().fold(0.0f64, |a, &b| a.max(b)))
+        };
+        writeln!(
+            w,
+            "| {} | {} | {} | {:.0} % | {lost} | {orphaned} | {after} |",
+            c.policy,
+            c.variant,
+            pm(c.bricks_delivered),
+            100.0 * c.bricks_vs_first_variant
+        )?;
+    }
+    writeln!(w, "\n![cell areas over time](faults.png)\n\n![the partition cells after a failure](faults.gif)")?;
+    Ok(())
+}
+
+fn write_scaling(w: &mut String, s: &ScalingResult) -> anyhow::Result<()> {
+    writeln!(w, "\n## Scaling (factory-N)\n")?;
+    writeln!(
+        w,
+        "Bricks per lifter in the eval protocol (trained policies transferred from {}); the simulator's agent-steps/s under \
+         random moves and `train {}`'s decisions/s, {} factories each.\n",
+        s.transferred_from, s.trainer, s.factories
+    )?;
+    let names: Vec<&str> = s.rows[0].policies.iter().map(|p| p.policy.as_str()).collect();
+    let head: Vec<String> = names.iter().map(|n| format!("{n}: bricks/lifter")).collect();
+    writeln!(w, "| lifters | {} | simulator agent-steps/s | trainer decisions/s |", head.join(" | "))?;
+    writeln!(w, "|{}", " --- |".repeat(names.len() + 3))?;
+    for r in &s.rows {
+        let cells: Vec<String> = r.policies.iter().map(|p| pm(p.bricks_per_lifter)).collect();
+        writeln!(
+            w,
+            "| {} | {} | {:.0} | {:.0} |",
+            r.lifters,
+            cells.join(" | "),
+            r.simulator_agent_steps_per_s,
+            r.trainer_decisions_per_s
+        )?;
+    }
+    writeln!(w, "\n![scaling](scaling.png)")?;
+    Ok(())
+}
+
+fn write_commands(w: &mut String, spec: &Spec, layout: &Layout) -> anyhow::Result<()> {
+    writeln!(w, "\n## Commands\n")?;
+    writeln!(w, "The whole experiment (`--resume` continues an interrupted one):\n")?;
+    writeln!(w, "```\nlifters experiment --spec <this spec> --out {}\n```\n", layout.dir.display())?;
+    let Some(m) = &spec.matrix else { return Ok(()) };
+    writeln!(w, "Each cell alone, as the experiment runs it:\n\n```")?;
+    for scenario in &m.scenarios {
+        for path in &m.trainers {
+            let trainer = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+            for &seed in &m.seeds {
+                let id = cell_id(scenario, &trainer, seed);
+                writeln!(
+                    w,
+                    "lifters train --config {} --scenario {scenario} --run-id {id} --runs-dir {} --factories {} --seed {seed}",
+                    display(&layout.cell_config(&trainer, scenario)),
+                    display(&layout.runs()),
+                    m.factories
+                )?;
+                writeln!(
+                    w,
+                    "lifters eval --run {} --seeds {} --steps {} --json",
+                    display(&layout.run(&id)),
+                    spec.eval.seeds,
+                    spec.eval.steps
+                )?;
+            }
+        }
+    }
+    writeln!(w, "```")?;
+    Ok(())
+}
+
+fn display(p: &Path) -> String {
+    p.display().to_string()
+}
