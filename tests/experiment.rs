@@ -154,7 +154,7 @@ fn the_smoke_experiment_writes_every_file_and_its_table_equals_the_eval_json() {
     let mut o = options(&other, &out);
     o.resume = true;
     let e = format!("{:#}", run(&o).unwrap_err());
-    assert!(e.contains("the spec differs"), "{e}");
+    assert!(e.contains("the spec or a trainer config differs"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -292,11 +292,15 @@ scaling:
         }
     }
     assert_eq!(f.cells[0].runs[0].seconds_to_new_owners, None, "no failure, no reassignment");
+    assert_eq!(f.cells[0].runs[0].seconds_to_pick_orphans, None);
     for c in &f.cells[1..] {
         let run = &c.runs[0];
         assert!(run.orphaned_at_failure > 0, "{}: the failed lifter owned no floor brick", c.variant);
-        let t = run.seconds_to_new_owners.expect("its bricks found new owners");
-        assert!(t <= 1.0, "{}: {t} s until its bricks had new owners", c.variant);
+        // assign_owners hands its bricks on at the step of the failure: seen at the end of
+        // that decision.
+        assert_eq!(run.seconds_to_new_owners, Some(f.seconds_per_decision), "{}", c.variant);
+        let picked = run.seconds_to_pick_orphans.expect("its orphans were picked up within the run");
+        assert!(picked > f.seconds_per_decision, "{}: orphans picked up after {picked} s", c.variant);
         assert!(c.bricks_delivered.mean > 0.0);
     }
     // Five lifters do less than six, and the failed lifter's cell is shared out (area 0).
@@ -330,5 +334,11 @@ fn a_bad_spec_is_one_line_naming_it_before_anything_runs() {
     let e = String::from_utf8_lossy(&r.stderr);
     assert!(e.contains("matrix.scenarios: paper-9") && e.trim().lines().count() == 1, "{e}");
     assert!(!out.exists(), "a bad spec created its folder");
+    // A folder of other files is not taken over (its runs/ would look like broken cells).
+    std::fs::create_dir_all(out.join("runs/mine")).unwrap();
+    std::fs::write(&spec, SMALL).unwrap();
+    let e = format!("{:#}", run(&options(&spec, &out)).unwrap_err());
+    assert!(e.contains("is not empty and holds no experiment"), "{e}");
+    assert!(out.join("runs/mine").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

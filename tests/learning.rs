@@ -392,6 +392,12 @@ fn resume_continues_the_step_count_and_the_metrics() {
     use lifters::learn::tensorboard::{event_files, read_events};
     let files = event_files(&second.run_dir).unwrap();
     assert_eq!(files.len(), 2, "{files:?}");
+    let resumed = read_events(&files[1]).unwrap();
+    let start = resumed.iter().find(|e| e.session_log.is_some()).expect("the resumed file starts a session");
+    assert_eq!(
+        (start.step, start.session_log.as_ref().unwrap().status),
+        (6145, lifters::learn::tensorboard::SESSION_START)
+    );
     let mut seen = vec![];
     for f in &files {
         for e in read_events(f).unwrap().into_iter().filter(|e| e.summary.is_some()) {

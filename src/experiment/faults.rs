@@ -22,12 +22,18 @@ pub struct FaultRun {
     pub seed: u32,
     pub bricks_delivered: u64,
     pub bricks_lost: i64,
-    /// Bricks on the floor owned by a lifter at the moment it failed.
+    /// Bricks on the floor that a failing lifter owned (or carried, and dropped) when it
+    /// failed: its orphans.
     pub orphaned_at_failure: u64,
-    /// Seconds from the first failure until every brick on the floor had an active owner,
-    /// seen at the ends of decisions, so at most one decision late (`None`: no failure,
-    /// or still unowned at the end of the run).
+    /// Seconds from the first failure until every brick on the floor had an active owner
+    /// again. `assign_owners` reassigns on the step of the failure itself, so this is one
+    /// decision, the resolution it is seen at (`None`: no failure, or still unowned at the
+    /// end of the run): a check of the rule, not a property of the policy.
     pub seconds_to_new_owners: Option<f64>,
+    /// Seconds from the first failure until every orphan had been picked up (by any lifter:
+    /// after a repair, perhaps by the one that failed; `None`: no failure, or some orphan
+    /// still lay on the floor at the end).
+    pub seconds_to_pick_orphans: Option<f64>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -36,8 +42,8 @@ pub struct FaultCell {
     pub variant: String,
     pub runs: Vec<FaultRun>,
     pub bricks_delivered: MeanSpread,
-    /// Mean bricks over the same policy's first variant's.
-    pub bricks_vs_first_variant: f64,
+    /// Mean bricks over the same policy's first variant's (`None` when that delivered none).
+    pub bricks_vs_first_variant: Option<f64>,
     /// Every lifter's cell area (m²) at each decision of seed 0, first policy only.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub areas: Vec<Vec<f32>>,
@@ -108,27 +114,40 @@ fn fault_run(
         Some(path) => Some(crate::render::GifWriter::create(path, &sc, crate::render::View::Work, 480, 150)?),
         None => None,
     };
-    let mut owner_before: Vec<i32> = vec![];
+    // Who owned and who held each brick at the end of the previous decision.
+    let mut owner_before: Vec<i32> = env.world()?.owner.clone();
+    let mut holder_before: Vec<i32> = env.world()?.bricks.iter().map(|b| b.holder).collect();
+    // The failed lifters' bricks not yet picked up by another lifter.
+    let mut orphans: Vec<usize> = vec![];
+    let mut picked_at: Option<u32> = None;
     rollout(env.as_mut(), a.as_mut(), decisions, |step| {
         let w = step.env.world()?;
         // The decision just taken covered the steps now − period .. now − 1.
         let now = w.clock[0].step;
         if let Some(f) = first_failure.filter(|&f| f < now) {
             if f + period >= now {
-                orphaned_at_failure = w
-                    .bricks
-                    .iter()
-                    .zip(&owner_before)
-                    .filter(|&(b, &o)| b.holder == BRICK_ON_FLOOR && o != NONE && w.health[o as usize].active == 0)
-                    .count() as u64;
+                let failed = |l: i32| l >= 0 && w.health[l as usize].active == 0;
+                orphans = (0..w.bricks.len())
+                    .filter(|&i| {
+                        w.bricks[i].holder == BRICK_ON_FLOOR && (failed(owner_before[i]) || failed(holder_before[i]))
+                    })
+                    .collect();
+                orphaned_at_failure = orphans.len() as u64;
             }
             if unowned_floor_bricks(w) > 0 {
                 resolved_at = None;
             } else if resolved_at.is_none() {
                 resolved_at = Some(now);
             }
+            let before = orphans.len();
+            orphans.retain(|&i| w.bricks[i].holder == BRICK_ON_FLOOR);
+            if orphans.is_empty() && before > 0 {
+                picked_at = Some(now);
+            }
         }
         owner_before.clone_from(&w.owner);
+        holder_before.clear();
+        holder_before.extend(w.bricks.iter().map(|b| b.holder));
         if let Some(areas) = areas.as_deref_mut() {
             areas.push(w.cells.iter().map(|c| c.area / 1e4).collect());
         }
@@ -141,13 +160,16 @@ fn fault_run(
     })?;
     let sum = Summary::of(&sc, env.world()?);
     let accounted = sum.bricks_delivered + sum.bricks_on_floor + sum.bricks_carried + sum.bricks_retired;
-    let seconds_to_new_owners = first_failure.zip(resolved_at).map(|(f, t)| (t - f) as f64 * STEP_SECONDS);
+    let since_failure = |t: Option<u32>| first_failure.zip(t).map(|(f, t)| (t - f) as f64 * STEP_SECONDS);
+    let seconds_to_new_owners = since_failure(resolved_at);
+    let seconds_to_pick_orphans = if orphaned_at_failure == 0 { None } else { since_failure(picked_at) };
     Ok(FaultRun {
         seed,
         bricks_delivered: sum.bricks_delivered,
         bricks_lost: sum.bricks_spawned as i64 - accounted as i64,
         orphaned_at_failure,
         seconds_to_new_owners,
+        seconds_to_pick_orphans,
     })
 }
 
@@ -170,7 +192,7 @@ pub fn run(ctx: &Experiment) -> anyhow::Result<Option<bool>> {
             policy.check_fits(&base)?;
         }
         let actor = actor_choice(&p, policy.as_ref());
-        let mut first_mean = f64::NAN;
+        let mut first_mean = 0.0;
         for (vk, v) in f.variants.iter().enumerate() {
             let mut cfg = base.config.clone();
             cfg.faults.scheduled = v.faults.clone();
@@ -189,7 +211,7 @@ pub fn run(ctx: &Experiment) -> anyhow::Result<Option<bool>> {
             cells.push(FaultCell {
                 policy: p.label(),
                 variant: v.name.clone(),
-                bricks_vs_first_variant: bricks.mean / first_mean,
+                bricks_vs_first_variant: (first_mean > 0.0).then(|| bricks.mean / first_mean),
                 bricks_delivered: bricks,
                 runs,
                 areas,

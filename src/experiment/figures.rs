@@ -278,7 +278,10 @@ pub fn scaling(path: &Path, r: &ScalingResult) -> anyhow::Result<()> {
         .map(|(k, p)| {
             (
                 p.policy.clone(),
-                r.rows.iter().map(|row| (row.lifters as f64, row.policies[k].bricks_per_lifter.mean)).collect(),
+                r.rows
+                    .iter()
+                    .filter_map(|row| Some((row.lifters as f64, row.policies.get(k)?.bricks_per_lifter.mean)))
+                    .collect(),
             )
         })
         .collect();

@@ -34,7 +34,7 @@ use crate::learn::demos::Demos;
 use crate::learn::device::device;
 use crate::learn::eval::{ActorChoice, EvalReport, evaluate};
 use crate::learn::policy::Mode;
-use crate::learn::train::{TrainOptions, checkpoints, load_run_policy, read_metrics, train};
+use crate::learn::train::{TrainOptions, check_resume, checkpoints, load_run_policy, read_metrics, train};
 use crate::sim::scenario::{self, Scenario};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -164,6 +164,11 @@ pub struct Experiment<'a> {
     pub show_progress: bool,
     /// Notes for the report (cells rerun, damaged files), in the order they happened.
     pub notices: Mutex<Vec<String>>,
+    /// The training bars of the cells in progress, and the decisions of the cells done:
+    /// what the overall bar (in decisions, so its estimate of the time left weighs
+    /// cells by their budget) shows.
+    training: Mutex<Vec<(String, indicatif::ProgressBar)>>,
+    decisions_done: std::sync::atomic::AtomicU64,
 }
 
 impl Experiment<'_> {
@@ -210,39 +215,72 @@ pub fn run(o: &ExperimentOptions) -> anyhow::Result<Outcome> {
         bars: indicatif::MultiProgress::new(),
         show_progress: o.show_progress,
         notices: Mutex::new(vec![]),
+        training: Mutex::new(vec![]),
+        decisions_done: 0.into(),
     };
     let work = plan(&ctx)?;
-    let total = work.len();
-    let overall = ctx.bar(total as u64, "experiment");
+    let total = work.len() + usize::from(spec.faults.is_some()) + usize::from(spec.scaling.is_some());
+    let budget: u64 = work.iter().map(|w| w.decisions(&ctx)).sum();
+    let overall = ctx.bar(budget.max(1), "experiment");
     overall.set_style(
         indicatif::ProgressStyle::with_template(
-            "{prefix} [{bar:30}] {pos}/{len} pieces of work · {elapsed} · eta {eta}",
+            "{prefix} [{bar:30}] {msg} · {pos}/{len} training decisions · {elapsed} · eta {eta}",
         )
         .expect("static template")
         .progress_chars("=> "),
     );
-    let (mut done, mut kept) = (0, 0);
+    let pieces = std::sync::atomic::AtomicUsize::new(0);
+    let show = || {
+        use std::sync::atomic::Ordering::Relaxed;
+        let active: u64 =
+            ctx.training.lock().unwrap_or_else(|p| p.into_inner()).iter().map(|(_, b)| b.position()).sum();
+        overall.set_position(ctx.decisions_done.load(Relaxed) + active);
+        overall.set_message(format!("{}/{total} pieces of work", pieces.load(Relaxed)));
+    };
+    let (mut done, mut kept, mut retrained) = (0, 0, false);
     let mut failures = vec![];
     // Demonstrations first: the cells that need them would otherwise wait on each other.
     let (first, rest): (Vec<_>, Vec<_>) = work.into_iter().partition(|w| matches!(w, Work::Demos { .. }));
     for batch in [first, rest] {
         let queue = Mutex::new(batch.into_iter());
+        // The display's ticker runs until the batch's workers are done.
+        let running = std::sync::atomic::AtomicBool::new(true);
         let outcomes = Mutex::new(vec![]);
         std::thread::scope(|scope| {
-            for _ in 0..o.jobs {
+            let workers: Vec<_> = (0..o.jobs)
+                .map(|_| {
+                    scope.spawn(|| {
+                        loop {
+                            let Some(w) = queue.lock().unwrap_or_else(|p| p.into_inner()).next() else { break };
+                            let r = w.run(&ctx);
+                            ctx.decisions_done.fetch_add(w.decisions(&ctx), std::sync::atomic::Ordering::Relaxed);
+                            pieces.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                            let cell = matches!(w, Work::Cell(_));
+                            outcomes.lock().unwrap_or_else(|p| p.into_inner()).push((w.describe(), cell, r));
+                        }
+                    })
+                })
+                .collect();
+            if o.show_progress {
                 scope.spawn(|| {
-                    loop {
-                        let Some(w) = queue.lock().unwrap_or_else(|p| p.into_inner()).next() else { break };
-                        let r = w.run(&ctx);
-                        overall.inc(1);
-                        outcomes.lock().unwrap_or_else(|p| p.into_inner()).push((w.describe(), r));
+                    while running.load(std::sync::atomic::Ordering::Relaxed) {
+                        show();
+                        std::thread::sleep(std::time::Duration::from_millis(250));
                     }
                 });
             }
+            for w in workers {
+                let _ = w.join();
+            }
+            running.store(false, std::sync::atomic::Ordering::Relaxed);
+            show();
         });
-        for (what, r) in outcomes.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        for (what, cell, r) in outcomes.into_inner().unwrap_or_else(|p| p.into_inner()) {
             match r {
-                Ok(true) => done += 1,
+                Ok(true) => {
+                    done += 1;
+                    retrained |= cell;
+                }
                 Ok(false) => kept += 1,
                 Err(e) => {
                     ctx.notice(format!("{what} failed: {e:#}"));
@@ -251,7 +289,12 @@ pub fn run(o: &ExperimentOptions) -> anyhow::Result<Outcome> {
             }
         }
     }
-    // Faults and scaling may use the matrix's policies, so they follow it.
+    // Faults and scaling may use the matrix's policies, so they follow it, and are
+    // measured again when one of those policies was (re)trained.
+    if retrained {
+        let _ = std::fs::remove_file(ctx.layout.faults());
+        let _ = std::fs::remove_file(ctx.layout.scaling());
+    }
     for (what, r) in [("the fault measurement", faults::run(&ctx)), ("the scaling measurement", scaling::run(&ctx))] {
         match r {
             Ok(Some(true)) => done += 1,
@@ -280,13 +323,16 @@ pub fn run(o: &ExperimentOptions) -> anyhow::Result<Outcome> {
 /// A new experiment gets an empty folder; `--resume` the folder of the same spec.
 fn claim_folder(layout: &Layout, spec: &Spec, resume: bool) -> anyhow::Result<()> {
     let saved = layout.dir.join("spec.json");
-    let this = serde_json::to_string_pretty(spec)?;
+    // The trainer configs' contents too: an edited config is a different experiment.
+    let configs: std::collections::BTreeMap<String, String> =
+        spec.trainers()?.into_iter().map(|t| Ok((t.name, t.config.to_yaml()?))).collect::<anyhow::Result<_>>()?;
+    let this = serde_json::to_string_pretty(&serde_json::json!({ "spec": spec, "trainer_configs": configs }))?;
     if resume {
         let text = std::fs::read_to_string(&saved)
             .with_context(|| format!("--resume: no experiment at {} (no spec.json)", layout.dir.display()))?;
         anyhow::ensure!(
             text == this,
-            "--resume: the spec differs from the one {} was started with ({}); resume with the same spec or choose another --out",
+            "--resume: the spec or a trainer config differs from the one {} was started with ({}); resume with the same ones or choose another --out",
             layout.dir.display(),
             saved.display()
         );
@@ -297,6 +343,9 @@ fn claim_folder(layout: &Layout, spec: &Spec, resume: bool) -> anyhow::Result<()
         "{} already holds an experiment; pass --resume to continue it or choose another --out",
         layout.dir.display()
     );
+    // Cells delete run directories they find incomplete: never in a folder of other files.
+    let occupied = std::fs::read_dir(&layout.dir).map(|mut d| d.next().is_some()).unwrap_or(false);
+    anyhow::ensure!(!occupied, "{} is not empty and holds no experiment; choose another --out", layout.dir.display());
     std::fs::create_dir_all(&layout.dir).with_context(|| format!("cannot create {}", layout.dir.display()))?;
     write_atomic(&saved, this.as_bytes())
 }
@@ -335,7 +384,7 @@ fn write_cell_config(ctx: &Experiment, trainer: &Trainer, scenario: &str) -> any
     let m = ctx.spec.matrix.as_ref().expect("cells come from the matrix");
     let budget =
         Budget { max_steps: m.max_steps, summary_freq: m.summary_freq, checkpoint_interval: m.checkpoint_interval };
-    write_config(ctx, &trainer.config, &ctx.layout.cell_config(&trainer.name, scenario), scenario, budget)
+    write_config(&trainer.config, &ctx.layout.cell_config(&trainer.name, scenario), &ctx.layout.demo(scenario), budget)
 }
 
 /// The step counts a spec may replace in a trainer config.
@@ -346,16 +395,9 @@ pub struct Budget {
     pub checkpoint_interval: Option<Count>,
 }
 
-/// Writes `config` with `budget` and the experiment's demonstrations of `scenario` to
-/// `path` (rewritten only when it changes, so a resumed run finds the config it started
-/// with).
-pub fn write_config(
-    ctx: &Experiment,
-    config: &TrainerConfig,
-    path: &Path,
-    scenario: &str,
-    budget: Budget,
-) -> anyhow::Result<()> {
+/// Writes `config` with `budget` and the demonstrations at `demo` to `path` (rewritten
+/// only when it changes, so a resumed run finds the config it started with).
+pub fn write_config(config: &TrainerConfig, path: &Path, demo: &Path, budget: Budget) -> anyhow::Result<()> {
     let mut file = config.file.clone();
     file.max_steps = budget.max_steps;
     if let Some(f) = budget.summary_freq {
@@ -365,7 +407,7 @@ pub fn write_config(
         file.checkpoint_interval = c;
     }
     // Absolute, because a trainer reads demo paths from the working directory.
-    let demo = std::path::absolute(ctx.layout.demo(scenario))?.display().to_string();
+    let demo = std::path::absolute(demo)?.display().to_string();
     if let Some(g) = file.reward_signals.gail.as_mut() {
         g.demo_path = demo.clone();
     }
@@ -386,6 +428,14 @@ pub fn needs_demos(c: &TrainerConfig) -> bool {
 }
 
 impl Work {
+    /// The training decisions it stands for (what the overall bar counts).
+    fn decisions(&self, ctx: &Experiment) -> u64 {
+        match (self, &ctx.spec.matrix) {
+            (Work::Cell(_), Some(m)) => m.max_steps.0,
+            _ => 0,
+        }
+    }
+
     fn describe(&self) -> String {
         match self {
             Work::Demos { scenario, .. } => format!("demonstrations of {scenario}"),
@@ -397,7 +447,7 @@ impl Work {
     /// Does the work unless its result is already there; true when it did.
     fn run(&self, ctx: &Experiment) -> anyhow::Result<bool> {
         match self {
-            Work::Demos { scenario, episodes } => record_demos(ctx, scenario, *episodes),
+            Work::Demos { scenario, episodes } => record_demos(ctx, scenario, *episodes, &ctx.layout.demo(scenario)),
             Work::Cell(c) => run_cell(ctx, c),
             Work::Reference { scenario, policy } => {
                 let path = ctx.layout.reference(scenario, &policy.label());
@@ -424,10 +474,10 @@ impl Work {
     }
 }
 
-pub fn record_demos(ctx: &Experiment, scenario: &str, episodes: usize) -> anyhow::Result<bool> {
-    let path = ctx.layout.demo(scenario);
+/// Records `episodes` demonstrator episodes of `scenario` to `path` unless it holds them.
+pub fn record_demos(ctx: &Experiment, scenario: &str, episodes: usize, path: &Path) -> anyhow::Result<bool> {
     let s = scenario::load(scenario, 0)?;
-    if let Ok(d) = Demos::load(&path) {
+    if let Ok(d) = Demos::load(path) {
         if d.check_matches(&s, "").is_ok() && d.episodes == episodes {
             return Ok(false);
         }
@@ -438,7 +488,7 @@ pub fn record_demos(ctx: &Experiment, scenario: &str, episodes: usize) -> anyhow
     let bar = ctx.bar(episodes.div_ceil(16) as u64 * decisions, &format!("recording demonstrations of {scenario}"));
     let d = Demos::record(&s, episodes, 0.0, |t| bar.set_position(t))?;
     bar.finish_and_clear();
-    d.save(&path)?;
+    d.save(path)?;
     Ok(true)
 }
 
@@ -517,25 +567,31 @@ fn train_cell(ctx: &Experiment, cell: &Cell) -> anyhow::Result<()> {
             .progress_chars("=> "),
     );
     o.progress = Some(bar.clone());
-    if run_dir.exists() {
-        let resumable = checkpoints(&run_dir).map(|c| !c.is_empty()).unwrap_or(false);
-        if resumable {
-            o.resume = true;
-            match train(&o) {
-                Ok(_) => {
-                    bar.finish_and_clear();
-                    ctx.notice(format!("cell {id}: resumed from its checkpoint"));
-                    return Ok(());
-                }
-                Err(e) => ctx.notice(format!("cell {id}: cannot resume ({e:#}); rerunning it from the start")),
-            }
-            o.resume = false;
-        } else {
-            ctx.notice(format!("cell {id}: interrupted before its first checkpoint; rerunning it from the start"));
-        }
-        remove_run(&run_dir)?;
-    }
-    let r = train(&o);
+    ctx.training.lock().unwrap_or_else(|p| p.into_inner()).push((id.clone(), bar.clone()));
+    let r = train_or_resume(ctx, &o, &id, &run_dir);
+    ctx.training.lock().unwrap_or_else(|p| p.into_inner()).retain(|(cell, _)| *cell != id);
     bar.finish_and_clear();
-    r.map(|_| ())
+    r
+}
+
+/// Trains the cell, resuming it from its checkpoint when it has one.
+fn train_or_resume(ctx: &Experiment, o: &TrainOptions, id: &str, run_dir: &Path) -> anyhow::Result<()> {
+    let mut o = o.clone();
+    if run_dir.exists() {
+        let has_checkpoint = checkpoints(run_dir).map(|c| !c.is_empty()).unwrap_or(false);
+        if !has_checkpoint {
+            ctx.notice(format!("cell {id}: interrupted before its first checkpoint; rerunning it from the start"));
+        } else if let Err(e) = check_resume(&o) {
+            ctx.notice(format!("cell {id}: cannot resume ({e:#}); rerunning it from the start"));
+        } else {
+            // From here on an error is the training's own (a NaN, a full disk): it fails
+            // the cell and keeps its checkpoints for the next --resume.
+            o.resume = true;
+            train(&o)?;
+            ctx.notice(format!("cell {id}: resumed from its checkpoint"));
+            return Ok(());
+        }
+        remove_run(run_dir)?;
+    }
+    train(&o).map(|_| ())
 }

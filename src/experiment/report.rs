@@ -377,9 +377,9 @@ pub fn write(spec: &Spec, layout: &Layout, facts: &RunFacts) -> anyhow::Result<P
     }
     if let Some(f) = read_result::<FaultsResult>(&layout.faults()) {
         figures::faults(&layout.dir.join("faults.png"), &f)?;
-        write_faults(w, &f)?;
+        write_faults(w, &f, layout.dir.join("faults.gif").exists())?;
     }
-    if let Some(s) = read_result::<ScalingResult>(&layout.scaling()) {
+    if let Some(s) = read_result::<ScalingResult>(&layout.scaling()).filter(|s| !s.rows.is_empty()) {
         figures::scaling(&layout.dir.join("scaling.png"), &s)?;
         write_scaling(w, &s)?;
     }
@@ -395,41 +395,53 @@ pub fn write(spec: &Spec, layout: &Layout, facts: &RunFacts) -> anyhow::Result<P
     Ok(path)
 }
 
-fn write_faults(w: &mut String, f: &FaultsResult) -> anyhow::Result<()> {
+fn write_faults(w: &mut String, f: &FaultsResult, gif: bool) -> anyhow::Result<()> {
     writeln!(w, "\n## Fault tolerance ({})\n", f.scenario)?;
     writeln!(
         w,
-        "Bricks per factory in {:.0} s; lost = spawned − delivered − on the floor − carried − retired (summed over seeds); \
-         new owners: the longest time over the seeds from the first failure until every brick on the floor had an active \
-         owner.\n",
-        f.steps as f64 / 10.0
+        "Bricks per factory in {}, mean ± sd over the eval seeds; lost = spawned − delivered − on the floor − carried − \
+         retired, summed over the seeds (conservation: must be 0); orphans: the floor bricks the failed lifters owned or \
+         dropped, summed over the seeds; the times are the longest over the seeds, from the first failure, seen at the \
+         ends of decisions ({:.1} s): until every floor brick had an active owner again (the `assign_owners` rule does \
+         it on the step of the failure, so this checks the rule), and until every orphan had been picked up.\n",
+        duration(f.steps),
+        f.seconds_per_decision
     )?;
     writeln!(
         w,
-        "| policy | variant | bricks | vs. first variant | bricks lost | orphaned at failure | new owners after |"
+        "| policy | variant | bricks | vs. first variant | bricks lost | orphans | new owners after | orphans picked up after |"
     )?;
-    writeln!(w, "| --- | --- | --- | --- | --- | --- | --- |")?;
+    writeln!(w, "| --- | --- | --- | --- | --- | --- | --- | --- |")?;
+    // Over the seeds of a variant with a failure: the longest time, or how many seeds
+    // never got there.
+    let longest = |failed: bool, times: Vec<Option<f64>>| {
+        let never = times.iter().filter(|t| t.is_none()).count();
+        if !failed {
+            "—".to_string()
+        } else if never > 0 {
+            format!("not within the run ({never} of {} seeds)", times.len())
+        } else {
+            format!("{:.1} s", times.iter().flatten().fold(0.0f64, |a, &b| a.max(b)))
+        }
+    };
     for c in &f.cells {
         let lost: i64 = c.runs.iter().map(|r| r.bricks_lost).sum();
         let orphaned: u64 = c.runs.iter().map(|r| r.orphaned_at_failure).sum();
-        let times: Vec<Option<f64>> = c.runs.iter().map(|r| r.seconds_to_new_owners).collect();
-        let after = if times.iter().all(|t| t.is_none()) {
-            "—".to_string()
-        } else if times.iter().any(|t| t.is_none()) {
-            "not within the run".to_string()
-        } else {
-            format!("{:.1} s", times.iter().flatten().fold(0.0f64, |a, &b| a.max(b)))
-        };
+        let vs = c.bricks_vs_first_variant.map_or("—".to_string(), |v| format!("{:.0} %", 100.0 * v));
         writeln!(
             w,
-            "| {} | {} | {} | {:.0} % | {lost} | {orphaned} | {after} |",
+            "| {} | {} | {} | {vs} | {lost} | {orphaned} | {} | {} |",
             c.policy,
             c.variant,
             pm(c.bricks_delivered),
-            100.0 * c.bricks_vs_first_variant
+            longest(orphaned > 0, c.runs.iter().map(|r| r.seconds_to_new_owners).collect()),
+            longest(orphaned > 0, c.runs.iter().map(|r| r.seconds_to_pick_orphans).collect()),
         )?;
     }
-    writeln!(w, "\n![cell areas over time](faults.png)\n\n![the partition cells after a failure](faults.gif)")?;
+    writeln!(w, "\n![cell areas over time](faults.png)")?;
+    if gif {
+        writeln!(w, "\n![the partition cells after a failure](faults.gif)")?;
+    }
     Ok(())
 }
 
@@ -441,7 +453,8 @@ fn write_scaling(w: &mut String, s: &ScalingResult) -> anyhow::Result<()> {
          random moves and `train {}`'s decisions/s, {} factories each.\n",
         s.transferred_from, s.trainer, s.factories
     )?;
-    let names: Vec<&str> = s.rows[0].policies.iter().map(|p| p.policy.as_str()).collect();
+    let Some(first) = s.rows.first() else { return Ok(()) };
+    let names: Vec<&str> = first.policies.iter().map(|p| p.policy.as_str()).collect();
     let head: Vec<String> = names.iter().map(|n| format!("{n}: bricks/lifter")).collect();
     writeln!(w, "| lifters | {} | simulator agent-steps/s | trainer decisions/s |", head.join(" | "))?;
     writeln!(w, "|{}", " --- |".repeat(names.len() + 3))?;

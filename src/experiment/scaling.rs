@@ -99,12 +99,14 @@ pub fn run(ctx: &Experiment) -> anyhow::Result<Option<bool>> {
 /// run directory that is removed afterwards.
 fn time_trainer(ctx: &Experiment, trainer: &TrainerConfig, scenario: &str) -> anyhow::Result<f64> {
     let sc = ctx.spec.scaling.as_ref().expect("called for the scaling section");
+    // Its own demonstrations: a matrix cell on the same scenario reads demos/<scenario>.demo.
+    let demo = ctx.layout.dir.join("demos").join(format!("scaling-{scenario}.demo"));
     if needs_demos(trainer) {
-        record_demos(ctx, scenario, 1)?;
+        record_demos(ctx, scenario, 1, &demo)?;
     }
     let config = ctx.layout.dir.join("configs").join(format!("scaling-{scenario}.yaml"));
     let budget = Budget { max_steps: sc.train_decisions, summary_freq: None, checkpoint_interval: None };
-    write_config(ctx, trainer, &config, scenario, budget)?;
+    write_config(trainer, &config, &demo, budget)?;
     let runs = ctx.layout.dir.join("scaling-runs");
     let mut o = TrainOptions::new(&config, scenario, scenario);
     o.runs_dir = runs.clone();

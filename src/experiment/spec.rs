@@ -189,6 +189,7 @@ impl Spec {
             self.name
         );
         anyhow::ensure!(self.eval.seeds >= 1, "eval.seeds: must be at least 1");
+        anyhow::ensure!(self.eval.steps >= 1, "eval.steps: must be at least 1");
         anyhow::ensure!(
             self.matrix.is_some() || self.faults.is_some() || self.scaling.is_some(),
             "nothing to do: give at least one of `matrix`, `faults`, `scaling`"
@@ -207,6 +208,22 @@ impl Spec {
                 crate::env::decisions_in(&sc, self.eval.steps, "eval.steps")?;
                 anyhow::ensure!(seen.insert(cell_name(s)), "matrix.scenarios: `{s}` is listed twice");
             }
+            // Cells share nothing, so their names must differ (`a` × `b-c` and `a-b` × `c`
+            // would both be `a-b-c-s0`).
+            let mut cells = std::collections::BTreeMap::new();
+            for s in &m.scenarios {
+                for t in &trainers {
+                    for &seed in &m.seeds {
+                        let id = super::cell_id(s, &t.name, seed);
+                        if let Some((s0, t0)) = cells.insert(id.clone(), (s.clone(), t.name.clone())) {
+                            anyhow::bail!(
+                                "matrix: {s} × {} and {s0} × {t0} would share the run directory `{id}`; rename a config or a seed",
+                                t.name
+                            );
+                        }
+                    }
+                }
+            }
         }
         if let Some(f) = &self.faults {
             let s = scenario::load(&f.scenario, 0).with_context(|| format!("faults.scenario: {}", f.scenario))?;
@@ -214,6 +231,14 @@ impl Spec {
             self.check_policies(&f.policies, "faults.policies", &trainers, Some(&f.scenario))?;
             anyhow::ensure!(!f.variants.is_empty(), "faults.variants: must hold at least one variant");
             for (k, v) in f.variants.iter().enumerate() {
+                if let Some(late) = v.faults.iter().find(|x| x.step >= self.eval.steps) {
+                    anyhow::bail!(
+                        "faults.variants[{k}] ({}): a fault at step {} never happens within eval.steps {}",
+                        v.name,
+                        late.step,
+                        self.eval.steps
+                    );
+                }
                 let mut cfg = s.config.clone();
                 cfg.faults.scheduled = v.faults.clone();
                 scenario::Scenario::compile(cfg, 0).with_context(|| format!("faults.variants[{k}] ({})", v.name))?;
@@ -332,6 +357,13 @@ mod tests {
             ),
             ("name: t\n".to_string(), "nothing to do"),
             (BASE.replace("name: t", "name: a/b"), "name:"),
+            (format!("{BASE}eval:\n  steps: 0\n"), "eval.steps: must be at least 1"),
+            (
+                format!(
+                    "{BASE}faults:\n  scenario: paper-6\n  policies: [demonstrator]\n  variants:\n    - name: a\n      faults: [{{lifter: 1, step: 3000}}]\n"
+                ),
+                "never happens",
+            ),
         ];
         for (yaml, want) in cases {
             let e = format!("{:#}", parse(&yaml).unwrap_err());

@@ -23,7 +23,22 @@ pub struct Event {
     pub file_version: Option<String>,
     #[prost(message, optional, tag = "5")]
     pub summary: Option<Summary>,
+    /// A `START` just past the checkpoint a resumed run continues from: TensorBoard then
+    /// drops the points an earlier process wrote at or after this step, as `metrics.csv`
+    /// drops its rows after the checkpoint.
+    #[prost(message, optional, tag = "7")]
+    pub session_log: Option<SessionLog>,
 }
+
+#[derive(Clone, PartialEq, prost::Message)]
+pub struct SessionLog {
+    /// TensorFlow's `SessionLog.SessionStatus`: 1 is `START`.
+    #[prost(int32, tag = "1")]
+    pub status: i32,
+}
+
+/// `SessionLog.SessionStatus.START`.
+pub const SESSION_START: i32 = 1;
 
 #[derive(Clone, PartialEq, prost::Message)]
 pub struct Summary {
@@ -75,8 +90,9 @@ fn unix_seconds() -> f64 {
 impl EventWriter {
     /// A new `events.out.tfevents.<time>.<host>.<pid>.<n>` in `dir`, `n` counting the
     /// writers of this process (a resumed run adds a file, as TensorFlow's writers do;
-    /// two runs in one second of one process must not share a name).
-    pub fn create(dir: &Path) -> anyhow::Result<Self> {
+    /// two runs in one second of one process must not share a name). `resumed_at`: the
+    /// first step a resumed run may write again (its checkpoint's step + 1).
+    pub fn create(dir: &Path, resumed_at: Option<u64>) -> anyhow::Result<Self> {
         static WRITERS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
         let n = WRITERS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let host =
@@ -88,12 +104,16 @@ impl EventWriter {
             .open(&path)
             .with_context(|| format!("cannot create {}", path.display()))?;
         let mut w = EventWriter { file, path };
-        w.write(&Event {
-            wall_time: unix_seconds(),
-            step: 0,
-            file_version: Some("brain.Event:2".into()),
-            summary: None,
-        })?;
+        w.write(&Event { wall_time: unix_seconds(), file_version: Some("brain.Event:2".into()), ..Event::default() })?;
+        if let Some(step) = resumed_at {
+            let start = SessionLog { status: SESSION_START };
+            w.write(&Event {
+                wall_time: unix_seconds(),
+                step: step as i64,
+                session_log: Some(start),
+                ..Event::default()
+            })?;
+        }
         Ok(w)
     }
 
@@ -122,8 +142,8 @@ impl EventWriter {
         self.write(&Event {
             wall_time: unix_seconds(),
             step: row.step as i64,
-            file_version: None,
             summary: Some(Summary { value }),
+            ..Event::default()
         })
     }
 }
@@ -179,14 +199,14 @@ mod tests {
     fn the_masked_crc_is_tensorflows() {
         // CRC32C("123456789") = 0xe3069283 (the standard check value), masked as TFRecord does.
         assert_eq!(crc32c::crc32c(b"123456789"), 0xe306_9283);
-        assert_eq!(masked_crc(b"123456789"), 0xe306_9283u32.rotate_right(15).wrapping_add(0xa282_ead8));
+        assert_eq!(masked_crc(b"123456789"), 0xc78a_b0e5);
     }
 
     #[test]
     fn written_rows_read_back_with_their_steps_tags_and_values_and_a_flipped_byte_is_caught() {
         let dir = std::env::temp_dir().join(format!("lifters-tb-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let mut w = EventWriter::create(&dir).unwrap();
+        let mut w = EventWriter::create(&dir, None).unwrap();
         let row = MetricsRow {
             step: 4096,
             mean_reward: 0.0,

@@ -73,6 +73,16 @@ fn same_shape(a: &NetworkConfig, b: &NetworkConfig) -> bool {
     NetworkConfig { seed: 0, ..a.clone() } == NetworkConfig { seed: 0, ..b.clone() }
 }
 
+/// Whether `bytes` are a whole checkpoint of this version (sections, checksum, state),
+/// without building the networks it holds.
+pub(super) fn check(bytes: &[u8], path: &std::path::Path) -> anyhow::Result<()> {
+    let what = format!("checkpoint {}", path.display());
+    let sections = read_sections(bytes, CKPT_MAGIC, CKPT_VERSION, &what)?;
+    serde_json::from_slice::<TrainState>(section(&sections, "state", &what)?)
+        .with_context(|| format!("{what}: bad state section"))?;
+    Ok(())
+}
+
 pub(super) fn restore(learner: &mut Learner, bytes: &[u8], what: &str) -> anyhow::Result<TrainState> {
     let sections = read_sections(bytes, CKPT_MAGIC, CKPT_VERSION, what)?;
     let get = |name: &str| section(&sections, name, what);

@@ -257,18 +257,36 @@ fn finite(name: &str, v: f32, step: u64, run_dir: &Path) -> anyhow::Result<()> {
     anyhow::bail!("{name} became {v} at step {step}; training stopped (last good checkpoint: {last})")
 }
 
-pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
-    let cfg = TrainerConfig::load(&o.config)?;
-    let s = scenario::load(&o.scenario, o.seed)?;
-    let run_dir = o.run_dir();
-    let info = RunInfo {
+fn run_info(o: &TrainOptions, cfg: &TrainerConfig, s: &Scenario) -> RunInfo {
+    RunInfo {
         scenario: o.scenario.clone(),
         seed: o.seed,
         factories: o.factories,
         backend: format!("{:?}", o.backend).to_lowercase(),
         trainer_type: format!("{:?}", cfg.file.trainer_type).to_lowercase(),
         obs_len: s.obs_len(),
+    }
+}
+
+/// Whether `train` with `--resume` can take up the run of `o`: the same config and
+/// options, and a newest checkpoint that reads back whole. Errors name what is wrong;
+/// errors of the training itself only `train` can tell.
+pub fn check_resume(o: &TrainOptions) -> anyhow::Result<()> {
+    let cfg = TrainerConfig::load(&o.config)?;
+    let s = scenario::load(&o.scenario, o.seed)?;
+    let run_dir = o.run_dir();
+    check_resumable(&run_dir, &o.config, &cfg.to_yaml()?, &run_info(o, &cfg, &s))?;
+    let Some(path) = checkpoints(&run_dir)?.pop() else {
+        anyhow::bail!("{} has no checkpoint to resume from", run_dir.display());
     };
+    checkpoint::check(&std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?, &path)
+}
+
+pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
+    let cfg = TrainerConfig::load(&o.config)?;
+    let s = scenario::load(&o.scenario, o.seed)?;
+    let run_dir = o.run_dir();
+    let info = run_info(o, &cfg, &s);
     let resolved = cfg.to_yaml()?;
     // Everything that can fail on bad input (demo files, the device) fails before the run
     // directory exists, so a corrected retry does not need --resume.
@@ -387,7 +405,7 @@ impl<'a> Run<'a> {
         }
         let started = Instant::now();
         let metrics = open_metrics(&run_dir)?;
-        let events = super::tensorboard::EventWriter::create(&run_dir)?;
+        let events = super::tensorboard::EventWriter::create(&run_dir, o.resume.then_some(state.step + 1))?;
         Ok(Run {
             o,
             cfg,
