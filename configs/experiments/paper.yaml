@@ -1,6 +1,6 @@
 # The paper's evaluation (Figs 3–10): {paper-1, paper-4, paper-6} × {PPO, SAC, the proposed
 # model} × 3 training seeds, 1.5 M decisions each (the paper's budget), every policy tested
-# on 5 seeds for the first five minutes. About 8 hours on a 2-core CPU (docs/experiments.md).
+# on 5 seeds for the first five minutes. About 5 hours on a 2-core CPU (docs/experiments.md).
 #   lifters experiment --spec configs/experiments/paper.yaml
 name: paper
 matrix:

@@ -1,5 +1,5 @@
 # The paper's matrix restricted to paper-1 and one training seed (the full matrix,
-# configs/experiments/paper.yaml, takes about 8 hours on 2 cores).
+# configs/experiments/paper.yaml, takes about 5 hours on 2 cores).
 name: paper-1
 matrix:
   scenarios: [paper-1]
