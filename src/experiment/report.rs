@@ -5,7 +5,7 @@
 use super::faults::FaultsResult;
 use super::figures::{self, Bar, Group, Line};
 use super::scaling::ScalingResult;
-use super::spec::{Spec, cell_name};
+use super::spec::{Spec, cell_name, trainer_name};
 use super::{CellResult, Layout, ReferenceResult, cell_id, read_result};
 use crate::env::Backend;
 use crate::learn::eval::{MeanSpread, mean_spread};
@@ -62,8 +62,7 @@ pub fn pm(m: MeanSpread) -> String {
 pub fn finished_cells(spec: &Spec, layout: &Layout) -> (Vec<CellResult>, Vec<String>) {
     let (mut done, mut missing) = (vec![], vec![]);
     let Some(m) = &spec.matrix else { return (done, missing) };
-    let names: Vec<String> =
-        m.trainers.iter().map(|p| p.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default()).collect();
+    let names: Vec<String> = m.trainers.iter().map(|p| trainer_name(p)).collect();
     for scenario in &m.scenarios {
         for trainer in &names {
             for &seed in &m.seeds {
@@ -481,7 +480,7 @@ fn write_commands(w: &mut String, spec: &Spec, layout: &Layout) -> anyhow::Resul
     writeln!(w, "Each cell alone, as the experiment runs it:\n\n```")?;
     for scenario in &m.scenarios {
         for path in &m.trainers {
-            let trainer = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+            let trainer = trainer_name(path);
             for &seed in &m.seeds {
                 let id = cell_id(scenario, &trainer, seed);
                 writeln!(

@@ -4,7 +4,7 @@
 //! the trainer's end-to-end speed.
 
 use super::faults::{actor_choice, load_policy};
-use super::spec::{PolicyRef, TRAINED_ON};
+use super::spec::{PolicyRef, TRAINED_ON, trainer_name};
 use super::{Budget, Experiment, needs_demos, read_result, record_demos, write_config, write_result};
 use crate::env::{RandomActor, make_env, rollout};
 use crate::learn::config::TrainerConfig;
@@ -84,10 +84,7 @@ pub fn run(ctx: &Experiment) -> anyhow::Result<Option<bool>> {
     bar.finish_and_clear();
     let r = ScalingResult {
         factories: sc.factories,
-        trainer: sc
-            .trainer
-            .file_stem()
-            .map_or_else(|| sc.trainer.display().to_string(), |s| s.to_string_lossy().into()),
+        trainer: trainer_name(&sc.trainer),
         transferred_from: TRAINED_ON.into(),
         rows,
     };

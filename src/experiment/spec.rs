@@ -295,7 +295,7 @@ impl Spec {
         let mut out: Vec<Trainer> = vec![];
         for path in &m.trainers {
             let config = TrainerConfig::load(path).context("matrix.trainers")?;
-            let name = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+            let name = trainer_name(path);
             anyhow::ensure!(
                 !out.iter().any(|t| t.name == name),
                 "matrix.trainers: two configs are named `{name}` (a trainer's name is its file's stem)"
@@ -304,6 +304,11 @@ impl Spec {
         }
         Ok(out)
     }
+}
+
+/// A trainer config's name in cells, tables and figures: its file's stem.
+pub fn trainer_name(config: &Path) -> String {
+    config.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default()
 }
 
 /// A scenario name fit for file names: a TOML path's stem, a built-in name as it is.
