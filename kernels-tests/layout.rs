@@ -1,5 +1,6 @@
 //! The generated WGSL declarations against the Rust layouts, as naga sees them.
 
+use lifters::gpu::kernels::ArraySizes;
 use lifters::gpu::prelude::{scalar, wgsl_ident, wgsl_prelude};
 use lifters::sim::layout::structs;
 use wgpu::naga::common::wgsl::TypeContext;
@@ -49,12 +50,16 @@ fn prelude_matches_rust_layouts() {
     check_layouts(&wgsl_prelude()).unwrap();
 }
 
-/// Every kernel's composed source parses, validates, and declares the shared structs
-/// exactly as Rust lays them out; needs no adapter.
+/// Every kernel's composed source, at the largest array sizes and at the smallest
+/// scenario's, parses, validates, and declares the shared structs exactly as Rust lays
+/// them out; needs no adapter.
 #[test]
 fn every_kernel_composes_and_validates() {
-    for k in lifters::gpu::kernels::KERNELS {
-        let src = k.compose().unwrap_or_else(|e| panic!("{e:#}"));
+    let one = lifters::sim::scenario::load("paper-1", 0).unwrap();
+    for (k, sizes) in
+        lifters::gpu::kernels::KERNELS.iter().flat_map(|k| [(k, ArraySizes::MAX), (k, ArraySizes::of(&one))])
+    {
+        let src = k.compose(&sizes).unwrap_or_else(|e| panic!("{e:#}"));
         check_layouts(&src).unwrap_or_else(|e| panic!("kernel {}: {e}", k.name));
         let module = wgpu::naga::front::wgsl::parse_str(&src).unwrap();
         wgpu::naga::valid::Validator::new(

@@ -151,3 +151,43 @@ fn full_size_paper_6() {
     let c = cpu.world().unwrap().clone();
     compare(&s, &c, gpu.world().unwrap(), Field::ALL, &format!("{test}, step 33")).unwrap_or_else(|e| panic!("{e}"));
 }
+
+/// The device-resident step (`lifters bench --resident`): 12 decisions recorded into one
+/// submission, in two chunks, with the actions of every decision read from one device
+/// buffer, equal the CPU stepped with the same actions one decision at a time; and the
+/// timestamp profile names every kernel of a decision with a time.
+#[test]
+fn resident_decisions_in_one_submission() {
+    use lifters::gpu::resident::{ResidentActions, kernel_split};
+    use lifters::sim::vecenv::{Actions, random_actions};
+    let test = "paper-6 resident";
+    let Some(ctx) = gpu(test) else { return };
+    let factories = 24;
+    let s = faulty_with("paper-6", 5, 300, |_| {});
+    let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
+    let mut gpu =
+        GpuVecEnv::with_context(ctx, &s, factories, GpuOptions { max_chunk_factories: Some(10), ..Default::default() })
+            .unwrap();
+    let actions = ResidentActions::random(&mut gpu, 5);
+    actions.step(&mut gpu, 0, 12).unwrap();
+    let mut words = vec![0u32; factories * s.lifters()];
+    for t in 0..12u32 {
+        random_actions(&s, factories, t % 5, &mut words);
+        cpu.step(Actions::Discrete(&words)).unwrap();
+    }
+    let c = cpu.world().unwrap().clone();
+    compare(&s, &c, gpu.world().unwrap(), Field::ALL, &format!("{test}, after 12 decisions"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    if !gpu.context().device.features().contains(wgpu::Features::TIMESTAMP_QUERY) {
+        eprintln!("{test}: no timestamp queries on {}; the profile is not checked", gpu.context().describe());
+        return;
+    }
+    let split = kernel_split(&mut gpu, &actions, 2).unwrap();
+    let mut names: Vec<&str> = split.iter().map(|(k, _)| *k).collect();
+    names.sort();
+    let mut expected: Vec<&str> = lifters::sim::rules::RULES.iter().map(|r| r.name).collect();
+    expected.sort();
+    assert_eq!(names, expected, "{test}: the profile names every kernel once");
+    assert!(split.iter().all(|(_, t)| t.is_finite() && *t >= 0.0), "{test}: {split:?}");
+    assert!(split.iter().map(|(_, t)| t).sum::<f64>() > 0.0, "{test}: a decision took no GPU time: {split:?}");
+}

@@ -3,8 +3,8 @@
 // clipped in f32 with the CPU's operation order.
 
 // The factory's lifters, read once per thread: every test below visits them many times.
-var<private> lpos: array<Vec2i, MAX_LIFTERS>;
-var<private> lup: array<bool, MAX_LIFTERS>;
+var<private> lpos: array<Vec2i, SCENE_LIFTERS>;
+var<private> lup: array<bool, SCENE_LIFTERS>;
 
 // partition::shares_edge: whether the cells of active lifters i and j of local factory f
 // share an edge of positive length. Each constraint is `a · t ≤ b` on the bisector
@@ -84,13 +84,13 @@ fn shares_edge(f: u32, i: u32, j: u32) -> bool {
 fn neighbour_slots(f: u32, i: u32) {
     let n = params.lifters;
     let k = params.neighbour_slots;
-    var slots: array<i32, MAX_NEIGHBOUR_SLOTS>;
-    for (var s = 0u; s < MAX_NEIGHBOUR_SLOTS; s++) {
+    var slots: array<i32, SCENE_NEIGHBOUR_SLOTS>;
+    for (var s = 0u; s < SCENE_NEIGHBOUR_SLOTS; s++) {
         slots[s] = NONE;
     }
     if (lup[i] && k > 0u) {
         // (squared distance, index) of every other active lifter.
-        var cand: array<vec2<i32>, MAX_LIFTERS>;
+        var cand: array<vec2<i32>, SCENE_LIFTERS>;
         var count = 0u;
         for (var j = 0u; j < n; j++) {
             if (j != i && lup[j]) {
@@ -141,7 +141,7 @@ fn cell_stats(f: u32, i: u32) -> CellStats {
     let x1 = f32(params.floor_w - o.x);
     let y1 = f32(params.floor_h - o.y);
     // Two polygons, clipped from one into the other in turn.
-    var poly: array<array<vec2<f32>, MAX_CELL_VERTICES>, 2>;
+    var poly: array<array<vec2<f32>, SCENE_CELL_VERTICES>, 2>;
     var cur = 0u;
     poly[0][0] = vec2<f32>(x0, y0);
     poly[0][1] = vec2<f32>(x1, y0);

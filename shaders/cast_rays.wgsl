@@ -1,11 +1,12 @@
 // Ray perception (src/sim/rules/cast_rays.rs): per ray a one-hot of the first thing hit, a miss flag
 // and the hit fraction. One thread per (factory, lifter), casting all its rays: each
 // object is read and range-culled once per lifter instead of once per ray (on lavapipe,
-// where storage reads dominate, a thread per ray was 4× slower). Every object is tested
-// against every ray in the CPU's fixed order — walls, static boxes, trucks, moving
-// machines, lifters, humans, bricks — behind the same integer range culls, and only a
-// strictly nearer hit replaces an earlier one, so the CPU's angular culling (a pure
-// speed-up there) changes nothing.
+// where storage reads dominate, a thread per ray was 4× slower). Objects are visited in
+// the CPU's fixed order — walls, static boxes, trucks, moving machines, lifters, humans,
+// bricks — behind the same integer range culls, each only for the rays that can reach
+// it (the CPU's angular culling, `ray_range`), and only a strictly nearer hit replaces
+// an earlier one. The angular cull is conservative by margins far above its float error,
+// so a driver that rounds it differently still tests every ray that can hit.
 
 const MISS: f32 = -1.0;
 
@@ -92,26 +93,74 @@ fn replaces(hit: f32, d: f32, tag: u32) -> bool {
 }
 
 // Per ray of this thread's lifter: distance to the first hit so far, and its tag.
-var<private> ray_d: array<f32, MAX_RAYS>;
-var<private> ray_tag: array<u32, MAX_RAYS>;
+var<private> ray_d: array<f32, SCENE_RAYS>;
+var<private> ray_tag: array<u32, SCENE_RAYS>;
 
+const PI: f32 = 3.14159265358979;
+const FRAC_PI_2: f32 = 1.57079632679490;
+const TAU: f32 = 6.28318530717959;
+
+// rays::atan2_approx: within 1e-5 rad, for the conservative cull only.
+fn atan2_approx(y: f32, x: f32) -> f32 {
+    let ax = abs(x);
+    let ay = abs(y);
+    let a = min(ax, ay) / max(ax, ay);
+    let s = a * a;
+    var r = a * (0.999866 + s * (-0.3302995 + s * (0.180141 + s * (-0.085133 + s * 0.0208351))));
+    if (ay > ax) {
+        r = FRAC_PI_2 - r;
+    }
+    if (x < 0.0) {
+        r = PI - r;
+    }
+    return select(r, -r, y < 0.0);
+}
+
+// rays::ray_range: the rays (first, count; wrapping) that can hit something inside the
+// circle of radius `rho` around (dx, dy) from the origin.
+fn ray_range(dx: f32, dy: f32, rho: f32) -> vec2<u32> {
+    let rays = params.rays;
+    let d2 = dx * dx + dy * dy;
+    if (d2 <= (rho + 2.0) * (rho + 2.0)) {
+        return vec2<u32>(0u, rays);
+    }
+    let d = sqrt(d2);
+    let phi = atan2_approx(dy, dx);
+    // asin(x) ≤ x · π/2 on [0, 1].
+    let alpha = min(rho / d * FRAC_PI_2, PI) + 0.002;
+    let per_radian = f32(rays) / TAU;
+    let k0 = i32(floor((phi - alpha) * per_radian));
+    let k1 = i32(floor((phi + alpha) * per_radian)) + 1;
+    let n = i32(rays);
+    return vec2<u32>(u32(((k0 % n) + n) % n), min(u32(k1 - k0 + 1), rays));
+}
+
+fn offer(k: u32, hit: f32, tag: u32) {
+    if (replaces(hit, ray_d[k], ray_tag[k])) {
+        ray_d[k] = hit;
+        ray_tag[k] = tag;
+    }
+}
+
+// A box within range: the rays that can reach its bounding circle.
 fn offer_box(origin: vec2<f32>, b: vec4<i32>, tag: u32) {
-    for (var k = 0u; k < params.rays; k++) {
-        let hit = ray_box(origin, ray_dirs[k], b);
-        if (replaces(hit, ray_d[k], ray_tag[k])) {
-            ray_d[k] = hit;
-            ray_tag[k] = tag;
-        }
+    let w = f32(b.z - b.x);
+    let h = f32(b.w - b.y);
+    let centre = vec2<f32>(f32(b.x + b.z) * 0.5, f32(b.y + b.w) * 0.5);
+    let range = ray_range(centre.x - origin.x, centre.y - origin.y, 0.5 * sqrt(w * w + h * h) + 1.0);
+    var k = range.x;
+    for (var e = 0u; e < range.y; e++) {
+        offer(k, ray_box(origin, ray_dirs[k], b), tag);
+        k = select(k + 1u, 0u, k + 1u == params.rays);
     }
 }
 
 fn offer_circle(o: Vec2i, c: Vec2i, r: i32, tag: u32) {
-    for (var k = 0u; k < params.rays; k++) {
-        let hit = ray_circle(o, ray_dirs[k], c, r);
-        if (replaces(hit, ray_d[k], ray_tag[k])) {
-            ray_d[k] = hit;
-            ray_tag[k] = tag;
-        }
+    let range = ray_range(f32(c.x - o.x), f32(c.y - o.y), f32(r) + 1.0);
+    var k = range.x;
+    for (var e = 0u; e < range.y; e++) {
+        offer(k, ray_circle(o, ray_dirs[k], c, r), tag);
+        k = select(k + 1u, 0u, k + 1u == params.rays);
     }
 }
 

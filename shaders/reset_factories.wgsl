@@ -1,18 +1,23 @@
 // The in-place reset that `advance_clock` requests (the CPU twin is
-// src/sim/rules/reset_factories.rs): one thread per (factory, slot), slot j standing for lifter j, human
-// j, machine j and brick j of the factory, whichever exist. Draws are keyed on the clock
-// that advance_clock left: the new episode at step 0 after a reset, the step that
-// completed the collection otherwise.
+// src/sim/rules/reset_factories.rs): one thread per factory, looping over its entities
+// only when the factory asked for a reset or a new collection. A factory resets once an
+// episode, so nearly every thread returns at once; a thread per entity slot cost more in
+// launching idle threads every step than the loops cost in the rare factory that resets.
+// Draws are keyed on the clock that advance_clock left: the new episode at step 0 after a
+// reset, the step that completed the collection otherwise.
 
-fn reset_factories_at(f: u32, j: u32, id: u32) {
+fn reset_factories_at(f: u32) {
     let rq = requests[f];
+    if (rq.reset == 0u && rq.spawns == 0u) {
+        return;
+    }
     let c = clock[f];
     let gf = chunk.first_factory + f;
     if (rq.reset != 0u) {
-        if (j < params.lifters) {
+        let jit = params.spawn_jitter;
+        let span = 2u * u32(jit) + 1u;
+        for (var j = 0u; j < params.lifters; j++) {
             let k = f * params.lifters + j;
-            let jit = params.spawn_jitter;
-            let span = 2u * u32(jit) + 1u;
             let jx = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_LIFTER, 2u * j) % span;
             let jy = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_LIFTER, 2u * j + 1u) % span;
             let s = spawns[j];
@@ -21,28 +26,26 @@ fn reset_factories_at(f: u32, j: u32, id: u32) {
             cargo[k] = NONE;
             health[k] = Health(1u, 0u);
         }
-        if (j < params.humans) {
-            let route = routes[j];
-            let start = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_HUMAN, j) % route.count;
-            let k = f * stride_human() + j;
+        for (var h = 0u; h < params.humans; h++) {
+            let route = routes[h];
+            let start = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_HUMAN, h) % route.count;
+            let k = f * stride_human() + h;
             human_pos[k] = waypoints[route.first + start];
             walk[k] = Walk((start + 1u) % route.count, 0u, 0u);
         }
-        if (j < params.machines) {
-            let path = machines[j];
-            let r = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_MACHINE, j);
-            shuttle[f * stride_machine() + j] = Shuttle(i32(r >> 1u) % (path.length + 1), select(-1, 1, (r & 1u) == 0u), 0u);
+        for (var m = 0u; m < params.machines; m++) {
+            let path = machines[m];
+            let r = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_MACHINE, m);
+            shuttle[f * stride_machine() + m] = Shuttle(i32(r >> 1u) % (path.length + 1), select(-1, 1, (r & 1u) == 0u), 0u);
         }
     }
     if (rq.spawns != 0u) {
-        if (j < params.bricks) {
-            let slots = params.stock_slots;
-            let offset = draw(params.seed, gf, c.episode, rq.step, STREAM_RESET_BRICKS, 0u) % slots;
-            let at = stock[(j + offset) % slots];
-            bricks[f * params.bricks + j] = Brick(at.x, at.y, BRICK_ON_FLOOR);
+        let slots = params.stock_slots;
+        let offset = draw(params.seed, gf, c.episode, rq.step, STREAM_RESET_BRICKS, 0u) % slots;
+        for (var b = 0u; b < params.bricks; b++) {
+            let at = stock[(b + offset) % slots];
+            bricks[f * params.bricks + b] = Brick(at.x, at.y, BRICK_ON_FLOOR);
         }
-        if (j == 0u) {
-            stats[f].spawned += rq.spawns * params.bricks;
-        }
+        stats[f].spawned += rq.spawns * params.bricks;
     }
 }

@@ -91,6 +91,7 @@ fn bad_input_is_one_line_and_exit_code_2() {
         (vec!["simulate", "--factories", "0"], "--factories"),
         (vec!["render", "--out", "picture.bmp"], ".png or .gif"),
         (vec!["simulate", "--steps", "many"], "invalid value"),
+        (vec!["bench", "--resident"], "--resident needs --backend gpu"),
     ] {
         let out = lifters(&args);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
@@ -147,5 +148,46 @@ fn bench_json_reports_every_configuration() {
     assert_eq!(rows.len(), 4);
     for r in rows {
         assert!(r["agent_steps_per_s"].as_f64().unwrap() > 0.0, "{r}");
+    }
+}
+
+/// `bench --resident` on the GPU (lavapipe in CI): a rate and, where the adapter has
+/// timestamp queries, every kernel's share of a decision. Skipped without an adapter
+/// unless `LIFTERS_REQUIRE_GPU=1`.
+#[test]
+fn bench_resident_reports_a_rate_and_the_kernel_split() {
+    let args = [
+        "bench",
+        "--backend",
+        "gpu",
+        "--resident",
+        "--lifters",
+        "6",
+        "--factories",
+        "8",
+        "--seconds",
+        "0.05",
+        "--per-submit",
+        "2",
+        "--json",
+    ];
+    let out = lifters(&args);
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !std::env::var("LIFTERS_REQUIRE_GPU").is_ok_and(|v| v == "1"),
+            "LIFTERS_REQUIRE_GPU=1 but `lifters bench --resident` failed: {err}"
+        );
+        eprintln!("bench --resident skipped: {err}");
+        return;
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["resident"], true);
+    let row = &v["rows"][0];
+    assert!(row["agent_steps_per_s"].as_f64().unwrap() > 0.0, "{row}");
+    assert_eq!(row["decisions"].as_u64().unwrap() % 2, 0, "whole submissions of 2 decisions: {row}");
+    if let Some(split) = row["kernel_seconds"].as_array() {
+        assert_eq!(split.len(), lifters::sim::rules::RULES.len(), "one entry per kernel: {row}");
+        assert!(split.iter().all(|k| k[1].as_f64().unwrap() >= 0.0), "{row}");
     }
 }

@@ -17,7 +17,8 @@ pub fn bench_random_steps(
     let agents = factories * s.lifters();
     let mut actions = vec![0u32; agents];
     let mut t = 0;
-    group.throughput(Throughput::Elements(agents as u64));
+    // Simulated agent-steps: each decision runs `decision_period` steps of every agent.
+    group.throughput(Throughput::Elements((agents * s.params.decision_period as usize) as u64));
     group.bench_function(BenchmarkId::new(&s.config.name, factories), |b| {
         b.iter(|| {
             random_actions(s, factories, t, &mut actions);

@@ -1,6 +1,8 @@
 //! `lifters bench`: agent-steps per second over a grid of factory counts and sizes.
 
 use lifters::env::Backend;
+use lifters::gpu::resident::{ResidentActions, kernel_split};
+use lifters::gpu::{GpuOptions, GpuVecEnv};
 use lifters::sim::scenario;
 use lifters::sim::vecenv::{Actions, VecEnv, random_actions};
 use serde::Serialize;
@@ -19,6 +21,14 @@ pub struct BenchArgs {
     /// Factory counts to measure.
     #[arg(long, value_delimiter = ',')]
     pub factories: Option<Vec<usize>>,
+    /// GPU only: keep the actions on the device and submit `--per-submit` decisions at a
+    /// time, reading nothing back, so that the kernels are what is timed; then print
+    /// each kernel's share of a decision (from GPU timestamps, where the adapter has them).
+    #[arg(long)]
+    pub resident: bool,
+    /// Decisions per submission with `--resident`.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub per_submit: u32,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -37,6 +47,10 @@ pub struct BenchRow {
     pub agent_steps_per_s: f64,
     /// The same median in agent decisions per second.
     pub decisions_per_s: f64,
+    /// With `--resident`, where the adapter has timestamp queries: GPU seconds per
+    /// decision of each kernel, in step order.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kernel_seconds: Option<KernelSeconds>,
 }
 
 #[derive(Serialize, Debug, Clone)]
@@ -46,6 +60,8 @@ pub struct BenchReport {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub adapter: Option<String>,
     pub threads: usize,
+    /// Whether the GPU rows were measured device-resident (`--resident`).
+    pub resident: bool,
     pub rows: Vec<BenchRow>,
 }
 
@@ -83,6 +99,41 @@ pub fn measure(env: &mut dyn VecEnv, seconds: f64) -> anyhow::Result<(u32, f64)>
     Ok((rates.len() as u32, rates[rates.len() / 2]))
 }
 
+/// GPU seconds per decision of each kernel, in step order.
+pub type KernelSeconds = Vec<(String, f64)>;
+
+/// [`measure`] for the device-resident step: random actions uploaded once, `per_submit`
+/// decisions per submission, waited for but not read back. Returns (decisions stepped,
+/// median agent-steps per second, per-kernel seconds per decision if measurable).
+pub fn measure_resident(
+    env: &mut GpuVecEnv,
+    seconds: f64,
+    per_submit: u32,
+) -> anyhow::Result<(u32, f64, Option<KernelSeconds>)> {
+    let s = env.scenario().clone();
+    let agent_steps = (env.factories() * s.lifters() * s.params.decision_period as usize * per_submit as usize) as f64;
+    let actions = ResidentActions::random(env, 64);
+    actions.step(env, 0, per_submit)?;
+    let mut rates = vec![];
+    let start = Instant::now();
+    let mut first = per_submit as u64;
+    while rates.len() < 3 || (start.elapsed().as_secs_f64() < seconds && rates.len() < 10_000) {
+        let t0 = Instant::now();
+        actions.step(env, first, per_submit)?;
+        rates.push(agent_steps / t0.elapsed().as_secs_f64());
+        first += per_submit as u64;
+    }
+    rates.sort_by(f64::total_cmp);
+    let split = match kernel_split(env, &actions, 2) {
+        Ok(split) => Some(split.into_iter().map(|(k, t)| (k.to_string(), t)).collect()),
+        Err(e) => {
+            eprintln!("note: no per-kernel split: {e:#}");
+            None
+        }
+    };
+    Ok((rates.len() as u32 * per_submit, rates[rates.len() / 2], split))
+}
+
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let default_factories = match a.backend {
         Backend::Cpu => vec![1, 64, 1024, 4096],
@@ -94,6 +145,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     });
     let factories = a.factories.clone().unwrap_or(default_factories);
     anyhow::ensure!(factories.iter().all(|&f| f >= 1), "--factories must be at least 1");
+    anyhow::ensure!(!a.resident || a.backend == Backend::Gpu, "--resident needs --backend gpu");
     // Opened before the loop, so that a machine without an adapter gets one error.
     let adapter = match a.backend {
         Backend::Cpu => None,
@@ -105,10 +157,16 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         let name = scenario_for(n);
         let s = scenario::load(&name, 0)?;
         for &f in &factories {
-            let measured =
-                lifters::env::make_env(&s, f, a.backend).and_then(|mut env| measure(env.as_mut(), a.seconds));
+            let measured = if a.resident {
+                GpuVecEnv::with_context(lifters::env::gpu_context()?, &s, f, GpuOptions::default())
+                    .and_then(|mut env| measure_resident(&mut env, a.seconds, a.per_submit))
+            } else {
+                lifters::env::make_env(&s, f, a.backend)
+                    .and_then(|mut env| measure(env.as_mut(), a.seconds))
+                    .map(|(decisions, rate)| (decisions, rate, None))
+            };
             match measured {
-                Ok((decisions, rate)) => rows.push(BenchRow {
+                Ok((decisions, rate, kernel_seconds)) => rows.push(BenchRow {
                     scenario: name.clone(),
                     lifters: n,
                     factories: f,
@@ -116,6 +174,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                     decision_period: s.params.decision_period,
                     agent_steps_per_s: rate,
                     decisions_per_s: rate / s.params.decision_period as f64,
+                    kernel_seconds,
                 }),
                 // A size beyond this GPU's memory or limits is reported; the others still run.
                 Err(e) if a.backend == Backend::Gpu => {
@@ -136,13 +195,22 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         backend: format!("{:?}", a.backend).to_lowercase(),
         adapter,
         threads: rayon::current_num_threads(),
+        resident: a.resident,
         rows,
     };
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
         match &report.adapter {
-            Some(gpu) => println!("{} backend on {gpu}; median agent-steps/s", report.backend),
+            Some(gpu) => println!(
+                "{} backend on {gpu}{}; median agent-steps/s",
+                report.backend,
+                if a.resident {
+                    format!(", device-resident, {} decisions per submission", a.per_submit)
+                } else {
+                    String::new()
+                }
+            ),
             None => println!("{} backend, {} threads; median agent-steps/s", report.backend, report.threads),
         }
         print!("{:>10}", "lifters");
@@ -160,6 +228,22 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             }
             println!();
         }
+        for r in &report.rows {
+            if let Some(split) = &r.kernel_seconds {
+                print_split(r, split);
+            }
+        }
     }
     Ok(())
+}
+
+/// One row's per-kernel GPU time per decision, largest first, with its share.
+fn print_split(r: &BenchRow, split: &[(String, f64)]) {
+    let total: f64 = split.iter().map(|(_, t)| t).sum();
+    println!("\n{} × {} factories: GPU time per decision {:.3} ms", r.scenario, r.factories, total * 1e3);
+    let mut sorted = split.to_vec();
+    sorted.sort_by(|a, b| b.1.total_cmp(&a.1));
+    for (k, t) in sorted {
+        println!("  {k:<20} {:>9.3} ms {:>6.1} %", t * 1e3, 100.0 * t / total.max(f64::MIN_POSITIVE));
+    }
 }

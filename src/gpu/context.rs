@@ -1,7 +1,7 @@
 //! One wgpu instance, adapter, device and queue, built once and shared by every GPU
 //! vector environment (and, later, the trainer), with the compiled kernels cached.
 
-use super::kernels::{KERNELS, Kernel};
+use super::kernels::{ArraySizes, KERNELS, Kernel};
 use crate::sim::rules::Access;
 use anyhow::Context as _;
 use std::collections::HashMap;
@@ -20,7 +20,7 @@ pub struct GpuContext {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
-    pipelines: Mutex<HashMap<&'static str, Arc<Pipeline>>>,
+    pipelines: Mutex<HashMap<(&'static str, ArraySizes), Arc<Pipeline>>>,
     /// Errors that no error scope caught (wgpu would panic on them by default).
     uncaptured: Arc<Mutex<Option<String>>>,
 }
@@ -123,15 +123,16 @@ impl GpuContext {
         Ok(r)
     }
 
-    /// The compiled kernel `name` (compiled on first use, then shared).
-    pub fn pipeline(&self, name: &str) -> anyhow::Result<Arc<Pipeline>> {
-        if let Some(p) = self.pipelines.lock().unwrap_or_else(|p| p.into_inner()).get(name) {
+    /// The kernel `name` compiled for a scenario's array sizes (on first use, then
+    /// shared).
+    pub fn pipeline(&self, name: &str, sizes: ArraySizes) -> anyhow::Result<Arc<Pipeline>> {
+        let kernel = KERNELS.iter().find(|k| k.name == name).with_context(|| format!("no kernel named `{name}`"))?;
+        if let Some(p) = self.pipelines.lock().unwrap_or_else(|p| p.into_inner()).get(&(kernel.name, sizes)) {
             return Ok(p.clone());
         }
-        let kernel = KERNELS.iter().find(|k| k.name == name).with_context(|| format!("no kernel named `{name}`"))?;
-        let source = kernel.compose()?;
+        let source = kernel.compose(&sizes)?;
         let p = Arc::new(self.checked(&format!("compiling kernel {name}"), || self.compile(kernel, source))?);
-        self.pipelines.lock().unwrap_or_else(|p| p.into_inner()).insert(kernel.name, p.clone());
+        self.pipelines.lock().unwrap_or_else(|p| p.into_inner()).insert((kernel.name, sizes), p.clone());
         Ok(p)
     }
 

@@ -8,7 +8,7 @@
 //!
 //! - `fn <name>_at(f: u32, i: u32, id: u32)` for a kernel with a thread per entity: `f` is
 //!   the factory within the chunk, `i` the entity within the factory (lifter, human,
-//!   machine, brick or slot, as [`Threads`] says; the shader may name it `h`, `m`, `j`…),
+//!   machine or brick, as [`Threads`] says; the shader may name it `h`, `m`, `j`…),
 //!   and `id = f * n + i` the thread's index in the chunk, which also indexes the
 //!   per-entity buffers;
 //! - `fn <name>_at(f: u32)` for a kernel with a thread per factory ([`Threads::Factory`]).
@@ -22,7 +22,9 @@
 
 use super::buffers::Buf;
 use super::prelude::{wgsl_prelude, wgsl_strides};
+use crate::sim::consts::{MAX_LIFTERS, MAX_NEIGHBOUR_SLOTS, MAX_RAYS};
 use crate::sim::rules::{self, Access, Binding, Threads};
+use crate::sim::scenario::Scenario;
 
 /// Threads per workgroup of every kernel (`WORKGROUP` in the shaders).
 pub const WORKGROUP: u32 = 64;
@@ -32,6 +34,47 @@ pub const COMMON: &str = include_str!("../../shaders/lib/common.wgsl");
 
 /// Helpers that use bindings: (function name, source). A kernel includes each it calls.
 const HELPERS: &[(&str, &str)] = &[("nearest_active", include_str!("../../shaders/lib/nearest_active.wgsl"))];
+
+/// The sizes a kernel's private arrays are declared with: the scenario's own (the
+/// pipelines are compiled per scenario), so that a lifter's thread does not carry, and
+/// zero-fill on entry as naga's output does, arrays sized for the largest scenario
+/// (64 lifters, 64 rays): 2.9 KB per lifter thread in `assign_partitions` and
+/// `cast_rays` before. The loops still run to `params`' counts, which equal these.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct ArraySizes {
+    pub lifters: u32,
+    pub rays: u32,
+    pub neighbour_slots: u32,
+}
+
+impl ArraySizes {
+    /// The largest every scenario may have (`sim::consts`).
+    pub const MAX: ArraySizes =
+        ArraySizes { lifters: MAX_LIFTERS, rays: MAX_RAYS, neighbour_slots: MAX_NEIGHBOUR_SLOTS };
+
+    pub fn of(s: &Scenario) -> ArraySizes {
+        // A zero-length array is not WGSL; a scenario without rays still declares one.
+        ArraySizes {
+            lifters: s.params.lifters,
+            rays: s.params.rays.max(1),
+            neighbour_slots: s.params.neighbour_slots.max(1),
+        }
+    }
+
+    fn wgsl(&self) -> String {
+        format!(
+            "\n// Array sizes of this scenario (src/gpu/kernels.rs ArraySizes).\n\
+             const SCENE_LIFTERS: u32 = {}u;\nconst SCENE_RAYS: u32 = {}u;\n\
+             const SCENE_NEIGHBOUR_SLOTS: u32 = {}u;\n\
+             // A cell is the floor's rectangle cut by at most one bisector per other lifter.\n\
+             const SCENE_CELL_VERTICES: u32 = {}u;\n",
+            self.lifters,
+            self.rays,
+            self.neighbour_slots,
+            4 + self.lifters
+        )
+    }
+}
 
 /// One compute kernel: a rule and its shader.
 pub struct Kernel {
@@ -69,7 +112,6 @@ fn wgsl_count(t: Threads) -> &'static str {
         Threads::Human => "params.humans",
         Threads::Machine => "params.machines",
         Threads::Brick => "params.bricks",
-        Threads::EntitySlot => "max(max(params.bricks, params.lifters), max(params.humans, params.machines))",
     }
 }
 
@@ -81,7 +123,6 @@ fn what(t: Threads) -> &'static str {
         Threads::Human => "(factory, human)",
         Threads::Machine => "(factory, machine)",
         Threads::Brick => "(factory, brick)",
-        Threads::EntitySlot => "(factory, entity slot)",
     }
 }
 
@@ -93,14 +134,15 @@ impl Kernel {
         v
     }
 
-    /// The complete WGSL source: the generated prelude, this kernel's binding
-    /// declarations, the shared helpers, the kernel's own file and its generated entry
-    /// point. Fails, naming the kernel, when the file declares an entry point itself or
-    /// lacks its body function.
-    pub fn compose(&self) -> anyhow::Result<String> {
+    /// The complete WGSL source: the generated prelude, the array sizes, this kernel's
+    /// binding declarations, the shared helpers, the kernel's own file and its generated
+    /// entry point. Fails, naming the kernel, when the file declares an entry point itself
+    /// or lacks its body function.
+    pub fn compose(&self, sizes: &ArraySizes) -> anyhow::Result<String> {
         self.check_source()?;
         let mut s = wgsl_prelude();
         s.push_str(&format!("const WORKGROUP: u32 = {WORKGROUP}u;\n"));
+        s.push_str(&sizes.wgsl());
         s.push_str("\n// Bindings of this kernel (src/gpu/kernels.rs).\n");
         for (b, access) in self.all_bindings() {
             let space = if b.is_uniform() {
@@ -201,7 +243,7 @@ mod tests {
     #[test]
     fn every_kernel_composes_with_one_generated_entry() {
         for k in KERNELS {
-            let src = k.compose().unwrap();
+            let src = k.compose(&ArraySizes::MAX).unwrap();
             assert_eq!(src.matches("@compute").count(), 1, "kernel {}", k.name);
             assert!(src.contains(&format!("\nfn {}(@builtin(workgroup_id)", k.name)), "kernel {}", k.name);
         }
@@ -209,34 +251,36 @@ mod tests {
 
     #[test]
     fn generated_entry_checks_bounds_and_calls_the_body() {
-        let src = kernel_with("fn try_rule_at(f: u32, b: u32, id: u32) {\n}\n", Threads::Brick).compose().unwrap();
+        let src = kernel_with("fn try_rule_at(f: u32, b: u32, id: u32) {\n}\n", Threads::Brick)
+            .compose(&ArraySizes::MAX)
+            .unwrap();
         let entry = &src[src.find("@compute").unwrap()..];
         assert!(entry.contains("fn try_rule(@builtin(workgroup_id) wid: vec3<u32>"));
         assert!(entry.contains("\n            @builtin(local_invocation_index) lid: u32) {\n"));
         assert!(entry.contains("let n = params.bricks;\n    if (id >= chunk.factories * n) {"));
         assert!(entry.contains("try_rule_at(id / n, id % n, id);"));
-        let src = kernel_with("fn try_rule_at(f: u32) {\n}\n", Threads::Factory).compose().unwrap();
+        let src = kernel_with("fn try_rule_at(f: u32) {\n}\n", Threads::Factory).compose(&ArraySizes::MAX).unwrap();
         assert!(src.contains("if (f >= chunk.factories) {\n        return;\n    }\n    try_rule_at(f);\n}\n"));
     }
 
     #[test]
     fn a_shader_without_its_body_is_refused_by_name() {
         let e = kernel_with("fn try_rule_body(f: u32, i: u32, id: u32) {\n}\n", Threads::Lifter)
-            .compose()
+            .compose(&ArraySizes::MAX)
             .unwrap_err()
             .to_string();
         assert!(e.contains("kernel try_rule") && e.contains("no `fn try_rule_at(f: u32, i: u32, id: u32)`"), "{e}");
-        let e = kernel_with("", Threads::Factory).compose().unwrap_err().to_string();
+        let e = kernel_with("", Threads::Factory).compose(&ArraySizes::MAX).unwrap_err().to_string();
         assert!(e.contains("kernel try_rule") && e.contains("no `fn try_rule_at(f: u32)`"), "{e}");
     }
 
     #[test]
     fn a_shader_with_its_own_entry_is_refused_by_name() {
         let own = "@compute @workgroup_size(WORKGROUP)\nfn try_rule(@builtin(workgroup_id) wid: vec3<u32>) {\n}\nfn try_rule_at(f: u32) {\n}\n";
-        let e = kernel_with(own, Threads::Factory).compose().unwrap_err().to_string();
+        let e = kernel_with(own, Threads::Factory).compose(&ArraySizes::MAX).unwrap_err().to_string();
         assert!(e.contains("kernel try_rule") && e.contains("declares its own entry point"), "{e}");
         let plain = "fn try_rule(f: u32) {\n}\nfn try_rule_at(f: u32) {\n}\n";
-        let e = kernel_with(plain, Threads::Factory).compose().unwrap_err().to_string();
+        let e = kernel_with(plain, Threads::Factory).compose(&ArraySizes::MAX).unwrap_err().to_string();
         assert!(e.contains("kernel try_rule") && e.contains("declares its own entry point"), "{e}");
     }
 }

@@ -5,7 +5,8 @@ pub mod buffers;
 pub mod context;
 pub mod kernels;
 pub mod prelude;
+pub mod resident;
 pub mod vecenv;
 
 pub use context::GpuContext;
-pub use vecenv::{GpuOptions, GpuVecEnv};
+pub use vecenv::{GpuOptions, GpuVecEnv, KernelProfiler};

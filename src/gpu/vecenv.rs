@@ -10,7 +10,7 @@
 
 use super::buffers::Buf;
 use super::context::{GpuContext, Pipeline};
-use super::kernels::{KERNELS, WORKGROUP};
+use super::kernels::{ArraySizes, KERNELS, WORKGROUP};
 use crate::sim::layout::{ChunkInfo, StepEvents};
 use crate::sim::rules::{self, Access, Phase};
 use crate::sim::scenario::{Scenario, SceneArray};
@@ -72,6 +72,116 @@ fn step_kernels(s: &Scenario) -> Vec<&'static str> {
 /// The kernels of [`VecEnv::reset`]: every factory restarts, then the observations.
 fn reset_kernels() -> Vec<&'static str> {
     std::iter::once("reset_factories").chain(rules::phase(Phase::Observation).map(|r| r.name)).collect()
+}
+
+/// The kernels `names` as indices into `KERNELS`.
+fn kernel_order(names: &[&str]) -> anyhow::Result<Vec<usize>> {
+    names
+        .iter()
+        .map(|name| KERNELS.iter().position(|k| k.name == *name).with_context(|| format!("no kernel named `{name}`")))
+        .collect()
+}
+
+/// GPU time per kernel from timestamp queries written around one compute pass per kernel
+/// dispatch ([`GpuVecEnv::step_resident`]). Needs `Features::TIMESTAMP_QUERY`; what a
+/// pass of its own costs (a barrier, on most drivers one the single pass has anyway) is
+/// inside the times, so their sum is a little above an unprofiled step.
+pub struct KernelProfiler {
+    queries: wgpu::QuerySet,
+    resolved: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    /// The kernel of each recorded pass, in order; pass `i` wrote queries `2i` and `2i + 1`.
+    passes: Vec<&'static str>,
+    capacity: u32,
+    nanoseconds_per_tick: f64,
+}
+
+impl KernelProfiler {
+    /// Room for `passes` timed passes (at most half of wgpu's 4096 queries per set).
+    pub fn new(ctx: &GpuContext, passes: u32) -> anyhow::Result<Self> {
+        anyhow::ensure!(
+            ctx.device.features().contains(wgpu::Features::TIMESTAMP_QUERY),
+            "{} has no timestamp queries (TIMESTAMP_QUERY), so the per-kernel split cannot be measured",
+            ctx.describe()
+        );
+        let capacity = passes.clamp(1, wgpu::QUERY_SET_MAX_QUERIES / 2);
+        let bytes = 2 * capacity as u64 * wgpu::QUERY_SIZE as u64;
+        let buffer = |label, usage| {
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        Ok(KernelProfiler {
+            queries: ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("kernel times"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2 * capacity,
+            }),
+            resolved: buffer("kernel times", wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC),
+            readback: buffer("kernel times readback", wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST),
+            passes: vec![],
+            capacity,
+            nanoseconds_per_tick: ctx.queue.get_timestamp_period() as f64,
+        })
+    }
+
+    /// The query indices of the next pass, which runs kernel `name`.
+    fn next(&mut self, name: &'static str) -> anyhow::Result<(u32, u32)> {
+        let i = self.passes.len() as u32;
+        anyhow::ensure!(
+            i < self.capacity,
+            "the kernel profiler holds {} passes; profile fewer decisions at once",
+            self.capacity
+        );
+        self.passes.push(name);
+        Ok((2 * i, 2 * i + 1))
+    }
+
+    fn resolve(&self, enc: &mut wgpu::CommandEncoder) {
+        let n = 2 * self.passes.len() as u32;
+        if n > 0 {
+            enc.resolve_query_set(&self.queries, 0..n, &self.resolved, 0);
+            enc.copy_buffer_to_buffer(&self.resolved, 0, &self.readback, 0, n as u64 * wgpu::QUERY_SIZE as u64);
+        }
+    }
+
+    /// Waits for the GPU and returns the seconds each kernel took over the passes
+    /// recorded since the last call, summed per kernel, in the order kernels first ran.
+    pub fn read(&mut self, ctx: &GpuContext) -> anyhow::Result<Vec<(&'static str, f64)>> {
+        let n = self.passes.len();
+        if n == 0 {
+            return Ok(vec![]);
+        }
+        let bytes = n as u64 * 2 * wgpu::QUERY_SIZE as u64;
+        let slice = self.readback.slice(..bytes);
+        let failed = Arc::new(Mutex::new(None::<String>));
+        let f = failed.clone();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            if let Err(e) = r {
+                *f.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.to_string());
+            }
+        });
+        ctx.device.poll(wgpu::PollType::wait_indefinitely()).context("waiting for the GPU")?;
+        if let Some(e) = failed.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            anyhow::bail!("reading the kernel timestamps back: {e}");
+        }
+        let ticks: Vec<u64> =
+            bytemuck::cast_slice(&slice.get_mapped_range().context("reading the kernel timestamps")?).to_vec();
+        self.readback.unmap();
+        let mut times: Vec<(&'static str, f64)> = vec![];
+        for (name, pair) in self.passes.drain(..).zip(ticks.chunks_exact(2)) {
+            let seconds = pair[1].saturating_sub(pair[0]) as f64 * self.nanoseconds_per_tick * 1e-9;
+            match times.iter_mut().find(|(k, _)| *k == name) {
+                Some((_, t)) => *t += seconds,
+                None => times.push((name, seconds)),
+            }
+        }
+        ctx.take_error()?;
+        Ok(times)
+    }
 }
 
 /// The most factories one chunk may hold on this device.
@@ -240,7 +350,8 @@ impl GpuVecEnv {
             );
         }
         check_binding_counts(&ctx)?;
-        let pipelines = KERNELS.iter().map(|k| ctx.pipeline(k.name)).collect::<anyhow::Result<Vec<_>>>()?;
+        let sizes = ArraySizes::of(&scenario);
+        let pipelines = KERNELS.iter().map(|k| ctx.pipeline(k.name, sizes)).collect::<anyhow::Result<Vec<_>>>()?;
         let cap = chunk_capacity(&ctx, &dims, opts)?;
         let count = dims.factories.div_ceil(cap);
         let size = dims.factories.div_ceil(count);
@@ -311,21 +422,49 @@ impl GpuVecEnv {
     /// one submission. Unlike [`VecEnv::step`] nothing checks them here: the caller
     /// guarantees they are valid (see `learn::gpu_rollout`).
     pub fn step_with_device_actions(&mut self, actions: &wgpu::Buffer, offset: u64) -> anyhow::Result<()> {
+        self.step_resident(actions, &[offset], None)
+    }
+
+    /// One decision per entry of `offsets`, all in one submission: decision `d` copies
+    /// the action words at `offsets[d]` of `actions` (laid out as for
+    /// [`Self::step_with_device_actions`]) and runs the step kernels. Nothing is read
+    /// back or waited for, so the host only records commands (the resident bench). With
+    /// `profile`, every kernel dispatch gets a compute pass of its own with timestamps
+    /// around it, which [`KernelProfiler::read`] turns into GPU time per kernel.
+    pub fn step_resident(
+        &mut self,
+        actions: &wgpu::Buffer,
+        offsets: &[u64],
+        mut profile: Option<&mut KernelProfiler>,
+    ) -> anyhow::Result<()> {
+        let names = step_kernels(&self.scenario);
+        let order = kernel_order(&names)?;
         let per = Field::Actions.bytes_per_factory(&self.dims) as u64;
-        let copies: Vec<(usize, u64, u64)> = self
-            .chunks
-            .iter()
-            .enumerate()
-            .map(|(i, c)| (i, offset + per * c.first as u64, per * c.factories as u64))
-            .collect();
-        self.dispatch_after(&step_kernels(&self.scenario), |enc, chunks| {
-            for (i, src, len) in copies {
-                enc.copy_buffer_to_buffer(actions, src, &chunks[i].state[&Field::Actions], 0, len);
+        let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
+        for &offset in offsets {
+            for c in &self.chunks {
+                enc.copy_buffer_to_buffer(
+                    actions,
+                    offset + per * c.first as u64,
+                    &c.state[&Field::Actions],
+                    0,
+                    per * c.factories as u64,
+                );
             }
-        })?;
+            self.record(&mut enc, &order, profile.as_deref_mut())?;
+        }
+        if let Some(p) = profile {
+            p.resolve(&mut enc);
+        }
+        self.submit(enc, &order)?;
         // The mirror's actions are not the ones the GPU now holds.
         self.fresh[Field::Actions as usize] = false;
         Ok(())
+    }
+
+    /// Kernel dispatches (over all chunks, one per kernel) in one decision.
+    pub fn kernels_per_decision(&self) -> usize {
+        step_kernels(&self.scenario).len()
     }
 
     /// Blocks until the GPU has finished everything submitted so far.
@@ -353,48 +492,69 @@ impl GpuVecEnv {
         }
     }
 
-    /// Records and submits the named kernels, in order, in one compute pass: wgpu makes
-    /// each dispatch see the writes of the ones before it.
+    /// Records and submits the named kernels, in order, in one compute pass.
     fn dispatch(&mut self, names: &[&str]) -> anyhow::Result<()> {
-        self.dispatch_after(names, |_, _| {})
+        let order = kernel_order(names)?;
+        let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
+        self.record(&mut enc, &order, None)?;
+        self.submit(enc, &order)
     }
 
-    /// [`Self::dispatch`], with `before` recording commands (copies) ahead of the
-    /// compute pass in the same command buffer, so the kernels see their results.
-    fn dispatch_after(
-        &mut self,
-        names: &[&str],
-        before: impl FnOnce(&mut wgpu::CommandEncoder, &[Chunk]),
+    /// Records the kernels `order` (indices into `KERNELS`) over every chunk: in one
+    /// compute pass, where wgpu makes each dispatch see the writes of the ones before it,
+    /// or with `profile` in one timed pass per kernel.
+    fn record(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        order: &[usize],
+        profile: Option<&mut KernelProfiler>,
     ) -> anyhow::Result<()> {
-        let mut order = Vec::with_capacity(names.len());
-        for name in names {
-            order.push(
-                KERNELS.iter().position(|k| k.name == *name).with_context(|| format!("no kernel named `{name}`"))?,
-            );
-        }
-        let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
-        before(&mut enc, &self.chunks);
-        {
-            let mut pass =
-                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("step"), timestamp_writes: None });
-            for &k in &order {
-                let p = &self.pipelines[k];
-                let per = p.kernel.threads.per_factory(&self.scenario) as u64;
-                for c in &self.chunks {
-                    let groups = (per * c.factories as u64).div_ceil(WORKGROUP as u64);
-                    if groups == 0 {
-                        continue;
-                    }
-                    let max = self.max_groups as u64;
-                    let (x, y) = if groups <= max { (groups, 1) } else { (max, groups.div_ceil(max)) };
-                    pass.set_pipeline(&p.pipeline);
-                    pass.set_bind_group(0, &c.groups[k], &[]);
-                    pass.dispatch_workgroups(x as u32, y as u32, 1);
+        let dispatch = |pass: &mut wgpu::ComputePass<'_>, k: usize| {
+            let p = &self.pipelines[k];
+            let per = p.kernel.threads.per_factory(&self.scenario) as u64;
+            for c in &self.chunks {
+                let groups = (per * c.factories as u64).div_ceil(WORKGROUP as u64);
+                if groups == 0 {
+                    continue;
+                }
+                let max = self.max_groups as u64;
+                let (x, y) = if groups <= max { (groups, 1) } else { (max, groups.div_ceil(max)) };
+                pass.set_pipeline(&p.pipeline);
+                pass.set_bind_group(0, &c.groups[k], &[]);
+                pass.dispatch_workgroups(x as u32, y as u32, 1);
+            }
+        };
+        match profile {
+            None => {
+                let mut pass = enc
+                    .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("step"), timestamp_writes: None });
+                for &k in order {
+                    dispatch(&mut pass, k);
+                }
+            }
+            Some(prof) => {
+                for &k in order {
+                    let (begin, end) = prof.next(KERNELS[k].name)?;
+                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                        label: Some(KERNELS[k].name),
+                        timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
+                            query_set: &prof.queries,
+                            beginning_of_pass_write_index: Some(begin),
+                            end_of_pass_write_index: Some(end),
+                        }),
+                    });
+                    dispatch(&mut pass, k);
                 }
             }
         }
+        Ok(())
+    }
+
+    /// Submits `enc`, whose compute passes ran the kernels `order`: the fields they
+    /// write are no longer current in the mirror.
+    fn submit(&mut self, enc: wgpu::CommandEncoder, order: &[usize]) -> anyhow::Result<()> {
         self.ctx.queue.submit([enc.finish()]);
-        for &k in &order {
+        for &k in order {
             for b in self.pipelines[k].kernel.bindings {
                 if let (rules::Data::State(f), Access::Write | Access::Modify) = (b.data, b.access) {
                     self.fresh[f as usize] = false;

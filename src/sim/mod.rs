@@ -3,6 +3,7 @@
 //! knows about WGSL, the GPU, learning or the command line; those build on it.
 
 pub mod consts;
+pub mod fma;
 pub mod geometry;
 pub mod layout;
 pub mod rng;

@@ -10,6 +10,7 @@
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::{MAX_CELL_VERTICES, MAX_LIFTERS, NONE};
+use crate::sim::fma::{MulAdd, Unfused};
 use crate::sim::geometry::dist2;
 use crate::sim::layout::{CellStats, Health, Params, Vec2i};
 use crate::sim::scenario::Scenario;
@@ -138,14 +139,16 @@ pub fn neighbour_slots(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, s
 /// empty for a failed lifter.
 pub fn cell_polygon(p: &Params, pos: &[Vec2i], health: &[Health], i: usize) -> Vec<[f32; 2]> {
     let mut buf = [[0.0f32; 2]; MAX_VERTICES];
-    let n = clip_cell(p, pos, health, i, &mut buf);
+    let n = clip_cell::<Unfused>(p, pos, health, i, &mut buf);
     let o = pos[i];
     buf[..n].iter().map(|v| [v[0] + o.x as f32, v[1] + o.y as f32]).collect()
 }
 
 /// Clips the floor by every other active lifter's bisector, in coordinates relative to
 /// lifter i. Returns the vertex count written to `out`.
-fn clip_cell(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, out: &mut [[f32; 2]; MAX_VERTICES]) -> usize {
+/// Lifter i's cell as a polygon relative to it, into `out`; its vertex count. Every
+/// multiply-add is a [`MulAdd::mad`], rounded as `M` says (`sim::fma`).
+fn clip_cell<M: MulAdd>(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, out: &mut [[f32; 2]; MAX_VERTICES]) -> usize {
     if health[i].active == 0 {
         return 0;
     }
@@ -161,15 +164,16 @@ fn clip_cell(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, out: &mut [
         }
         let qx = (pj.x - o.x) as f32;
         let qy = (pj.y - o.y) as f32;
-        let c = 0.5 * (qx * qx + qy * qy);
+        let q2 = M::mad(qx, qx, qy * qy);
+        let c = 0.5 * q2;
         // A bisector farther away than every vertex cannot cut the polygon; clipping by it
         // would copy the vertices unchanged, so skipping it changes no bit.
-        let reach2 = a[..n].iter().map(|v| v[0] * v[0] + v[1] * v[1]).fold(0.0f32, f32::max);
-        if 0.25 * (qx * qx + qy * qy) > reach2 * 1.001 + 1.0 {
+        let reach2 = a[..n].iter().map(|v| M::mad(v[0], v[0], v[1] * v[1])).fold(0.0f32, f32::max);
+        if 0.25 * q2 > M::mad(reach2, 1.001, 1.0) {
             continue;
         }
         // Inside when q·v ≤ |q|² / 2.
-        let side = |v: [f32; 2]| qx * v[0] + qy * v[1] - c;
+        let side = |v: [f32; 2]| M::mad(qx, v[0], qy * v[1]) - c;
         let mut m = 0;
         for e in 0..n {
             let u = a[e];
@@ -181,7 +185,7 @@ fn clip_cell(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, out: &mut [
             }
             if (su <= 0.0) != (sv <= 0.0) {
                 let t = su / (su - sv);
-                out[m] = [u[0] + t * (v[0] - u[0]), u[1] + t * (v[1] - u[1])];
+                out[m] = [M::mad(t, v[0] - u[0], u[0]), M::mad(t, v[1] - u[1], u[1])];
                 m += 1;
             }
         }
@@ -194,18 +198,23 @@ fn clip_cell(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, out: &mut [
 
 /// Centroid (floor cm) and area (cm²) of lifter i's cell; zero for a failed lifter.
 pub fn cell_stats(p: &Params, pos: &[Vec2i], health: &[Health], i: usize) -> CellStats {
+    cell_stats_rounded::<Unfused>(p, pos, health, i)
+}
+
+/// [`cell_stats`] with its multiply-adds rounded as `M` says (tests of `sim::fma`).
+pub fn cell_stats_rounded<M: MulAdd>(p: &Params, pos: &[Vec2i], health: &[Health], i: usize) -> CellStats {
     let mut v = [[0.0f32; 2]; MAX_VERTICES];
-    let n = clip_cell(p, pos, health, i, &mut v);
+    let n = clip_cell::<M>(p, pos, health, i, &mut v);
     let mut twice_area = 0.0f32;
     let mut cx = 0.0f32;
     let mut cy = 0.0f32;
     for e in 0..n {
         let a = v[e];
         let b = v[(e + 1) % n];
-        let cross = a[0] * b[1] - b[0] * a[1];
+        let cross = M::mad(a[0], b[1], -(b[0] * a[1]));
         twice_area += cross;
-        cx += (a[0] + b[0]) * cross;
-        cy += (a[1] + b[1]) * cross;
+        cx = M::mad(a[0] + b[0], cross, cx);
+        cy = M::mad(a[1] + b[1], cross, cy);
     }
     if twice_area <= 0.0 {
         return CellStats::default();

@@ -10,6 +10,7 @@
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::*;
+use crate::sim::fma::{MulAdd, Unfused};
 use crate::sim::geometry::{dist2_point_box, machine_box};
 use crate::sim::layout::{Params, Shuttle, Vec2i};
 use crate::sim::scenario::{Scenario, SceneArray as S};
@@ -101,13 +102,14 @@ pub fn ray_box(o: [f32; 2], dir: &[f32; 4], b: [i32; 4]) -> Option<f32> {
 }
 
 /// Distance along a ray from `o` (integer cm) to a circle of radius `r` at `c`, or `None`
-/// when it misses or lies behind.
+/// when it misses or lies behind. The two multiply-adds round as `M` says (`sim::fma`): a
+/// near-tangent ray's `disc` is where a driver's contraction would move a hit most.
 #[inline]
-pub fn ray_circle(o: Vec2i, dir: &[f32; 4], c: Vec2i, r: i32) -> Option<f32> {
+pub fn ray_circle<M: MulAdd>(o: Vec2i, dir: &[f32; 4], c: Vec2i, r: i32) -> Option<f32> {
     let (mx, my) = (o.x - c.x, o.y - c.y);
-    let b = mx as f32 * dir[0] + my as f32 * dir[1];
+    let b = M::mad(mx as f32, dir[0], my as f32 * dir[1]);
     let cc = (mx * mx + my * my - r * r) as f32;
-    let disc = b * b - cc;
+    let disc = M::mad(b, b, -cc);
     if disc < 0.0 {
         return None;
     }
@@ -212,6 +214,11 @@ fn box_in_range(o: Vec2i, b: [i32; 4], range: i32) -> bool {
 /// `floor_bricks` are the positions of the bricks on the floor, in any order: two bricks
 /// hit at the same distance give the same tag and fraction whichever comes first.
 pub fn cast_all(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[Shuttle], floor_bricks: &[Vec2i], i: usize, hits: &mut RayHits) {
+    cast_all_rounded::<Unfused>(s, pos, humans, shuttle, floor_bricks, i, hits)
+}
+
+/// [`cast_all`] with its multiply-adds rounded as `M` says (tests of `sim::fma`).
+pub fn cast_all_rounded<M: MulAdd>(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[Shuttle], floor_bricks: &[Vec2i], i: usize, hits: &mut RayHits) {
     let p = &s.params;
     let o = pos[i];
     let of = [o.x as f32, o.y as f32];
@@ -242,11 +249,11 @@ pub fn cast_all(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[Shuttl
     }
     for (j, &at) in pos.iter().enumerate() {
         if j != i {
-            c.circle(hits, at, p.lifter_radius, TAG_LIFTER);
+            c.circle::<M>(hits, at, p.lifter_radius, TAG_LIFTER);
         }
     }
     for &at in humans {
-        c.circle(hits, at, p.human_radius, TAG_HUMAN);
+        c.circle::<M>(hits, at, p.human_radius, TAG_HUMAN);
     }
     let hb = p.brick_half;
     let reach = l + hb;
@@ -283,12 +290,12 @@ impl Caster<'_> {
         }
     }
     #[inline(always)]
-    fn circle(&self, hits: &mut RayHits, at: Vec2i, r: i32, tag: u32) {
+    fn circle<M: MulAdd>(&self, hits: &mut RayHits, at: Vec2i, r: i32, tag: u32) {
         let (dx, dy) = (at.x - self.o.x, at.y - self.o.y);
         let reach = self.l + r;
         if dx.abs() <= reach && dy.abs() <= reach && dx * dx + dy * dy <= reach * reach {
             let o = self.o;
-            visit(hits, self.dirs, self.of, self.rays_per_radian, [at.x as f32, at.y as f32], r as f32 + 1.0, tag, |dir| ray_circle(o, dir, at, r));
+            visit(hits, self.dirs, self.of, self.rays_per_radian, [at.x as f32, at.y as f32], r as f32 + 1.0, tag, |dir| ray_circle::<M>(o, dir, at, r));
         }
     }
 }
@@ -349,7 +356,7 @@ mod tests {
                 }
                 for &(c, r, t) in &circles {
                     if dist2(o, c) <= (l + r) * (l + r) {
-                        take(ray_circle(o, dir, c, r), t);
+                        take(ray_circle::<Unfused>(o, dir, c, r), t);
                     }
                 }
                 for &b in &floor {

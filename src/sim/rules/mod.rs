@@ -71,8 +71,6 @@ pub enum Threads {
     Human,
     Machine,
     Brick,
-    /// Slot j stands for lifter j, human j, machine j and brick j, whichever exist.
-    EntitySlot,
 }
 
 impl Threads {
@@ -85,7 +83,6 @@ impl Threads {
             Threads::Human => p.humans,
             Threads::Machine => p.machines,
             Threads::Brick => p.bricks,
-            Threads::EntitySlot => p.bricks.max(p.lifters).max(p.humans).max(p.machines),
         }
     }
 }

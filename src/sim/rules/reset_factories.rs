@@ -3,8 +3,8 @@
 //! lanes (`reset`), and a fresh collection of bricks on the stock slots, rotated by a
 //! random offset (`spawns`). Draws are keyed on the clock that `advance_clock` left: the
 //! new episode at step 0 after a reset, the step that completed the collection otherwise.
-//! On the GPU one thread per entity slot does it, so the kernel has nothing to do in most
-//! factories on most steps.
+//! On the GPU one thread per factory does it, returning at once in the many factories
+//! that asked for nothing this step.
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::*;
@@ -14,7 +14,7 @@ use crate::sim::scenario::{Scenario, SceneArray as S};
 use crate::sim::state::{FactoryMut, Field as F};
 
 pub const SPEC: Spec = Spec {
-    threads: Threads::EntitySlot,
+    threads: Threads::Factory,
     phase: Phase::Dynamics,
     bindings: &[
         S::Spawns.read(),
