@@ -319,7 +319,9 @@ fn the_ppo_rollout_stays_on_the_device() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let scenario = dir.join("one-bay.toml");
-    std::fs::copy(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/one-bay.toml"), &scenario).unwrap();
+    // At run time first: benches/gpu-check.sh runs this binary away from where it was built.
+    let root = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into());
+    std::fs::copy(format!("{root}/configs/one-bay.toml"), &scenario).unwrap();
     std::fs::write(dir.join("c.yaml"), TRAIN_YAML).unwrap();
     let mut o = TrainOptions::new(dir.join("c.yaml"), &scenario.display().to_string(), "g");
     o.runs_dir = dir.clone();

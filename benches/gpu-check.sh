@@ -1,0 +1,142 @@
+#!/usr/bin/env bash
+# One script for a machine with a GPU and no Rust toolchain: every GPU figure in one run.
+#
+#   benches/gpu-check.sh build          # on the Rust machine, from the repository root:
+#                                       # builds the binaries, strips them and packs
+#                                       # gpu-check/bundle.tar.xz (about 40 MiB with the
+#                                       # Vulkan loader), which the GPU machine gets
+#   benches/gpu-check.sh run [--allow-software]
+#                                       # on the GPU machine, from a checkout of the same
+#                                       # revision with gpu-check/ beside it
+#
+# `run` checks that the adapter is a real GPU (llvmpipe is refused unless
+# --allow-software, the lavapipe rehearsal), then runs the kernel tests and
+# tests/gpu_rollout.rs with LIFTERS_REQUIRE_GPU=1, the per-decision and the
+# device-resident bench of paper-6 at 4096, 16384 and 65536 factories with the
+# per-kernel split, and a PPO run of GPU_CHECK_DECISIONS decisions (1 M by default) on
+# GPU_CHECK_FACTORIES factories (4096), and prints one table. Logs and JSON land in
+# gpu-check/out/ (or $OUT when set, as on the device machine).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bundle=gpu-check
+mode=${1:-}
+
+case "$mode" in
+build)
+    cargo build --release
+    # The test executables, as cargo test --no-run builds them.
+    mapfile -t tests < <(cargo test --release --no-run --message-format=json 2>/dev/null |
+        python3 -c '
+import json, sys
+for line in sys.stdin:
+    m = json.loads(line)
+    if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] in ("kernels", "gpu_rollout"):
+        print(m["target"]["name"], m["executable"])
+')
+    [ "${#tests[@]}" -eq 2 ] || { echo "gpu-check: expected the kernels and gpu_rollout test binaries, got: ${tests[*]}" >&2; exit 1; }
+    rm -rf "$bundle/bin" && mkdir -p "$bundle/bin"
+    strip -o "$bundle/bin/lifters" target/release/lifters
+    for t in "${tests[@]}"; do
+        read -r name exe <<<"$t"
+        strip -o "$bundle/bin/$name" "$exe"
+    done
+    # The Vulkan loader, for a GPU machine that has the driver but not the loader.
+    loader=$(ldconfig -p | awk '/libvulkan\.so\.1 /{print $NF; exit}')
+    if [ -n "$loader" ]; then cp -L "$loader" "$bundle/bin/libvulkan.so.1"; fi
+    git rev-parse HEAD >"$bundle/bin/REVISION"
+    tar -C "$bundle" -cf - bin | xz -T0 -6 >"$bundle/bundle.tar.xz"
+    rm -rf "$bundle/bin"
+    echo "gpu-check: $(du -h "$bundle/bundle.tar.xz" | cut -f1) in $bundle/bundle.tar.xz for revision $(git rev-parse --short HEAD)"
+    ;;
+run)
+    allow_software=${2:-}
+    out=${OUT:-$bundle/out}
+    mkdir -p "$out"
+    work=$(mktemp -d)
+    tar -C "$work" -xJf "$bundle/bundle.tar.xz"
+    bin="$work/bin"
+    if [ "$(git rev-parse HEAD 2>/dev/null || true)" != "$(cat "$bin/REVISION")" ]; then
+        echo "gpu-check: warning: the bundle was built at $(cat "$bin/REVISION"), this checkout is another revision" >&2
+    fi
+    # The system's loader first; the bundled one only where there is none.
+    export LD_LIBRARY_PATH="${LD_LIBRARY_PATH:+$LD_LIBRARY_PATH:}$bin"
+    export CARGO_MANIFEST_DIR="$PWD" LIFTERS_REQUIRE_GPU=1
+    XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-$(mktemp -d)}
+    chmod 700 "$XDG_RUNTIME_DIR"
+    export XDG_RUNTIME_DIR
+
+    "$bin/lifters" bench --backend gpu --resident --lifters 6 --factories 64 --seconds 0.1 --json >"$out/adapter.json"
+    adapter=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["adapter"])' "$out/adapter.json")
+    echo "gpu-check: adapter $adapter"
+    if [[ "$adapter" == *llvmpipe* && "$allow_software" != "--allow-software" ]]; then
+        echo "gpu-check: $adapter is Mesa's software rasteriser, not a GPU (pass --allow-software to rehearse on it)" >&2
+        exit 1
+    fi
+    nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader >"$out/nvidia-smi.txt" 2>/dev/null || true
+
+    status=0
+    tests_line() { grep -E "^test result" "$1" | tail -1 | sed 's/^test result: //; s/; finished.*//'; }
+    for t in kernels gpu_rollout; do
+        if "$bin/$t" --test-threads 1 >"$out/$t.log" 2>&1; then :; else status=1; fi
+        echo "gpu-check: $t: $(tests_line "$out/$t.log")"
+    done
+
+    sizes=${GPU_CHECK_SIZES:-4096,16384,65536}
+    "$bin/lifters" bench --backend gpu --lifters 6 --factories "$sizes" --seconds 3 --json >"$out/bench.json" || status=1
+    "$bin/lifters" bench --backend gpu --resident --lifters 6 --factories "$sizes" --seconds 3 --json >"$out/bench-resident.json" || status=1
+
+    decisions=${GPU_CHECK_DECISIONS:-1000000}
+    factories=${GPU_CHECK_FACTORIES:-4096}
+    runs="$work/runs"
+    start=$(date +%s.%N)
+    if "$bin/lifters" train --config configs/ppo.yaml --scenario paper-6 --backend gpu --factories "$factories" \
+        --max-steps "$decisions" --runs-dir "$runs" --run-id gpu-check >"$out/train.log" 2>&1; then
+        train_s=$(python3 -c "import sys; print(f'{float(sys.argv[2]) - float(sys.argv[1]):.1f}')" "$start" "$(date +%s.%N)")
+    else
+        status=1
+        train_s=failed
+    fi
+    cp "$runs/gpu-check/metrics.csv" "$out/train-metrics.csv" 2>/dev/null || true
+
+    python3 - "$out" "$adapter" "$train_s" "$decisions" "$factories" <<'PY'
+import json, sys
+out, adapter, train_s, decisions, factories = sys.argv[1:]
+def rows(name):
+    try:
+        return {r["factories"]: r for r in json.load(open(f"{out}/{name}"))["rows"]}
+    except (OSError, ValueError, KeyError):
+        return {}
+plain, resident = rows("bench.json"), rows("bench-resident.json")
+def result(name):
+    try:
+        lines = [l for l in open(f"{out}/{name}.log") if l.startswith("test result")]
+        return lines[-1].split(";")[0].replace("test result: ", "") + ";" + lines[-1].split(";")[1]
+    except (OSError, IndexError):
+        return "did not run"
+print(f"\n| figure | value |\n| --- | --- |")
+print(f"| adapter | {adapter} |")
+for t in ("kernels", "gpu_rollout"):
+    print(f"| {t} tests | {result(t)} |")
+for f in sorted(set(plain) | set(resident)):
+    p = plain.get(f, {}).get("agent_steps_per_s")
+    r = resident.get(f, {}).get("agent_steps_per_s")
+    fmt = lambda x: f"{x:.3g}" if x else "-"
+    print(f"| paper-6 × {f}: agent-steps/s per decision / device-resident | {fmt(p)} / {fmt(r)} |")
+if resident:
+    top = resident[max(resident)]
+    split = sorted(top.get("kernel_seconds") or [], key=lambda k: -k[1])
+    total = sum(t for _, t in split) or 1.0
+    print(f"| kernel split at {max(resident)} factories (ms per decision) | " +
+          ", ".join(f"{k} {t * 1e3:.2f} ({100 * t / total:.0f} %)" for k, t in split[:6]) + " |")
+if train_s != "failed":
+    print(f"| PPO, {decisions} decisions on {factories} factories | {train_s} s, {int(decisions) / float(train_s):.3g} decisions/s |")
+else:
+    print(f"| PPO, {decisions} decisions on {factories} factories | failed (train.log) |")
+PY
+    exit $status
+    ;;
+*)
+    echo "usage: benches/gpu-check.sh build | run [--allow-software]" >&2
+    exit 2
+    ;;
+esac
