@@ -11,7 +11,7 @@
 use super::buffers::Buf;
 use super::context::{GpuContext, Pipeline};
 use super::kernels::{ArraySizes, KERNELS, WORKGROUP};
-use crate::sim::layout::{ChunkInfo, StepEvents};
+use crate::sim::layout::{ChunkInfo, FactoryStats, StepEvents};
 use crate::sim::rules::{self, Access, Phase};
 use crate::sim::scenario::{Scenario, SceneArray};
 use crate::sim::state::{Dims, Field, World};
@@ -72,6 +72,15 @@ fn step_kernels(s: &Scenario) -> Vec<&'static str> {
 /// The kernels of [`VecEnv::reset`]: every factory restarts, then the observations.
 fn reset_kernels() -> Vec<&'static str> {
     std::iter::once("reset_factories").chain(rules::phase(Phase::Observation).map(|r| r.name)).collect()
+}
+
+/// `groups` workgroups as an (x, y) grid with x ≤ `max`: as few rows as fit, each as
+/// short as covers them, so that at most `y - 1` workgroups (the shaders' bounds check
+/// returns them at once) lie beyond the last thread; folding into full rows of `max`
+/// launched up to `max - 1` idle ones (about 57 k at 65 536 factories × 6 lifters).
+fn fold_groups(groups: u64, max: u64) -> (u64, u64) {
+    let y = groups.div_ceil(max);
+    (groups.div_ceil(y), y)
 }
 
 /// The kernels `names` as indices into `KERNELS`.
@@ -517,8 +526,7 @@ impl GpuVecEnv {
                 if groups == 0 {
                     continue;
                 }
-                let max = self.max_groups as u64;
-                let (x, y) = if groups <= max { (groups, 1) } else { (max, groups.div_ceil(max)) };
+                let (x, y) = fold_groups(groups, self.max_groups as u64);
                 pass.set_pipeline(&p.pipeline);
                 pass.set_bind_group(0, &c.groups[k], &[]);
                 pass.dispatch_workgroups(x as u32, y as u32, 1);
@@ -663,7 +671,28 @@ impl VecEnv for GpuVecEnv {
         self.download(Field::ALL)?;
         Ok(&self.mirror)
     }
+    fn stats(&mut self) -> anyhow::Result<&[FactoryStats]> {
+        self.download(&[Field::Stats])?;
+        Ok(&self.mirror.stats)
+    }
     fn as_any(&mut self) -> &mut dyn std::any::Any {
         self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fold_groups;
+
+    #[test]
+    fn the_fold_covers_every_group_and_wastes_less_than_a_row() {
+        for max in [1u64, 7, 64, 65_535] {
+            for groups in [1u64, 2, 63, 64, 65, 1000, 6144, 65_535, 65_536, 98_304, 393_216, 1 << 22] {
+                let (x, y) = fold_groups(groups, max);
+                assert!(x <= max && x * y >= groups, "{groups} groups, max {max}: {x} × {y}");
+                assert!(x * y - groups < y, "{groups} groups, max {max}: {x} × {y} wastes {}", x * y - groups);
+                assert_eq!(y, groups.div_ceil(max), "{groups} groups, max {max}: as few rows as fit");
+            }
+        }
     }
 }

@@ -41,7 +41,7 @@
 //!   which submits it;
 //! - a kernel of burn's that reads a tensor we wrote is recorded after our copy was
 //!   submitted (we submit before returning the tensor), so it runs after it;
-//! - a tensor we write into is one we just made with `Tensor::zeros` and have not used,
+//! - a tensor we write into is one we just made with `Tensor::empty` and have not used,
 //!   and we keep a handle to it (the resolved clone and the tensor itself) until the
 //!   copy is submitted, so its memory is not handed to another tensor meanwhile; the
 //!   copy being the last write of it, burn's in-place reuse of a uniquely held tensor
@@ -62,7 +62,7 @@ use burn::backend::wgpu::{AutoCompiler, CubeBackend, CubeTensor};
 use burn::cubecl::wgpu::WgpuServer;
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
-use burn::tensor::{Distribution, FloatDType, IntDType};
+use burn::tensor::{DType, Distribution, FloatDType, IntDType, TensorCreationOptions};
 
 /// A tensor's memory on the shared device, pinned: while this lives, burn neither frees
 /// nor moves nor hands out that memory.
@@ -113,20 +113,23 @@ impl Pinned {
     }
 }
 
-/// A fresh f32 tensor of `shape` and its pinned memory, to copy into.
+/// A fresh f32 tensor of `shape` and its pinned memory, to copy into. Left uninitialised
+/// (`Tensor::empty`): the copy overwrites all of it, and a zero fill of the observations
+/// at 65 536 factories would be 247 MB written every step for nothing.
 fn float_target<const D: usize>(shape: [usize; D], device: &Device, what: &str) -> anyhow::Result<(Tensor<D>, Pinned)> {
-    let t = Tensor::<D>::zeros(shape, device).cast(FloatDType::F32);
+    let t = Tensor::<D>::empty(shape, TensorCreationOptions::new(device.clone()).with_dtype(DType::F32));
     let p = Pinned::float(&t, what)?;
     Ok((t, p))
 }
 
-/// A fresh i32 tensor of `shape` and its pinned memory, to copy into.
+/// A fresh i32 tensor of `shape` and its pinned memory, to copy into (uninitialised, as
+/// [`float_target`]).
 fn int_target<const D: usize>(
     shape: [usize; D],
     device: &Device,
     what: &str,
 ) -> anyhow::Result<(Tensor<D, Int>, Pinned)> {
-    let t = Tensor::<D, Int>::zeros(shape, device).cast(IntDType::I32);
+    let t = Tensor::<D, Int>::empty(shape, TensorCreationOptions::new(device.clone()).with_dtype(DType::I32));
     let p = Pinned::int(&t, what)?;
     Ok((t, p))
 }

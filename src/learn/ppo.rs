@@ -173,7 +173,7 @@ pub struct EpisodeStats {
 
 /// Bricks delivered so far over all factories (what `Summary` counts).
 pub fn bricks_delivered(env: &mut dyn VecEnv) -> anyhow::Result<u64> {
-    Ok(env.world()?.stats.iter().map(|x| x.delivered as u64).sum())
+    Ok(env.stats()?.iter().map(|x| x.delivered as u64).sum())
 }
 
 /// Per-agent state carried from one rollout to the next.

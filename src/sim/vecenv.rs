@@ -39,6 +39,11 @@ pub trait VecEnv {
     fn events(&mut self) -> anyhow::Result<&[StepEvents]>;
     /// The whole integer state.
     fn world(&mut self) -> anyhow::Result<&World>;
+    /// Per factory: bricks spawned and delivered, collections, episodes. The GPU path
+    /// reads back only these, where [`Self::world`] reads every buffer.
+    fn stats(&mut self) -> anyhow::Result<&[FactoryStats]> {
+        Ok(&self.world()?.stats)
+    }
     fn lifters(&self) -> usize {
         self.scenario().lifters()
     }
