@@ -6,19 +6,7 @@ use std::path::Path;
 
 /// CRC-32 (IEEE 802.3, the zlib/PNG one), to tell a corrupted file from a good one.
 pub fn crc32(bytes: &[u8]) -> u32 {
-    static TABLE: std::sync::OnceLock<[u32; 256]> = std::sync::OnceLock::new();
-    let table = TABLE.get_or_init(|| {
-        let mut t = [0u32; 256];
-        for (i, e) in t.iter_mut().enumerate() {
-            let mut c = i as u32;
-            for _ in 0..8 {
-                c = if c & 1 != 0 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
-            }
-            *e = c;
-        }
-        t
-    });
-    !bytes.iter().fold(!0u32, |c, &b| table[((c ^ b as u32) & 0xff) as usize] ^ (c >> 8))
+    crc32fast::hash(bytes)
 }
 
 /// Writes `bytes` to a temporary file beside `path`, syncs it and renames it over `path`,
