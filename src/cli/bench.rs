@@ -83,17 +83,26 @@ pub fn measure(env: &mut dyn VecEnv, seconds: f64) -> anyhow::Result<(u32, f64)>
     random_actions(&s, env.factories(), 0, &mut actions);
     env.step(Actions::Discrete(&actions))?;
     env.observations()?;
-    let mut rates = vec![];
-    let start = Instant::now();
     let mut t = 1;
-    while rates.len() < 3 || (start.elapsed().as_secs_f64() < seconds && rates.len() < 10_000) {
+    median_rate(seconds, agent_steps, || {
         random_actions(&s, env.factories(), t, &mut actions);
-        let t0 = Instant::now();
+        t += 1;
         env.step(Actions::Discrete(&actions))?;
         // Observations included: on the GPU this waits for the step to finish.
         env.observations()?;
-        rates.push(agent_steps / t0.elapsed().as_secs_f64());
-        t += 1;
+        Ok(())
+    })
+}
+
+/// Times `step` (which does `work` agent-steps) at least 3 times and for about `seconds`:
+/// (times run, median agent-steps per second).
+fn median_rate(seconds: f64, work: f64, mut step: impl FnMut() -> anyhow::Result<()>) -> anyhow::Result<(u32, f64)> {
+    let mut rates = vec![];
+    let start = Instant::now();
+    while rates.len() < 3 || (start.elapsed().as_secs_f64() < seconds && rates.len() < 10_000) {
+        let t0 = Instant::now();
+        step()?;
+        rates.push(work / t0.elapsed().as_secs_f64());
     }
     rates.sort_by(f64::total_cmp);
     Ok((rates.len() as u32, rates[rates.len() / 2]))
@@ -114,16 +123,12 @@ pub fn measure_resident(
     let agent_steps = (env.factories() * s.lifters() * s.params.decision_period as usize * per_submit as usize) as f64;
     let actions = ResidentActions::random(env, 64);
     actions.step(env, 0, per_submit)?;
-    let mut rates = vec![];
-    let start = Instant::now();
     let mut first = per_submit as u64;
-    while rates.len() < 3 || (start.elapsed().as_secs_f64() < seconds && rates.len() < 10_000) {
-        let t0 = Instant::now();
+    let (submissions, rate) = median_rate(seconds, agent_steps, || {
         actions.step(env, first, per_submit)?;
-        rates.push(agent_steps / t0.elapsed().as_secs_f64());
         first += per_submit as u64;
-    }
-    rates.sort_by(f64::total_cmp);
+        Ok(())
+    })?;
     let split = match kernel_split(env, &actions, 2) {
         Ok(split) => Some(split.into_iter().map(|(k, t)| (k.to_string(), t)).collect()),
         Err(e) => {
@@ -131,7 +136,7 @@ pub fn measure_resident(
             None
         }
     };
-    Ok((rates.len() as u32 * per_submit, rates[rates.len() / 2], split))
+    Ok((submissions * per_submit, rate, split))
 }
 
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {

@@ -52,6 +52,9 @@ pub struct GpuVecEnv {
     chunks: Vec<Chunk>,
     /// In `KERNELS` order.
     pipelines: Vec<Arc<Pipeline>>,
+    /// The kernels of a decision and of a reset, as indices into `KERNELS`, made once.
+    step_order: Arc<[usize]>,
+    reset_order: Arc<[usize]>,
     max_groups: u32,
     _params: wgpu::Buffer,
     _scene: BTreeMap<SceneArray, wgpu::Buffer>,
@@ -81,6 +84,25 @@ fn reset_kernels() -> Vec<&'static str> {
 fn fold_groups(groups: u64, max: u64) -> (u64, u64) {
     let y = groups.div_ceil(max);
     (groups.div_ceil(y), y)
+}
+
+/// Maps `slices` for reading and waits for the GPU; the first mapping error fails, as
+/// "`what`: error".
+fn map_and_wait(ctx: &GpuContext, slices: &[wgpu::BufferSlice<'_>], what: &str) -> anyhow::Result<()> {
+    let failed = Arc::new(Mutex::new(None::<String>));
+    for slice in slices {
+        let f = failed.clone();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            if let Err(e) = r {
+                *f.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.to_string());
+            }
+        });
+    }
+    ctx.device.poll(wgpu::PollType::wait_indefinitely()).context("waiting for the GPU")?;
+    if let Some(e) = failed.lock().unwrap_or_else(|p| p.into_inner()).take() {
+        anyhow::bail!("{what}: {e}");
+    }
+    Ok(())
 }
 
 /// The kernels `names` as indices into `KERNELS`.
@@ -166,17 +188,7 @@ impl KernelProfiler {
         }
         let bytes = n as u64 * 2 * wgpu::QUERY_SIZE as u64;
         let slice = self.readback.slice(..bytes);
-        let failed = Arc::new(Mutex::new(None::<String>));
-        let f = failed.clone();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            if let Err(e) = r {
-                *f.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.to_string());
-            }
-        });
-        ctx.device.poll(wgpu::PollType::wait_indefinitely()).context("waiting for the GPU")?;
-        if let Some(e) = failed.lock().unwrap_or_else(|p| p.into_inner()).take() {
-            anyhow::bail!("reading the kernel timestamps back: {e}");
-        }
+        map_and_wait(ctx, &[slice], "reading the kernel timestamps back")?;
         let ticks: Vec<u64> =
             bytemuck::cast_slice(&slice.get_mapped_range().context("reading the kernel timestamps")?).to_vec();
         self.readback.unmap();
@@ -380,6 +392,8 @@ impl GpuVecEnv {
                 (params, scene, chunks)
             })?;
         let limits = ctx.limits();
+        let (step_order, reset_order) =
+            (kernel_order(&step_kernels(&scenario))?.into(), kernel_order(&reset_kernels())?.into());
         let mut env = GpuVecEnv {
             max_groups: opts
                 .max_workgroups_per_dimension
@@ -389,6 +403,8 @@ impl GpuVecEnv {
             scenario,
             dims,
             chunks,
+            step_order,
+            reset_order,
             pipelines,
             _params: params,
             _scene: scene,
@@ -446,8 +462,7 @@ impl GpuVecEnv {
         offsets: &[u64],
         mut profile: Option<&mut KernelProfiler>,
     ) -> anyhow::Result<()> {
-        let names = step_kernels(&self.scenario);
-        let order = kernel_order(&names)?;
+        let order = self.step_order.clone();
         let per = Field::Actions.bytes_per_factory(&self.dims) as u64;
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         for &offset in offsets {
@@ -473,7 +488,7 @@ impl GpuVecEnv {
 
     /// Kernel dispatches (over all chunks, one per kernel) in one decision.
     pub fn kernels_per_decision(&self) -> usize {
-        step_kernels(&self.scenario).len()
+        self.step_order.len()
     }
 
     /// Blocks until the GPU has finished everything submitted so far.
@@ -484,7 +499,7 @@ impl GpuVecEnv {
 
     /// Runs the named kernels alone, in order, over every factory (kernel tests).
     pub fn run_kernels(&mut self, names: &[&str]) -> anyhow::Result<()> {
-        self.dispatch(names)
+        self.dispatch(&kernel_order(names)?)
     }
 
     fn byte_range(&self, c: &Chunk, f: Field) -> Range<usize> {
@@ -501,12 +516,11 @@ impl GpuVecEnv {
         }
     }
 
-    /// Records and submits the named kernels, in order, in one compute pass.
-    fn dispatch(&mut self, names: &[&str]) -> anyhow::Result<()> {
-        let order = kernel_order(names)?;
+    /// Records and submits the kernels `order` (indices into `KERNELS`) in one compute pass.
+    fn dispatch(&mut self, order: &[usize]) -> anyhow::Result<()> {
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
-        self.record(&mut enc, &order, None)?;
-        self.submit(enc, &order)
+        self.record(&mut enc, order, None)?;
+        self.submit(enc, order)
     }
 
     /// Records the kernels `order` (indices into `KERNELS`) over every chunk: in one
@@ -598,21 +612,8 @@ impl GpuVecEnv {
             }
         })?;
         self.ctx.queue.submit([enc.finish()]);
-        let failed = Arc::new(Mutex::new(None::<String>));
-        for c in &self.chunks {
-            for &b in &need {
-                let f = failed.clone();
-                c.staging[&b].slice(..).map_async(wgpu::MapMode::Read, move |r| {
-                    if let Err(e) = r {
-                        *f.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.to_string());
-                    }
-                });
-            }
-        }
-        device.poll(wgpu::PollType::wait_indefinitely()).context("waiting for the GPU")?;
-        if let Some(e) = failed.lock().unwrap_or_else(|p| p.into_inner()).take() {
-            anyhow::bail!("reading results back from the GPU: {e}");
-        }
+        let slices: Vec<_> = self.chunks.iter().flat_map(|c| need.iter().map(|b| c.staging[b].slice(..))).collect();
+        map_and_wait(&self.ctx, &slices, "reading results back from the GPU")?;
         for ci in 0..self.chunks.len() {
             for &b in &need {
                 let range = self.byte_range(&self.chunks[ci], b);
@@ -643,13 +644,13 @@ impl VecEnv for GpuVecEnv {
         self.mirror = fresh_world(&self.scenario, self.dims.factories);
         self.upload(Field::ALL);
         self.fresh.iter_mut().for_each(|f| *f = true);
-        self.dispatch(&reset_kernels())
+        self.dispatch(&self.reset_order.clone())
     }
     fn step(&mut self, actions: Actions<'_>) -> anyhow::Result<()> {
         validate_actions(&self.scenario, self.dims.factories, actions)?;
         encode_actions(actions, &mut self.mirror.actions);
         self.upload(&[Field::Actions]);
-        self.dispatch(&step_kernels(&self.scenario))
+        self.dispatch(&self.step_order.clone())
     }
     fn observations(&mut self) -> anyhow::Result<&[f32]> {
         self.download(&[Field::Obs])?;
