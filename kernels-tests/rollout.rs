@@ -6,7 +6,7 @@
 
 use crate::support::*;
 use lifters::gpu::{GpuOptions, GpuVecEnv};
-use lifters::sim::scenario::ScenarioConfig;
+use lifters::sim::scenario::{self, ScenarioConfig};
 use lifters::sim::state::Field;
 use lifters::sim::vecenv::{CpuVecEnv, VecEnv};
 use std::time::Instant;
@@ -190,4 +190,40 @@ fn resident_decisions_in_one_submission() {
     assert_eq!(names, expected, "{test}: the profile names every kernel once");
     assert!(split.iter().all(|(_, t)| t.is_finite() && *t >= 0.0), "{test}: {split:?}");
     assert!(split.iter().map(|(_, t)| t).sum::<f64>() > 0.0, "{test}: a decision took no GPU time: {split:?}");
+}
+
+/// `restart` with another seed (what Python's `reset(seed=…)` calls) equals a new
+/// environment of that seed, on both paths, and keeps the observation buffer where it
+/// was: the Python API's numpy arrays are views over it. A scenario of other sizes is
+/// refused with its name.
+#[test]
+fn restart_with_another_seed_keeps_the_buffers() {
+    let factories = 5;
+    let (first, second) = (scenario::load("paper-6", 3).unwrap(), scenario::load("paper-6", 11).unwrap());
+    let mut envs: Vec<(&str, Box<dyn VecEnv>)> = vec![("cpu", Box::new(CpuVecEnv::new(&first, factories).unwrap()))];
+    if let Some(ctx) = gpu("paper-6 restart") {
+        envs.push(("gpu", Box::new(GpuVecEnv::with_context(ctx, &first, factories, Default::default()).unwrap())));
+    }
+    let mut reference = CpuVecEnv::new(&second, factories).unwrap();
+    for t in 0..30 {
+        step_words(&mut reference, &action_words(&second, factories, t)).unwrap();
+    }
+    let expected = reference.world().unwrap().clone();
+    for (path, env) in &mut envs {
+        let test = format!("paper-6 restart on the {path} path");
+        for t in 0..7 {
+            step_words(env.as_mut(), &action_words(&first, factories, t)).unwrap();
+        }
+        let before = env.observations().unwrap().as_ptr();
+        env.restart(&second).unwrap();
+        for t in 0..30 {
+            step_words(env.as_mut(), &action_words(&second, factories, t)).unwrap();
+        }
+        assert_eq!(env.observations().unwrap().as_ptr(), before, "{test}: the observations moved");
+        compare(&second, &expected, env.world().unwrap(), Field::ALL, &format!("{test}, 30 decisions on"))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let other = scenario::load("paper-4", 11).unwrap();
+        let err = format!("{:#}", env.restart(&other).unwrap_err());
+        assert!(err.contains("paper-4") && err.contains("sizes differ"), "{test}: {err}");
+    }
 }

@@ -15,7 +15,7 @@ use crate::sim::layout::{ChunkInfo, FactoryStats, StepEvents};
 use crate::sim::rules::{self, Access, Phase};
 use crate::sim::scenario::{Scenario, SceneArray};
 use crate::sim::state::{Dims, Field, World};
-use crate::sim::vecenv::{Actions, VecEnv, encode_actions, fresh_world, validate_actions};
+use crate::sim::vecenv::{Actions, VecEnv, encode_actions, fresh_world, restart_scenario, validate_actions};
 use anyhow::Context as _;
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -56,8 +56,8 @@ pub struct GpuVecEnv {
     step_order: Arc<[usize]>,
     reset_order: Arc<[usize]>,
     max_groups: u32,
-    _params: wgpu::Buffer,
-    _scene: BTreeMap<SceneArray, wgpu::Buffer>,
+    params: wgpu::Buffer,
+    scene: BTreeMap<SceneArray, wgpu::Buffer>,
     mirror: World,
     /// Per field: whether the mirror holds what the GPU holds.
     fresh: Vec<bool>,
@@ -249,7 +249,7 @@ fn scene_buffers(device: &wgpu::Device, s: &Scenario) -> BTreeMap<SceneArray, wg
             let buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(a.name()),
                 contents: if bytes.is_empty() { &padding } else { bytes },
-                usage: wgpu::BufferUsages::STORAGE,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             });
             (a, buf)
         })
@@ -406,8 +406,8 @@ impl GpuVecEnv {
             step_order,
             reset_order,
             pipelines,
-            _params: params,
-            _scene: scene,
+            params,
+            scene,
             mirror: world,
             fresh: vec![true; Field::ALL.len()],
         };
@@ -641,10 +641,31 @@ impl VecEnv for GpuVecEnv {
         self.dims.factories
     }
     fn reset(&mut self) -> anyhow::Result<()> {
-        self.mirror = fresh_world(&self.scenario, self.dims.factories);
+        self.mirror.copy_from(&fresh_world(&self.scenario, self.dims.factories));
         self.upload(Field::ALL);
         self.fresh.iter_mut().for_each(|f| *f = true);
         self.dispatch(&self.reset_order.clone())
+    }
+    fn restart(&mut self, scenario: &Scenario) -> anyhow::Result<()> {
+        let s = restart_scenario(&self.scenario, scenario, self.dims.factories)?;
+        // The pipelines are specialised to the array sizes and the buffers sized to the
+        // layout, so only contents may change: the seed, and a layout of equal counts.
+        anyhow::ensure!(
+            ArraySizes::of(&s) == ArraySizes::of(&self.scenario)
+                && SceneArray::ALL.iter().all(|&a| s.array_bytes(a).len() == self.scenario.array_bytes(a).len()),
+            "the GPU path restarts only a layout of the same sizes; `{}` differs: make a new environment",
+            s.config.name
+        );
+        let queue = &self.ctx.queue;
+        queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&s.params));
+        for &a in SceneArray::ALL {
+            if !s.array_bytes(a).is_empty() {
+                queue.write_buffer(&self.scene[&a], 0, s.array_bytes(a));
+            }
+        }
+        self.step_order = kernel_order(&step_kernels(&s))?.into();
+        self.scenario = s;
+        self.reset()
     }
     fn step(&mut self, actions: Actions<'_>) -> anyhow::Result<()> {
         validate_actions(&self.scenario, self.dims.factories, actions)?;

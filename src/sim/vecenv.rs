@@ -8,7 +8,7 @@ use crate::sim::layout::{FactoryStats, ResetRequest, StepEvents};
 use crate::sim::rng::{RngKey, draw};
 use crate::sim::rules;
 use crate::sim::scenario::Scenario;
-use crate::sim::state::World;
+use crate::sim::state::{Dims, World};
 use serde::Serialize;
 
 /// One step's actions for every lifter of every factory, factory-major.
@@ -24,8 +24,14 @@ pub enum Actions<'a> {
 pub trait VecEnv {
     fn scenario(&self) -> &Scenario;
     fn factories(&self) -> usize;
-    /// Resets every factory to episode 0 and computes the first observations.
+    /// Resets every factory to episode 0 and computes the first observations. Every
+    /// buffer is reused, so a view over the observations stays valid (the Python API
+    /// hands out such views).
     fn reset(&mut self) -> anyhow::Result<()>;
+    /// Restarts every factory at episode 0 of `scenario`, which must have this
+    /// environment's sizes: in practice the same scenario loaded with another seed.
+    /// Buffers are reused as by [`Self::reset`].
+    fn restart(&mut self, scenario: &Scenario) -> anyhow::Result<()>;
     /// Advances every factory by one decision — `decision_period` steps with the actions
     /// held — and observes; finished episodes reset in place.
     fn step(&mut self, actions: Actions<'_>) -> anyhow::Result<()>;
@@ -100,6 +106,21 @@ pub fn fresh_world(s: &Scenario, factories: usize) -> World {
     w
 }
 
+/// `next` prepared to replace `current` in a running environment of `factories`
+/// factories, or an error naming the size that differs.
+pub fn restart_scenario(current: &Scenario, next: &Scenario, factories: usize) -> anyhow::Result<Scenario> {
+    let mut s = next.clone();
+    s.params.factories = factories as u32;
+    let (have, want) = (Dims::new(current, factories), Dims::new(&s, factories));
+    anyhow::ensure!(
+        have == want,
+        "cannot restart `{}` as `{}`: its sizes differ ({have:?} against {want:?}); make a new environment",
+        current.config.name,
+        s.config.name
+    );
+    Ok(s)
+}
+
 /// The step at which factory `f` starts its first episode: 0, or with staggered starts a
 /// random whole number of decisions before the episode's end.
 pub fn first_step(s: &Scenario, f: u32) -> u32 {
@@ -154,10 +175,13 @@ impl VecEnv for CpuVecEnv {
     }
     fn reset(&mut self) -> anyhow::Result<()> {
         let s = &self.scenario;
-        let d = self.world.dims;
-        self.world = fresh_world(s, d.factories);
+        self.world.copy_from(&fresh_world(s, self.world.dims.factories));
         self.world.par_for_each_factory(|mut w| rules::start_factory(s, &mut w));
         Ok(())
+    }
+    fn restart(&mut self, scenario: &Scenario) -> anyhow::Result<()> {
+        self.scenario = restart_scenario(&self.scenario, scenario, self.factories())?;
+        self.reset()
     }
     fn step(&mut self, actions: Actions<'_>) -> anyhow::Result<()> {
         validate_actions(&self.scenario, self.factories(), actions)?;
