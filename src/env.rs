@@ -22,7 +22,7 @@ pub enum Backend {
 }
 
 /// The vector environment `backend` asks for, at the start of episode 0.
-pub fn make_env(s: &Scenario, factories: usize, backend: Backend) -> anyhow::Result<Box<dyn VecEnv>> {
+pub fn make_env(s: &Scenario, factories: usize, backend: Backend) -> anyhow::Result<Box<dyn VecEnv + Send>> {
     anyhow::ensure!(factories >= 1, "--factories must be at least 1");
     match backend {
         Backend::Cpu => Ok(Box::new(CpuVecEnv::new(s, factories)?)),

@@ -8,6 +8,8 @@
 //! - [`gpu`]: the same rules as WGSL kernels, stepped by `GpuVecEnv`.
 //! - [`demonstrator`]: the scripted expert.
 //! - [`env`]: the simulation path, building environments, one rollout loop for any actor.
+//! - [`gym`]: Gymnasium's view of a vector environment (auto-reset modes, final
+//!   observations, episode statistics), which the Python API in `python/` wraps.
 //! - [`learn`]: PPO, SAC, GAIL, BC and the trainer on burn.
 //! - [`render`]: pictures and animations.
 //! - [`experiment`]: the paper's whole evaluation from one spec: matrix, faults, scaling,
@@ -19,6 +21,7 @@ pub mod demonstrator;
 pub mod env;
 pub mod experiment;
 pub mod gpu;
+pub mod gym;
 pub mod learn;
 pub mod render;
 pub mod sim;

@@ -697,6 +697,10 @@ impl VecEnv for GpuVecEnv {
         self.download(&[Field::Stats])?;
         Ok(&self.mirror.stats)
     }
+    fn fields(&mut self, fields: &[Field]) -> anyhow::Result<&World> {
+        self.download(fields)?;
+        Ok(&self.mirror)
+    }
     fn as_any(&mut self) -> &mut dyn std::any::Any {
         self
     }

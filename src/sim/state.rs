@@ -229,6 +229,15 @@ macro_rules! state {
                 }
             }
 
+            /// Puts `one` (a world of one factory, as [`Self::one`] makes) back as factory `f`.
+            pub fn put_one(&mut self, f: usize, one: &World) {
+                debug_assert_eq!(one.dims, Dims { factories: 1, ..self.dims });
+                $({
+                    let n = Per::$per.stride(&self.dims);
+                    self.$field[f * n..(f + 1) * n].copy_from_slice(&one.$field);
+                })*
+            }
+
             /// The bytes of a field, all factories.
             pub fn bytes(&self, f: Field) -> &[u8] {
                 match f {

@@ -45,6 +45,11 @@ pub trait VecEnv {
     fn events(&mut self) -> anyhow::Result<&[StepEvents]>;
     /// The whole integer state.
     fn world(&mut self) -> anyhow::Result<&World>;
+    /// The state with at least `fields` current: the GPU path reads back only those,
+    /// and the others may be stale.
+    fn fields(&mut self, _fields: &[crate::sim::state::Field]) -> anyhow::Result<&World> {
+        self.world()
+    }
     /// Per factory: bricks spawned and delivered, collections, episodes. The GPU path
     /// reads back only these, where [`Self::world`] reads every buffer.
     fn stats(&mut self) -> anyhow::Result<&[FactoryStats]> {
