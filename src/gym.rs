@@ -61,6 +61,8 @@ pub struct GymVecEnv {
     running_return: Vec<f64>,
     running_length: Vec<u32>,
     last_totals: Vec<EventTotals>,
+    /// The factories whose rows of `final_obs` the last step wrote.
+    written: Vec<usize>,
     /// `NextStep` only: per factory that has just ended, its new episode's first state,
     /// put back after the step that returns it.
     held: Vec<Option<World>>,
@@ -91,6 +93,7 @@ impl GymVecEnv {
             running_return: vec![0.0; agents],
             running_length: vec![0; agents],
             last_totals: vec![],
+            written: vec![],
             held: vec![None; f],
         };
         g.clear()?;
@@ -138,13 +141,11 @@ impl GymVecEnv {
 
     /// One decision for every agent.
     pub fn step(&mut self, actions: Actions<'_>) -> anyhow::Result<()> {
-        let s = self.env.scenario().clone();
-        let (lifters, obs_len) = (s.lifters(), s.obs_len());
-        let p = &s.params;
-        let clocks = self.env.fields(&[Field::Clock])?.clock.clone();
-        let ending: Vec<usize> = (0..clocks.len())
-            .filter(|&f| self.held[f].is_none() && clocks[f].step + p.decision_period >= p.max_steps)
-            .collect();
+        let (lifters, obs_len) = (self.env.lifters(), self.env.scenario().obs_len());
+        let (period, max_steps) = (self.env.scenario().params.decision_period, self.env.scenario().params.max_steps);
+        let clock = &self.env.fields(&[Field::Clock])?.clock;
+        let ending: Vec<usize> =
+            (0..clock.len()).filter(|&f| self.held[f].is_none() && clock[f].step + period >= max_steps).collect();
         let before: Vec<(usize, World)> = if ending.is_empty() {
             vec![]
         } else {
@@ -152,14 +153,19 @@ impl GymVecEnv {
             ending.iter().map(|&f| (f, w.one(f))).collect()
         };
         self.env.step(actions)?;
-        let mut endless = s.clone();
-        endless.params.max_steps = u32::MAX;
-        self.final_obs.fill(0.0);
-        for (f, one) in before {
-            let mut lookahead = CpuVecEnv::from_world(&endless, one);
-            lookahead.step(factory_actions(actions, f, lifters))?;
-            self.final_obs[f * lifters * obs_len..(f + 1) * lifters * obs_len]
-                .copy_from_slice(lookahead.observations()?);
+        let per_factory = lifters * obs_len;
+        for f in std::mem::take(&mut self.written) {
+            self.final_obs[f * per_factory..(f + 1) * per_factory].fill(0.0);
+        }
+        if !before.is_empty() {
+            let mut endless = self.env.scenario().clone();
+            endless.params.max_steps = u32::MAX;
+            for (f, one) in before {
+                let mut lookahead = CpuVecEnv::from_world(&endless, one);
+                lookahead.step(factory_actions(actions, f, lifters))?;
+                self.final_obs[f * per_factory..(f + 1) * per_factory].copy_from_slice(lookahead.observations()?);
+                self.written.push(f);
+            }
         }
         self.rewards.copy_from_slice(self.env.rewards()?);
         let dones = self.env.dones()?;
@@ -175,10 +181,10 @@ impl GymVecEnv {
             self.events[a] = delta(now, last);
             *last = *now;
         }
-        for f in 0..dones.len() {
+        for (f, &done) in dones.iter().enumerate() {
             let agents = f * lifters..(f + 1) * lifters;
             let on_hold = held.contains(&f);
-            self.ended[f] = dones[f] != 0 && !on_hold;
+            self.ended[f] = done != 0 && !on_hold;
             for a in agents.clone() {
                 if on_hold {
                     self.rewards[a] = 0.0;
@@ -220,16 +226,8 @@ fn factory_actions(actions: Actions<'_>, f: usize, lifters: usize) -> Actions<'_
 }
 
 fn delta(now: &EventTotals, last: &EventTotals) -> EventTotals {
-    EventTotals {
-        wall: now.wall.wrapping_sub(last.wall),
-        obstacle: now.obstacle.wrapping_sub(last.obstacle),
-        machine: now.machine.wrapping_sub(last.machine),
-        truck: now.truck.wrapping_sub(last.truck),
-        human: now.human.wrapping_sub(last.human),
-        lifter: now.lifter.wrapping_sub(last.lifter),
-        picks: now.picks.wrapping_sub(last.picks),
-        drops: now.drops.wrapping_sub(last.drops),
-    }
+    let (now, last): (&[u32; 8], &[u32; 8]) = (bytemuck::cast_ref(now), bytemuck::cast_ref(last));
+    bytemuck::cast(std::array::from_fn::<u32, 8, _>(|i| now[i].wrapping_sub(last[i])))
 }
 
 #[cfg(test)]
@@ -269,7 +267,7 @@ mod tests {
         endless_s.params.max_steps = u32::MAX;
         let mut endless = CpuVecEnv::new(&endless_s, FACTORIES).unwrap();
         let (mut same, mut next) = (gym(&s, AutoReset::SameStep), gym(&s, AutoReset::NextStep));
-        let mut returns = vec![0.0f64; FACTORIES];
+        let mut returns = [0.0f64; FACTORIES];
         for t in 0..decisions {
             let a = moves(&s, t);
             for env in [&mut same, &mut next] {

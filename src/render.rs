@@ -186,6 +186,28 @@ pub fn write_png(
     area.present().map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))
 }
 
+/// A picture of factory `f` in memory: (width, height, RGB bytes row by row).
+pub fn rgb(
+    s: &Scenario,
+    w: &World,
+    f: usize,
+    view: View,
+    width: u32,
+    title: &str,
+) -> anyhow::Result<(u32, u32, Vec<u8>)> {
+    anyhow::ensure!(f < w.dims.factories, "factory {f} does not exist: there are {}", w.dims.factories);
+    anyhow::ensure!((64..=8192).contains(&width), "a picture must be 64 to 8192 pixels wide, not {width}");
+    let bounds = view_bounds(s, view);
+    let (pw, ph) = picture_size(bounds, width);
+    let mut pixels = vec![0u8; pw as usize * ph as usize * 3];
+    {
+        let area = BitMapBackend::with_buffer(&mut pixels, (pw, ph)).into_drawing_area();
+        draw_factory(&area, s, w, f, bounds, title)?;
+        area.present().map_err(|e| anyhow::anyhow!("drawing failed: {e}"))?;
+    }
+    Ok((pw, ph, pixels))
+}
+
 /// An animated GIF of factory 0, one frame per call of [`GifWriter::frame`].
 pub struct GifWriter<'a> {
     area: DrawingArea<BitMapBackend<'a>, Shift>,

@@ -18,6 +18,10 @@ pub struct SimulateArgs {
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Also write the last observations here, as raw little-endian float32, factories ×
+    /// lifters × obs_len (numpy: `np.fromfile(FILE, "<f4")`).
+    #[arg(long)]
+    pub obs_out: Option<std::path::PathBuf>,
 }
 
 /// What `simulate --json` prints. Every field but the two speeds is a function of the
@@ -62,6 +66,10 @@ pub fn simulate(a: &SimulateArgs, show_progress: bool) -> anyhow::Result<Simulat
     })?;
     if let Some(b) = bar {
         b.finish_and_clear();
+    }
+    if let Some(path) = &a.obs_out {
+        let bytes: Vec<u8> = env.observations()?.iter().flat_map(|x| x.to_le_bytes()).collect();
+        std::fs::write(path, bytes).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
     }
     let summary = Summary::of(&s, env.world()?);
     let lifters = s.lifters();

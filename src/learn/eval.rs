@@ -23,10 +23,16 @@ impl<'a> ActorChoice<'a> {
         match *self {
             ActorChoice::Scripted(p) => p.actor(s, factories),
             ActorChoice::Trained(policy, mode) => {
-                Box::new(PolicyActor::new(policy, mode, factories * s.lifters(), seed as u64 ^ 0xe7a1))
+                Box::new(PolicyActor::new(policy, mode, factories * s.lifters(), sampling_seed(seed)))
             }
         }
     }
+}
+
+/// The seed of a trained policy's action sampling for the run seed `seed` (its own
+/// stream, apart from the simulator's); Python's `lifters.Policy` uses it too.
+pub fn sampling_seed(seed: u32) -> u64 {
+    seed as u64 ^ 0xe7a1
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
