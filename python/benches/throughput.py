@@ -40,7 +40,8 @@ def python_rate(factories: int, seconds: float) -> float:
 
 
 def native_rate(factories: int, seconds: float) -> float:
-    binary = os.environ.get("LIFTERS_BIN", ROOT / "target" / "release" / "lifters")
+    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+    binary = os.environ.get("LIFTERS_BIN", target / "release" / "lifters")
     out = subprocess.run(
         [str(binary), "bench", "--lifters", "6", "--factories", str(factories), "--seconds", str(seconds), "--json"],
         capture_output=True, text=True, check=True,

@@ -15,7 +15,8 @@ ONE_BAY = ROOT / "configs" / "one-bay.toml"
 
 
 def lifters_bin() -> Path:
-    path = Path(os.environ.get("LIFTERS_BIN", ROOT / "target" / "release" / "lifters"))
+    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+    path = Path(os.environ.get("LIFTERS_BIN", target / "release" / "lifters"))
     if not path.exists():
         pytest.fail(f"no lifters binary at {path}: run `cargo build --release` first (or set LIFTERS_BIN)")
     return path
