@@ -46,7 +46,8 @@ const EVENT_COLUMNS: [&str; 8] = [
     "collisions_human",
     "collisions_lifter",
     "picks",
-    "drops",
+    // `EventTotals::drops`: a brick set down in a drop zone is a delivery.
+    "deliveries",
 ];
 const _: () = assert!(std::mem::size_of::<lifters::sim::layout::EventTotals>() == 4 * EVENT_COLUMNS.len());
 
