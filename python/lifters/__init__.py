@@ -109,9 +109,9 @@ class VecEnv:
             core.step_continuous(self._continuous_actions(actions))
         else:
             core.step_discrete(self._discrete_actions(actions))
-        truncated = core.truncated()
-        infos = self._infos(truncated)
-        return self._obs, core.rewards(), np.zeros(self.num_agents, dtype=bool), truncated, infos
+        rewards, truncated, events = core.outputs()
+        infos = self._infos(truncated, events)
+        return self._obs, rewards, np.zeros(self.num_agents, dtype=bool), truncated, infos
 
     def render(self, factory: int = 0, width: int = 640, full: bool = False) -> np.ndarray:
         """Factory ``factory`` seen from above, ``uint8[height, width, 3]``."""
@@ -166,17 +166,14 @@ class VecEnv:
             raise ValueError(f"action of agent {i} is {a[i]}, not finite")
         return np.ascontiguousarray(a, dtype=np.float32)
 
-    def _infos(self, truncated: np.ndarray) -> dict[str, Any]:
+    def _infos(self, truncated: np.ndarray, events: np.ndarray) -> dict[str, Any]:
         core = self._core
-        events = core.events()
         infos: dict[str, Any] = {name: events[:, i] for i, name in enumerate(EVENT_COLUMNS)}
         if truncated.any():
             # What gymnasium.wrappers.vector.RecordEpisodeStatistics writes, which
             # CleanRL's logging reads: infos["episode"]["r"][infos["_episode"]].
-            infos["episode"] = {
-                "r": core.episode_return(),
-                "l": core.episode_length().astype(np.int32),
-            }
+            returns, lengths = core.episodes()
+            infos["episode"] = {"r": returns, "l": lengths.astype(np.int32)}
             infos["_episode"] = truncated.copy()
             if self.autoreset == "same_step":
                 infos["final_obs"] = core.final_obs()

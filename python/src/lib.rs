@@ -166,17 +166,28 @@ impl CoreVecEnv {
         Ok(PyArray1::from_vec(py, v).reshape([self.agents(), 2])?.into_any())
     }
 
-    fn rewards<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        PyArray1::from_slice(py, &self.env().rewards)
+    /// The last step's `(rewards float32[agents], truncated bool[agents], events
+    /// uint32[agents, 8])`, copies; the events' columns are `EVENT_COLUMNS` (checked
+    /// against the summary's counters by the Python tests).
+    #[allow(clippy::type_complexity)]
+    fn outputs<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray2<u32>>)> {
+        let env = self.env();
+        let events: &[u32] = bytemuck::cast_slice(&env.events);
+        Ok((
+            PyArray1::from_slice(py, &env.rewards),
+            PyArray1::from_slice(py, &env.truncated),
+            PyArray1::from_slice(py, events).reshape([self.agents(), EVENT_COLUMNS.len()])?,
+        ))
     }
 
-    fn truncated<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        PyArray1::from_slice(py, &self.env().truncated)
-    }
-
-    /// Per factory: whether its episode ended with the last step.
-    fn ended<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        PyArray1::from_slice(py, &self.env().ended)
+    /// `(returns float32[agents], lengths uint32[agents])` of the episodes that ended
+    /// with the last step (zero for the other agents).
+    fn episodes<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<u32>>) {
+        let env = self.env();
+        (PyArray1::from_slice(py, &env.episode_return), PyArray1::from_slice(py, &env.episode_length))
     }
 
     /// `[agents, obs_len]`: each ended episode's last observation, zeros elsewhere.
@@ -185,22 +196,6 @@ impl CoreVecEnv {
         let view = ArrayView2::from_shape((self.agents(), self.obs_len), &env.final_obs[..])
             .map_err(|e| PyValueError::new_err(format!("final observations: {e}")))?;
         Ok(PyArray2::from_array(py, &view))
-    }
-
-    fn episode_return<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        PyArray1::from_slice(py, &self.env().episode_return)
-    }
-
-    fn episode_length<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u32>> {
-        PyArray1::from_slice(py, &self.env().episode_length)
-    }
-
-    /// `uint32[agents, 8]`: the last decision's events per agent, columns as
-    /// `EVENT_COLUMNS` (checked against the summary's counters by the Python tests).
-    fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u32>>> {
-        let env = self.env();
-        let flat: &[u32] = bytemuck::cast_slice(&env.events);
-        PyArray1::from_slice(py, flat).reshape([self.agents(), EVENT_COLUMNS.len()])
     }
 
     /// The totals since the last reset over every factory, as `lifters simulate --json`
