@@ -10,8 +10,8 @@
 #                                       # revision with gpu-check/ beside it
 #
 # `run` checks that the adapter is a real GPU (llvmpipe is refused unless
-# --allow-software, the lavapipe rehearsal), then runs the kernel tests and
-# tests/gpu_rollout.rs with LIFTERS_REQUIRE_GPU=1, the per-decision and the
+# --allow-software, the lavapipe rehearsal), then runs the GPU tests (kernels-tests/,
+# the learner's GPU rollout included) with LIFTERS_REQUIRE_GPU=1, the per-decision and the
 # device-resident bench of paper-6 at 4096, 16384 and 65536 factories with the
 # per-kernel split, and a PPO run of GPU_CHECK_DECISIONS decisions (1 M by default) on
 # GPU_CHECK_FACTORIES factories (4096), and prints one table. Logs and JSON land in
@@ -24,16 +24,16 @@ mode=${1:-}
 case "$mode" in
 build)
     cargo build --release
-    # The test executables, as cargo test --no-run builds them.
+    # The GPU test executable, as cargo test --no-run builds it.
     mapfile -t tests < <(cargo test --release --no-run --message-format=json 2>/dev/null |
         python3 -c '
 import json, sys
 for line in sys.stdin:
     m = json.loads(line)
-    if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] in ("kernels", "gpu_rollout"):
+    if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] == "kernels":
         print(m["target"]["name"], m["executable"])
 ')
-    [ "${#tests[@]}" -eq 2 ] || { echo "gpu-check: expected the kernels and gpu_rollout test binaries, got: ${tests[*]}" >&2; exit 1; }
+    [ "${#tests[@]}" -eq 1 ] || { echo "gpu-check: expected the kernels test binary, got: ${tests[*]}" >&2; exit 1; }
     rm -rf "$bundle/bin" && mkdir -p "$bundle/bin"
     strip -o "$bundle/bin/lifters" target/release/lifters
     for t in "${tests[@]}"; do
@@ -76,7 +76,7 @@ run)
 
     status=0
     tests_line() { grep -E "^test result" "$1" | tail -1 | sed 's/^test result: //; s/; finished.*//'; }
-    for t in kernels gpu_rollout; do
+    for t in kernels; do
         if "$bin/$t" --test-threads 1 >"$out/$t.log" 2>&1; then :; else status=1; fi
         echo "gpu-check: $t: $(tests_line "$out/$t.log")"
     done
@@ -115,7 +115,7 @@ def result(name):
         return "did not run"
 print(f"\n| figure | value |\n| --- | --- |")
 print(f"| adapter | {adapter} |")
-for t in ("kernels", "gpu_rollout"):
+for t in ("kernels",):
     print(f"| {t} tests | {result(t)} |")
 for f in sorted(set(plain) | set(resident)):
     p = plain.get(f, {}).get("agent_steps_per_s")

@@ -2,6 +2,7 @@
 //! print "skipped" and pass; `LIFTERS_REQUIRE_GPU=1` turns that into a failure. On a
 //! machine without a GPU, Mesa's lavapipe runs them: `WGPU_BACKEND=vulkan`.
 
+mod gpu_rollout;
 mod helpers;
 mod layout;
 mod rollout;

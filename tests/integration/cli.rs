@@ -1,11 +1,7 @@
 //! The command line's contracts: JSON fields, determinism, one-line errors with exit 2,
 //! pictures written.
 
-use std::process::Command;
-
-fn lifters(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_lifters")).args(args).output().expect("the binary runs")
-}
+use crate::support::{lifters, scratch};
 
 fn json(args: &[&str]) -> serde_json::Value {
     let out = lifters(args);
@@ -105,8 +101,7 @@ fn bad_input_is_one_line_and_exit_code_2() {
 
 #[test]
 fn a_bad_scenario_file_names_the_field() {
-    let dir = std::env::temp_dir().join(format!("lifters-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("cli");
     let path = dir.join("bad.toml");
     std::fs::write(&path, "spawns = [[1250, 1400]]\n[observations]\nrays = 999\n").unwrap();
     let out = lifters(&["simulate", "--scenario", path.to_str().unwrap(), "--steps", "1"]);
@@ -117,8 +112,7 @@ fn a_bad_scenario_file_names_the_field() {
 
 #[test]
 fn render_writes_a_png_and_a_gif() {
-    let dir = std::env::temp_dir().join(format!("lifters-render-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("render");
     for (name, steps) in [("f.png", "50"), ("f.gif", "30")] {
         let path = dir.join(name);
         let out = lifters(&[

@@ -1,10 +1,6 @@
 //! The learning subcommands' contracts: demo files, one-line errors with exit 2, eval JSON.
 
-use std::process::Command;
-
-fn lifters(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_lifters")).args(args).output().expect("the binary runs")
-}
+use crate::support::{lifters, scratch};
 
 fn one_line_error(args: &[&str], needle: &str) {
     let out = lifters(args);
@@ -18,9 +14,7 @@ fn one_line_error(args: &[&str], needle: &str) {
 /// A table of damages and the line each must produce (~90 lines, most of it the table).
 #[test]
 fn damaged_demo_files_stop_training_with_one_line_saying_how() {
-    let dir = std::env::temp_dir().join(format!("lifters-learn-cli-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("learn-cli");
     let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/one-bay.toml");
     let demo = dir.join("d.demo");
     let out = lifters(&["record-demos", "--scenario", scenario, "--episodes", "1", "--out", demo.to_str().unwrap()]);
@@ -113,8 +107,7 @@ fn a_bad_noise_or_decision_period_is_one_line_naming_it() {
     for noise in ["1.5", "-0.1"] {
         one_line_error(&["record-demos", "--scenario", "paper-1", "--noise", noise, "--out", "x.demo"], "--noise");
     }
-    let dir = std::env::temp_dir().join(format!("lifters-period-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("period");
     for (period, needle) in [("0", "decision_period"), ("-5", "decision_period"), ("7", "multiple of decision_period")]
     {
         let path = dir.join(format!("period{period}.toml"));
@@ -153,8 +146,7 @@ fn eval_json_reports_every_seed_and_the_mean() {
 /// (the baseline beside a trained policy), without --scenario.
 #[test]
 fn eval_of_the_demonstrator_takes_the_runs_scenario() {
-    let dir = std::env::temp_dir().join(format!("lifters-eval-run-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("eval-run");
     let info = lifters::learn::train::RunInfo {
         scenario: concat!(env!("CARGO_MANIFEST_DIR"), "/configs/one-bay.toml").into(),
         seed: 0,

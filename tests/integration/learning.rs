@@ -1,7 +1,8 @@
 //! Tests that show learning, on the small testbed (`src/learn/testbed.rs`) and on
 //! `paper-1`, with fixed seeds. Each prints its figures
-//! (`cargo test --release --test learning -- --nocapture`).
+//! (`cargo test --release --test integration learning:: -- --nocapture`).
 
+use crate::support::scratch;
 use lifters::env::Backend;
 use lifters::env::ScriptedPolicy;
 use lifters::learn::bc::Bc;
@@ -15,17 +16,9 @@ use lifters::learn::ppo::{Collector, Ppo, Signal};
 use lifters::learn::testbed::one_bay;
 use lifters::learn::train::{TrainOptions, checkpoints, read_metrics, train};
 use lifters::sim::vecenv::CpuVecEnv;
-use std::path::PathBuf;
 use std::sync::Arc;
 
 const EPISODE: u32 = 200;
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("lifters-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// The testbed as a TOML file, for runs that take a scenario path.
 fn testbed_file(dir: &std::path::Path) -> String {
@@ -76,7 +69,7 @@ fn options_in(dir: &std::path::Path, yaml: &str, scenario: &str, run_id: &str, f
 /// Trains `yaml` on the testbed with 16 factories, then evaluates the trained policy and
 /// the random one on 4 seeds each, printing both.
 fn train_and_evaluate(name: &str, yaml: &str) -> (lifters::learn::train::TrainReport, EvalReport, EvalReport) {
-    let dir = scratch(name);
+    let dir = scratch(&format!("learning-{name}"));
     let o = options_in(&dir, yaml, &testbed_file(&dir), name, 16);
     let r = train(&o).unwrap();
     let (policy, _) = lifters::learn::train::load_run_policy(&r.run_dir, &cpu_device(DEFAULT_CPU)).unwrap();
@@ -168,7 +161,7 @@ const UPDATES_P1: usize = 120;
 /// 82 k decisions (~16 s on 2 cores).
 #[test]
 fn the_proposed_model_learns_paper_1_from_demonstrations() {
-    let dir = scratch("proposed-p1");
+    let dir = scratch("learning-proposed-p1");
     let s = lifters::sim::scenario::load("paper-1", 0).unwrap();
     let demo_path = dir.join("paper-1.demo");
     Demos::record(&s, EPISODES_P1, 0.0, |_| {}).unwrap().save(&demo_path).unwrap();
@@ -348,7 +341,7 @@ fn a_checkpoint_round_trip_gives_identical_action_probabilities() {
 /// train: each step replays from its own stored memory.
 #[test]
 fn a_recurrent_policy_trains_with_sequences_of_one_step() {
-    let dir = scratch("seq1");
+    let dir = scratch("learning-seq1");
     let yaml = PPO_YAML.replace("max_steps: 50000", "max_steps: 4096").replace(
         "hidden_units: 64",
         "hidden_units: 16\n      memory:\n        memory_size: 16\n        sequence_length: 1",
@@ -362,7 +355,7 @@ fn a_recurrent_policy_trains_with_sequences_of_one_step() {
 
 #[test]
 fn resume_continues_the_step_count_and_the_metrics() {
-    let dir = scratch("resume");
+    let dir = scratch("learning-resume");
     let yaml = PPO_YAML
         .replace("max_steps: 50000", "max_steps: 16384")
         .replace("summary_freq: 8192", "summary_freq: 2048")
@@ -416,7 +409,7 @@ fn resume_continues_the_step_count_and_the_metrics() {
 
 #[test]
 fn a_nan_loss_stops_the_run_naming_the_loss_and_keeps_the_good_checkpoint() {
-    let dir = scratch("nan");
+    let dir = scratch("learning-nan");
     let yaml = PPO_YAML
         .replace("max_steps: 50000", "max_steps: 16384")
         .replace("checkpoint_interval: 20000", "checkpoint_interval: 2048");

@@ -7,10 +7,7 @@
 //! on lavapipe) is paid once. Without a GPU adapter it prints "skipped" and passes;
 //! `LIFTERS_REQUIRE_GPU=1` (CI, on lavapipe) turns that into a failure.
 
-#[path = "../kernels-tests/support.rs"]
-#[allow(dead_code)]
-mod support;
-
+use crate::support::compare;
 use burn::prelude::*;
 use lifters::env::Backend;
 use lifters::gpu::{GpuContext, GpuOptions, GpuVecEnv};
@@ -29,7 +26,6 @@ use lifters::sim::state::Field;
 use lifters::sim::vecenv::{Actions, CpuVecEnv, VecEnv};
 use std::sync::Arc;
 use std::time::Instant;
-use support::compare;
 
 /// The process's GPU context and burn's device on it, or `None` ("skipped").
 fn gpu(test: &str) -> Option<(Arc<GpuContext>, Device)> {

@@ -2,19 +2,13 @@
 //! SIGKILL and `--resume`, a damaged cell, a checkpoint resumed, and the fault and scaling
 //! measurements.
 
+use crate::support::{lifters, scratch};
 use lifters::experiment::faults::FaultsResult;
 use lifters::experiment::scaling::ScalingResult;
 use lifters::experiment::{CellResult, ExperimentOptions, ReferenceResult, read_result, run};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("lifters-experiment-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 fn options(spec: &Path, out: &Path) -> ExperimentOptions {
     ExperimentOptions {
@@ -25,10 +19,6 @@ fn options(spec: &Path, out: &Path) -> ExperimentOptions {
         backend: lifters::env::Backend::Cpu,
         show_progress: false,
     }
-}
-
-fn lifters(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_lifters")).args(args).output().expect("the binary runs")
 }
 
 /// The files a report links to (`](file)`).
@@ -89,7 +79,7 @@ fn pm(mean: f64, spread: f64) -> String {
 
 #[test]
 fn the_smoke_experiment_writes_every_file_and_its_table_equals_the_eval_json() {
-    let dir = scratch("smoke");
+    let dir = scratch("experiment-smoke");
     let out = dir.join("smoke");
     let spec = Path::new("configs/experiments/smoke.yaml");
     let r = run(&options(spec, &out)).unwrap();
@@ -200,7 +190,7 @@ fn timeless(report: &str) -> String {
 
 #[test]
 fn a_killed_experiment_resumes_to_the_report_of_an_uninterrupted_one() {
-    let dir = scratch("kill");
+    let dir = scratch("experiment-kill");
     let spec = dir.join("small.yaml");
     std::fs::write(&spec, SMALL).unwrap();
     let whole = dir.join("whole");
@@ -229,7 +219,7 @@ fn a_killed_experiment_resumes_to_the_report_of_an_uninterrupted_one() {
 
 #[test]
 fn a_cell_with_a_checkpoint_resumes_from_it() {
-    let dir = scratch("ckpt");
+    let dir = scratch("experiment-ckpt");
     let spec = dir.join("ckpt.yaml");
     let text = SMALL
         .replace("[configs/ppo.yaml, configs/proposed.yaml, configs/sac.yaml]", "[configs/proposed.yaml]")
@@ -255,7 +245,7 @@ fn a_cell_with_a_checkpoint_resumes_from_it() {
 
 #[test]
 fn faults_conserve_bricks_and_the_failed_lifters_bricks_get_new_owners_and_scaling_is_measured() {
-    let dir = scratch("faults");
+    let dir = scratch("experiment-faults");
     let spec = dir.join("faults.yaml");
     std::fs::write(
         &spec,
@@ -325,7 +315,7 @@ scaling:
 
 #[test]
 fn a_bad_spec_is_one_line_naming_it_before_anything_runs() {
-    let dir = scratch("bad");
+    let dir = scratch("experiment-bad");
     let spec = dir.join("bad.yaml");
     std::fs::write(&spec, SMALL.replace("paper-1", "paper-9")).unwrap();
     let out = dir.join("out");

@@ -3,14 +3,10 @@
 //! `record-demos`: the same seed gives the same run whichever command asks for it, and
 //! every policy works on continuous-action scenarios too.
 
+use crate::support::{lifters, scratch};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const ONE_BAY: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/one-bay.toml");
-
-fn lifters(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_lifters")).args(args).output().expect("the binary runs")
-}
 
 fn ok(args: &[&str]) -> String {
     let out = lifters(args);
@@ -20,13 +16,6 @@ fn ok(args: &[&str]) -> String {
 
 fn json(args: &[&str]) -> serde_json::Value {
     serde_json::from_str(&ok(args)).expect("one JSON object on stdout")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("lifters-drivers-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 /// A tiny PPO run on the one-bay testbed: a few hundred agent steps, enough for a policy
@@ -86,7 +75,7 @@ fn gif_frames(bytes: &[u8]) -> usize {
 
 #[test]
 fn a_trained_policy_drives_simulate_render_and_eval_alike() {
-    let dir = scratch("trained");
+    let dir = scratch("drivers-trained");
     let run = tiny_run(&dir);
     let run = run.to_str().unwrap();
     // `simulate --run` takes the run's scenario and policy; seed 0 is what `eval` runs first.
@@ -113,7 +102,7 @@ fn a_trained_policy_drives_simulate_render_and_eval_alike() {
 
 #[test]
 fn every_policy_drives_a_continuous_action_scenario() {
-    let dir = scratch("continuous");
+    let dir = scratch("drivers-continuous");
     let toml = dir.join("one-bay-continuous.toml");
     let text = std::fs::read_to_string(ONE_BAY).unwrap();
     std::fs::write(&toml, format!("{text}\n[actions]\nkind = \"continuous\"\n")).unwrap();
@@ -136,7 +125,7 @@ fn every_policy_drives_a_continuous_action_scenario() {
 
 #[test]
 fn record_demos_and_simulate_see_the_same_demonstrator() {
-    let dir = scratch("record");
+    let dir = scratch("drivers-record");
     let demo = dir.join("d.demo");
     let printed =
         ok(&["record-demos", "--scenario", ONE_BAY, "--episodes", "2", "--seed", "4", "--out", demo.to_str().unwrap()]);
