@@ -18,6 +18,21 @@
 //! On flex the forward and backward are plain loops over the rows with the vectorised
 //! `exp` of `swish.rs`; other backends (wgpu, ndarray) compose the same maths from their
 //! own ops.
+//!
+//! A training sequence is one more op, [`lstm_sequence`]: every step of the recurrence
+//! (`a_t = x_t·W_x + b + (h_{t-1}·k_t)·W_h`, the cell, `k_t` zeroing the memory where an
+//! episode starts) forward and back through time in one autodiff node. Stepped with
+//! tensor ops instead, each step read its input as a slice of the whole sequence's
+//! projection, and the backward of a slice is a zero tensor of the whole projection with
+//! the slice's gradient written in: 64 full-size zero fills and additions per trunk and
+//! minibatch, a quarter of the proposed model's training time (`perf`, paper-6). Here the
+//! backward slices only gradients that are not tracked, and `dW_h` is one product over
+//! every step:
+//!
+//! ```text
+//! dh'_t = dH_t + dh_{t+1},  (da_t, dc~_t) = cell backward,  dh_t = (da_t·W_hᵀ)·k_t,  dc_t = dc~_t·k_t
+//! dx_t = da_t,  dW_h = Σ_t (h_{t-1}·k_t)ᵀ·da_t
+//! ```
 
 #![allow(deprecated)] // ndarray routes here too (`lifters bench-nn` measures it)
 
@@ -31,7 +46,7 @@ use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Autodiff, Backend, Dispatch, Flex, backend_extension};
 use burn::prelude::*;
-use burn::tensor::{DType, Slice, TensorData};
+use burn::tensor::{DType, Shape, Slice, TensorData};
 
 #[backend_extension(Flex, NdArray, Cube, Autodiff)]
 pub trait LstmBackend: Backend {
@@ -52,6 +67,45 @@ pub trait LstmBackend: Backend {
         grad: FloatTensor<Self>,
     ) -> (FloatTensor<Self>, FloatTensor<Self>) {
         composed_backward::<Self>(saved, c, grad)
+    }
+
+    /// The hidden states `[T·B, H]` of `T` steps of `B` rows, time-major (row `t·B + b`),
+    /// from the projected inputs `xw` `[T·B, 4H]` (input weights and both biases applied),
+    /// the recurrent weights `wh` `[H, 4H]`, the initial state `h0`, `c0` `[B, H]` and
+    /// `keep` `[T, B]` (0 zeroes the memory before that step). Also returns what the
+    /// backward needs: the masked previous `h` and `c` of every step `[T·B, H]` and the
+    /// cell activations `[T·B, 5H]`.
+    fn lstm_sequence_saving(
+        xw: FloatTensor<Self>,
+        wh: FloatTensor<Self>,
+        h0: FloatTensor<Self>,
+        c0: FloatTensor<Self>,
+        keep: FloatTensor<Self>,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        sequence_forward::<Self>(xw, wh, h0, c0, keep)
+    }
+
+    fn lstm_sequence(
+        xw: FloatTensor<Self>,
+        wh: FloatTensor<Self>,
+        h0: FloatTensor<Self>,
+        c0: FloatTensor<Self>,
+        keep: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
+        Self::lstm_sequence_saving(xw, wh, h0, c0, keep).0
+    }
+
+    /// `(d xw, d wh)` from what the forward saved (`h_prev`, `c_prev`, `acts`), `keep`,
+    /// `wh` and the hidden states' gradient `[T·B, H]`.
+    fn lstm_sequence_backward(
+        h_prev: FloatTensor<Self>,
+        c_prev: FloatTensor<Self>,
+        acts: FloatTensor<Self>,
+        keep: FloatTensor<Self>,
+        wh: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>) {
+        sequence_backward::<Self>(h_prev, c_prev, acts, keep, wh, grad)
     }
 }
 
@@ -98,6 +152,81 @@ fn composed_backward<B: Backend>(
     let dg = B::float_mul(B::float_mul(dc_total.clone(), i), one_minus::<B>(B::float_mul(g.clone(), g)));
     let d_o = B::float_mul(B::float_mul(dh, tc), sig_slope(o));
     (B::float_cat(vec![di, df, dg, d_o], 1), B::float_mul(dc_total, f))
+}
+
+/// Rows `t·b..(t+1)·b` of a time-major `[T·b, ·]` tensor.
+fn step_rows<B: Backend>(t: FloatTensor<B>, step: usize, b: usize) -> FloatTensor<B> {
+    let cols = t.shape().dims::<2>()[1];
+    B::float_slice(t, &[Slice::from(step * b..(step + 1) * b), Slice::from(0..cols)])
+}
+
+/// Step `step`'s column of `keep` `[T, b]`, as a `[b, h]` multiplier.
+fn keep_at<B: Backend>(keep: &FloatTensor<B>, step: usize, b: usize, h: usize) -> FloatTensor<B> {
+    let k = B::float_slice(keep.clone(), &[Slice::from(step..step + 1), Slice::from(0..b)]);
+    B::float_expand(B::float_reshape(k, Shape::new([b, 1])), Shape::new([b, h]))
+}
+
+fn sequence_forward<B: LstmBackend>(
+    xw: FloatTensor<B>,
+    wh: FloatTensor<B>,
+    h0: FloatTensor<B>,
+    c0: FloatTensor<B>,
+    keep: FloatTensor<B>,
+) -> (FloatTensor<B>, FloatTensor<B>, FloatTensor<B>, FloatTensor<B>) {
+    let [steps, b] = keep.shape().dims::<2>();
+    let h = h0.shape().dims::<2>()[1];
+    let (mut hs, mut h_prev, mut c_prev, mut acts) = (vec![], vec![], vec![], vec![]);
+    let (mut h_t, mut c_t) = (h0, c0);
+    for t in 0..steps {
+        let k = keep_at::<B>(&keep, t, b, h);
+        let hm = B::float_mul(h_t, k.clone());
+        let cm = B::float_mul(c_t, k);
+        let gates = B::float_add(step_rows::<B>(xw.clone(), t, b), B::float_matmul(hm.clone(), wh.clone()));
+        let (hc, saved) = B::lstm_cell_saving(gates, cm.clone());
+        (h_t, c_t) = (block::<B>(hc.clone(), b, h, 0), block::<B>(hc, b, h, 1));
+        hs.push(h_t.clone());
+        h_prev.push(hm);
+        c_prev.push(cm);
+        acts.push(saved);
+    }
+    (B::float_cat(hs, 0), B::float_cat(h_prev, 0), B::float_cat(c_prev, 0), B::float_cat(acts, 0))
+}
+
+fn sequence_backward<B: LstmBackend>(
+    h_prev: FloatTensor<B>,
+    c_prev: FloatTensor<B>,
+    acts: FloatTensor<B>,
+    keep: FloatTensor<B>,
+    wh: FloatTensor<B>,
+    grad: FloatTensor<B>,
+) -> (FloatTensor<B>, FloatTensor<B>) {
+    let [steps, b] = keep.shape().dims::<2>();
+    let h = h_prev.shape().dims::<2>()[1];
+    let wh_t = B::float_transpose(wh);
+    // What step t+1 sends back to step t's outputs; nothing after the last step.
+    let mut dh_next: Option<FloatTensor<B>> = None;
+    let mut dc_next = B::float_zeros(Shape::new([b, h]), &grad.device(), grad.dtype().into());
+    let mut d_gates = Vec::with_capacity(steps);
+    for t in (0..steps).rev() {
+        let dh = step_rows::<B>(grad.clone(), t, b);
+        let dh = match dh_next {
+            Some(next) => B::float_add(dh, next),
+            None => dh,
+        };
+        let (da, dc) = B::lstm_cell_backward(
+            step_rows::<B>(acts.clone(), t, b),
+            step_rows::<B>(c_prev.clone(), t, b),
+            B::float_cat(vec![dh, dc_next], 1),
+        );
+        let k = keep_at::<B>(&keep, t, b, h);
+        dh_next = Some(B::float_mul(B::float_matmul(da.clone(), wh_t.clone()), k.clone()));
+        dc_next = B::float_mul(dc, k);
+        d_gates.push(da);
+    }
+    d_gates.reverse();
+    let d_xw = B::float_cat(d_gates, 0);
+    let d_wh = B::float_matmul(B::float_transpose(h_prev), d_xw.clone());
+    (d_xw, d_wh)
 }
 
 impl LstmBackend for NdArray {}
@@ -257,12 +386,63 @@ impl<B: LstmBackend, C: CheckpointStrategy> LstmBackend for Autodiff<B, C> {
             OpsKind::UnTracked(prep) => prep.finish(B::lstm_cell(gates.into_primitive(), c.into_primitive())),
         }
     }
+
+    /// Differentiates `xw` and `wh` only: the initial state and `keep` are the rollout's
+    /// stored memories and episode starts, inputs as in ML-Agents.
+    fn lstm_sequence(
+        xw: FloatTensor<Self>,
+        wh: FloatTensor<Self>,
+        h0: FloatTensor<Self>,
+        c0: FloatTensor<Self>,
+        keep: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
+        #[derive(Debug)]
+        struct SequenceGrad;
+
+        impl<B: LstmBackend> Backward<B, 2> for SequenceGrad {
+            /// `h_prev`, `c_prev`, `acts`, `keep`, `wh`.
+            type State = [FloatTensor<B>; 5];
+
+            fn backward(self, ops: Ops<Self::State, 2>, grads: &mut Gradients, _: &mut Checkpointer) {
+                let [h_prev, c_prev, acts, keep, wh] = ops.state;
+                let grad = grads.consume::<B>(&ops.node);
+                let (d_xw, d_wh) = B::lstm_sequence_backward(h_prev, c_prev, acts, keep, wh, grad);
+                let [xw_node, wh_node] = ops.parents;
+                if let Some(node) = xw_node {
+                    grads.register::<B>(node.id, d_xw);
+                }
+                if let Some(node) = wh_node {
+                    grads.register::<B>(node.id, d_wh);
+                }
+            }
+        }
+
+        let (h0, c0, keep) = (h0.into_primitive(), c0.into_primitive(), keep.into_primitive());
+        match SequenceGrad.prepare::<C>([xw.node(), wh.node()]).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => {
+                let wh = wh.into_primitive();
+                let (hs, h_prev, c_prev, acts) =
+                    B::lstm_sequence_saving(xw.into_primitive(), wh.clone(), h0, c0, keep.clone());
+                prep.finish([h_prev, c_prev, acts, keep, wh], hs)
+            }
+            OpsKind::UnTracked(prep) => {
+                prep.finish(B::lstm_sequence(xw.into_primitive(), wh.into_primitive(), h0, c0, keep))
+            }
+        }
+    }
 }
 
 /// One LSTM cell step's nonlinear part on any device: `(h' | c')` `[B, 2H]` from the gate
 /// pre-activations `[B, 4H]` and the old cell state `[B, H]`.
 pub fn lstm_cell(gates: Tensor<2>, c: Tensor<2>) -> Tensor<2> {
     Tensor::from_dispatch(<Dispatch as LstmBackend>::lstm_cell(gates.into_dispatch(), c.into_dispatch()))
+}
+
+/// A whole sequence of LSTM steps on any device (see [`LstmBackend::lstm_sequence_saving`]
+/// for the shapes): the hidden states `[T·B, H]`, time-major.
+pub fn lstm_sequence(xw: Tensor<2>, wh: Tensor<2>, h0: Tensor<2>, c0: Tensor<2>, keep: Tensor<2>) -> Tensor<2> {
+    let d = |t: Tensor<2>| t.into_dispatch();
+    Tensor::from_dispatch(<Dispatch as LstmBackend>::lstm_sequence(d(xw), d(wh), d(h0), d(c0), d(keep)))
 }
 
 #[cfg(test)]
@@ -306,6 +486,54 @@ mod tests {
             close(ours.inner(), theirs.inner(), "(h, c)");
             close(gates.grad(&ga).unwrap(), gates.grad(&gb).unwrap(), "d gates");
             close(c.grad(&ga).unwrap(), c.grad(&gb).unwrap(), "d c");
+        }
+    }
+
+    /// The recurrence stepped with burn's ops, as `Trunk::forward_sequences` did.
+    fn reference_sequence(xw: Tensor<2>, wh: Tensor<2>, h0: Tensor<2>, c0: Tensor<2>, keep: Tensor<2>) -> Tensor<2> {
+        let ([steps, b], h, g) = (keep.dims(), h0.dims()[1], xw.dims()[1]);
+        let (mut h_t, mut c_t) = (h0, c0);
+        let mut outs = vec![];
+        for t in 0..steps {
+            let k = keep.clone().slice([t..t + 1, 0..b]).reshape([b, 1]);
+            let (hm, cm) = (h_t * k.clone(), c_t * k);
+            let gates = xw.clone().slice([t * b..(t + 1) * b, 0..g]) + hm.matmul(wh.clone());
+            let hc = reference(gates, cm);
+            (h_t, c_t) = (hc.clone().slice([0..b, 0..h]), hc.slice([0..b, h..2 * h]));
+            outs.push(h_t.clone());
+        }
+        Tensor::cat(outs, 0)
+    }
+
+    /// The sequence op and its backward through time equal the stepped recurrence and its
+    /// autodiff, memory resets (`keep` = 0) inside the sequence included.
+    #[test]
+    fn the_sequence_op_and_its_gradient_match_the_stepped_recurrence() {
+        for kind in [CpuKind::Flex, CpuKind::Ndarray] {
+            let device = cpu_device(kind).autodiff();
+            let (steps, b, h) = (6, 3, 4);
+            let wave = |n: usize, k: f32| (0..n).map(|j| ((j as f32 + 1.0) * k).sin()).collect::<Vec<_>>();
+            let xw = tensor2(&wave(steps * b * 4 * h, 0.37), steps * b, 4 * h, &device).require_grad();
+            let wh = tensor2(&wave(h * 4 * h, 0.53), h, 4 * h, &device).require_grad();
+            let h0 = tensor2(&wave(b * h, 0.71), b, h, &device);
+            let c0 = tensor2(&wave(b * h, 0.29), b, h, &device);
+            // Row 1 starts an episode at step 2, row 2 at step 4.
+            let mut k = vec![1f32; steps * b];
+            (k[2 * b + 1], k[4 * b + 2]) = (0.0, 0.0);
+            let keep = tensor2(&k, steps, b, &device);
+            let weights = tensor2(&wave(steps * b * h, 1.3), steps * b, h, &device);
+            let ours = lstm_sequence(xw.clone(), wh.clone(), h0.clone(), c0.clone(), keep.clone());
+            let theirs = reference_sequence(xw.clone(), wh.clone(), h0, c0, keep);
+            let ga = (ours.clone() * weights.clone()).sum().backward();
+            let gb = (theirs.clone() * weights).sum().backward();
+            let close = |a: Tensor<2>, b: Tensor<2>, what: &str| {
+                for (k, (p, q)) in to_vec(a).unwrap().iter().zip(&to_vec(b).unwrap()).enumerate() {
+                    assert!((p - q).abs() <= 5e-5 * (1.0 + q.abs()), "{kind:?} {what}[{k}]: {p} vs {q}");
+                }
+            };
+            close(ours.inner(), theirs.inner(), "h");
+            close(xw.grad(&ga).unwrap(), xw.grad(&gb).unwrap(), "d xw");
+            close(wh.grad(&ga).unwrap(), wh.grad(&gb).unwrap(), "d wh");
         }
     }
 }

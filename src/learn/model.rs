@@ -14,7 +14,7 @@
 //! one, so that two runs with the same seed start from identical networks even when tests
 //! run in parallel threads.
 
-use super::lstm::lstm_cell;
+use super::lstm::{lstm_cell, lstm_sequence};
 use super::rand::Rng;
 use super::swish::swish;
 use super::{tensor1, tensor2};
@@ -247,22 +247,19 @@ impl Trunk {
     ) -> Tensor<2> {
         let x = self.mlp(x);
         let Some(cell) = &self.lstm else { return x };
-        // The input projection of every step at once, then time-major, so that each step
-        // of the loop reads one contiguous block.
-        let xw = cell.input.forward(x);
-        let g = xw.dims()[1];
-        let xw = xw.reshape([seqs, len, g]).swap_dims(0, 1);
-        let keep = keep.reshape([seqs, len]).swap_dims(0, 1);
-        let (mut h, mut c) = (h0, c0);
-        let mut outs = Vec::with_capacity(len);
-        for t in 0..len {
-            let xt = xw.clone().slice([t..t + 1, 0..seqs, 0..g]).reshape([seqs, g]);
-            let kt = keep.clone().slice([t..t + 1, 0..seqs]).reshape([seqs, 1]);
-            (h, c) = cell.step_projected(xt, h * kt.clone(), c * kt);
-            outs.push(h.clone());
+        // The input projection of every step at once, both biases in it, then time-major
+        // for the recurrence, which is one op (`lstm_sequence`, for its backward).
+        let mut xw = cell.input.forward(x);
+        if let Some(bias) = &cell.recurrent.bias {
+            xw = xw + bias.val().unsqueeze_dim(0);
         }
-        let hs = cell.hidden;
-        Tensor::stack::<3>(outs, 1).reshape([seqs * len, hs])
+        let g = xw.dims()[1];
+        let time_major =
+            |t: Tensor<2>, cols: usize| t.reshape([seqs, len, cols]).swap_dims(0, 1).reshape([len * seqs, cols]);
+        let keep = keep.reshape([seqs, len]).swap_dims(0, 1);
+        let hs = lstm_sequence(time_major(xw, g), cell.recurrent.weight.val(), h0, c0, keep);
+        let h = cell.hidden;
+        hs.reshape([len, seqs, h]).swap_dims(0, 1).reshape([seqs * len, h])
     }
 
     pub fn out_dim(&self, c: &NetworkConfig) -> usize {
