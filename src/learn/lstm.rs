@@ -452,6 +452,13 @@ mod tests {
     use crate::learn::{tensor2, to_vec};
     use burn::tensor::activation::{sigmoid as sig, tanh as th};
 
+    /// Every element of `ours` within `tolerance` (relative, plus as much absolute) of `theirs`.
+    fn assert_close(ours: Tensor<2>, theirs: Tensor<2>, tolerance: f32, what: &str) {
+        for (k, (p, q)) in to_vec(ours).unwrap().iter().zip(&to_vec(theirs).unwrap()).enumerate() {
+            assert!((p - q).abs() <= tolerance * (1.0 + q.abs()), "{what}[{k}]: {p} vs {q}");
+        }
+    }
+
     /// The cell written with burn's own ops, as `LstmCell::step` was.
     fn reference(gates: Tensor<2>, c: Tensor<2>) -> Tensor<2> {
         let [b, four_h] = gates.dims();
@@ -478,11 +485,7 @@ mod tests {
             let theirs = reference(gates.clone(), c.clone());
             let ga = (ours.clone() * weights.clone()).sum().backward();
             let gb = (theirs.clone() * weights).sum().backward();
-            let close = |a: Tensor<2>, b: Tensor<2>, what: &str| {
-                for (k, (p, q)) in to_vec(a).unwrap().iter().zip(&to_vec(b).unwrap()).enumerate() {
-                    assert!((p - q).abs() <= 2e-5 * (1.0 + q.abs()), "{kind:?} {what}[{k}]: {p} vs {q}");
-                }
-            };
+            let close = |a, b, what: &str| assert_close(a, b, 2e-5, &format!("{kind:?} {what}"));
             close(ours.inner(), theirs.inner(), "(h, c)");
             close(gates.grad(&ga).unwrap(), gates.grad(&gb).unwrap(), "d gates");
             close(c.grad(&ga).unwrap(), c.grad(&gb).unwrap(), "d c");
@@ -526,11 +529,7 @@ mod tests {
             let theirs = reference_sequence(xw.clone(), wh.clone(), h0, c0, keep);
             let ga = (ours.clone() * weights.clone()).sum().backward();
             let gb = (theirs.clone() * weights).sum().backward();
-            let close = |a: Tensor<2>, b: Tensor<2>, what: &str| {
-                for (k, (p, q)) in to_vec(a).unwrap().iter().zip(&to_vec(b).unwrap()).enumerate() {
-                    assert!((p - q).abs() <= 5e-5 * (1.0 + q.abs()), "{kind:?} {what}[{k}]: {p} vs {q}");
-                }
-            };
+            let close = |a, b, what: &str| assert_close(a, b, 5e-5, &format!("{kind:?} {what}"));
             close(ours.inner(), theirs.inner(), "h");
             close(xw.grad(&ga).unwrap(), xw.grad(&gb).unwrap(), "d xw");
             close(wh.grad(&ga).unwrap(), wh.grad(&gb).unwrap(), "d wh");
