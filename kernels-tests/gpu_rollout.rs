@@ -15,6 +15,7 @@ use lifters::learn::config::{PpoHyper, Schedule};
 use lifters::learn::device::{DEFAULT_CPU, cpu_device};
 use lifters::learn::eval::{ActorChoice, evaluate};
 use lifters::learn::gpu_rollout::{self, SampledActions};
+use lifters::learn::lstm::lstm_sequence;
 use lifters::learn::model::{ActorCritic, NetworkConfig, probabilities};
 use lifters::learn::policy::{Mode, Policy};
 use lifters::learn::ppo::{Collector, Ppo, Signal};
@@ -308,6 +309,28 @@ fn the_ppo_rollout_stays_on_the_device() {
         zs.len(),
         started.elapsed().as_secs_f64()
     );
+
+    // The LSTM's training sequence (`lstm_sequence`, composed from wgpu's own ops) and its
+    // backward through time, with a reset inside the sequence, against flex's fused path.
+    let lstm_on = |dev: &Device| {
+        let ad = dev.clone().autodiff();
+        let (steps, b, h) = (5, 3, 4);
+        let wave = |n: usize, k: f32| (0..n).map(|j| ((j as f32 + 1.0) * k).sin()).collect::<Vec<_>>();
+        let xw = tensor2(&wave(steps * b * 4 * h, 0.37), steps * b, 4 * h, &ad).require_grad();
+        let wh = tensor2(&wave(h * 4 * h, 0.53), h, 4 * h, &ad).require_grad();
+        let (h0, c0) = (tensor2(&wave(b * h, 0.71), b, h, &ad), tensor2(&wave(b * h, 0.29), b, h, &ad));
+        let mut keep = vec![1f32; steps * b];
+        keep[2 * b + 1] = 0.0;
+        let hs = lstm_sequence(xw.clone(), wh.clone(), h0, c0, tensor2(&keep, steps, b, &ad));
+        let grads = (hs.clone() * tensor2(&wave(steps * b * h, 1.3), steps * b, h, &ad)).sum().backward();
+        [hs.inner(), xw.grad(&grads).unwrap(), wh.grad(&grads).unwrap()].map(|t| to_vec(t).unwrap())
+    };
+    let (on_gpu, on_cpu) = (lstm_on(&device), lstm_on(&cpu_device(DEFAULT_CPU)));
+    for (what, (gpu, cpu)) in ["h", "d xw", "d wh"].iter().zip(on_gpu.iter().zip(&on_cpu)) {
+        for (k, (p, q)) in gpu.iter().zip(cpu).enumerate() {
+            assert!((p - q).abs() <= 1e-4 * (1.0 + q.abs()), "{TEST}: lstm_sequence {what}[{k}]: GPU {p}, CPU {q}");
+        }
+    }
 
     // `lifters train --backend gpu` end to end: the device loop, the step count, a
     // finite loss, and a policy that loads and acts on the CPU.
