@@ -20,6 +20,15 @@ pub fn dist2_point_box(px: i32, py: i32, x0: i32, y0: i32, x1: i32, y1: i32) -> 
     dx * dx + dy * dy
 }
 
+/// Squared distance between two boxes (0 where they overlap). An axis-aligned segment is
+/// a box of zero width: this is the distance from a straight move to a box, exactly.
+#[inline]
+pub fn dist2_box_box(a: (i32, i32, i32, i32), b: (i32, i32, i32, i32)) -> i32 {
+    let dx = (b.0 - a.2).max(0).max(a.0 - b.2);
+    let dy = (b.1 - a.3).max(0).max(a.1 - b.3);
+    dx * dx + dy * dy
+}
+
 /// A circle overlaps a box when its centre is closer than r (touching is allowed).
 #[inline]
 pub fn circle_overlaps_rect(cx: i32, cy: i32, r: i32, x0: i32, y0: i32, x1: i32, y1: i32) -> bool {

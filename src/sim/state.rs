@@ -323,6 +323,9 @@ state! {
     Requests requests: ResetRequest, per Factory;
     /// `obs` floats per lifter.
     Obs obs: f32, per ObsFloat;
+    /// Bit `a` set: discrete move `a` held for the next decision would run into
+    /// something (`mask_moves`).
+    UnsafeMoves unsafe_moves: u32, per Lifter;
     /// `action_words` per lifter: the actions the last step acted on.
     Actions actions: u32, per ActionWord;
 }

@@ -409,6 +409,38 @@ fn a_human_or_machine_kept_waiting_gives_way() {
 // Decisions: actions held for `decision_period` steps (DESIGN §2.1)
 
 /// A paper-4 factory with faults and short episodes, at decision period `period`.
+#[test]
+fn the_moves_into_something_within_the_decision_are_masked() {
+    // `furnished`: the obstacle spans x 600..1000, y 2600..3000; a human walks y = 3300,
+    // a moving machine a lane at y 1200..1350. Lifters are placed from where those stand.
+    type Places<'a> = &'a dyn Fn(&Scenario, &World) -> [(i32, i32); 2];
+    let mask_of = |period: u32, places: Places| {
+        let mut f = Factory::new(ScenarioConfig { decision_period: period, ..furnished(Rewards::default()) });
+        let s = f.s.clone();
+        for (i, (x, y)) in places(&s, f.w()).into_iter().enumerate() {
+            f.put(i, x, y);
+        }
+        f.w().with_factory(0, |mut w| rules::observe_factory(&s, &mut w));
+        f.w().unsafe_moves.clone()
+    };
+    let bit = |a: u32| 1u32 << a;
+    // 100 cm below the obstacle: five steps of 30 cm reach it, one does not. 20 cm from
+    // the left wall: even one step crosses it.
+    let below_box_and_by_the_wall = |_: &Scenario, _: &World| [(800, 2600 - R - 100), (R + 20, 2000)];
+    assert_eq!(mask_of(5, &below_box_and_by_the_wall), vec![bit(UP), bit(LEFT)]);
+    assert_eq!(mask_of(1, &below_box_and_by_the_wall), vec![0, bit(LEFT)]);
+    // 100 cm above the human, and 50 cm above the moving machine, where they are now.
+    let above_human_and_machine = |s: &Scenario, w: &World| {
+        let h = w.human_pos[0];
+        let (x0, _, _, y1) = machine_box(&s.machines[0], w.shuttle[0].offset);
+        [(h.x, h.y + R + HR + 100), (x0 + 100, y1 + R + 50)]
+    };
+    assert_eq!(mask_of(5, &above_human_and_machine), vec![bit(DOWN), bit(DOWN)]);
+    assert_eq!(mask_of(1, &above_human_and_machine), vec![0, 0]);
+    // Out in the open nothing is masked.
+    assert_eq!(mask_of(5, &|_: &Scenario, _: &World| [(2000, 2200), (3000, 2200)]), vec![0, 0]);
+}
+
 fn held(period: u32) -> Scenario {
     let mut cfg = busy_paper_4();
     cfg.decision_period = period;
@@ -1185,5 +1217,46 @@ proptest! {
                 prop_assert!(*waiting <= 1200, "decision {d}: lifter {i} has had work and no delivery for {waiting} steps");
             }
         }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// `mask_moves` is exact for what stands still: a move it allows, held for the
+    /// decision, never meets a wall, a static box or a truck, whoever else moves. (That it
+    /// masks what it should: `the_moves_into_something_within_the_decision_are_masked`.)
+    #[test]
+    fn an_allowed_move_never_meets_a_wall_a_box_or_a_truck(seed in any::<u32>(), bays in 2usize..7, random_layout in any::<bool>(), period in prop::sample::select(vec![1u32, 3, 5])) {
+        let name = if random_layout { format!("random-{bays}") } else { "paper-6".to_string() };
+        let mut cfg = ScenarioConfig::builtin(&name, seed).unwrap().unwrap();
+        cfg.decision_period = period;
+        cfg.max_steps = 600 * period;
+        let s = Scenario::compile(cfg, seed).unwrap();
+        let n = s.lifters();
+        let mut env = CpuVecEnv::new(&s, 2).unwrap();
+        let mut a = vec![0u32; 2 * n];
+        let mut tried = 0;
+        for d in 0..60 {
+            random_actions(&s, 2, d, &mut a);
+            let now = env.world().unwrap().clone();
+            for (k, &bits) in now.unsafe_moves.iter().enumerate() {
+                // Every allowed move of one lifter, the others holding their random moves.
+                for m in (0..4).filter(|m| bits >> m & 1 == 0) {
+                    let mut trial = a.clone();
+                    trial[k] = m;
+                    let mut copy = CpuVecEnv::from_world(&s, now.clone());
+                    copy.step(Actions::Discrete(&trial)).unwrap();
+                    let (t0, t1) = (now.totals[k], copy.world().unwrap().totals[k]);
+                    prop_assert!(
+                        (t1.wall, t1.obstacle, t1.truck) == (t0.wall, t0.obstacle, t0.truck),
+                        "{name}, seed {seed}, decision {d}: lifter {k}'s allowed move {m} (mask {bits:04b}) hit a wall, box or truck"
+                    );
+                    tried += 1;
+                }
+            }
+            env.step(Actions::Discrete(&a)).unwrap();
+        }
+        prop_assert!(tried > 0, "{name}: no allowed move tried");
     }
 }

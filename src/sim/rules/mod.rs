@@ -37,7 +37,8 @@ macro_rules! with_rules {
             assign_owners,
             assign_partitions,
             observe,
-            cast_rays
+            cast_rays,
+            mask_moves
         }
     };
 }
