@@ -16,7 +16,7 @@ use lifters::learn::device::{DEFAULT_CPU, cpu_device};
 use lifters::learn::eval::{ActorChoice, evaluate};
 use lifters::learn::gpu_rollout::{self, SampledActions};
 use lifters::learn::lstm::lstm_sequence;
-use lifters::learn::model::{ActorCritic, NetworkConfig, probabilities};
+use lifters::learn::model::{ActorCritic, NetworkConfig, mask_rows, probabilities};
 use lifters::learn::policy::{Mode, Policy};
 use lifters::learn::ppo::{Collector, Ppo, Signal};
 use lifters::learn::testbed::one_bay;
@@ -216,6 +216,47 @@ fn the_ppo_rollout_stays_on_the_device() {
     println!(
         "{TEST}: a {}-step rollout of {n} agents matches the CPU twin, {ended} episode ends ({:.1} s)",
         ro.steps,
+        started.elapsed().as_secs_f64()
+    );
+
+    // With unsafe moves masked: the masks are the simulator's (the CPU twin's, stepped on
+    // the rollout's actions), no masked move is sampled, and each log-probability is that
+    // of the masked distribution.
+    let cmask = c.clone().with_mask_unsafe_moves(true);
+    let mut ppo =
+        Ppo::new(ppo.hyper.clone(), vec![Signal { name: "extrinsic", gamma: 0.99 }], cmask, &device, 6).unwrap();
+    let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
+    let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
+    let ro = gpu_rollout::collect(&mut ppo, &mut env, &mut col).unwrap();
+    assert_eq!(ro.unsafe_moves.len(), 12 * n);
+    let p = ppo.policy();
+    let mut masked = 0;
+    for t in 0..ro.steps {
+        let bits = &ro.unsafe_moves[t * n..(t + 1) * n];
+        assert_eq!(
+            bits,
+            &twin.world().unwrap().unsafe_moves[..],
+            "masked rollout step {t}: masks differ from the CPU twin's"
+        );
+        let x = tensor2(&ro.obs[t * n * ol..(t + 1) * n * ol], n, ol, &device);
+        let out = p.model.policy_out(x, None).0 + tensor2(&mask_rows(bits, ad), n, ad, &device);
+        let probs = probabilities(out).unwrap();
+        for a in 0..n {
+            let (i, act) = (t * n + a, ro.actions[t * n + a]);
+            assert_eq!(bits[a] >> act & 1, 0, "masked rollout step {t}, agent {a}: sampled masked move {act}");
+            let want = probs[a * ad + act as usize].max(1e-12).ln();
+            assert!(
+                (ro.logp[i] - want).abs() < 1e-4,
+                "masked rollout row {i}: log-probability {} vs {want}",
+                ro.logp[i]
+            );
+        }
+        masked += bits.iter().map(|b| b.count_ones()).sum::<u32>();
+        twin.step(Actions::Discrete(&ro.actions[t * n..(t + 1) * n])).unwrap();
+    }
+    assert!(masked > 0, "nothing was masked in the masked rollout: the check above would not tell");
+    println!(
+        "{TEST}: a masked rollout ({masked} moves masked) samples no masked move ({:.1} s)",
         started.elapsed().as_secs_f64()
     );
 

@@ -129,6 +129,13 @@ class VecEnv:
         """The moves ``lifters simulate --policy random`` makes at decision ``t``."""
         return self._core.random_actions(int(t))
 
+    def action_masks(self) -> np.ndarray:
+        """``bool[agents, actions]``, True where an action is allowed (SB3-contrib's
+        ``action_masks()``): every move but those that would run into a wall, a rack, a
+        truck, a machine or a human during the next decision (``mask_moves``)."""
+        self._check_open()
+        return self._core.action_masks()
+
     def summary(self) -> dict[str, Any]:
         """Totals since the last reset, as ``lifters simulate --json`` prints them."""
         return json.loads(self._core.summary())
@@ -203,7 +210,7 @@ class Policy:
         `--seed` does."""
         return cls(_lifters.CorePolicy.load(os.fspath(path), int(seed)))
 
-    def act(self, obs, deterministic: bool = True, ended=None) -> np.ndarray:
+    def act(self, obs, deterministic: bool = True, ended=None, action_masks=None) -> np.ndarray:
         o = np.asarray(obs)
         if o.ndim == 1:
             o = o.reshape(1, -1)
@@ -212,7 +219,8 @@ class Policy:
         if o.shape[1] != self.obs_len:
             raise ValueError(f"the policy takes {self.obs_len} observation floats per agent, got {o.shape[1]}")
         e = None if ended is None else np.ascontiguousarray(ended, dtype=bool).reshape(-1)
-        return self._core.act(np.ascontiguousarray(o, dtype=np.float32), bool(deterministic), e)
+        m = None if action_masks is None else np.ascontiguousarray(action_masks, dtype=bool).reshape(o.shape[0], -1)
+        return self._core.act(np.ascontiguousarray(o, dtype=np.float32), bool(deterministic), e, m)
 
     def reset(self) -> None:
         """Forgets every row's memory."""

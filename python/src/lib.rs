@@ -16,6 +16,7 @@ use lifters::learn::policy::{Mode, Policy};
 use lifters::learn::rand::Rng;
 use lifters::render::View;
 use lifters::sim::scenario;
+use lifters::sim::state::Field;
 use lifters::sim::vecenv::{Actions, Summary, random_actions};
 use numpy::ndarray::{ArrayView1, ArrayView2};
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -166,6 +167,18 @@ impl CoreVecEnv {
         Ok(PyArray1::from_vec(py, v).reshape([self.agents(), 2])?.into_any())
     }
 
+    /// `bool[agents, actions]`, True where an action is allowed, as SB3-contrib's
+    /// `action_masks()`: every action but the moves that the rule `mask_moves` marks
+    /// unsafe for the next decision.
+    fn action_masks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
+        let mut env = self.env();
+        let dim = env.scenario().action_dim();
+        let world = env.env().fields(&[Field::UnsafeMoves]).map_err(value_error)?;
+        let allowed: Vec<bool> =
+            world.unsafe_moves.iter().flat_map(|&b| (0..dim).map(move |a| b >> a & 1 == 0)).collect();
+        PyArray1::from_vec(py, allowed).reshape([self.agents(), dim])
+    }
+
     /// The last step's `(rewards float32[agents], truncated bool[agents], events
     /// uint32[agents, 8])`, copies; the events' columns are `EVENT_COLUMNS` (checked
     /// against the summary's counters by the Python tests).
@@ -277,13 +290,16 @@ impl CorePolicy {
     /// Actions for `float32[n, obs_len]`: `uint32[n]`, or `float32[n, 2]` for continuous
     /// actions. A recurrent policy keeps its memory per row between calls; `ended`
     /// (bool per row) forgets the rows whose episode has just ended.
-    #[pyo3(signature = (obs, deterministic = true, ended = None))]
+    /// A policy trained with `mask_unsafe_moves` needs `action_masks` (`bool[n, actions]`,
+    /// `VecEnv.action_masks()`).
+    #[pyo3(signature = (obs, deterministic = true, ended = None, action_masks = None))]
     fn act<'py>(
         &self,
         py: Python<'py>,
         obs: PyReadonlyArray2<'py, f32>,
         deterministic: bool,
         ended: Option<PyReadonlyArray1<'py, bool>>,
+        action_masks: Option<PyReadonlyArray2<'py, bool>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let shape = obs.shape();
         if shape[1] != self.obs_len {
@@ -294,6 +310,23 @@ impl CorePolicy {
         }
         let n = shape[0];
         let rows = obs.as_slice().map_err(|e| PyValueError::new_err(format!("observations: {e}")))?;
+        let unsafe_moves = match &action_masks {
+            None => None,
+            Some(m) if m.shape() != [n, self.action_dim] => {
+                return Err(PyValueError::new_err(format!(
+                    "action_masks must be bool[{n}, {}], got {:?}",
+                    self.action_dim,
+                    m.shape()
+                )));
+            }
+            Some(m) => {
+                let allowed = m.as_slice().map_err(|e| PyValueError::new_err(format!("action_masks: {e}")))?;
+                let bits = allowed
+                    .chunks(self.action_dim)
+                    .map(|row| row.iter().enumerate().fold(0u32, |b, (a, &ok)| if ok { b } else { b | 1 << a }));
+                Some(bits.collect::<Vec<u32>>())
+            }
+        };
         let ended = ended
             .map(|e| e.as_slice().map(|s| s.to_vec()))
             .transpose()
@@ -305,13 +338,16 @@ impl CorePolicy {
                     st.memory = self.policy.model.zero_memory(n, &self.policy.device);
                     st.agents = n;
                 }
-                if let (Some(mem), Some(ended)) = (st.memory.take(), &ended) {
+                // Without `ended` the memory carries on as it is.
+                if let Some(ended) = &ended
+                    && let Some(mem) = st.memory.take()
+                {
                     anyhow::ensure!(ended.len() == n, "ended has {} entries for {n} agents", ended.len());
                     st.memory = Some(self.policy.reset_memory(mem, ended));
                 }
                 let mode = if deterministic { Mode::Greedy } else { Mode::Sample };
                 let PolicyState { memory, rng, .. } = &mut *st;
-                let (d, next) = self.policy.act(rows, memory.as_ref(), rng, mode, false)?;
+                let (d, next) = self.policy.act(rows, unsafe_moves.as_deref(), memory.as_ref(), rng, mode, false)?;
                 *memory = next;
                 Ok(d)
             })

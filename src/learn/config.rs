@@ -133,10 +133,20 @@ pub struct NetworkSettings {
     pub num_layers: Count,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub memory: Option<MemorySettings>,
+    /// Not in ML-Agents' file (there an environment masks actions in its agent code): give
+    /// the moves that `mask_moves` marks unsafe probability 0, in training and inference.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub mask_unsafe_moves: bool,
 }
 impl Default for NetworkSettings {
     fn default() -> Self {
-        NetworkSettings { normalize: false, hidden_units: Count(128), num_layers: Count(2), memory: None }
+        NetworkSettings {
+            normalize: false,
+            hidden_units: Count(128),
+            num_layers: Count(2),
+            memory: None,
+            mask_unsafe_moves: false,
+        }
     }
 }
 
@@ -361,6 +371,7 @@ pub struct TrainerConfig {
     pub normalize: bool,
     pub memory_size: usize,
     pub sequence_length: usize,
+    pub mask_unsafe_moves: bool,
     pub extrinsic: ExtrinsicSettings,
     pub gail: Option<GailSettings>,
     pub curiosity: Option<CuriositySettings>,
@@ -436,6 +447,10 @@ impl BehaviorConfig {
             !(n.normalize && self.trainer_type == TrainerType::Sac),
             "network_settings.normalize: observation normalisation is implemented for PPO only"
         );
+        anyhow::ensure!(
+            !(n.mask_unsafe_moves && self.trainer_type == TrainerType::Sac),
+            "network_settings.mask_unsafe_moves: action masking is implemented for PPO only"
+        );
         let extrinsic = self.reward_signals.resolve()?;
         if let Some(b) = &self.behavioral_cloning {
             b.check(self.trainer_type)?;
@@ -452,6 +467,7 @@ impl BehaviorConfig {
             normalize: n.normalize,
             memory_size,
             sequence_length,
+            mask_unsafe_moves: n.mask_unsafe_moves,
             gail: self.reward_signals.gail.clone(),
             curiosity: self.reward_signals.curiosity.clone(),
             shaping: self
@@ -706,6 +722,12 @@ mod tests {
                 "behaviors:\n  L:\n    trainer_type: sac\n    network_settings:\n      normalize: true\n".to_string(),
                 "normalize",
             ),
+            (
+                "behaviors:\n  L:\n    trainer_type: sac\n    network_settings:\n      mask_unsafe_moves: true\n"
+                    .to_string(),
+                "mask_unsafe_moves: action masking is implemented for PPO only",
+            ),
+            (format!("{base}    network_settings:\n      mask_unsafe_moves: 1\n"), "mask_unsafe_moves"),
         ];
         for (text, needle) in cases {
             let e = TrainerConfig::parse(&text, "c.yaml").unwrap_err().to_string();

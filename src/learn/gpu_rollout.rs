@@ -47,7 +47,7 @@
 //!   copy being the last write of it, burn's in-place reuse of a uniquely held tensor
 //!   later cannot race it.
 
-use super::model::Memory;
+use super::model::{MASKED_LOGIT, Memory};
 use super::policy::Policy;
 use super::ppo::{Collector, Ppo, Rollout};
 use super::to_vec;
@@ -163,6 +163,25 @@ pub fn observations(env: &GpuVecEnv, device: &Device) -> anyhow::Result<Tensor<2
     Ok(obs)
 }
 
+/// The simulator's current `unsafe_moves` bits as an `[agents]` i32 tensor, copied on
+/// the GPU.
+fn unsafe_moves(env: &GpuVecEnv, device: &Device) -> anyhow::Result<Tensor<1, Int>> {
+    let (bits, p) = int_target([env.factories() * env.lifters()], device, "unsafe moves")?;
+    copy_out(env, &[(Field::UnsafeMoves, &p)])?;
+    Ok(bits)
+}
+
+/// What masking adds to the logits, from `[agents]` `unsafe_moves` bits: the rows of
+/// `model::mask_rows`, made with tensor ops.
+fn mask_logits(bits: Tensor<1, Int>, dim: usize) -> Tensor<2> {
+    let [n] = bits.dims();
+    let device = bits.device();
+    let powers: Vec<i32> = (0..dim as u32).map(|a| 1 << a).collect();
+    let powers = Tensor::<1, Int>::from_data(TensorData::new(powers, [dim]), &device).unsqueeze_dim::<2>(0);
+    let set = bits.unsqueeze_dim::<2>(1).repeat_dim(1, dim).div(powers.repeat_dim(0, n)).remainder_scalar(2);
+    set.float().mul_scalar(MASKED_LOGIT)
+}
+
 /// u32 words of one factory's `Clock`, and the index of its `done` word.
 const CLOCK_WORDS: usize = size_of::<Clock>() / 4;
 const DONE_WORD: usize = std::mem::offset_of!(Clock, done) / 4;
@@ -271,6 +290,8 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector) -> anyho
     let (mut logp_t, mut rewards_t) = (Vec::<Tensor<1>>::new(), Vec::<Tensor<1>>::new());
     let (mut discrete_t, mut clocks_t) = (Vec::<Tensor<2, Int>>::new(), Vec::<Tensor<2, Int>>::new());
     let mut seq_mem = Vec::<Memory>::new();
+    let masks = policy.masks_moves();
+    let mut unsafe_t = Vec::<Tensor<1, Int>>::new();
     let mut obs = observations(env, &device)?;
     for t in 0..steps {
         if t % ppo.sequence_length == 0
@@ -279,6 +300,13 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector) -> anyho
             seq_mem.push(m.clone());
         }
         let (out, values, mem) = policy.model.step(obs.clone(), col.memory.as_ref());
+        let out = if masks {
+            let bits = unsafe_moves(env, &device)?;
+            unsafe_t.push(bits.clone());
+            out + mask_logits(bits, c.action_dim)
+        } else {
+            out
+        };
         let s = sample(&policy, out);
         step(env, &s.actions)?;
         let (rewards, clocks, next) = after_step(env, &device)?;
@@ -307,6 +335,9 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector) -> anyho
         last_values: to_vec(last_values)?,
         ..Rollout::empty(steps, n, &c)
     };
+    if masks {
+        ro.unsafe_moves = to_ints(Tensor::cat(unsafe_t, 0))?.into_iter().map(|b| b as u32).collect();
+    }
     if c.continuous {
         ro.actions_continuous = to_vec(Tensor::cat(continuous_t, 0))?;
     } else {

@@ -44,6 +44,10 @@ pub struct NetworkConfig {
     /// LSTM memory floats per agent (hidden and cell state, half each); 0: no memory.
     #[config(default = 0)]
     pub memory_size: usize,
+    /// Discrete actions only: the moves the environment marks unsafe (`mask_moves`) get
+    /// probability 0, as ML-Agents' discrete action masks.
+    #[config(default = false)]
+    pub mask_unsafe_moves: bool,
     #[config(default = 0)]
     pub seed: u64,
 }
@@ -395,6 +399,24 @@ pub fn evaluate(out: Tensor<2>, log_std: Option<Tensor<1>>, actions: Tensor<2>) 
     }
 }
 
+/// The logit a masked action gets: its probability underflows to exactly 0 in f32, so it
+/// is never sampled and adds nothing to the entropy or the gradients.
+pub const MASKED_LOGIT: f32 = -1.0e9;
+
+/// What to add to the logits of agents whose `unsafe_moves` bits are `bits`: `[agents,
+/// action_dim]` rows of 0, and [`MASKED_LOGIT`] for each unsafe move.
+pub fn mask_rows(bits: &[u32], action_dim: usize) -> Vec<f32> {
+    let mut out = vec![0.0; bits.len() * action_dim];
+    for (row, &b) in out.chunks_mut(action_dim).zip(bits) {
+        for (a, x) in row.iter_mut().enumerate() {
+            if b >> a & 1 != 0 {
+                *x = MASKED_LOGIT;
+            }
+        }
+    }
+    out
+}
+
 /// Action probabilities from logits, on the host.
 pub fn probabilities(logits: Tensor<2>) -> anyhow::Result<Vec<f32>> {
     super::to_vec(softmax(logits, 1))
@@ -426,7 +448,7 @@ mod tests {
             }
             let p = Policy::new(c.clone(), m);
             let x = obs(6, 9, 1);
-            let (d, _) = p.act(&x, None, &mut Rng::new(2), Mode::Sample, false).unwrap();
+            let (d, _) = p.act(&x, None, None, &mut Rng::new(2), Mode::Sample, false).unwrap();
             let actions = if continuous { d.actions_continuous.clone() } else { crate::learn::one_hot(&d.actions, 4) };
             let out = p.model.policy_out(tensor2(&x, 6, 9, &dev), None).0;
             let ev = evaluate(out, p.model.log_std.as_ref().map(|l| l.val()), tensor2(&actions, 6, c.action_dim, &dev));
@@ -437,6 +459,37 @@ mod tests {
             let ent = to_vec(ev.entropy).unwrap();
             let expected = if continuous { 2.0 * (0.5 + 0.5 * std::f32::consts::TAU.ln()) + 0.1 } else { 4f32.ln() };
             assert!(ent.iter().all(|e| (e - expected).abs() < 0.05), "entropy {ent:?}, expected about {expected}");
+        }
+    }
+
+    #[test]
+    fn a_masked_move_is_never_sampled_and_training_sees_the_same_probabilities() {
+        let dev = cpu_device(DEFAULT_CPU);
+        let c = NetworkConfig::new(9, 5).with_hidden_units(8).with_seed(4).with_mask_unsafe_moves(true);
+        let p = Policy::new(c.clone(), ActorCritic::new(&c, &dev).unwrap());
+        let n = 64;
+        let x = obs(n, 9, 7);
+        // Every mask of the four moves; the fifth action (stay) is never masked.
+        let bits: Vec<u32> = (0..n as u32).map(|i| i % 16).collect();
+        assert!(
+            p.act(&x, None, None, &mut Rng::new(1), Mode::Sample, false).unwrap_err().to_string().contains("no mask")
+        );
+        let mut rng = Rng::new(1);
+        for _ in 0..20 {
+            let (d, _) = p.act(&x, Some(&bits), None, &mut rng, Mode::Sample, false).unwrap();
+            for (i, &a) in d.actions.iter().enumerate() {
+                assert_eq!(bits[i] >> a & 1, 0, "agent {i} sampled masked move {a} (mask {:04b})", bits[i]);
+            }
+            let out = p.model.policy_out(tensor2(&x, n, 9, &dev), None).0 + tensor2(&mask_rows(&bits, 5), n, 5, &dev);
+            let ev = evaluate(out, None, tensor2(&crate::learn::one_hot(&d.actions, 5), n, 5, &dev));
+            for (i, (a, b)) in to_vec(ev.logp).unwrap().iter().zip(&d.logp).enumerate() {
+                assert!((a - b).abs() < 1e-4, "agent {i}: evaluated {a}, sampled {b}");
+            }
+            // Entropy over the allowed actions only: at most ln(allowed).
+            for (i, e) in to_vec(ev.entropy).unwrap().iter().enumerate() {
+                let allowed = (5 - bits[i].count_ones()) as f32;
+                assert!(*e <= allowed.ln() + 1e-4, "agent {i}: entropy {e} over {allowed} allowed actions");
+            }
         }
     }
 

@@ -2,7 +2,7 @@
 //! leaves behind (`runs/R/policy.bin`).
 
 use super::binfile::{read_sections, write_atomic, write_sections};
-use super::model::{ActorCritic, Memory, NetworkConfig, probabilities};
+use super::model::{ActorCritic, Memory, NetworkConfig, mask_rows, probabilities};
 use super::rand::Rng;
 use super::{tensor2, to_vec};
 use burn::module::Module;
@@ -51,16 +51,20 @@ impl Policy {
         Policy { config, model, device }
     }
 
-    /// Decides for `obs.len() / obs_len` agents. With memory, returns the next memory.
+    /// Decides for `obs.len() / obs_len` agents. With memory, returns the next memory. A
+    /// policy that masks unsafe moves needs each agent's `unsafe_moves` bits; others
+    /// ignore them.
     pub fn act(
         &self,
         obs: &[f32],
+        unsafe_moves: Option<&[u32]>,
         mem: Option<&Memory>,
         rng: &mut Rng,
         mode: Mode,
         with_values: bool,
     ) -> anyhow::Result<(Decision, Option<Memory>)> {
         let c = &self.config;
+        anyhow::ensure!(c.memory_size == 0 || mem.is_some(), "a recurrent policy needs its memory to act");
         let n = obs.len() / c.obs_len;
         let x = tensor2(obs, n, c.obs_len, &self.device);
         let (out, values, mem) = if with_values {
@@ -79,6 +83,7 @@ impl Policy {
             };
             (out, vec![], mem)
         };
+        let out = self.masked(out, unsafe_moves)?;
         let mut d = Decision { values, ..Decision::default() };
         if c.continuous {
             let mean = to_vec(out)?;
@@ -114,6 +119,31 @@ impl Policy {
             }
         }
         Ok((d, mem))
+    }
+
+    /// Whether this policy takes the environment's `unsafe_moves` into account.
+    pub fn masks_moves(&self) -> bool {
+        self.config.mask_unsafe_moves && !self.config.continuous
+    }
+
+    /// The logits `out` with the unsafe moves masked, for a policy that masks them.
+    fn masked(&self, out: Tensor<2>, unsafe_moves: Option<&[u32]>) -> anyhow::Result<Tensor<2>> {
+        if !self.masks_moves() {
+            return Ok(out);
+        }
+        let bits = unsafe_moves
+            .ok_or_else(|| anyhow::anyhow!("the policy masks unsafe moves, but no mask came with the observations"))?;
+        let [n, dim] = out.dims();
+        anyhow::ensure!(bits.len() == n, "{} move masks for {n} agents", bits.len());
+        Ok(out + tensor2(&mask_rows(bits, dim), n, dim, &self.device))
+    }
+
+    /// The environment's `unsafe_moves` bits when this policy uses them.
+    pub fn unsafe_moves(&self, env: &mut dyn crate::sim::vecenv::VecEnv) -> anyhow::Result<Option<Vec<u32>>> {
+        if !self.masks_moves() {
+            return Ok(None);
+        }
+        Ok(Some(env.fields(&[crate::sim::state::Field::UnsafeMoves])?.unsafe_moves.clone()))
     }
 
     /// Zeroes the memory rows of agents whose episode just ended.
@@ -219,7 +249,15 @@ impl crate::env::Actor for PolicyActor<'_> {
         _t: u32,
     ) -> anyhow::Result<crate::sim::vecenv::Actions<'_>> {
         use crate::sim::vecenv::Actions;
-        let (d, next) = self.policy.act(env.observations()?, self.memory.as_ref(), &mut self.rng, self.mode, false)?;
+        let masks = self.policy.unsafe_moves(env)?;
+        let (d, next) = self.policy.act(
+            env.observations()?,
+            masks.as_deref(),
+            self.memory.as_ref(),
+            &mut self.rng,
+            self.mode,
+            false,
+        )?;
         self.decision = d;
         self.next = next;
         Ok(if self.policy.config.continuous {

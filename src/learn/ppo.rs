@@ -21,7 +21,7 @@
 
 use super::adam::{Adam, AdamConfig};
 use super::config::PpoHyper;
-use super::model::{ActorCritic, Memory, NetworkConfig, evaluate};
+use super::model::{ActorCritic, Memory, NetworkConfig, evaluate, mask_rows};
 use super::policy::{Decision, Mode, Policy};
 use super::rand::Rng;
 use super::{tensor1, tensor2, to_vec};
@@ -67,6 +67,9 @@ pub struct Rollout {
     pub seq_memory: Vec<Vec<f32>>,
     /// Raw extrinsic reward per step and agent (before `extrinsic_strength`).
     pub extrinsic: Vec<f32>,
+    /// The environment's `unsafe_moves` bits per step and agent, for a policy that masks
+    /// them (empty otherwise).
+    pub unsafe_moves: Vec<u32>,
 }
 
 impl Rollout {
@@ -324,9 +327,12 @@ impl Ppo {
                 ro.seq_memory.push(flat);
             }
             see(env)?;
+            let masks = policy.unsafe_moves(env)?;
             let obs = env.observations()?.to_vec();
-            let (d, mem): (Decision, _) = policy.act(&obs, col.memory.as_ref(), &mut self.rng, Mode::Sample, true)?;
+            let (d, mem): (Decision, _) =
+                policy.act(&obs, masks.as_deref(), col.memory.as_ref(), &mut self.rng, Mode::Sample, true)?;
             ro.obs.extend_from_slice(&obs);
+            ro.unsafe_moves.extend(masks.into_iter().flatten());
             if c.continuous {
                 env.step(Actions::Continuous(&d.actions_continuous))?;
                 ro.actions_continuous.extend_from_slice(&d.actions_continuous);
@@ -341,8 +347,9 @@ impl Ppo {
             self.record_step(&mut ro, col, t, lifters, rewards, &dones, &mut ended);
             col.memory = mem.map(|m| policy.reset_memory(m, &ended));
         }
+        let masks = policy.unsafe_moves(env)?;
         let obs = env.observations()?.to_vec();
-        let (d, _) = policy.act(&obs, col.memory.as_ref(), &mut self.rng, Mode::Greedy, true)?;
+        let (d, _) = policy.act(&obs, masks.as_deref(), col.memory.as_ref(), &mut self.rng, Mode::Greedy, true)?;
         ro.last_values = d.values;
         ro.last_obs = obs;
         col.finish_rollout((steps * n) as u64, env)?;
@@ -440,6 +447,10 @@ impl Ppo {
                         self.model.values_sequences(mb.obs.clone(), chunk.len(), units.len, mem, mb.keep.clone()),
                     ),
                 };
+                let out = match &mb.move_mask {
+                    Some(m) => out + m.clone(),
+                    None => out,
+                };
                 let log_std = self.model.log_std.as_ref().map(|p| p.val());
                 let ev = evaluate(out, log_std, mb.actions.clone());
                 let mask_sum = mb.valid;
@@ -500,6 +511,8 @@ struct Minibatch {
     memory: Option<Memory>,
     /// `[rows, 1]`: 0 where a new episode starts inside a sequence (memory zeroed first).
     keep: Tensor<2>,
+    /// What masking adds to the logits (`model::mask_rows`), for a policy that masks.
+    move_mask: Option<Tensor<2>>,
 }
 
 impl Units {
@@ -547,6 +560,10 @@ impl Units {
         ro.action_rows(&idx, &mut actions);
         let old_logp: Vec<f32> = idx.iter().map(|&i| ro.logp[i]).collect();
         let a: Vec<f32> = idx.iter().map(|&i| adv[i]).collect();
+        let move_mask = (!ro.unsafe_moves.is_empty()).then(|| {
+            let bits: Vec<u32> = idx.iter().map(|&i| ro.unsafe_moves[i]).collect();
+            tensor2(&mask_rows(&bits, ad), rows, ad, device)
+        });
         let memory = (!ro.seq_memory.is_empty()).then(|| {
             let hidden = ro.seq_memory[0].len() / (4 * ro.agents);
             let mut parts: [Vec<f32>; 4] = Default::default();
@@ -571,6 +588,7 @@ impl Units {
             mask: tensor1(&mask, device),
             memory,
             keep: tensor2(&keep, rows, 1, device),
+            move_mask,
         }
     }
 }

@@ -293,7 +293,7 @@ impl Sac {
         let ol = self.network.obs_len;
         let mut obs = env.observations()?.to_vec();
         for _ in 0..steps {
-            let (d, _) = policy.act(&obs, None, &mut self.rng, Mode::Sample, false)?;
+            let (d, _) = policy.act(&obs, None, None, &mut self.rng, Mode::Sample, false)?;
             env.step(Actions::Discrete(&d.actions))?;
             let rewards = env.rewards()?.to_vec();
             let dones = env.dones()?.to_vec();

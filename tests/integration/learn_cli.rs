@@ -173,3 +173,33 @@ fn eval_of_the_demonstrator_takes_the_runs_scenario() {
     assert_eq!(v["scenario"], "one-bay", "{v}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn masking_a_continuous_scenario_is_one_line_naming_the_key() {
+    let dir = scratch("mask-continuous");
+    let scenario = dir.join("continuous.toml");
+    let one_bay = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/one-bay.toml")).unwrap();
+    std::fs::write(&scenario, format!("{one_bay}\n[actions]\nkind = \"continuous\"\n")).unwrap();
+    let config = dir.join("mask.yaml");
+    std::fs::write(
+        &config,
+        "behaviors:\n  L:\n    trainer_type: ppo\n    network_settings:\n      mask_unsafe_moves: true\n",
+    )
+    .unwrap();
+    let runs = dir.join("runs");
+    one_line_error(
+        &[
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "--runs-dir",
+            runs.to_str().unwrap(),
+            "--run-id",
+            "masked",
+        ],
+        "mask_unsafe_moves: scenario",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -181,8 +181,14 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
         value_heads: signals.len(),
         normalize: cfg.normalize,
         memory_size: cfg.memory_size,
+        mask_unsafe_moves: cfg.mask_unsafe_moves,
         seed,
     };
+    anyhow::ensure!(
+        !(network.mask_unsafe_moves && network.continuous),
+        "network_settings.mask_unsafe_moves: scenario `{}` has continuous actions; masks are for discrete moves",
+        s.config.name
+    );
     let shaping = cfg.shaping.as_ref().map(|sh| shaping_signal(sh, cfg.extrinsic.gamma));
     match &cfg.algorithm {
         Algorithm::Ppo(h) => {
