@@ -59,8 +59,5 @@ fn mask_moves_at(f: u32, i: u32, id: u32) {
     bits |= select(0u, 1u << ACTION_BACKWARD, move_is_unsafe(f, start, vec2<i32>(0, -s)));
     bits |= select(0u, 1u << ACTION_LEFT, move_is_unsafe(f, start, vec2<i32>(-s, 0)));
     bits |= select(0u, 1u << ACTION_RIGHT, move_is_unsafe(f, start, vec2<i32>(s, 0)));
-    if (bits == ALL_MOVES && params.stay_action == 0u) {
-        bits = 0u;
-    }
     unsafe_moves[id] = bits;
 }

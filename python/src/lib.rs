@@ -11,7 +11,7 @@
 use lifters::env::{Backend, make_env, move_as_velocity};
 use lifters::gym::{AutoReset, GymVecEnv};
 use lifters::learn::eval::sampling_seed;
-use lifters::learn::model::Memory;
+use lifters::learn::model::{Memory, masked_actions};
 use lifters::learn::policy::{Mode, Policy};
 use lifters::learn::rand::Rng;
 use lifters::render::View;
@@ -169,13 +169,16 @@ impl CoreVecEnv {
 
     /// `bool[agents, actions]`, True where an action is allowed, as SB3-contrib's
     /// `action_masks()`: every action but the moves that the rule `mask_moves` marks
-    /// unsafe for the next decision.
+    /// unsafe for the next decision (all of them where every action is unsafe).
     fn action_masks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
         let mut env = self.env();
         let dim = env.scenario().action_dim();
         let world = env.env().fields(&[Field::UnsafeMoves]).map_err(value_error)?;
-        let allowed: Vec<bool> =
-            world.unsafe_moves.iter().flat_map(|&b| (0..dim).map(move |a| b >> a & 1 == 0)).collect();
+        let allowed: Vec<bool> = world
+            .unsafe_moves
+            .iter()
+            .flat_map(|&b| (0..dim).map(move |a| masked_actions(b, dim) >> a & 1 == 0))
+            .collect();
         PyArray1::from_vec(py, allowed).reshape([self.agents(), dim])
     }
 

@@ -172,14 +172,15 @@ fn unsafe_moves(env: &GpuVecEnv, device: &Device) -> anyhow::Result<Tensor<1, In
 }
 
 /// What masking adds to the logits, from `[agents]` `unsafe_moves` bits: the rows of
-/// `model::mask_rows`, made with tensor ops.
+/// `model::mask_rows`, made with tensor ops (a row with every action set masks nothing).
 fn mask_logits(bits: Tensor<1, Int>, dim: usize) -> Tensor<2> {
     let [n] = bits.dims();
     let device = bits.device();
     let powers: Vec<i32> = (0..dim as u32).map(|a| 1 << a).collect();
     let powers = Tensor::<1, Int>::from_data(TensorData::new(powers, [dim]), &device).unsqueeze_dim::<2>(0);
-    let set = bits.unsqueeze_dim::<2>(1).repeat_dim(1, dim).div(powers.repeat_dim(0, n)).remainder_scalar(2);
-    set.float().mul_scalar(MASKED_LOGIT)
+    let set = bits.unsqueeze_dim::<2>(1).repeat_dim(1, dim).div(powers.repeat_dim(0, n)).remainder_scalar(2).float();
+    let every = set.clone().sum_dim(1).equal_elem(dim as f32).repeat_dim(1, dim);
+    set.mask_fill(every, 0.0).mul_scalar(MASKED_LOGIT)
 }
 
 /// u32 words of one factory's `Clock`, and the index of its `done` word.

@@ -403,11 +403,21 @@ pub fn evaluate(out: Tensor<2>, log_std: Option<Tensor<1>>, actions: Tensor<2>) 
 /// is never sampled and adds nothing to the entropy or the gradients.
 pub const MASKED_LOGIT: f32 = -1.0e9;
 
+/// The actions of `unsafe_moves` bits `bits` that a policy masks: the unsafe ones, or none
+/// where every action is unsafe (the four moves without a stay action), since the policy
+/// must still choose one.
+pub fn masked_actions(bits: u32, action_dim: usize) -> u32 {
+    let every = (1u32 << action_dim) - 1;
+    if bits & every == every { 0 } else { bits & every }
+}
+
 /// What to add to the logits of agents whose `unsafe_moves` bits are `bits`: `[agents,
-/// action_dim]` rows of 0, and [`MASKED_LOGIT`] for each unsafe move.
+/// action_dim]` rows of 0, and [`MASKED_LOGIT`] for each masked action
+/// ([`masked_actions`]).
 pub fn mask_rows(bits: &[u32], action_dim: usize) -> Vec<f32> {
     let mut out = vec![0.0; bits.len() * action_dim];
     for (row, &b) in out.chunks_mut(action_dim).zip(bits) {
+        let b = masked_actions(b, action_dim);
         for (a, x) in row.iter_mut().enumerate() {
             if b >> a & 1 != 0 {
                 *x = MASKED_LOGIT;
@@ -491,6 +501,11 @@ mod tests {
                 assert!(*e <= allowed.ln() + 1e-4, "agent {i}: entropy {e} over {allowed} allowed actions");
             }
         }
+        // Without a stay action, a lifter whose four moves are all unsafe must still move:
+        // nothing is masked for it, the others keep their masks.
+        assert_eq!(masked_actions(0b1111, 4), 0);
+        assert_eq!(masked_actions(0b1111, 5), 0b1111);
+        assert_eq!(mask_rows(&[0b1111, 0b0101], 4), [0.0, 0.0, 0.0, 0.0, MASKED_LOGIT, 0.0, MASKED_LOGIT, 0.0]);
     }
 
     #[test]

@@ -53,8 +53,6 @@ constants! {
     ACTION_LEFT: u32 = 2; // -x
     ACTION_RIGHT: u32 = 3; // +x
     ACTION_STAY: u32 = 4;
-    /// `unsafe_moves` with every one of the four moves set.
-    ALL_MOVES: u32 = 0b1111;
 
     /// Ray-perception tags, in the order of the one-hot in each ray's slot.
     TAG_OBSTACLE: u32 = 0; // walls, racks, pillars

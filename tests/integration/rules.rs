@@ -469,8 +469,10 @@ fn a_decision_is_its_steps_with_the_action_held_and_their_rewards_summed() {
         let (x, y) = (by_decision.world().unwrap().clone(), by_step.world().unwrap().clone());
         let bits = |v: &[f32]| v.iter().map(|r| r.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&x.decision_reward), bits(&sum), "decision {d}: the decision's reward is its steps' sum");
-        // Everything else is the same state, observations included.
-        let same_but_reward = World { decision_reward: y.decision_reward.clone(), ..x.clone() };
+        // Everything else is the same state, observations included, but the unsafe moves,
+        // which look one decision ahead: five steps in one run, one in the other.
+        let same_but_reward =
+            World { decision_reward: y.decision_reward.clone(), unsafe_moves: y.unsafe_moves.clone(), ..x.clone() };
         assert!(same_but_reward == y, "decision {d}: the states differ");
         assert_eq!(by_decision.dones().unwrap(), by_step.dones().unwrap(), "decision {d}: episode ends");
         episodes = x.stats.iter().map(|s| s.episodes).sum::<u32>();

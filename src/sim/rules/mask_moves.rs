@@ -12,12 +12,11 @@
 //! prediction from the present. Other lifters are left out: they move too, they are
 //! decided in the same step, and each lifter's own rays see them.
 //!
-//! When every move is unsafe and the scenario has no stay action, nothing is masked: a
-//! policy must still choose a move. A failed lifter has nothing masked. All integer
-//! geometry, so both paths give the same bits.
+//! The bits are what the geometry says, all four set where every move is unsafe; a policy
+//! that must still choose then masks nothing (`learn::model::mask_rows`). A failed lifter
+//! has nothing set. All integer geometry, so both paths give the same bits.
 
 use super::{Phase, Spec, Threads};
-use crate::sim::consts::ALL_MOVES;
 use crate::sim::geometry::{dist2_box_box, dist2_point_box, machine_box};
 use crate::sim::layout::Vec2i;
 use crate::sim::rules::propose_moves::move_delta;
@@ -50,6 +49,19 @@ pub fn mask_moves(s: &Scenario, w: &mut FactoryMut) {
             continue;
         }
         let from = w.pos[i];
+        // Every solid a move of this decision can reach, from the broad-phase grid; the
+        // shader tests them all, with the same result.
+        let near = s.mask_grid.near(from.x, from.y);
+        let nb = s.boxes.len() as u32;
+        let solid = |id: u32| {
+            if id < nb {
+                let b = &s.boxes[id as usize];
+                (b.x0, b.y0, b.x1, b.y1)
+            } else {
+                let t = &s.trucks[(id - nb) as usize];
+                (t.x0, t.y0, t.x1, t.y1)
+            }
+        };
         let mut bits = 0;
         for a in 0..4 {
             let d = move_delta(p, a);
@@ -57,8 +69,7 @@ pub fn mask_moves(s: &Scenario, w: &mut FactoryMut) {
             let swept = (from.x.min(to.x), from.y.min(to.y), from.x.max(to.x), from.y.max(to.y));
             let hits = |b: (i32, i32, i32, i32)| dist2_box_box(swept, b) < r * r;
             let unsafe_move = outside_walls(p, to, r)
-                || s.boxes.iter().any(|b| hits((b.x0, b.y0, b.x1, b.y1)))
-                || s.trucks.iter().any(|t| hits((t.x0, t.y0, t.x1, t.y1)))
+                || near.iter().any(|&id| hits(solid(id)))
                 || s.machines.iter().zip(w.shuttle.iter()).any(|(m, sh)| hits(machine_box(m, sh.offset)))
                 || w.human_pos.iter().any(|h| {
                     let rsum = r + p.human_radius;
@@ -66,6 +77,6 @@ pub fn mask_moves(s: &Scenario, w: &mut FactoryMut) {
                 });
             bits |= (unsafe_move as u32) << a;
         }
-        w.unsafe_moves[i] = if bits == ALL_MOVES && p.stay_action == 0 { 0 } else { bits };
+        w.unsafe_moves[i] = bits;
     }
 }

@@ -90,6 +90,9 @@ pub struct Scenario {
     pub ray_dirs: Vec<[f32; 4]>,
     /// Static solids near each point, for lifter moves (CPU path only; see [`SolidGrid`]).
     pub move_grid: SolidGrid,
+    /// Static solids within a decision's move of each point, for `mask_moves` (CPU path
+    /// only).
+    pub mask_grid: SolidGrid,
     /// Static solids within ray range of each point (CPU path only).
     pub ray_grid: SolidGrid,
 }
@@ -143,6 +146,13 @@ impl Scenario {
         let (fw, fh) = (cfg.floor.width, cfg.floor.height);
         Ok(Scenario {
             move_grid: SolidGrid::new(fw, fh, &boxes, &trucks, cfg.lifter.radius),
+            mask_grid: SolidGrid::new(
+                fw,
+                fh,
+                &boxes,
+                &trucks,
+                cfg.lifter.radius + cfg.decision_period as i32 * cfg.lifter.speed,
+            ),
             ray_grid: SolidGrid::new(fw, fh, &boxes, &trucks, cfg.observations.ray_length),
             params: params(&cfg, seed),
             boxes,
