@@ -20,6 +20,11 @@ behaviors:
       # Positions and distances are observed in units of 200 m, so a 30 cm move changes an
       # input by 0.0015 (measured effect: docs/learning.md).
       normalize: true
+      # Not in ML-Agents' file (there the environment's agent code masks actions): the
+      # moves that would run into a wall, rack, truck, machine or human during the decision
+      # get probability 0 (docs/observations.md). On paper-6 it took collisions per 5
+      # minutes from 215 to 7 at the same bricks (docs/learning.md).
+      mask_unsafe_moves: true
       hidden_units: 128
       num_layers: 2
       memory:
