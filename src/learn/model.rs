@@ -52,6 +52,22 @@ pub struct NetworkConfig {
     pub seed: u64,
 }
 
+/// Reads a stored record (a policy file's metadata, a checkpoint's state) whose `network`
+/// is a [`NetworkConfig`], the fields added since the file was written taking their
+/// defaults: burn's `Config` derive makes every field required when deserialising, and an
+/// older policy file must still load.
+pub fn from_json_with_network_defaults<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> serde_json::Result<T> {
+    let mut v: serde_json::Value = serde_json::from_slice(bytes)?;
+    if let (Some(stored), Ok(serde_json::Value::Object(defaults))) =
+        (v.get_mut("network").and_then(|n| n.as_object_mut()), serde_json::to_value(NetworkConfig::new(0, 0)))
+    {
+        for (key, value) in defaults {
+            stored.entry(key).or_insert(value);
+        }
+    }
+    serde_json::from_value(v)
+}
+
 impl NetworkConfig {
     /// The LSTM's hidden size (ML-Agents: memory_size holds h and c).
     pub fn lstm_hidden(&self) -> usize {
@@ -506,6 +522,22 @@ mod tests {
         assert_eq!(masked_actions(0b1111, 4), 0);
         assert_eq!(masked_actions(0b1111, 5), 0b1111);
         assert_eq!(mask_rows(&[0b1111, 0b0101], 4), [0.0, 0.0, 0.0, 0.0, MASKED_LOGIT, 0.0, MASKED_LOGIT, 0.0]);
+    }
+
+    #[test]
+    fn a_network_record_written_before_a_field_existed_reads_with_its_default() {
+        #[derive(serde::Deserialize)]
+        struct Meta {
+            network: NetworkConfig,
+            scenario: String,
+        }
+        let c = NetworkConfig::new(9, 4).with_mask_unsafe_moves(true).with_hidden_units(8);
+        let mut v = serde_json::json!({ "network": c, "scenario": "paper-6" });
+        v["network"].as_object_mut().unwrap().remove("mask_unsafe_moves");
+        let old = serde_json::to_vec(&v).unwrap();
+        assert!(serde_json::from_slice::<Meta>(&old).is_err(), "burn's derive should need every field");
+        let m: Meta = from_json_with_network_defaults(&old).unwrap();
+        assert!(!m.network.mask_unsafe_moves && m.network.hidden_units == 8 && m.scenario == "paper-6");
     }
 
     #[test]

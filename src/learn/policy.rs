@@ -2,7 +2,7 @@
 //! leaves behind (`runs/R/policy.bin`).
 
 use super::binfile::{read_sections, write_atomic, write_sections};
-use super::model::{ActorCritic, Memory, NetworkConfig, mask_rows, probabilities};
+use super::model::{ActorCritic, Memory, NetworkConfig, from_json_with_network_defaults, mask_rows, probabilities};
 use super::rand::Rng;
 use super::{tensor2, to_vec};
 use burn::module::Module;
@@ -192,7 +192,7 @@ impl Policy {
                 .map(|(_, b)| b.clone())
                 .ok_or_else(|| anyhow::anyhow!("{what} is corrupted: no `{name}` section"))
         };
-        let meta: PolicyMeta = serde_json::from_slice(&get("meta")?)
+        let meta: PolicyMeta = from_json_with_network_defaults(&get("meta")?)
             .map_err(|e| anyhow::anyhow!("{what} is corrupted: bad metadata: {e}"))?;
         let model = load_module(ActorCritic::new(&meta.network, device)?, &get("model")?, what)?;
         Ok((Policy::new(meta.network, model), meta.scenario))

@@ -5,7 +5,7 @@
 use super::Learner;
 use crate::learn::adam::{Adam, AdamConfig, AdamState};
 use crate::learn::binfile::{read_sections, write_atomic, write_sections};
-use crate::learn::model::{ActorCritic, NetworkConfig};
+use crate::learn::model::{ActorCritic, NetworkConfig, from_json_with_network_defaults};
 use crate::learn::policy::{load_module, module_bytes};
 use crate::learn::sac::{Temperature, TwinQ};
 use anyhow::Context;
@@ -78,7 +78,7 @@ fn same_shape(a: &NetworkConfig, b: &NetworkConfig) -> bool {
 pub(super) fn check(bytes: &[u8], path: &std::path::Path) -> anyhow::Result<()> {
     let what = format!("checkpoint {}", path.display());
     let sections = read_sections(bytes, CKPT_MAGIC, CKPT_VERSION, &what)?;
-    serde_json::from_slice::<TrainState>(section(&sections, "state", &what)?)
+    from_json_with_network_defaults::<TrainState>(section(&sections, "state", &what)?)
         .with_context(|| format!("{what}: bad state section"))?;
     Ok(())
 }
@@ -87,7 +87,7 @@ pub(super) fn restore(learner: &mut Learner, bytes: &[u8], what: &str) -> anyhow
     let sections = read_sections(bytes, CKPT_MAGIC, CKPT_VERSION, what)?;
     let get = |name: &str| section(&sections, name, what);
     let state: TrainState =
-        serde_json::from_slice(get("state")?).with_context(|| format!("{what}: bad state section"))?;
+        from_json_with_network_defaults(get("state")?).with_context(|| format!("{what}: bad state section"))?;
     let adam = |name: &str, config: AdamConfig, device: &burn::prelude::Device| -> anyhow::Result<Adam> {
         Ok(Adam::load(config, &AdamState::from_bytes(get(name)?, what)?, device))
     };
