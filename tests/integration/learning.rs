@@ -156,9 +156,10 @@ const UPDATES_P1: usize = 120;
 
 /// The proposed model (Table 3: PPO + extrinsic + GAIL + BC + LSTM), small and short, on
 /// the paper's own single-lifter factory: through `train` as a user runs it, with the
-/// shipped model's choices (normalised inputs, constant BC, DAgger every update). On
-/// this seed it goes from ~0.1 bricks/lifter/5 min in its first summary to ~14 after
-/// 82 k decisions (~16 s on 2 cores).
+/// shipped model's choices (normalised inputs, constant BC, DAgger every update, unsafe
+/// moves masked). On this seed it goes from ~0 bricks/lifter/5 min in its first summary
+/// to ~16 after 82 k decisions (~13 s on 2 cores), colliding 4 times in 5 minutes (76
+/// without the mask).
 #[test]
 fn the_proposed_model_learns_paper_1_from_demonstrations() {
     let dir = scratch("learning-proposed-p1");
@@ -190,6 +191,11 @@ fn the_proposed_model_learns_paper_1_from_demonstrations() {
         trained.bricks_delivered.mean,
         demo.bricks_delivered.mean
     );
+    assert!(
+        trained.collisions.mean <= 15.0,
+        "masked, the proposed model still collides {} times",
+        trained.collisions.mean
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -205,6 +211,7 @@ behaviors:
       learning_rate_schedule: constant
     network_settings:
       normalize: true
+      mask_unsafe_moves: true
       hidden_units: 64
       num_layers: 2
       memory:
