@@ -211,6 +211,9 @@ class Policy:
         return cls(_lifters.CorePolicy.load(os.fspath(path), int(seed)))
 
     def act(self, obs, deterministic: bool = True, ended=None, action_masks=None) -> np.ndarray:
+        """Actions for ``obs``. A policy trained with ``mask_unsafe_moves`` needs
+        ``action_masks`` (``VecEnv.action_masks()``); one trained without it ignores them,
+        since its training never saw them."""
         o = np.asarray(obs)
         if o.ndim == 1:
             o = o.reshape(1, -1)
