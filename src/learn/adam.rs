@@ -47,7 +47,13 @@ impl Adam {
 
     /// One step on the parameters of `module` that `grads` has a gradient for.
     pub fn step<M: Module>(&mut self, lr: f64, module: M, grads: Gradients) -> M {
-        let mut grads = GradientsParams::from_grads(grads, &module);
+        self.step_with(lr, module, [grads])
+    }
+
+    /// One step from the gradients of losses over disjoint parameter sets (each parameter
+    /// takes its gradient from the first set that has one).
+    pub fn step_with<M: Module, const K: usize>(&mut self, lr: f64, module: M, grads: [Gradients; K]) -> M {
+        let mut grads = grads.map(|g| GradientsParams::from_grads(g, &module));
         self.steps += 1;
         module.map(&mut Update { adam: self, grads: &mut grads, lr })
     }
@@ -104,14 +110,14 @@ impl AdamState {
 
 struct Update<'a> {
     adam: &'a mut Adam,
-    grads: &'a mut GradientsParams,
+    grads: &'a mut [GradientsParams],
     lr: f64,
 }
 
 impl ModuleMapper for Update<'_> {
     fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
         let (id, tensor, mapper) = param.consume();
-        let Some(grad) = self.grads.remove::<D>(id) else {
+        let Some(grad) = self.grads.iter_mut().find_map(|g| g.remove::<D>(id)) else {
             return Param::from_mapped_value(id, tensor, mapper);
         };
         let c = self.adam.config;

@@ -440,39 +440,52 @@ impl Ppo {
             let order = self.rng.permutation(units.count);
             for chunk in order.chunks(per_batch).take(whole) {
                 let mb = units.gather(ro, chunk, &adv, &returns, &self.device);
-                let (out, values) = match &mb.memory {
-                    None => (self.model.policy_out(mb.obs.clone(), None).0, self.model.values(mb.obs.clone(), None).0),
-                    Some(mem) => (
-                        self.model.policy_out_sequences(mb.obs.clone(), chunk.len(), units.len, mem, mb.keep.clone()),
-                        self.model.values_sequences(mb.obs.clone(), chunk.len(), units.len, mem, mb.keep.clone()),
-                    ),
-                };
-                let out = match &mb.move_mask {
-                    Some(m) => out + m.clone(),
-                    None => out,
-                };
-                let log_std = self.model.log_std.as_ref().map(|p| p.val());
-                let ev = evaluate(out, log_std, mb.actions.clone());
                 let mask_sum = mb.valid;
                 let masked_mean = |x: Tensor<1>| (x * mb.mask.clone()).sum().div_scalar(mask_sum);
-                let ratio = (ev.logp - mb.old_logp.clone()).exp();
-                let surr1 = ratio.clone() * mb.adv.clone();
-                let surr2 = ratio.clamp(1.0 - eps, 1.0 + eps) * mb.adv.clone();
-                let policy_loss = -masked_mean(surr1.min_pair(surr2));
-                let clipped = mb.old_values.clone() + (values.clone() - mb.old_values.clone()).clamp(-eps, eps);
-                let l1 = (mb.returns.clone() - values).powi_scalar(2);
-                let l2 = (mb.returns.clone() - clipped).powi_scalar(2);
-                let heads = l1.dims()[1] as f32;
-                let value_loss = masked_mean(l1.max_pair(l2).sum_dim(1).squeeze_dim(1)).div_scalar(heads);
-                let entropy = masked_mean(ev.entropy);
-                let loss = policy_loss.clone() + value_loss.clone().mul_scalar(0.5) - entropy.clone().mul_scalar(beta);
-                let grads = loss.backward();
+                let (model, seqs) = (&self.model, chunk.len());
+                // The actor and the critic share no trained parameter, so the loss's
+                // gradient is the actor's terms' for the actor and the critic's for the
+                // critic: the two halves run forward and backward on two threads.
+                let ((actor_grads, policy_loss, entropy), (critic_grads, value_loss)) = rayon::join(
+                    || {
+                        let out = match &mb.memory {
+                            None => model.policy_out(mb.obs.clone(), None).0,
+                            Some(mem) => {
+                                model.policy_out_sequences(mb.obs.clone(), seqs, units.len, mem, mb.keep.clone())
+                            }
+                        };
+                        let out = match &mb.move_mask {
+                            Some(m) => out + m.clone(),
+                            None => out,
+                        };
+                        let ev = evaluate(out, model.log_std.as_ref().map(|p| p.val()), mb.actions.clone());
+                        let ratio = (ev.logp - mb.old_logp.clone()).exp();
+                        let surr1 = ratio.clone() * mb.adv.clone();
+                        let surr2 = ratio.clamp(1.0 - eps, 1.0 + eps) * mb.adv.clone();
+                        let policy_loss = -masked_mean(surr1.min_pair(surr2));
+                        let entropy = masked_mean(ev.entropy);
+                        let grads = (policy_loss.clone() - entropy.clone().mul_scalar(beta)).backward();
+                        (grads, policy_loss.detach(), entropy.detach())
+                    },
+                    || {
+                        let values = match &mb.memory {
+                            None => model.values(mb.obs.clone(), None).0,
+                            Some(mem) => model.values_sequences(mb.obs.clone(), seqs, units.len, mem, mb.keep.clone()),
+                        };
+                        let clipped = mb.old_values.clone() + (values.clone() - mb.old_values.clone()).clamp(-eps, eps);
+                        let l1 = (mb.returns.clone() - values).powi_scalar(2);
+                        let l2 = (mb.returns.clone() - clipped).powi_scalar(2);
+                        let heads = l1.dims()[1] as f32;
+                        let value_loss = masked_mean(l1.max_pair(l2).sum_dim(1).squeeze_dim(1)).div_scalar(heads);
+                        (value_loss.clone().mul_scalar(0.5).backward(), value_loss.detach())
+                    },
+                );
                 // Cloning a module clones tensor handles, not data.
-                self.model = self.optim.step(lr, self.model.clone(), grads);
+                self.model = self.optim.step_with(lr, self.model.clone(), [actor_grads, critic_grads]);
                 // ML-Agents logs the policy loss's magnitude ("Losses/Policy Loss").
-                add(&mut sum_p, policy_loss.detach().inner().abs());
-                add(&mut sum_v, value_loss.detach().inner());
-                add(&mut sum_e, entropy.detach().inner());
+                add(&mut sum_p, policy_loss.inner().abs());
+                add(&mut sum_v, value_loss.inner());
+                add(&mut sum_e, entropy.inner());
                 batches += 1;
             }
         }
