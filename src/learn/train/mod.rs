@@ -490,15 +490,9 @@ impl<'a> Run<'a> {
         ppo.update_normalizer(&ro.obs)?;
         // The other signals' rewards, in the order of their value heads.
         let mut head = 1;
-        if let Some(g) = gail {
+        if let Some(g) = gail.as_deref() {
             g.add_rewards(&mut ro, head)?;
             head += 1;
-            let l = g.update(&ro, ppo.hyper.batch_size, ppo.hyper.num_epoch)?;
-            finite("GAIL loss", l.loss, state.step, run_dir)?;
-            finite("GAIL grad mag loss", l.grad_mag_loss, state.step, run_dir)?;
-            window.add(GAIL, l.loss);
-            window.add(GAIL_GP, l.grad_mag_loss);
-            lap("GAIL");
         }
         if let Some(c) = curiosity {
             c.add_rewards(&mut ro, head)?;
@@ -510,7 +504,19 @@ impl<'a> Run<'a> {
         if let Some(sh) = shaping {
             sh.add_rewards(&mut ro, head);
         }
-        let mut l = ppo.update(&ro, progress)?;
+        // With every reward in place, the discriminator's update (ML-Agents updates the
+        // reward signals after the policy, from the same buffer) and the policy's share
+        // nothing: they run on two threads.
+        let (batch, epochs) = (ppo.hyper.batch_size, ppo.hyper.num_epoch);
+        let (gail_losses, l) =
+            rayon::join(|| gail.map(|g| g.update(&ro, batch, epochs)).transpose(), || ppo.update(&ro, progress));
+        if let Some(gl) = gail_losses? {
+            finite("GAIL loss", gl.loss, state.step, run_dir)?;
+            finite("GAIL grad mag loss", gl.grad_mag_loss, state.step, run_dir)?;
+            window.add(GAIL, gl.loss);
+            window.add(GAIL_GP, gl.grad_mag_loss);
+        }
+        let mut l = l?;
         if o.poison_update == Some(state.updates + 1) {
             l.policy = f32::NAN;
         }
@@ -521,7 +527,7 @@ impl<'a> Run<'a> {
         window.add(VALUE, l.value);
         window.add(ENTROPY, l.entropy);
         window.learning_rate = l.learning_rate;
-        lap("PPO update");
+        lap(if cfg.gail.is_some() { "GAIL and PPO update" } else { "PPO update" });
         if let Some(b) = bc {
             let (model, loss) = b.update(ppo.model.clone(), state.step)?;
             ppo.model = model;
@@ -654,7 +660,8 @@ impl<'a> Run<'a> {
 }
 
 /// The parts of an update, in the loop's order.
-const PHASE_ORDER: &[&str] = &["rollout", "rollout with DAgger labels", "SAC", "GAIL", "curiosity", "PPO update", "BC"];
+const PHASE_ORDER: &[&str] =
+    &["rollout", "rollout with DAgger labels", "SAC", "curiosity", "PPO update", "GAIL and PPO update", "BC"];
 
 /// The summary of a window; `period` steps make a decision (what the trainer counts).
 fn summary_row(state: &TrainState, stats: &EpisodeStats, w: &Window, period: u32) -> MetricsRow {
