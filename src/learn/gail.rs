@@ -14,7 +14,7 @@ use super::demos::Demos;
 use super::model::linear;
 use super::ppo::Rollout;
 use super::rand::Rng;
-use super::swish::swish;
+use super::swish::{swish, swish_slope};
 use super::{tensor2, to_vec};
 use burn::nn::Linear;
 use burn::prelude::*;
@@ -31,12 +31,9 @@ pub struct Discriminator {
     pub out: Linear,
 }
 
-/// (swish(u), swish′(u)) = (u·σ(u), σ(u)(1 + u(1 − σ(u)))) from one σ, which is most of
-/// their cost.
+/// (swish(u), swish′(u)), each one fused op with a closed-form backward.
 fn swish_and_slope(u: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
-    let s = sigmoid(u.clone());
-    let slope = s.clone() * (u.clone() * s.clone().neg().add_scalar(1.0)).add_scalar(1.0);
-    (u * s, slope)
+    (swish(u.clone()), swish_slope(u))
 }
 
 impl Discriminator {

@@ -8,8 +8,9 @@
 //! backward is plain multiply-adds. Other backends (wgpu, ndarray) run the same maths
 //! composed from their own ops.
 //!
-//! GAIL keeps burn's composed `silu`: its gradient penalty differentiates a closed-form
-//! input gradient, which needs the activation as ordinary differentiable ops.
+//! GAIL's gradient penalty differentiates a closed-form input gradient, which holds each
+//! layer's slope swish′ as well: [`swish_slope`] is a second op with its own closed-form
+//! backward (swish″), so that path has no composed sigmoid either.
 
 // ndarray is deprecated upstream, but `lifters bench-nn` still measures it against flex,
 // so the op must route there too.
@@ -44,12 +45,45 @@ pub trait SwishBackend: Backend {
         let slope = Self::float_add(s, Self::float_mul(y, one_minus_s));
         Self::float_mul(grad, slope)
     }
+
+    /// (x·σ(x), swish′(x) = σ + x·σ·(1 − σ), σ(x)): GAIL's closed-form input gradient
+    /// needs the slope of every Swish layer beside its output.
+    fn swish_slope_and_sigmoid(x: FloatTensor<Self>) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        composed_slope::<Self>(x)
+    }
+
+    /// swish′(x), differentiable where autodiff is on (its own backward below).
+    fn swish_slope(x: FloatTensor<Self>) -> FloatTensor<Self> {
+        Self::swish_slope_and_sigmoid(x).1
+    }
+
+    /// The input gradient of swish′ from x, σ and the output gradient:
+    /// swish″(x) = σ·(1 − σ)·(2 + x·(1 − 2σ)).
+    fn swish_slope_backward(x: FloatTensor<Self>, s: FloatTensor<Self>, grad: FloatTensor<Self>) -> FloatTensor<Self> {
+        composed_slope_backward::<Self>(x, s, grad)
+    }
 }
 
 /// Swish from the backend's own sigmoid and multiply.
 fn composed<B: Backend>(x: FloatTensor<B>) -> (FloatTensor<B>, FloatTensor<B>) {
     let s = B::sigmoid(x.clone());
     (B::float_mul(x, s.clone()), s)
+}
+
+/// (swish, swish′, σ) from the backend's own ops.
+fn composed_slope<B: Backend>(x: FloatTensor<B>) -> (FloatTensor<B>, FloatTensor<B>, FloatTensor<B>) {
+    let (y, s) = composed::<B>(x);
+    let one_minus_s = B::float_add_scalar(B::float_neg(s.clone()), 1.0.into());
+    let slope = B::float_add(s.clone(), B::float_mul(y.clone(), one_minus_s));
+    (y, slope, s)
+}
+
+/// grad · swish″(x) = grad · σ(1 − σ)(2 + x(1 − 2σ)) from the backend's own ops.
+fn composed_slope_backward<B: Backend>(x: FloatTensor<B>, s: FloatTensor<B>, grad: FloatTensor<B>) -> FloatTensor<B> {
+    let one_minus_s = B::float_add_scalar(B::float_neg(s.clone()), 1.0.into());
+    let one_minus_2s = B::float_add_scalar(B::float_mul_scalar(s.clone(), (-2.0).into()), 1.0.into());
+    let curve = B::float_add_scalar(B::float_mul(x, one_minus_2s), 2.0.into());
+    B::float_mul(grad, B::float_mul(B::float_mul(s, one_minus_s), curve))
 }
 
 impl SwishBackend for NdArray {}
@@ -70,6 +104,34 @@ impl SwishBackend for Flex {
             FloatTensor::<Flex>::from_data(TensorData::new(y, shape.clone())),
             FloatTensor::<Flex>::from_data(TensorData::new(s, shape)),
         )
+    }
+
+    fn swish_slope_and_sigmoid(x: FloatTensor<Self>) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        if x.dtype() != DType::F32 {
+            return composed_slope::<Self>(x);
+        }
+        let data = x.into_data();
+        let shape = data.shape().clone();
+        let input: &[f32] = data.as_slice().expect("an f32 tensor has f32 data");
+        let (mut y, mut s) = (vec![0f32; input.len()], vec![0f32; input.len()]);
+        swish_slices(input, &mut y, &mut s);
+        let slope: Vec<f32> = s.iter().zip(&y).map(|(s, y)| s + y * (1.0 - s)).collect();
+        let tensor = |v: Vec<f32>| FloatTensor::<Flex>::from_data(TensorData::new(v, shape.clone()));
+        (tensor(y), tensor(slope), tensor(s))
+    }
+
+    fn swish_slope_backward(x: FloatTensor<Self>, s: FloatTensor<Self>, grad: FloatTensor<Self>) -> FloatTensor<Self> {
+        if x.dtype() != DType::F32 {
+            return composed_slope_backward::<Self>(x, s, grad);
+        }
+        let (x, s, g) = (x.into_data(), s.into_data(), grad.into_data());
+        let shape = x.shape().clone();
+        let f32s = |d: &TensorData| -> Vec<f32> { d.as_slice::<f32>().expect("an f32 tensor has f32 data").to_vec() };
+        let (x, s, mut out) = (f32s(&x), f32s(&s), f32s(&g));
+        for ((o, x), s) in out.iter_mut().zip(&x).zip(&s) {
+            *o *= s * (1.0 - s) * (2.0 + x * (1.0 - 2.0 * s));
+        }
+        FloatTensor::<Flex>::from_data(TensorData::new(out, shape))
     }
 }
 
@@ -95,11 +157,40 @@ impl<B: SwishBackend, C: CheckpointStrategy> SwishBackend for Autodiff<B, C> {
             OpsKind::UnTracked(prep) => prep.finish(B::swish(x.into_primitive())),
         }
     }
+
+    fn swish_slope(x: FloatTensor<Self>) -> FloatTensor<Self> {
+        #[derive(Debug)]
+        struct SlopeGrad;
+
+        impl<B: SwishBackend> Backward<B, 1> for SlopeGrad {
+            type State = (FloatTensor<B>, FloatTensor<B>);
+
+            fn backward(self, ops: Ops<Self::State, 1>, grads: &mut Gradients, _: &mut Checkpointer) {
+                let (x, s) = ops.state;
+                unary::<B, _>(ops.parents, ops.node, grads, |grad| B::swish_slope_backward(x, s, grad));
+            }
+        }
+
+        match SlopeGrad.prepare::<C>([x.node()]).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => {
+                let input = x.into_primitive();
+                let (_, slope, s) = B::swish_slope_and_sigmoid(input.clone());
+                prep.finish((input, s), slope)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(B::swish_slope(x.into_primitive())),
+        }
+    }
 }
 
 /// Swish on any device: the extension op above.
 pub fn swish<const D: usize>(x: Tensor<D>) -> Tensor<D> {
     Tensor::from_dispatch(<Dispatch as SwishBackend>::swish(x.into_dispatch()))
+}
+
+/// swish′(x) = σ(x)·(1 + x·(1 − σ(x))) on any device, differentiable once more (GAIL's
+/// gradient penalty differentiates it).
+pub fn swish_slope<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    Tensor::from_dispatch(<Dispatch as SwishBackend>::swish_slope(x.into_dispatch()))
 }
 
 /// y = x·σ(x) and s = σ(x) for every element, in blocks the compiler vectorises.
@@ -162,19 +253,17 @@ mod tests {
         assert!(worst < 4.0 * f32::EPSILON, "worst relative error {worst}");
     }
 
-    /// The fused op and its hand-written backward equal burn's composed silu and its
-    /// autodiff, on flex (the fast path) and ndarray (the composed default).
-    #[test]
-    fn swish_and_its_gradient_match_burns_silu() {
+    /// `ours` and its hand-written backward equal `reference` (the same function composed
+    /// from burn's ops) and burn's autodiff of it, on flex (the fast path) and ndarray (the
+    /// composed default).
+    fn assert_matches_composed(ours: fn(Tensor<2>) -> Tensor<2>, reference: fn(Tensor<2>) -> Tensor<2>) {
         for kind in [CpuKind::Flex, CpuKind::Ndarray] {
             let device = cpu_device(kind).autodiff();
             let values: Vec<f32> = (0..600).map(|i| (i as f32 - 300.0) * 0.037).collect();
             let x = crate::learn::tensor2(&values, 20, 30, &device).require_grad();
             let weights = crate::learn::tensor2(&values.iter().map(|v| v.sin()).collect::<Vec<_>>(), 20, 30, &device);
-            let ours = swish(x.clone());
-            let reference = burn::tensor::activation::silu(x.clone());
-            let (ga, gb) =
-                ((ours.clone() * weights.clone()).sum().backward(), (reference.clone() * weights).sum().backward());
+            let (a, b) = (ours(x.clone()), reference(x.clone()));
+            let (ga, gb) = ((a.clone() * weights.clone()).sum().backward(), (b.clone() * weights).sum().backward());
             let close = |a: Tensor<2>, b: Tensor<2>, what: &str| {
                 let (a, b) = (crate::learn::to_vec(a).unwrap(), crate::learn::to_vec(b).unwrap());
                 for (i, (p, q)) in a.iter().zip(&b).enumerate() {
@@ -185,8 +274,22 @@ mod tests {
                     );
                 }
             };
-            close(ours.inner(), reference.inner(), "value");
+            close(a.inner(), b.inner(), "value");
             close(x.grad(&ga).unwrap(), x.grad(&gb).unwrap(), "gradient");
         }
+    }
+
+    #[test]
+    fn swish_and_its_gradient_match_burns_silu() {
+        assert_matches_composed(swish, burn::tensor::activation::silu);
+    }
+
+    /// swish′'s backward is swish″, checked against autodiff of the composed slope.
+    #[test]
+    fn swish_slope_and_its_gradient_match_burns_autodiff() {
+        assert_matches_composed(swish_slope, |x| {
+            let s = burn::tensor::activation::sigmoid(x.clone());
+            s.clone() * (x * s.neg().add_scalar(1.0)).add_scalar(1.0)
+        });
     }
 }
