@@ -4,6 +4,7 @@
 use crate::demonstrator::Demonstrator;
 use crate::sim::rules::propose_moves::move_as_velocity;
 use crate::sim::scenario::Scenario;
+use crate::sim::state::World;
 use crate::sim::vecenv::VecEnv;
 
 pub struct Labeller {
@@ -29,15 +30,14 @@ impl Labeller {
         }
     }
 
-    /// Labels the state `env` is in now.
-    pub fn label(&mut self, env: &mut dyn VecEnv) -> anyhow::Result<()> {
-        self.demo.act(&self.scenario, env.world()?, &mut self.moves);
+    /// Labels the state `world`.
+    pub fn label(&mut self, world: &World) {
+        self.demo.act(&self.scenario, world, &mut self.moves);
         if self.scenario.params.continuous != 0 {
             self.labels_continuous.extend(self.moves.iter().flat_map(|&m| move_as_velocity(m)));
         } else {
             self.labels.extend_from_slice(&self.moves);
         }
-        Ok(())
     }
 
     /// Hands over the labels gathered so far.

@@ -25,6 +25,7 @@ use super::model::{ActorCritic, Memory, NetworkConfig, evaluate, mask_rows};
 use super::policy::{Decision, Mode, Policy};
 use super::rand::Rng;
 use super::{tensor1, tensor2, to_vec};
+use crate::sim::state::World;
 use crate::sim::vecenv::{Actions, VecEnv};
 use burn::prelude::*;
 
@@ -297,16 +298,17 @@ impl Ppo {
 
     /// Step 1: one rollout of `rollout_steps` steps with the current policy.
     pub fn collect(&mut self, env: &mut dyn VecEnv, col: &mut Collector) -> anyhow::Result<Rollout> {
-        self.collect_seeing(env, col, &mut |_| Ok(()))
+        self.collect_seeing(env, col, None)
     }
 
-    /// [`Ppo::collect`], with `see` shown the environment before each decision (DAgger's
-    /// labelling reads the state there).
+    /// [`Ppo::collect`], with `see` shown the whole state before each decision (DAgger's
+    /// labelling reads it there). Neither `see` nor the policy changes the state, so `see`
+    /// runs on a second thread while the policy acts.
     pub fn collect_seeing(
         &mut self,
         env: &mut dyn VecEnv,
         col: &mut Collector,
-        see: &mut dyn FnMut(&mut dyn VecEnv) -> anyhow::Result<()>,
+        mut see: Option<&mut (dyn FnMut(&World) + Send)>,
     ) -> anyhow::Result<Rollout> {
         let policy = self.policy();
         let n = env.factories() * env.lifters();
@@ -326,11 +328,16 @@ impl Ppo {
                 }
                 ro.seq_memory.push(flat);
             }
-            see(env)?;
             let masks = policy.unsafe_moves(env)?;
             let obs = env.observations()?.to_vec();
-            let (d, mem): (Decision, _) =
-                policy.act(&obs, masks.as_deref(), col.memory.as_ref(), &mut self.rng, Mode::Sample, true)?;
+            let act = |rng: &mut _| policy.act(&obs, masks.as_deref(), col.memory.as_ref(), rng, Mode::Sample, true);
+            let (d, mem): (Decision, _) = match see.as_mut() {
+                Some(see) => {
+                    let world = env.world()?;
+                    rayon::join(|| see(world), || act(&mut self.rng)).1?
+                }
+                None => act(&mut self.rng)?,
+            };
             ro.obs.extend_from_slice(&obs);
             ro.unsafe_moves.extend(masks.into_iter().flatten());
             if c.continuous {

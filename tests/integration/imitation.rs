@@ -77,7 +77,7 @@ fn dagger_labels_are_the_demonstrators_moves_in_the_learners_states() {
     let mut ppo = Ppo::new(hyper, signals, network, &cpu_device(DEFAULT_CPU), 7).unwrap();
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
     let mut labeller = Labeller::new(&env);
-    let ro = ppo.collect_seeing(&mut env, &mut col, &mut |e| labeller.label(e)).unwrap();
+    let ro = ppo.collect_seeing(&mut env, &mut col, Some(&mut |w| labeller.label(w))).unwrap();
     let (labels, _) = labeller.take();
     let n = factories * s.lifters();
     assert_eq!(labels.len(), ro.steps * n);

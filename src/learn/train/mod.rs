@@ -472,7 +472,7 @@ impl<'a> Run<'a> {
         let gpu = env.as_any().downcast_mut::<crate::gpu::GpuVecEnv>();
         let mut ro = match (labeller.as_mut().filter(|_| labelling), gpu) {
             // DAgger reads the whole state before every decision: the host rollout.
-            (Some(l), _) => ppo.collect_seeing(env.as_mut(), col, &mut |e| l.label(e))?,
+            (Some(l), _) => ppo.collect_seeing(env.as_mut(), col, Some(&mut |w| l.label(w)))?,
             // --backend gpu: the rollout stays on the simulator's device.
             (None, Some(gpu)) => super::gpu_rollout::collect(ppo, gpu, col)?,
             (None, None) => ppo.collect(env.as_mut(), col)?,
