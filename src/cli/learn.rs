@@ -223,6 +223,12 @@ pub struct BenchNnRow {
     pub inference_ms: f64,
     /// One PPO minibatch: forward, backward and Adam step on `batch_size` rows, ms.
     pub train_step_ms: f64,
+    /// The backend's matrix-product rate at the first layer's size
+    /// (`batch_size` × `obs_len` by `obs_len` × hidden), GFLOP/s: what training's products
+    /// run at.
+    pub layer_gflops: f64,
+    /// Its rate on 1024 × 1024 by 1024 × 1024: the machine's practical peak.
+    pub peak_gflops: f64,
 }
 
 /// Times the networks of `lifters train` on each CPU backend.
@@ -272,7 +278,24 @@ pub fn bench_nn(a: BenchNnArgs) -> anyhow::Result<()> {
             model = adam.step(3e-4, model.clone(), grads);
             Ok(())
         }))?;
-        rows.push(BenchNnRow { backend: format!("{kind:?}").to_lowercase(), inference_ms, train_step_ms });
+        let mut gflops = |m: usize, k: usize, n: usize| -> anyhow::Result<f64> {
+            let values: Vec<f32> = (0..m.max(n) * k).map(|_| rng.unit() as f32).collect();
+            let (x, w) = (tensor2(&values[..m * k], m, k, &dev), tensor2(&values[..k * n], k, n, &dev));
+            let ms = time(Box::new(|| {
+                lifters::learn::to_vec(x.clone().matmul(w.clone()))?;
+                Ok(())
+            }))?;
+            Ok(2.0 * (m * k * n) as f64 / (ms * 1e6))
+        };
+        let layer_gflops = gflops(a.batch_size, a.obs_len, c.hidden_units)?;
+        let peak_gflops = gflops(1024, 1024, 1024)?;
+        rows.push(BenchNnRow {
+            backend: format!("{kind:?}").to_lowercase(),
+            inference_ms,
+            train_step_ms,
+            layer_gflops,
+            peak_gflops,
+        });
     }
     if a.json {
         println!("{}", serde_json::to_string(&rows)?);
@@ -281,9 +304,15 @@ pub fn bench_nn(a: BenchNnArgs) -> anyhow::Result<()> {
             "MLP {}→{}×{}→heads; inference on {} agents, training minibatch of {} (ms, mean)",
             a.obs_len, c.hidden_units, c.num_layers, a.agents, a.batch_size
         );
-        println!("{:>8} {:>14} {:>14}", "backend", "inference", "train step");
+        println!(
+            "{:>8} {:>14} {:>14} {:>22} {:>20}",
+            "backend", "inference", "train step", "layer product GFLOP/s", "1024³ product GFLOP/s"
+        );
         for r in &rows {
-            println!("{:>8} {:>14.3} {:>14.3}", r.backend, r.inference_ms, r.train_step_ms);
+            println!(
+                "{:>8} {:>14.3} {:>14.3} {:>22.1} {:>20.1}",
+                r.backend, r.inference_ms, r.train_step_ms, r.layer_gflops, r.peak_gflops
+            );
         }
     }
     Ok(())
