@@ -50,10 +50,17 @@ impl Adam {
         self.step_with(lr, module, [grads])
     }
 
-    /// One step from the gradients of losses over disjoint parameter sets (each parameter
-    /// takes its gradient from the first set that has one).
+    /// One step from the gradients of losses over disjoint parameter sets (the actor's and
+    /// the critic's).
     pub fn step_with<M: Module, const K: usize>(&mut self, lr: f64, module: M, grads: [Gradients; K]) -> M {
-        let mut grads = grads.map(|g| GradientsParams::from_grads(g, &module));
+        let grads = grads.map(|g| GradientsParams::from_grads(g, &module));
+        self.step_params(lr, module, grads.into())
+    }
+
+    /// One step from gradient sets keyed by parameter, each parameter's gradient the sum
+    /// of those the sets hold for it (the parts of one loss, each taken on its own copy
+    /// of the parameters: [`fresh_leaves`]).
+    pub fn step_params<M: Module>(&mut self, lr: f64, module: M, mut grads: Vec<GradientsParams>) -> M {
         self.steps += 1;
         module.map(&mut Update { adam: self, grads: &mut grads, lr })
     }
@@ -117,9 +124,11 @@ struct Update<'a> {
 impl ModuleMapper for Update<'_> {
     fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
         let (id, tensor, mapper) = param.consume();
-        let Some(grad) = self.grads.iter_mut().find_map(|g| g.remove::<D>(id)) else {
+        let mut held = self.grads.iter_mut().filter_map(|g| g.remove::<D>(id));
+        let Some(first) = held.next() else {
             return Param::from_mapped_value(id, tensor, mapper);
         };
+        let grad = held.fold(first, |sum, g| sum + g);
         let c = self.adam.config;
         let t = self.adam.steps as i32;
         let shape = tensor.shape();
@@ -148,4 +157,21 @@ impl ModuleMapper for Update<'_> {
 
 fn id_key(id: ParamId) -> u64 {
     id.val()
+}
+
+/// `module` with every trained parameter a new autodiff leaf of the same value and
+/// [`ParamId`]. burn's autodiff keeps the graphs of losses that share a node under one
+/// lock, so two parts of one loss computed on the same parameters run one after the
+/// other; on separate leaves they run on two threads, and their gradients, keyed by
+/// parameter, sum to the whole loss's ([`Adam::step_params`]).
+pub fn fresh_leaves<M: Module>(module: M) -> M {
+    struct Leaves;
+    impl ModuleMapper for Leaves {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            let (id, tensor, mapper) = param.consume();
+            let leaf = if tensor.is_require_grad() { tensor.detach().require_grad() } else { tensor };
+            Param::from_mapped_value(id, leaf, mapper)
+        }
+    }
+    module.map(&mut Leaves)
 }

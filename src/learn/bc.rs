@@ -10,11 +10,12 @@
 //! what to do once it is off the demonstrator's path; the oldest give way to new ones
 //! beyond `max_labelled`.
 
-use super::adam::{Adam, AdamConfig};
+use super::adam::{Adam, AdamConfig, fresh_leaves};
 use super::demos::Demos;
 use super::model::ActorCritic;
 use super::rand::Rng;
 use super::tensor2;
+use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::activation::log_softmax;
 use std::collections::VecDeque;
@@ -227,12 +228,11 @@ impl Bc {
         for _ in 0..self.num_epoch {
             for _ in 0..batches {
                 let picks: Vec<(usize, usize)> = (0..seqs_per_batch).map(|_| self.draw(len)).collect();
-                let loss = self.loss(&model, &picks, len, &device);
-                let grads = loss.backward();
-                model = self.optim.step(lr, model, grads);
+                let (grads, loss) = self.halved_gradients(&model, &picks, len, &device);
+                model = self.optim.step_params(lr, model, grads);
                 total = Some(match total {
-                    Some(t) => t + loss.detach().inner(),
-                    None => loss.detach().inner(),
+                    Some(t) => t + loss,
+                    None => loss,
                 });
                 count += 1;
             }
@@ -241,8 +241,34 @@ impl Bc {
         Ok((model, Some(mean)))
     }
 
-    /// The loss of sequences of `len` samples starting at `picks` (source, first sample).
-    pub fn loss(&self, model: &ActorCritic, picks: &[(usize, usize)], len: usize, device: &Device) -> Tensor<1> {
+    /// The gradient of the mean loss over `picks`, keyed by parameter, in two halves on
+    /// two threads (each half's summed loss over all the batch's rows; the second on its
+    /// own parameter leaves, [`fresh_leaves`]), and that mean loss.
+    fn halved_gradients(
+        &self,
+        model: &ActorCritic,
+        picks: &[(usize, usize)],
+        len: usize,
+        device: &Device,
+    ) -> (Vec<GradientsParams>, Tensor<1>) {
+        let rows = (picks.len() * len) as f32;
+        let half = |model: &ActorCritic, picks: &[(usize, usize)]| {
+            let loss = self.summed_loss(model, picks, len, device).div_scalar(rows);
+            (GradientsParams::from_grads(loss.backward(), model), loss.detach().inner())
+        };
+        let (first, second) = picks.split_at(picks.len().div_ceil(2));
+        if second.is_empty() {
+            let (g, loss) = half(model, first);
+            return (vec![g], loss);
+        }
+        let twin = fresh_leaves(model.clone());
+        let ((ga, la), (gb, lb)) = rayon::join(|| half(model, first), || half(&twin, second));
+        (vec![ga, gb], la + lb)
+    }
+
+    /// The loss of sequences of `len` samples starting at `picks` (source, first sample),
+    /// summed over their samples.
+    pub fn summed_loss(&self, model: &ActorCritic, picks: &[(usize, usize)], len: usize, device: &Device) -> Tensor<1> {
         let sources: Vec<&Samples> = self.sources().collect();
         let (ol, ad) = (self.demos.obs_len, self.demos.action_dim);
         let rows = picks.len() * len;
@@ -263,9 +289,76 @@ impl Bc {
             None => model.policy_out(x, None).0,
         };
         if self.demos.continuous {
-            (out - target).powi_scalar(2).mean()
+            // Each sample's mean over its action values, as the batch's MSE takes it.
+            (out - target).powi_scalar(2).sum().div_scalar(ad as f32)
         } else {
-            -(log_softmax(out, 1) * target).sum_dim(1).mean()
+            -(log_softmax(out, 1) * target).sum()
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::device::{DEFAULT_CPU, cpu_device};
+    use crate::learn::model::NetworkConfig;
+    use burn::module::{ModuleVisitor, Param};
+
+    /// The two halves' gradients, each on its own parameter leaves, sum to the gradient of
+    /// the whole batch's mean loss, parameter by parameter (a recurrent actor, so the
+    /// halves are whole sequences).
+    #[test]
+    fn the_halves_gradients_sum_to_the_whole_batchs() {
+        let (obs_len, actions, steps) = (6, 4, 40);
+        let mut rng = Rng::new(3);
+        let demos = Demos {
+            scenario: "test".into(),
+            obs_len,
+            continuous: false,
+            action_dim: actions,
+            lifters: 2,
+            episodes: 1,
+            steps,
+            decision_period: 1,
+            seed: 0,
+            noise: 0.0,
+            bricks_delivered: 0,
+            obs: (0..2 * steps * obs_len).map(|_| rng.normal() as f32).collect(),
+            actions: (0..2 * steps).map(|_| rng.below(actions) as u32).collect(),
+            actions_continuous: vec![],
+        };
+        let device = cpu_device(DEFAULT_CPU).autodiff();
+        let c = NetworkConfig::new(obs_len, actions).with_hidden_units(8).with_memory_size(6).with_seed(5);
+        let model = ActorCritic::new(&c, &device).unwrap();
+        let mut bc = Bc::new(&demos, 1e-3, 1.0, 0, 64, 1, 64, 8, 9);
+        let picks: Vec<(usize, usize)> = (0..5).map(|_| bc.draw(8)).collect();
+        let (halves, _) = bc.halved_gradients(&model, &picks, 8, &device);
+        assert_eq!(halves.len(), 2, "five sequences make two halves");
+        let whole = bc.summed_loss(&model, &picks, 8, &device).div_scalar(40.0);
+        let whole = GradientsParams::from_grads(whole.backward(), &model);
+
+        struct Compare<'a> {
+            whole: &'a GradientsParams,
+            halves: &'a [GradientsParams],
+            compared: usize,
+        }
+        impl ModuleVisitor for Compare<'_> {
+            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+                let Some(whole) = self.whole.get::<D>(param.id) else { return };
+                let sum = self.halves.iter().filter_map(|g| g.get::<D>(param.id)).reduce(|a, b| a + b).unwrap();
+                let (w, s) = (crate::learn::to_vec(whole).unwrap(), crate::learn::to_vec(sum).unwrap());
+                for (i, (a, b)) in w.iter().zip(&s).enumerate() {
+                    assert!(
+                        (a - b).abs() <= 1e-5 * (1.0 + a.abs()),
+                        "parameter {:?} [{i}]: whole {a}, halves {b}",
+                        param.id
+                    );
+                }
+                self.compared += 1;
+            }
+        }
+        let mut compare = Compare { whole: &whole, halves: &halves, compared: 0 };
+        model.visit(&mut compare);
+        assert!(compare.compared >= 6, "the actor's trunk, LSTM and head were compared ({})", compare.compared);
     }
 }
