@@ -46,15 +46,15 @@ pub trait SwishBackend: Backend {
         Self::float_mul(grad, slope)
     }
 
-    /// (x·σ(x), swish′(x) = σ + x·σ·(1 − σ), σ(x)): GAIL's closed-form input gradient
-    /// needs the slope of every Swish layer beside its output.
-    fn swish_slope_and_sigmoid(x: FloatTensor<Self>) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+    /// (swish′(x) = σ + x·σ·(1 − σ), σ(x)): GAIL's closed-form input gradient needs the
+    /// slope of every Swish layer; σ is kept for the backward pass.
+    fn swish_slope_and_sigmoid(x: FloatTensor<Self>) -> (FloatTensor<Self>, FloatTensor<Self>) {
         composed_slope::<Self>(x)
     }
 
     /// swish′(x), differentiable where autodiff is on (its own backward below).
     fn swish_slope(x: FloatTensor<Self>) -> FloatTensor<Self> {
-        Self::swish_slope_and_sigmoid(x).1
+        Self::swish_slope_and_sigmoid(x).0
     }
 
     /// The input gradient of swish′ from x, σ and the output gradient:
@@ -70,12 +70,16 @@ fn composed<B: Backend>(x: FloatTensor<B>) -> (FloatTensor<B>, FloatTensor<B>) {
     (B::float_mul(x, s.clone()), s)
 }
 
-/// (swish, swish′, σ) from the backend's own ops.
-fn composed_slope<B: Backend>(x: FloatTensor<B>) -> (FloatTensor<B>, FloatTensor<B>, FloatTensor<B>) {
+/// The values of an f32 tensor's data.
+fn f32s(d: &TensorData) -> &[f32] {
+    d.as_slice::<f32>().expect("an f32 tensor has f32 data")
+}
+
+/// (swish′, σ) from the backend's own ops.
+fn composed_slope<B: Backend>(x: FloatTensor<B>) -> (FloatTensor<B>, FloatTensor<B>) {
     let (y, s) = composed::<B>(x);
     let one_minus_s = B::float_add_scalar(B::float_neg(s.clone()), 1.0.into());
-    let slope = B::float_add(s.clone(), B::float_mul(y.clone(), one_minus_s));
-    (y, slope, s)
+    (B::float_add(s.clone(), B::float_mul(y, one_minus_s)), s)
 }
 
 /// grad · swish″(x) = grad · σ(1 − σ)(2 + x(1 − 2σ)) from the backend's own ops.
@@ -96,7 +100,7 @@ impl SwishBackend for Flex {
         }
         let data = x.into_data();
         let shape = data.shape().clone();
-        let input: &[f32] = data.as_slice().expect("an f32 tensor has f32 data");
+        let input = f32s(&data);
         let mut y = vec![0f32; input.len()];
         let mut s = vec![0f32; input.len()];
         swish_slices(input, &mut y, &mut s);
@@ -106,18 +110,18 @@ impl SwishBackend for Flex {
         )
     }
 
-    fn swish_slope_and_sigmoid(x: FloatTensor<Self>) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+    fn swish_slope_and_sigmoid(x: FloatTensor<Self>) -> (FloatTensor<Self>, FloatTensor<Self>) {
         if x.dtype() != DType::F32 {
             return composed_slope::<Self>(x);
         }
         let data = x.into_data();
         let shape = data.shape().clone();
-        let input: &[f32] = data.as_slice().expect("an f32 tensor has f32 data");
+        let input = f32s(&data);
         let (mut y, mut s) = (vec![0f32; input.len()], vec![0f32; input.len()]);
         swish_slices(input, &mut y, &mut s);
         let slope: Vec<f32> = s.iter().zip(&y).map(|(s, y)| s + y * (1.0 - s)).collect();
         let tensor = |v: Vec<f32>| FloatTensor::<Flex>::from_data(TensorData::new(v, shape.clone()));
-        (tensor(y), tensor(slope), tensor(s))
+        (tensor(slope), tensor(s))
     }
 
     fn swish_slope_backward(x: FloatTensor<Self>, s: FloatTensor<Self>, grad: FloatTensor<Self>) -> FloatTensor<Self> {
@@ -126,9 +130,8 @@ impl SwishBackend for Flex {
         }
         let (x, s, g) = (x.into_data(), s.into_data(), grad.into_data());
         let shape = x.shape().clone();
-        let f32s = |d: &TensorData| -> Vec<f32> { d.as_slice::<f32>().expect("an f32 tensor has f32 data").to_vec() };
-        let (x, s, mut out) = (f32s(&x), f32s(&s), f32s(&g));
-        for ((o, x), s) in out.iter_mut().zip(&x).zip(&s) {
+        let mut out = f32s(&g).to_vec();
+        for ((o, x), s) in out.iter_mut().zip(f32s(&x)).zip(f32s(&s)) {
             *o *= s * (1.0 - s) * (2.0 + x * (1.0 - 2.0 * s));
         }
         FloatTensor::<Flex>::from_data(TensorData::new(out, shape))
@@ -174,7 +177,7 @@ impl<B: SwishBackend, C: CheckpointStrategy> SwishBackend for Autodiff<B, C> {
         match SlopeGrad.prepare::<C>([x.node()]).compute_bound().stateful() {
             OpsKind::Tracked(prep) => {
                 let input = x.into_primitive();
-                let (_, slope, s) = B::swish_slope_and_sigmoid(input.clone());
+                let (slope, s) = B::swish_slope_and_sigmoid(input.clone());
                 prep.finish((input, s), slope)
             }
             OpsKind::UnTracked(prep) => prep.finish(B::swish_slope(x.into_primitive())),
