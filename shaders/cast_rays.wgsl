@@ -179,18 +179,23 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
             ray_tag[k] = TAG_OBSTACLE;
         }
     }
-    for (var b = 0u; b < params.boxes; b++) {
-        let x = boxes[b];
-        let rect = vec4<i32>(x.x0, x.y0, x.x1, x.y1);
-        if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
-            offer_box(origin, rect, select(TAG_OBSTACLE, TAG_MACHINE, x.kind == BOX_HEAVY_MACHINE));
+    // The static solids within ray range (cast_rays.rs): boxes, then trucks, in index
+    // order, as the fixed order asks.
+    let c = grid_cell(ray_grid[0], ray_grid[1], o.x, o.y);
+    for (var e = ray_grid[c]; e < ray_grid[c + 1u]; e++) {
+        let id = ray_grid[e];
+        var rect: vec4<i32>;
+        var tag = TAG_TRUCK;
+        if (id < params.boxes) {
+            let x = boxes[id];
+            rect = vec4<i32>(x.x0, x.y0, x.x1, x.y1);
+            tag = select(TAG_OBSTACLE, TAG_MACHINE, x.kind == BOX_HEAVY_MACHINE);
+        } else {
+            let x = trucks[id - params.boxes];
+            rect = vec4<i32>(x.x0, x.y0, x.x1, x.y1);
         }
-    }
-    for (var t = 0u; t < params.trucks; t++) {
-        let x = trucks[t];
-        let rect = vec4<i32>(x.x0, x.y0, x.x1, x.y1);
         if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
-            offer_box(origin, rect, TAG_TRUCK);
+            offer_box(origin, rect, tag);
         }
     }
     let ms = stride_machine();

@@ -14,18 +14,20 @@ fn resolve_moves_at(f: u32, i: u32, id: u32) {
     if (q.x < r || q.y < r || q.x > params.floor_w - r || q.y > params.floor_h - r) {
         hit |= HIT_WALL;
     }
-    for (var b = 0u; b < params.boxes; b++) {
-        let x = boxes[b];
-        if (circle_overlaps_rect(q.x, q.y, r, vec4<i32>(x.x0, x.y0, x.x1, x.y1))) {
-            hit |= HIT_OBSTACLE;
-            break;
-        }
-    }
-    for (var t = 0u; t < params.trucks; t++) {
-        let x = trucks[t];
-        if (circle_overlaps_rect(q.x, q.y, r, vec4<i32>(x.x0, x.y0, x.x1, x.y1))) {
-            hit |= HIT_TRUCK;
-            break;
+    // The static solids near q (resolve_moves::solid_hits): boxes, then trucks.
+    let c = grid_cell(move_grid[0], move_grid[1], q.x, q.y);
+    for (var e = move_grid[c]; e < move_grid[c + 1u]; e++) {
+        let id = move_grid[e];
+        if (id < params.boxes) {
+            let x = boxes[id];
+            if (circle_overlaps_rect(q.x, q.y, r, vec4<i32>(x.x0, x.y0, x.x1, x.y1))) {
+                hit |= HIT_OBSTACLE;
+            }
+        } else {
+            let x = trucks[id - params.boxes];
+            if (circle_overlaps_rect(q.x, q.y, r, vec4<i32>(x.x0, x.y0, x.x1, x.y1))) {
+                hit |= HIT_TRUCK;
+            }
         }
     }
     let ms = stride_machine();

@@ -79,6 +79,16 @@ fn signum(v: i32) -> i32 {
     return select(select(0, -1, v < 0), 1, v > 0);
 }
 
+// Entry of a SolidGrid's words (geometry::SolidGrid) that holds the start of the cell
+// containing (x, y); the next entry is its end. `nx`, `ny`: the grid's first two words.
+// Division truncates toward zero in WGSL as in Rust, so a point off the floor clamps to the
+// same cell on both paths.
+fn grid_cell(nx: u32, ny: u32, x: i32, y: i32) -> u32 {
+    let cx = clamp(x / GRID_CELL, 0, i32(nx) - 1);
+    let cy = clamp(y / GRID_CELL, 0, i32(ny) - 1);
+    return 2u + u32(cy) * nx + u32(cx);
+}
+
 // A moving machine's box at `offset` cm along its lane (geometry::machine_box).
 fn machine_box(p: MachinePath, offset: i32) -> vec4<i32> {
     let x = p.ax + signum(p.bx - p.ax) * offset;

@@ -39,6 +39,8 @@ constants! {
     /// to one lifter, and every product it forms stays within i32 only up to this size
     /// (2 · 20 000² · 2 < i32::MAX), because WGSL has no portable 64-bit integers.
     MAX_FLOOR_CM: i32 = 20_000;
+    /// Side of a cell of the broad-phase grids over the static solids (`SolidGrid`), cm.
+    GRID_CELL: i32 = 1000;
 
     /// Sentinel values of `Brick::holder`.
     BRICK_ON_FLOOR: i32 = -1;

@@ -2,6 +2,7 @@
 //! overlap tests, where a moving machine is, and a uniform grid over the static solids.
 //! Every product stays within i32 for floors up to `MAX_FLOOR_CM`, as it must in WGSL.
 
+use crate::sim::consts::GRID_CELL;
 use crate::sim::layout::{MachinePath, StaticBox, Truck, Vec2i};
 
 /// Where a moving machine's box (x0, y0, x1, y1) is when it is `offset` cm along its lane.
@@ -83,23 +84,23 @@ pub fn isqrt(n: i32) -> i32 {
     (n.max(0) as u32).isqrt() as i32
 }
 
-/// Side of a grid cell, cm.
-pub const GRID_CELL: i32 = 1000;
-
-/// A uniform grid over the static solids (boxes, then trucks), built once per scenario.
-/// Each cell lists, in index order, the solids within some range of any point of the
-/// cell, so a query near a point only looks at those. The lists are exact supersets of
-/// what the range test admits, so using the grid never changes a result; the WGSL kernels
-/// simply test every solid.
+/// A uniform grid of `GRID_CELL`-sided cells over the static solids (boxes, then trucks),
+/// built once per scenario. Each cell lists, in index order, the solids within some range
+/// of any point of the cell, so a query near a point only looks at those. The lists are
+/// exact supersets of what the range test admits, so using the grid never changes a
+/// result.
+///
+/// Both paths read the same words, so the grid is a scene array of the GPU path too:
+/// `[nx, ny, start of cell 0, …, start of cell nx·ny (the end), solid ids…]`, where the
+/// starts index the same array. Cell (cx, cy) is entry `2 + cy·nx + cx`; an id below the
+/// number of boxes is a box, the rest are `boxes + truck index`.
 #[derive(Clone, Debug)]
 pub struct SolidGrid {
-    nx: i32,
-    ny: i32,
-    /// `ids[offsets[c]..offsets[c + 1]]` are the solids near cell c: box indices, then
-    /// `boxes.len() + truck index`.
-    offsets: Vec<u32>,
-    ids: Vec<u32>,
+    words: Vec<u32>,
 }
+
+/// Words before the first cell's start.
+const GRID_HEADER: usize = 2;
 
 impl SolidGrid {
     /// Lists, for every cell, the solids that come within `range` of the cell.
@@ -109,10 +110,13 @@ impl SolidGrid {
         let rects =
             boxes.iter().map(|b| (b.x0, b.y0, b.x1, b.y1)).chain(trucks.iter().map(|t| (t.x0, t.y0, t.x1, t.y1)));
         let rects: Vec<_> = rects.collect();
-        let mut offsets = vec![0u32];
+        let cells = (nx * ny) as usize;
+        let mut starts = Vec::with_capacity(cells + 1);
         let mut ids = vec![];
+        let first_id = (GRID_HEADER + cells + 1) as u32;
         for cy in 0..ny {
             for cx in 0..nx {
+                starts.push(first_id + ids.len() as u32);
                 let (x0, y0) = (cx * GRID_CELL, cy * GRID_CELL);
                 let (x1, y1) = (x0 + GRID_CELL, y0 + GRID_CELL);
                 for (id, r) in rects.iter().enumerate() {
@@ -124,19 +128,30 @@ impl SolidGrid {
                         ids.push(id as u32);
                     }
                 }
-                offsets.push(ids.len() as u32);
             }
         }
-        SolidGrid { nx, ny, offsets, ids }
+        starts.push(first_id + ids.len() as u32);
+        let mut words = vec![nx as u32, ny as u32];
+        words.extend(starts);
+        words.extend(ids);
+        SolidGrid { words }
     }
 
     /// The solids that may be within range of the point (x, y).
     #[inline]
     pub fn near(&self, x: i32, y: i32) -> &[u32] {
-        let cx = (x / GRID_CELL).clamp(0, self.nx - 1);
-        let cy = (y / GRID_CELL).clamp(0, self.ny - 1);
-        let c = (cy * self.nx + cx) as usize;
-        &self.ids[self.offsets[c] as usize..self.offsets[c + 1] as usize]
+        let (nx, ny) = (self.words[0] as i32, self.words[1] as i32);
+        let cx = (x / GRID_CELL).clamp(0, nx - 1);
+        let cy = (y / GRID_CELL).clamp(0, ny - 1);
+        let c = GRID_HEADER + (cy * nx + cx) as usize;
+        &self.words[self.words[c] as usize..self.words[c + 1] as usize]
+    }
+}
+
+/// The packed words, as the GPU's scene buffer holds them.
+impl AsRef<[u32]> for SolidGrid {
+    fn as_ref(&self) -> &[u32] {
+        &self.words
     }
 }
 

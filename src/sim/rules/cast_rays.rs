@@ -22,6 +22,7 @@ pub const SPEC: Spec = Spec {
     bindings: &[
         S::Boxes.read(),
         S::Trucks.read(),
+        S::RayGrid.read(),
         S::Machines.read(),
         F::Shuttle.read(),
         F::Pos.read(),

@@ -30,6 +30,7 @@ pub const SPEC: Spec = Spec {
     bindings: &[
         S::Boxes.read(),
         S::Trucks.read(),
+        S::MaskGrid.read(),
         S::Machines.read(),
         F::Shuttle.read(),
         F::HumanPos.read(),
@@ -49,8 +50,7 @@ pub fn mask_moves(s: &Scenario, w: &mut FactoryMut) {
             continue;
         }
         let from = w.pos[i];
-        // Every solid a move of this decision can reach, from the broad-phase grid; the
-        // shader tests them all, with the same result.
+        // Every solid a move of this decision can reach, from the broad-phase grid.
         let near = s.mask_grid.near(from.x, from.y);
         let nb = s.boxes.len() as u32;
         let solid = |id: u32| {

@@ -15,6 +15,7 @@ pub const SPEC: Spec = Spec {
     bindings: &[
         S::Boxes.read(),
         S::Trucks.read(),
+        S::MoveGrid.read(),
         S::Machines.read(),
         F::Shuttle.read(),
         F::HumanPos.read(),

@@ -53,7 +53,7 @@ macro_rules! scene_arrays {
             /// The bytes of one of the scenario's arrays.
             pub fn array_bytes(&self, a: SceneArray) -> &[u8] {
                 match a {
-                    $(SceneArray::$variant => bytemuck::cast_slice::<$ty, u8>(&self.$field)),*
+                    $(SceneArray::$variant => bytemuck::cast_slice::<$ty, u8>(self.$field.as_ref())),*
                 }
             }
         }
@@ -70,6 +70,9 @@ scene_arrays! {
     Spawns spawns: Vec2i;
     Faults faults: ScheduledFault;
     RayDirs ray_dirs: [f32; 4];
+    MoveGrid move_grid: u32;
+    MaskGrid mask_grid: u32;
+    RayGrid ray_grid: u32;
 }
 
 /// A validated scenario, compiled to the arrays both simulation paths read.
@@ -88,12 +91,11 @@ pub struct Scenario {
     /// Per ray: unit direction (dx, dy) and its reciprocals (0 for an axis the ray does
     /// not move along), computed once on the host so both paths use the same bits.
     pub ray_dirs: Vec<[f32; 4]>,
-    /// Static solids near each point, for lifter moves (CPU path only; see [`SolidGrid`]).
+    /// Static solids near each point, for lifter moves (`resolve_moves`; see [`SolidGrid`]).
     pub move_grid: SolidGrid,
-    /// Static solids within a decision's move of each point, for `mask_moves` (CPU path
-    /// only).
+    /// Static solids within a decision's move of each point, for `mask_moves`.
     pub mask_grid: SolidGrid,
-    /// Static solids within ray range of each point (CPU path only).
+    /// Static solids within ray range of each point, for `cast_rays`.
     pub ray_grid: SolidGrid,
 }
 
