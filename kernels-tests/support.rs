@@ -136,6 +136,7 @@ fn entity(s: &Scenario, d: &Dims, f: Field, item: usize) -> Option<String> {
         Per::Human => format!("human {item}"),
         Per::Machine => format!("machine {item}"),
         Per::Brick => format!("brick {item}"),
+        Per::BrickGroup => format!("brick group {item}"),
         Per::Factory => "the factory".into(),
         Per::ObsFloat => format!("lifter {} {}", item / d.obs, obs_element(s, item % d.obs)),
         Per::ActionWord => format!("lifter {} action word {}", item / d.action_words, item % d.action_words),
@@ -268,7 +269,8 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                             };
                             let c = w.cargo[i];
                             if c != NONE {
-                                w.bricks[c as usize] = Brick { x: w.pos[i].x, y: w.pos[i].y, holder: BRICK_ON_FLOOR };
+                                let at = w.pos[i];
+                                w.lay_brick(c as usize, at);
                                 w.cargo[i] = NONE;
                             }
                         } else if roll == 1 && w.health[i].active == 0 {

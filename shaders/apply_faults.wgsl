@@ -1,8 +1,16 @@
 // Scheduled and random failures, and repairs. A failing lifter's brick falls to the
-// floor where it stands. One thread per (factory, lifter).
+// floor where it stands, and its group's bounds grow to hold it. One thread per factory,
+// lifter by lifter as on the CPU, so that two bricks dropped into one group in the same
+// step both reach its bounds.
 
-fn apply_faults_at(f: u32, i: u32, id: u32) {
+fn apply_faults_at(f: u32) {
     let c = clock[f];
+    for (var i = 0u; i < params.lifters; i++) {
+        fail_or_repair(f, i, f * params.lifters + i, c);
+    }
+}
+
+fn fail_or_repair(f: u32, i: u32, id: u32, c: Clock) {
     let step = c.step;
     let h = health[id];
     if (h.active_ == 0u) {
@@ -33,6 +41,8 @@ fn apply_faults_at(f: u32, i: u32, id: u32) {
         if (b != NONE) {
             let p = pos[id];
             bricks[f * params.bricks + u32(b)] = Brick(p.x, p.y, BRICK_ON_FLOOR);
+            let g = f * stride_brick_group() + u32(b) / BRICK_GROUP;
+            brick_bounds[g] = extend_bounds(brick_bounds[g], p);
             cargo[id] = NONE;
         }
     }

@@ -42,9 +42,16 @@ fn reset_factories_at(f: u32) {
     if (rq.spawns != 0u) {
         let slots = params.stock_slots;
         let offset = draw(params.seed, gf, c.episode, rq.step, STREAM_RESET_BRICKS, 0u) % slots;
+        let groups = f * stride_brick_group();
         for (var b = 0u; b < params.bricks; b++) {
             let at = stock[(b + offset) % slots];
             bricks[f * params.bricks + b] = Brick(at.x, at.y, BRICK_ON_FLOOR);
+            let g = groups + b / BRICK_GROUP;
+            if (b % BRICK_GROUP == 0u) {
+                brick_bounds[g] = BrickBounds(at.x, at.y, at.x, at.y);
+            } else {
+                brick_bounds[g] = extend_bounds(brick_bounds[g], at);
+            }
         }
         stats[f].spawned += rq.spawns * params.bricks;
     }

@@ -56,6 +56,7 @@ fn stride_function(per: Per) -> String {
         Per::Human => ("human", "params.humans"),
         Per::Machine => ("machine", "params.machines"),
         Per::Brick => ("brick", "params.bricks"),
+        Per::BrickGroup => ("brick_group", "(params.bricks + BRICK_GROUP - 1u) / BRICK_GROUP"),
         Per::Factory => ("factory", "1u"),
         Per::ObsFloat => ("obs_float", "params.lifters * params.obs_len"),
         Per::ActionWord => ("action_word", "params.lifters * select(1u, 2u, params.continuous != 0u)"),

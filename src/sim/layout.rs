@@ -215,6 +215,14 @@ shared_structs! {
     pub struct Brick { pub x: i32, pub y: i32, pub holder: i32 }
     size 12;
 
+    /// A box (centres, inclusive) holding every floor brick of a group of `BRICK_GROUP`
+    /// consecutive bricks, so that a rule scanning bricks can skip a group out of its
+    /// reach with one test. Not always the smallest such box: it is set exactly when a
+    /// collection is laid out and only grows after that (a failing lifter drops its brick
+    /// where it stands), while picked and delivered bricks stay inside it. Empty: x0 > x1.
+    pub struct BrickBounds { pub x0: i32, pub y0: i32, pub x1: i32, pub y1: i32 }
+    size 16;
+
     /// A lifter's partition cell, for observations: centroid and area (cm, cm²).
     pub struct CellStats { pub cx: f32, pub cy: f32, pub area: f32 }
     size 12;
@@ -246,4 +254,25 @@ shared_structs! {
     /// the clock's episode and `step`.
     pub struct ResetRequest { pub reset: u32, pub spawns: u32, pub step: u32 }
     size 12;
+}
+
+impl BrickBounds {
+    /// Holds nothing.
+    pub const EMPTY: BrickBounds = BrickBounds { x0: i32::MAX, y0: i32::MAX, x1: i32::MIN, y1: i32::MIN };
+
+    /// Grown to hold (x, y).
+    pub fn extend(&mut self, x: i32, y: i32) {
+        self.x0 = self.x0.min(x);
+        self.y0 = self.y0.min(y);
+        self.x1 = self.x1.max(x);
+        self.y1 = self.y1.max(y);
+    }
+
+    /// Whether some point of the box lies within `range` of (x, y) (exact, in i64: an
+    /// empty box's sentinels are far apart).
+    pub fn within(&self, x: i32, y: i32, range: i32) -> bool {
+        let gap = |lo: i32, hi: i32, v: i32| (lo as i64 - v as i64).max(v as i64 - hi as i64).max(0);
+        let (gx, gy) = (gap(self.x0, self.x1, x), gap(self.y0, self.y1, y));
+        self.x0 <= self.x1 && gx * gx + gy * gy <= range as i64 * range as i64
+    }
 }

@@ -9,7 +9,7 @@
 //! one line here (plus the rule that uses it); every `match` over [`Field`] or [`Per`] is
 //! exhaustive, so a forgotten case is a compile error.
 
-use crate::sim::consts::NONE;
+use crate::sim::consts::{BRICK_GROUP, NONE};
 use crate::sim::layout::*;
 use crate::sim::scenario::Scenario;
 
@@ -21,6 +21,8 @@ pub struct Dims {
     pub humans: usize,
     pub machines: usize,
     pub bricks: usize,
+    /// Groups of `BRICK_GROUP` bricks (the last one possibly short).
+    pub brick_groups: usize,
     pub slots: usize,
     pub obs: usize,
     /// u32 words of action per lifter: 1 (discrete) or 2 (continuous, f32 bits).
@@ -36,6 +38,7 @@ impl Dims {
             humans: p.humans as usize,
             machines: p.machines as usize,
             bricks: p.bricks as usize,
+            brick_groups: p.bricks.div_ceil(BRICK_GROUP) as usize,
             slots: p.neighbour_slots as usize,
             obs: p.obs_len as usize,
             action_words: if p.continuous != 0 { 2 } else { 1 },
@@ -52,6 +55,8 @@ pub enum Per {
     Human,
     Machine,
     Brick,
+    /// One per group of `BRICK_GROUP` consecutive bricks.
+    BrickGroup,
     /// Exactly one: the factory's own record.
     Factory,
     /// `obs` floats per lifter, lifter-major.
@@ -69,6 +74,7 @@ impl Per {
             Per::Human => d.humans,
             Per::Machine => d.machines,
             Per::Brick => d.bricks,
+            Per::BrickGroup => d.brick_groups,
             Per::Factory => 1,
             Per::ObsFloat => d.lifters * d.obs,
             Per::ActionWord => d.lifters * d.action_words,
@@ -315,8 +321,11 @@ state! {
     HumanPos human_pos: Vec2i, per Human;
     Walk walk: Walk, per Human;
     Shuttle shuttle: Shuttle, per Machine;
+    /// Lay a brick on the floor with `FactoryMut::lay_brick`, which keeps `brick_bounds`.
     Bricks bricks: Brick, per Brick;
     Owner owner: i32, per Brick, init NONE;
+    /// Where each group of bricks may lie on the floor (`BrickBounds`).
+    BrickBounds brick_bounds: BrickBounds, per BrickGroup, init BrickBounds::EMPTY;
     Clock clock: Clock, per Factory;
     Stats stats: FactoryStats, per Factory;
     /// scratch: what `advance_clock` asks of `reset_factories`.
@@ -328,6 +337,16 @@ state! {
     UnsafeMoves unsafe_moves: u32, per Lifter;
     /// `action_words` per lifter: the actions the last step acted on.
     Actions actions: u32, per ActionWord;
+}
+
+impl FactoryMut<'_> {
+    /// Puts brick `b` on the floor at `at` and grows its group's bounds to hold it: the
+    /// one way to lay a brick outside a collection's layout, so that `brick_bounds` keeps
+    /// holding every floor brick (rules that scan bricks skip a group by its bounds).
+    pub fn lay_brick(&mut self, b: usize, at: Vec2i) {
+        self.bricks[b] = Brick { x: at.x, y: at.y, holder: crate::sim::consts::BRICK_ON_FLOOR };
+        self.brick_bounds[b / BRICK_GROUP as usize].extend(at.x, at.y);
+    }
 }
 
 impl World {

@@ -82,7 +82,7 @@ impl Factory {
         self.w().pos[i] = Vec2i { x, y };
     }
     fn brick(&mut self, b: usize, x: i32, y: i32) {
-        self.w().bricks[b] = Brick { x, y, holder: BRICK_ON_FLOOR };
+        self.w().with_factory(0, |mut w| w.lay_brick(b, Vec2i { x, y }));
     }
     /// Lifter i carries brick b, as if it had picked it.
     fn load(&mut self, i: usize, b: usize) {

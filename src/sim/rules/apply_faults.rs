@@ -1,15 +1,17 @@
 //! Scheduled and random failures, and repairs. A failing lifter's brick falls to the
-//! floor where it stands.
+//! floor where it stands, and its group's bounds grow to hold it.
 
 use super::{Phase, Spec, Threads, key};
 use crate::sim::consts::*;
-use crate::sim::layout::{Brick, Health, Vec2i};
+use crate::sim::layout::{Health, Vec2i};
 use crate::sim::rng::draw;
 use crate::sim::scenario::{Scenario, SceneArray as S};
 use crate::sim::state::{FactoryMut, Field as F};
 
+/// One GPU thread per factory: two lifters failing in one step may drop bricks of the
+/// same group, whose bounds only one thread may grow.
 pub const SPEC: Spec = Spec {
-    threads: Threads::Lifter,
+    threads: Threads::Factory,
     phase: Phase::Dynamics,
     bindings: &[
         S::Faults.read(),
@@ -19,6 +21,7 @@ pub const SPEC: Spec = Spec {
         F::Vel.modify(),
         F::Cargo.modify(),
         F::Bricks.modify(),
+        F::BrickBounds.modify(),
     ],
 };
 
@@ -50,7 +53,8 @@ pub fn apply_faults(s: &Scenario, w: &mut FactoryMut) {
             w.vel[i] = Vec2i::default();
             let c = w.cargo[i];
             if c != NONE {
-                w.bricks[c as usize] = Brick { x: w.pos[i].x, y: w.pos[i].y, holder: BRICK_ON_FLOOR };
+                let at = w.pos[i];
+                w.lay_brick(c as usize, at);
                 w.cargo[i] = NONE;
             }
         }

@@ -1,5 +1,12 @@
 //! Every empty active lifter chooses the lowest-index floor brick within reach that
 //! lies in its own partition (any brick within reach when partitions are off).
+//!
+//! Brick by brick, for all lifters at once: bricks come in index order, so a lifter's
+//! first choice is its lowest-index one; a brick in a waiting lifter's reach goes only to
+//! its owner, the nearest active lifter, so only then is the owner looked for; a group of
+//! bricks whose bounds (`brick_bounds`) no waiting lifter reaches is skipped whole, and the
+//! scan ends once every lifter that wants a brick has one. The shader runs the same loop,
+//! one thread per factory, reading each brick once for all its lifters.
 
 use super::assign_owners::nearest_active;
 use super::{Phase, Spec, Threads};
@@ -10,31 +17,148 @@ use crate::sim::scenario::Scenario;
 use crate::sim::state::{FactoryMut, Field as F};
 
 pub const SPEC: Spec = Spec {
-    threads: Threads::Lifter,
+    threads: Threads::Factory,
     phase: Phase::Dynamics,
-    bindings: &[F::Pos.read(), F::Health.read(), F::Cargo.read(), F::Bricks.read(), F::Candidate.write()],
+    bindings: &[F::Pos.read(), F::Health.read(), F::Cargo.read(), F::Bricks.read(), F::BrickBounds.read(), F::Candidate.write()],
 };
 
 pub fn choose_picks(s: &Scenario, w: &mut FactoryMut) {
     let p = &s.params;
     let reach = p.lifter_radius + p.pick_reach;
-    for i in 0..w.pos.len() {
-        w.candidate[i] = NONE;
-        if w.health[i].active == 0 || w.cargo[i] != NONE {
+    let n = w.pos.len();
+    w.candidate.fill(NONE);
+    let wants = |w: &FactoryMut, i: usize| w.health[i].active != 0 && w.cargo[i] == NONE && w.candidate[i] == NONE;
+    let mut waiting = (0..n).filter(|&i| wants(w, i)).count();
+    let group = BRICK_GROUP as usize;
+    for (g, bounds) in w.brick_bounds.iter().enumerate() {
+        if waiting == 0 {
+            break;
+        }
+        // A group whose bounds no waiting lifter reaches holds nothing to pick.
+        if !(0..n).any(|i| wants(w, i) && bounds.within(w.pos[i].x, w.pos[i].y, reach)) {
             continue;
         }
-        let me = w.pos[i];
-        for (b, brick) in w.bricks.iter().enumerate() {
+        for b in g * group..((g + 1) * group).min(w.bricks.len()) {
+            let brick = w.bricks[b];
             let at = Vec2i { x: brick.x, y: brick.y };
-            if brick.holder == BRICK_ON_FLOOR
-                && (at.x - me.x).abs() <= reach
-                && (at.y - me.y).abs() <= reach
-                && dist2(me, at) <= reach * reach
-                && (p.partitions == 0 || nearest_active(w.pos, w.health, at) == i as i32)
-            {
-                w.candidate[i] = b as i32;
-                break;
+            let in_reach = |w: &FactoryMut, i: usize| wants(w, i) && dist2(w.pos[i], at) <= reach * reach;
+            if waiting == 0 || brick.holder != BRICK_ON_FLOOR || !(0..n).any(|i| in_reach(w, i)) {
+                continue;
+            }
+            if p.partitions != 0 {
+                // Only the brick's owner may pick it.
+                let owner = nearest_active(w.pos, w.health, at);
+                if owner != NONE && in_reach(w, owner as usize) {
+                    w.candidate[owner as usize] = b as i32;
+                    waiting -= 1;
+                }
+            } else {
+                for i in 0..n {
+                    if in_reach(w, i) {
+                        w.candidate[i] = b as i32;
+                        waiting -= 1;
+                    }
+                }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::consts::STREAM_TEST;
+    use crate::sim::rng::Sequence;
+    use crate::sim::vecenv::{Actions, CpuVecEnv, VecEnv, random_actions};
+
+    /// The rule as DESIGN §2.6 states it, lifter by lifter: the lowest-index floor brick
+    /// within reach that the lifter owns.
+    fn by_definition(s: &Scenario, w: &FactoryMut) -> Vec<i32> {
+        let p = &s.params;
+        let reach = p.lifter_radius + p.pick_reach;
+        (0..w.pos.len())
+            .map(|i| {
+                if w.health[i].active == 0 || w.cargo[i] != NONE {
+                    return NONE;
+                }
+                let mine = |b: &crate::sim::layout::Brick| {
+                    let at = Vec2i { x: b.x, y: b.y };
+                    b.holder == BRICK_ON_FLOOR
+                        && dist2(w.pos[i], at) <= reach * reach
+                        && (p.partitions == 0 || nearest_active(w.pos, w.health, at) == i as i32)
+                };
+                w.bricks.iter().position(mine).map_or(NONE, |b| b as i32)
+            })
+            .collect()
+    }
+
+    /// The brick-major scan with group bounds chooses what the definition chooses, with
+    /// and without partitions, on states where lifters crowd floor bricks, some failed and
+    /// some loaded, and bricks were dropped away from the stock (which grows bounds).
+    #[test]
+    fn the_group_scan_chooses_as_the_definition() {
+        let mut picked = [0usize; 2];
+        for (k, partitions) in [1u32, 0].into_iter().enumerate() {
+            let mut s = crate::sim::scenario::load("paper-6", 3).unwrap();
+            s.params.partitions = partitions;
+            let factories = 8;
+            let mut env = CpuVecEnv::new(&s, factories).unwrap();
+            let mut actions = vec![0u32; factories * s.lifters()];
+            let mut rng = Sequence::new(5, STREAM_TEST);
+            for t in 0..60 {
+                random_actions(&s, factories, t, &mut actions);
+                env.step(Actions::Discrete(&actions)).unwrap();
+                let w = env.world_mut();
+                for f in 0..factories {
+                    w.with_factory(f, |mut w| {
+                        let n = w.pos.len();
+                        let bricks = w.bricks.len();
+                        for i in 0..n {
+                            // Half the loads fall where the lifter stands, away from the stock.
+                            if w.cargo[i] != NONE && rng.next_u32() % 2 == 0 {
+                                let (c, at) = (w.cargo[i] as usize, w.pos[i]);
+                                w.cargo[i] = NONE;
+                                w.lay_brick(c, at);
+                            }
+                        }
+                        for i in 0..n {
+                            // Next to a floor brick, if there is one.
+                            let first = rng.next_u32() as usize % bricks;
+                            let b = (0..bricks)
+                                .map(|k| (first + k) % bricks)
+                                .find(|&k| w.bricks[k].holder == BRICK_ON_FLOOR)
+                                .unwrap_or(first);
+                            let near = Vec2i { x: w.bricks[b].x, y: w.bricks[b].y };
+                            let spread = 2 * (s.params.lifter_radius + s.params.pick_reach);
+                            w.pos[i] = Vec2i {
+                                x: (near.x + rng.range_i32(-spread, spread)).clamp(0, s.params.floor_w),
+                                y: (near.y + rng.range_i32(-spread, spread)).clamp(0, s.params.floor_h),
+                            };
+                            // Failed for this one choice (failed lifters carry nothing).
+                            w.health[i].active = 1;
+                            match rng.next_u32() % 8 {
+                                0 if w.cargo[i] == NONE => w.health[i].active = 0,
+                                1 if w.cargo[i] == NONE && w.bricks[b].holder == BRICK_ON_FLOOR => {
+                                    w.cargo[i] = b as i32;
+                                    w.bricks[b].holder = i as i32;
+                                }
+                                _ => {}
+                            }
+                        }
+                        let want = by_definition(&s, &w);
+                        choose_picks(&s, &mut w);
+                        for i in 0..n {
+                            assert_eq!(
+                                w.candidate[i], want[i],
+                                "partitions {partitions}, step {t}, factory {f}, lifter {i}: candidate"
+                            );
+                        }
+                        picked[k] += want.iter().filter(|&&c| c != NONE).count();
+                    });
+                }
+            }
+        }
+        println!("lifters with a brick to choose (partitions on, off): {picked:?}");
+        assert!(picked.iter().all(|&p| p > 200), "too few lifters had a brick to choose: {picked:?}");
     }
 }

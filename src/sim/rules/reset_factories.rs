@@ -1,14 +1,14 @@
 //! The in-place reset that `advance_clock` asks for in `requests`: lifters at their
 //! jittered spawn points, humans at random waypoints, machines at random places on their
 //! lanes (`reset`), and a fresh collection of bricks on the stock slots, rotated by a
-//! random offset (`spawns`). Draws are keyed on the clock that `advance_clock` left: the
+//! random offset (`spawns`), with the exact bounds of each group of them (`brick_bounds`). Draws are keyed on the clock that `advance_clock` left: the
 //! new episode at step 0 after a reset, the step that completed the collection otherwise.
 //! On the GPU one thread per factory does it, returning at once in the many factories
 //! that asked for nothing this step.
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::*;
-use crate::sim::layout::{Brick, Health, Shuttle, Vec2i, Walk};
+use crate::sim::layout::{Brick, BrickBounds, Health, Shuttle, Vec2i, Walk};
 use crate::sim::rng::{RngKey, draw};
 use crate::sim::scenario::{Scenario, SceneArray as S};
 use crate::sim::state::{FactoryMut, Field as F};
@@ -32,6 +32,7 @@ pub const SPEC: Spec = Spec {
         F::Walk.modify(),
         F::Shuttle.modify(),
         F::Bricks.modify(),
+        F::BrickBounds.modify(),
         F::Stats.modify(),
     ],
 };
@@ -66,9 +67,15 @@ pub fn reset_factories(s: &Scenario, w: &mut FactoryMut) {
     if rq.spawns != 0 {
         let slots = s.stock.len() as u32;
         let offset = draw(key(rq.step, STREAM_RESET_BRICKS, 0)) % slots;
+        let group = BRICK_GROUP as usize;
         for (b, brick) in w.bricks.iter_mut().enumerate() {
             let at = s.stock[((b as u32 + offset) % slots) as usize];
             *brick = Brick { x: at.x, y: at.y, holder: BRICK_ON_FLOOR };
+            let bounds = &mut w.brick_bounds[b / group];
+            if b % group == 0 {
+                *bounds = BrickBounds::EMPTY;
+            }
+            bounds.extend(at.x, at.y);
         }
         w.stats.spawned += rq.spawns * w.bricks.len() as u32;
     }
