@@ -227,15 +227,25 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
             offer_circle(o, c, hr, TAG_HUMAN);
         }
     }
+    // Bricks 32 at a time: first which are on the floor and in range (cheap, for every
+    // brick), then the rays for those alone, lowest index first. The lanes of a warp then
+    // run the ray tests of the most any one of them has in range, not of every brick that
+    // any of them has.
     let hb = params.brick_half;
-    for (var b = 0u; b < params.bricks; b++) {
-        let x = bricks[f * params.bricks + b];
-        if (x.holder != BRICK_ON_FLOOR) {
-            continue;
+    let first_brick = f * params.bricks;
+    for (var base = 0u; base < params.bricks; base += 32u) {
+        var in_range = 0u;
+        for (var k = 0u; k < 32u && base + k < params.bricks; k++) {
+            let x = bricks[first_brick + base + k];
+            if (x.holder == BRICK_ON_FLOOR
+                && dist2_point_box(o.x, o.y, x.x - hb, x.y - hb, x.x + hb, x.y + hb) <= l * l) {
+                in_range |= 1u << k;
+            }
         }
-        let rect = vec4<i32>(x.x - hb, x.y - hb, x.x + hb, x.y + hb);
-        if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
-            offer_box(origin, rect, TAG_BRICK);
+        while (in_range != 0u) {
+            let x = bricks[first_brick + base + countTrailingZeros(in_range)];
+            in_range &= in_range - 1u;
+            offer_box(origin, vec4<i32>(x.x - hb, x.y - hb, x.x + hb, x.y + hb), TAG_BRICK);
         }
     }
     let first = id * params.obs_len + OBS_NEIGHBOURS + OBS_NEIGHBOUR_STRIDE * params.neighbour_slots;
