@@ -115,7 +115,7 @@ mod tests {
                         let bricks = w.bricks.len();
                         for i in 0..n {
                             // Half the loads fall where the lifter stands, away from the stock.
-                            if w.cargo[i] != NONE && rng.next_u32() % 2 == 0 {
+                            if w.cargo[i] != NONE && rng.next_u32().is_multiple_of(2) {
                                 let (c, at) = (w.cargo[i] as usize, w.pos[i]);
                                 w.cargo[i] = NONE;
                                 w.lay_brick(c, at);
@@ -147,11 +147,8 @@ mod tests {
                         }
                         let want = by_definition(&s, &w);
                         choose_picks(&s, &mut w);
-                        for i in 0..n {
-                            assert_eq!(
-                                w.candidate[i], want[i],
-                                "partitions {partitions}, step {t}, factory {f}, lifter {i}: candidate"
-                            );
+                        for (i, (&got, &want)) in w.candidate.iter().zip(&want).enumerate() {
+                            assert_eq!(got, want, "partitions {partitions}, step {t}, factory {f}, lifter {i}: candidate");
                         }
                         picked[k] += want.iter().filter(|&&c| c != NONE).count();
                     });
