@@ -156,7 +156,9 @@ fn the_ppo_rollout_stays_on_the_device() {
 
     // A whole PPO rollout through the device loop: the same observations, rewards and
     // episode ends as the CPU twin fed its actions, log-probabilities and values that
-    // are the policy's for those observations and actions, and a finite update.
+    // are the policy's for those observations and actions, and a finite update. The
+    // observations stay on the device, and an update that gathers its minibatches there
+    // is the update of the same rollout read back to the host.
     let hyper = PpoHyper {
         batch_size: 96,
         buffer_size: 12 * n,
@@ -169,19 +171,23 @@ fn the_ppo_rollout_stays_on_the_device() {
         lambd: 0.95,
         num_epoch: 1,
     };
-    let mut ppo = Ppo::new(hyper, vec![Signal { name: "extrinsic", gamma: 0.99 }], c.clone(), &device, 4).unwrap();
+    let signals = || vec![Signal { name: "extrinsic", gamma: 0.99 }];
+    let mut ppo = Ppo::new(hyper.clone(), signals(), c.clone(), &device, 4).unwrap();
+    let mut host_ppo = Ppo::new(hyper, signals(), c.clone(), &device, 4).unwrap();
     let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
-    let ro = gpu_rollout::collect(&mut ppo, &mut env, &mut col).unwrap();
+    let ro = gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).unwrap();
+    assert!(ro.obs.is_empty(), "observations read back that nothing on the host needs");
+    let obs = to_vec(ro.device_obs.clone().expect("the observations left on the device")).unwrap();
     assert_eq!((ro.steps, ro.agents), (12, n));
     assert_eq!(
-        (ro.obs.len(), ro.actions.len(), ro.logp.len(), ro.values.len(), ro.last_values.len()),
+        (obs.len(), ro.actions.len(), ro.logp.len(), ro.values.len(), ro.last_values.len()),
         (12 * n * ol, 12 * n, 12 * n, 12 * n, n)
     );
     for t in 0..ro.steps {
         let host = twin.observations().unwrap();
         assert!(
-            ro.obs[t * n * ol..(t + 1) * n * ol].iter().zip(host).all(|(a, b)| (a - b).abs() <= 1e-5),
+            obs[t * n * ol..(t + 1) * n * ol].iter().zip(host).all(|(a, b)| (a - b).abs() <= 1e-5),
             "rollout step {t}: observations differ from the CPU twin's"
         );
         twin.step(Actions::Discrete(&ro.actions[t * n..(t + 1) * n])).unwrap();
@@ -203,7 +209,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     assert_eq!(col.stats.returns.len(), ended);
     assert_eq!(col.stats.agent_steps, (12 * n) as u64);
     let p = ppo.policy();
-    let x = tensor2(&ro.obs, 12 * n, ol, &device);
+    let x = tensor2(&obs, 12 * n, ol, &device);
     let probs = probabilities(p.model.policy_out(x.clone(), None).0).unwrap();
     let values = to_vec(p.model.values(x, None).0).unwrap();
     for i in 0..12 * n {
@@ -213,6 +219,17 @@ fn the_ppo_rollout_stays_on_the_device() {
     }
     let l = ppo.update(&ro, 0.0).unwrap();
     assert!(l.policy.is_finite() && l.value.is_finite() && l.entropy.is_finite(), "{l:?}");
+    let on_host = lifters::learn::ppo::Rollout { obs, device_obs: None, ..ro.clone() };
+    // The same minibatch order: collect drew the device's seed from the trainer's stream.
+    host_ppo.rng.next_u64();
+    let lh = host_ppo.update(&on_host, 0.0).unwrap();
+    assert_eq!(
+        (l.policy, l.value, l.entropy),
+        (lh.policy, lh.value, lh.entropy),
+        "the update of minibatches gathered on the device vs on the host"
+    );
+    let weights = |p: &Ppo| to_vec(p.policy().model.policy_head.weight.val()).unwrap();
+    assert_eq!(weights(&ppo), weights(&host_ppo), "the policy head after the two updates");
     println!(
         "{TEST}: a {}-step rollout of {n} agents matches the CPU twin, {ended} episode ends ({:.1} s)",
         ro.steps,
@@ -227,7 +244,7 @@ fn the_ppo_rollout_stays_on_the_device() {
         Ppo::new(ppo.hyper.clone(), vec![Signal { name: "extrinsic", gamma: 0.99 }], cmask, &device, 6).unwrap();
     let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
-    let ro = gpu_rollout::collect(&mut ppo, &mut env, &mut col).unwrap();
+    let ro = gpu_rollout::collect(&mut ppo, &mut env, &mut col, true).unwrap();
     assert_eq!(ro.unsafe_moves.len(), 12 * n);
     let p = ppo.policy();
     let mut masked = 0;
@@ -269,7 +286,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     let mut ppo = Ppo::new(hyper, vec![Signal { name: "extrinsic", gamma: 0.99 }], cm, &device, 5).unwrap();
     ppo.sequence_length = 4;
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
-    let ro = gpu_rollout::collect(&mut ppo, &mut env, &mut col).unwrap();
+    let ro = gpu_rollout::collect(&mut ppo, &mut env, &mut col, true).unwrap();
     assert_eq!(ro.seq_memory.len(), 3);
     assert!(ro.dones.iter().any(|&d| d), "no episode ended inside the LSTM rollout");
     let p = ppo.policy();

@@ -14,7 +14,10 @@
 //!    next observations are copied into tensors.
 //!
 //! The rollout's tensors are concatenated and read back once, at its end, for the
-//! host-side GAE and update (`ppo::Ppo::update`), along with the bricks delivered.
+//! host-side GAE and update (`ppo::Ppo::update`), along with the bricks delivered. The
+//! observations, nearly all of the rollout's bytes, are read back only when something on
+//! the host reads them; otherwise they stay on the device and the update gathers its
+//! minibatches from them there (`Tensor::select`).
 //!
 //! # Reaching the buffer behind a tensor
 //!
@@ -275,7 +278,11 @@ fn to_ints<const D: usize>(t: Tensor<D, Int>) -> anyhow::Result<Vec<i64>> {
 /// One PPO rollout (what `Ppo::collect` does on the host), on the device: the same
 /// rollout layout, statistics and collector state, with one readback at the end. It is
 /// kept as one function (~80 lines) so that it reads beside `Ppo::collect`, step by step.
-pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector) -> anyhow::Result<Rollout> {
+///
+/// `obs_on_host`: read the observations back into [`Rollout::obs`], for whatever reads them
+/// on the host (the normaliser, GAIL, curiosity, shaping); without it they stay on the
+/// device in [`Rollout::device_obs`] and the update gathers its minibatches there.
+pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_host: bool) -> anyhow::Result<Rollout> {
     let policy = ppo.policy();
     let device = policy.device.clone();
     let (f, lifters) = (env.factories(), env.lifters());
@@ -328,8 +335,11 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector) -> anyho
     let (_, last_values, _) = policy.model.step(obs.clone(), col.memory.as_ref());
 
     // The one readback of the rollout.
+    let all_obs = Tensor::cat(obs_t, 0);
+    let (host_obs, device_obs) = if obs_on_host { (to_vec(all_obs)?, None) } else { (vec![], Some(all_obs)) };
     let mut ro = Rollout {
-        obs: to_vec(Tensor::cat(obs_t, 0))?,
+        obs: host_obs,
+        device_obs,
         last_obs: to_vec(obs)?,
         logp: to_vec(Tensor::cat(logp_t, 0))?,
         values: to_vec(Tensor::cat(values_t, 0))?,

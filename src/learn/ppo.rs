@@ -50,7 +50,15 @@ pub struct Rollout {
     pub action_dim: usize,
     pub continuous: bool,
     pub heads: usize,
+    /// Per step and agent; empty when the observations stayed on the device
+    /// ([`Rollout::device_obs`]).
     pub obs: Vec<f32>,
+    /// `--backend gpu` with nothing reading the observations on the host: the same
+    /// observations, `[steps · agents, obs_len]`, left on the device where the rollout
+    /// ran, so that the update gathers its minibatches there instead of reading the whole
+    /// rollout back and uploading every minibatch (247 MB per step at 65 536 paper-6
+    /// factories).
+    pub device_obs: Option<Tensor<2>>,
     pub actions: Vec<u32>,
     pub actions_continuous: Vec<f32>,
     pub logp: Vec<f32>,
@@ -568,11 +576,23 @@ impl Units {
                 prev_done = s.is_some_and(|i| ro.dones[i]);
             }
         }
-        let mut obs = Vec::with_capacity(rows * ol);
+        let obs = match &ro.device_obs {
+            Some(all) => {
+                let rows_at: Vec<i64> = idx.iter().map(|&i| i as i64).collect();
+                let at = Tensor::<1, Int>::from_data(TensorData::new(rows_at, [rows]), &all.device());
+                all.clone().select(0, at).to_device(device)
+            }
+            None => {
+                let mut obs = Vec::with_capacity(rows * ol);
+                for &i in &idx {
+                    obs.extend_from_slice(&ro.obs[i * ol..(i + 1) * ol]);
+                }
+                tensor2(&obs, rows, ol, device)
+            }
+        };
         let mut old_values = Vec::with_capacity(rows * h);
         let mut rets = Vec::with_capacity(rows * h);
         for &i in &idx {
-            obs.extend_from_slice(&ro.obs[i * ol..(i + 1) * ol]);
             old_values.extend_from_slice(&ro.values[i * h..(i + 1) * h]);
             rets.extend_from_slice(&returns[i * h..(i + 1) * h]);
         }
@@ -598,7 +618,7 @@ impl Units {
             parts.map(|p| tensor2(&p, units.len(), hidden, device))
         });
         Minibatch {
-            obs: tensor2(&obs, rows, ol, device),
+            obs,
             actions: tensor2(&actions, rows, ad, device),
             old_logp: tensor1(&old_logp, device),
             adv: tensor1(&a, device),

@@ -474,7 +474,10 @@ impl<'a> Run<'a> {
             // DAgger reads the whole state before every decision: the host rollout.
             (Some(l), _) => ppo.collect_seeing(env.as_mut(), col, Some(&mut |w| l.label(w)))?,
             // --backend gpu: the rollout stays on the simulator's device.
-            (None, Some(gpu)) => super::gpu_rollout::collect(ppo, gpu, col)?,
+            (None, Some(gpu)) => {
+                let obs_on_host = ppo.network.normalize || gail.is_some() || curiosity.is_some() || shaping.is_some();
+                super::gpu_rollout::collect(ppo, gpu, col, obs_on_host)?
+            }
             (None, None) => ppo.collect(env.as_mut(), col)?,
         };
         if let (true, Some(l), Some(b)) = (labelling, labeller.as_mut(), bc.as_deref_mut()) {
