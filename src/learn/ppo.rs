@@ -11,7 +11,9 @@
 //!    is approximated by the value of the last observation before it (one 0.1 s step
 //!    earlier). Rollout ends and `time_horizon` cuts bootstrap from the next observation.
 //! 4. [`Ppo::update`]: advantages averaged over signals and normalised, then `num_epoch`
-//!    passes over the buffer in shuffled minibatches of `batch_size` steps: clipped
+//!    passes over the buffer in shuffled minibatches of `batch_size` steps (k times that
+//!    where one step of every agent fills the buffer and the rollout holds k buffers,
+//!    [`minibatch_units`]): clipped
 //!    surrogate (ε decayed linearly), clipped value loss, entropy bonus β (decayed
 //!    linearly), Adam with a linearly decayed learning rate.
 //!
@@ -439,7 +441,7 @@ impl Ppo {
         let beta = h.beta_schedule.at(h.beta, BETA_FLOOR, progress);
         let (adv, returns) = self.advantages(ro);
         let units = Units::new(ro, self.sequence_length);
-        let per_batch = (h.batch_size / units.len).max(1);
+        let per_batch = minibatch_units(ro.steps * ro.agents, ro.agents, units.len, h);
         let (mut sum_p, mut sum_v, mut sum_e, mut batches) =
             (None::<Tensor<1>>, None::<Tensor<1>>, None::<Tensor<1>>, 0usize);
         let add = |acc: &mut Option<Tensor<1>>, x: Tensor<1>| {
@@ -516,6 +518,21 @@ impl Ppo {
             beta,
         })
     }
+}
+
+/// Units per minibatch, for a rollout of `rows` steps of `agents` agents in units of
+/// `unit_len` steps: `batch_size` steps, as ML-Agents. But when one step of every agent
+/// already fills the buffer (at 4096 paper-6 factories 24 576 agents, against the shipped
+/// configs' `buffer_size` of 16 384), a rollout holds k buffers' worth of steps (k = 96
+/// with sequences of 64), and minibatches of `batch_size` would make an update of
+/// thousands of small steps, each one dispatch-bound on a GPU. There, as large-batch PPO
+/// does, minibatches are k times larger: an epoch stays `buffer_size / batch_size`
+/// minibatch steps, each seeing k times the experience. Below that (up to 2730 paper-6
+/// factories with the shipped configs, every CPU run so far) nothing changes.
+fn minibatch_units(rows: usize, agents: usize, unit_len: usize, h: &PpoHyper) -> usize {
+    let buffer = h.buffer_size.max(1);
+    let buffers = if agents >= buffer { (rows / buffer).max(1) } else { 1 };
+    (h.batch_size * buffers / unit_len).max(1)
 }
 
 /// Training units: single steps, or sequences of `len` steps of one agent.
@@ -681,6 +698,36 @@ mod tests {
             }
         }
         out
+    }
+
+    /// Minibatches are `batch_size` steps until one step of every agent fills the buffer;
+    /// from there an epoch keeps `buffer_size / batch_size` minibatch steps.
+    #[test]
+    fn minibatches_grow_only_when_one_step_fills_the_buffer() {
+        use crate::learn::config::Schedule::Linear;
+        let h = PpoHyper {
+            batch_size: 1024,
+            buffer_size: 16384,
+            learning_rate: 3e-4,
+            learning_rate_schedule: Linear,
+            beta: 5e-3,
+            beta_schedule: Linear,
+            epsilon: 0.2,
+            epsilon_schedule: Linear,
+            lambd: 0.95,
+            num_epoch: 3,
+        };
+        // 64 paper-6 factories, sequences of 64: 64 steps of 384 agents, 1.5 buffers.
+        assert_eq!(minibatch_units(64 * 384, 384, 64, &h), 16);
+        // 2048 factories without memory: 2 steps of 12 288 agents, still batch_size.
+        assert_eq!(minibatch_units(2 * 12_288, 12_288, 1, &h), 1024);
+        // 4096 factories: one step of 24 576 agents is 1.5 buffers (k = 1); 64 steps
+        // with memory are 96 buffers, so 96 times the sequences per minibatch.
+        assert_eq!(minibatch_units(24_576, 24_576, 1, &h), 1024);
+        assert_eq!(minibatch_units(64 * 24_576, 24_576, 64, &h), 96 * 16);
+        let epoch = |rows: usize, agents: usize, len: usize| rows / len / minibatch_units(rows, agents, len, &h);
+        assert_eq!(epoch(64 * 24_576, 24_576, 64), 16, "minibatch steps per epoch at 4096 factories");
+        assert_eq!(epoch(16 * 393_216, 393_216, 16), 16, "minibatch steps per epoch at 65 536 factories");
     }
 
     #[test]
