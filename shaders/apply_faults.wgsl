@@ -1,10 +1,25 @@
 // Scheduled and random failures, and repairs. A failing lifter's brick falls to the
 // floor where it stands, and its group's bounds grow to hold it. One thread per factory,
-// lifter by lifter as on the CPU, so that two bricks dropped into one group in the same
-// step both reach its bounds.
+// so that two bricks dropped into one group in the same step both reach its bounds: the
+// schedule is read once (the last entry for a lifter wins, as on the CPU), then the
+// lifters in turn, so one invocation loops faults + lifters times, far below llvmpipe's
+// cap of 65 535 loop iterations per invocation.
+
+var<private> scheduled_now: array<bool, SCENE_LIFTERS>;
+var<private> scheduled_repair: array<u32, SCENE_LIFTERS>;
 
 fn apply_faults_at(f: u32) {
     let c = clock[f];
+    for (var i = 0u; i < params.lifters; i++) {
+        scheduled_now[i] = false;
+    }
+    for (var k = 0u; k < params.scheduled_faults; k++) {
+        let sf = faults[k];
+        if (sf.step == c.step && sf.lifter < params.lifters) {
+            scheduled_now[sf.lifter] = true;
+            scheduled_repair[sf.lifter] = sf.repair_after;
+        }
+    }
     for (var i = 0u; i < params.lifters; i++) {
         fail_or_repair(f, i, f * params.lifters + i, c);
     }
@@ -19,16 +34,8 @@ fn fail_or_repair(f: u32, i: u32, id: u32, c: Clock) {
         }
         return;
     }
-    var repair_after = 0u;
-    var fails = false;
-    // Every matching entry is visited, so the last one wins, as on the CPU.
-    for (var k = 0u; k < params.scheduled_faults; k++) {
-        let sf = faults[k];
-        if (sf.lifter == i && sf.step == step) {
-            fails = true;
-            repair_after = sf.repair_after;
-        }
-    }
+    var repair_after = scheduled_repair[i];
+    var fails = scheduled_now[i];
     if (!fails && params.fault_threshold != 0u
         && draw(params.seed, chunk.first_factory + f, c.episode, step, STREAM_FAULT, i) < params.fault_threshold) {
         fails = true;

@@ -5,8 +5,8 @@
 //! first choice is its lowest-index one; a brick in a waiting lifter's reach goes only to
 //! its owner, the nearest active lifter, so only then is the owner looked for; a group of
 //! bricks whose bounds (`brick_bounds`) no waiting lifter reaches is skipped whole, and the
-//! scan ends once every lifter that wants a brick has one. The shader runs the same loop,
-//! one thread per factory, reading each brick once for all its lifters.
+//! scan ends once every lifter that wants a brick has one. The shader has a thread per
+//! lifter instead, with the same group test (see its comment for why).
 
 use super::assign_owners::nearest_active;
 use super::{Phase, Spec, Threads};
@@ -17,7 +17,7 @@ use crate::sim::scenario::Scenario;
 use crate::sim::state::{FactoryMut, Field as F};
 
 pub const SPEC: Spec = Spec {
-    threads: Threads::Factory,
+    threads: Threads::Lifter,
     phase: Phase::Dynamics,
     bindings: &[F::Pos.read(), F::Health.read(), F::Cargo.read(), F::Bricks.read(), F::BrickBounds.read(), F::Candidate.write()],
 };
