@@ -86,7 +86,7 @@ fn signum(v: i32) -> i32 {
 fn grid_cell(nx: u32, ny: u32, x: i32, y: i32) -> u32 {
     let cx = clamp(x / GRID_CELL, 0, i32(nx) - 1);
     let cy = clamp(y / GRID_CELL, 0, i32(ny) - 1);
-    return 2u + u32(cy) * nx + u32(cx);
+    return GRID_HEADER + u32(cy) * nx + u32(cx);
 }
 
 // BrickBounds::extend.

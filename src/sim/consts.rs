@@ -41,6 +41,8 @@ constants! {
     MAX_FLOOR_CM: i32 = 20_000;
     /// Side of a cell of the broad-phase grids over the static solids (`SolidGrid`), cm.
     GRID_CELL: i32 = 1000;
+    /// Words of a `SolidGrid` before its first cell's start: nx and ny.
+    GRID_HEADER: u32 = 2;
     /// Bricks per group of `brick_bounds`: consecutive indices, which a collection lays on
     /// consecutive stock slots, so a group lies on one pallet or two.
     BRICK_GROUP: u32 = 4;

@@ -2,7 +2,7 @@
 //! overlap tests, where a moving machine is, and a uniform grid over the static solids.
 //! Every product stays within i32 for floors up to `MAX_FLOOR_CM`, as it must in WGSL.
 
-use crate::sim::consts::GRID_CELL;
+use crate::sim::consts::{GRID_CELL, GRID_HEADER};
 use crate::sim::layout::{MachinePath, StaticBox, Truck, Vec2i};
 
 /// Where a moving machine's box (x0, y0, x1, y1) is when it is `offset` cm along its lane.
@@ -99,9 +99,6 @@ pub struct SolidGrid {
     words: Vec<u32>,
 }
 
-/// Words before the first cell's start.
-const GRID_HEADER: usize = 2;
-
 impl SolidGrid {
     /// Lists, for every cell, the solids that come within `range` of the cell.
     pub fn new(floor_w: i32, floor_h: i32, boxes: &[StaticBox], trucks: &[Truck], range: i32) -> Self {
@@ -113,7 +110,7 @@ impl SolidGrid {
         let cells = (nx * ny) as usize;
         let mut starts = Vec::with_capacity(cells + 1);
         let mut ids = vec![];
-        let first_id = (GRID_HEADER + cells + 1) as u32;
+        let first_id = GRID_HEADER + cells as u32 + 1;
         for cy in 0..ny {
             for cx in 0..nx {
                 starts.push(first_id + ids.len() as u32);
@@ -143,7 +140,7 @@ impl SolidGrid {
         let (nx, ny) = (self.words[0] as i32, self.words[1] as i32);
         let cx = (x / GRID_CELL).clamp(0, nx - 1);
         let cy = (y / GRID_CELL).clamp(0, ny - 1);
-        let c = GRID_HEADER + (cy * nx + cx) as usize;
+        let c = GRID_HEADER as usize + (cy * nx + cx) as usize;
         &self.words[self.words[c] as usize..self.words[c + 1] as usize]
     }
 }
