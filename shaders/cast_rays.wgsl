@@ -184,15 +184,10 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
     let c = grid_cell(ray_grid[0], ray_grid[1], o.x, o.y);
     for (var e = ray_grid[c]; e < ray_grid[c + 1u]; e++) {
         let id = ray_grid[e];
-        var rect: vec4<i32>;
+        let rect = solid_rect(id);
         var tag = TAG_TRUCK;
         if (id < params.boxes) {
-            let x = boxes[id];
-            rect = vec4<i32>(x.x0, x.y0, x.x1, x.y1);
-            tag = select(TAG_OBSTACLE, TAG_MACHINE, x.kind == BOX_HEAVY_MACHINE);
-        } else {
-            let x = trucks[id - params.boxes];
-            rect = vec4<i32>(x.x0, x.y0, x.x1, x.y1);
+            tag = select(TAG_OBSTACLE, TAG_MACHINE, boxes[id].kind == BOX_HEAVY_MACHINE);
         }
         if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
             offer_box(origin, rect, tag);

@@ -3,10 +3,10 @@
 // per (factory, lifter), skipping a group of bricks whose bounds (`brick_bounds`) are out
 // of its reach.
 //
-// Not one thread per factory, brick by brick for all its lifters, as the CPU twin runs:
-// llvmpipe caps the loop iterations of one invocation at 65 535, all loops together, and
-// a factory of 64 lifters and 768 bricks needs more; the lanes of one factory here read
-// the same bricks, which a GPU serves from one cache line.
+// Not one thread per factory, brick by brick for all its lifters: llvmpipe caps the loop
+// iterations of one invocation at 65 535, all loops together, and a factory of 64 lifters
+// and 768 bricks needs more; the lanes of one factory here read the same bricks, which a
+// GPU serves from one cache line.
 
 fn choose_picks_at(f: u32, i: u32, id: u32) {
     var c = NONE;

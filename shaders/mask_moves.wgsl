@@ -21,16 +21,7 @@ fn move_is_unsafe(f: u32, start: Vec2i, d: vec2<i32>) -> bool {
     // Every static solid a move of this decision can reach (mask_moves.rs).
     let c = grid_cell(mask_grid[0], mask_grid[1], start.x, start.y);
     for (var e = mask_grid[c]; e < mask_grid[c + 1u]; e++) {
-        let id = mask_grid[e];
-        var rect: vec4<i32>;
-        if (id < params.boxes) {
-            let x = boxes[id];
-            rect = vec4<i32>(x.x0, x.y0, x.x1, x.y1);
-        } else {
-            let x = trucks[id - params.boxes];
-            rect = vec4<i32>(x.x0, x.y0, x.x1, x.y1);
-        }
-        if (dist2_box_box(swept, rect) < r * r) {
+        if (dist2_box_box(swept, solid_rect(mask_grid[e])) < r * r) {
             return true;
         }
     }

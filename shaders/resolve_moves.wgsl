@@ -18,16 +18,8 @@ fn resolve_moves_at(f: u32, i: u32, id: u32) {
     let c = grid_cell(move_grid[0], move_grid[1], q.x, q.y);
     for (var e = move_grid[c]; e < move_grid[c + 1u]; e++) {
         let id = move_grid[e];
-        if (id < params.boxes) {
-            let x = boxes[id];
-            if (circle_overlaps_rect(q.x, q.y, r, vec4<i32>(x.x0, x.y0, x.x1, x.y1))) {
-                hit |= HIT_OBSTACLE;
-            }
-        } else {
-            let x = trucks[id - params.boxes];
-            if (circle_overlaps_rect(q.x, q.y, r, vec4<i32>(x.x0, x.y0, x.x1, x.y1))) {
-                hit |= HIT_TRUCK;
-            }
+        if (circle_overlaps_rect(q.x, q.y, r, solid_rect(id))) {
+            hit |= select(HIT_TRUCK, HIT_OBSTACLE, id < params.boxes);
         }
     }
     let ms = stride_machine();

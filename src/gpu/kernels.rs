@@ -33,7 +33,10 @@ pub const WORKGROUP: u32 = 64;
 pub const COMMON: &str = include_str!("../../shaders/lib/common.wgsl");
 
 /// Helpers that use bindings: (function name, source). A kernel includes each it calls.
-const HELPERS: &[(&str, &str)] = &[("nearest_active", include_str!("../../shaders/lib/nearest_active.wgsl"))];
+const HELPERS: &[(&str, &str)] = &[
+    ("nearest_active", include_str!("../../shaders/lib/nearest_active.wgsl")),
+    ("solid_rect", include_str!("../../shaders/lib/solid_rect.wgsl")),
+];
 
 /// The sizes a kernel's private arrays are declared with: the scenario's own (the
 /// pipelines are compiled per scenario), so that a lifter's thread does not carry, and

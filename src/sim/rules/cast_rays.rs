@@ -233,16 +233,14 @@ pub fn cast_all_rounded<M: MulAdd>(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i]
         hits.tag[k] = t;
     }
     let c = Caster { o, of, l, dirs, rays_per_radian: dirs.len() as f32 / std::f32::consts::TAU };
-    let nb = s.boxes.len() as u32;
     for &id in s.ray_grid.near(o.x, o.y) {
-        if id < nb {
-            let b = &s.boxes[id as usize];
-            let tag = if b.kind == BOX_HEAVY_MACHINE { TAG_MACHINE } else { TAG_OBSTACLE };
-            c.solid(hits, [b.x0, b.y0, b.x1, b.y1], tag);
-        } else {
-            let t = &s.trucks[(id - nb) as usize];
-            c.solid(hits, [t.x0, t.y0, t.x1, t.y1], TAG_TRUCK);
-        }
+        let tag = match s.boxes.get(id as usize) {
+            Some(b) if b.kind == BOX_HEAVY_MACHINE => TAG_MACHINE,
+            Some(_) => TAG_OBSTACLE,
+            None => TAG_TRUCK,
+        };
+        let (x0, y0, x1, y1) = s.solid_rect(id);
+        c.solid(hits, [x0, y0, x1, y1], tag);
     }
     for (path, sh) in s.machines.iter().zip(shuttle.iter()) {
         let (x0, y0, x1, y1) = machine_box(path, sh.offset);

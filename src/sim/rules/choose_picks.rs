@@ -1,12 +1,7 @@
 //! Every empty active lifter chooses the lowest-index floor brick within reach that
 //! lies in its own partition (any brick within reach when partitions are off).
-//!
-//! Brick by brick, for all lifters at once: bricks come in index order, so a lifter's
-//! first choice is its lowest-index one; a brick in a waiting lifter's reach goes only to
-//! its owner, the nearest active lifter, so only then is the owner looked for; a group of
-//! bricks whose bounds (`brick_bounds`) no waiting lifter reaches is skipped whole, and the
-//! scan ends once every lifter that wants a brick has one. The shader has a thread per
-//! lifter instead, with the same group test (see its comment for why).
+//! A lifter skips a group of bricks whose bounds (`brick_bounds`) are out of its reach,
+//! here and in the shader.
 
 use super::assign_owners::nearest_active;
 use super::{Phase, Spec, Threads};
@@ -25,40 +20,25 @@ pub const SPEC: Spec = Spec {
 pub fn choose_picks(s: &Scenario, w: &mut FactoryMut) {
     let p = &s.params;
     let reach = p.lifter_radius + p.pick_reach;
-    let n = w.pos.len();
-    w.candidate.fill(NONE);
-    let wants = |w: &FactoryMut, i: usize| w.health[i].active != 0 && w.cargo[i] == NONE && w.candidate[i] == NONE;
-    let mut waiting = (0..n).filter(|&i| wants(w, i)).count();
     let group = BRICK_GROUP as usize;
-    for (g, bounds) in w.brick_bounds.iter().enumerate() {
-        if waiting == 0 {
-            break;
-        }
-        // A group whose bounds no waiting lifter reaches holds nothing to pick.
-        if !(0..n).any(|i| wants(w, i) && bounds.within(w.pos[i].x, w.pos[i].y, reach)) {
+    for i in 0..w.pos.len() {
+        w.candidate[i] = NONE;
+        if w.health[i].active == 0 || w.cargo[i] != NONE {
             continue;
         }
-        for b in g * group..((g + 1) * group).min(w.bricks.len()) {
+        let me = w.pos[i];
+        // A group whose bounds are out of reach holds nothing to pick.
+        let near = w.brick_bounds.iter().enumerate().filter(|(_, g)| g.within(me.x, me.y, reach));
+        let bricks = near.flat_map(|(g, _)| g * group..((g + 1) * group).min(w.bricks.len()));
+        for b in bricks {
             let brick = w.bricks[b];
             let at = Vec2i { x: brick.x, y: brick.y };
-            let in_reach = |w: &FactoryMut, i: usize| wants(w, i) && dist2(w.pos[i], at) <= reach * reach;
-            if waiting == 0 || brick.holder != BRICK_ON_FLOOR || !(0..n).any(|i| in_reach(w, i)) {
-                continue;
-            }
-            if p.partitions != 0 {
-                // Only the brick's owner may pick it.
-                let owner = nearest_active(w.pos, w.health, at);
-                if owner != NONE && in_reach(w, owner as usize) {
-                    w.candidate[owner as usize] = b as i32;
-                    waiting -= 1;
-                }
-            } else {
-                for i in 0..n {
-                    if in_reach(w, i) {
-                        w.candidate[i] = b as i32;
-                        waiting -= 1;
-                    }
-                }
+            if brick.holder == BRICK_ON_FLOOR
+                && dist2(me, at) <= reach * reach
+                && (p.partitions == 0 || nearest_active(w.pos, w.health, at) == i as i32)
+            {
+                w.candidate[i] = b as i32;
+                break;
             }
         }
     }
@@ -92,7 +72,7 @@ mod tests {
             .collect()
     }
 
-    /// The brick-major scan with group bounds chooses what the definition chooses, with
+    /// The scan that skips groups by their bounds chooses what the definition chooses, with
     /// and without partitions, on states where lifters crowd floor bricks, some failed and
     /// some loaded, and bricks were dropped away from the stock (which grows bounds).
     #[test]

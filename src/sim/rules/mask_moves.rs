@@ -52,16 +52,6 @@ pub fn mask_moves(s: &Scenario, w: &mut FactoryMut) {
         let from = w.pos[i];
         // Every solid a move of this decision can reach, from the broad-phase grid.
         let near = s.mask_grid.near(from.x, from.y);
-        let nb = s.boxes.len() as u32;
-        let solid = |id: u32| {
-            if id < nb {
-                let b = &s.boxes[id as usize];
-                (b.x0, b.y0, b.x1, b.y1)
-            } else {
-                let t = &s.trucks[(id - nb) as usize];
-                (t.x0, t.y0, t.x1, t.y1)
-            }
-        };
         let mut bits = 0;
         for a in 0..4 {
             let d = move_delta(p, a);
@@ -69,7 +59,7 @@ pub fn mask_moves(s: &Scenario, w: &mut FactoryMut) {
             let swept = (from.x.min(to.x), from.y.min(to.y), from.x.max(to.x), from.y.max(to.y));
             let hits = |b: (i32, i32, i32, i32)| dist2_box_box(swept, b) < r * r;
             let unsafe_move = outside_walls(p, to, r)
-                || near.iter().any(|&id| hits(solid(id)))
+                || near.iter().any(|&id| hits(s.solid_rect(id)))
                 || s.machines.iter().zip(w.shuttle.iter()).any(|(m, sh)| hits(machine_box(m, sh.offset)))
                 || w.human_pos.iter().any(|h| {
                     let rsum = r + p.human_radius;

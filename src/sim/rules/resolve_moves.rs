@@ -4,7 +4,7 @@
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::*;
-use crate::sim::geometry::{circle_overlaps_box, circle_overlaps_rect, circles_overlap, machine_box};
+use crate::sim::geometry::{circle_overlaps_rect, circles_overlap, machine_box};
 use crate::sim::layout::{Params, Vec2i};
 use crate::sim::scenario::{Scenario, SceneArray as S};
 use crate::sim::state::{FactoryMut, Field as F};
@@ -69,15 +69,9 @@ pub fn solid_hits(s: &Scenario, q: Vec2i, r: i32) -> u32 {
     let nb = s.boxes.len() as u32;
     let mut hit = 0;
     for &id in s.move_grid.near(q.x, q.y) {
-        if id < nb {
-            if circle_overlaps_box(q.x, q.y, r, &s.boxes[id as usize]) {
-                hit |= HIT_OBSTACLE;
-            }
-        } else {
-            let t = &s.trucks[(id - nb) as usize];
-            if circle_overlaps_rect(q.x, q.y, r, t.x0, t.y0, t.x1, t.y1) {
-                hit |= HIT_TRUCK;
-            }
+        let (x0, y0, x1, y1) = s.solid_rect(id);
+        if circle_overlaps_rect(q.x, q.y, r, x0, y0, x1, y1) {
+            hit |= if id < nb { HIT_OBSTACLE } else { HIT_TRUCK };
         }
     }
     hit

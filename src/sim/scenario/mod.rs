@@ -175,6 +175,19 @@ impl Scenario {
         })
     }
 
+    /// The rectangle (x0, y0, x1, y1) of solid `id` of the broad-phase grids
+    /// ([`SolidGrid`]): box `id` below the number of boxes, truck `id - boxes` above.
+    #[inline]
+    pub fn solid_rect(&self, id: u32) -> (i32, i32, i32, i32) {
+        match self.boxes.get(id as usize) {
+            Some(b) => (b.x0, b.y0, b.x1, b.y1),
+            None => {
+                let t = &self.trucks[id as usize - self.boxes.len()];
+                (t.x0, t.y0, t.x1, t.y1)
+            }
+        }
+    }
+
     /// A copy that differs only in its RNG seed.
     pub fn with_seed(&self, seed: u32) -> Self {
         let mut s = self.clone();
