@@ -53,21 +53,27 @@ fn ray_box(o: vec2<f32>, dir: vec4<f32>, b: vec4<i32>) -> f32 {
     return select(0.0, enter, enter > 0.0);
 }
 
-// rays::ray_circle: distance to a circle ahead of the origin, MISS otherwise.
+// rays::ray_circle, in the same integers: distance to a circle ahead of the origin, MISS
+// otherwise.
 fn ray_circle(o: Vec2i, dir: vec4<f32>, c: Vec2i, r: i32) -> f32 {
     let mx = o.x - c.x;
     let my = o.y - c.y;
-    let b = f32(mx) * dir.x + f32(my) * dir.y;
-    let cc = f32(mx * mx + my * my - r * r);
-    let disc = b * b - cc;
-    if (disc < 0.0) {
+    if (mx * mx + my * my < r * r) {
         return MISS;
     }
-    let s = -b - sqrt(disc);
-    if (s < 0.0) {
+    let dx = i32(dir.x * f32(RAY_DIR_ONE));
+    let dy = i32(dir.y * f32(RAY_DIR_ONE));
+    let along = mx * dx + my * dy;
+    let across = abs(mx * dy - my * dx);
+    if (along > 0 || across > r * RAY_DIR_ONE) {
         return MISS;
     }
-    return s;
+    let shift = RAY_DIR_BITS - RAY_DIST_BITS;
+    let r_fixed = r * RAY_DIST_ONE;
+    let a = across >> shift;
+    let half_chord = i32(isqrt_u32(u32(r_fixed - a) * u32(r_fixed + a)));
+    let s = ((-along) >> shift) - half_chord;
+    return select(0.0, f32(s) * (1.0 / f32(RAY_DIST_ONE)), s > 0);
 }
 
 // rays::ray_walls.

@@ -61,18 +61,22 @@ fn same_point(a: Vec2i, b: Vec2i) -> bool {
     return a.x == b.x && a.y == b.y;
 }
 
-// Floor of the square root, exact: the f32 estimate is off by at most a few units for
-// n < 2^31, and the two loops walk it onto the exact value.
-fn isqrt(n: i32) -> i32 {
-    let m = u32(max(n, 0));
-    var s = u32(sqrt(f32(m)));
-    while (s * s > m) {
+// u32::isqrt, exact: the f32 estimate is off by at most a few units, and the two loops
+// walk it onto the exact value. n must stay below 65 535² so that (s + 1)² cannot wrap.
+fn isqrt_u32(n: u32) -> u32 {
+    var s = u32(sqrt(f32(n)));
+    while (s * s > n) {
         s -= 1u;
     }
-    while ((s + 1u) * (s + 1u) <= m) {
+    while ((s + 1u) * (s + 1u) <= n) {
         s += 1u;
     }
-    return i32(s);
+    return s;
+}
+
+// geometry::isqrt: floor of the square root, 0 for n ≤ 0.
+fn isqrt(n: i32) -> i32 {
+    return i32(isqrt_u32(u32(max(n, 0))));
 }
 
 fn signum(v: i32) -> i32 {

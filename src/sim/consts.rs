@@ -39,6 +39,8 @@ constants! {
     /// to one lifter, and every product it forms stays within i32 only up to this size
     /// (2 · 20 000² · 2 < i32::MAX), because WGSL has no portable 64-bit integers.
     MAX_FLOOR_CM: i32 = 20_000;
+    /// Largest lifter or human radius in centimetres; bounds `ray_circle`'s integers.
+    MAX_RADIUS_CM: i32 = 500;
     /// Side of a cell of the broad-phase grids over the static solids (`SolidGrid`), cm.
     GRID_CELL: i32 = 1000;
     /// Words of a `SolidGrid` before its first cell's start: nx and ny.
@@ -112,6 +114,13 @@ constants! {
     STREAM_STAGGER: u32 = 10;
     STREAM_DEMO_NOISE: u32 = 11;
 
+    /// Fixed point of the ray directions: each component is a multiple of 1 / RAY_DIR_ONE,
+    /// so that `ray_circle` decides hits in exact integers (`sim::rules::cast_rays`).
+    RAY_DIR_BITS: u32 = 15;
+    RAY_DIR_ONE: i32 = 1 << RAY_DIR_BITS;
+    /// Fixed point of a circle hit's distance: multiples of 1 / RAY_DIST_ONE cm.
+    RAY_DIST_BITS: u32 = 7;
+    RAY_DIST_ONE: i32 = 1 << RAY_DIST_BITS;
     /// A ray that hits nothing (`RayHits::tag`).
     NO_HIT: u32 = u32::MAX;
     /// Stand-in for infinity in ray tests: WGSL implementations may assume finite floats.
@@ -120,6 +129,18 @@ constants! {
     /// bisector that clips it.
     MAX_CELL_VERTICES: u32 = 4 + MAX_LIFTERS;
 }
+
+// `ray_circle`'s integers stay in range. A circle is tested only within ray_length + r
+// of the origin, so |m| ≤ MAX_FLOOR_CM + MAX_RADIUS_CM, and m·D, m×D ≤ |m| · RAY_DIR_ONE
+// fit i32; (r · RAY_DIST_ONE)² bounds the discriminant, which must fit u32; and a
+// distance in fixed point stays below 2²⁴, so it converts to f32 exactly.
+const _: () = {
+    let reach = (MAX_FLOOR_CM + MAX_RADIUS_CM) as i64;
+    assert!(reach * RAY_DIR_ONE as i64 <= i32::MAX as i64);
+    assert!((MAX_RADIUS_CM as i64 * RAY_DIST_ONE as i64).pow(2) <= u32::MAX as i64);
+    assert!(reach * (RAY_DIST_ONE as i64) < 1 << 24);
+    assert!(RAY_DIST_BITS <= RAY_DIR_BITS);
+};
 
 /// Length of one lifter's observation for `k` neighbour slots and `rays` rays.
 pub const fn obs_len(k: u32, rays: u32) -> u32 {

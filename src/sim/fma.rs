@@ -2,19 +2,22 @@
 //! driver's FMA contraction could change.
 //!
 //! naga emits no no-contraction decoration, so a Vulkan driver may fuse any `a * b + c` in
-//! a shader into one rounding (NVIDIA's do); llvmpipe and rustc never fuse. The float rules
-//! whose results feed comparisons or outputs — a ray's hit distance (`cast_rays`), a
-//! partition cell's vertices (`assign_partitions`) — spell each multiply-add as
-//! [`MulAdd::mad`] and are generic over the rounding: the simulator runs them [`Unfused`],
-//! bit for bit what the shaders compute on llvmpipe, and
-//! `tests::contraction_changes_no_ray_tag_or_cell` runs them [`Fused`] too.
+//! a shader into one rounding (NVIDIA's do); llvmpipe and rustc never fuse. Writing the
+//! sums as WGSL `fma()` does not pin the rounding either: SPIR-V lets a driver lower `Fma`
+//! unfused, and lavapipe does (tried: the paper-6 CPU-vs-GPU rollout then failed at
+//! decision 200 on a near-tangent ray, fraction 0.56956 against 0.56954).
 //!
-//! Writing the sums as WGSL `fma()` does not make the two paths agree: SPIR-V lets a
-//! driver lower `Fma` unfused, and lavapipe does. Tried with `fma()` in the shader's
-//! `ray_circle` and `f32::mul_add` in the twin, the paper-6 CPU-vs-GPU rollout failed at
-//! decision 200 (a near-tangent ray's fraction 0.56956 vs 0.56954); with the twin unfused
-//! it passed. Immunity needs the hit tests in integers (issue 11); until then the test
-//! bounds what contraction can do.
+//! So the rules leave contraction nothing that matters:
+//! - **Rays** (`cast_rays`) have no multiply-add left: boxes and walls are `(a − b) · c`,
+//!   circles are hit and measured in integers, and the angular cull is conservative. A
+//!   driver's rounding cannot change a tag or a distance.
+//! - **Cells** (`assign_partitions`): which lifters are neighbours is decided in
+//!   integers. The cell polygon, which only feeds the observation's centroid and area, is
+//!   clipped in f32 with [`MulAdd::mad`], generic over the rounding: the simulator runs it
+//!   [`Unfused`], bit for bit what llvmpipe computes, and
+//!   `tests::contraction_moves_a_cell_only_by_rounding` runs it [`Fused`] too. Clipping is
+//!   continuous in its inputs, so a flipped near-zero side test moves a vertex by rounding
+//!   only, and the test shows the outputs within the kernel tests' tolerance.
 
 /// How a multiply-add `a * b + c` rounds.
 pub trait MulAdd {
@@ -44,26 +47,20 @@ impl MulAdd for Fused {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::consts::{BRICK_ON_FLOOR, MAX_RAYS, NO_HIT};
-    use crate::sim::layout::Vec2i;
     use crate::sim::rules::assign_partitions::cell_stats_rounded;
-    use crate::sim::rules::cast_rays::{RayHits, cast_all_rounded};
     use crate::sim::vecenv::{Actions, CpuVecEnv, VecEnv, random_actions};
 
     fn close(a: f32, b: f32, tolerance: f32) -> bool {
         (a - b).abs() <= tolerance * a.abs().max(b.abs()).max(1.0)
     }
 
-    /// The float rules evaluated as the simulator does (unfused) and as a contracting
-    /// driver may (fused): on random-action states of three scenarios no ray's tag
-    /// changes and the distances and cells agree to 1e-5 of their size (the kernel tests'
-    /// tolerance), so contraction moves these outputs only by rounding. How many values
-    /// differ in their bits is printed. A near-tangent ray can still move by more (one did
-    /// in a 300-decision rollout, see the module's note), which is why this bounds and
-    /// does not prove.
+    /// Cell clipping evaluated as the simulator does (unfused) and as a contracting driver
+    /// may (fused), on random-action states of three scenarios: the centroid and area agree
+    /// to 1e-5 of their size (the kernel tests' tolerance), so contraction moves them only
+    /// by rounding. How many values differ in their bits is printed.
     #[test]
-    fn contraction_changes_no_ray_tag_or_cell() {
-        let (mut rays, mut ray_bits, mut cells, mut cell_bits) = (0, 0, 0, 0);
+    fn contraction_moves_a_cell_only_by_rounding() {
+        let (mut cells, mut cell_bits) = (0, 0);
         for name in ["paper-6", "random-8", "factory-16"] {
             let s = crate::sim::scenario::load(name, 11).unwrap();
             let factories = 4;
@@ -80,26 +77,8 @@ mod tests {
                 for f in 0..d.factories {
                     let pos = &w.pos[f * d.lifters..(f + 1) * d.lifters];
                     let health = &w.health[f * d.lifters..(f + 1) * d.lifters];
-                    let humans = &w.human_pos[f * d.humans..(f + 1) * d.humans];
-                    let shuttle = &w.shuttle[f * d.machines..(f + 1) * d.machines];
-                    let floor: Vec<Vec2i> = w.bricks[f * d.bricks..(f + 1) * d.bricks]
-                        .iter()
-                        .filter(|b| b.holder == BRICK_ON_FLOOR)
-                        .map(|b| Vec2i { x: b.x, y: b.y })
-                        .collect();
                     for i in 0..d.lifters {
                         let at = format!("{name} step {t} factory {f} lifter {i}");
-                        let blank = || RayHits { dist: [0.0; MAX_RAYS as usize], tag: [NO_HIT; MAX_RAYS as usize] };
-                        let (mut fused, mut unfused) = (blank(), blank());
-                        cast_all_rounded::<Fused>(&s, pos, humans, shuttle, &floor, i, &mut fused);
-                        cast_all_rounded::<Unfused>(&s, pos, humans, shuttle, &floor, i, &mut unfused);
-                        for k in 0..s.ray_dirs.len() {
-                            let (a, b) = (fused.dist[k], unfused.dist[k]);
-                            assert_eq!(fused.tag[k], unfused.tag[k], "{at} ray {k}: tag fused vs unfused ({a} vs {b})");
-                            assert!(close(a, b, 1e-5), "{at} ray {k}: distance fused {a} vs unfused {b}");
-                            rays += 1;
-                            ray_bits += (a.to_bits() != b.to_bits()) as usize;
-                        }
                         let (a, b) = (
                             cell_stats_rounded::<Fused>(&s.params, pos, health, i),
                             cell_stats_rounded::<Unfused>(&s.params, pos, health, i),
@@ -113,10 +92,8 @@ mod tests {
                 }
             }
         }
-        println!(
-            "fused vs unfused: {ray_bits} of {rays} ray distances and {cell_bits} of {} cell values differ in bits",
-            3 * cells
-        );
-        assert!(rays > 10_000 && cells > 500, "only {rays} rays and {cells} cells compared");
+        println!("fused vs unfused: {cell_bits} of {} cell values differ in bits", 3 * cells);
+        assert!(cells > 500, "only {cells} cells compared");
+        assert!(cell_bits > 0, "no cell value differs fused: the test compares nothing");
     }
 }

@@ -3,14 +3,18 @@
 //!
 //! Rays start at the lifter's centre and are `ray_length` cm long; each
 //! reports the first thing it hits. Objects out of range are culled with exact integer
-//! distances (identical on both paths); the rest are intersected in f32 in a fixed order
-//! — walls, static boxes, trucks, moving machines, lifters, humans, bricks — where only a
-//! strictly nearer hit replaces an earlier one. Ray directions and their reciprocals come from the
-//! host, so no shader has to divide to set a ray up.
+//! distances (identical on both paths); the rest are intersected in a fixed order —
+//! walls, static boxes, trucks, moving machines, lifters, humans, bricks — where only a
+//! strictly nearer hit replaces an earlier one. Ray directions and their reciprocals come
+//! from the host, so no shader has to divide to set a ray up.
+//!
+//! No result depends on how a multiply-add rounds (`sim::fma`): walls and boxes are
+//! `(a − b) · c` in f32, where no product feeds a sum, and circles (lifters, humans) are
+//! hit in integers. The angular cull's sums do round, but it is conservative by margins
+//! far above any rounding, so it never changes which rays are tested to a hit.
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::*;
-use crate::sim::fma::{MulAdd, Unfused};
 use crate::sim::geometry::{dist2_point_box, machine_box};
 use crate::sim::layout::{Params, Shuttle, Vec2i};
 use crate::sim::scenario::{Scenario, SceneArray as S};
@@ -103,19 +107,33 @@ pub fn ray_box(o: [f32; 2], dir: &[f32; 4], b: [i32; 4]) -> Option<f32> {
 }
 
 /// Distance along a ray from `o` (integer cm) to a circle of radius `r` at `c`, or `None`
-/// when it misses or lies behind. The two multiply-adds round as `M` says (`sim::fma`): a
-/// near-tangent ray's `disc` is where a driver's contraction would move a hit most.
+/// when it misses, lies behind or holds the origin.
+///
+/// Decided and measured in integers, so that no float rounding (a GPU driver's FMA
+/// contraction included, `sim::fma`) can move a hit or its distance. With m = o − c and D
+/// the ray's direction in fixed point (`RAY_DIR_ONE`), the ray hits when the origin is
+/// outside the circle (|m|² ≥ r²), the ray points towards it (m·D ≤ 0) and it passes
+/// within r of the centre (|m×D| ≤ r · RAY_DIR_ONE). The distance −m·d − √(r² − (m×d)²)
+/// is formed in 1 / `RAY_DIST_ONE` cm with an exact integer square root; the bounds that
+/// keep every product in range are asserted in `sim::consts`.
 #[inline]
-pub fn ray_circle<M: MulAdd>(o: Vec2i, dir: &[f32; 4], c: Vec2i, r: i32) -> Option<f32> {
+pub fn ray_circle(o: Vec2i, dir: &[f32; 4], c: Vec2i, r: i32) -> Option<f32> {
     let (mx, my) = (o.x - c.x, o.y - c.y);
-    let b = M::mad(mx as f32, dir[0], my as f32 * dir[1]);
-    let cc = (mx * mx + my * my - r * r) as f32;
-    let disc = M::mad(b, b, -cc);
-    if disc < 0.0 {
+    if mx * mx + my * my < r * r {
         return None;
     }
-    let s = -b - disc.sqrt();
-    if s < 0.0 { None } else { Some(s) }
+    // Exact: the components are multiples of 1 / RAY_DIR_ONE (`Scenario::ray_dirs`).
+    let (dx, dy) = ((dir[0] * RAY_DIR_ONE as f32) as i32, (dir[1] * RAY_DIR_ONE as f32) as i32);
+    let along = mx * dx + my * dy;
+    let across = (mx * dy - my * dx).abs();
+    if along > 0 || across > r * RAY_DIR_ONE {
+        return None;
+    }
+    let shift = RAY_DIR_BITS - RAY_DIST_BITS;
+    let (r_fixed, across) = (r * RAY_DIST_ONE, across >> shift);
+    let half_chord = ((r_fixed - across) as u32 * (r_fixed + across) as u32).isqrt() as i32;
+    let s = ((-along) >> shift) - half_chord;
+    Some(if s > 0 { s as f32 * (1.0 / RAY_DIST_ONE as f32) } else { 0.0 })
 }
 
 /// Distance from inside the floor to its walls along a ray.
@@ -215,11 +233,6 @@ fn box_in_range(o: Vec2i, b: [i32; 4], range: i32) -> bool {
 /// `floor_bricks` are the positions of the bricks on the floor, in any order: two bricks
 /// hit at the same distance give the same tag and fraction whichever comes first.
 pub fn cast_all(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[Shuttle], floor_bricks: &[Vec2i], i: usize, hits: &mut RayHits) {
-    cast_all_rounded::<Unfused>(s, pos, humans, shuttle, floor_bricks, i, hits)
-}
-
-/// [`cast_all`] with its multiply-adds rounded as `M` says (tests of `sim::fma`).
-pub fn cast_all_rounded<M: MulAdd>(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i], shuttle: &[Shuttle], floor_bricks: &[Vec2i], i: usize, hits: &mut RayHits) {
     let p = &s.params;
     let o = pos[i];
     let of = [o.x as f32, o.y as f32];
@@ -248,11 +261,11 @@ pub fn cast_all_rounded<M: MulAdd>(s: &Scenario, pos: &[Vec2i], humans: &[Vec2i]
     }
     for (j, &at) in pos.iter().enumerate() {
         if j != i {
-            c.circle::<M>(hits, at, p.lifter_radius, TAG_LIFTER);
+            c.circle(hits, at, p.lifter_radius, TAG_LIFTER);
         }
     }
     for &at in humans {
-        c.circle::<M>(hits, at, p.human_radius, TAG_HUMAN);
+        c.circle(hits, at, p.human_radius, TAG_HUMAN);
     }
     let hb = p.brick_half;
     let reach = l + hb;
@@ -289,12 +302,12 @@ impl Caster<'_> {
         }
     }
     #[inline(always)]
-    fn circle<M: MulAdd>(&self, hits: &mut RayHits, at: Vec2i, r: i32, tag: u32) {
+    fn circle(&self, hits: &mut RayHits, at: Vec2i, r: i32, tag: u32) {
         let (dx, dy) = (at.x - self.o.x, at.y - self.o.y);
         let reach = self.l + r;
         if dx.abs() <= reach && dy.abs() <= reach && dx * dx + dy * dy <= reach * reach {
             let o = self.o;
-            visit(hits, self.dirs, self.of, self.rays_per_radian, [at.x as f32, at.y as f32], r as f32 + 1.0, tag, |dir| ray_circle::<M>(o, dir, at, r));
+            visit(hits, self.dirs, self.of, self.rays_per_radian, [at.x as f32, at.y as f32], r as f32 + 1.0, tag, |dir| ray_circle(o, dir, at, r));
         }
     }
 }
@@ -355,7 +368,7 @@ mod tests {
                 }
                 for &(c, r, t) in &circles {
                     if dist2(o, c) <= (l + r) * (l + r) {
-                        take(ray_circle::<Unfused>(o, dir, c, r), t);
+                        take(ray_circle(o, dir, c, r), t);
                     }
                 }
                 for &b in &floor {
@@ -408,6 +421,63 @@ mod tests {
             }
         }
         assert!(checked > 1000, "only {checked} hits compared");
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 4096, failure_persistence: None, ..Default::default() })]
+
+        /// `ray_circle` against its geometry in f64, on circles at random and just off
+        /// tangent (`graze` cm from r).
+        /// - Against the ray of direction D / RAY_DIR_ONE, which the integers treat as a
+        ///   unit vector: the same hits, exactly (every product is an integer below 2⁵³),
+        ///   and the distance within the fixed point's two floors plus what the half-chord
+        ///   moves by over the floored offset's step.
+        /// - Against the unit direction: the table's directions are within 3e-5 of unit
+        ///   length, so the hits agree except where the ray passes within r · 3e-5 of
+        ///   tangent.
+        #[test]
+        fn ray_circle_is_the_geometry_in_integers(
+            rays in 1u32..=MAX_RAYS,
+            ray in 0u32..MAX_RAYS,
+            o in (0i32..=MAX_FLOOR_CM, 0i32..=MAX_FLOOR_CM),
+            r in 1i32..=MAX_RADIUS_CM,
+            ahead in -1000.0f64..2500.0,
+            offset in -3000.0f64..3000.0,
+            graze in proptest::option::weighted(0.5, -2.0f64..2.0),
+        ) {
+            let dirs = crate::sim::scenario::ray_dirs(rays);
+            let dir = &dirs[(ray % rays) as usize];
+            let one = RAY_DIR_ONE as f64;
+            let (dx, dy) = (dir[0] as f64, dir[1] as f64);
+            proptest::prop_assert!((dx * one).fract() == 0.0 && (dy * one).fract() == 0.0, "direction {dir:?} is not fixed point");
+            let len = dx.hypot(dy);
+            proptest::prop_assert!((len - 1.0).abs() <= 3e-5, "direction {dir:?} is {len} long");
+            let side = graze.map_or(offset, |g| (r as f64 + g).copysign(offset));
+            let o = Vec2i { x: o.0, y: o.1 };
+            let c = Vec2i {
+                x: (o.x as f64 + (ahead * dx - side * dy) / len).round() as i32,
+                y: (o.y as f64 + (ahead * dy + side * dx) / len).round() as i32,
+            };
+            let (mx, my) = ((o.x - c.x) as f64, (o.y - c.y) as f64);
+            let rf = r as f64;
+            let outside = mx * mx + my * my >= rf * rf;
+            let (along, across) = (mx * dx + my * dy, (mx * dy - my * dx).abs());
+            let hit = outside && along <= 0.0 && across <= rf;
+            let got = ray_circle(o, dir, c, r);
+            let at = format!("o {o:?} c {c:?} r {r} direction {dir:?}");
+            proptest::prop_assert_eq!(got.is_some(), hit, "{}: {:?}, across {}", at, got, across);
+            if let Some(d) = got {
+                let half_chord = |a: f64| (rf * rf - a * a).max(0.0).sqrt();
+                let step = 1.0 / RAY_DIST_ONE as f64;
+                let want = (-along - half_chord(across)).max(0.0);
+                let spread = half_chord(across - step) - half_chord(across);
+                let tolerance = 2.0 * step + spread;
+                proptest::prop_assert!((d as f64 - want).abs() <= tolerance, "{at}: distance {d}, geometry {want} (tolerance {tolerance})");
+            }
+            let unit_across = across / len;
+            let unit_hit = outside && along <= 0.0 && unit_across <= rf;
+            proptest::prop_assert!(unit_hit == hit || (unit_across - rf).abs() <= rf * 3e-5, "{at}: a unit direction hits = {unit_hit}");
+        }
     }
 
     #[test]

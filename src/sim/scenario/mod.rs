@@ -88,8 +88,9 @@ pub struct Scenario {
     pub stock: Vec<Vec2i>,
     pub spawns: Vec<Vec2i>,
     pub faults: Vec<ScheduledFault>,
-    /// Per ray: unit direction (dx, dy) and its reciprocals (0 for an axis the ray does
-    /// not move along), computed once on the host so both paths use the same bits.
+    /// Per ray: direction (dx, dy), in the fixed point of `RAY_DIR_ONE`, and its
+    /// reciprocals (0 for an axis the ray does not move along), computed once on the host
+    /// so both paths use the same bits.
     pub ray_dirs: Vec<[f32; 4]>,
     /// Static solids near each point, for lifter moves (`resolve_moves`; see [`SolidGrid`]).
     pub move_grid: SolidGrid,
@@ -262,14 +263,17 @@ fn params(cfg: &ScenarioConfig, seed: u32) -> Params {
     }
 }
 
-/// Per ray: unit direction (dx, dy) and its reciprocals, evenly spaced over 360°.
-fn ray_dirs(rays: u32) -> Vec<[f32; 4]> {
+/// Per ray: direction (dx, dy) and its reciprocals, evenly spaced over 360°. The components
+/// are rounded to multiples of 1 / `RAY_DIR_ONE` (a 15-bit fixed point, at most 3e-5 off a
+/// unit vector), so that `ray_circle` can read them as exact integers.
+pub(crate) fn ray_dirs(rays: u32) -> Vec<[f32; 4]> {
+    let one = RAY_DIR_ONE as f64;
     (0..rays)
         .map(|i| {
             let a = std::f64::consts::TAU * i as f64 / rays as f64;
-            // Snap the 1e-17 residue of cos(π/2) to an exact axis-parallel ray.
-            let snap = |v: f64| if v.abs() < 1e-9 { 0.0 } else { v };
-            let (dx, dy) = (snap(a.cos()), snap(a.sin()));
+            // `+ 0.0` turns the -0.0 that rounds from sin(π) into +0.0.
+            let fixed = |v: f64| (v * one).round() / one + 0.0;
+            let (dx, dy) = (fixed(a.cos()), fixed(a.sin()));
             let inv = |v: f64| if v == 0.0 { 0.0 } else { (1.0 / v) as f32 };
             [dx as f32, dy as f32, inv(dx), inv(dy)]
         })

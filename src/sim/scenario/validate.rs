@@ -32,9 +32,9 @@ fn check_numbers(cfg: &ScenarioConfig) -> Result<(), ScenarioError> {
             return Err(bad(field, format!("{v} is outside 1000..={MAX_FLOOR_CM} cm")));
         }
     }
-    within("lifter.radius", cfg.lifter.radius, 1, 500)?;
+    within("lifter.radius", cfg.lifter.radius, 1, MAX_RADIUS_CM)?;
     within("lifter.speed", cfg.lifter.speed, 1, cfg.lifter.radius)?;
-    within("human.radius", cfg.human.radius, 1, 500)?;
+    within("human.radius", cfg.human.radius, 1, MAX_RADIUS_CM)?;
     within("human.speed", cfg.human.speed, 1, cfg.human.radius)?;
     within("lifter.pick_reach", cfg.lifter.pick_reach, 0, 1000)?;
     within("lifter.spawn_jitter", cfg.lifter.spawn_jitter, 0, 1000)?;
