@@ -104,6 +104,7 @@ var<private> ray_tag: array<u32, SCENE_RAYS>;
 
 const PI: f32 = 3.14159265358979;
 const FRAC_PI_2: f32 = 1.57079632679490;
+const FRAC_PI_3: f32 = 1.04719755119660;
 const TAU: f32 = 6.28318530717959;
 
 // rays::atan2_approx: within 1e-5 rad, for the conservative cull only.
@@ -132,13 +133,14 @@ fn ray_range(dx: f32, dy: f32, rho: f32) -> vec2<u32> {
     }
     let d = sqrt(d2);
     let phi = atan2_approx(dy, dx);
-    // asin(x) ≤ x · π/2 on [0, 1].
-    let alpha = min(rho / d * FRAC_PI_2, PI) + 0.002;
+    // asin(x) ≤ x · π/3 up to x = 1/2, x · π/2 beyond.
+    let x = rho / d;
+    let alpha = x * select(FRAC_PI_2, FRAC_PI_3, x <= 0.5) + 0.002;
     let per_radian = f32(rays) / TAU;
-    let k0 = i32(floor((phi - alpha) * per_radian));
-    let k1 = i32(floor((phi + alpha) * per_radian)) + 1;
+    let k0 = -i32(floor(-(phi - alpha) * per_radian));
+    let k1 = i32(floor((phi + alpha) * per_radian));
     let n = i32(rays);
-    return vec2<u32>(u32(((k0 % n) + n) % n), min(u32(k1 - k0 + 1), rays));
+    return vec2<u32>(u32(((k0 % n) + n) % n), min(u32(max(k1 - k0 + 1, 0)), rays));
 }
 
 fn offer(k: u32, hit: f32, tag: u32) {

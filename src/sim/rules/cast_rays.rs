@@ -114,8 +114,9 @@ pub fn ray_box(o: [f32; 2], dir: &[f32; 4], b: [i32; 4]) -> Option<f32> {
 /// the ray's direction in fixed point (`RAY_DIR_ONE`), the ray hits when the origin is
 /// outside the circle (|m|² ≥ r²), the ray points towards it (m·D ≤ 0) and it passes
 /// within r of the centre (|m×D| ≤ r · RAY_DIR_ONE). The distance −m·d − √(r² − (m×d)²)
-/// is formed in 1 / `RAY_DIST_ONE` cm with an exact integer square root; the bounds that
-/// keep every product in range are asserted in `sim::consts`.
+/// is formed in 1 / `RAY_DIST_ONE` cm with an exact integer square root. The circle must
+/// lie within `ray_length + r` of the origin (the caller's range cull), which with the
+/// bounds asserted in `sim::consts` keeps every product in range.
 #[inline]
 pub fn ray_circle(o: Vec2i, dir: &[f32; 4], c: Vec2i, r: i32) -> Option<f32> {
     let (mx, my) = (o.x - c.x, o.y - c.y);
@@ -193,11 +194,15 @@ fn ray_range(dx: f32, dy: f32, rho: f32, rays: u32, rays_per_radian: f32) -> (i3
     }
     let d = d2.sqrt();
     let phi = atan2_approx(dy, dx);
-    // asin(x) ≤ x · π/2 on [0, 1].
-    let alpha = (rho / d * std::f32::consts::FRAC_PI_2).min(std::f32::consts::PI) + 0.002;
-    let k0 = floor_i32((phi - alpha) * rays_per_radian);
-    let k1 = floor_i32((phi + alpha) * rays_per_radian) + 1;
-    (k0, ((k1 - k0 + 1) as u32).min(rays))
+    // The half-angle is asin(x) for x = rho / d < 1; asin(x) / x grows with x, so it is at
+    // most x · π/3 up to x = 1/2 and x · π/2 beyond.
+    let x = rho / d;
+    let slope = if x <= 0.5 { std::f32::consts::FRAC_PI_3 } else { std::f32::consts::FRAC_PI_2 };
+    let alpha = x * slope + 0.002;
+    // The rays whose angles lie within phi ± alpha: ceil of the low end to floor of the high.
+    let k0 = -floor_i32(-(phi - alpha) * rays_per_radian);
+    let k1 = floor_i32((phi + alpha) * rays_per_radian);
+    (k0, ((k1 - k0 + 1).max(0) as u32).min(rays))
 }
 
 /// Intersects one object with the rays that can reach it, keeping strictly nearer hits.
