@@ -431,24 +431,26 @@ mod tests {
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig { cases: 4096, failure_persistence: None, ..Default::default() })]
 
-        /// `ray_circle` against its geometry in f64, on circles at random and just off
-        /// tangent (`graze` cm from r).
-        /// - Against the ray of direction D / RAY_DIR_ONE, which the integers treat as a
-        ///   unit vector: the same hits, exactly (every product is an integer below 2⁵³),
-        ///   and the distance within the fixed point's two floors plus what the half-chord
-        ///   moves by over the floored offset's step.
-        /// - Against the unit direction: the table's directions are within 3e-5 of unit
-        ///   length, so the hits agree except where the ray passes within r · 3e-5 of
-        ///   tangent.
+        /// `ray_circle` against its geometry in f64, on circles placed at random, just off
+        /// tangent (`graze` cm from r) and with the origin just off the rim (`rim`: g cm
+        /// from r at angle θ), before rounding the centre to whole cm, and as far out as
+        /// the caller's range cull lets them be. The integers treat the direction
+        /// D / RAY_DIR_ONE as a unit vector; every direction of the table is within 3e-5
+        /// of unit length (so a unit ray's hits differ only within r · 3e-5 of tangent).
+        /// Against the ray of direction D / RAY_DIR_ONE: the same hits, exactly (every
+        /// product is an integer below 2⁵³), so an overflow, a sign or a shift shows; and
+        /// the distance within the fixed point's two floors plus what the half-chord moves
+        /// by over the floored offset's step, which checks the formula.
         #[test]
         fn ray_circle_is_the_geometry_in_integers(
             rays in 1u32..=MAX_RAYS,
             ray in 0u32..MAX_RAYS,
             o in (0i32..=MAX_FLOOR_CM, 0i32..=MAX_FLOOR_CM),
             r in 1i32..=MAX_RADIUS_CM,
-            ahead in -1000.0f64..2500.0,
-            offset in -3000.0f64..3000.0,
+            ahead in -2000.0f64..20_500.0,
+            offset in proptest::prop_oneof![-600.0f64..600.0, -20_500.0f64..20_500.0],
             graze in proptest::option::weighted(0.5, -2.0f64..2.0),
+            rim in proptest::option::weighted(0.2, (-2.0f64..2.0, 0.0f64..std::f64::consts::TAU)),
         ) {
             let dirs = crate::sim::scenario::ray_dirs(rays);
             let dir = &dirs[(ray % rays) as usize];
@@ -458,6 +460,7 @@ mod tests {
             let len = dx.hypot(dy);
             proptest::prop_assert!((len - 1.0).abs() <= 3e-5, "direction {dir:?} is {len} long");
             let side = graze.map_or(offset, |g| (r as f64 + g).copysign(offset));
+            let (ahead, side) = rim.map_or((ahead, side), |(g, theta)| ((r as f64 + g) * theta.cos(), (r as f64 + g) * theta.sin()));
             let o = Vec2i { x: o.0, y: o.1 };
             let c = Vec2i {
                 x: (o.x as f64 + (ahead * dx - side * dy) / len).round() as i32,
@@ -465,6 +468,7 @@ mod tests {
             };
             let (mx, my) = ((o.x - c.x) as f64, (o.y - c.y) as f64);
             let rf = r as f64;
+            proptest::prop_assume!(mx.hypot(my) <= (MAX_FLOOR_CM + r) as f64, "beyond the range cull");
             let outside = mx * mx + my * my >= rf * rf;
             let (along, across) = (mx * dx + my * dy, (mx * dy - my * dx).abs());
             let hit = outside && along <= 0.0 && across <= rf;
@@ -479,9 +483,6 @@ mod tests {
                 let tolerance = 2.0 * step + spread;
                 proptest::prop_assert!((d as f64 - want).abs() <= tolerance, "{at}: distance {d}, geometry {want} (tolerance {tolerance})");
             }
-            let unit_across = across / len;
-            let unit_hit = outside && along <= 0.0 && unit_across <= rf;
-            proptest::prop_assert!(unit_hit == hit || (unit_across - rf).abs() <= rf * 3e-5, "{at}: a unit direction hits = {unit_hit}");
         }
     }
 

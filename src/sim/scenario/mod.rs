@@ -271,7 +271,7 @@ pub(crate) fn ray_dirs(rays: u32) -> Vec<[f32; 4]> {
     (0..rays)
         .map(|i| {
             let a = std::f64::consts::TAU * i as f64 / rays as f64;
-            // `+ 0.0` turns the -0.0 that rounds from sin(π) into +0.0.
+            // `+ 0.0` turns the -0.0 that rounds from cos(3π/2) or sin(2π) into +0.0.
             let fixed = |v: f64| (v * one).round() / one + 0.0;
             let (dx, dy) = (fixed(a.cos()), fixed(a.sin()));
             let inv = |v: f64| if v == 0.0 { 0.0 } else { (1.0 / v) as f32 };
