@@ -132,9 +132,9 @@ constants! {
 
 // `ray_circle`'s integers stay in range. A circle is tested only within ray_length + r
 // of the origin, so |m| ≤ MAX_FLOOR_CM + MAX_RADIUS_CM, and m·D, m×D ≤ |m| · |D| fit i32
-// (|D| is within 2.2e-5 of RAY_DIR_ONE, so below RAY_DIR_ONE + 1); (r · RAY_DIST_ONE)² bounds the discriminant, which must stay below 65 535²
-// (WGSL's isqrt_u32); and a distance in fixed point stays below 2²⁴, so it converts to
-// f32 exactly.
+// (|D| is within 2.2e-5 of RAY_DIR_ONE, so below RAY_DIR_ONE + 1); (r · RAY_DIST_ONE)²
+// bounds the discriminant, which must stay below 65 535² (WGSL's isqrt_u32); and a
+// distance in fixed point stays below 2²⁴, so it converts to f32 exactly.
 const _: () = {
     let reach = (MAX_FLOOR_CM + MAX_RADIUS_CM) as i64;
     assert!(reach * (RAY_DIR_ONE as i64 + 1) <= i32::MAX as i64);

@@ -11,7 +11,7 @@
 //! No result depends on how a multiply-add rounds (`sim::fma`): walls and boxes are
 //! `(a − b) · c` in f32, where no product feeds a sum, and circles (lifters, humans) are
 //! hit in integers. The angular cull's sums do round, but it is conservative by margins
-//! far above any rounding, so it never changes which rays are tested to a hit.
+//! far above any rounding, so it never drops a ray that could hit.
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::*;
