@@ -3,6 +3,7 @@
 
 use crate::support::gpu;
 use lifters::gpu::kernels::{COMMON, WORKGROUP};
+use lifters::sim::consts::ISQRT_U32_LIMIT;
 use lifters::sim::rng::{RngKey, Sequence, draw};
 use wgpu::util::DeviceExt as _;
 
@@ -20,7 +21,7 @@ fn helpers(@builtin(global_invocation_id) gid: vec3<u32>) {
     let w = bitcast<vec4<u32>>(v);
     let r = draw(w.x, w.y, w.z, w.w, w.x ^ w.w, t);
     let s = u32(isqrt(v.x));
-    let su = isqrt_u32(w.y % ISQRT_U32_END);
+    let su = isqrt_u32(w.y % ISQRT_U32_LIMIT);
     let p = mul_wide(v.x, v.y);
     // b and d as positive denominators.
     let less = select(0u, 1u, fraction_less(v.x, max(abs(v.y), 1), v.z, max(abs(v.w), 1)));
@@ -28,9 +29,6 @@ fn helpers(@builtin(global_invocation_id) gid: vec3<u32>) {
     output[2u * t + 1u] = vec4<u32>(p.x, p.y, 0u, 0u);
 }
 "#;
-
-/// isqrt_u32's arguments stay below 65 535² (see common.wgsl).
-const ISQRT_U32_END: u32 = 65_535 * 65_535;
 
 /// One test (~100 lines): it builds the edge cases, runs them in one dispatch and
 /// compares each helper's results, in that order.
@@ -56,7 +54,7 @@ fn common_helpers_match_rust() {
         // isqrt_u32 near its largest argument (ray_circle's discriminant reaches 64 000²).
         4_096_000_000u32 as i32,
         4_095_999_999u32 as i32,
-        (ISQRT_U32_END - 1) as i32,
+        (ISQRT_U32_LIMIT - 1) as i32,
     ];
     let mut cases: Vec<[i32; 4]> = vec![];
     for &a in &edge {
@@ -77,10 +75,8 @@ fn common_helpers_match_rust() {
             cases.push([a, n as i32, k, b]);
         }
     }
-    let src = format!(
-        "{}const WORKGROUP: u32 = {WORKGROUP}u;\nconst ISQRT_U32_END: u32 = {ISQRT_U32_END}u;\n{COMMON}\n{ENTRY}",
-        lifters::gpu::prelude::wgsl_prelude()
-    );
+    let src =
+        format!("{}const WORKGROUP: u32 = {WORKGROUP}u;\n{COMMON}\n{ENTRY}", lifters::gpu::prelude::wgsl_prelude());
     let d = &ctx.device;
     let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("helpers"),
@@ -139,7 +135,7 @@ fn common_helpers_match_rust() {
         let (got, wide) = (out[2 * t], out[2 * t + 1]);
         assert_eq!(got[0], draw(key), "draw({key:?})");
         assert_eq!(got[1] as i32, lifters::sim::geometry::isqrt(a), "isqrt({a})");
-        let n = w[1] % ISQRT_U32_END;
+        let n = w[1] % ISQRT_U32_LIMIT;
         assert_eq!(got[3], n.isqrt(), "isqrt_u32({n})");
         let p = a as i64 * b as i64;
         assert_eq!(((wide[0] as u64) << 32 | wide[1] as u64) as i64, p, "mul_wide({a}, {b})");

@@ -62,7 +62,7 @@ fn same_point(a: Vec2i, b: Vec2i) -> bool {
 }
 
 // u32::isqrt, exact: the f32 estimate is off by at most a few units, and the two loops
-// walk it onto the exact value. n must stay below 65 535² so that (s + 1)² cannot wrap.
+// walk it onto the exact value. n < ISQRT_U32_LIMIT, so that (s + 1)² cannot wrap.
 fn isqrt_u32(n: u32) -> u32 {
     var s = u32(sqrt(f32(n)));
     while (s * s > n) {

@@ -121,6 +121,8 @@ constants! {
     /// Fixed point of a circle hit's distance: multiples of 1 / RAY_DIST_ONE cm.
     RAY_DIST_BITS: u32 = 7;
     RAY_DIST_ONE: i32 = 1 << RAY_DIST_BITS;
+    /// The WGSL `isqrt_u32`'s arguments stay below this, so that its (s + 1)² cannot wrap.
+    ISQRT_U32_LIMIT: u32 = 65_535 * 65_535;
     /// A ray that hits nothing (`RayHits::tag`).
     NO_HIT: u32 = u32::MAX;
     /// Stand-in for infinity in ray tests: WGSL implementations may assume finite floats.
@@ -133,12 +135,12 @@ constants! {
 // `ray_circle`'s integers stay in range. A circle is tested only within ray_length + r
 // of the origin, so |m| ≤ MAX_FLOOR_CM + MAX_RADIUS_CM, and m·D, m×D ≤ |m| · |D| fit i32
 // (|D| is within 2.2e-5 of RAY_DIR_ONE, so below RAY_DIR_ONE + 1); (r · RAY_DIST_ONE)²
-// bounds the discriminant, which must stay below 65 535² (WGSL's isqrt_u32); and a
+// bounds the discriminant, which must stay below ISQRT_U32_LIMIT; and a
 // distance in fixed point stays below 2²⁴, so it converts to f32 exactly.
 const _: () = {
     let reach = (MAX_FLOOR_CM + MAX_RADIUS_CM) as i64;
     assert!(reach * (RAY_DIR_ONE as i64 + 1) <= i32::MAX as i64);
-    assert!((MAX_RADIUS_CM as i64 * RAY_DIST_ONE as i64).pow(2) < 65_535 * 65_535);
+    assert!((MAX_RADIUS_CM as i64 * RAY_DIST_ONE as i64).pow(2) < ISQRT_U32_LIMIT as i64);
     assert!(reach * (RAY_DIST_ONE as i64) < 1 << 24);
     assert!(RAY_DIST_BITS <= RAY_DIR_BITS);
 };
