@@ -18,7 +18,7 @@ use lifters::learn::gpu_rollout::{self, SampledActions};
 use lifters::learn::lstm::lstm_sequence;
 use lifters::learn::model::{ActorCritic, NetworkConfig, mask_rows, probabilities};
 use lifters::learn::policy::{Mode, Policy};
-use lifters::learn::ppo::{Collector, Ppo, Signal};
+use lifters::learn::ppo::{Collector, Ppo, Rollout, Signal};
 use lifters::learn::testbed::one_bay;
 use lifters::learn::train::{TrainOptions, read_metrics, train};
 use lifters::learn::{tensor2, to_vec};
@@ -176,9 +176,13 @@ fn the_ppo_rollout_stays_on_the_device() {
     let mut host_ppo = Ppo::new(hyper, signals(), c.clone(), &device, 4).unwrap();
     let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
-    let ro = gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).unwrap();
-    assert!(ro.obs.is_empty(), "observations read back that nothing on the host needs");
-    let obs = to_vec(ro.device_obs.clone().expect("the observations left on the device")).unwrap();
+    let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).unwrap();
+    assert!(
+        on_device.device.is_some() && on_device.obs.is_empty() && on_device.values.is_empty(),
+        "a rollout read back that nothing on the host needs"
+    );
+    let ro = on_device.clone().to_host().unwrap();
+    let obs = ro.obs.clone();
     assert_eq!((ro.steps, ro.agents), (12, n));
     assert_eq!(
         (obs.len(), ro.actions.len(), ro.logp.len(), ro.values.len(), ro.last_values.len()),
@@ -217,19 +221,7 @@ fn the_ppo_rollout_stays_on_the_device() {
         assert!((ro.logp[i] - want).abs() < 1e-4, "rollout row {i}: log-probability {} vs {want}", ro.logp[i]);
         assert!((ro.values[i] - values[i]).abs() < 1e-4, "rollout row {i}: value {} vs {}", ro.values[i], values[i]);
     }
-    let l = ppo.update(&ro, 0.0).unwrap();
-    assert!(l.policy.is_finite() && l.value.is_finite() && l.entropy.is_finite(), "{l:?}");
-    let on_host = lifters::learn::ppo::Rollout { obs, device_obs: None, ..ro.clone() };
-    // The same minibatch order: collect drew the device's seed from the trainer's stream.
-    host_ppo.rng.next_u64();
-    let lh = host_ppo.update(&on_host, 0.0).unwrap();
-    assert_eq!(
-        (l.policy, l.value, l.entropy),
-        (lh.policy, lh.value, lh.entropy),
-        "the update of minibatches gathered on the device vs on the host"
-    );
-    let weights = |p: &Ppo| to_vec(p.policy().model.policy_head.weight.val()).unwrap();
-    assert_eq!(weights(&ppo), weights(&host_ppo), "the policy head after the two updates");
+    same_update(&mut ppo, &mut host_ppo, &on_device, &ro, "the rollout");
     println!(
         "{TEST}: a {}-step rollout of {n} agents matches the CPU twin, {ended} episode ends ({:.1} s)",
         ro.steps,
@@ -283,11 +275,21 @@ fn the_ppo_rollout_stays_on_the_device() {
     // log-probabilities, values and stored sequence-start memories.
     let cm = c.clone().with_memory_size(16);
     let hyper = ppo.hyper.clone();
-    let mut ppo = Ppo::new(hyper, vec![Signal { name: "extrinsic", gamma: 0.99 }], cm, &device, 5).unwrap();
-    ppo.sequence_length = 4;
+    let lstm = || {
+        let mut ppo =
+            Ppo::new(hyper.clone(), vec![Signal { name: "extrinsic", gamma: 0.99 }], cm.clone(), &device, 5).unwrap();
+        ppo.sequence_length = 4;
+        ppo
+    };
+    let (mut ppo, mut host_ppo) = (lstm(), lstm());
+    // Episodes of 7 decisions: with 2, as above, every sequence of 4 would start right
+    // after an episode end, from zero memory.
+    let mut env = six_factories(&ctx, &paper4(35));
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
-    let ro = gpu_rollout::collect(&mut ppo, &mut env, &mut col, true).unwrap();
+    let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).unwrap();
+    let ro = on_device.clone().to_host().unwrap();
     assert_eq!(ro.seq_memory.len(), 3);
+    assert!(ro.seq_memory[1..].iter().flatten().any(|&x| x != 0.0), "every sequence starts from zero memory");
     assert!(ro.dones.iter().any(|&d| d), "no episode ended inside the LSTM rollout");
     let p = ppo.policy();
     let mut mem = p.model.zero_memory(n, &device);
@@ -315,6 +317,7 @@ fn the_ppo_rollout_stays_on_the_device() {
         }
         mem = next.map(|m| p.reset_memory(m, &ro.dones[t * n..(t + 1) * n]));
     }
+    same_update(&mut ppo, &mut host_ppo, &on_device, &ro, "the LSTM rollout");
     println!("{TEST}: the LSTM rollout replays on the host path ({:.1} s)", started.elapsed().as_secs_f64());
 
     // Continuous actions: mean + σ·N(0, 1) drawn on the device, written as f32 words
@@ -425,6 +428,35 @@ fn the_ppo_rollout_stays_on_the_device() {
     assert_eq!(report.seeds.len(), 1);
     let _ = std::fs::remove_dir_all(&dir);
     println!("{TEST}: done in {:.1} s", started.elapsed().as_secs_f64());
+}
+
+/// `ppo`'s update of `on_device`, a rollout kept on the device, is `host_ppo`'s update of
+/// the same rollout read back (`host`), from the same weights and minibatch order. The
+/// advantages are summed in f32 on the device and in f64 on the host, so they agree to
+/// rounding, not bit for bit: the losses within 1e-4 relative, and the two policy heads
+/// closer to each other than 1e-3 of how far the update moved them.
+fn same_update(ppo: &mut Ppo, host_ppo: &mut Ppo, on_device: &Rollout, host: &Rollout, what: &str) {
+    let weights = |p: &Ppo| to_vec(p.policy().model.policy_head.weight.val()).unwrap();
+    let before = weights(host_ppo);
+    let l = ppo.update(on_device, 0.0).unwrap();
+    // The same minibatch order: collect drew the device's seed from the trainer's stream.
+    host_ppo.rng.next_u64();
+    let lh = host_ppo.update(host, 0.0).unwrap();
+    let near = |a: f32, b: f32| (a - b).abs() <= 1e-4 * (1.0 + b.abs());
+    assert!(
+        near(l.policy, lh.policy) && near(l.value, lh.value) && near(l.entropy, lh.entropy),
+        "{what}: the update on the device ({l:?}) vs on the host ({lh:?})"
+    );
+    let (wd, wh) = (weights(ppo), weights(host_ppo));
+    let moved_by = wh.iter().zip(&before).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+    let apart = wd.iter().zip(&wh).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+    println!(
+        "{TEST}: {what}: the update moved the policy head by up to {moved_by:.2e}, device and host {apart:.2e} apart"
+    );
+    assert!(
+        moved_by > 1e-4 && apart <= 1e-3 * moved_by,
+        "{what}: the update moved the policy head by up to {moved_by}, the device's and the host's are {apart} apart"
+    );
 }
 
 const TRAIN_YAML: &str = "

@@ -13,11 +13,14 @@
 //! 5. the rewards, the factory clocks (whose `done` word marks an episode end) and the
 //!    next observations are copied into tensors.
 //!
-//! The rollout's tensors are concatenated and read back once, at its end, for the
-//! host-side GAE and update (`ppo::Ppo::update`), along with the bricks delivered. The
-//! observations, nearly all of the rollout's bytes, are read back only when something on
-//! the host reads them; otherwise they stay on the device and the update gathers its
-//! minibatches from them there (`Tensor::select`).
+//! The rollout's tensors are concatenated at its end. The host reads back what its
+//! statistics and checks read: the actions (checked against the action range), the
+//! rewards and the clocks, and the stats buffer for the bricks delivered. The rest
+//! (observations, log-probabilities, values, the LSTM memories at sequence starts, the
+//! `unsafe_moves` bits) stays on the device as [`DeviceRollout`], where the update
+//! computes the advantages (`ppo::gae_tensors`) and selects its minibatches
+//! (`Tensor::select`), unless something on the host reads the observations
+//! (`obs_on_host`), which reads the whole rollout back (`Rollout::to_host`).
 //!
 //! # Reaching the buffer behind a tensor
 //!
@@ -50,9 +53,9 @@
 //!   copy being the last write of it, burn's in-place reuse of a uniquely held tensor
 //!   later cannot race it.
 
-use super::model::{MASKED_LOGIT, Memory};
+use super::model::{Memory, mask_logits};
 use super::policy::Policy;
-use super::ppo::{Collector, Ppo, Rollout};
+use super::ppo::{Collector, DeviceRollout, Ppo, Rollout};
 use super::to_vec;
 use crate::gpu::GpuVecEnv;
 use crate::sim::layout::Clock;
@@ -174,18 +177,6 @@ fn unsafe_moves(env: &GpuVecEnv, device: &Device) -> anyhow::Result<Tensor<1, In
     Ok(bits)
 }
 
-/// What masking adds to the logits, from `[agents]` `unsafe_moves` bits: the rows of
-/// `model::mask_rows`, made with tensor ops (a row with every action set masks nothing).
-fn mask_logits(bits: Tensor<1, Int>, dim: usize) -> Tensor<2> {
-    let [n] = bits.dims();
-    let device = bits.device();
-    let powers: Vec<i32> = (0..dim as u32).map(|a| 1 << a).collect();
-    let powers = Tensor::<1, Int>::from_data(TensorData::new(powers, [dim]), &device).unsqueeze_dim::<2>(0);
-    let set = bits.unsqueeze_dim::<2>(1).repeat_dim(1, dim).div(powers.repeat_dim(0, n)).remainder_scalar(2).float();
-    let every = set.clone().sum_dim(1).equal_elem(dim as f32).repeat_dim(1, dim);
-    set.mask_fill(every, 0.0).mul_scalar(MASKED_LOGIT)
-}
-
 /// u32 words of one factory's `Clock`, and the index of its `done` word.
 const CLOCK_WORDS: usize = size_of::<Clock>() / 4;
 const DONE_WORD: usize = std::mem::offset_of!(Clock, done) / 4;
@@ -279,9 +270,9 @@ fn to_ints<const D: usize>(t: Tensor<D, Int>) -> anyhow::Result<Vec<i64>> {
 /// rollout layout, statistics and collector state, with one readback at the end. It is
 /// kept as one function (~80 lines) so that it reads beside `Ppo::collect`, step by step.
 ///
-/// `obs_on_host`: read the observations back into [`Rollout::obs`], for whatever reads them
-/// on the host (the normaliser, GAIL, curiosity, shaping); without it they stay on the
-/// device in [`Rollout::device_obs`] and the update gathers its minibatches there.
+/// `obs_on_host`: read the rollout back into the host's fields ([`Rollout::obs`] and the
+/// rest), for whatever reads the observations on the host (the normaliser, GAIL,
+/// curiosity, shaping); without it they stay on the device in [`Rollout::device`].
 pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_host: bool) -> anyhow::Result<Rollout> {
     let policy = ppo.policy();
     let device = policy.device.clone();
@@ -334,26 +325,20 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
     }
     let (_, last_values, _) = policy.model.step(obs.clone(), col.memory.as_ref());
 
-    // The one readback of the rollout.
-    let all_obs = Tensor::cat(obs_t, 0);
-    let (host_obs, device_obs) = if obs_on_host { (to_vec(all_obs)?, None) } else { (vec![], Some(all_obs)) };
-    let mut ro = Rollout {
-        obs: host_obs,
-        device_obs,
-        last_obs: to_vec(obs)?,
-        logp: to_vec(Tensor::cat(logp_t, 0))?,
-        values: to_vec(Tensor::cat(values_t, 0))?,
-        last_values: to_vec(last_values)?,
-        ..Rollout::empty(steps, n, &c)
-    };
-    if masks {
-        ro.unsafe_moves = to_ints(Tensor::cat(unsafe_t, 0))?.into_iter().map(|b| b as u32).collect();
-    }
-    if c.continuous {
-        ro.actions_continuous = to_vec(Tensor::cat(continuous_t, 0))?;
+    // What the host reads in any case: the actions (checked below), the rewards and the
+    // episode ends (the statistics).
+    let mut ro = Rollout { last_obs: to_vec(obs)?, ..Rollout::empty(steps, n, &c) };
+    let actions = if c.continuous {
+        let a = Tensor::cat(continuous_t, 0);
+        ro.actions_continuous = to_vec(a.clone())?;
+        a
     } else {
-        ro.actions = to_ints(Tensor::cat(discrete_t, 0))?.into_iter().map(|a| a as u32).collect();
-    }
+        let a = Tensor::cat(discrete_t, 0);
+        ro.actions = to_ints(a.clone())?.into_iter().map(|a| a as u32).collect();
+        // The sampled actions are i32, as the simulator reads them.
+        let classes = Tensor::<1, Int>::arange(0..c.action_dim as i64, &device).cast(IntDType::I32);
+        a.repeat_dim(1, c.action_dim).equal(classes.unsqueeze_dim::<2>(0).repeat_dim(0, steps * n)).float()
+    };
     // The simulator has run these already; one that is not valid means the sampling is
     // broken, and the run stops rather than learn from it.
     let ad = c.action_dim;
@@ -365,11 +350,28 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
         };
         validate_actions(env.scenario(), f, a).with_context(|| format!("step {t} of a rollout sampled on the GPU"))?;
     }
-    if !seq_mem.is_empty() {
-        let hidden = seq_mem[0][0].dims()[1];
-        let parts = seq_mem.into_iter().flat_map(|m| m.into_iter().map(|p| p.reshape([n * hidden]))).collect();
-        let flat = to_vec(Tensor::cat(parts, 0))?;
-        ro.seq_memory = flat.chunks(4 * n * hidden).map(<[f32]>::to_vec).collect();
+    let (obs, logp, values) = (Tensor::cat(obs_t, 0), Tensor::cat(logp_t, 0), Tensor::cat(values_t, 0));
+    // Per part, the chunks' memories one after another: row chunk · n + a.
+    let seq_memory = (!seq_mem.is_empty()).then(|| {
+        let mut parts: [Vec<Tensor<2>>; 4] = Default::default();
+        for m in seq_mem {
+            for (part, x) in parts.iter_mut().zip(m) {
+                part.push(x);
+            }
+        }
+        parts.map(|p| Tensor::cat(p, 0))
+    });
+    ro.device = Some(DeviceRollout {
+        obs,
+        actions,
+        logp,
+        values,
+        last_values,
+        unsafe_moves: masks.then(|| Tensor::cat(unsafe_t, 0)),
+        seq_memory,
+    });
+    if obs_on_host {
+        ro = ro.to_host()?;
     }
     let rewards = to_vec(Tensor::cat(rewards_t, 0))?;
     let clocks = to_ints(Tensor::stack::<3>(clocks_t, 0))?;

@@ -427,6 +427,18 @@ pub fn masked_actions(bits: u32, action_dim: usize) -> u32 {
     if bits & every == every { 0 } else { bits & every }
 }
 
+/// [`mask_rows`] as tensor ops, from `[agents]` `unsafe_moves` bits on the device (a row
+/// with every action set masks nothing).
+pub fn mask_logits(bits: Tensor<1, Int>, dim: usize) -> Tensor<2> {
+    let [n] = bits.dims();
+    let device = bits.device();
+    let powers: Vec<i32> = (0..dim as u32).map(|a| 1 << a).collect();
+    let powers = Tensor::<1, Int>::from_data(TensorData::new(powers, [dim]), &device).unsqueeze_dim::<2>(0);
+    let set = bits.unsqueeze_dim::<2>(1).repeat_dim(1, dim).div(powers.repeat_dim(0, n)).remainder_scalar(2).float();
+    let every = set.clone().sum_dim(1).equal_elem(dim as f32).repeat_dim(1, dim);
+    set.mask_fill(every, 0.0).mul_scalar(MASKED_LOGIT)
+}
+
 /// What to add to the logits of agents whose `unsafe_moves` bits are `bits`: `[agents,
 /// action_dim]` rows of 0, and [`MASKED_LOGIT`] for each masked action
 /// ([`masked_actions`]).

@@ -23,7 +23,7 @@
 
 use super::adam::{Adam, AdamConfig};
 use super::config::PpoHyper;
-use super::model::{ActorCritic, Memory, NetworkConfig, evaluate, mask_rows};
+use super::model::{ActorCritic, Memory, NetworkConfig, evaluate, mask_logits, mask_rows};
 use super::policy::{Decision, Mode, Policy};
 use super::rand::Rng;
 use super::{tensor1, tensor2, to_vec};
@@ -52,15 +52,17 @@ pub struct Rollout {
     pub action_dim: usize,
     pub continuous: bool,
     pub heads: usize,
-    /// Per step and agent; empty when the observations stayed on the device
-    /// ([`Rollout::device_obs`]).
+    /// Per step and agent; empty when the rollout stayed on the device
+    /// ([`Rollout::device`]).
     pub obs: Vec<f32>,
-    /// `--backend gpu` with nothing reading the observations on the host: the same
-    /// observations, `[steps · agents, obs_len]`, left on the device where the rollout
-    /// ran, so that the update gathers its minibatches there instead of reading the whole
-    /// rollout back and uploading every minibatch (247 MB per step at 65 536 paper-6
-    /// factories).
-    pub device_obs: Option<Tensor<2>>,
+    /// `--backend gpu` with nothing reading the observations on the host: what the
+    /// policy saw and did, left on the device where the rollout ran, so that the update
+    /// computes its advantages and gathers its minibatches there instead of reading the
+    /// rollout back and uploading every minibatch (the observations alone are 247 MB per
+    /// step at 65 536 paper-6 factories). `obs`, `logp`, `values`, `last_values`,
+    /// `seq_memory` and `unsafe_moves` are then empty; the host keeps what its
+    /// statistics and checks read (actions, rewards, episode ends).
+    pub device: Option<DeviceRollout>,
     pub actions: Vec<u32>,
     pub actions_continuous: Vec<f32>,
     pub logp: Vec<f32>,
@@ -83,6 +85,28 @@ pub struct Rollout {
     pub unsafe_moves: Vec<u32>,
 }
 
+/// The columns of a rollout kept on the device ([`Rollout::device`]), one row per step
+/// and agent in the rollout's order (`t·agents + a`).
+#[derive(Clone, Debug)]
+pub struct DeviceRollout {
+    /// `[rows, obs_len]`.
+    pub obs: Tensor<2>,
+    /// The policy-head rows of the actions taken, `[rows, action_dim]`: one-hot, or the
+    /// continuous values ([`Rollout::action_rows`]).
+    pub actions: Tensor<2>,
+    /// `[rows]`.
+    pub logp: Tensor<1>,
+    /// `[rows, heads]`.
+    pub values: Tensor<2>,
+    /// V(observation after the last step), `[agents, heads]`.
+    pub last_values: Tensor<2>,
+    /// For a policy that masks: the environment's `unsafe_moves` bits, `[rows]`.
+    pub unsafe_moves: Option<Tensor<1, Int>>,
+    /// With memory: the memory at each sequence start, per part `[chunks · agents,
+    /// hidden]`, row `chunk · agents + a` (a training unit's number, see `Units`).
+    pub seq_memory: Option<Memory>,
+}
+
 impl Rollout {
     /// A rollout of `steps` steps of `agents` agents of network `c`, with room for the
     /// rewards of every signal and nothing else recorded yet.
@@ -97,6 +121,28 @@ impl Rollout {
             rewards: vec![0.0; steps * agents * c.value_heads],
             ..Rollout::default()
         }
+    }
+
+    /// The rollout with every column on the host: a rollout kept on the device
+    /// ([`Rollout::device`]) read back, in the host layout; a host rollout as it is.
+    pub fn to_host(mut self) -> anyhow::Result<Rollout> {
+        let Some(on) = self.device.take() else { return Ok(self) };
+        self.obs = to_vec(on.obs)?;
+        self.logp = to_vec(on.logp)?;
+        self.values = to_vec(on.values)?;
+        self.last_values = to_vec(on.last_values)?;
+        if let Some(bits) = on.unsafe_moves {
+            self.unsafe_moves = bits.into_data().iter::<i64>().map(|b| b as u32).collect();
+        }
+        if let Some(parts) = on.seq_memory {
+            // Per chunk, the four parts' rows one after another.
+            let [units, hidden] = parts[0].dims();
+            let chunks = units / self.agents;
+            let per_chunk = |p: &Tensor<2>| p.clone().reshape([chunks, self.agents * hidden]);
+            let flat = to_vec(Tensor::cat(parts.iter().map(per_chunk).collect(), 1))?;
+            self.seq_memory = flat.chunks(4 * self.agents * hidden).map(<[f32]>::to_vec).collect();
+        }
+        Ok(self)
     }
 
     /// The observation that followed sample `i` (the same agent's next one).
@@ -161,6 +207,50 @@ pub fn gae(
         }
     }
     (adv, ret)
+}
+
+/// [`gae`] as tensor ops, for a rollout kept on the device: every signal at once, column
+/// k with discount `gammas[k]`, summed in f32 where [`gae`] sums in f64. `rewards` and
+/// `values` are `[steps · n, heads]`, `dones` `[steps · n]`, `last_values` `[n, heads]`.
+/// Returns (advantages, returns), `[steps · n, heads]`. One step back per iteration, a
+/// handful of element-wise kernels on `[n, heads]` each.
+#[allow(clippy::too_many_arguments)] // gae's own arguments, so the two read side by side
+pub fn gae_tensors(
+    steps: usize,
+    n: usize,
+    rewards: Tensor<2>,
+    values: Tensor<2>,
+    dones: Tensor<1, Bool>,
+    last_values: Tensor<2>,
+    gammas: &[f64],
+    lambda: f64,
+    time_horizon: usize,
+) -> (Tensor<2>, Tensor<2>) {
+    let h = gammas.len();
+    let gamma = tensor2(&gammas.iter().map(|&g| g as f32).collect::<Vec<_>>(), 1, h, &values.device()).repeat_dim(0, n);
+    let at = |x: &Tensor<2>, t: usize| x.clone().slice([t * n..(t + 1) * n, 0..h]);
+    let mut back = Vec::with_capacity(steps);
+    let mut next_adv: Option<Tensor<2>> = None;
+    for t in (0..steps).rev() {
+        let v = at(&values, t);
+        let done = dones.clone().slice(t * n..(t + 1) * n).unsqueeze_dim::<2>(1).repeat_dim(1, h);
+        let last = t + 1 == steps;
+        // An episode end bootstraps from the step's own value (the module docs' rule).
+        let next_value =
+            if last { last_values.clone() } else { at(&values, t + 1) }.mask_where(done.clone(), v.clone());
+        let delta = at(&rewards, t) + gamma.clone() * next_value - v;
+        let a = match next_adv {
+            Some(next) if !(t + 1).is_multiple_of(time_horizon) => {
+                delta + (gamma.clone() * next).mul_scalar(lambda).mask_fill(done, 0.0)
+            }
+            _ => delta,
+        };
+        next_adv = Some(a.clone());
+        back.push(a);
+    }
+    back.reverse();
+    let adv = Tensor::cat(back, 0);
+    (adv.clone(), adv + values)
 }
 
 /// Means over one update.
@@ -432,6 +522,72 @@ impl Ppo {
         (adv, returns)
     }
 
+    /// [`Ppo::advantages`] of a rollout kept on the device, as tensor ops there
+    /// ([`gae_tensors`], in f32): advantages `[rows]`, returns `[rows, heads]`. The
+    /// rewards (every signal's) and the episode ends come from the host, where the
+    /// statistics read them anyway: two floats a row, once per rollout.
+    pub fn advantages_on_device(&self, ro: &Rollout, on: &DeviceRollout) -> (Tensor<1>, Tensor<2>) {
+        let (rows, h) = (ro.steps * ro.agents, ro.heads);
+        let device = on.values.device();
+        let dones = Tensor::<1, Bool>::from_data(TensorData::new(ro.dones.clone(), [rows]), &device);
+        let gammas: Vec<f64> = self.signals.iter().map(|s| s.gamma).collect();
+        let (adv, returns) = gae_tensors(
+            ro.steps,
+            ro.agents,
+            tensor2(&ro.rewards, rows, h, &device),
+            on.values.clone(),
+            dones,
+            on.last_values.clone(),
+            &gammas,
+            self.hyper.lambd,
+            self.time_horizon,
+        );
+        let adv = adv.mean_dim(1).squeeze_dim::<1>(1);
+        let centred = adv.clone() - adv.mean().repeat_dim(0, rows);
+        let std = centred.clone().powi_scalar(2).mean().sqrt().add_scalar(1e-8);
+        (centred / std.repeat_dim(0, rows), returns)
+    }
+
+    /// Every column the update reads, once per update, on the device the rollout is on:
+    /// uploaded from the host, or left where a device rollout put it.
+    fn columns(&self, ro: &Rollout, units: &Units) -> Columns {
+        let (rows, h, ad) = (ro.steps * ro.agents, ro.heads, ro.action_dim);
+        match &ro.device {
+            Some(on) => {
+                let (adv, returns) = self.advantages_on_device(ro, on);
+                Columns {
+                    keep: tensor2(&units.keep(ro), rows, 1, &adv.device()),
+                    obs: on.obs.clone(),
+                    actions: on.actions.clone(),
+                    old_logp: on.logp.clone(),
+                    adv,
+                    returns,
+                    old_values: on.values.clone(),
+                    move_mask: on.unsafe_moves.clone().map(|b| mask_logits(b, ad)),
+                    seq_memory: on.seq_memory.clone(),
+                }
+            }
+            None => {
+                let d = &self.device;
+                let (adv, returns) = self.advantages(ro);
+                let mut actions = vec![];
+                ro.action_rows(&(0..rows).collect::<Vec<_>>(), &mut actions);
+                Columns {
+                    obs: tensor2(&ro.obs, rows, ro.obs_len, d),
+                    actions: tensor2(&actions, rows, ad, d),
+                    old_logp: tensor1(&ro.logp, d),
+                    adv: tensor1(&adv, d),
+                    returns: tensor2(&returns, rows, h, d),
+                    old_values: tensor2(&ro.values, rows, h, d),
+                    keep: tensor2(&units.keep(ro), rows, 1, d),
+                    move_mask: (!ro.unsafe_moves.is_empty())
+                        .then(|| tensor2(&mask_rows(&ro.unsafe_moves, ad), rows, ad, d)),
+                    seq_memory: (!ro.seq_memory.is_empty()).then(|| units.memory_rows(ro, d)),
+                }
+            }
+        }
+    }
+
     /// Step 4: `num_epoch` passes of minibatch updates. `progress` ∈ [0, 1] drives the
     /// linear schedules.
     pub fn update(&mut self, ro: &Rollout, progress: f64) -> anyhow::Result<PpoLosses> {
@@ -439,8 +595,8 @@ impl Ppo {
         let lr = h.learning_rate_schedule.at(h.learning_rate, LR_FLOOR, progress);
         let eps = h.epsilon_schedule.at(h.epsilon, EPSILON_FLOOR, progress);
         let beta = h.beta_schedule.at(h.beta, BETA_FLOOR, progress);
-        let (adv, returns) = self.advantages(ro);
         let units = Units::new(ro, self.sequence_length);
+        let columns = self.columns(ro, &units);
         let per_batch = minibatch_units(ro.steps * ro.agents, ro.agents, units.len, h);
         let (mut sum_p, mut sum_v, mut sum_e, mut batches) =
             (None::<Tensor<1>>, None::<Tensor<1>>, None::<Tensor<1>>, 0usize);
@@ -456,16 +612,15 @@ impl Ppo {
         for _ in 0..h.num_epoch {
             let order = self.rng.permutation(units.count);
             for chunk in order.chunks(per_batch).take(whole) {
-                let mb = units.gather(ro, chunk, &adv, &returns, &self.device);
-                let mask_sum = mb.valid;
-                let masked_mean = |x: Tensor<1>| (x * mb.mask.clone()).sum().div_scalar(mask_sum);
+                let Minibatch { rows: mb, mask, valid } = units.gather(ro, &columns, chunk, &self.device);
+                let masked_mean = |x: Tensor<1>| (x * mask.clone()).sum().div_scalar(valid);
                 let (model, seqs) = (&self.model, chunk.len());
                 // The actor and the critic share no trained parameter, so the loss's
                 // gradient is the actor's terms' for the actor and the critic's for the
                 // critic: the two halves run forward and backward on two threads.
                 let ((actor_grads, policy_loss, entropy), (critic_grads, value_loss)) = rayon::join(
                     || {
-                        let out = match &mb.memory {
+                        let out = match &mb.seq_memory {
                             None => model.policy_out(mb.obs.clone(), None).0,
                             Some(mem) => {
                                 model.policy_out_sequences(mb.obs.clone(), seqs, units.len, mem, mb.keep.clone())
@@ -485,7 +640,7 @@ impl Ppo {
                         (grads, policy_loss.detach(), entropy.detach())
                     },
                     || {
-                        let values = match &mb.memory {
+                        let values = match &mb.seq_memory {
                             None => model.values(mb.obs.clone(), None).0,
                             Some(mem) => model.values_sequences(mb.obs.clone(), seqs, units.len, mem, mb.keep.clone()),
                         };
@@ -542,22 +697,30 @@ struct Units {
     count: usize,
 }
 
-/// One minibatch on the training device.
-struct Minibatch {
+/// What the update reads of each step and agent, one row each, on one device: a whole
+/// rollout's, made once per update, or a minibatch's, selected from those (so the host
+/// sends a minibatch only its row numbers).
+struct Columns {
     obs: Tensor<2>,
     actions: Tensor<2>,
     old_logp: Tensor<1>,
     adv: Tensor<1>,
     returns: Tensor<2>,
     old_values: Tensor<2>,
+    /// `[rows, 1]`: 0 where the step before, in the same sequence, ended an episode (the
+    /// memory is zeroed first).
+    keep: Tensor<2>,
+    move_mask: Option<Tensor<2>>,
+    /// Per part, `[units, hidden]`: each sequence's starting memory.
+    seq_memory: Option<Memory>,
+}
+
+/// One minibatch on the training device: the rows of its units, and which are real.
+struct Minibatch {
+    rows: Columns,
     /// 1 for real steps, 0 for the padding at the end of a short last sequence.
     mask: Tensor<1>,
     valid: f32,
-    memory: Option<Memory>,
-    /// `[rows, 1]`: 0 where a new episode starts inside a sequence (memory zeroed first).
-    keep: Tensor<2>,
-    /// What masking adds to the logits (`model::mask_rows`), for a policy that masks.
-    move_mask: Option<Tensor<2>>,
 }
 
 impl Units {
@@ -578,74 +741,62 @@ impl Units {
         })
     }
 
-    fn gather(&self, ro: &Rollout, units: &[usize], adv: &[f32], returns: &[f32], device: &Device) -> Minibatch {
-        let (ol, h, ad) = (ro.obs_len, ro.heads, ro.action_dim);
+    /// The `keep` column (see [`Columns::keep`]), per rollout row.
+    fn keep(&self, ro: &Rollout) -> Vec<f32> {
+        let n = ro.agents;
+        (0..ro.steps * n)
+            .map(|i| {
+                let t = i / n;
+                if !t.is_multiple_of(self.len) && ro.dones[i - n] { 0.0 } else { 1.0 }
+            })
+            .collect()
+    }
+
+    /// [`Rollout::seq_memory`] as the `seq_memory` column: row `chunk · agents + a` is
+    /// unit `chunk · agents + a`'s.
+    fn memory_rows(&self, ro: &Rollout, device: &Device) -> Memory {
+        let n = ro.agents;
+        let hidden = ro.seq_memory[0].len() / (4 * n);
+        std::array::from_fn(|p| {
+            let part: Vec<f32> =
+                ro.seq_memory.iter().flat_map(|m| m[p * n * hidden..(p + 1) * n * hidden].iter().copied()).collect();
+            tensor2(&part, ro.seq_memory.len() * n, hidden, device)
+        })
+    }
+
+    fn gather(&self, ro: &Rollout, columns: &Columns, units: &[usize], device: &Device) -> Minibatch {
         let rows = units.len() * self.len;
         let mut idx = Vec::with_capacity(rows);
         let mut mask = Vec::with_capacity(rows);
-        let mut keep = Vec::with_capacity(rows);
         for &u in units {
-            let mut prev_done = false;
             for s in self.steps(ro, u) {
-                idx.push(s.unwrap_or(0));
+                idx.push(s.unwrap_or(0) as i64);
                 mask.push(if s.is_some() { 1.0f32 } else { 0.0 });
-                keep.push(if prev_done { 0.0f32 } else { 1.0 });
-                prev_done = s.is_some_and(|i| ro.dones[i]);
             }
         }
-        let obs = match &ro.device_obs {
-            Some(all) => {
-                let rows_at: Vec<i64> = idx.iter().map(|&i| i as i64).collect();
-                let at = Tensor::<1, Int>::from_data(TensorData::new(rows_at, [rows]), &all.device());
-                all.clone().select(0, at).to_device(device)
-            }
-            None => {
-                let mut obs = Vec::with_capacity(rows * ol);
-                for &i in &idx {
-                    obs.extend_from_slice(&ro.obs[i * ol..(i + 1) * ol]);
-                }
-                tensor2(&obs, rows, ol, device)
-            }
-        };
-        let mut old_values = Vec::with_capacity(rows * h);
-        let mut rets = Vec::with_capacity(rows * h);
-        for &i in &idx {
-            old_values.extend_from_slice(&ro.values[i * h..(i + 1) * h]);
-            rets.extend_from_slice(&returns[i * h..(i + 1) * h]);
-        }
-        let mut actions = vec![];
-        ro.action_rows(&idx, &mut actions);
-        let old_logp: Vec<f32> = idx.iter().map(|&i| ro.logp[i]).collect();
-        let a: Vec<f32> = idx.iter().map(|&i| adv[i]).collect();
-        let move_mask = (!ro.unsafe_moves.is_empty()).then(|| {
-            let bits: Vec<u32> = idx.iter().map(|&i| ro.unsafe_moves[i]).collect();
-            tensor2(&mask_rows(&bits, ad), rows, ad, device)
-        });
-        let memory = (!ro.seq_memory.is_empty()).then(|| {
-            let hidden = ro.seq_memory[0].len() / (4 * ro.agents);
-            let mut parts: [Vec<f32>; 4] = Default::default();
-            for &u in units {
-                let (chunk, agent) = (u / ro.agents, u % ro.agents);
-                let m = &ro.seq_memory[chunk];
-                for (p, part) in parts.iter_mut().enumerate() {
-                    let start = (p * ro.agents + agent) * hidden;
-                    part.extend_from_slice(&m[start..start + hidden]);
-                }
-            }
-            parts.map(|p| tensor2(&p, units.len(), hidden, device))
+        let on = columns.obs.device();
+        let at = Tensor::<1, Int>::from_data(TensorData::new(idx, [rows]), &on);
+        let pick = |x: &Tensor<2>| x.clone().select(0, at.clone()).to_device(device);
+        let pick1 = |x: &Tensor<1>| x.clone().select(0, at.clone()).to_device(device);
+        let seq_memory = columns.seq_memory.as_ref().map(|m| {
+            let starts: Vec<i64> = units.iter().map(|&u| u as i64).collect();
+            let starts = Tensor::<1, Int>::from_data(TensorData::new(starts, [units.len()]), &on);
+            m.clone().map(|part| part.select(0, starts.clone()).to_device(device))
         });
         Minibatch {
-            obs,
-            actions: tensor2(&actions, rows, ad, device),
-            old_logp: tensor1(&old_logp, device),
-            adv: tensor1(&a, device),
-            returns: tensor2(&rets, rows, h, device),
-            old_values: tensor2(&old_values, rows, h, device),
+            rows: Columns {
+                obs: pick(&columns.obs),
+                actions: pick(&columns.actions),
+                old_logp: pick1(&columns.old_logp),
+                adv: pick1(&columns.adv),
+                returns: pick(&columns.returns),
+                old_values: pick(&columns.old_values),
+                keep: pick(&columns.keep),
+                move_mask: columns.move_mask.as_ref().map(pick),
+                seq_memory,
+            },
             valid: mask.iter().sum::<f32>().max(1.0),
             mask: tensor1(&mask, device),
-            memory,
-            keep: tensor2(&keep, rows, 1, device),
-            move_mask,
         }
     }
 }
@@ -728,6 +879,230 @@ mod tests {
         let epoch = |rows: usize, agents: usize, len: usize| rows / len / minibatch_units(rows, agents, len, &h);
         assert_eq!(epoch(64 * 24_576, 24_576, 64), 16, "minibatch steps per epoch at 4096 factories");
         assert_eq!(epoch(16 * 393_216, 393_216, 16), 16, "minibatch steps per epoch at 65 536 factories");
+    }
+
+    fn noise(rng: &mut Rng, len: usize) -> Vec<f32> {
+        (0..len).map(|_| rng.normal() as f32).collect()
+    }
+
+    /// The tensor GAE is the host's, every head with its own γ, through episode ends,
+    /// `time_horizon` cuts and the rollout's end.
+    #[test]
+    fn gae_tensors_is_gae() {
+        let device = crate::learn::device::cpu_device(crate::learn::device::DEFAULT_CPU);
+        let mut rng = Rng::new(7);
+        let (steps, n, h, lambda) = (37, 3, 2, 0.9);
+        let rows = steps * n;
+        let gammas = [0.97, 0.8];
+        let (r, v, last) = (noise(&mut rng, rows * h), noise(&mut rng, rows * h), noise(&mut rng, n * h));
+        let d: Vec<bool> = (0..rows).map(|_| rng.unit() < 0.08).collect();
+        assert!(d.iter().any(|&x| x), "no episode end to test");
+        for th in [5, 64] {
+            let (adv, ret) = gae_tensors(
+                steps,
+                n,
+                tensor2(&r, rows, h, &device),
+                tensor2(&v, rows, h, &device),
+                Tensor::from_data(TensorData::new(d.clone(), [rows]), &device),
+                tensor2(&last, n, h, &device),
+                &gammas,
+                lambda,
+                th,
+            );
+            let (adv, ret) = (to_vec(adv).unwrap(), to_vec(ret).unwrap());
+            for (k, &gamma) in gammas.iter().enumerate() {
+                let column = |x: &[f32], len: usize| (0..len).map(|i| x[i * h + k]).collect::<Vec<_>>();
+                let (want_adv, want_ret) =
+                    gae(steps, n, &column(&r, rows), &column(&v, rows), &d, &column(&last, n), gamma, lambda, th);
+                for i in 0..rows {
+                    let near = |a: f32, b: f32| (a - b).abs() <= 1e-5 * (1.0 + b.abs());
+                    assert!(
+                        near(adv[i * h + k], want_adv[i]) && near(ret[i * h + k], want_ret[i]),
+                        "time horizon {th}, head {k}, step {}, agent {}: advantage {} vs {}, return {} vs {}",
+                        i / n,
+                        i % n,
+                        adv[i * h + k],
+                        want_adv[i],
+                        ret[i * h + k],
+                        want_ret[i]
+                    );
+                }
+            }
+        }
+    }
+
+    /// A host rollout's columns as a device rollout would hold them, on `device`.
+    fn on_device(ro: &Rollout, device: &Device) -> Rollout {
+        let (rows, n, h, ad) = (ro.steps * ro.agents, ro.agents, ro.heads, ro.action_dim);
+        let mut actions = vec![];
+        ro.action_rows(&(0..rows).collect::<Vec<_>>(), &mut actions);
+        let bits: Vec<i32> = ro.unsafe_moves.iter().map(|&b| b as i32).collect();
+        let hidden = ro.seq_memory.first().map_or(0, |m| m.len() / (4 * n));
+        let part = |p: usize| {
+            let rows: Vec<f32> =
+                ro.seq_memory.iter().flat_map(|m| m[p * n * hidden..(p + 1) * n * hidden].to_vec()).collect();
+            tensor2(&rows, ro.seq_memory.len() * n, hidden, device)
+        };
+        let on = DeviceRollout {
+            obs: tensor2(&ro.obs, rows, ro.obs_len, device),
+            actions: tensor2(&actions, rows, ad, device),
+            logp: tensor1(&ro.logp, device),
+            values: tensor2(&ro.values, rows, h, device),
+            last_values: tensor2(&ro.last_values, n, h, device),
+            unsafe_moves: (!bits.is_empty()).then(|| Tensor::from_data(TensorData::new(bits, [rows]), device)),
+            seq_memory: (hidden > 0).then(|| std::array::from_fn(part)),
+        };
+        Rollout {
+            device: Some(on),
+            obs: vec![],
+            logp: vec![],
+            values: vec![],
+            last_values: vec![],
+            unsafe_moves: vec![],
+            seq_memory: vec![],
+            ..ro.clone()
+        }
+    }
+
+    /// A trainer with LSTM sequences of 4, masked moves and two reward signals, and a
+    /// rollout of it on 4 one-bay factories with episodes of 7 decisions, so that some
+    /// end inside a sequence and some sequences start with memory; the second signal's
+    /// rewards are noise. `trainer()` gives a fresh trainer each call, all alike.
+    fn lstm_rollout() -> (impl Fn() -> Ppo, Rollout) {
+        use crate::sim::vecenv::CpuVecEnv;
+        let device = crate::learn::device::cpu_device(crate::learn::device::DEFAULT_CPU);
+        let s = crate::learn::testbed::one_bay(35);
+        let network = NetworkConfig::new(s.obs_len(), s.action_dim())
+            .with_hidden_units(16)
+            .with_memory_size(8)
+            .with_mask_unsafe_moves(true)
+            .with_value_heads(2)
+            .with_seed(5);
+        let hyper = PpoHyper {
+            batch_size: 32,
+            buffer_size: 64,
+            learning_rate: 1e-3,
+            learning_rate_schedule: crate::learn::config::Schedule::Linear,
+            beta: 1e-2,
+            beta_schedule: crate::learn::config::Schedule::Linear,
+            epsilon: 0.2,
+            epsilon_schedule: crate::learn::config::Schedule::Linear,
+            lambd: 0.95,
+            num_epoch: 2,
+        };
+        let signals = || vec![Signal { name: "extrinsic", gamma: 0.99 }, Signal { name: "other", gamma: 0.9 }];
+        let trainer = move || {
+            let mut ppo = Ppo::new(hyper.clone(), signals(), network.clone(), &device, 3).unwrap();
+            ppo.sequence_length = 4;
+            ppo.time_horizon = 8;
+            ppo
+        };
+        let mut collector = trainer();
+        let mut env = CpuVecEnv::new(&s, 4).unwrap();
+        let mut col = Collector::new(&collector.policy(), &mut env).unwrap();
+        let mut ro = collector.collect(&mut env, &mut col).unwrap();
+        let mut rng = Rng::new(9);
+        for i in 0..ro.steps * ro.agents {
+            ro.rewards[i * 2 + 1] = rng.normal() as f32;
+        }
+        assert_eq!((ro.steps, ro.seq_memory.len()), (16, 4));
+        assert!(ro.dones.iter().any(|&d| d), "no episode ended inside the rollout");
+        assert!(ro.unsafe_moves.iter().any(|&b| b != 0), "no move was masked");
+        assert!(ro.seq_memory.iter().flatten().any(|&x| x != 0.0), "every sequence starts from zero memory");
+        (trainer, ro)
+    }
+
+    /// A minibatch is the rollout's rows of the units it names, in order: observations,
+    /// each sequence's starting memory, and `keep` 0 right after an episode end inside
+    /// the sequence.
+    #[test]
+    fn a_minibatch_is_the_rows_of_its_units() {
+        let (trainer, ro) = lstm_rollout();
+        let ppo = trainer();
+        let units = Units::new(&ro, 4);
+        let columns = ppo.columns(&ro, &units);
+        let (n, ol, hidden) = (ro.agents, ro.obs_len, ro.seq_memory[0].len() / (4 * ro.agents));
+        let picked = [13, 2, 7, 8, 0];
+        let mb = units.gather(&ro, &columns, &picked, &ppo.device).rows;
+        let (obs, keep) = (to_vec(mb.obs).unwrap(), to_vec(mb.keep).unwrap());
+        let memory = mb.seq_memory.unwrap().map(|m| to_vec(m).unwrap());
+        let mut row = 0;
+        for (j, &u) in picked.iter().enumerate() {
+            let (chunk, agent) = (u / n, u % n);
+            for (p, part) in memory.iter().enumerate() {
+                let start = (p * n + agent) * hidden;
+                assert_eq!(
+                    part[j * hidden..(j + 1) * hidden],
+                    ro.seq_memory[chunk][start..start + hidden],
+                    "unit {u}: the starting memory, part {p}"
+                );
+            }
+            let mut after_end = false;
+            for k in 0..4 {
+                let i = (chunk * 4 + k) * n + agent;
+                assert_eq!(
+                    obs[row * ol..(row + 1) * ol],
+                    ro.obs[i * ol..(i + 1) * ol],
+                    "unit {u}, step {k}: observation"
+                );
+                assert_eq!(keep[row], if after_end { 0.0 } else { 1.0 }, "unit {u}, step {k}: keep");
+                after_end = ro.dones[i];
+                row += 1;
+            }
+        }
+        assert!(keep.contains(&0.0), "no episode ended inside a picked sequence: keep is untested");
+    }
+
+    /// The update of a rollout kept on the device (flex's CPU device here, as the GPU's
+    /// in `kernels-tests/gpu_rollout.rs`) is the host's update of the same rollout: with
+    /// LSTM sequences, episode ends inside them, masked moves and two reward signals
+    /// ([`lstm_rollout`]). Only the advantages are summed differently (f32 tensor ops
+    /// against f64), so the two agree to rounding, not bit for bit.
+    #[test]
+    fn an_update_on_the_device_is_the_host_update() {
+        let (trainer, ro) = lstm_rollout();
+        let device = crate::learn::device::cpu_device(crate::learn::device::DEFAULT_CPU);
+        // Collecting drew from the collector's random stream; these two start alike, so
+        // their minibatches are the same.
+        let (mut host, mut dev) = (trainer(), trainer());
+        let moved = on_device(&ro, &device);
+        let back = moved.clone().to_host().unwrap();
+        assert_eq!(
+            (&back.obs, &back.logp, &back.values, &back.last_values, &back.unsafe_moves, &back.seq_memory),
+            (&ro.obs, &ro.logp, &ro.values, &ro.last_values, &ro.unsafe_moves, &ro.seq_memory),
+            "a device rollout read back is not the host rollout"
+        );
+
+        let (adv, returns) = host.advantages(&ro);
+        let (dadv, dreturns) = dev.advantages_on_device(&moved, moved.device.as_ref().unwrap());
+        let (dadv, dreturns) = (to_vec(dadv).unwrap(), to_vec(dreturns).unwrap());
+        for (what, a, b) in [("advantage", &adv, &dadv), ("return", &returns, &dreturns)] {
+            for (i, (x, y)) in a.iter().zip(b).enumerate() {
+                assert!((x - y).abs() <= 1e-5 * (1.0 + x.abs()), "row {i}: {what} {x} on the host, {y} on the device");
+            }
+        }
+
+        let lh = host.update(&ro, 0.3).unwrap();
+        let ld = dev.update(&moved, 0.3).unwrap();
+        let near = |a: f32, b: f32| (a - b).abs() <= 1e-4 * (1.0 + a.abs());
+        assert!(
+            near(lh.policy, ld.policy) && near(lh.value, ld.value) && near(lh.entropy, ld.entropy),
+            "losses: {lh:?} on the host, {ld:?} on the device"
+        );
+        let weights = |p: &Ppo| {
+            let m = p.policy().model;
+            [m.policy_head.weight.val(), m.value_heads.weight.val()].map(|w| to_vec(w).unwrap())
+        };
+        let before = weights(&trainer());
+        let (wh, wd) = (weights(&host), weights(&dev));
+        for (k, what) in ["policy head", "value heads"].iter().enumerate() {
+            let moved_by: f32 = wh[k].iter().zip(&before[k]).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+            let apart: f32 = wh[k].iter().zip(&wd[k]).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+            assert!(
+                moved_by > 1e-3 && apart <= 1e-4 * moved_by,
+                "{what}: the update moved a weight by up to {moved_by}, the two updates are {apart} apart"
+            );
+        }
     }
 
     #[test]
