@@ -327,7 +327,7 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
 
     // What the host reads in any case: the actions (checked below), the rewards and the
     // episode ends (the statistics).
-    let mut ro = Rollout { last_obs: to_vec(obs)?, ..Rollout::empty(steps, n, &c) };
+    let mut ro = Rollout::empty(steps, n, &c);
     let actions = if c.continuous {
         let a = Tensor::cat(continuous_t, 0);
         ro.actions_continuous = to_vec(a.clone())?;
@@ -350,7 +350,8 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
         };
         validate_actions(env.scenario(), f, a).with_context(|| format!("step {t} of a rollout sampled on the GPU"))?;
     }
-    let (obs, logp, values) = (Tensor::cat(obs_t, 0), Tensor::cat(logp_t, 0), Tensor::cat(values_t, 0));
+    let (last_obs, obs) = (obs, Tensor::cat(obs_t, 0));
+    let (logp, values) = (Tensor::cat(logp_t, 0), Tensor::cat(values_t, 0));
     // Per part, the chunks' memories one after another: row chunk · n + a.
     let seq_memory = (!seq_mem.is_empty()).then(|| {
         let mut parts: [Vec<Tensor<2>>; 4] = Default::default();
@@ -367,6 +368,7 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
         logp,
         values,
         last_values,
+        last_obs,
         unsafe_moves: masks.then(|| Tensor::cat(unsafe_t, 0)),
         seq_memory,
     });

@@ -59,9 +59,9 @@ pub struct Rollout {
     /// policy saw and did, left on the device where the rollout ran, so that the update
     /// computes its advantages and gathers its minibatches there instead of reading the
     /// rollout back and uploading every minibatch (the observations alone are 247 MB per
-    /// step at 65 536 paper-6 factories). `obs`, `logp`, `values`, `last_values`,
-    /// `seq_memory` and `unsafe_moves` are then empty; the host keeps what its
-    /// statistics and checks read (actions, rewards, episode ends).
+    /// step at 65 536 paper-6 factories). `obs`, `last_obs`, `logp`, `values`,
+    /// `last_values`, `seq_memory` and `unsafe_moves` are then empty; the host keeps what
+    /// its statistics and checks read (actions, rewards, episode ends).
     pub device: Option<DeviceRollout>,
     pub actions: Vec<u32>,
     pub actions_continuous: Vec<f32>,
@@ -100,6 +100,8 @@ pub struct DeviceRollout {
     pub values: Tensor<2>,
     /// V(observation after the last step), `[agents, heads]`.
     pub last_values: Tensor<2>,
+    /// The observation after the last step, `[agents, obs_len]`.
+    pub last_obs: Tensor<2>,
     /// For a policy that masks: the environment's `unsafe_moves` bits, `[rows]`.
     pub unsafe_moves: Option<Tensor<1, Int>>,
     /// With memory: the memory at each sequence start, per part `[chunks · agents,
@@ -131,6 +133,7 @@ impl Rollout {
         self.logp = to_vec(on.logp)?;
         self.values = to_vec(on.values)?;
         self.last_values = to_vec(on.last_values)?;
+        self.last_obs = to_vec(on.last_obs)?;
         if let Some(bits) = on.unsafe_moves {
             self.unsafe_moves = bits.into_data().iter::<i64>().map(|b| b as u32).collect();
         }
@@ -949,6 +952,7 @@ mod tests {
             logp: tensor1(&ro.logp, device),
             values: tensor2(&ro.values, rows, h, device),
             last_values: tensor2(&ro.last_values, n, h, device),
+            last_obs: tensor2(&ro.last_obs, n, ro.obs_len, device),
             unsafe_moves: (!bits.is_empty()).then(|| Tensor::from_data(TensorData::new(bits, [rows]), device)),
             seq_memory: (hidden > 0).then(|| std::array::from_fn(part)),
         };
@@ -958,6 +962,7 @@ mod tests {
             logp: vec![],
             values: vec![],
             last_values: vec![],
+            last_obs: vec![],
             unsafe_moves: vec![],
             seq_memory: vec![],
             ..ro.clone()
@@ -1067,11 +1072,10 @@ mod tests {
         let (mut host, mut dev) = (trainer(), trainer());
         let moved = on_device(&ro, &device);
         let back = moved.clone().to_host().unwrap();
-        assert_eq!(
-            (&back.obs, &back.logp, &back.values, &back.last_values, &back.unsafe_moves, &back.seq_memory),
-            (&ro.obs, &ro.logp, &ro.values, &ro.last_values, &ro.unsafe_moves, &ro.seq_memory),
-            "a device rollout read back is not the host rollout"
-        );
+        let host_fields =
+            |r: &Rollout| (r.obs.clone(), r.last_obs.clone(), r.logp.clone(), r.values.clone(), r.last_values.clone());
+        assert_eq!(host_fields(&back), host_fields(&ro), "a device rollout read back is not the host rollout");
+        assert_eq!((&back.unsafe_moves, &back.seq_memory), (&ro.unsafe_moves, &ro.seq_memory), "the same, read back");
 
         let (adv, returns) = host.advantages(&ro);
         let (dadv, dreturns) = dev.advantages_on_device(&moved, moved.device.as_ref().unwrap());
