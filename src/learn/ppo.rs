@@ -528,7 +528,8 @@ impl Ppo {
     /// [`Ppo::advantages`] of a rollout kept on the device, as tensor ops there
     /// ([`gae_tensors`], in f32): advantages `[rows]`, returns `[rows, heads]`. The
     /// rewards (every signal's) and the episode ends come from the host, where the
-    /// statistics read them anyway: two floats a row, once per rollout.
+    /// statistics read them anyway: a float per signal and an end flag a row, once per
+    /// rollout.
     pub fn advantages_on_device(&self, ro: &Rollout, on: &DeviceRollout) -> (Tensor<1>, Tensor<2>) {
         let (rows, h) = (ro.steps * ro.agents, ro.heads);
         let device = on.values.device();
