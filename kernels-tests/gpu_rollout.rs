@@ -229,14 +229,17 @@ fn the_ppo_rollout_stays_on_the_device() {
     );
 
     // With unsafe moves masked: the masks are the simulator's (the CPU twin's, stepped on
-    // the rollout's actions), no masked move is sampled, and each log-probability is that
-    // of the masked distribution.
+    // the rollout's actions), no masked move is sampled, each log-probability is that of
+    // the masked distribution, and the update on the device (its masks made there from the
+    // bits) is the host's.
     let cmask = c.clone().with_mask_unsafe_moves(true);
-    let mut ppo =
-        Ppo::new(ppo.hyper.clone(), vec![Signal { name: "extrinsic", gamma: 0.99 }], cmask, &device, 6).unwrap();
+    let masking =
+        || Ppo::new(ppo.hyper.clone(), vec![Signal { name: "extrinsic", gamma: 0.99 }], cmask.clone(), &device, 6);
+    let (mut ppo, mut host_ppo) = (masking().unwrap(), masking().unwrap());
     let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
-    let ro = gpu_rollout::collect(&mut ppo, &mut env, &mut col, true).unwrap();
+    let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).unwrap();
+    let ro = on_device.clone().to_host().unwrap();
     assert_eq!(ro.unsafe_moves.len(), 12 * n);
     let p = ppo.policy();
     let mut masked = 0;
@@ -264,6 +267,7 @@ fn the_ppo_rollout_stays_on_the_device() {
         twin.step(Actions::Discrete(&ro.actions[t * n..(t + 1) * n])).unwrap();
     }
     assert!(masked > 0, "nothing was masked in the masked rollout: the check above would not tell");
+    same_update(&mut ppo, &mut host_ppo, &on_device, &ro, "the masked rollout");
     println!(
         "{TEST}: a masked rollout ({masked} moves masked) samples no masked move ({:.1} s)",
         started.elapsed().as_secs_f64()
@@ -433,10 +437,14 @@ fn the_ppo_rollout_stays_on_the_device() {
 /// `ppo`'s update of `on_device`, a rollout kept on the device, is `host_ppo`'s update of
 /// the same rollout read back (`host`), from the same weights and minibatch order. The
 /// advantages are summed in f32 on the device and in f64 on the host, so they agree to
-/// rounding, not bit for bit: the losses within 1e-4 relative, and the two policy heads
-/// closer to each other than 1e-3 of how far the update moved them.
+/// rounding, not bit for bit: the losses within 1e-4 relative, and each of the policy
+/// and value heads closer to each other than 1e-4 of how far the update moved it (both
+/// updates run on this device, so only the advantages' rounding differs).
 fn same_update(ppo: &mut Ppo, host_ppo: &mut Ppo, on_device: &Rollout, host: &Rollout, what: &str) {
-    let weights = |p: &Ppo| to_vec(p.policy().model.policy_head.weight.val()).unwrap();
+    let weights = |p: &Ppo| {
+        let m = p.policy().model;
+        [m.policy_head.weight.val(), m.value_heads.weight.val()].map(|w| to_vec(w).unwrap())
+    };
     let before = weights(host_ppo);
     let l = ppo.update(on_device, 0.0).unwrap();
     // The same minibatch order: collect drew the device's seed from the trainer's stream.
@@ -448,15 +456,17 @@ fn same_update(ppo: &mut Ppo, host_ppo: &mut Ppo, on_device: &Rollout, host: &Ro
         "{what}: the update on the device ({l:?}) vs on the host ({lh:?})"
     );
     let (wd, wh) = (weights(ppo), weights(host_ppo));
-    let moved_by = wh.iter().zip(&before).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
-    let apart = wd.iter().zip(&wh).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
-    println!(
-        "{TEST}: {what}: the update moved the policy head by up to {moved_by:.2e}, device and host {apart:.2e} apart"
-    );
-    assert!(
-        moved_by > 1e-4 && apart <= 1e-3 * moved_by,
-        "{what}: the update moved the policy head by up to {moved_by}, the device's and the host's are {apart} apart"
-    );
+    for (k, head) in ["policy head", "value heads"].iter().enumerate() {
+        let moved_by = wh[k].iter().zip(&before[k]).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+        let apart = wd[k].iter().zip(&wh[k]).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+        println!(
+            "{TEST}: {what}: the update moved the {head} by up to {moved_by:.2e}, device and host {apart:.2e} apart"
+        );
+        assert!(
+            moved_by > 1e-4 && apart <= 1e-4 * moved_by,
+            "{what}: the update moved the {head} by up to {moved_by}, the device's and the host's are {apart} apart"
+        );
+    }
 }
 
 const TRAIN_YAML: &str = "
