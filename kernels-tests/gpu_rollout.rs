@@ -238,8 +238,11 @@ fn the_ppo_rollout_stays_on_the_device() {
     let (mut ppo, mut host_ppo) = (masking().unwrap(), masking().unwrap());
     let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
-    let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).unwrap();
+    // Read back for the host as well (as for GAIL), the columns kept on the device.
+    let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, true).unwrap();
+    assert!(on_device.device.is_some(), "a rollout read back for the host lost its device columns");
     let ro = on_device.clone().to_host().unwrap();
+    assert_eq!((&on_device.obs, &on_device.unsafe_moves), (&ro.obs, &ro.unsafe_moves));
     assert_eq!(ro.unsafe_moves.len(), 12 * n);
     let p = ppo.policy();
     let mut masked = 0;

@@ -19,8 +19,9 @@
 //! (observations, log-probabilities, values, the LSTM memories at sequence starts, the
 //! `unsafe_moves` bits) stays on the device as [`DeviceRollout`], where the update
 //! computes the advantages (`ppo::gae_tensors`) and selects its minibatches
-//! (`Tensor::select`), unless something on the host reads the observations
-//! (`obs_on_host`), which reads the whole rollout back (`Rollout::to_host`).
+//! (`Tensor::select`). When something on the host reads the observations
+//! (`obs_on_host`), the whole rollout is also read back into the host's fields
+//! (`Rollout::read_back`), and the update still reads its columns on the device.
 //!
 //! # Reaching the buffer behind a tensor
 //!
@@ -270,9 +271,9 @@ fn to_ints<const D: usize>(t: Tensor<D, Int>) -> anyhow::Result<Vec<i64>> {
 /// rollout layout, statistics and collector state, with one readback at the end. It is
 /// kept as one function (~80 lines) so that it reads beside `Ppo::collect`, step by step.
 ///
-/// `obs_on_host`: read the rollout back into the host's fields ([`Rollout::obs`] and the
-/// rest), for whatever reads the observations on the host (the normaliser, GAIL,
-/// curiosity, shaping); without it they stay on the device in [`Rollout::device`].
+/// `obs_on_host`: also read the rollout back into the host's fields ([`Rollout::obs`] and
+/// the rest), for whatever reads the observations on the host (the normaliser, GAIL,
+/// curiosity, shaping); without it they are only on the device, in [`Rollout::device`].
 pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_host: bool) -> anyhow::Result<Rollout> {
     let policy = ppo.policy();
     let device = policy.device.clone();
@@ -373,7 +374,7 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
         seq_memory,
     });
     if obs_on_host {
-        ro = ro.to_host()?;
+        ro.read_back()?;
     }
     let rewards = to_vec(Tensor::cat(rewards_t, 0))?;
     let clocks = to_ints(Tensor::stack::<3>(clocks_t, 0))?;

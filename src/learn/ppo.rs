@@ -60,8 +60,10 @@ pub struct Rollout {
     /// computes its advantages and gathers its minibatches there instead of reading the
     /// rollout back and uploading every minibatch (the observations alone are 247 MB per
     /// step at 65 536 paper-6 factories). `obs`, `last_obs`, `logp`, `values`,
-    /// `last_values`, `seq_memory` and `unsafe_moves` are then empty; the host keeps what
-    /// its statistics and checks read (actions, rewards, episode ends).
+    /// `last_values`, `seq_memory` and `unsafe_moves` are then empty unless something on
+    /// the host reads them ([`Rollout::read_back`]); the host keeps what its statistics
+    /// and checks read (actions, rewards, episode ends). When this is set, the update
+    /// reads its columns from here.
     pub device: Option<DeviceRollout>,
     pub actions: Vec<u32>,
     pub actions_continuous: Vec<f32>,
@@ -125,10 +127,21 @@ impl Rollout {
         }
     }
 
-    /// The rollout with every column on the host: a rollout kept on the device
-    /// ([`Rollout::device`]) read back, in the host layout; a host rollout as it is.
+    /// The rollout with every column on the host and none on the device: a rollout kept
+    /// on the device ([`Rollout::device`]) read back, in the host layout; a host rollout as
+    /// it is.
     pub fn to_host(mut self) -> anyhow::Result<Rollout> {
-        let Some(on) = self.device.take() else { return Ok(self) };
+        self.read_back()?;
+        self.device = None;
+        Ok(self)
+    }
+
+    /// Fills the host's fields of a rollout kept on the device from its tensors, in the
+    /// host layout, for readers on the host (the normaliser, GAIL, curiosity, shaping),
+    /// and keeps the tensors, so that the update still reads its columns on the device
+    /// instead of uploading them again. A host rollout is left as it is.
+    pub fn read_back(&mut self) -> anyhow::Result<()> {
+        let Some(on) = self.device.clone() else { return Ok(()) };
         self.obs = to_vec(on.obs)?;
         self.logp = to_vec(on.logp)?;
         self.values = to_vec(on.values)?;
@@ -145,7 +158,7 @@ impl Rollout {
             let flat = to_vec(Tensor::cat(parts.iter().map(per_chunk).collect(), 1))?;
             self.seq_memory = flat.chunks(4 * self.agents * hidden).map(<[f32]>::to_vec).collect();
         }
-        Ok(self)
+        Ok(())
     }
 
     /// The observation that followed sample `i` (the same agent's next one).
