@@ -174,6 +174,8 @@ fn the_ppo_rollout_stays_on_the_device() {
     let signals = || vec![Signal { name: "extrinsic", gamma: 0.99 }];
     let mut ppo = Ppo::new(hyper.clone(), signals(), c.clone(), &device, 4).unwrap();
     let mut host_ppo = Ppo::new(hyper, signals(), c.clone(), &device, 4).unwrap();
+    // Cuts inside the 12-step rollout, so that the device's GAE meets them too.
+    (ppo.time_horizon, host_ppo.time_horizon) = (5, 5);
     let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
     let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).unwrap();
