@@ -57,7 +57,7 @@
 use super::model::{Memory, mask_logits};
 use super::policy::Policy;
 use super::ppo::{Collector, DeviceRollout, Ppo, Rollout};
-use super::to_vec;
+use super::{to_ints, to_vec};
 use crate::gpu::GpuVecEnv;
 use crate::sim::layout::Clock;
 use crate::sim::state::Field;
@@ -260,11 +260,6 @@ fn keep_memory(clocks: Tensor<2, Int>, lifters: usize) -> Tensor<2> {
     let [f, _] = clocks.dims();
     let done = clocks.slice([0..f, DONE_WORD..DONE_WORD + 1]).float();
     done.neg().add_scalar(1.0).repeat_dim(1, lifters).reshape([f * lifters, 1])
-}
-
-/// Int tensor values on the host.
-fn to_ints<const D: usize>(t: Tensor<D, Int>) -> anyhow::Result<Vec<i64>> {
-    Ok(t.into_data().iter::<i64>().collect())
 }
 
 /// One PPO rollout (what `Ppo::collect` does on the host), on the device: the same

@@ -49,6 +49,11 @@ pub fn to_vec<const D: usize>(t: Tensor<D>) -> anyhow::Result<Vec<f32>> {
     t.into_data().try_into_vec::<f32>().map_err(|e| anyhow::anyhow!("reading a tensor back: {e:?}"))
 }
 
+/// Int tensor values on the host.
+pub fn to_ints<const D: usize>(t: Tensor<D, Int>) -> anyhow::Result<Vec<i64>> {
+    Ok(t.into_data().iter::<i64>().collect())
+}
+
 /// A scalar tensor's value on the host.
 pub fn scalar(t: Tensor<1>) -> anyhow::Result<f32> {
     Ok(to_vec(t)?.first().copied().unwrap_or(f32::NAN))

@@ -26,7 +26,7 @@ use super::config::PpoHyper;
 use super::model::{ActorCritic, Memory, NetworkConfig, evaluate, mask_logits, mask_rows};
 use super::policy::{Decision, Mode, Policy};
 use super::rand::Rng;
-use super::{tensor1, tensor2, to_vec};
+use super::{tensor1, tensor2, to_ints, to_vec};
 use crate::sim::state::World;
 use crate::sim::vecenv::{Actions, VecEnv};
 use burn::prelude::*;
@@ -148,7 +148,7 @@ impl Rollout {
         self.last_values = to_vec(on.last_values)?;
         self.last_obs = to_vec(on.last_obs)?;
         if let Some(bits) = on.unsafe_moves {
-            self.unsafe_moves = bits.into_data().iter::<i64>().map(|b| b as u32).collect();
+            self.unsafe_moves = to_ints(bits)?.into_iter().map(|b| b as u32).collect();
         }
         if let Some(parts) = on.seq_memory {
             // Per chunk, the four parts' rows one after another.
@@ -159,6 +159,18 @@ impl Rollout {
             self.seq_memory = flat.chunks(4 * self.agents * hidden).map(<[f32]>::to_vec).collect();
         }
         Ok(())
+    }
+
+    /// [`Rollout::seq_memory`] in the device layout ([`DeviceRollout::seq_memory`]): per
+    /// part, row `chunk · agents + a`; `None` without memory.
+    fn seq_memory_rows(&self, device: &Device) -> Option<Memory> {
+        let n = self.agents;
+        let hidden = self.seq_memory.first()?.len() / (4 * n);
+        Some(std::array::from_fn(|p| {
+            let part: Vec<f32> =
+                self.seq_memory.iter().flat_map(|m| m[p * n * hidden..(p + 1) * n * hidden].iter().copied()).collect();
+            tensor2(&part, self.seq_memory.len() * n, hidden, device)
+        }))
     }
 
     /// The observation that followed sample `i` (the same agent's next one).
@@ -599,7 +611,7 @@ impl Ppo {
                     keep: tensor2(&units.keep(ro), rows, 1, d),
                     move_mask: (!ro.unsafe_moves.is_empty())
                         .then(|| tensor2(&mask_rows(&ro.unsafe_moves, ad), rows, ad, d)),
-                    seq_memory: (!ro.seq_memory.is_empty()).then(|| units.memory_rows(ro, d)),
+                    seq_memory: ro.seq_memory_rows(d),
                 }
             }
         }
@@ -767,18 +779,6 @@ impl Units {
                 if !t.is_multiple_of(self.len) && ro.dones[i - n] { 0.0 } else { 1.0 }
             })
             .collect()
-    }
-
-    /// [`Rollout::seq_memory`] as the `seq_memory` column: row `chunk · agents + a` is
-    /// unit `chunk · agents + a`'s.
-    fn memory_rows(&self, ro: &Rollout, device: &Device) -> Memory {
-        let n = ro.agents;
-        let hidden = ro.seq_memory[0].len() / (4 * n);
-        std::array::from_fn(|p| {
-            let part: Vec<f32> =
-                ro.seq_memory.iter().flat_map(|m| m[p * n * hidden..(p + 1) * n * hidden].iter().copied()).collect();
-            tensor2(&part, ro.seq_memory.len() * n, hidden, device)
-        })
     }
 
     fn gather(&self, ro: &Rollout, columns: &Columns, units: &[usize], device: &Device) -> Minibatch {
@@ -954,12 +954,6 @@ mod tests {
         let mut actions = vec![];
         ro.action_rows(&(0..rows).collect::<Vec<_>>(), &mut actions);
         let bits: Vec<i32> = ro.unsafe_moves.iter().map(|&b| b as i32).collect();
-        let hidden = ro.seq_memory.first().map_or(0, |m| m.len() / (4 * n));
-        let part = |p: usize| {
-            let rows: Vec<f32> =
-                ro.seq_memory.iter().flat_map(|m| m[p * n * hidden..(p + 1) * n * hidden].to_vec()).collect();
-            tensor2(&rows, ro.seq_memory.len() * n, hidden, device)
-        };
         let on = DeviceRollout {
             obs: tensor2(&ro.obs, rows, ro.obs_len, device),
             actions: tensor2(&actions, rows, ad, device),
@@ -968,7 +962,7 @@ mod tests {
             last_values: tensor2(&ro.last_values, n, h, device),
             last_obs: tensor2(&ro.last_obs, n, ro.obs_len, device),
             unsafe_moves: (!bits.is_empty()).then(|| Tensor::from_data(TensorData::new(bits, [rows]), device)),
-            seq_memory: (hidden > 0).then(|| std::array::from_fn(part)),
+            seq_memory: ro.seq_memory_rows(device),
         };
         Rollout {
             device: Some(on),
