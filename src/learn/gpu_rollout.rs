@@ -2,8 +2,8 @@
 //! burn's tensors live on one wgpu device and queue (`learn::device`), so one step is
 //! device-to-device copies and kernels, with nothing read back:
 //!
-//! 1. the simulator's observation buffers (one per chunk of factories) are copied into a
-//!    tensor that burn allocated ([`observations`]);
+//! 1. the simulator's observation buffers (one per chunk of factories) are copied into
+//!    this step's rows of a rollout-long tensor that burn allocated (`StepColumns`);
 //! 2. the policy and value networks run on it (the LSTM memory, if any, stays a tensor);
 //! 3. actions are sampled with tensor ops ([`sample`]): the inverse CDF of the
 //!    categorical against a uniform from `Tensor::random` (what `Rng::categorical` does
@@ -11,9 +11,10 @@
 //! 4. the action tensor is copied into the simulator's action buffers and the step
 //!    kernels run after the copy, in one submission ([`step`]);
 //! 5. the rewards, the factory clocks (whose `done` word marks an episode end) and the
-//!    next observations are copied into tensors.
+//!    next observations are copied into their rollout-long tensors.
 //!
-//! The rollout's tensors are concatenated at its end. The host reads back what its
+//! The outputs of burn's own kernels (log-probabilities, values, actions) are
+//! concatenated at the rollout's end. The host reads back what its
 //! statistics and checks read: the actions (checked against the action range), the
 //! rewards and the clocks, and the stats buffer for the bricks delivered. The rest
 //! (observations, log-probabilities, values, the LSTM memories at sequence starts, the
@@ -48,11 +49,14 @@
 //!   which submits it;
 //! - a kernel of burn's that reads a tensor we wrote is recorded after our copy was
 //!   submitted (we submit before returning the tensor), so it runs after it;
-//! - a tensor we write into is one we just made with `Tensor::empty` and have not used,
-//!   and we keep a handle to it (the resolved clone and the tensor itself) until the
-//!   copy is submitted, so its memory is not handed to another tensor meanwhile; the
-//!   copy being the last write of it, burn's in-place reuse of a uniquely held tensor
-//!   later cannot race it.
+//! - a tensor we write into is one we just made with `Tensor::empty`, and we keep a
+//!   handle to it (the resolved clone and the tensor itself) until our last copy into it
+//!   is submitted, so its memory is not handed to another tensor meanwhile, and burn
+//!   never sees it uniquely held (which would let it write an op's output in place);
+//! - a rollout-long tensor is written a step's rows at a time, and burn gets step `t`'s
+//!   rows (a view, `narrow`) only after their copy is submitted; its kernels read only
+//!   rows already written, and our later copies write only rows it has not been given,
+//!   so neither can race the other.
 
 use super::model::{Memory, mask_logits};
 use super::policy::Policy;
@@ -141,8 +145,31 @@ fn int_target<const D: usize>(
     Ok((t, p))
 }
 
-/// Copies the simulator's buffers `b` into the pinned tensors, in one submission.
-fn copy_out(env: &GpuVecEnv, copies: &[(Field, &Pinned)]) -> anyhow::Result<()> {
+/// Where a copy out of the simulator lands: `size` bytes from `offset` of `buffer`, inside
+/// a pinned tensor's memory.
+#[derive(Clone, Copy)]
+struct Slot<'a> {
+    buffer: &'a wgpu::Buffer,
+    offset: u64,
+    size: u64,
+}
+
+impl Pinned {
+    /// All of the tensor's memory.
+    fn whole(&self) -> Slot<'_> {
+        Slot { buffer: &self.buffer, offset: self.offset, size: self.size }
+    }
+
+    /// Part `t` of `parts` equal parts of the tensor's memory (step `t` of a rollout-long
+    /// tensor).
+    fn part(&self, t: usize, parts: usize) -> Slot<'_> {
+        let size = self.size / parts as u64;
+        Slot { buffer: &self.buffer, offset: self.offset + size * t as u64, size }
+    }
+}
+
+/// Copies the simulator's buffers into the slots, in one submission.
+fn copy_out(env: &GpuVecEnv, copies: &[(Field, Slot<'_>)]) -> anyhow::Result<()> {
     let ctx = env.context();
     let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("to tensors") });
     for &(b, dst) in copies {
@@ -153,7 +180,7 @@ fn copy_out(env: &GpuVecEnv, copies: &[(Field, &Pinned)]) -> anyhow::Result<()> 
             b.name(),
             dst.size
         );
-        env.encode_copy_out(&mut enc, b, &dst.buffer, dst.offset);
+        env.encode_copy_out(&mut enc, b, dst.buffer, dst.offset);
     }
     // Submitted before the tensors are handed to burn, so its kernels that read them
     // are submitted (and run) after the copies.
@@ -166,31 +193,74 @@ fn copy_out(env: &GpuVecEnv, copies: &[(Field, &Pinned)]) -> anyhow::Result<()> 
 pub fn observations(env: &GpuVecEnv, device: &Device) -> anyhow::Result<Tensor<2>> {
     let n = env.factories() * env.lifters();
     let (obs, p) = float_target([n, env.scenario().obs_len()], device, "observations")?;
-    copy_out(env, &[(Field::Obs, &p)])?;
+    copy_out(env, &[(Field::Obs, p.whole())])?;
     Ok(obs)
-}
-
-/// The simulator's current `unsafe_moves` bits as an `[agents]` i32 tensor, copied on
-/// the GPU.
-fn unsafe_moves(env: &GpuVecEnv, device: &Device) -> anyhow::Result<Tensor<1, Int>> {
-    let (bits, p) = int_target([env.factories() * env.lifters()], device, "unsafe moves")?;
-    copy_out(env, &[(Field::UnsafeMoves, &p)])?;
-    Ok(bits)
 }
 
 /// u32 words of one factory's `Clock`, and the index of its `done` word.
 const CLOCK_WORDS: usize = size_of::<Clock>() / 4;
 const DONE_WORD: usize = std::mem::offset_of!(Clock, done) / 4;
 
-/// What the last step left, as tensors: rewards `[agents]`, clocks `[factories,
-/// CLOCK_WORDS]` (the `Clock` words) and the next observations.
-fn after_step(env: &GpuVecEnv, device: &Device) -> anyhow::Result<(Tensor<1>, Tensor<2, Int>, Tensor<2>)> {
-    let (f, n) = (env.factories(), env.factories() * env.lifters());
-    let (rewards, pr) = float_target([n], device, "rewards")?;
-    let (clocks, pc) = int_target([f, CLOCK_WORDS], device, "clocks")?;
-    let (obs, po) = float_target([n, env.scenario().obs_len()], device, "observations")?;
-    copy_out(env, &[(Field::DecisionReward, &pr), (Field::Clock, &pc), (Field::Obs, &po)])?;
-    Ok((rewards, clocks, obs))
+/// The rollout-long tensors that the simulator's fields are copied into, a step's rows
+/// at a time: no tensor per step and no concatenation at the end (which, at 65 536
+/// factories with sequences of 64, held the rollout's observations twice: 15.8 GB).
+/// Step `t`'s rows are rows `t · rows..(t + 1) · rows`, as `Tensor::cat` laid them out.
+struct StepColumns {
+    steps: usize,
+    /// `[steps · agents, obs_len]`: the observations each step's actions were chosen on.
+    obs: (Tensor<2>, Pinned),
+    /// `[steps · agents]`: the rewards of each step.
+    rewards: (Tensor<1>, Pinned),
+    /// `[steps · factories, CLOCK_WORDS]`: the clocks after each step (episode ends).
+    clocks: (Tensor<2, Int>, Pinned),
+    /// `[steps · agents]`: the `unsafe_moves` bits each step's actions were masked by.
+    unsafe_moves: Option<(Tensor<1, Int>, Pinned)>,
+}
+
+impl StepColumns {
+    fn new(env: &GpuVecEnv, steps: usize, masks: bool, device: &Device) -> anyhow::Result<Self> {
+        let (f, n) = (env.factories(), env.factories() * env.lifters());
+        Ok(StepColumns {
+            steps,
+            obs: float_target([steps * n, env.scenario().obs_len()], device, "observations")?,
+            rewards: float_target([steps * n], device, "rewards")?,
+            clocks: int_target([steps * f, CLOCK_WORDS], device, "clocks")?,
+            unsafe_moves: if masks { Some(int_target([steps * n], device, "unsafe moves")?) } else { None },
+        })
+    }
+
+    /// Step `t`'s rows of a column.
+    fn rows<const D: usize, K: burn::tensor::kind::Basic>(&self, column: &Tensor<D, K>, t: usize) -> Tensor<D, K> {
+        let rows = column.dims()[0] / self.steps;
+        column.clone().narrow(0, t * rows, rows)
+    }
+
+    /// Before step `t`'s policy: the observations (once, at the rollout's start, since
+    /// the end of each step copies the next ones) and the `unsafe_moves` bits.
+    fn before_step(&self, env: &GpuVecEnv, t: usize) -> anyhow::Result<()> {
+        let mut copies = Vec::with_capacity(2);
+        if t == 0 {
+            copies.push((Field::Obs, self.obs.1.part(0, self.steps)));
+        }
+        if let Some((_, p)) = &self.unsafe_moves {
+            copies.push((Field::UnsafeMoves, p.part(t, self.steps)));
+        }
+        copy_out(env, &copies)
+    }
+
+    /// After step `t`: its rewards and clocks, and the next observations, into step
+    /// `t + 1`'s rows or, after the last step, into `last_obs`.
+    fn after_step(&self, env: &GpuVecEnv, t: usize, last_obs: &Pinned) -> anyhow::Result<()> {
+        let next = if t + 1 < self.steps { self.obs.1.part(t + 1, self.steps) } else { last_obs.whole() };
+        copy_out(
+            env,
+            &[
+                (Field::DecisionReward, self.rewards.1.part(t, self.steps)),
+                (Field::Clock, self.clocks.1.part(t, self.steps)),
+                (Field::Obs, next),
+            ],
+        )
+    }
 }
 
 /// Actions sampled on the device, one row per agent.
@@ -279,47 +349,45 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
     // The device's random numbers, drawn from the trainer's seeded stream: a run is
     // reproducible from its seed, as on the host.
     device.seed(ppo.rng.next_u64());
-    // Per step, kept on the device until the end of the rollout.
-    let (mut obs_t, mut values_t, mut continuous_t) =
-        (Vec::<Tensor<2>>::new(), Vec::<Tensor<2>>::new(), Vec::<Tensor<2>>::new());
-    let (mut logp_t, mut rewards_t) = (Vec::<Tensor<1>>::new(), Vec::<Tensor<1>>::new());
-    let (mut discrete_t, mut clocks_t) = (Vec::<Tensor<2, Int>>::new(), Vec::<Tensor<2, Int>>::new());
-    let mut seq_mem = Vec::<Memory>::new();
     let masks = policy.masks_moves();
-    let mut unsafe_t = Vec::<Tensor<1, Int>>::new();
-    let mut obs = observations(env, &device)?;
+    let columns = StepColumns::new(env, steps, masks, &device)?;
+    let (last_obs, last_obs_pin) = float_target([n, env.scenario().obs_len()], &device, "observations")?;
+    // Per step, outputs of burn's own kernels, concatenated at the end of the rollout.
+    let (mut values_t, mut continuous_t, mut logp_t) =
+        (Vec::<Tensor<2>>::new(), Vec::<Tensor<2>>::new(), Vec::<Tensor<1>>::new());
+    let mut discrete_t = Vec::<Tensor<2, Int>>::new();
+    let mut seq_mem = Vec::<Memory>::new();
     for t in 0..steps {
         if t % ppo.sequence_length == 0
             && let Some(m) = &col.memory
         {
             seq_mem.push(m.clone());
         }
-        let (out, values, mem) = policy.model.step(obs.clone(), col.memory.as_ref());
-        let out = if masks {
-            let bits = unsafe_moves(env, &device)?;
-            unsafe_t.push(bits.clone());
-            out + mask_logits(bits, c.action_dim)
-        } else {
-            out
+        columns.before_step(env, t)?;
+        let (out, values, mem) = policy.model.step(columns.rows(&columns.obs.0, t), col.memory.as_ref());
+        let out = match &columns.unsafe_moves {
+            Some((bits, _)) => out + mask_logits(columns.rows(bits, t), c.action_dim),
+            None => out,
         };
         let s = sample(&policy, out);
         step(env, &s.actions)?;
-        let (rewards, clocks, next) = after_step(env, &device)?;
+        columns.after_step(env, t, &last_obs_pin)?;
         col.memory = mem.map(|m| {
-            let keep = keep_memory(clocks.clone(), lifters);
+            let keep = keep_memory(columns.rows(&columns.clocks.0, t), lifters);
             m.map(|x| x * keep.clone())
         });
-        obs_t.push(std::mem::replace(&mut obs, next));
         match s.actions {
             SampledActions::Discrete(a) => discrete_t.push(a),
             SampledActions::Continuous(a) => continuous_t.push(a),
         }
         logp_t.push(s.logp);
         values_t.push(values);
-        rewards_t.push(rewards);
-        clocks_t.push(clocks);
     }
-    let (_, last_values, _) = policy.model.step(obs.clone(), col.memory.as_ref());
+    // Every copy into the columns is submitted: burn may have them now.
+    drop(last_obs_pin);
+    let StepColumns { obs, rewards: (rewards, _), clocks: (clocks, _), unsafe_moves, .. } = columns;
+    let obs = obs.0;
+    let (_, last_values, _) = policy.model.step(last_obs.clone(), col.memory.as_ref());
 
     // What the host reads in any case: the actions (checked below), the rewards and the
     // episode ends (the statistics).
@@ -346,7 +414,6 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
         };
         validate_actions(env.scenario(), f, a).with_context(|| format!("step {t} of a rollout sampled on the GPU"))?;
     }
-    let (last_obs, obs) = (obs, Tensor::cat(obs_t, 0));
     let (logp, values) = (Tensor::cat(logp_t, 0), Tensor::cat(values_t, 0));
     // Per part, the chunks' memories one after another: row chunk · n + a.
     let seq_memory = (!seq_mem.is_empty()).then(|| {
@@ -365,14 +432,14 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
         values,
         last_values,
         last_obs,
-        unsafe_moves: masks.then(|| Tensor::cat(unsafe_t, 0)),
+        unsafe_moves: unsafe_moves.map(|(bits, _)| bits),
         seq_memory,
     });
     if obs_on_host {
         ro.read_back()?;
     }
-    let rewards = to_vec(Tensor::cat(rewards_t, 0))?;
-    let clocks = to_ints(Tensor::stack::<3>(clocks_t, 0))?;
+    let rewards = to_vec(rewards)?;
+    let clocks = to_ints(clocks)?;
     let mut ended = vec![false; n];
     for t in 0..steps {
         let dones: Vec<u32> = (0..f).map(|k| clocks[(t * f + k) * CLOCK_WORDS + DONE_WORD] as u32).collect();
