@@ -80,41 +80,35 @@ fn shares_edge(f: u32, i: u32, j: u32) -> bool {
 
 // partition::neighbour_slots, written straight to `neighbours`: candidates are taken
 // nearest first ((distance, index) order), and the first K that share an edge fill the
-// slots, so far lifters are never tested once K neighbours are found.
+// slots, so far lifters are never tested once K neighbours are found. Each next
+// candidate is found by a scan for the least key above the last one taken, in
+// registers: a sorted array of candidates would live in per-lane scratch memory, with a
+// gather or scatter for each access on lavapipe.
 fn neighbour_slots(f: u32, i: u32) {
     let n = params.lifters;
     let k = params.neighbour_slots;
-    var slots: array<i32, SCENE_NEIGHBOUR_SLOTS>;
-    for (var s = 0u; s < SCENE_NEIGHBOUR_SLOTS; s++) {
-        slots[s] = NONE;
-    }
+    let base = f * stride_neighbour_slot() + i * k;
+    var filled = 0u;
     if (lup[i] && k > 0u) {
-        // (squared distance, index) of every other active lifter.
-        var cand: array<vec2<i32>, SCENE_LIFTERS>;
-        var count = 0u;
-        for (var j = 0u; j < n; j++) {
-            if (j != i && lup[j]) {
-                cand[count] = vec2<i32>(dist2(lpos[i], lpos[j]), i32(j));
-                count += 1u;
-            }
-        }
-        var filled = 0u;
-        for (var c = 0u; c < count; c++) {
-            // Selection step: move the nearest remaining candidate to position c.
-            var best = c;
-            for (var x = c + 1u; x < count; x++) {
-                let a = cand[x];
-                let b = cand[best];
-                if (a.x < b.x || (a.x == b.x && a.y < b.y)) {
-                    best = x;
+        let me = lpos[i];
+        // Keys are (squared distance, index); both stay below i32::MAX on a 200 m floor.
+        let none_left = vec2<i32>(2147483647, 2147483647);
+        var last = vec2<i32>(-1, -1);
+        loop {
+            var next = none_left;
+            for (var j = 0u; j < n; j++) {
+                let key = vec2<i32>(dist2(me, lpos[j]), i32(j));
+                if (j != i && lup[j] && key_less(last, key) && key_less(key, next)) {
+                    next = key;
                 }
             }
-            let chosen = cand[best];
-            cand[best] = cand[c];
-            cand[c] = chosen;
-            let j = u32(chosen.y);
+            if (next.y == none_left.y) {
+                break;
+            }
+            last = next;
+            let j = u32(next.y);
             if (params.partitions == 0u || shares_edge(f, i, j)) {
-                slots[filled] = i32(j);
+                neighbours[base + filled] = i32(j);
                 filled += 1u;
                 if (filled == k) {
                     break;
@@ -122,10 +116,13 @@ fn neighbour_slots(f: u32, i: u32) {
             }
         }
     }
-    let base = f * stride_neighbour_slot() + i * k;
-    for (var s = 0u; s < k; s++) {
-        neighbours[base + s] = slots[s];
+    for (var s = filled; s < k; s++) {
+        neighbours[base + s] = NONE;
     }
+}
+
+fn key_less(a: vec2<i32>, b: vec2<i32>) -> bool {
+    return a.x < b.x || (a.x == b.x && a.y < b.y);
 }
 
 // partition::clip_cell + cell_stats: the floor clipped by every other active lifter's

@@ -13,18 +13,23 @@ fn choose_picks_at(f: u32, i: u32, id: u32) {
     if (health[id].active_ != 0u && cargo[id] == NONE) {
         let reach = params.lifter_radius + params.pick_reach;
         let me = pos[id];
-        let groups = f * stride_brick_group();
-        for (var b = 0u; b < params.bricks; b++) {
-            if (b % BRICK_GROUP == 0u && !bounds_within(brick_bounds[groups + b / BRICK_GROUP], me, reach)) {
-                b += BRICK_GROUP - 1u;
+        let first_group = f * stride_brick_group();
+        let groups = (params.bricks + BRICK_GROUP - 1u) / BRICK_GROUP;
+        // Groups in an outer loop of its own, so that lanes skipping different groups
+        // still walk the same group index together.
+        for (var g = 0u; g < groups && c == NONE; g++) {
+            if (!bounds_within(brick_bounds[first_group + g], me, reach)) {
                 continue;
             }
-            let brick = bricks[f * params.bricks + b];
-            let at = Vec2i(brick.x, brick.y);
-            if (brick.holder == BRICK_ON_FLOOR && dist2(me, at) <= reach * reach
-                && (params.partitions == 0u || nearest_active(f, at) == i32(i))) {
-                c = i32(b);
-                break;
+            let end = min((g + 1u) * BRICK_GROUP, params.bricks);
+            for (var b = g * BRICK_GROUP; b < end; b++) {
+                let brick = bricks[f * params.bricks + b];
+                let at = Vec2i(brick.x, brick.y);
+                if (brick.holder == BRICK_ON_FLOOR && dist2(me, at) <= reach * reach
+                    && (params.partitions == 0u || nearest_active(f, at) == i32(i))) {
+                    c = i32(b);
+                    break;
+                }
             }
         }
     }
