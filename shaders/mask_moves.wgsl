@@ -10,49 +10,67 @@ fn dist2_box_box(a: vec4<i32>, b: vec4<i32>) -> i32 {
     return dx * dx + dy * dy;
 }
 
-fn move_is_unsafe(f: u32, start: Vec2i, d: vec2<i32>) -> bool {
-    let r = params.lifter_radius;
-    let reach = i32(params.decision_period);
-    let to = vec2<i32>(start.x + reach * d.x, start.y + reach * d.y);
-    if (to.x < r || to.y < r || to.x > params.floor_w - r || to.y > params.floor_h - r) {
-        return true;
-    }
-    let swept = vec4<i32>(min(start.x, to.x), min(start.y, to.y), max(start.x, to.x), max(start.y, to.y));
-    // Every static solid a move of this decision can reach (mask_moves.rs).
-    let c = grid_cell(mask_grid[0], mask_grid[1], start.x, start.y);
-    for (var e = mask_grid[c]; e < mask_grid[c + 1u]; e++) {
-        if (dist2_box_box(swept, solid_rect(mask_grid[e])) < r * r) {
-            return true;
-        }
-    }
-    let ms = stride_machine();
-    for (var m = 0u; m < params.machines; m++) {
-        if (dist2_box_box(swept, machine_box(machines[m], shuttle[f * ms + m].offset)) < r * r) {
-            return true;
-        }
-    }
-    let hs = stride_human();
-    let rsum = r + params.human_radius;
-    for (var h = 0u; h < params.humans; h++) {
-        let q = human_pos[f * hs + h];
-        if (dist2_point_box(q.x, q.y, swept.x, swept.y, swept.z, swept.w) < rsum * rsum) {
-            return true;
-        }
-    }
-    return false;
+// The discs the four moves sweep during the decision, as boxes of their centres.
+struct Sweeps {
+    forward: vec4<i32>,
+    backward: vec4<i32>,
+    left: vec4<i32>,
+    right: vec4<i32>,
 }
 
+// Where move `d`, held for the decision, ends.
+fn move_end(start: Vec2i, d: vec2<i32>) -> Vec2i {
+    let reach = i32(params.decision_period);
+    return Vec2i(start.x + reach * d.x, start.y + reach * d.y);
+}
+
+fn sweep(start: Vec2i, to: Vec2i) -> vec4<i32> {
+    return vec4<i32>(min(start.x, to.x), min(start.y, to.y), max(start.x, to.x), max(start.y, to.y));
+}
+
+fn outside_walls(p: Vec2i, r: i32) -> u32 {
+    return select(0u, 1u, p.x < r || p.y < r || p.x > params.floor_w - r || p.y > params.floor_h - r);
+}
+
+// The moves whose sweep comes within `r` of box `b`, as action bits.
+fn near_box(s: Sweeps, b: vec4<i32>, r: i32) -> u32 {
+    let r2 = r * r;
+    return select(0u, 1u << ACTION_FORWARD, dist2_box_box(s.forward, b) < r2)
+        | select(0u, 1u << ACTION_BACKWARD, dist2_box_box(s.backward, b) < r2)
+        | select(0u, 1u << ACTION_LEFT, dist2_box_box(s.left, b) < r2)
+        | select(0u, 1u << ACTION_RIGHT, dist2_box_box(s.right, b) < r2);
+}
+
+// All four moves in one pass over the objects, so each is read once, not once a move.
 fn mask_moves_at(f: u32, i: u32, id: u32) {
     if (health[id].active_ == 0u) {
         unsafe_moves[id] = 0u;
         return;
     }
-    let s = params.lifter_speed;
+    let v = params.lifter_speed;
+    let r = params.lifter_radius;
     let start = pos[id];
-    var bits = 0u;
-    bits |= select(0u, 1u << ACTION_FORWARD, move_is_unsafe(f, start, vec2<i32>(0, s)));
-    bits |= select(0u, 1u << ACTION_BACKWARD, move_is_unsafe(f, start, vec2<i32>(0, -s)));
-    bits |= select(0u, 1u << ACTION_LEFT, move_is_unsafe(f, start, vec2<i32>(-s, 0)));
-    bits |= select(0u, 1u << ACTION_RIGHT, move_is_unsafe(f, start, vec2<i32>(s, 0)));
+    let forward = move_end(start, vec2<i32>(0, v));
+    let backward = move_end(start, vec2<i32>(0, -v));
+    let left = move_end(start, vec2<i32>(-v, 0));
+    let right = move_end(start, vec2<i32>(v, 0));
+    let s = Sweeps(sweep(start, forward), sweep(start, backward), sweep(start, left), sweep(start, right));
+    var bits = (outside_walls(forward, r) << ACTION_FORWARD) | (outside_walls(backward, r) << ACTION_BACKWARD)
+        | (outside_walls(left, r) << ACTION_LEFT) | (outside_walls(right, r) << ACTION_RIGHT);
+    // Every static solid a move of this decision can reach (mask_moves.rs).
+    let c = grid_cell(mask_grid[0], mask_grid[1], start.x, start.y);
+    for (var e = mask_grid[c]; e < mask_grid[c + 1u]; e++) {
+        bits |= near_box(s, solid_rect(mask_grid[e]), r);
+    }
+    let ms = stride_machine();
+    for (var m = 0u; m < params.machines; m++) {
+        bits |= near_box(s, machine_box(machines[m], shuttle[f * ms + m].offset), r);
+    }
+    // A human is a point within `r + human_radius` of the sweep: a box of zero size.
+    let hs = stride_human();
+    for (var h = 0u; h < params.humans; h++) {
+        let q = human_pos[f * hs + h];
+        bits |= near_box(s, vec4<i32>(q.x, q.y, q.x, q.y), r + params.human_radius);
+    }
     unsafe_moves[id] = bits;
 }
