@@ -17,7 +17,7 @@
 //! has nothing set. All integer geometry, so both paths give the same bits.
 
 use super::{Phase, Spec, Threads};
-use crate::sim::geometry::{dist2_box_box, dist2_point_box, machine_box};
+use crate::sim::geometry::{dist2_box_box, machine_box};
 use crate::sim::layout::Vec2i;
 use crate::sim::rules::propose_moves::move_delta;
 use crate::sim::rules::resolve_moves::outside_walls;
@@ -50,22 +50,28 @@ pub fn mask_moves(s: &Scenario, w: &mut FactoryMut) {
             continue;
         }
         let from = w.pos[i];
+        // Where each move ends, and the box its disc's centre sweeps on the way.
+        let ends: [Vec2i; 4] = std::array::from_fn(|a| {
+            let d = move_delta(p, a as u32);
+            Vec2i { x: from.x + reach * d.x, y: from.y + reach * d.y }
+        });
+        let sweeps = ends.map(|to| (from.x.min(to.x), from.y.min(to.y), from.x.max(to.x), from.y.max(to.y)));
+        // The moves whose sweep comes within `range` of box `b`, as bits; all four moves
+        // in one pass over the objects, as the shader reads each object once.
+        let near_box = |b: (i32, i32, i32, i32), range: i32| -> u32 {
+            (0..4).map(|a| ((dist2_box_box(sweeps[a], b) < range * range) as u32) << a).fold(0, |x, y| x | y)
+        };
+        let mut bits = (0..4).map(|a| (outside_walls(p, ends[a], r) as u32) << a).fold(0, |x, y| x | y);
         // Every solid a move of this decision can reach, from the broad-phase grid.
-        let near = s.mask_grid.near(from.x, from.y);
-        let mut bits = 0;
-        for a in 0..4 {
-            let d = move_delta(p, a);
-            let to = Vec2i { x: from.x + reach * d.x, y: from.y + reach * d.y };
-            let swept = (from.x.min(to.x), from.y.min(to.y), from.x.max(to.x), from.y.max(to.y));
-            let hits = |b: (i32, i32, i32, i32)| dist2_box_box(swept, b) < r * r;
-            let unsafe_move = outside_walls(p, to, r)
-                || near.iter().any(|&id| hits(s.solid_rect(id)))
-                || s.machines.iter().zip(w.shuttle.iter()).any(|(m, sh)| hits(machine_box(m, sh.offset)))
-                || w.human_pos.iter().any(|h| {
-                    let rsum = r + p.human_radius;
-                    dist2_point_box(h.x, h.y, swept.0, swept.1, swept.2, swept.3) < rsum * rsum
-                });
-            bits |= (unsafe_move as u32) << a;
+        for &id in s.mask_grid.near(from.x, from.y) {
+            bits |= near_box(s.solid_rect(id), r);
+        }
+        for (m, sh) in s.machines.iter().zip(w.shuttle.iter()) {
+            bits |= near_box(machine_box(m, sh.offset), r);
+        }
+        // A human is a point: a box of no size.
+        for h in w.human_pos.iter() {
+            bits |= near_box((h.x, h.y, h.x, h.y), r + p.human_radius);
         }
         w.unsafe_moves[i] = bits;
     }
