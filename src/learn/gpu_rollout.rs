@@ -202,8 +202,9 @@ const CLOCK_WORDS: usize = size_of::<Clock>() / 4;
 const DONE_WORD: usize = std::mem::offset_of!(Clock, done) / 4;
 
 /// The rollout-long tensors that the simulator's fields are copied into, a step's rows
-/// at a time: no tensor per step and no concatenation at the end (which, at 65 536
-/// factories with sequences of 64, held the rollout's observations twice: 15.8 GB).
+/// at a time: no tensor per step and no concatenation at the end (which made a second
+/// copy of the rollout's observations: 15.8 GB more at 65 536 factories with sequences
+/// of 64).
 /// Step `t`'s rows are rows `t · rows..(t + 1) · rows`, as `Tensor::cat` laid them out.
 struct StepColumns {
     steps: usize,
@@ -383,10 +384,16 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
         logp_t.push(s.logp);
         values_t.push(values);
     }
-    // Every copy into the columns is submitted: burn may have them now.
-    drop(last_obs_pin);
-    let StepColumns { obs, rewards: (rewards, _), clocks: (clocks, _), unsafe_moves, .. } = columns;
-    let obs = obs.0;
+    // Every copy into the columns is submitted: their pins can go.
+    let StepColumns {
+        obs: (obs, obs_pin),
+        rewards: (rewards, rewards_pin),
+        clocks: (clocks, clocks_pin),
+        unsafe_moves,
+        ..
+    } = columns;
+    let unsafe_moves = unsafe_moves.map(|(bits, _pin)| bits);
+    drop((last_obs_pin, obs_pin, rewards_pin, clocks_pin));
     let (_, last_values, _) = policy.model.step(last_obs.clone(), col.memory.as_ref());
 
     // What the host reads in any case: the actions (checked below), the rewards and the
@@ -425,16 +432,7 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
         }
         parts.map(|p| Tensor::cat(p, 0))
     });
-    ro.device = Some(DeviceRollout {
-        obs,
-        actions,
-        logp,
-        values,
-        last_values,
-        last_obs,
-        unsafe_moves: unsafe_moves.map(|(bits, _)| bits),
-        seq_memory,
-    });
+    ro.device = Some(DeviceRollout { obs, actions, logp, values, last_values, last_obs, unsafe_moves, seq_memory });
     if obs_on_host {
         ro.read_back()?;
     }
