@@ -139,8 +139,19 @@ fn ray_range(dx: f32, dy: f32, rho: f32) -> vec2<u32> {
     let per_radian = f32(rays) / TAU;
     let k0 = -i32(floor(-(phi - alpha) * per_radian));
     let k1 = i32(floor((phi + alpha) * per_radian));
-    let n = i32(rays);
-    return vec2<u32>(u32(((k0 % n) + n) % n), min(u32(max(k1 - k0 + 1, 0)), rays));
+    return vec2<u32>(wrap_ray(k0, rays), min(u32(max(k1 - k0 + 1, 0)), rays));
+}
+
+// k0.rem_euclid(n) (ray_range's first ray) without an integer division, which lavapipe
+// runs lane by lane. phi lies within [-π, π] and alpha below π/2 + 0.002, so
+// k0 = ceil((phi - alpha) · n / 2π) lies within [-0.75 n - 1, 0.5 n + 1]: k0 + 2n is in
+// [0, 3n] for every n ≥ 1, and three conditional subtractions of n bring it into [0, n)
+// (the third is needed only for n ≤ 2, where 2.5 n + 1 reaches 3n).
+fn wrap_ray(k0: i32, n: u32) -> u32 {
+    var k = u32(k0 + 2 * i32(n));
+    k = select(k, k - n, k >= n);
+    k = select(k, k - n, k >= n);
+    return select(k, k - n, k >= n);
 }
 
 fn offer(k: u32, hit: f32, tag: u32) {
