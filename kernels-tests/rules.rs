@@ -55,6 +55,16 @@ static CASES: &[Case] = &[
             c.observations.rays = 5;
         },
     },
+    // One lifter and one ray (the ray-range wrap's smallest case).
+    Case {
+        name: "paper-1",
+        factories: 32,
+        chunk: None,
+        groups: None,
+        tweak: |c| {
+            c.observations.rays = 1;
+        },
+    },
     Case { name: "factory-64", factories: 6, chunk: None, groups: None, tweak: |_| {} },
     Case { name: "random-6", factories: 48, chunk: None, groups: None, tweak: |_| {} },
 ];
