@@ -28,10 +28,6 @@ fn sweep(start: Vec2i, to: Vec2i) -> vec4<i32> {
     return vec4<i32>(min(start.x, to.x), min(start.y, to.y), max(start.x, to.x), max(start.y, to.y));
 }
 
-fn outside_walls(p: Vec2i, r: i32) -> u32 {
-    return select(0u, 1u, p.x < r || p.y < r || p.x > params.floor_w - r || p.y > params.floor_h - r);
-}
-
 // The moves whose sweep comes within `r` of box `b`, as action bits.
 fn near_box(s: Sweeps, b: vec4<i32>, r: i32) -> u32 {
     let r2 = r * r;
@@ -55,8 +51,12 @@ fn mask_moves_at(f: u32, i: u32, id: u32) {
     let left = move_end(start, vec2<i32>(-v, 0));
     let right = move_end(start, vec2<i32>(v, 0));
     let s = Sweeps(sweep(start, forward), sweep(start, backward), sweep(start, left), sweep(start, right));
-    var bits = (outside_walls(forward, r) << ACTION_FORWARD) | (outside_walls(backward, r) << ACTION_BACKWARD)
-        | (outside_walls(left, r) << ACTION_LEFT) | (outside_walls(right, r) << ACTION_RIGHT);
+    let fw = params.floor_w;
+    let fh = params.floor_h;
+    var bits = select(0u, 1u << ACTION_FORWARD, outside_walls(forward, r, fw, fh))
+        | select(0u, 1u << ACTION_BACKWARD, outside_walls(backward, r, fw, fh))
+        | select(0u, 1u << ACTION_LEFT, outside_walls(left, r, fw, fh))
+        | select(0u, 1u << ACTION_RIGHT, outside_walls(right, r, fw, fh));
     // Every static solid a move of this decision can reach (mask_moves.rs).
     let c = grid_cell(mask_grid[0], mask_grid[1], start.x, start.y);
     for (var e = mask_grid[c]; e < mask_grid[c + 1u]; e++) {

@@ -11,7 +11,7 @@ fn resolve_moves_at(f: u32, i: u32, id: u32) {
     }
     let r = params.lifter_radius;
     var hit = 0u;
-    if (q.x < r || q.y < r || q.x > params.floor_w - r || q.y > params.floor_h - r) {
+    if (outside_walls(q, r, params.floor_w, params.floor_h)) {
         hit |= HIT_WALL;
     }
     // The static solids near q (resolve_moves::solid_hits): boxes, then trucks.

@@ -43,6 +43,12 @@ fn dist2_point_box(px: i32, py: i32, x0: i32, y0: i32, x1: i32, y1: i32) -> i32 
     return dx * dx + dy * dy;
 }
 
+// resolve_moves::outside_walls: whether a disc of radius `r` at `q` crosses a wall of the
+// floor_w × floor_h floor.
+fn outside_walls(q: Vec2i, r: i32, floor_w: i32, floor_h: i32) -> bool {
+    return q.x < r || q.y < r || q.x > floor_w - r || q.y > floor_h - r;
+}
+
 fn circle_overlaps_rect(cx: i32, cy: i32, r: i32, b: vec4<i32>) -> bool {
     return dist2_point_box(cx, cy, b.x, b.y, b.z, b.w) < r * r;
 }

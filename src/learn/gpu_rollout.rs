@@ -219,15 +219,19 @@ struct StepColumns {
 }
 
 impl StepColumns {
+    /// The columns, with the simulator's current observations in step 0's rows (the end
+    /// of each step copies the next ones).
     fn new(env: &GpuVecEnv, steps: usize, masks: bool, device: &Device) -> anyhow::Result<Self> {
         let (f, n) = (env.factories(), env.factories() * env.lifters());
-        Ok(StepColumns {
+        let columns = StepColumns {
             steps,
             obs: float_target([steps * n, env.scenario().obs_len()], device, "observations")?,
             rewards: float_target([steps * n], device, "rewards")?,
             clocks: int_target([steps * f, CLOCK_WORDS], device, "clocks")?,
             unsafe_moves: if masks { Some(int_target([steps * n], device, "unsafe moves")?) } else { None },
-        })
+        };
+        copy_out(env, &[(Field::Obs, columns.obs.1.part(0, steps))])?;
+        Ok(columns)
     }
 
     /// Step `t`'s rows of a column.
@@ -236,17 +240,12 @@ impl StepColumns {
         column.clone().narrow(0, t * rows, rows)
     }
 
-    /// Before step `t`'s policy: the observations (once, at the rollout's start, since
-    /// the end of each step copies the next ones) and the `unsafe_moves` bits.
-    fn before_step(&self, env: &GpuVecEnv, t: usize) -> anyhow::Result<()> {
-        let mut copies = Vec::with_capacity(2);
-        if t == 0 {
-            copies.push((Field::Obs, self.obs.1.part(0, self.steps)));
+    /// Before step `t`'s policy, for a policy that masks: the `unsafe_moves` bits.
+    fn copy_unsafe_moves(&self, env: &GpuVecEnv, t: usize) -> anyhow::Result<()> {
+        match &self.unsafe_moves {
+            Some((_, p)) => copy_out(env, &[(Field::UnsafeMoves, p.part(t, self.steps))]),
+            None => Ok(()),
         }
-        if let Some((_, p)) = &self.unsafe_moves {
-            copies.push((Field::UnsafeMoves, p.part(t, self.steps)));
-        }
-        copy_out(env, &copies)
     }
 
     /// After step `t`: its rewards and clocks, and the next observations, into step
@@ -364,7 +363,7 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
         {
             seq_mem.push(m.clone());
         }
-        columns.before_step(env, t)?;
+        columns.copy_unsafe_moves(env, t)?;
         let (out, values, mem) = policy.model.step(columns.rows(&columns.obs.0, t), col.memory.as_ref());
         let out = match &columns.unsafe_moves {
             Some((bits, _)) => out + mask_logits(columns.rows(bits, t), c.action_dim),
