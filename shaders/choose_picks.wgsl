@@ -15,20 +15,37 @@ fn choose_picks_at(f: u32, i: u32, id: u32) {
         let me = pos[id];
         let first_group = f * stride_brick_group();
         let groups = (params.bricks + BRICK_GROUP - 1u) / BRICK_GROUP;
-        // Groups in an outer loop of its own, so that lanes skipping different groups
-        // still walk the same group index together.
-        for (var g = 0u; g < groups && c == NONE; g++) {
-            if (!bounds_within(brick_bounds[first_group + g], me, reach)) {
-                continue;
+        // Masks first, work after: which groups are within reach (32 at a time), then
+        // which of a group's bricks lie on the floor within reach, and only for those the
+        // partition test. lavapipe runs the body of an `if` for the whole vector of lanes
+        // even when none takes it, so a skipped group cost its brick loads and its
+        // nearest_active scan all the same; a loop over set bits runs only as often as the
+        // most bits any lane has.
+        for (var base = 0u; base < groups && c == NONE; base += 32u) {
+            var near = 0u;
+            for (var k = 0u; k < 32u && base + k < groups; k++) {
+                if (bounds_within(brick_bounds[first_group + base + k], me, reach)) {
+                    near |= 1u << k;
+                }
             }
-            let end = min((g + 1u) * BRICK_GROUP, params.bricks);
-            for (var b = g * BRICK_GROUP; b < end; b++) {
-                let brick = bricks[f * params.bricks + b];
-                let at = Vec2i(brick.x, brick.y);
-                if (brick.holder == BRICK_ON_FLOOR && dist2(me, at) <= reach * reach
-                    && (params.partitions == 0u || nearest_active(f, at) == i32(i))) {
-                    c = i32(b);
-                    break;
+            while (near != 0u && c == NONE) {
+                let g = base + countTrailingZeros(near);
+                near &= near - 1u;
+                let first = g * BRICK_GROUP;
+                var floor_in_reach = 0u;
+                for (var b = first; b < min(first + BRICK_GROUP, params.bricks); b++) {
+                    let brick = bricks[f * params.bricks + b];
+                    if (brick.holder == BRICK_ON_FLOOR && dist2(me, Vec2i(brick.x, brick.y)) <= reach * reach) {
+                        floor_in_reach |= 1u << (b - first);
+                    }
+                }
+                while (floor_in_reach != 0u && c == NONE) {
+                    let b = first + countTrailingZeros(floor_in_reach);
+                    floor_in_reach &= floor_in_reach - 1u;
+                    let brick = bricks[f * params.bricks + b];
+                    if (params.partitions == 0u || nearest_active(f, Vec2i(brick.x, brick.y)) == i32(i)) {
+                        c = i32(b);
+                    }
                 }
             }
         }

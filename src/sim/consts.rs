@@ -145,6 +145,9 @@ const _: () = {
     assert!(RAY_DIST_BITS <= RAY_DIR_BITS);
 };
 
+// `choose_picks`' shader marks a group's bricks in one u32 (its lanes loop over set bits).
+const _: () = assert!(BRICK_GROUP <= 32);
+
 /// Length of one lifter's observation for `k` neighbour slots and `rays` rays.
 pub const fn obs_len(k: u32, rays: u32) -> u32 {
     OBS_NEIGHBOURS + OBS_NEIGHBOUR_STRIDE * k + RAY_STRIDE * rays
