@@ -8,6 +8,28 @@
 // and 768 bricks needs more; the lanes of one factory here read the same bricks, which a
 // GPU serves from one cache line.
 
+// The lowest-index brick of group `g` that lifter `i` may pick, or NONE: its floor bricks
+// within reach go into a mask first, and only those get the partition test.
+fn pick_in_group(f: u32, i: u32, g: u32, me: Vec2i, reach: i32) -> i32 {
+    let first = g * BRICK_GROUP;
+    var floor_in_reach = 0u;
+    for (var b = first; b < min(first + BRICK_GROUP, params.bricks); b++) {
+        let brick = bricks[f * params.bricks + b];
+        if (brick.holder == BRICK_ON_FLOOR && dist2(me, Vec2i(brick.x, brick.y)) <= reach * reach) {
+            floor_in_reach |= 1u << (b - first);
+        }
+    }
+    while (floor_in_reach != 0u) {
+        let b = first + countTrailingZeros(floor_in_reach);
+        floor_in_reach &= floor_in_reach - 1u;
+        let brick = bricks[f * params.bricks + b];
+        if (params.partitions == 0u || nearest_active(f, Vec2i(brick.x, brick.y)) == i32(i)) {
+            return i32(b);
+        }
+    }
+    return NONE;
+}
+
 fn choose_picks_at(f: u32, i: u32, id: u32) {
     var c = NONE;
     if (health[id].active_ != 0u && cargo[id] == NONE) {
@@ -29,24 +51,8 @@ fn choose_picks_at(f: u32, i: u32, id: u32) {
                 }
             }
             while (near != 0u && c == NONE) {
-                let g = base + countTrailingZeros(near);
+                c = pick_in_group(f, i, base + countTrailingZeros(near), me, reach);
                 near &= near - 1u;
-                let first = g * BRICK_GROUP;
-                var floor_in_reach = 0u;
-                for (var b = first; b < min(first + BRICK_GROUP, params.bricks); b++) {
-                    let brick = bricks[f * params.bricks + b];
-                    if (brick.holder == BRICK_ON_FLOOR && dist2(me, Vec2i(brick.x, brick.y)) <= reach * reach) {
-                        floor_in_reach |= 1u << (b - first);
-                    }
-                }
-                while (floor_in_reach != 0u && c == NONE) {
-                    let b = first + countTrailingZeros(floor_in_reach);
-                    floor_in_reach &= floor_in_reach - 1u;
-                    let brick = bricks[f * params.bricks + b];
-                    if (params.partitions == 0u || nearest_active(f, Vec2i(brick.x, brick.y)) == i32(i)) {
-                        c = i32(b);
-                    }
-                }
             }
         }
     }
