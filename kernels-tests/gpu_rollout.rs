@@ -7,7 +7,7 @@
 //! on lavapipe) is paid once. Without a GPU adapter it prints "skipped" and passes;
 //! `LIFTERS_REQUIRE_GPU=1` (CI, on lavapipe) turns that into a failure.
 
-use crate::support::compare;
+use crate::support::{compare, or_skip};
 use burn::prelude::*;
 use lifters::env::Backend;
 use lifters::gpu::{GpuContext, GpuOptions, GpuVecEnv};
@@ -30,16 +30,8 @@ use std::time::Instant;
 
 /// The process's GPU context and burn's device on it, or `None` ("skipped").
 fn gpu(test: &str) -> Option<(Arc<GpuContext>, Device)> {
-    match lifters::env::gpu_context().and_then(|c| Ok((c, lifters::learn::device::device(Backend::Gpu)?))) {
-        Ok(x) => Some(x),
-        Err(e) => {
-            if std::env::var("LIFTERS_REQUIRE_GPU").is_ok_and(|v| v == "1") {
-                panic!("{test}: LIFTERS_REQUIRE_GPU=1 but there is no usable GPU adapter: {e:#}");
-            }
-            println!("{test}: skipped (no GPU adapter: {e:#})");
-            None
-        }
-    }
+    let r = lifters::env::gpu_context().and_then(|c| Ok((c, lifters::learn::device::device(Backend::Gpu)?)));
+    or_skip(test, r.map_err(|e| format!("{e:#}")))
 }
 
 fn ints(t: Tensor<2, Int>) -> Vec<u32> {
@@ -498,3 +490,26 @@ behaviors:
     summary_freq: 8192
     checkpoint_interval: 20000
 ";
+
+/// A GPU error outside every error scope, once burn has adopted the device, waits for
+/// `take_error` as an error naming it; cubecl's handler would panic. A context of its own,
+/// so that no other test's `checked` can take this error or see it.
+#[test]
+fn an_uncaptured_gpu_error_after_burn_adopts_the_device_is_an_error() {
+    const TEST: &str = "an_uncaptured_gpu_error_after_burn_adopts_the_device_is_an_error";
+    let Some(ctx) = or_skip(TEST, GpuContext::new().map_err(|e| format!("{e:#}"))) else {
+        return;
+    };
+    lifters::learn::device::adopt(&ctx).unwrap();
+    // Mappable for reading and a storage buffer: invalid without MAPPABLE_PRIMARY_BUFFERS,
+    // which the context never requests.
+    let _invalid = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("invalid on purpose"),
+        size: 16,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::STORAGE,
+        mapped_at_creation: false,
+    });
+    let e = ctx.take_error().expect_err("the invalid buffer's error");
+    assert!(e.to_string().starts_with("GPU error:"), "{e}");
+    ctx.take_error().expect("one error, taken once");
+}

@@ -23,8 +23,14 @@ pub fn gpu(test: &str) -> Option<Arc<GpuContext>> {
         }
         r
     });
-    match ctx {
-        Ok(c) => Some(c.clone()),
+    or_skip(test, ctx.clone())
+}
+
+/// `r`'s value, or `None` after printing "skipped" when there is no adapter (`r`'s error)
+/// — a failure instead when `LIFTERS_REQUIRE_GPU=1`.
+pub fn or_skip<T>(test: &str, r: Result<T, String>) -> Option<T> {
+    match r {
+        Ok(x) => Some(x),
         Err(e) => {
             if std::env::var("LIFTERS_REQUIRE_GPU").is_ok_and(|v| v == "1") {
                 panic!("{test}: LIFTERS_REQUIRE_GPU=1 but there is no usable GPU adapter: {e}");

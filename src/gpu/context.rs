@@ -71,23 +71,30 @@ impl GpuContext {
             })
             .await
             .with_context(|| format!("cannot open a device on {}", info.name))?;
-        let uncaptured = Arc::new(Mutex::new(None::<String>));
-        let slot = uncaptured.clone();
-        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
-            let mut s = slot.lock().unwrap_or_else(|p| p.into_inner());
-            if s.is_none() {
-                *s = Some(e.to_string().replace('\n', " "));
-            }
-        }));
-        Ok(Arc::new(GpuContext {
+        let ctx = GpuContext {
             instance,
             adapter,
             device,
             queue,
             info,
             pipelines: Mutex::new(HashMap::new()),
-            uncaptured,
-        }))
+            uncaptured: Arc::new(Mutex::new(None)),
+        };
+        ctx.catch_uncaptured_errors();
+        Ok(Arc::new(ctx))
+    }
+
+    /// Makes an error that escapes every error scope wait for [`take_error`](Self::take_error)
+    /// instead of panicking, wgpu's default. Called again once burn has adopted the device
+    /// (`learn::device`): cubecl installs its own handler then, which panics.
+    pub fn catch_uncaptured_errors(&self) {
+        let slot = self.uncaptured.clone();
+        self.device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            let mut s = slot.lock().unwrap_or_else(|p| p.into_inner());
+            if s.is_none() {
+                *s = Some(e.to_string().replace('\n', " "));
+            }
+        }));
     }
 
     /// "name (backend)" of the adapter.

@@ -29,6 +29,25 @@ pub fn cpu_device(kind: CpuKind) -> Device {
     }
 }
 
+/// burn's device on `ctx`'s wgpu device and queue, with the simulator's handler of
+/// uncaptured errors put back over cubecl's, which panics. Once per device: burn registers
+/// each setup as a new device.
+pub fn adopt(ctx: &crate::gpu::GpuContext) -> Result<Device, String> {
+    let setup = burn::tensor::wgpu::WgpuSetup {
+        instance: ctx.instance.clone(),
+        adapter: ctx.adapter.clone(),
+        device: ctx.device.clone(),
+        queue: ctx.queue.clone(),
+        backend: ctx.info.backend,
+    };
+    let device = Device::wgpu_options()
+        .setup(setup)
+        .init()
+        .map_err(|e| format!("burn cannot adopt the simulator's GPU device: {e:?}"))?;
+    ctx.catch_uncaptured_errors();
+    Ok(device)
+}
+
 /// The inference device for a backend (add `.autodiff()` for training). For the GPU,
 /// burn adopts the simulator's own wgpu device and queue (`env::gpu_context`),
 /// so networks and factories share one device; a machine without a GPU gets the
@@ -42,17 +61,7 @@ pub fn device(backend: Backend) -> anyhow::Result<Device> {
             SHARED
                 .get_or_init(|| {
                     let ctx = crate::env::gpu_context().map_err(|e| format!("{e:#}"))?;
-                    let setup = burn::tensor::wgpu::WgpuSetup {
-                        instance: ctx.instance.clone(),
-                        adapter: ctx.adapter.clone(),
-                        device: ctx.device.clone(),
-                        queue: ctx.queue.clone(),
-                        backend: ctx.info.backend,
-                    };
-                    Device::wgpu_options()
-                        .setup(setup)
-                        .init()
-                        .map_err(|e| format!("burn cannot adopt the simulator's GPU device: {e:?}"))
+                    adopt(&ctx)
                 })
                 .clone()
                 .map_err(|e| anyhow::anyhow!("--backend gpu: {e}"))
