@@ -65,36 +65,65 @@ run)
     chmod 700 "$XDG_RUNTIME_DIR"
     export XDG_RUNTIME_DIR
 
-    "$bin/lifters" bench --backend gpu --resident --lifters 6 --factories 64 --seconds 0.1 --json >"$out/adapter.json"
+    # Vulkan, the API the kernel tests and every figure are about: without it wgpu may
+    # take NVIDIA through GL, or Mesa's llvmpipe.
+    export WGPU_BACKEND=${WGPU_BACKEND:-vulkan}
+    # A container set up for compute alone may have NVIDIA's Vulkan driver library but no
+    # ICD file naming it; the loader then sees only llvmpipe.
+    icds=$(ls /usr/share/vulkan/icd.d /etc/vulkan/icd.d 2>/dev/null | tr '\n' ' ' || true)
+    nvidia_lib=$(ldconfig -p 2>/dev/null | awk '/libGLX_nvidia\.so\.0 /{print $NF; exit}')
+    if [[ "$icds" != *nvidia* && -n "$nvidia_lib" && -z "${VK_ICD_FILENAMES:-}" ]]; then
+        printf '{"file_format_version": "1.0.0", "ICD": {"library_path": "%s", "api_version": "1.3"}}\n' \
+            "$nvidia_lib" >"$work/nvidia_icd.json"
+        export VK_ICD_FILENAMES="$work/nvidia_icd.json"
+        echo "gpu-check: no NVIDIA Vulkan ICD file (have: ${icds:-none}); wrote one for $nvidia_lib"
+    fi
+    if ! "$bin/lifters" bench --backend gpu --resident --lifters 6 --factories 64 --seconds 0.1 --json \
+        >"$out/adapter.json" 2>"$out/adapter.log"; then
+        echo "gpu-check: no Vulkan adapter opens ($(tail -1 "$out/adapter.log")); ICD files: ${icds:-none}; libGLX_nvidia: ${nvidia_lib:-none}" >&2
+        exit 1
+    fi
     adapter=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["adapter"])' "$out/adapter.json")
     echo "gpu-check: adapter $adapter"
     if [[ "$adapter" == *llvmpipe* && "$allow_software" != "--allow-software" ]]; then
-        echo "gpu-check: $adapter is Mesa's software rasteriser, not a GPU (pass --allow-software to rehearse on it)" >&2
+        echo "gpu-check: $adapter is Mesa's software rasteriser, not a GPU (pass --allow-software to rehearse on it); ICD files: ${icds:-none}; libGLX_nvidia: ${nvidia_lib:-none}" >&2
         exit 1
     fi
     nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader >"$out/nvidia-smi.txt" 2>/dev/null || true
 
+    # Each step has a time limit, so that one that hangs or runs long still leaves the
+    # others' figures and the table inside one call of a device tool (600 s on this
+    # project's): at most 120 + 2 × 90 + 180 s by default.
+    limit() { timeout --kill-after=10 "$1" "${@:2}"; }
     status=0
     tests_line() { grep -E "^test result" "$1" | tail -1 | sed 's/^test result: //; s/; finished.*//'; }
     for t in kernels; do
-        if "$bin/$t" --test-threads 1 >"$out/$t.log" 2>&1; then :; else status=1; fi
+        tests_s=${GPU_CHECK_TESTS_S:-120}
+        if limit "$tests_s" "$bin/$t" --test-threads 1 >"$out/$t.log" 2>&1; then :; else
+            case $? in 124 | 137) printf '\ntest result: timed out after %s s; see %s.log\n' "$tests_s" "$t" >>"$out/$t.log" ;; esac
+            status=1
+        fi
         echo "gpu-check: $t: $(tests_line "$out/$t.log")"
     done
 
     sizes=${GPU_CHECK_SIZES:-4096,16384,65536}
-    "$bin/lifters" bench --backend gpu --lifters 6 --factories "$sizes" --seconds 3 --json >"$out/bench.json" || status=1
-    "$bin/lifters" bench --backend gpu --resident --lifters 6 --factories "$sizes" --seconds 3 --json >"$out/bench-resident.json" || status=1
+    bench_s=${GPU_CHECK_BENCH_S:-90}
+    limit "$bench_s" "$bin/lifters" bench --backend gpu --lifters 6 --factories "$sizes" --seconds 3 --json \
+        >"$out/bench.json" 2>"$out/bench.log" || status=1
+    limit "$bench_s" "$bin/lifters" bench --backend gpu --resident --lifters 6 --factories "$sizes" --seconds 3 --json \
+        >"$out/bench-resident.json" 2>"$out/bench-resident.log" || status=1
 
     decisions=${GPU_CHECK_DECISIONS:-1000000}
     factories=${GPU_CHECK_FACTORIES:-4096}
+    train_limit=${GPU_CHECK_TRAIN_S:-180}
     runs="$work/runs"
     start=$(date +%s.%N)
-    if "$bin/lifters" train --config configs/ppo.yaml --scenario paper-6 --backend gpu --factories "$factories" \
-        --max-steps "$decisions" --runs-dir "$runs" --run-id gpu-check >"$out/train.log" 2>&1; then
+    if limit "$train_limit" "$bin/lifters" train --config configs/ppo.yaml --scenario paper-6 --backend gpu \
+        --factories "$factories" --max-steps "$decisions" --runs-dir "$runs" --run-id gpu-check >"$out/train.log" 2>&1; then
         train_s=$(python3 -c "import sys; print(f'{float(sys.argv[2]) - float(sys.argv[1]):.1f}')" "$start" "$(date +%s.%N)")
     else
+        case $? in 124 | 137) train_s="timed out after $train_limit s" ;; *) train_s=failed ;; esac
         status=1
-        train_s=failed
     fi
     cp "$runs/gpu-check/metrics.csv" "$out/train-metrics.csv" 2>/dev/null || true
 
@@ -110,7 +139,7 @@ plain, resident = rows("bench.json"), rows("bench-resident.json")
 def result(name):
     try:
         lines = [l for l in open(f"{out}/{name}.log") if l.startswith("test result")]
-        return lines[-1].split(";")[0].replace("test result: ", "") + ";" + lines[-1].split(";")[1]
+        return ";".join(lines[-1].strip().replace("test result: ", "").split(";")[:2])
     except (OSError, IndexError):
         return "did not run"
 print(f"\n| figure | value |\n| --- | --- |")
@@ -128,10 +157,14 @@ if resident:
     total = sum(t for _, t in split) or 1.0
     print(f"| kernel split at {max(resident)} factories (ms per decision) | " +
           ", ".join(f"{k} {t * 1e3:.2f} ({100 * t / total:.0f} %)" for k, t in split[:6]) + " |")
-if train_s != "failed":
+try:
     print(f"| PPO, {decisions} decisions on {factories} factories | {train_s} s, {int(decisions) / float(train_s):.3g} decisions/s |")
-else:
-    print(f"| PPO, {decisions} decisions on {factories} factories | failed (train.log) |")
+except ValueError:
+    try:
+        reached = [l.split(",")[0] for l in open(f"{out}/train-metrics.csv")][1:][-1]
+    except (OSError, IndexError):
+        reached = "no metrics row"
+    print(f"| PPO, {decisions} decisions on {factories} factories | {train_s} (train.log; last metrics step: {reached}) |")
 PY
     exit $status
     ;;
