@@ -13,27 +13,39 @@
 //!   driver's rounding cannot change a tag or a distance.
 //! - **Cells** (`assign_partitions`): which lifters are neighbours is decided in
 //!   integers. The cell polygon, which only feeds the observation's centroid and area, is
-//!   clipped in f32 with [`MulAdd::mad`], generic over the rounding: the simulator runs it
-//!   [`Unfused`], bit for bit what llvmpipe computes, and
-//!   `tests::contraction_moves_a_cell_only_by_rounding` runs it [`Fused`] too. Clipping is
+//!   clipped in f32 with [`MulAdd::mad`] and [`MulAdd::dot2`], generic over the rounding:
+//!   the simulator runs it [`Unfused`], bit for bit what llvmpipe computes, and
+//!   `tests::contraction_moves_a_cell_only_by_rounding` runs it [`Fused`] and
+//!   [`FusedSecond`] too. Clipping is
 //!   continuous in its inputs, so a flipped near-zero side test moves a vertex by rounding
 //!   only, and the test shows the outputs within the kernel tests' tolerance.
 
-/// How a multiply-add `a * b + c` rounds.
+/// How a multiply-add `a * b + c`, and a sum of two products `a * b + c * d`, round.
 pub trait MulAdd {
     fn mad(a: f32, b: f32, c: f32) -> f32;
+    fn dot2(a: f32, b: f32, c: f32, d: f32) -> f32;
 }
 
-/// Two roundings, as `a * b + c` compiled without contraction: what both paths compute.
+/// Every product and sum rounded, as compiled without contraction: what both paths
+/// compute.
 pub struct Unfused;
 
-/// One rounding (`f32::mul_add`): what a contracting driver may compute.
+/// One rounding for a multiply-add (`f32::mul_add`), and a sum of two products with the
+/// first one fused into the sum: what a contracting driver may compute.
 pub struct Fused;
+
+/// As [`Fused`], but a sum of two products with the second one fused: a driver may pick
+/// either.
+pub struct FusedSecond;
 
 impl MulAdd for Unfused {
     #[inline(always)]
     fn mad(a: f32, b: f32, c: f32) -> f32 {
         a * b + c
+    }
+    #[inline(always)]
+    fn dot2(a: f32, b: f32, c: f32, d: f32) -> f32 {
+        a * b + c * d
     }
 }
 
@@ -41,6 +53,21 @@ impl MulAdd for Fused {
     #[inline(always)]
     fn mad(a: f32, b: f32, c: f32) -> f32 {
         a.mul_add(b, c)
+    }
+    #[inline(always)]
+    fn dot2(a: f32, b: f32, c: f32, d: f32) -> f32 {
+        a.mul_add(b, c * d)
+    }
+}
+
+impl MulAdd for FusedSecond {
+    #[inline(always)]
+    fn mad(a: f32, b: f32, c: f32) -> f32 {
+        a.mul_add(b, c)
+    }
+    #[inline(always)]
+    fn dot2(a: f32, b: f32, c: f32, d: f32) -> f32 {
+        c.mul_add(d, a * b)
     }
 }
 
@@ -55,12 +82,13 @@ mod tests {
     }
 
     /// Cell clipping evaluated as the simulator does (unfused) and as a contracting driver
-    /// may (fused), on random-action states of three scenarios: the centroid and area agree
-    /// to 1e-5 of their size (the kernel tests' tolerance), so contraction moves them only
-    /// by rounding. How many values differ in their bits is printed.
+    /// may (fused, with either product of a sum of two fused), on random-action states of
+    /// three scenarios: the centroid and area agree to 1e-5 of their size (the kernel
+    /// tests' tolerance), so contraction moves them only by rounding. How many values differ
+    /// in their bits is printed.
     #[test]
     fn contraction_moves_a_cell_only_by_rounding() {
-        let (mut cells, mut cell_bits) = (0, 0);
+        let (mut cells, mut first_bits, mut second_bits) = (0, 0, 0);
         for name in ["paper-6", "random-8", "factory-16"] {
             let s = crate::sim::scenario::load(name, 11).unwrap();
             let factories = 4;
@@ -79,21 +107,27 @@ mod tests {
                     let health = &w.health[f * d.lifters..(f + 1) * d.lifters];
                     for i in 0..d.lifters {
                         let at = format!("{name} step {t} factory {f} lifter {i}");
-                        let (a, b) = (
-                            cell_stats_rounded::<Fused>(&s.params, pos, health, i),
-                            cell_stats_rounded::<Unfused>(&s.params, pos, health, i),
-                        );
-                        for (field, x, y) in [("cx", a.cx, b.cx), ("cy", a.cy, b.cy), ("area", a.area, b.area)] {
-                            assert!(close(x, y, 1e-5), "{at} cell {field}: fused {x} vs unfused {y}");
-                            cell_bits += (x.to_bits() != y.to_bits()) as usize;
+                        let b = cell_stats_rounded::<Unfused>(&s.params, pos, health, i);
+                        for (kind, a, bits) in [
+                            ("fused", cell_stats_rounded::<Fused>(&s.params, pos, health, i), &mut first_bits),
+                            (
+                                "fused second",
+                                cell_stats_rounded::<FusedSecond>(&s.params, pos, health, i),
+                                &mut second_bits,
+                            ),
+                        ] {
+                            for (field, x, y) in [("cx", a.cx, b.cx), ("cy", a.cy, b.cy), ("area", a.area, b.area)] {
+                                assert!(close(x, y, 1e-5), "{at} cell {field}: {kind} {x} vs unfused {y}");
+                                *bits += (x.to_bits() != y.to_bits()) as usize;
+                            }
                         }
                         cells += 1;
                     }
                 }
             }
         }
-        println!("fused vs unfused: {cell_bits} of {} cell values differ in bits", 3 * cells);
+        println!("of {} cell values, {first_bits} differ in bits fused, {second_bits} fused second", 3 * cells);
         assert!(cells > 500, "only {cells} cells compared");
-        assert!(cell_bits > 0, "no cell value differs fused: the test compares nothing");
+        assert!(first_bits > 0 && second_bits > 0, "no cell value differs fused one way: the test compares nothing");
     }
 }

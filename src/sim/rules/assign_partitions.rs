@@ -144,10 +144,9 @@ pub fn cell_polygon(p: &Params, pos: &[Vec2i], health: &[Health], i: usize) -> V
     buf[..n].iter().map(|v| [v[0] + o.x as f32, v[1] + o.y as f32]).collect()
 }
 
-/// Clips the floor by every other active lifter's bisector, in coordinates relative to
-/// lifter i. Returns the vertex count written to `out`.
-/// Lifter i's cell as a polygon relative to it, into `out`; its vertex count. Every
-/// multiply-add is a [`MulAdd::mad`], rounded as `M` says (`sim::fma`).
+/// Lifter i's cell, the floor clipped by every other active lifter's bisector, as a
+/// polygon relative to it, into `out`; its vertex count. Every multiply-add is a
+/// [`MulAdd::mad`] or [`MulAdd::dot2`], rounded as `M` says (`sim::fma`).
 fn clip_cell<M: MulAdd>(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, out: &mut [[f32; 2]; MAX_VERTICES]) -> usize {
     if health[i].active == 0 {
         return 0;
@@ -164,16 +163,16 @@ fn clip_cell<M: MulAdd>(p: &Params, pos: &[Vec2i], health: &[Health], i: usize, 
         }
         let qx = (pj.x - o.x) as f32;
         let qy = (pj.y - o.y) as f32;
-        let q2 = M::mad(qx, qx, qy * qy);
+        let q2 = M::dot2(qx, qx, qy, qy);
         let c = 0.5 * q2;
         // A bisector farther away than every vertex cannot cut the polygon; clipping by it
         // would copy the vertices unchanged, so skipping it changes no bit.
-        let reach2 = a[..n].iter().map(|v| M::mad(v[0], v[0], v[1] * v[1])).fold(0.0f32, f32::max);
+        let reach2 = a[..n].iter().map(|v| M::dot2(v[0], v[0], v[1], v[1])).fold(0.0f32, f32::max);
         if 0.25 * q2 > M::mad(reach2, 1.001, 1.0) {
             continue;
         }
         // Inside when q·v ≤ |q|² / 2.
-        let side = |v: [f32; 2]| M::mad(qx, v[0], qy * v[1]) - c;
+        let side = |v: [f32; 2]| M::dot2(qx, v[0], qy, v[1]) - c;
         let mut m = 0;
         for e in 0..n {
             let u = a[e];
@@ -211,7 +210,7 @@ pub fn cell_stats_rounded<M: MulAdd>(p: &Params, pos: &[Vec2i], health: &[Health
     for e in 0..n {
         let a = v[e];
         let b = v[(e + 1) % n];
-        let cross = M::mad(a[0], b[1], -(b[0] * a[1]));
+        let cross = M::dot2(a[0], b[1], -b[0], a[1]);
         twice_area += cross;
         cx = M::mad(a[0] + b[0], cross, cx);
         cy = M::mad(a[1] + b[1], cross, cy);
