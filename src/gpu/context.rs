@@ -38,6 +38,24 @@ pub fn device_features(adapter: wgpu::Features) -> wgpu::Features {
     adapter.difference(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS | wgpu::Features::all_experimental_mask())
 }
 
+/// The features that burn's kernels (cubecl reads them from the adapter, not the device)
+/// and the kernel profiler use, of those the adapter has: the second request where a
+/// device with every feature does not open, as a driver may refuse a combination of
+/// extensions that it reports one by one.
+pub fn essential_features(adapter: wgpu::Features) -> wgpu::Features {
+    use wgpu::Features as F;
+    adapter.intersection(
+        F::SHADER_F16
+            | F::SHADER_F64
+            | F::SHADER_INT64
+            | F::SHADER_FLOAT32_ATOMIC
+            | F::SUBGROUP
+            | F::TIMESTAMP_QUERY
+            | F::TIMESTAMP_QUERY_INSIDE_ENCODERS
+            | F::TIMESTAMP_QUERY_INSIDE_PASSES,
+    )
+}
+
 impl GpuContext {
     /// The adapter wgpu picks by default (`WGPU_BACKEND`, `WGPU_ADAPTER_NAME` and
     /// `WGPU_POWER_PREF` steer it), with a device that has all of the adapter's limits:
@@ -62,15 +80,26 @@ impl GpuContext {
                 )?,
         };
         let info = adapter.get_info();
-        let (device, queue) = adapter
-            .request_device(&wgpu::DeviceDescriptor {
+        let request = |features| {
+            adapter.request_device(&wgpu::DeviceDescriptor {
                 label: Some("lifters"),
-                required_features: device_features(adapter.features()),
+                required_features: features,
                 required_limits: adapter.limits(),
                 ..Default::default()
             })
-            .await
-            .with_context(|| format!("cannot open a device on {}", info.name))?;
+        };
+        let (device, queue) = match request(device_features(adapter.features())).await {
+            Ok(opened) => opened,
+            Err(e) => {
+                let essential = essential_features(adapter.features());
+                eprintln!(
+                    "warning: no device with every feature of {} ({}); asking for {essential:?} alone",
+                    info.name,
+                    e.to_string().replace('\n', " ")
+                );
+                request(essential).await.with_context(|| format!("cannot open a device on {}", info.name))?
+            }
+        };
         let ctx = GpuContext {
             instance,
             adapter,
@@ -189,7 +218,7 @@ impl GpuContext {
 
 #[cfg(test)]
 mod tests {
-    use super::device_features;
+    use super::{device_features, essential_features};
     use wgpu::Features;
 
     /// An adapter reporting everything, as NVIDIA's drivers report cooperative matrices and
@@ -204,5 +233,21 @@ mod tests {
             Features::all().difference(Features::all_experimental_mask() | Features::MAPPABLE_PRIMARY_BUFFERS);
         assert_eq!(asked, expected);
         assert!(asked.contains(Features::SHADER_F16 | Features::TIMESTAMP_QUERY));
+    }
+
+    /// The second request keeps what burn's kernels and the profiler use, takes nothing the
+    /// adapter lacks and nothing the first request would not have taken.
+    #[test]
+    fn the_second_request_keeps_what_burn_and_the_profiler_use() {
+        let all = essential_features(Features::all());
+        assert!(all.contains(
+            Features::SHADER_F16
+                | Features::SHADER_INT64
+                | Features::SUBGROUP
+                | Features::TIMESTAMP_QUERY_INSIDE_ENCODERS
+        ));
+        assert!(device_features(Features::all()).contains(all));
+        let adapter = Features::TIMESTAMP_QUERY | Features::SHADER_F16 | Features::DEPTH_CLIP_CONTROL;
+        assert_eq!(essential_features(adapter), Features::TIMESTAMP_QUERY | Features::SHADER_F16);
     }
 }
