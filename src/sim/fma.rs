@@ -16,9 +16,9 @@
 //!   clipped in f32 with [`MulAdd::mad`] and [`MulAdd::dot2`], generic over the rounding:
 //!   the simulator runs it [`Unfused`], bit for bit what llvmpipe computes, and
 //!   `tests::contraction_moves_a_cell_only_by_rounding` runs it [`Fused`] and
-//!   [`FusedSecond`] too. Clipping is
-//!   continuous in its inputs, so a flipped near-zero side test moves a vertex by rounding
-//!   only, and the test shows the outputs within the kernel tests' tolerance.
+//!   [`FusedSecond`] too. Clipping is continuous in its inputs, so a flipped near-zero
+//!   side test moves a vertex by rounding only, and the test shows the outputs within the
+//!   kernel tests' tolerance.
 
 /// How a multiply-add `a * b + c`, and a sum of two products `a * b + c * d`, round.
 pub trait MulAdd {
