@@ -93,12 +93,12 @@ run)
 
     # Each step has a time limit, so that one that hangs or runs long still leaves the
     # others' figures and the table inside one call of a device tool (600 s on this
-    # project's): at most 120 + 2 × 90 + 180 s by default.
+    # project's): at most 180 + 6 × 30 + 150 s by default.
     limit() { timeout --kill-after=10 "$1" "${@:2}"; }
     status=0
     tests_line() { grep -E "^test result" "$1" | tail -1 | sed 's/^test result: //; s/; finished.*//'; }
     for t in kernels; do
-        tests_s=${GPU_CHECK_TESTS_S:-120}
+        tests_s=${GPU_CHECK_TESTS_S:-180}
         if limit "$tests_s" "$bin/$t" --test-threads 1 >"$out/$t.log" 2>&1; then :; else
             case $? in 124 | 137) printf '\ntest result: timed out after %s s; see %s.log\n' "$tests_s" "$t" >>"$out/$t.log" ;; esac
             status=1
@@ -106,16 +106,20 @@ run)
         echo "gpu-check: $t: $(tests_line "$out/$t.log")"
     done
 
-    sizes=${GPU_CHECK_SIZES:-4096,16384,65536}
-    bench_s=${GPU_CHECK_BENCH_S:-90}
-    limit "$bench_s" "$bin/lifters" bench --backend gpu --lifters 6 --factories "$sizes" --seconds 3 --json \
-        >"$out/bench.json" 2>"$out/bench.log" || status=1
-    limit "$bench_s" "$bin/lifters" bench --backend gpu --resident --lifters 6 --factories "$sizes" --seconds 3 --json \
-        >"$out/bench-resident.json" 2>"$out/bench-resident.log" || status=1
+    # One process per size and mode, so that a size that runs long loses its own figure.
+    bench_s=${GPU_CHECK_BENCH_S:-30}
+    IFS=, read -r -a sizes <<<"${GPU_CHECK_SIZES:-4096,16384,65536}"
+    for f in "${sizes[@]}"; do
+        for mode in plain resident; do
+            flag=$([ "$mode" = resident ] && echo --resident || true)
+            limit "$bench_s" "$bin/lifters" bench --backend gpu $flag --lifters 6 --factories "$f" --seconds 3 --json \
+                >"$out/bench-$mode-$f.json" 2>"$out/bench-$mode-$f.log" || status=1
+        done
+    done
 
     decisions=${GPU_CHECK_DECISIONS:-1000000}
     factories=${GPU_CHECK_FACTORIES:-4096}
-    train_limit=${GPU_CHECK_TRAIN_S:-180}
+    train_limit=${GPU_CHECK_TRAIN_S:-150}
     runs="$work/runs"
     start=$(date +%s.%N)
     if limit "$train_limit" "$bin/lifters" train --config configs/ppo.yaml --scenario paper-6 --backend gpu \
@@ -127,15 +131,18 @@ run)
     fi
     cp "$runs/gpu-check/metrics.csv" "$out/train-metrics.csv" 2>/dev/null || true
 
-    python3 - "$out" "$adapter" "$train_s" "$decisions" "$factories" <<'PY'
-import json, sys
-out, adapter, train_s, decisions, factories = sys.argv[1:]
-def rows(name):
-    try:
-        return {r["factories"]: r for r in json.load(open(f"{out}/{name}"))["rows"]}
-    except (OSError, ValueError, KeyError):
-        return {}
-plain, resident = rows("bench.json"), rows("bench-resident.json")
+    python3 - "$out" "$adapter" "$train_s" "$decisions" "$factories" "${sizes[*]}" <<'PY'
+import glob, json, sys
+out, adapter, train_s, decisions, factories, sizes = sys.argv[1:]
+def rows(mode):
+    found = {}
+    for name in glob.glob(f"{out}/bench-{mode}-*.json"):
+        try:
+            found.update({r["factories"]: r for r in json.load(open(name))["rows"]})
+        except (OSError, ValueError, KeyError):
+            pass
+    return found
+plain, resident = rows("plain"), rows("resident")
 def result(name):
     try:
         lines = [l for l in open(f"{out}/{name}.log") if l.startswith("test result")]
@@ -146,10 +153,10 @@ print(f"\n| figure | value |\n| --- | --- |")
 print(f"| adapter | {adapter} |")
 for t in ("kernels",):
     print(f"| {t} tests | {result(t)} |")
-for f in sorted(set(plain) | set(resident)):
+for f in sorted({int(x) for x in sizes.split()} | set(plain) | set(resident)):
     p = plain.get(f, {}).get("agent_steps_per_s")
     r = resident.get(f, {}).get("agent_steps_per_s")
-    fmt = lambda x: f"{x:.3g}" if x else "-"
+    fmt = lambda x: f"{x:.3g}" if x else "- (see its log)"
     print(f"| paper-6 × {f}: agent-steps/s per decision / device-resident | {fmt(p)} / {fmt(r)} |")
 if resident:
     top = resident[max(resident)]
