@@ -70,15 +70,16 @@ run)
     export WGPU_BACKEND=${WGPU_BACKEND:-vulkan}
     # A container set up for compute alone may have NVIDIA's Vulkan driver library but no
     # ICD file naming it; the loader then sees only llvmpipe.
-    icds=$(ls /usr/share/vulkan/icd.d /etc/vulkan/icd.d 2>/dev/null | tr '\n' ' ' || true)
-    nvidia_lib=$(ldconfig -p 2>/dev/null | awk '/libGLX_nvidia\.so\.0 /{print $NF; exit}')
-    if [[ "$icds" != *nvidia* && -n "$nvidia_lib" && -z "${VK_ICD_FILENAMES:-}" ]]; then
+    icds=$(ls /usr/share/vulkan/icd.d /usr/local/share/vulkan/icd.d /etc/vulkan/icd.d 2>/dev/null | tr '\n' ' ' || true)
+    nvidia_lib=$( (ldconfig -p || /sbin/ldconfig -p) 2>/dev/null | awk '/libGLX_nvidia\.so\.0 / && !f {print $NF; f = 1}' || true)
+    if [[ "$icds" != *nvidia* && -n "$nvidia_lib" && -z "${VK_ICD_FILENAMES:-}${VK_DRIVER_FILES:-}" ]]; then
         printf '{"file_format_version": "1.0.0", "ICD": {"library_path": "%s", "api_version": "1.3"}}\n' \
             "$nvidia_lib" >"$work/nvidia_icd.json"
         export VK_ICD_FILENAMES="$work/nvidia_icd.json"
         echo "gpu-check: no NVIDIA Vulkan ICD file (have: ${icds:-none}); wrote one for $nvidia_lib"
     fi
-    if ! "$bin/lifters" bench --backend gpu --resident --lifters 6 --factories 64 --seconds 0.1 --json \
+    limit() { timeout --kill-after=5 "$1" "${@:2}"; }
+    if ! limit 60 "$bin/lifters" bench --backend gpu --resident --lifters 6 --factories 64 --seconds 0.1 --json \
         >"$out/adapter.json" 2>"$out/adapter.log"; then
         echo "gpu-check: no Vulkan adapter opens ($(tail -1 "$out/adapter.log")); ICD files: ${icds:-none}; libGLX_nvidia: ${nvidia_lib:-none}" >&2
         exit 1
@@ -93,12 +94,12 @@ run)
 
     # Each step has a time limit, so that one that hangs or runs long still leaves the
     # others' figures and the table inside one call of a device tool (600 s on this
-    # project's): at most 180 + 6 × 30 + 150 s by default.
-    limit() { timeout --kill-after=10 "$1" "${@:2}"; }
+    # project's): at most 60 + 150 + 6 × 25 + 150 s by default, and 5 s more a step that
+    # has to be killed.
     status=0
     tests_line() { grep -E "^test result" "$1" | tail -1 | sed 's/^test result: //; s/; finished.*//'; }
     for t in kernels; do
-        tests_s=${GPU_CHECK_TESTS_S:-180}
+        tests_s=${GPU_CHECK_TESTS_S:-150}
         if limit "$tests_s" "$bin/$t" --test-threads 1 >"$out/$t.log" 2>&1; then :; else
             case $? in 124 | 137) printf '\ntest result: timed out after %s s; see %s.log\n' "$tests_s" "$t" >>"$out/$t.log" ;; esac
             status=1
@@ -107,13 +108,18 @@ run)
     done
 
     # One process per size and mode, so that a size that runs long loses its own figure.
-    bench_s=${GPU_CHECK_BENCH_S:-30}
+    bench_s=${GPU_CHECK_BENCH_S:-25}
     IFS=, read -r -a sizes <<<"${GPU_CHECK_SIZES:-4096,16384,65536}"
+    rm -f "$out"/bench-*.json "$out"/bench-*.log
     for f in "${sizes[@]}"; do
         for mode in plain resident; do
             flag=$([ "$mode" = resident ] && echo --resident || true)
-            limit "$bench_s" "$bin/lifters" bench --backend gpu $flag --lifters 6 --factories "$f" --seconds 3 --json \
-                >"$out/bench-$mode-$f.json" 2>"$out/bench-$mode-$f.log" || status=1
+            log="$out/bench-$mode-$f.log"
+            if limit "$bench_s" "$bin/lifters" bench --backend gpu $flag --lifters 6 --factories "$f" --seconds 3 \
+                --json >"$out/bench-$mode-$f.json" 2>"$log"; then :; else
+                case $? in 124 | 137) echo "gpu-check: timed out after $bench_s s" >>"$log" ;; esac
+                status=1
+            fi
         done
     done
 
@@ -148,12 +154,12 @@ def result(name):
         lines = [l for l in open(f"{out}/{name}.log") if l.startswith("test result")]
         return ";".join(lines[-1].strip().replace("test result: ", "").split(";")[:2])
     except (OSError, IndexError):
-        return "did not run"
+        return f"no test result (see {name}.log)"
 print(f"\n| figure | value |\n| --- | --- |")
 print(f"| adapter | {adapter} |")
 for t in ("kernels",):
     print(f"| {t} tests | {result(t)} |")
-for f in sorted({int(x) for x in sizes.split()} | set(plain) | set(resident)):
+for f in sorted({int(x) for x in sizes.split() if x.isdigit()} | set(plain) | set(resident)):
     p = plain.get(f, {}).get("agent_steps_per_s")
     r = resident.get(f, {}).get("agent_steps_per_s")
     fmt = lambda x: f"{x:.3g}" if x else "- (see its log)"

@@ -510,6 +510,6 @@ fn an_uncaptured_gpu_error_after_burn_adopts_the_device_is_an_error() {
         mapped_at_creation: false,
     });
     let e = ctx.take_error().expect_err("the invalid buffer's error");
-    assert!(e.to_string().starts_with("GPU error:"), "{e}");
+    assert!(e.to_string().starts_with("uncaptured GPU error"), "{e}");
     ctx.take_error().expect("one error, taken once");
 }

@@ -38,8 +38,9 @@ pub fn device_features(adapter: wgpu::Features) -> wgpu::Features {
     adapter.difference(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS | wgpu::Features::all_experimental_mask())
 }
 
-/// The features that burn's kernels (cubecl reads them from the adapter, not the device)
-/// and the kernel profiler use, of those the adapter has: the second request where a
+/// The features that burn's kernels use (cubecl reads them from the adapter, not the
+/// device; it writes timestamps in encoders too) and the kernel profiler's pass
+/// timestamps, of those the adapter has: the second request where a
 /// device with every feature does not open, as a driver may refuse a combination of
 /// extensions that it reports one by one.
 pub fn essential_features(adapter: wgpu::Features) -> wgpu::Features {
@@ -51,8 +52,7 @@ pub fn essential_features(adapter: wgpu::Features) -> wgpu::Features {
             | F::SHADER_FLOAT32_ATOMIC
             | F::SUBGROUP
             | F::TIMESTAMP_QUERY
-            | F::TIMESTAMP_QUERY_INSIDE_ENCODERS
-            | F::TIMESTAMP_QUERY_INSIDE_PASSES,
+            | F::TIMESTAMP_QUERY_INSIDE_ENCODERS,
     )
 }
 
@@ -139,7 +139,7 @@ impl GpuContext {
     pub fn take_error(&self) -> anyhow::Result<()> {
         let mut s = self.uncaptured.lock().unwrap_or_else(|p| p.into_inner());
         match s.take() {
-            Some(e) => anyhow::bail!("GPU error: {e}"),
+            Some(e) => anyhow::bail!("uncaptured GPU error (the simulator's or burn's): {e}"),
             None => Ok(()),
         }
     }
