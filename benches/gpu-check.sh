@@ -127,6 +127,7 @@ run)
     factories=${GPU_CHECK_FACTORIES:-4096}
     train_limit=${GPU_CHECK_TRAIN_S:-150}
     runs="$work/runs"
+    rm -f "$out/train-metrics.csv"
     start=$(date +%s.%N)
     if limit "$train_limit" "$bin/lifters" train --config configs/ppo.yaml --scenario paper-6 --backend gpu \
         --factories "$factories" --max-steps "$decisions" --runs-dir "$runs" --run-id gpu-check >"$out/train.log" 2>&1; then
