@@ -40,9 +40,9 @@ pub fn device_features(adapter: wgpu::Features) -> wgpu::Features {
 
 /// The features that burn's kernels use (cubecl reads them from the adapter, not the
 /// device; it writes timestamps in encoders too) and the kernel profiler's pass
-/// timestamps, of those the adapter has: the second request where a
-/// device with every feature does not open, as a driver may refuse a combination of
-/// extensions that it reports one by one.
+/// timestamps, of those the adapter has: the second request where a device with every
+/// feature does not open, as a driver may refuse a combination of extensions that it
+/// reports one by one.
 pub fn essential_features(adapter: wgpu::Features) -> wgpu::Features {
     use wgpu::Features as F;
     adapter.intersection(

@@ -63,7 +63,7 @@ impl MulAdd for Fused {
 impl MulAdd for FusedSecond {
     #[inline(always)]
     fn mad(a: f32, b: f32, c: f32) -> f32 {
-        a.mul_add(b, c)
+        Fused::mad(a, b, c)
     }
     #[inline(always)]
     fn dot2(a: f32, b: f32, c: f32, d: f32) -> f32 {
