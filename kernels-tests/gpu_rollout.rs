@@ -394,6 +394,32 @@ fn the_ppo_rollout_stays_on_the_device() {
         }
     }
 
+    // A rollout too large for one buffer is refused before anything is allocated, with
+    // the fix: fewer factories (memory sequences fix a rollout's length) or, where no
+    // factory count fits, a smaller buffer.
+    let rows_max = (ctx.largest_binding() / (ol * size_of::<f32>()) as u64) as usize;
+    let mut env = six_factories(&ctx, &s);
+    let mut ppo = lstm();
+    ppo.sequence_length = rows_max / (5 * s.lifters() + 2);
+    let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
+    let e = format!("{:#}", gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).err().unwrap());
+    let wanted = format!(
+        "use at most 5 factories, or a shorter memory.sequence_length (a rollout is whole sequences of {} steps)",
+        ppo.sequence_length
+    );
+    assert!(e.contains(&wanted), "{e}");
+    let mut ppo = Ppo::new(
+        PpoHyper { buffer_size: rows_max + 1, ..hyper.clone() },
+        vec![Signal { name: "extrinsic", gamma: 0.99 }],
+        c.clone(),
+        &device,
+        5,
+    )
+    .unwrap();
+    let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
+    let e = format!("{:#}", gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).err().unwrap());
+    assert!(e.ends_with(&format!("make buffer_size at most {rows_max}")), "{e}");
+
     // `lifters train --backend gpu` end to end: the device loop, the step count, a
     // finite loss, and a policy that loads and acts on the CPU.
     let dir = std::env::temp_dir().join(format!("lifters-test-gpu-rollout-{}", std::process::id()));

@@ -135,6 +135,13 @@ impl GpuContext {
         self.device.limits()
     }
 
+    /// The most bytes one storage binding can see: the largest a chunk's field may be, and
+    /// the largest tensor burn can make here (cubecl caps its memory pages at the same).
+    pub fn largest_binding(&self) -> u64 {
+        let l = self.limits();
+        l.max_storage_buffer_binding_size.min(l.max_buffer_size)
+    }
+
     /// The first error that escaped every error scope since the last call, as an error.
     pub fn take_error(&self) -> anyhow::Result<()> {
         let mut s = self.uncaptured.lock().unwrap_or_else(|p| p.into_inner());

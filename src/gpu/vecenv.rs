@@ -207,8 +207,7 @@ impl KernelProfiler {
 
 /// The most factories one chunk may hold on this device.
 fn chunk_capacity(ctx: &GpuContext, d: &Dims, opts: GpuOptions) -> anyhow::Result<usize> {
-    let l = ctx.limits();
-    let limit = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
+    let limit = ctx.largest_binding();
     let mut cap = opts.max_chunk_factories.unwrap_or(usize::MAX).max(1);
     for &f in Field::ALL {
         let per = f.bytes_per_factory(d) as u64;

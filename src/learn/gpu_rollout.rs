@@ -332,6 +332,43 @@ fn keep_memory(clocks: Tensor<2, Int>, lifters: usize) -> Tensor<2> {
     done.neg().add_scalar(1.0).repeat_dim(1, lifters).reshape([f * lifters, 1])
 }
 
+/// A rollout's observations are one tensor, so they must fit one storage binding. Past
+/// that, burn's allocator fails with a chain of errors that names neither the rollout
+/// nor a fix (at 65 536 paper-6 factories with sequences of 64 they are 15.8 GB, and an
+/// NVIDIA binding holds 4 GB); this names both, before anything is allocated.
+fn ensure_rollout_fits(ppo: &Ppo, env: &GpuVecEnv) -> anyhow::Result<()> {
+    let limit = env.context().largest_binding();
+    let lifters = env.lifters();
+    let row_bytes = (env.scenario().obs_len() * size_of::<f32>()) as u64;
+    let bytes = |factories: usize| {
+        let agents = factories * lifters;
+        (ppo.rollout_steps(agents) * agents) as u64 * row_bytes
+    };
+    let need = bytes(env.factories());
+    if need <= limit {
+        return Ok(());
+    }
+    // Below `buffer_size / (sequence_length · lifters)` factories a rollout grows longer
+    // as factories are taken away, so the scan may find none.
+    let fix = match (1..env.factories()).rev().find(|&f| bytes(f) <= limit) {
+        Some(f) => format!("use at most {f} factories"),
+        None => format!("make buffer_size at most {}", limit / row_bytes),
+    };
+    let shorter = match ppo.sequence_length {
+        1 => String::new(),
+        s => format!(", or a shorter memory.sequence_length (a rollout is whole sequences of {s} steps)"),
+    };
+    anyhow::bail!(
+        "a rollout of {} steps × {} lifters needs {:.2} GB of observations in one tensor, more than one buffer of \
+         {} holds ({:.2} GB): {fix}{shorter}",
+        ppo.rollout_steps(env.factories() * lifters),
+        env.factories() * lifters,
+        need as f64 * 1e-9,
+        env.context().describe(),
+        limit as f64 * 1e-9
+    )
+}
+
 /// One PPO rollout (what `Ppo::collect` does on the host), on the device: the same
 /// rollout layout, statistics and collector state, with one readback at the end. It is
 /// kept as one function (~80 lines) so that it reads beside `Ppo::collect`, step by step.
@@ -345,6 +382,7 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
     let (f, lifters) = (env.factories(), env.lifters());
     let n = f * lifters;
     let steps = ppo.rollout_steps(n);
+    ensure_rollout_fits(ppo, env)?;
     let c = ppo.network.clone();
     // The device's random numbers, drawn from the trainer's seeded stream: a run is
     // reproducible from its seed, as on the host.
