@@ -227,3 +227,18 @@ fn restart_with_another_seed_keeps_the_buffers() {
         assert!(err.contains("paper-4") && err.contains("sizes differ"), "{test}: {err}");
     }
 }
+
+/// More factories than memory holds are refused before anything is allocated (the OOM
+/// killer would end the process with no message), the GPU path counting its host mirror
+/// and, on a software adapter, the device's copy in host memory too.
+#[test]
+fn more_factories_than_memory_holds_are_refused() {
+    let s = scenario::load("paper-6", 3).unwrap();
+    let err = format!("{:#}", CpuVecEnv::new(&s, 1_000_000_000).err().unwrap());
+    assert!(err.starts_with("1000000000 factories hold") && !err.contains("twice"), "{err}");
+    let Some(ctx) = gpu("paper-6 × 10⁹") else { return };
+    let software = ctx.info.device_type == wgpu::DeviceType::Cpu;
+    let err = format!("{:#}", GpuVecEnv::with_context(ctx, &s, 1_000_000_000, Default::default()).err().unwrap());
+    assert!(err.starts_with("1000000000 factories hold") && err.contains("of memory available"), "{err}");
+    assert_eq!(err.contains("twice"), software, "{err}");
+}

@@ -15,7 +15,10 @@ use crate::sim::layout::{ChunkInfo, FactoryStats, StepEvents};
 use crate::sim::rules::{self, Access, Phase};
 use crate::sim::scenario::{Scenario, SceneArray};
 use crate::sim::state::{Dims, Field, World};
-use crate::sim::vecenv::{Actions, VecEnv, encode_actions, fresh_world, restart_scenario, validate_actions};
+use crate::sim::vecenv::{
+    Actions, VecEnv, available_memory, encode_actions, ensure_memory_for, fresh_world, restart_scenario,
+    validate_actions,
+};
 use anyhow::Context as _;
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -329,6 +332,9 @@ impl GpuVecEnv {
         opts: GpuOptions,
     ) -> anyhow::Result<Self> {
         anyhow::ensure!(factories >= 1, "need at least one factory");
+        // The host's mirror, and on a software adapter the device's state in host memory.
+        let copies = if ctx.info.device_type == wgpu::DeviceType::Cpu { 2 } else { 1 };
+        ensure_memory_for(&Dims::new(scenario, factories), copies, available_memory())?;
         let mut s = scenario.clone();
         s.params.factories = factories as u32;
         let world = World::new(&s, factories);

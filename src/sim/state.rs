@@ -44,6 +44,11 @@ impl Dims {
             action_words: if p.continuous != 0 { 2 } else { 1 },
         }
     }
+
+    /// Bytes of state one factory holds, every field together.
+    pub fn state_bytes_per_factory(&self) -> usize {
+        Field::ALL.iter().map(|f| f.bytes_per_factory(self)).sum()
+    }
 }
 
 /// How many elements of a field one factory has.

@@ -137,6 +137,39 @@ pub fn first_step(s: &Scenario, f: u32) -> u32 {
     p.decision_period * (draw(key) % (p.max_steps / p.decision_period))
 }
 
+/// Refuses, before anything is allocated, factories whose state, held `copies` times, is
+/// more than the `available` bytes of memory (`None`: unknown, nothing refused). Past
+/// that the OOM killer ends the process a minute or more in, with no message. A run needs
+/// more than its state, so nothing that fits is refused.
+pub fn ensure_memory_for(dims: &Dims, copies: usize, available: Option<u64>) -> anyhow::Result<()> {
+    let Some(available) = available else { return Ok(()) };
+    let per = (dims.state_bytes_per_factory() * copies.max(1)) as u64;
+    let need = dims.factories as u64 * per;
+    let copies = match copies {
+        0 | 1 => "",
+        _ => ", twice: the host's mirror and a software adapter's copy",
+    };
+    anyhow::ensure!(
+        need <= available,
+        "{} factories hold {:.1} GB of state ({:.1} KB a factory{copies}), more than the {:.1} GB of memory \
+         available, which holds the state of at most {} factories",
+        dims.factories,
+        need as f64 * 1e-9,
+        per as f64 * 1e-3,
+        available as f64 * 1e-9,
+        available / per
+    );
+    Ok(())
+}
+
+/// The memory this machine has available (Linux's `MemAvailable`), or `None` where it
+/// does not say.
+pub fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let kb = info.lines().find_map(|l| l.strip_prefix("MemAvailable:"))?.trim().strip_suffix("kB")?;
+    Some(kb.trim().parse::<u64>().ok()? * 1024)
+}
+
 /// The reference path.
 pub struct CpuVecEnv {
     scenario: Scenario,
@@ -146,6 +179,7 @@ pub struct CpuVecEnv {
 impl CpuVecEnv {
     pub fn new(scenario: &Scenario, factories: usize) -> anyhow::Result<Self> {
         anyhow::ensure!(factories >= 1, "need at least one factory");
+        ensure_memory_for(&Dims::new(scenario, factories), 1, available_memory())?;
         let mut s = scenario.clone();
         s.params.factories = factories as u32;
         let world = World::new(&s, factories);
@@ -298,5 +332,32 @@ impl Summary {
             collisions: Collisions { wall, lifter, human, truck, obstacle, machine },
             mean_reward_per_lifter: reward / agents,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn factories_past_the_available_memory_are_refused_with_the_count_that_fits() {
+        let cfg = crate::sim::scenario::ScenarioConfig::builtin("paper-6", 0).unwrap().unwrap();
+        let s = Scenario::compile(cfg, 0).unwrap();
+        let dims = Dims::new(&s, 1000);
+        let per = dims.state_bytes_per_factory() as u64;
+        assert!(per > 1000, "paper-6's state is {per} bytes a factory");
+        ensure_memory_for(&dims, 1, Some(1000 * per)).unwrap();
+        ensure_memory_for(&dims, 2, None).unwrap();
+        let e = ensure_memory_for(&dims, 1, Some(1000 * per - 1)).unwrap_err().to_string();
+        assert!(e.starts_with("1000 factories hold ") && e.ends_with("the state of at most 999 factories"), "{e}");
+        let e = ensure_memory_for(&dims, 2, Some(1000 * per)).unwrap_err().to_string();
+        assert!(e.contains("twice: the host's mirror") && e.ends_with("the state of at most 500 factories"), "{e}");
+    }
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn linux_says_how_much_memory_is_available() {
+        let a = available_memory().expect("/proc/meminfo has MemAvailable");
+        assert!(a > 1 << 20, "{a} bytes available");
     }
 }

@@ -85,6 +85,8 @@ fn bad_input_is_one_line_and_exit_code_2() {
         (vec!["simulate", "--scenario", "nowhere.toml"], "unknown scenario `nowhere.toml`"),
         (vec!["simulate", "--scenario", "factory-99"], "1..=64"),
         (vec!["simulate", "--factories", "0"], "--factories"),
+        // 8 TB of state: refused before allocating, where the OOM killer would end it silently.
+        (vec!["simulate", "--factories", "1000000000"], "of memory available, which holds the state of at most"),
         (vec!["render", "--out", "picture.bmp"], ".png or .gif"),
         (vec!["simulate", "--steps", "many"], "invalid value"),
         (vec!["bench", "--resident"], "--resident needs --backend gpu"),
