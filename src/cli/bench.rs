@@ -150,6 +150,8 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     });
     let factories = a.factories.clone().unwrap_or(default_factories);
     anyhow::ensure!(factories.iter().all(|&f| f >= 1), "--factories must be at least 1");
+    let most = lifters::sim::consts::MAX_LIFTERS as usize;
+    anyhow::ensure!(lifters.iter().all(|n| (1..=most).contains(n)), "--lifters must be 1..={most}");
     anyhow::ensure!(!a.resident || a.backend == Backend::Gpu, "--resident needs --backend gpu");
     // Opened before the loop, so that a machine without an adapter gets one error.
     let adapter = match a.backend {
