@@ -103,6 +103,17 @@ fn damaged_demo_files_stop_training_with_one_line_saying_how() {
 }
 
 #[test]
+fn more_factories_than_memory_holds_stop_training_before_the_run_directory() {
+    let dir = scratch("too-many");
+    let runs = dir.join("runs");
+    let args = ["train", "--config", "configs/ppo.yaml", "--scenario", "paper-1", "--factories", "1000000000"];
+    let tail = ["--run-id", "huge", "--runs-dir", runs.to_str().unwrap()];
+    one_line_error(&[&args[..], &tail[..]].concat(), "of memory available, which holds the state of at most");
+    assert!(!runs.join("huge").exists(), "a failed start must not leave a run directory");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn a_bad_noise_or_decision_period_is_one_line_naming_it() {
     for noise in ["1.5", "-0.1"] {
         one_line_error(&["record-demos", "--scenario", "paper-1", "--noise", noise, "--out", "x.demo"], "--noise");

@@ -303,10 +303,14 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
         check_resumable(&run_dir, &o.config, &resolved, &info)?;
         resume(&mut learner, &run_dir)?
     } else {
-        create_run_dir(&run_dir, &resolved, &info)?;
         fresh_state(&cfg, &learner)
     };
-    let mut run = Run::start(o, &cfg, &s, &mut learner, state, run_dir, max_steps)?;
+    // The factories too (more than memory holds, a device that cannot allocate them).
+    let env = training_env(o, &s, &state)?;
+    if !o.resume {
+        create_run_dir(&run_dir, &resolved, &info)?;
+    }
+    let mut run = Run::start(o, &cfg, env, &mut learner, state, run_dir, max_steps)?;
     let mut interrupted = false;
     while run.state.step < max_steps {
         run.update(&mut learner)?;
@@ -316,6 +320,16 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
         }
     }
     run.finish(&learner, interrupted)
+}
+
+/// The factories a run trains on from `state` on. A resumed run meets fresh episodes, not
+/// a replay of the first ones; staggered starts put every phase of an episode into every
+/// buffer.
+fn training_env(o: &TrainOptions, s: &Scenario, state: &TrainState) -> anyhow::Result<Box<dyn VecEnv + Send>> {
+    let env_seed = o.seed.wrapping_add((state.updates as u32).wrapping_mul(7919));
+    let mut training = s.with_seed(env_seed);
+    training.config.stagger_starts = true;
+    crate::env::make_env(&training, o.factories, o.backend)
 }
 
 /// The loop's state at the start of a new run.
@@ -374,23 +388,17 @@ struct Run<'a> {
 }
 
 impl<'a> Run<'a> {
-    /// The factories, the collector and the progress bar, from `state` on.
+    /// The collector and the progress bar on `env` ([`training_env`]), from `state` on.
     fn start(
         o: &'a TrainOptions,
         cfg: &'a TrainerConfig,
-        s: &Scenario,
+        mut env: Box<dyn VecEnv + Send>,
         learner: &mut Learner,
         state: TrainState,
         run_dir: PathBuf,
         max_steps: u64,
     ) -> anyhow::Result<Self> {
-        // A resumed run meets fresh episodes, not a replay of the first ones; staggered
-        // starts put every phase of an episode into every buffer.
-        let env_seed = o.seed.wrapping_add((state.updates as u32).wrapping_mul(7919));
-        let mut training = s.with_seed(env_seed);
-        training.config.stagger_starts = true;
-        let mut env = crate::env::make_env(&training, o.factories, o.backend)?;
-        let agents = o.factories * s.lifters();
+        let agents = env.factories() * env.lifters();
         if let Learner::Ppo { ppo, .. } = learner
             && !o.resume
             && ppo.network.normalize
