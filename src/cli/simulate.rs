@@ -52,11 +52,12 @@ pub fn simulate(a: &SimulateArgs, show_progress: bool) -> anyhow::Result<Simulat
     let run = &a.run;
     let chosen = run.who.choose(run.backend)?;
     let s = scenario::load(&chosen.scenario, run.seed)?;
+    let choice = chosen.actor_choice(&s)?;
     let decisions = decisions_in(&s, a.steps, "--steps")?;
-    // The environment first: it refuses more factories than memory holds, before the
-    // actor allocates for them.
+    // The environment before the actor: it refuses more factories than memory holds,
+    // before the actor allocates for them.
     let mut env = make_env(&s, a.factories, run.backend)?;
-    let mut actor = chosen.actor_choice(&s)?.make(&s, a.factories, run.seed);
+    let mut actor = choice.make(&s, a.factories, run.seed);
     let bar = show_progress.then(|| lifters::env::progress_bar(decisions as u64, "simulating"));
     let rate = rollout(env.as_mut(), actor.as_mut(), decisions, |step| {
         if let Some(b) = &bar
