@@ -56,6 +56,19 @@ pub fn essential_features(adapter: wgpu::Features) -> wgpu::Features {
     )
 }
 
+/// `WGPU_BACKEND` names only backends that wgpu knows. wgpu skips a name it does not
+/// know with a log line that nobody sees, so a typo ended in "no GPU adapter found".
+fn check_backend_list(list: &str) -> anyhow::Result<()> {
+    for name in list.split(',') {
+        anyhow::ensure!(
+            !wgpu::Backends::from_comma_list(name).is_empty(),
+            "WGPU_BACKEND={list}: `{}` is not a wgpu backend (vulkan, metal, dx12, gl, webgpu)",
+            name.trim()
+        );
+    }
+    Ok(())
+}
+
 impl GpuContext {
     /// The adapter wgpu picks by default (`WGPU_BACKEND`, `WGPU_ADAPTER_NAME` and
     /// `WGPU_POWER_PREF` steer it), with a device that has all of the adapter's limits:
@@ -65,6 +78,9 @@ impl GpuContext {
     }
 
     async fn create() -> anyhow::Result<Arc<Self>> {
+        if let Ok(list) = std::env::var("WGPU_BACKEND") {
+            check_backend_list(&list)?;
+        }
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = match wgpu::util::initialize_adapter_from_env(&instance, None).await {
             Ok(a) => a,
@@ -225,8 +241,18 @@ impl GpuContext {
 
 #[cfg(test)]
 mod tests {
-    use super::{device_features, essential_features};
+    use super::{check_backend_list, device_features, essential_features};
     use wgpu::Features;
+
+    #[test]
+    fn a_backend_name_wgpu_does_not_know_is_named() {
+        for ok in ["vulkan", "Vulkan, gl", "vk,metal,dx12,webgpu"] {
+            check_backend_list(ok).unwrap();
+        }
+        let e = check_backend_list("vulkan,vulkn").unwrap_err().to_string();
+        assert_eq!(e, "WGPU_BACKEND=vulkan,vulkn: `vulkn` is not a wgpu backend (vulkan, metal, dx12, gl, webgpu)");
+        assert!(check_backend_list("").is_err());
+    }
 
     /// An adapter reporting everything, as NVIDIA's drivers report cooperative matrices and
     /// mesh shaders: the device asks for none of the experimental features (wgpu would

@@ -103,6 +103,21 @@ fn bad_input_is_one_line_and_exit_code_2() {
 }
 
 #[test]
+fn a_misspelt_wgpu_backend_is_named() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_lifters"))
+        .args(["bench", "--backend", "gpu", "--factories", "1"])
+        .env("WGPU_BACKEND", "vulkn")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        err.trim_end(),
+        "error: WGPU_BACKEND=vulkn: `vulkn` is not a wgpu backend (vulkan, metal, dx12, gl, webgpu)"
+    );
+}
+
+#[test]
 fn a_bad_scenario_file_names_the_field() {
     let dir = scratch("cli");
     let path = dir.join("bad.toml");
