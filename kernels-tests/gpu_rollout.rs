@@ -453,6 +453,15 @@ fn the_ppo_rollout_stays_on_the_device() {
     )
     .unwrap();
     assert_eq!(report.seeds.len(), 1);
+    // A first rollout too large for one buffer stops the run before its directory exists.
+    let rows = ctx.largest_binding() / size_of::<f32>() as u64 + 1;
+    std::fs::write(dir.join("big.yaml"), TRAIN_YAML.replace("buffer_size: 256", &format!("buffer_size: {rows}")))
+        .unwrap();
+    let mut big = TrainOptions::new(dir.join("big.yaml"), &scenario.display().to_string(), "too-big");
+    (big.runs_dir, big.factories, big.backend) = (dir.clone(), 4, Backend::Gpu);
+    let e = format!("{:#}", train(&big).err().unwrap());
+    assert!(e.contains("of observations in one tensor") && e.contains("make buffer_size at most"), "{e}");
+    assert!(!dir.join("too-big").exists(), "a failed start must not leave a run directory");
     let _ = std::fs::remove_dir_all(&dir);
     println!("{TEST}: done in {:.1} s", started.elapsed().as_secs_f64());
 }

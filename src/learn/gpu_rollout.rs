@@ -336,7 +336,7 @@ fn keep_memory(clocks: Tensor<2, Int>, lifters: usize) -> Tensor<2> {
 /// that, burn's allocator fails with a chain of errors that names neither the rollout
 /// nor a fix (at 65 536 paper-6 factories with sequences of 64 they are 15.8 GB, and an
 /// NVIDIA binding holds 4 GB); this names both, before anything is allocated.
-fn ensure_rollout_fits(ppo: &Ppo, env: &GpuVecEnv) -> anyhow::Result<()> {
+pub fn ensure_rollout_fits(ppo: &Ppo, env: &GpuVecEnv) -> anyhow::Result<()> {
     let limit = env.context().largest_binding();
     let lifters = env.lifters();
     let row_bytes = (env.scenario().obs_len() * size_of::<f32>()) as u64;

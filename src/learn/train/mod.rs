@@ -37,6 +37,7 @@ use super::ppo::{Collector, EpisodeStats, Ppo, Signal};
 use super::sac::Sac;
 use super::shaping::Shaping;
 use crate::env::Backend;
+use crate::gpu::GpuVecEnv;
 use crate::sim::scenario::{self, Scenario};
 use crate::sim::vecenv::VecEnv;
 use anyhow::Context;
@@ -305,8 +306,14 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
     } else {
         fresh_state(&cfg, &learner)
     };
-    // The factories too (more than memory holds, a device that cannot allocate them).
-    let env = training_env(o, &s, &state)?;
+    // The factories too (more than memory holds, a device that cannot allocate them),
+    // and a first rollout on the device that cannot fit in one buffer.
+    let mut env = training_env(o, &s, &state)?;
+    if let (Learner::Ppo { ppo, bc, .. }, Some(gpu)) = (&learner, env.as_any().downcast_mut::<GpuVecEnv>())
+        && !labels_with_dagger(&cfg, bc.is_some(), state.updates)
+    {
+        super::gpu_rollout::ensure_rollout_fits(ppo, gpu)?;
+    }
     if !o.resume {
         create_run_dir(&run_dir, &resolved, &info)?;
     }
@@ -330,6 +337,12 @@ fn training_env(o: &TrainOptions, s: &Scenario, state: &TrainState) -> anyhow::R
     let mut training = s.with_seed(env_seed);
     training.config.stagger_starts = true;
     crate::env::make_env(&training, o.factories, o.backend)
+}
+
+/// Whether update `updates` labels its rollout with DAgger, which reads the whole state
+/// before every decision and so collects on the host.
+fn labels_with_dagger(cfg: &TrainerConfig, has_bc: bool, updates: u64) -> bool {
+    has_bc && updates < cfg.bc.as_ref().map_or(0, |b| b.dagger_rounds.0)
 }
 
 /// The loop's state at the start of a new run.
@@ -472,12 +485,11 @@ impl<'a> Run<'a> {
             *phases.entry(phase).or_default() += (now - clock).as_secs_f64();
             clock = now;
         };
-        let dagger_rounds = cfg.bc.as_ref().map_or(0, |b| b.dagger_rounds.0);
-        let labelling = bc.is_some() && state.updates < dagger_rounds;
+        let labelling = labels_with_dagger(cfg, bc.is_some(), state.updates);
         if labelling && labeller.is_none() {
             *labeller = Some(Labeller::new(env.as_ref()));
         }
-        let gpu = env.as_any().downcast_mut::<crate::gpu::GpuVecEnv>();
+        let gpu = env.as_any().downcast_mut::<GpuVecEnv>();
         let mut ro = match (labeller.as_mut().filter(|_| labelling), gpu) {
             // DAgger reads the whole state before every decision: the host rollout.
             (Some(l), _) => ppo.collect_seeing(env.as_mut(), col, Some(&mut |w| l.label(w)))?,
