@@ -344,7 +344,7 @@ pub fn ensure_rollout_fits(ppo: &Ppo, env: &GpuVecEnv) -> anyhow::Result<()> {
         let agents = factories * lifters;
         (ppo.rollout_steps(agents) * agents) as u64 * row_bytes
     };
-    let need = bytes(env.factories());
+    let (agents, need) = (env.factories() * lifters, bytes(env.factories()));
     if need <= limit {
         return Ok(());
     }
@@ -361,8 +361,8 @@ pub fn ensure_rollout_fits(ppo: &Ppo, env: &GpuVecEnv) -> anyhow::Result<()> {
     anyhow::bail!(
         "a rollout of {} steps × {} lifters needs {:.2} GB of observations in one tensor, more than one buffer of \
          {} holds ({:.2} GB): {fix}{shorter}",
-        ppo.rollout_steps(env.factories() * lifters),
-        env.factories() * lifters,
+        ppo.rollout_steps(agents),
+        agents,
         need as f64 * 1e-9,
         env.context().describe(),
         limit as f64 * 1e-9

@@ -145,13 +145,10 @@ pub fn ensure_memory_for(dims: &Dims, copies: usize, available: Option<u64>) -> 
     let Some(available) = available else { return Ok(()) };
     let per = (dims.state_bytes_per_factory() * copies.max(1)) as u64;
     let need = dims.factories as u64 * per;
-    let copies = match copies {
-        0 | 1 => "",
-        _ => ", twice: the host's mirror and a software adapter's copy",
-    };
+    let twice = if copies > 1 { ", twice: the host's mirror and a software adapter's copy" } else { "" };
     anyhow::ensure!(
         need <= available,
-        "{} factories hold {:.1} GB of state ({:.1} KB a factory{copies}), more than the {:.1} GB of memory \
+        "{} factories hold {:.1} GB of state ({:.1} KB a factory{twice}), more than the {:.1} GB of memory \
          available, which holds the state of at most {} factories",
         dims.factories,
         need as f64 * 1e-9,
