@@ -150,7 +150,9 @@ fn the_ppo_rollout_stays_on_the_device() {
     // episode ends as the CPU twin fed its actions, log-probabilities and values that
     // are the policy's for those observations and actions, and a finite update. The
     // observations stay on the device, and an update that gathers its minibatches there
-    // is the update of the same rollout read back to the host.
+    // is the update of the same rollout read back to the host. Here the device may hold
+    // only five steps' observations in one tensor, as a rollout larger than one storage
+    // binding: they are three tensors, of 5, 5 and 2 steps.
     let hyper = PpoHyper {
         batch_size: 96,
         buffer_size: 12 * n,
@@ -168,6 +170,15 @@ fn the_ppo_rollout_stays_on_the_device() {
     let mut host_ppo = Ppo::new(hyper, signals(), c.clone(), &device, 4).unwrap();
     // Cuts inside the 12-step rollout, so that the device's GAE meets them too.
     (ppo.time_horizon, host_ppo.time_horizon) = (5, 5);
+    let binding = ctx.largest_binding();
+    assert!(
+        ppo.largest_tensor <= binding && ppo.largest_tensor + 256 > binding,
+        "burn's largest tensor ({} bytes) is not the device's largest binding ({binding})",
+        ppo.largest_tensor
+    );
+    let five_steps = (5 * n * ol * size_of::<f32>()) as u64;
+    // The host's update, the reference, reads its observations from one tensor.
+    ppo.largest_tensor = five_steps;
     let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
     let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).unwrap();
@@ -175,6 +186,8 @@ fn the_ppo_rollout_stays_on_the_device() {
         on_device.device.is_some() && on_device.obs.is_empty() && on_device.values.is_empty(),
         "a rollout read back that nothing on the host needs"
     );
+    let blocks: Vec<usize> = on_device.device.as_ref().unwrap().obs.blocks().iter().map(|b| b.dims()[0] / n).collect();
+    assert_eq!(blocks, [5, 5, 2], "steps in each tensor of the rollout's observations");
     let ro = on_device.clone().to_host().unwrap();
     let obs = ro.obs.clone();
     assert_eq!((ro.steps, ro.agents), (12, n));
@@ -283,6 +296,8 @@ fn the_ppo_rollout_stays_on_the_device() {
         ppo
     };
     let (mut ppo, mut host_ppo) = (lstm(), lstm());
+    // Blocks of five steps, so that a block ends inside a sequence of 4.
+    ppo.largest_tensor = five_steps;
     // Episodes of 7 decisions: with 2, as above, every sequence of 4 would start right
     // after an episode end, from zero memory.
     let mut env = six_factories(&ctx, &paper4(35));
@@ -394,31 +409,14 @@ fn the_ppo_rollout_stays_on_the_device() {
         }
     }
 
-    // A rollout too large for one buffer is refused before anything is allocated, with
-    // the fix: fewer factories (memory sequences fix a rollout's length) or, where no
-    // factory count fits, a smaller buffer.
-    let rows_max = (ctx.largest_binding() / (ol * size_of::<f32>()) as u64) as usize;
+    // A step larger than one tensor can be is refused before anything is allocated, with
+    // the fix (every case and its fix: `ppo::tests::tensors_larger_than_…`).
     let mut env = six_factories(&ctx, &s);
     let mut ppo = lstm();
-    ppo.sequence_length = rows_max / (5 * s.lifters() + 2);
+    ppo.largest_tensor = (5 * s.lifters() * cm.widest_row() * size_of::<f32>()) as u64;
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
     let e = format!("{:#}", gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).err().unwrap());
-    let wanted = format!(
-        "use at most 5 factories, or a shorter memory.sequence_length (a rollout is whole sequences of {} steps)",
-        ppo.sequence_length
-    );
-    assert!(e.contains(&wanted), "{e}");
-    let mut ppo = Ppo::new(
-        PpoHyper { buffer_size: rows_max + 1, ..hyper.clone() },
-        vec![Signal { name: "extrinsic", gamma: 0.99 }],
-        c.clone(),
-        &device,
-        5,
-    )
-    .unwrap();
-    let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
-    let e = format!("{:#}", gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).err().unwrap());
-    assert!(e.ends_with(&format!("make buffer_size at most {rows_max}")), "{e}");
+    assert!(e.starts_with(&format!("one step of {n} lifters")) && e.ends_with("use at most 5 factories"), "{e}");
 
     // `lifters train --backend gpu` end to end: the device loop, the step count, a
     // finite loss, and a policy that loads and acts on the CPU.
@@ -453,14 +451,14 @@ fn the_ppo_rollout_stays_on_the_device() {
     )
     .unwrap();
     assert_eq!(report.seeds.len(), 1);
-    // A first rollout too large for one buffer stops the run before its directory exists.
+    // A rollout whose columns outgrow one tensor stops the run before its directory exists.
     let rows = ctx.largest_binding() / size_of::<f32>() as u64 + 1;
     std::fs::write(dir.join("big.yaml"), TRAIN_YAML.replace("buffer_size: 256", &format!("buffer_size: {rows}")))
         .unwrap();
     let mut big = TrainOptions::new(dir.join("big.yaml"), &scenario.display().to_string(), "too-big");
     (big.runs_dir, big.factories, big.backend) = (dir.clone(), 4, Backend::Gpu);
     let e = format!("{:#}", train(&big).err().unwrap());
-    assert!(e.contains("of observations in one tensor") && e.contains("make buffer_size at most"), "{e}");
+    assert!(e.contains("columns (actions, values)") && e.contains("make buffer_size at most"), "{e}");
     assert!(!dir.join("too-big").exists(), "a failed start must not leave a run directory");
     let _ = std::fs::remove_dir_all(&dir);
     println!("{TEST}: done in {:.1} s", started.elapsed().as_secs_f64());

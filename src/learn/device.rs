@@ -48,6 +48,22 @@ pub fn adopt(ctx: &crate::gpu::GpuContext) -> Result<Device, String> {
     Ok(device)
 }
 
+/// The most bytes one tensor can hold on `device`. On wgpu that is cubecl's largest memory
+/// page, one storage binding (`min(max_storage_buffer_binding_size, max_buffer_size)` of
+/// the device, aligned down as its allocator does), past which an allocation fails with a
+/// chain of errors that names neither the tensor nor a fix. Unbounded on the CPU backends.
+pub fn largest_tensor(device: &Device) -> u64 {
+    let probe = Tensor::<1>::zeros([1], device);
+    match probe.try_into_primitive::<burn::backend::Cube>() {
+        Ok(fusion) => {
+            let cube = fusion.client.clone().resolve_tensor_float::<burn::backend::wgpu::CubeBackend>(fusion);
+            let memory = &cube.client.properties().memory;
+            memory.max_page_size / memory.alignment.max(1) * memory.alignment.max(1)
+        }
+        Err(_) => u64::MAX,
+    }
+}
+
 /// The inference device for a backend (add `.autodiff()` for training). For the GPU,
 /// burn adopts the simulator's own wgpu device and queue (`env::gpu_context`),
 /// so networks and factories share one device; a machine without a GPU gets the

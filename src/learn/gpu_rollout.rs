@@ -3,7 +3,9 @@
 //! device-to-device copies and kernels, with nothing read back:
 //!
 //! 1. the simulator's observation buffers (one per chunk of factories) are copied into
-//!    this step's rows of a rollout-long tensor that burn allocated (`StepColumns`);
+//!    this step's rows of a rollout-long tensor that burn allocated (`StepColumns`; the
+//!    observations' in blocks of whole steps, each within one storage binding,
+//!    `learn::row_blocks`);
 //! 2. the policy and value networks run on it (the LSTM memory, if any, stays a tensor);
 //! 3. actions are sampled with tensor ops ([`sample`]): the inverse CDF of the
 //!    categorical against a uniform from `Tensor::random` (what `Rng::categorical` does
@@ -61,6 +63,7 @@
 use super::model::{Memory, mask_logits};
 use super::policy::Policy;
 use super::ppo::{Collector, DeviceRollout, Ppo, Rollout};
+use super::row_blocks::{RowBlocks, steps_per_block};
 use super::{to_ints, to_vec};
 use crate::gpu::GpuVecEnv;
 use crate::sim::layout::Clock;
@@ -208,8 +211,11 @@ const DONE_WORD: usize = std::mem::offset_of!(Clock, done) / 4;
 /// Step `t`'s rows are rows `t · rows..(t + 1) · rows`, as `Tensor::cat` laid them out.
 struct StepColumns {
     steps: usize,
-    /// `[steps · agents, obs_len]`: the observations each step's actions were chosen on.
-    obs: (Tensor<2>, Pinned),
+    /// `[steps · agents, obs_len]`, in blocks of `block_steps` steps: the observations
+    /// each step's actions were chosen on.
+    obs: Vec<(Tensor<2>, Pinned)>,
+    block_steps: usize,
+    agents: usize,
     /// `[steps · agents]`: the rewards of each step.
     rewards: (Tensor<1>, Pinned),
     /// `[steps · factories, CLOCK_WORDS]`: the clocks after each step (episode ends).
@@ -221,17 +227,35 @@ struct StepColumns {
 impl StepColumns {
     /// The columns, with the simulator's current observations in step 0's rows (the end
     /// of each step copies the next ones).
-    fn new(env: &GpuVecEnv, steps: usize, masks: bool, device: &Device) -> anyhow::Result<Self> {
-        let (f, n) = (env.factories(), env.factories() * env.lifters());
+    fn new(env: &GpuVecEnv, steps: usize, masks: bool, largest: u64, device: &Device) -> anyhow::Result<Self> {
+        let (f, n, ol) = (env.factories(), env.factories() * env.lifters(), env.scenario().obs_len());
+        let block_steps = steps_per_block(steps, n, ol * size_of::<f32>(), largest);
+        let obs = (0..steps.div_ceil(block_steps))
+            .map(|b| float_target([block_steps.min(steps - b * block_steps) * n, ol], device, "observations"))
+            .collect::<anyhow::Result<_>>()?;
         let columns = StepColumns {
             steps,
-            obs: float_target([steps * n, env.scenario().obs_len()], device, "observations")?,
+            obs,
+            block_steps,
+            agents: n,
             rewards: float_target([steps * n], device, "rewards")?,
             clocks: int_target([steps * f, CLOCK_WORDS], device, "clocks")?,
             unsafe_moves: if masks { Some(int_target([steps * n], device, "unsafe moves")?) } else { None },
         };
-        copy_out(env, &[(Field::Obs, columns.obs.1.part(0, steps))])?;
+        copy_out(env, &[(Field::Obs, columns.obs_slot(0))])?;
         Ok(columns)
+    }
+
+    /// Where step `t`'s observations go.
+    fn obs_slot(&self, t: usize) -> Slot<'_> {
+        let (block, pin) = &self.obs[t / self.block_steps];
+        pin.part(t % self.block_steps, block.dims()[0] / self.agents)
+    }
+
+    /// Step `t`'s observations.
+    fn obs_rows(&self, t: usize) -> Tensor<2> {
+        let block = &self.obs[t / self.block_steps].0;
+        block.clone().narrow(0, (t % self.block_steps) * self.agents, self.agents)
     }
 
     /// Step `t`'s rows of a column.
@@ -251,7 +275,7 @@ impl StepColumns {
     /// After step `t`: its rewards and clocks, and the next observations, into step
     /// `t + 1`'s rows or, after the last step, into `last_obs`.
     fn after_step(&self, env: &GpuVecEnv, t: usize, last_obs: &Pinned) -> anyhow::Result<()> {
-        let next = if t + 1 < self.steps { self.obs.1.part(t + 1, self.steps) } else { last_obs.whole() };
+        let next = if t + 1 < self.steps { self.obs_slot(t + 1) } else { last_obs.whole() };
         copy_out(
             env,
             &[
@@ -332,43 +356,6 @@ fn keep_memory(clocks: Tensor<2, Int>, lifters: usize) -> Tensor<2> {
     done.neg().add_scalar(1.0).repeat_dim(1, lifters).reshape([f * lifters, 1])
 }
 
-/// A rollout's observations are one tensor, so they must fit one storage binding. Past
-/// that, burn's allocator fails with a chain of errors that names neither the rollout
-/// nor a fix (at 65 536 paper-6 factories with sequences of 64 they are 15.8 GB, and an
-/// NVIDIA binding holds 4 GB); this names both, before anything is allocated.
-pub fn ensure_rollout_fits(ppo: &Ppo, env: &GpuVecEnv) -> anyhow::Result<()> {
-    let limit = env.context().largest_binding();
-    let lifters = env.lifters();
-    let row_bytes = (env.scenario().obs_len() * size_of::<f32>()) as u64;
-    let bytes = |factories: usize| {
-        let agents = factories * lifters;
-        (ppo.rollout_steps(agents) * agents) as u64 * row_bytes
-    };
-    let (agents, need) = (env.factories() * lifters, bytes(env.factories()));
-    if need <= limit {
-        return Ok(());
-    }
-    // Below `buffer_size / (sequence_length · lifters)` factories a rollout grows longer
-    // as factories are taken away, so the scan may find none.
-    let fix = match (1..env.factories()).rev().find(|&f| bytes(f) <= limit) {
-        Some(f) => format!("use at most {f} factories"),
-        None => format!("make buffer_size at most {}", limit / row_bytes),
-    };
-    let shorter = match ppo.sequence_length {
-        1 => String::new(),
-        s => format!(", or a shorter memory.sequence_length (a rollout is whole sequences of {s} steps)"),
-    };
-    anyhow::bail!(
-        "a rollout of {} steps × {} lifters needs {:.2} GB of observations in one tensor, more than one buffer of \
-         {} holds ({:.2} GB): {fix}{shorter}",
-        ppo.rollout_steps(agents),
-        agents,
-        need as f64 * 1e-9,
-        env.context().describe(),
-        limit as f64 * 1e-9
-    )
-}
-
 /// One PPO rollout (what `Ppo::collect` does on the host), on the device: the same
 /// rollout layout, statistics and collector state, with one readback at the end. It is
 /// kept as one function (~80 lines) so that it reads beside `Ppo::collect`, step by step.
@@ -382,13 +369,13 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
     let (f, lifters) = (env.factories(), env.lifters());
     let n = f * lifters;
     let steps = ppo.rollout_steps(n);
-    ensure_rollout_fits(ppo, env)?;
+    ppo.ensure_tensors_fit(f, lifters)?;
     let c = ppo.network.clone();
     // The device's random numbers, drawn from the trainer's seeded stream: a run is
     // reproducible from its seed, as on the host.
     device.seed(ppo.rng.next_u64());
     let masks = policy.masks_moves();
-    let columns = StepColumns::new(env, steps, masks, &device)?;
+    let columns = StepColumns::new(env, steps, masks, ppo.largest_tensor, &device)?;
     let (last_obs, last_obs_pin) = float_target([n, env.scenario().obs_len()], &device, "observations")?;
     // Per step, outputs of burn's own kernels, concatenated at the end of the rollout.
     let (mut values_t, mut continuous_t, mut logp_t) =
@@ -402,7 +389,7 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
             seq_mem.push(m.clone());
         }
         columns.copy_unsafe_moves(env, t)?;
-        let (out, values, mem) = policy.model.step(columns.rows(&columns.obs.0, t), col.memory.as_ref());
+        let (out, values, mem) = policy.model.step(columns.obs_rows(t), col.memory.as_ref());
         let out = match &columns.unsafe_moves {
             Some((bits, _)) => out + mask_logits(columns.rows(bits, t), c.action_dim),
             None => out,
@@ -422,15 +409,10 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
         values_t.push(values);
     }
     // Every copy into the columns is submitted: their pins can go.
-    let StepColumns {
-        obs: (obs, obs_pin),
-        rewards: (rewards, rewards_pin),
-        clocks: (clocks, clocks_pin),
-        unsafe_moves,
-        ..
-    } = columns;
+    let StepColumns { obs, rewards: (rewards, rewards_pin), clocks: (clocks, clocks_pin), unsafe_moves, .. } = columns;
+    let obs = RowBlocks::from_blocks(obs.into_iter().map(|(block, _pin)| block).collect());
     let unsafe_moves = unsafe_moves.map(|(bits, _pin)| bits);
-    drop((last_obs_pin, obs_pin, rewards_pin, clocks_pin));
+    drop((last_obs_pin, rewards_pin, clocks_pin));
     let (_, last_values, _) = policy.model.step(last_obs.clone(), col.memory.as_ref());
 
     // What the host reads in any case: the actions (checked below), the rewards and the

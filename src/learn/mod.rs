@@ -24,6 +24,7 @@ pub mod model;
 pub mod policy;
 pub mod ppo;
 pub mod rand;
+pub mod row_blocks;
 pub mod sac;
 pub mod shaping;
 pub mod swish;

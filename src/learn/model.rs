@@ -73,6 +73,12 @@ impl NetworkConfig {
     pub fn lstm_hidden(&self) -> usize {
         self.memory_size / 2
     }
+
+    /// Floats a row of the widest tensor a forward or backward pass makes: the
+    /// observations, a hidden layer, the LSTM's four gates or the policy head.
+    pub fn widest_row(&self) -> usize {
+        self.obs_len.max(self.hidden_units).max(4 * self.lstm_hidden()).max(self.action_dim)
+    }
     pub fn validate(&self) -> anyhow::Result<()> {
         anyhow::ensure!(self.obs_len > 0, "network: observations must have at least one float");
         anyhow::ensure!(self.action_dim > 0, "network: need at least one action");

@@ -23,10 +23,13 @@
 
 use super::adam::{Adam, AdamConfig};
 use super::config::PpoHyper;
+use super::device::largest_tensor;
 use super::model::{ActorCritic, Memory, NetworkConfig, evaluate, mask_logits, mask_rows};
 use super::policy::{Decision, Mode, Policy};
 use super::rand::Rng;
+use super::row_blocks::{RowBlocks, steps_per_block};
 use super::{tensor1, tensor2, to_ints, to_vec};
+use crate::sim::layout::Clock;
 use crate::sim::state::World;
 use crate::sim::vecenv::{Actions, VecEnv};
 use burn::prelude::*;
@@ -91,8 +94,9 @@ pub struct Rollout {
 /// and agent in the rollout's order (`t·agents + a`).
 #[derive(Clone, Debug)]
 pub struct DeviceRollout {
-    /// `[rows, obs_len]`.
-    pub obs: Tensor<2>,
+    /// `[rows, obs_len]`, in blocks of whole steps (the one column that outgrows a storage
+    /// binding at scale, see `learn::row_blocks`).
+    pub obs: RowBlocks,
     /// The policy-head rows of the actions taken, `[rows, action_dim]`: one-hot, or the
     /// continuous values ([`Rollout::action_rows`]).
     pub actions: Tensor<2>,
@@ -142,7 +146,7 @@ impl Rollout {
     /// instead of uploading them again. A host rollout is left as it is.
     pub fn read_back(&mut self) -> anyhow::Result<()> {
         let Some(on) = self.device.clone() else { return Ok(()) };
-        self.obs = to_vec(on.obs)?;
+        self.obs = on.obs.to_vec()?;
         self.logp = to_vec(on.logp)?;
         self.values = to_vec(on.values)?;
         self.last_values = to_vec(on.last_values)?;
@@ -380,6 +384,10 @@ pub struct Ppo {
     /// Steps per training sequence (1 without memory; set from `memory.sequence_length`).
     pub sequence_length: usize,
     pub extrinsic_strength: f32,
+    /// The most bytes one tensor may hold on the device ([`largest_tensor`]): the rollout's
+    /// observations are split into blocks of at most this ([`RowBlocks`]), and every other
+    /// tensor the update makes must fit in it ([`Ppo::ensure_tensors_fit`]).
+    pub largest_tensor: u64,
 }
 
 impl Ppo {
@@ -405,6 +413,7 @@ impl Ppo {
             time_horizon: 64,
             sequence_length: 1,
             extrinsic_strength: 1.0,
+            largest_tensor: largest_tensor(device),
         })
     }
 
@@ -415,7 +424,76 @@ impl Ppo {
     /// Steps per agent in one rollout: the buffer's share, rounded up to whole training
     /// sequences (ML-Agents keeps whole trajectories too), so that no sequence is padding.
     pub fn rollout_steps(&self, agents: usize) -> usize {
-        self.hyper.buffer_size.div_ceil(agents).max(1).next_multiple_of(self.sequence_length.max(1))
+        rollout_steps(self.hyper.buffer_size, agents, self.sequence_length)
+    }
+
+    /// Refuses, before anything is allocated, a run whose rollout or update on `factories`
+    /// factories of `lifters` would make a tensor larger than one can be on the device
+    /// ([`Ppo::largest_tensor`]): past that, burn's allocator fails with a chain of errors
+    /// that names neither the tensor nor a fix. Each case names its fix. The observations
+    /// of the whole rollout are not one tensor ([`RowBlocks`]), so only one step of them
+    /// must fit.
+    pub fn ensure_tensors_fit(&self, factories: usize, lifters: usize) -> anyhow::Result<()> {
+        let limit = self.largest_tensor;
+        let float = size_of::<f32>() as u64;
+        let (n, widest) = (factories * lifters, self.network.widest_row() as u64);
+        let holds = format!("more than one tensor can hold on this device ({:.2} GB)", limit as f64 * 1e-9);
+        let step = n as u64 * widest * float;
+        anyhow::ensure!(
+            step <= limit,
+            "one step of {n} lifters makes tensors of {:.2} GB ({widest} floats a lifter), {}: use at most {} factories",
+            step as f64 * 1e-9,
+            holds,
+            limit / (lifters as u64 * widest * float).max(1)
+        );
+        // Every other column of a rollout is one tensor; the widest are the actions and
+        // masks (a float per action) or the values (one per head), and the clocks, four
+        // words a factory.
+        let per_agent = self.network.action_dim.max(self.network.value_heads) as u64 * float;
+        let columns = |f: usize, buffer: usize| {
+            let steps = rollout_steps(buffer, f * lifters, self.sequence_length) as u64;
+            (steps * f as u64 * lifters as u64 * per_agent).max(steps * f as u64 * size_of::<Clock>() as u64)
+        };
+        let buffer = self.hyper.buffer_size;
+        let need = columns(factories, buffer);
+        if need > limit {
+            // Below `buffer_size / (sequence_length · lifters)` factories a rollout grows
+            // longer as factories are taken away, so the scan may find none.
+            let fix = match (1..factories).rev().find(|&f| columns(f, buffer) <= limit) {
+                Some(f) => format!("use at most {f} factories"),
+                None => match largest_fitting(buffer, |b| columns(factories, b) <= limit) {
+                    Some(b) => format!("make buffer_size at most {b}"),
+                    None => "use fewer factories".to_string(),
+                },
+            };
+            anyhow::bail!(
+                "a rollout of {} steps × {n} lifters makes {:.2} GB columns (actions, values), {}: {fix}",
+                self.rollout_steps(n),
+                need as f64 * 1e-9,
+                holds
+            );
+        }
+        let rows = self.rollout_steps(n) * n;
+        let len = self.sequence_length.max(1);
+        let batch_bytes = |batch: usize| {
+            (minibatch_units(rows, n, len, &PpoHyper { batch_size: batch, ..self.hyper.clone() }) * len) as u64
+                * widest
+                * float
+        };
+        let need = batch_bytes(self.hyper.batch_size);
+        if need > limit {
+            let fix = match largest_fitting(self.hyper.batch_size, |b| batch_bytes(b) <= limit) {
+                Some(b) => format!("make batch_size at most {b}"),
+                None => "use fewer factories".to_string(),
+            };
+            anyhow::bail!(
+                "a minibatch of {} rows makes tensors of {:.2} GB ({widest} floats a row), {}: {fix}",
+                need / (widest * float),
+                need as f64 * 1e-9,
+                holds
+            );
+        }
+        Ok(())
     }
 
     /// Folds observations into the normaliser (a no-op unless `normalize` is on).
@@ -579,7 +657,7 @@ impl Ppo {
 
     /// Every column the update reads, once per update, on the device the rollout is on:
     /// uploaded from the host, or left where a device rollout put it.
-    fn columns(&self, ro: &Rollout, units: &Units) -> Columns {
+    fn columns(&self, ro: &Rollout, units: &Units) -> Columns<RowBlocks> {
         let (rows, h, ad) = (ro.steps * ro.agents, ro.heads, ro.action_dim);
         match &ro.device {
             Some(on) => {
@@ -601,8 +679,9 @@ impl Ppo {
                 let (adv, returns) = self.advantages(ro);
                 let mut actions = vec![];
                 ro.action_rows(&(0..rows).collect::<Vec<_>>(), &mut actions);
+                let block = steps_per_block(ro.steps, ro.agents, ro.obs_len * size_of::<f32>(), self.largest_tensor);
                 Columns {
-                    obs: tensor2(&ro.obs, rows, ro.obs_len, d),
+                    obs: RowBlocks::upload(&ro.obs, rows, ro.obs_len, block * ro.agents, d),
                     actions: tensor2(&actions, rows, ad, d),
                     old_logp: tensor1(&ro.logp, d),
                     adv: tensor1(&adv, d),
@@ -704,6 +783,22 @@ impl Ppo {
     }
 }
 
+/// [`Ppo::rollout_steps`] for a buffer of `buffer_size` steps and sequences of `sequence_length`.
+fn rollout_steps(buffer_size: usize, agents: usize, sequence_length: usize) -> usize {
+    buffer_size.div_ceil(agents).max(1).next_multiple_of(sequence_length.max(1))
+}
+
+/// The largest `x` in `1..=max` for which `fits(x)`, where `fits` holds up to some `x`
+/// and fails above it (a tensor that grows with `x`); `None` where it fails at 1.
+fn largest_fitting(max: usize, fits: impl Fn(usize) -> bool) -> Option<usize> {
+    let (mut yes, mut no) = (0, max + 1);
+    while no - yes > 1 {
+        let mid = yes + (no - yes) / 2;
+        if fits(mid) { yes = mid } else { no = mid }
+    }
+    (yes > 0).then_some(yes)
+}
+
 /// Units per minibatch, for a rollout of `rows` steps of `agents` agents in units of
 /// `unit_len` steps: `batch_size` steps, as ML-Agents. But when one step of every agent
 /// already fills the buffer (at 4096 paper-6 factories 24 576 agents, against the shipped
@@ -727,10 +822,10 @@ struct Units {
 }
 
 /// What the update reads of each step and agent, one row each, on one device: a whole
-/// rollout's, made once per update, or a minibatch's, selected from those (so the host
-/// sends a minibatch only its row numbers).
-struct Columns {
-    obs: Tensor<2>,
+/// rollout's, made once per update (its observations in blocks), or a minibatch's,
+/// selected from those (so the host sends a minibatch only its row numbers).
+struct Columns<Obs> {
+    obs: Obs,
     actions: Tensor<2>,
     old_logp: Tensor<1>,
     adv: Tensor<1>,
@@ -746,7 +841,7 @@ struct Columns {
 
 /// One minibatch on the training device: the rows of its units, and which are real.
 struct Minibatch {
-    rows: Columns,
+    rows: Columns<Tensor<2>>,
     /// 1 for real steps, 0 for the padding at the end of a short last sequence.
     mask: Tensor<1>,
     valid: f32,
@@ -781,7 +876,7 @@ impl Units {
             .collect()
     }
 
-    fn gather(&self, ro: &Rollout, columns: &Columns, units: &[usize], device: &Device) -> Minibatch {
+    fn gather(&self, ro: &Rollout, columns: &Columns<RowBlocks>, units: &[usize], device: &Device) -> Minibatch {
         let rows = units.len() * self.len;
         let mut idx = Vec::with_capacity(rows);
         let mut mask = Vec::with_capacity(rows);
@@ -791,7 +886,8 @@ impl Units {
                 mask.push(if s.is_some() { 1.0f32 } else { 0.0 });
             }
         }
-        let on = columns.obs.device();
+        let on = columns.actions.device();
+        let obs = columns.obs.select(&idx).to_device(device);
         let at = Tensor::<1, Int>::from_data(TensorData::new(idx, [rows]), &on);
         let pick = |x: &Tensor<2>| x.clone().select(0, at.clone()).to_device(device);
         let pick1 = |x: &Tensor<1>| x.clone().select(0, at.clone()).to_device(device);
@@ -802,7 +898,7 @@ impl Units {
         });
         Minibatch {
             rows: Columns {
-                obs: pick(&columns.obs),
+                obs,
                 actions: pick(&columns.actions),
                 old_logp: pick1(&columns.old_logp),
                 adv: pick1(&columns.adv),
@@ -868,14 +964,12 @@ mod tests {
         out
     }
 
-    /// Minibatches are `batch_size` steps until one step of every agent fills the buffer;
-    /// from there an epoch keeps `buffer_size / batch_size` minibatch steps.
-    #[test]
-    fn minibatches_grow_only_when_one_step_fills_the_buffer() {
+    /// `configs/ppo.yaml`'s hyperparameters but for the batch and buffer sizes.
+    fn sized(batch_size: usize, buffer_size: usize) -> PpoHyper {
         use crate::learn::config::Schedule::Linear;
-        let h = PpoHyper {
-            batch_size: 1024,
-            buffer_size: 16384,
+        PpoHyper {
+            batch_size,
+            buffer_size,
             learning_rate: 3e-4,
             learning_rate_schedule: Linear,
             beta: 5e-3,
@@ -884,7 +978,14 @@ mod tests {
             epsilon_schedule: Linear,
             lambd: 0.95,
             num_epoch: 3,
-        };
+        }
+    }
+
+    /// Minibatches are `batch_size` steps until one step of every agent fills the buffer;
+    /// from there an epoch keeps `buffer_size / batch_size` minibatch steps.
+    #[test]
+    fn minibatches_grow_only_when_one_step_fills_the_buffer() {
+        let h = sized(1024, 16384);
         // 64 paper-6 factories, sequences of 64: 64 steps of 384 agents, 1.5 buffers.
         assert_eq!(minibatch_units(64 * 384, 384, 64, &h), 16);
         // 2048 factories without memory: 2 steps of 12 288 agents, still batch_size.
@@ -896,6 +997,71 @@ mod tests {
         let epoch = |rows: usize, agents: usize, len: usize| rows / len / minibatch_units(rows, agents, len, &h);
         assert_eq!(epoch(64 * 24_576, 24_576, 64), 16, "minibatch steps per epoch at 4096 factories");
         assert_eq!(epoch(16 * 393_216, 393_216, 16), 16, "minibatch steps per epoch at 65 536 factories");
+    }
+
+    /// Each tensor a rollout and its update make is checked against the largest the device
+    /// holds: one step's, the rollout's other columns and a minibatch's, each with its fix,
+    /// and the fix each names is the largest that fits.
+    #[test]
+    fn tensors_larger_than_the_device_holds_are_refused_with_a_fix_that_fits() {
+        let device = crate::learn::device::cpu_device(crate::learn::device::DEFAULT_CPU);
+        // Rows of 100 floats (the observations are the widest), 5 actions.
+        let network = NetworkConfig::new(100, 5).with_hidden_units(16);
+        let trainer = |batch_size, largest| {
+            let signals = vec![Signal { name: "extrinsic", gamma: 0.99 }];
+            let mut ppo = Ppo::new(sized(batch_size, 256), signals, network.clone(), &device, 1).unwrap();
+            assert_eq!(ppo.largest_tensor, u64::MAX, "the CPU backends hold any tensor");
+            ppo.ensure_tensors_fit(1_000_000, 6).unwrap();
+            ppo.largest_tensor = largest;
+            ppo
+        };
+        let refused = |ppo: &Ppo, factories| format!("{:#}", ppo.ensure_tensors_fit(factories, 6).unwrap_err());
+
+        // One step of 100 factories × 6 lifters is 240 000 bytes (its minibatch 128 rows, 51 200).
+        let ppo = trainer(64, 239_999);
+        let e = refused(&ppo, 100);
+        assert!(e.starts_with("one step of 600 lifters") && e.ends_with("use at most 99 factories"), "{e}");
+        ppo.ensure_tensors_fit(99, 6).unwrap();
+
+        // One factory: a rollout of 43 steps × 6 lifters, 258 rows of 5 floats (5 160
+        // bytes), minibatches of 8 rows (3 200 bytes).
+        let ppo = trainer(8, 5_000);
+        let e = refused(&ppo, 1);
+        assert!(e.contains("a rollout of 43 steps × 6 lifters") && e.ends_with("make buffer_size at most 246"), "{e}");
+        let fits = |buffer_size| Ppo { hyper: PpoHyper { buffer_size, ..ppo.hyper.clone() }, ..trainer(8, 5_000) };
+        fits(246).ensure_tensors_fit(1, 6).unwrap();
+        assert!(fits(247).ensure_tensors_fit(1, 6).is_err(), "246 is not the largest buffer that fits");
+
+        // Minibatches of 64 rows are 25 600 bytes; of 50, 20 000.
+        let e = refused(&trainer(64, 20_000), 1);
+        assert!(e.starts_with("a minibatch of 64 rows") && e.ends_with("make batch_size at most 50"), "{e}");
+        trainer(50, 20_000).ensure_tensors_fit(1, 6).unwrap();
+
+        // The proposed model (configs/proposed.yaml: LSTM sequences of 64, two value heads
+        // with GAIL) at 65 536 paper-6 factories fits the 4 GiB bindings of NVIDIA's
+        // Vulkan driver: only its rollout's observations (15.8 GB) do not, and they are
+        // blocks. On lavapipe's 128 MiB not even one step of it does (the LSTM's gates).
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/proposed.yaml");
+        let cfg = crate::learn::config::TrainerConfig::load(&path).unwrap();
+        let s = crate::sim::scenario::Scenario::compile(
+            crate::sim::scenario::ScenarioConfig::builtin("paper-6", 0).unwrap().unwrap(),
+            0,
+        )
+        .unwrap();
+        let network = NetworkConfig::new(s.obs_len(), s.action_dim())
+            .with_hidden_units(cfg.hidden_units)
+            .with_memory_size(cfg.memory_size)
+            .with_value_heads(2);
+        let signals = vec![Signal { name: "extrinsic", gamma: 0.99 }, Signal { name: "gail", gamma: 0.99 }];
+        let mut proposed = Ppo::new(cfg.ppo().unwrap().clone(), signals, network, &device, 1).unwrap();
+        proposed.sequence_length = cfg.sequence_length;
+        proposed.largest_tensor = 4 << 30;
+        proposed.ensure_tensors_fit(65_536, 6).unwrap();
+        let obs = (proposed.rollout_steps(65_536 * 6) * 65_536 * 6 * s.obs_len() * size_of::<f32>()) as f64;
+        assert!((obs * 1e-9 - 15.8).abs() < 0.05, "{obs} bytes of observations");
+        proposed.largest_tensor = 128 << 20;
+        let e = format!("{:#}", proposed.ensure_tensors_fit(65_536, 6).unwrap_err());
+        assert!(e.starts_with("one step of 393216 lifters") && e.ends_with("use at most 21845 factories"), "{e}");
     }
 
     fn noise(rng: &mut Rng, len: usize) -> Vec<f32> {
@@ -948,14 +1114,15 @@ mod tests {
         }
     }
 
-    /// A host rollout's columns as a device rollout would hold them, on `device`.
+    /// A host rollout's columns as a device rollout would hold them, on `device`: the
+    /// observations in blocks of two steps, as a rollout too large for one binding is.
     fn on_device(ro: &Rollout, device: &Device) -> Rollout {
         let (rows, n, h, ad) = (ro.steps * ro.agents, ro.agents, ro.heads, ro.action_dim);
         let mut actions = vec![];
         ro.action_rows(&(0..rows).collect::<Vec<_>>(), &mut actions);
         let bits: Vec<i32> = ro.unsafe_moves.iter().map(|&b| b as i32).collect();
         let on = DeviceRollout {
-            obs: tensor2(&ro.obs, rows, ro.obs_len, device),
+            obs: RowBlocks::upload(&ro.obs, rows, ro.obs_len, 2 * n, device),
             actions: tensor2(&actions, rows, ad, device),
             logp: tensor1(&ro.logp, device),
             values: tensor2(&ro.values, rows, h, device),
@@ -1079,6 +1246,11 @@ mod tests {
         // their minibatches are the same.
         let (mut host, mut dev) = (trainer(), trainer());
         let moved = on_device(&ro, &device);
+        assert!(
+            moved.device.as_ref().unwrap().obs.blocks().len() > 2,
+            "a rollout of {} steps in blocks of 2",
+            ro.steps
+        );
         let back = moved.clone().to_host().unwrap();
         let host_fields =
             |r: &Rollout| (r.obs.clone(), r.last_obs.clone(), r.logp.clone(), r.values.clone(), r.last_values.clone());

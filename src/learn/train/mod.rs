@@ -307,12 +307,10 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
         fresh_state(&cfg, &learner)
     };
     // The factories too (more than memory holds, a device that cannot allocate them),
-    // and a first rollout on the device that cannot fit in one buffer.
-    let mut env = training_env(o, &s, &state)?;
-    if let (Learner::Ppo { ppo, bc, .. }, Some(gpu)) = (&learner, env.as_any().downcast_mut::<GpuVecEnv>())
-        && !labels_with_dagger(&cfg, bc.is_some(), state.updates)
-    {
-        super::gpu_rollout::ensure_rollout_fits(ppo, gpu)?;
+    // and a rollout or an update that would make a tensor larger than the device holds.
+    let env = training_env(o, &s, &state)?;
+    if let Learner::Ppo { ppo, .. } = &learner {
+        ppo.ensure_tensors_fit(env.factories(), env.lifters())?;
     }
     if !o.resume {
         create_run_dir(&run_dir, &resolved, &info)?;
