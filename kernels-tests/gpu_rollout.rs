@@ -296,14 +296,17 @@ fn the_ppo_rollout_stays_on_the_device() {
         ppo
     };
     let (mut ppo, mut host_ppo) = (lstm(), lstm());
-    // Blocks of five steps, so that a block ends inside a sequence of 4.
-    ppo.largest_tensor = five_steps;
+    // Two steps' observations in one tensor: blocks of two steps, so that a block ends
+    // inside a sequence of 4, and minibatches of 24 sequences taken in two passes.
+    ppo.largest_tensor = 2 * five_steps / 5;
+    assert_eq!(ppo.units_per_pass(4), 12, "sequences in one pass of the update");
     // Episodes of 7 decisions: with 2, as above, every sequence of 4 would start right
     // after an episode end, from zero memory.
     let mut env = six_factories(&ctx, &paper4(35));
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
     let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).unwrap();
     let ro = on_device.clone().to_host().unwrap();
+    assert_eq!(on_device.device.as_ref().unwrap().obs.blocks().len(), 6, "blocks of two steps");
     assert_eq!(ro.seq_memory.len(), 3);
     assert!(ro.seq_memory[1..].iter().flatten().any(|&x| x != 0.0), "every sequence starts from zero memory");
     assert!(ro.dones.iter().any(|&d| d), "no episode ended inside the LSTM rollout");

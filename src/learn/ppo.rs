@@ -32,6 +32,7 @@ use super::{tensor1, tensor2, to_ints, to_vec};
 use crate::sim::layout::Clock;
 use crate::sim::state::World;
 use crate::sim::vecenv::{Actions, VecEnv};
+use burn::optim::GradientsParams;
 use burn::prelude::*;
 
 /// The smallest values the linear schedules decay to (ML-Agents' floors).
@@ -432,7 +433,7 @@ impl Ppo {
     /// ([`Ppo::largest_tensor`]): past that, burn's allocator fails with a chain of errors
     /// that names neither the tensor nor a fix. Each case names its fix. The observations
     /// of the whole rollout are not one tensor ([`RowBlocks`]), so only one step of them
-    /// must fit.
+    /// must fit, and a minibatch too large is taken in passes ([`Ppo::update`]).
     pub fn ensure_tensors_fit(&self, factories: usize, lifters: usize) -> anyhow::Result<()> {
         let limit = self.largest_tensor;
         let float = size_of::<f32>() as u64;
@@ -469,26 +470,6 @@ impl Ppo {
             anyhow::bail!(
                 "a rollout of {} steps × {n} lifters makes {:.2} GB columns (actions, values), {}: {fix}",
                 self.rollout_steps(n),
-                need as f64 * 1e-9,
-                holds
-            );
-        }
-        let rows = self.rollout_steps(n) * n;
-        let len = self.sequence_length.max(1);
-        let batch_bytes = |batch: usize| {
-            (minibatch_units(rows, n, len, &PpoHyper { batch_size: batch, ..self.hyper.clone() }) * len) as u64
-                * widest
-                * float
-        };
-        let need = batch_bytes(self.hyper.batch_size);
-        if need > limit {
-            let fix = match largest_fitting(self.hyper.batch_size, |b| batch_bytes(b) <= limit) {
-                Some(b) => format!("make batch_size at most {b}"),
-                None => "use fewer factories".to_string(),
-            };
-            anyhow::bail!(
-                "a minibatch of {} rows makes tensors of {:.2} GB ({widest} floats a row), {}: {fix}",
-                need / (widest * float),
                 need as f64 * 1e-9,
                 holds
             );
@@ -696,6 +677,66 @@ impl Ppo {
         }
     }
 
+    /// Training units (of `len` steps) in one pass of the update: as many as fit in the
+    /// largest tensor the device holds, a row of each the widest the networks make.
+    pub fn units_per_pass(&self, len: usize) -> usize {
+        let unit_bytes = (len * self.network.widest_row() * size_of::<f32>()).max(1) as u64;
+        usize::try_from(self.largest_tensor / unit_bytes).unwrap_or(usize::MAX).max(1)
+    }
+
+    /// One pass of a minibatch (`mb`, of units of `len` steps): the gradients of its share
+    /// of the minibatch's loss, whose masked means divide by the minibatch's `valid` steps,
+    /// and its shares of the policy loss, the value loss and the entropy.
+    fn pass_gradients(
+        &self,
+        mb: &Minibatch,
+        len: usize,
+        valid: f32,
+        eps: f64,
+        beta: f64,
+    ) -> (Vec<GradientsParams>, [Tensor<1>; 3]) {
+        let Minibatch { rows: mb, mask } = mb;
+        let masked_mean = |x: Tensor<1>| (x * mask.clone()).sum().div_scalar(valid);
+        let (model, seqs) = (&self.model, mb.obs.dims()[0] / len);
+        // The actor and the critic share no trained parameter, so the loss's gradient is
+        // the actor's terms' for the actor and the critic's for the critic: the two halves
+        // run forward and backward on two threads.
+        let ((actor_grads, policy_loss, entropy), (critic_grads, value_loss)) = rayon::join(
+            || {
+                let out = match &mb.seq_memory {
+                    None => model.policy_out(mb.obs.clone(), None).0,
+                    Some(mem) => model.policy_out_sequences(mb.obs.clone(), seqs, len, mem, mb.keep.clone()),
+                };
+                let out = match &mb.move_mask {
+                    Some(m) => out + m.clone(),
+                    None => out,
+                };
+                let ev = evaluate(out, model.log_std.as_ref().map(|p| p.val()), mb.actions.clone());
+                let ratio = (ev.logp - mb.old_logp.clone()).exp();
+                let surr1 = ratio.clone() * mb.adv.clone();
+                let surr2 = ratio.clamp(1.0 - eps, 1.0 + eps) * mb.adv.clone();
+                let policy_loss = -masked_mean(surr1.min_pair(surr2));
+                let entropy = masked_mean(ev.entropy);
+                let grads = (policy_loss.clone() - entropy.clone().mul_scalar(beta)).backward();
+                (grads, policy_loss.detach(), entropy.detach())
+            },
+            || {
+                let values = match &mb.seq_memory {
+                    None => model.values(mb.obs.clone(), None).0,
+                    Some(mem) => model.values_sequences(mb.obs.clone(), seqs, len, mem, mb.keep.clone()),
+                };
+                let clipped = mb.old_values.clone() + (values.clone() - mb.old_values.clone()).clamp(-eps, eps);
+                let l1 = (mb.returns.clone() - values).powi_scalar(2);
+                let l2 = (mb.returns.clone() - clipped).powi_scalar(2);
+                let heads = l1.dims()[1] as f32;
+                let value_loss = masked_mean(l1.max_pair(l2).sum_dim(1).squeeze_dim(1)).div_scalar(heads);
+                (value_loss.clone().mul_scalar(0.5).backward(), value_loss.detach())
+            },
+        );
+        let grads = [actor_grads, critic_grads].map(|g| GradientsParams::from_grads(g, model));
+        (grads.into(), [policy_loss.inner(), value_loss.inner(), entropy.inner()])
+    }
+
     /// Step 4: `num_epoch` passes of minibatch updates. `progress` ∈ [0, 1] drives the
     /// linear schedules.
     pub fn update(&mut self, ro: &Rollout, progress: f64) -> anyhow::Result<PpoLosses> {
@@ -706,6 +747,7 @@ impl Ppo {
         let units = Units::new(ro, self.sequence_length);
         let columns = self.columns(ro, &units);
         let per_batch = minibatch_units(ro.steps * ro.agents, ro.agents, units.len, h);
+        let per_pass = self.units_per_pass(units.len);
         let (mut sum_p, mut sum_v, mut sum_e, mut batches) =
             (None::<Tensor<1>>, None::<Tensor<1>>, None::<Tensor<1>>, 0usize);
         let add = |acc: &mut Option<Tensor<1>>, x: Tensor<1>| {
@@ -720,52 +762,26 @@ impl Ppo {
         for _ in 0..h.num_epoch {
             let order = self.rng.permutation(units.count);
             for chunk in order.chunks(per_batch).take(whole) {
-                let Minibatch { rows: mb, mask, valid } = units.gather(ro, &columns, chunk, &self.device);
-                let masked_mean = |x: Tensor<1>| (x * mask.clone()).sum().div_scalar(valid);
-                let (model, seqs) = (&self.model, chunk.len());
-                // The actor and the critic share no trained parameter, so the loss's
-                // gradient is the actor's terms' for the actor and the critic's for the
-                // critic: the two halves run forward and backward on two threads.
-                let ((actor_grads, policy_loss, entropy), (critic_grads, value_loss)) = rayon::join(
-                    || {
-                        let out = match &mb.seq_memory {
-                            None => model.policy_out(mb.obs.clone(), None).0,
-                            Some(mem) => {
-                                model.policy_out_sequences(mb.obs.clone(), seqs, units.len, mem, mb.keep.clone())
-                            }
-                        };
-                        let out = match &mb.move_mask {
-                            Some(m) => out + m.clone(),
-                            None => out,
-                        };
-                        let ev = evaluate(out, model.log_std.as_ref().map(|p| p.val()), mb.actions.clone());
-                        let ratio = (ev.logp - mb.old_logp.clone()).exp();
-                        let surr1 = ratio.clone() * mb.adv.clone();
-                        let surr2 = ratio.clamp(1.0 - eps, 1.0 + eps) * mb.adv.clone();
-                        let policy_loss = -masked_mean(surr1.min_pair(surr2));
-                        let entropy = masked_mean(ev.entropy);
-                        let grads = (policy_loss.clone() - entropy.clone().mul_scalar(beta)).backward();
-                        (grads, policy_loss.detach(), entropy.detach())
-                    },
-                    || {
-                        let values = match &mb.seq_memory {
-                            None => model.values(mb.obs.clone(), None).0,
-                            Some(mem) => model.values_sequences(mb.obs.clone(), seqs, units.len, mem, mb.keep.clone()),
-                        };
-                        let clipped = mb.old_values.clone() + (values.clone() - mb.old_values.clone()).clamp(-eps, eps);
-                        let l1 = (mb.returns.clone() - values).powi_scalar(2);
-                        let l2 = (mb.returns.clone() - clipped).powi_scalar(2);
-                        let heads = l1.dims()[1] as f32;
-                        let value_loss = masked_mean(l1.max_pair(l2).sum_dim(1).squeeze_dim(1)).div_scalar(heads);
-                        (value_loss.clone().mul_scalar(0.5).backward(), value_loss.detach())
-                    },
-                );
+                // A minibatch whose tensors would outgrow one that the device can hold
+                // is taken in passes of whole units, their gradients summed: the same step.
+                let valid = units.valid(ro, chunk);
+                let mut grads = Vec::new();
+                let mut losses = [None, None, None];
+                for pass in chunk.chunks(per_pass) {
+                    let mb = units.gather(ro, &columns, pass, &self.device);
+                    let (pass_grads, parts) = self.pass_gradients(&mb, units.len, valid, eps, beta);
+                    grads.extend(pass_grads);
+                    for (acc, x) in losses.iter_mut().zip(parts) {
+                        add(acc, x);
+                    }
+                }
                 // Cloning a module clones tensor handles, not data.
-                self.model = self.optim.step_with(lr, self.model.clone(), [actor_grads, critic_grads]);
+                self.model = self.optim.step_params(lr, self.model.clone(), grads);
+                let [policy, value, entropy] = losses.map(|l| l.expect("a minibatch has a pass"));
                 // ML-Agents logs the policy loss's magnitude ("Losses/Policy Loss").
-                add(&mut sum_p, policy_loss.inner().abs());
-                add(&mut sum_v, value_loss.inner());
-                add(&mut sum_e, entropy.inner());
+                add(&mut sum_p, policy.abs());
+                add(&mut sum_v, value);
+                add(&mut sum_e, entropy);
                 batches += 1;
             }
         }
@@ -839,12 +855,12 @@ struct Columns<Obs> {
     seq_memory: Option<Memory>,
 }
 
-/// One minibatch on the training device: the rows of its units, and which are real.
+/// One minibatch (or one pass of one) on the training device: the rows of its units,
+/// and which are real.
 struct Minibatch {
     rows: Columns<Tensor<2>>,
     /// 1 for real steps, 0 for the padding at the end of a short last sequence.
     mask: Tensor<1>,
-    valid: f32,
 }
 
 impl Units {
@@ -874,6 +890,12 @@ impl Units {
                 if !t.is_multiple_of(self.len) && ro.dones[i - n] { 0.0 } else { 1.0 }
             })
             .collect()
+    }
+
+    /// The real (not padding) steps of `units`, at least 1: what a minibatch's means divide by.
+    fn valid(&self, ro: &Rollout, units: &[usize]) -> f32 {
+        let real: usize = units.iter().map(|&u| self.steps(ro, u).flatten().count()).sum();
+        real.max(1) as f32
     }
 
     fn gather(&self, ro: &Rollout, columns: &Columns<RowBlocks>, units: &[usize], device: &Device) -> Minibatch {
@@ -908,7 +930,6 @@ impl Units {
                 move_mask: columns.move_mask.as_ref().map(pick),
                 seq_memory,
             },
-            valid: mask.iter().sum::<f32>().max(1.0),
             mask: tensor1(&mask, device),
         }
     }
@@ -999,9 +1020,9 @@ mod tests {
         assert_eq!(epoch(16 * 393_216, 393_216, 16), 16, "minibatch steps per epoch at 65 536 factories");
     }
 
-    /// Each tensor a rollout and its update make is checked against the largest the device
-    /// holds: one step's, the rollout's other columns and a minibatch's, each with its fix,
-    /// and the fix each names is the largest that fits.
+    /// Each tensor a rollout makes is checked against the largest the device holds: one
+    /// step's and the rollout's other columns, each with its fix, and the fix each names
+    /// is the largest that fits.
     #[test]
     fn tensors_larger_than_the_device_holds_are_refused_with_a_fix_that_fits() {
         let device = crate::learn::device::cpu_device(crate::learn::device::DEFAULT_CPU);
@@ -1032,10 +1053,8 @@ mod tests {
         fits(246).ensure_tensors_fit(1, 6).unwrap();
         assert!(fits(247).ensure_tensors_fit(1, 6).is_err(), "246 is not the largest buffer that fits");
 
-        // Minibatches of 64 rows are 25 600 bytes; of 50, 20 000.
-        let e = refused(&trainer(64, 20_000), 1);
-        assert!(e.starts_with("a minibatch of 64 rows") && e.ends_with("make batch_size at most 50"), "{e}");
-        trainer(50, 20_000).ensure_tensors_fit(1, 6).unwrap();
+        // Minibatches larger than a tensor can be are taken in passes.
+        trainer(64, 20_000).ensure_tensors_fit(1, 6).unwrap();
 
         // The proposed model (configs/proposed.yaml: LSTM sequences of 64, two value heads
         // with GAIL) at 65 536 paper-6 factories fits the 4 GiB bindings of NVIDIA's
@@ -1268,25 +1287,51 @@ mod tests {
 
         let lh = host.update(&ro, 0.3).unwrap();
         let ld = dev.update(&moved, 0.3).unwrap();
-        let near = |a: f32, b: f32| (a - b).abs() <= 1e-4 * (1.0 + a.abs());
+        same_step(&trainer(), (&host, lh), (&dev, ld), "on the host", "on the device");
+    }
+
+    /// Two updates from `before`'s weights, `a` and `b` with their losses, took the same
+    /// step: losses within 1e-4 relative, and the policy and value heads closer to each
+    /// other than 1e-4 of how far the step moved them.
+    fn same_step(before: &Ppo, a: (&Ppo, PpoLosses), b: (&Ppo, PpoLosses), a_is: &str, b_is: &str) {
+        let ((a, la), (b, lb)) = (a, b);
+        let near = |x: f32, y: f32| (x - y).abs() <= 1e-4 * (1.0 + x.abs());
         assert!(
-            near(lh.policy, ld.policy) && near(lh.value, ld.value) && near(lh.entropy, ld.entropy),
-            "losses: {lh:?} on the host, {ld:?} on the device"
+            near(la.policy, lb.policy) && near(la.value, lb.value) && near(la.entropy, lb.entropy),
+            "losses: {la:?} {a_is}, {lb:?} {b_is}"
         );
         let weights = |p: &Ppo| {
             let m = p.policy().model;
             [m.policy_head.weight.val(), m.value_heads.weight.val()].map(|w| to_vec(w).unwrap())
         };
-        let before = weights(&trainer());
-        let (wh, wd) = (weights(&host), weights(&dev));
+        let (w0, wa, wb) = (weights(before), weights(a), weights(b));
         for (k, what) in ["policy head", "value heads"].iter().enumerate() {
-            let moved_by: f32 = wh[k].iter().zip(&before[k]).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
-            let apart: f32 = wh[k].iter().zip(&wd[k]).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+            let moved_by: f32 = wa[k].iter().zip(&w0[k]).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+            let apart: f32 = wa[k].iter().zip(&wb[k]).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
             assert!(
                 moved_by > 1e-3 && apart <= 1e-4 * moved_by,
-                "{what}: the update moved a weight by up to {moved_by}, the two updates are {apart} apart"
+                "{what}: the update moved a weight by up to {moved_by}, {a_is} and {b_is} {apart} apart"
             );
         }
+    }
+
+    /// A minibatch taken in passes (as when its tensors would outgrow one that the device
+    /// can hold) is the same step as one taken whole: passes of 3, 3 and 2 of its 8
+    /// sequences, with episode ends inside them, masked moves and two reward signals.
+    #[test]
+    fn an_update_in_passes_is_the_update_in_one() {
+        let (trainer, ro) = lstm_rollout();
+        let (mut whole, mut passes) = (trainer(), trainer());
+        let units = Units::new(&ro, passes.sequence_length);
+        let unit_bytes = (units.len * passes.network.widest_row() * size_of::<f32>()) as u64;
+        passes.largest_tensor = 3 * unit_bytes + unit_bytes / 2;
+        let per_batch = minibatch_units(ro.steps * ro.agents, ro.agents, units.len, &passes.hyper);
+        assert_eq!((passes.units_per_pass(units.len), per_batch), (3, 8), "units a pass, units a minibatch");
+        assert!(whole.units_per_pass(units.len) >= per_batch, "the CPU backend takes a minibatch whole");
+
+        let lw = whole.update(&ro, 0.3).unwrap();
+        let lp = passes.update(&ro, 0.3).unwrap();
+        same_step(&trainer(), (&whole, lw), (&passes, lp), "whole", "in passes");
     }
 
     #[test]

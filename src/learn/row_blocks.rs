@@ -6,7 +6,8 @@
 //! on paper-6, against at most 9 for any other), and at scale far larger than one binding:
 //! 15.8 GB at 65 536 paper-6 factories with the LSTM's sequences of 64. So they are held
 //! as blocks of whole steps, each within one binding. The other columns stay one tensor
-//! each; `Ppo::ensure_tensors_fit` checks that they, a step and a minibatch fit.
+//! each; `Ppo::ensure_tensors_fit` checks that they and one step fit, and `Ppo::update`
+//! takes a minibatch too large for one tensor in passes.
 
 use burn::prelude::*;
 
