@@ -386,8 +386,9 @@ pub struct Ppo {
     pub sequence_length: usize,
     pub extrinsic_strength: f32,
     /// The most bytes one tensor may hold on the device ([`largest_tensor`]): the rollout's
-    /// observations are split into blocks of at most this ([`RowBlocks`]), and every other
-    /// tensor the update makes must fit in it ([`Ppo::ensure_tensors_fit`]).
+    /// observations are split into blocks of at most this ([`RowBlocks`]), a minibatch into
+    /// passes ([`Ppo::units_per_pass`]), and one step's tensors and the rollout's other
+    /// columns must fit in it ([`Ppo::ensure_tensors_fit`]).
     pub largest_tensor: u64,
 }
 
