@@ -211,10 +211,10 @@ const DONE_WORD: usize = std::mem::offset_of!(Clock, done) / 4;
 /// Step `t`'s rows are rows `t · rows..(t + 1) · rows`, as `Tensor::cat` laid them out.
 struct StepColumns {
     steps: usize,
-    /// `[steps · agents, obs_len]`, in blocks of `block_steps` steps: the observations
-    /// each step's actions were chosen on.
-    obs: Vec<(Tensor<2>, Pinned)>,
-    block_steps: usize,
+    /// `[steps · agents, obs_len]`, in blocks of whole steps: the observations each step's
+    /// actions were chosen on; one pin per block.
+    obs: RowBlocks,
+    obs_pins: Vec<Pinned>,
     agents: usize,
     /// `[steps · agents]`: the rewards of each step.
     rewards: (Tensor<1>, Pinned),
@@ -230,13 +230,15 @@ impl StepColumns {
     fn new(env: &GpuVecEnv, steps: usize, masks: bool, largest: u64, device: &Device) -> anyhow::Result<Self> {
         let (f, n, ol) = (env.factories(), env.factories() * env.lifters(), env.scenario().obs_len());
         let block_steps = steps_per_block(steps, n, ol * size_of::<f32>(), largest);
-        let obs = (0..steps.div_ceil(block_steps))
+        let (blocks, obs_pins): (Vec<_>, Vec<_>) = (0..steps.div_ceil(block_steps))
             .map(|b| float_target([block_steps.min(steps - b * block_steps) * n, ol], device, "observations"))
-            .collect::<anyhow::Result<_>>()?;
+            .collect::<anyhow::Result<Vec<_>>>()?
+            .into_iter()
+            .unzip();
         let columns = StepColumns {
             steps,
-            obs,
-            block_steps,
+            obs: RowBlocks::from_blocks(blocks),
+            obs_pins,
             agents: n,
             rewards: float_target([steps * n], device, "rewards")?,
             clocks: int_target([steps * f, CLOCK_WORDS], device, "clocks")?,
@@ -248,14 +250,9 @@ impl StepColumns {
 
     /// Where step `t`'s observations go.
     fn obs_slot(&self, t: usize) -> Slot<'_> {
-        let (block, pin) = &self.obs[t / self.block_steps];
-        pin.part(t % self.block_steps, block.dims()[0] / self.agents)
-    }
-
-    /// Step `t`'s observations.
-    fn obs_rows(&self, t: usize) -> Tensor<2> {
-        let block = &self.obs[t / self.block_steps].0;
-        block.clone().narrow(0, (t % self.block_steps) * self.agents, self.agents)
+        let block_steps = self.obs.block_rows() / self.agents;
+        let b = t / block_steps;
+        self.obs_pins[b].part(t % block_steps, self.obs.blocks()[b].dims()[0] / self.agents)
     }
 
     /// Step `t`'s rows of a column.
@@ -389,7 +386,7 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
             seq_mem.push(m.clone());
         }
         columns.copy_unsafe_moves(env, t)?;
-        let (out, values, mem) = policy.model.step(columns.obs_rows(t), col.memory.as_ref());
+        let (out, values, mem) = policy.model.step(columns.obs.narrow(t * n, n), col.memory.as_ref());
         let out = match &columns.unsafe_moves {
             Some((bits, _)) => out + mask_logits(columns.rows(bits, t), c.action_dim),
             None => out,
@@ -409,10 +406,11 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
         values_t.push(values);
     }
     // Every copy into the columns is submitted: their pins can go.
-    let StepColumns { obs, rewards: (rewards, rewards_pin), clocks: (clocks, clocks_pin), unsafe_moves, .. } = columns;
-    let obs = RowBlocks::from_blocks(obs.into_iter().map(|(block, _pin)| block).collect());
+    let StepColumns {
+        obs, obs_pins, rewards: (rewards, rewards_pin), clocks: (clocks, clocks_pin), unsafe_moves, ..
+    } = columns;
     let unsafe_moves = unsafe_moves.map(|(bits, _pin)| bits);
-    drop((last_obs_pin, rewards_pin, clocks_pin));
+    drop((last_obs_pin, obs_pins, rewards_pin, clocks_pin));
     let (_, last_values, _) = policy.model.step(last_obs.clone(), col.memory.as_ref());
 
     // What the host reads in any case: the actions (checked below), the rewards and the

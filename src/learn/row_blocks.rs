@@ -16,7 +16,6 @@ pub struct RowBlocks {
     blocks: Vec<Tensor<2>>,
     /// Rows of every block but the last, which may hold fewer.
     block_rows: usize,
-    rows: usize,
 }
 
 /// How many whole steps of `agents` rows of `row_bytes` bytes one block holds, within
@@ -41,7 +40,7 @@ impl RowBlocks {
             sizes.iter().rev().skip(1).all(|&s| s == block_rows) && sizes.last().is_none_or(|&s| s <= block_rows),
             "blocks of {sizes:?} rows"
         );
-        RowBlocks { blocks, block_rows, rows: sizes.iter().sum() }
+        RowBlocks { blocks, block_rows }
     }
 
     /// `rows` row-major rows of `cols` floats from the host, in blocks of `block_rows`.
@@ -55,8 +54,9 @@ impl RowBlocks {
         RowBlocks::from_blocks(blocks)
     }
 
-    pub fn rows(&self) -> usize {
-        self.rows
+    /// Rows of every block but the last.
+    pub fn block_rows(&self) -> usize {
+        self.block_rows
     }
 
     pub fn blocks(&self) -> &[Tensor<2>] {
@@ -84,14 +84,10 @@ impl RowBlocks {
             local[(i / br) as usize].push(i % br);
         }
         // Where row k of the request lands in the blocks' concatenation.
-        let mut start: Vec<i64> = local
-            .iter()
-            .scan(0i64, |at, l| {
-                let s = *at;
-                *at += l.len() as i64;
-                Some(s)
-            })
-            .collect();
+        let mut start = vec![0i64; local.len()];
+        for b in 1..local.len() {
+            start[b] = start[b - 1] + local[b - 1].len() as i64;
+        }
         let order: Vec<i64> = idx
             .iter()
             .map(|&i| {
