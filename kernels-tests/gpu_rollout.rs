@@ -172,13 +172,37 @@ fn the_ppo_rollout_stays_on_the_device() {
     (ppo.time_horizon, host_ppo.time_horizon) = (5, 5);
     let binding = ctx.largest_binding();
     assert!(
-        ppo.largest_tensor <= binding && ppo.largest_tensor + 256 > binding,
+        ppo.limits.largest_tensor <= binding && ppo.limits.largest_tensor + 256 > binding,
         "burn's largest tensor ({} bytes) is not the device's largest binding ({binding})",
-        ppo.largest_tensor
+        ppo.limits.largest_tensor
     );
+    // The device's memory, which a whole rollout is checked against
+    // (`Ppo::ensure_tensors_fit`): on Vulkan its largest device-local heap, and on a
+    // software adapter the host's available memory, no more than the host has.
+    if ctx.info.backend == wgpu::Backend::Vulkan {
+        let memory = ppo.limits.memory.expect("a Vulkan device reports its memory");
+        assert!(memory > ppo.limits.largest_tensor, "device memory {memory} bytes, less than one tensor");
+        if ctx.info.device_type == wgpu::DeviceType::Cpu {
+            // Not the heap lavapipe reports (2 GiB): what the host has available, to within
+            // what this process and others took since burn adopted the device.
+            let info = std::fs::read_to_string("/proc/meminfo").unwrap();
+            let kb = info.lines().find_map(|l| l.strip_prefix("MemTotal:")).unwrap().trim().trim_end_matches("kB");
+            let total = 1024 * kb.trim().parse::<u64>().unwrap();
+            let available = lifters::sim::vecenv::available_memory().unwrap();
+            assert!(
+                memory <= total && memory.abs_diff(available) <= total / 4,
+                "a software adapter's memory is the host's: {memory} bytes, against {available} available of {total}"
+            );
+        }
+        println!(
+            "{TEST}: {:.2} GB of device memory, one tensor at most {:.2} GB",
+            memory as f64 * 1e-9,
+            binding as f64 * 1e-9
+        );
+    }
     let five_steps = (5 * n * ol * size_of::<f32>()) as u64;
     // The host's update, the reference, reads its observations from one tensor.
-    ppo.largest_tensor = five_steps;
+    ppo.limits.largest_tensor = five_steps;
     let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
     let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).unwrap();
@@ -298,7 +322,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     let (mut ppo, mut host_ppo) = (lstm(), lstm());
     // Two steps' observations in one tensor: blocks of two steps, so that a block ends
     // inside a sequence of 4, and minibatches of 24 sequences taken in two passes.
-    ppo.largest_tensor = 2 * five_steps / 5;
+    ppo.limits.largest_tensor = 2 * five_steps / 5;
     assert_eq!(ppo.units_per_pass(4), 12, "sequences in one pass of the update");
     // Episodes of 7 decisions: with 2, as above, every sequence of 4 would start right
     // after an episode end, from zero memory.
@@ -416,7 +440,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     // the fix (every case and its fix: `ppo::tests::tensors_larger_than_…`).
     let mut env = six_factories(&ctx, &s);
     let mut ppo = lstm();
-    ppo.largest_tensor = (5 * s.lifters() * cm.widest_row() * size_of::<f32>()) as u64;
+    ppo.limits.largest_tensor = (5 * s.lifters() * cm.widest_row() * size_of::<f32>()) as u64;
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
     let e = format!("{:#}", gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).err().unwrap());
     assert!(e.starts_with(&format!("one step of {n} lifters")) && e.ends_with("use at most 5 factories"), "{e}");

@@ -158,6 +158,33 @@ impl GpuContext {
         l.max_storage_buffer_binding_size.min(l.max_buffer_size)
     }
 
+    /// The bytes of memory the device has: the largest device-local memory heap of a
+    /// Vulkan adapter, `None` on other backends. wgpu reports no memory size, and burn's
+    /// runtime reads this one only in builds with its SPIR-V compiler, which this crate
+    /// does not build. A software adapter's memory is the host's: lavapipe reports a heap
+    /// of 2 GiB whatever the host has, and allocates past it (tried: 4 GiB of buffers), so
+    /// there the figure is the host's available memory.
+    pub fn device_memory(&self) -> Option<u64> {
+        if self.info.device_type == wgpu::DeviceType::Cpu {
+            return crate::sim::vecenv::available_memory();
+        }
+        // VK_MEMORY_HEAP_DEVICE_LOCAL_BIT, from the Vulkan specification.
+        const DEVICE_LOCAL: u32 = 0x1;
+        // SAFETY: the guard borrows the live adapter for this call only, and the physical
+        // device queried is the adapter's own, of the instance it is queried through.
+        unsafe {
+            let hal = self.adapter.as_hal::<wgpu::hal::api::Vulkan>()?;
+            let instance = hal.shared_instance().raw_instance();
+            let p = instance.get_physical_device_memory_properties(hal.raw_physical_device());
+            p.memory_heaps
+                .iter()
+                .take(p.memory_heap_count as usize)
+                .filter(|h| h.flags.as_raw() & DEVICE_LOCAL != 0)
+                .map(|h| h.size)
+                .max()
+        }
+    }
+
     /// The first error that escaped every error scope since the last call, as an error.
     pub fn take_error(&self) -> anyhow::Result<()> {
         let mut s = self.uncaptured.lock().unwrap_or_else(|p| p.into_inner());

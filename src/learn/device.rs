@@ -29,10 +29,16 @@ pub fn cpu_device(kind: CpuKind) -> Device {
     }
 }
 
+/// [`GpuContext::device_memory`](crate::gpu::GpuContext::device_memory) of the first device
+/// burn adopted: the process opens one adapter (`env::gpu_context`), and burn's runtime does
+/// not read the figure in this build.
+static ADOPTED_MEMORY: std::sync::OnceLock<Option<u64>> = std::sync::OnceLock::new();
+
 /// burn's device on `ctx`'s wgpu device and queue, with the simulator's handler of
 /// uncaptured errors put back over cubecl's, which panics. Once per device: burn registers
 /// each setup as a new device.
 pub fn adopt(ctx: &crate::gpu::GpuContext) -> Result<Device, String> {
+    ADOPTED_MEMORY.get_or_init(|| ctx.device_memory());
     let setup = burn::tensor::wgpu::WgpuSetup {
         instance: ctx.instance.clone(),
         adapter: ctx.adapter.clone(),
@@ -48,19 +54,41 @@ pub fn adopt(ctx: &crate::gpu::GpuContext) -> Result<Device, String> {
     Ok(device)
 }
 
-/// The most bytes one tensor can hold on `device`. On wgpu that is cubecl's largest memory
-/// page, one storage binding (`min(max_storage_buffer_binding_size, max_buffer_size)` of
-/// the device, aligned down as its allocator does), past which an allocation fails with a
-/// chain of errors that names neither the tensor nor a fix. Unbounded on the CPU backends.
-pub fn largest_tensor(device: &Device) -> u64 {
+/// What burn's allocator can hold on a device.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DeviceLimits {
+    /// The most bytes one tensor can hold. On wgpu that is cubecl's largest memory page,
+    /// one storage binding (`min(max_storage_buffer_binding_size, max_buffer_size)` of the
+    /// device, aligned down as its allocator does), past which an allocation fails with a
+    /// chain of errors that names neither the tensor nor a fix. Unbounded on the CPU
+    /// backends.
+    pub largest_tensor: u64,
+    /// The most bytes all tensors together may hold: on Vulkan the largest device-local
+    /// heap the driver reports (cubecl's `max_memory`, or else the adopted device's
+    /// [`GpuContext::device_memory`](crate::gpu::GpuContext::device_memory)). `None` on
+    /// the CPU backends and where neither has a figure.
+    pub memory: Option<u64>,
+}
+
+impl DeviceLimits {
+    pub const UNBOUNDED: DeviceLimits = DeviceLimits { largest_tensor: u64::MAX, memory: None };
+}
+
+/// The limits of `device`, from the properties burn's runtime (cubecl) keeps for it.
+pub fn device_limits(device: &Device) -> DeviceLimits {
     let probe = Tensor::<1>::zeros([1], device);
     match probe.try_into_primitive::<burn::backend::Cube>() {
         Ok(fusion) => {
             let cube = fusion.client.clone().resolve_tensor_float::<burn::backend::wgpu::CubeBackend>(fusion);
             let memory = &cube.client.properties().memory;
-            memory.max_page_size / memory.alignment.max(1) * memory.alignment.max(1)
+            let align = memory.alignment.max(1);
+            let adopted = ADOPTED_MEMORY.get().copied().flatten();
+            DeviceLimits {
+                largest_tensor: memory.max_page_size / align * align,
+                memory: memory.max_memory().or(adopted),
+            }
         }
-        Err(_) => u64::MAX,
+        Err(_) => DeviceLimits::UNBOUNDED,
     }
 }
 

@@ -372,7 +372,7 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
     // reproducible from its seed, as on the host.
     device.seed(ppo.rng.next_u64());
     let masks = policy.masks_moves();
-    let columns = StepColumns::new(env, steps, masks, ppo.largest_tensor, &device)?;
+    let columns = StepColumns::new(env, steps, masks, ppo.limits.largest_tensor, &device)?;
     let (last_obs, last_obs_pin) = float_target([n, env.scenario().obs_len()], &device, "observations")?;
     // Per step, outputs of burn's own kernels, concatenated at the end of the rollout.
     let (mut values_t, mut continuous_t, mut logp_t) =

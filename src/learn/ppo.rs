@@ -23,7 +23,7 @@
 
 use super::adam::{Adam, AdamConfig};
 use super::config::PpoHyper;
-use super::device::largest_tensor;
+use super::device::{DeviceLimits, device_limits};
 use super::model::{ActorCritic, Memory, NetworkConfig, evaluate, mask_logits, mask_rows};
 use super::policy::{Decision, Mode, Policy};
 use super::rand::Rng;
@@ -385,11 +385,11 @@ pub struct Ppo {
     /// Steps per training sequence (1 without memory; set from `memory.sequence_length`).
     pub sequence_length: usize,
     pub extrinsic_strength: f32,
-    /// The most bytes one tensor may hold on the device ([`largest_tensor`]): the rollout's
-    /// observations are split into blocks of at most this ([`RowBlocks`]), a minibatch into
-    /// passes ([`Ppo::units_per_pass`]), and one step's tensors and the rollout's other
-    /// columns must fit in it ([`Ppo::ensure_tensors_fit`]).
-    pub largest_tensor: u64,
+    /// What the device holds ([`device_limits`]). The rollout's observations are split into
+    /// blocks of at most one tensor ([`RowBlocks`]), a minibatch into passes
+    /// ([`Ppo::units_per_pass`]), and one step's tensors, the rollout's other columns and
+    /// the whole rollout must fit ([`Ppo::ensure_tensors_fit`]).
+    pub limits: DeviceLimits,
 }
 
 impl Ppo {
@@ -415,7 +415,7 @@ impl Ppo {
             time_horizon: 64,
             sequence_length: 1,
             extrinsic_strength: 1.0,
-            largest_tensor: largest_tensor(device),
+            limits: device_limits(device),
         })
     }
 
@@ -431,12 +431,15 @@ impl Ppo {
 
     /// Refuses, before anything is allocated, a run whose rollout or update on `factories`
     /// factories of `lifters` would make a tensor larger than one can be on the device
-    /// ([`Ppo::largest_tensor`]): past that, burn's allocator fails with a chain of errors
-    /// that names neither the tensor nor a fix. Each case names its fix. The observations
-    /// of the whole rollout are not one tensor ([`RowBlocks`]), so only one step of them
-    /// must fit, and a minibatch too large is taken in passes ([`Ppo::update`]).
+    /// ([`DeviceLimits::largest_tensor`]), or whose rollout alone is more than the device's
+    /// memory ([`DeviceLimits::memory`]): past either, burn's allocator fails with a chain of
+    /// errors that names neither the tensor nor a fix. Each case names its fix. The
+    /// observations of the whole rollout are not one tensor ([`RowBlocks`]), so only one
+    /// step of them must fit, and a minibatch too large is taken in passes
+    /// ([`Ppo::update`]). The update's own tensors are not counted against the memory, so
+    /// a run that passes may still not fit.
     pub fn ensure_tensors_fit(&self, factories: usize, lifters: usize) -> anyhow::Result<()> {
-        let limit = self.largest_tensor;
+        let limit = self.limits.largest_tensor;
         let float = size_of::<f32>() as u64;
         let (n, widest) = (factories * lifters, self.network.widest_row() as u64);
         let holds = format!("more than one tensor can hold on this device ({:.2} GB)", limit as f64 * 1e-9);
@@ -448,34 +451,53 @@ impl Ppo {
             holds,
             limit / (lifters as u64 * widest * float).max(1)
         );
+        let buffer = self.hyper.buffer_size;
+        let rows = |f: usize, buffer: usize| {
+            rollout_steps(buffer, f * lifters, self.sequence_length) as u64 * (f * lifters) as u64
+        };
         // Every other column of a rollout is one tensor; the widest are the actions and
         // masks (a float per action) or the values (one per head), and the clocks, four
         // words a factory.
         let per_agent = self.network.action_dim.max(self.network.value_heads) as u64 * float;
         let columns = |f: usize, buffer: usize| {
-            let steps = rollout_steps(buffer, f * lifters, self.sequence_length) as u64;
-            (steps * f as u64 * lifters as u64 * per_agent).max(steps * f as u64 * size_of::<Clock>() as u64)
+            (rows(f, buffer) * per_agent).max(rows(f, buffer) / lifters as u64 * size_of::<Clock>() as u64)
         };
-        let buffer = self.hyper.buffer_size;
         let need = columns(factories, buffer);
         if need > limit {
-            // Below `buffer_size / (sequence_length · lifters)` factories a rollout grows
-            // longer as factories are taken away, so the scan may find none.
-            let fix = match (1..factories).rev().find(|&f| columns(f, buffer) <= limit) {
-                Some(f) => format!("use at most {f} factories"),
-                None => match largest_fitting(buffer, |b| columns(factories, b) <= limit) {
-                    Some(b) => format!("make buffer_size at most {b}"),
-                    None => "use fewer factories".to_string(),
-                },
-            };
             anyhow::bail!(
-                "a rollout of {} steps × {n} lifters makes {:.2} GB columns (actions, values), {}: {fix}",
+                "a rollout of {} steps × {n} lifters makes {:.2} GB columns (actions, values), {}: {}",
                 self.rollout_steps(n),
                 need as f64 * 1e-9,
-                holds
+                holds,
+                fix_that_fits(factories, buffer, |f, b| columns(f, b) <= limit)
+            );
+        }
+        if let Some(memory) = self.limits.memory {
+            // The rows, and the observation after the last step.
+            let last = self.network.obs_len as u64 * float;
+            let held = |f: usize, b: usize| rows(f, b) * self.rollout_row_bytes() + (f * lifters) as u64 * last;
+            let need = held(factories, buffer);
+            anyhow::ensure!(
+                need <= memory,
+                "a rollout of {} steps × {n} lifters holds {:.2} GB on the device (observations, actions, values, \
+                 advantages), more than its memory ({:.2} GB): {}",
+                self.rollout_steps(n),
+                need as f64 * 1e-9,
+                memory as f64 * 1e-9,
+                fix_that_fits(factories, buffer, |f, b| held(f, b) <= memory)
             );
         }
         Ok(())
+    }
+
+    /// Bytes one row of a rollout holds on the device through the update ([`Columns`],
+    /// `gpu_rollout`'s step columns): its observation, action row, log-probability,
+    /// advantage, reward and training-unit flag, a value and a return per head, and for a
+    /// policy that masks, the mask's logits and the `unsafe_moves` bits.
+    fn rollout_row_bytes(&self) -> u64 {
+        let c = &self.network;
+        let mask = if c.mask_unsafe_moves { c.action_dim + 1 } else { 0 };
+        ((c.obs_len + c.action_dim + 4 + 2 * c.value_heads + mask) * size_of::<f32>()) as u64
     }
 
     /// Folds observations into the normaliser (a no-op unless `normalize` is on).
@@ -661,7 +683,8 @@ impl Ppo {
                 let (adv, returns) = self.advantages(ro);
                 let mut actions = vec![];
                 ro.action_rows(&(0..rows).collect::<Vec<_>>(), &mut actions);
-                let block = steps_per_block(ro.steps, ro.agents, ro.obs_len * size_of::<f32>(), self.largest_tensor);
+                let block =
+                    steps_per_block(ro.steps, ro.agents, ro.obs_len * size_of::<f32>(), self.limits.largest_tensor);
                 Columns {
                     obs: RowBlocks::upload(&ro.obs, rows, ro.obs_len, block * ro.agents, d),
                     actions: tensor2(&actions, rows, ad, d),
@@ -682,7 +705,7 @@ impl Ppo {
     /// largest tensor the device holds, a row of each the widest the networks make.
     pub fn units_per_pass(&self, len: usize) -> usize {
         let unit_bytes = (len * self.network.widest_row() * size_of::<f32>()).max(1) as u64;
-        usize::try_from(self.largest_tensor / unit_bytes).unwrap_or(usize::MAX).max(1)
+        usize::try_from(self.limits.largest_tensor / unit_bytes).unwrap_or(usize::MAX).max(1)
     }
 
     /// One pass of a minibatch (`mb`, of units of `len` steps): the gradients of its share
@@ -803,6 +826,20 @@ impl Ppo {
 /// [`Ppo::rollout_steps`] for a buffer of `buffer_size` steps and sequences of `sequence_length`.
 fn rollout_steps(buffer_size: usize, agents: usize, sequence_length: usize) -> usize {
     buffer_size.div_ceil(agents).max(1).next_multiple_of(sequence_length.max(1))
+}
+
+/// The fix for a rollout that does not fit (`fits(factories, buffer_size)` false): the
+/// most factories that fit, or else the largest `buffer_size`. Below `buffer_size /
+/// (sequence_length · lifters)` factories a rollout grows longer as factories are taken
+/// away, so the first scan may find none.
+fn fix_that_fits(factories: usize, buffer: usize, fits: impl Fn(usize, usize) -> bool) -> String {
+    match (1..factories).rev().find(|&f| fits(f, buffer)) {
+        Some(f) => format!("use at most {f} factories"),
+        None => match largest_fitting(buffer, |b| fits(factories, b)) {
+            Some(b) => format!("make buffer_size at most {b}"),
+            None => "use fewer factories".to_string(),
+        },
+    }
 }
 
 /// The largest `x` in `1..=max` for which `fits(x)`, where `fits` holds up to some `x`
@@ -1032,9 +1069,9 @@ mod tests {
         let trainer = |batch_size, largest| {
             let signals = vec![Signal { name: "extrinsic", gamma: 0.99 }];
             let mut ppo = Ppo::new(sized(batch_size, 256), signals, network.clone(), &device, 1).unwrap();
-            assert_eq!(ppo.largest_tensor, u64::MAX, "the CPU backends hold any tensor");
+            assert_eq!(ppo.limits, DeviceLimits::UNBOUNDED, "the CPU backends hold any tensor, and any number");
             ppo.ensure_tensors_fit(1_000_000, 6).unwrap();
-            ppo.largest_tensor = largest;
+            ppo.limits.largest_tensor = largest;
             ppo
         };
         let refused = |ppo: &Ppo, factories| format!("{:#}", ppo.ensure_tensors_fit(factories, 6).unwrap_err());
@@ -1057,6 +1094,30 @@ mod tests {
         // Minibatches larger than a tensor can be are taken in passes.
         trainer(64, 20_000).ensure_tensors_fit(1, 6).unwrap();
 
+        // The whole rollout against the device's memory: a row holds 100 + 5 + 4 + 2 floats
+        // (444 bytes), and the observation after the last step 400 bytes a lifter. 100
+        // factories take one step of 600 rows: 506 400 bytes.
+        let in_memory = |buffer_size, memory| {
+            let mut ppo = trainer(64, u64::MAX);
+            ppo.hyper.buffer_size = buffer_size;
+            ppo.limits.memory = Some(memory);
+            ppo
+        };
+        in_memory(256, 506_400).ensure_tensors_fit(100, 6).unwrap();
+        let e = refused(&in_memory(256, 506_399), 100);
+        assert!(
+            e.starts_with("a rollout of 1 steps × 600 lifters holds 0.00 GB on the device")
+                && e.ends_with("use at most 99 factories"),
+            "{e}"
+        );
+        in_memory(256, 506_399).ensure_tensors_fit(99, 6).unwrap();
+        // One factory: 17 steps of 6 rows fit 50 000 bytes (47 688 with the last
+        // observation), 18 do not, so a buffer of 102 fits and 103 does not.
+        let e = refused(&in_memory(256, 50_000), 1);
+        assert!(e.ends_with("make buffer_size at most 102"), "{e}");
+        in_memory(102, 50_000).ensure_tensors_fit(1, 6).unwrap();
+        assert!(in_memory(103, 50_000).ensure_tensors_fit(1, 6).is_err(), "102 is not the largest buffer that fits");
+
         // The proposed model (configs/proposed.yaml: LSTM sequences of 64, two value heads
         // with GAIL) at 65 536 paper-6 factories fits the 4 GiB bindings of NVIDIA's
         // Vulkan driver: only its rollout's observations (15.8 GB) do not, and they are
@@ -1075,11 +1136,16 @@ mod tests {
         let signals = vec![Signal { name: "extrinsic", gamma: 0.99 }, Signal { name: "gail", gamma: 0.99 }];
         let mut proposed = Ppo::new(cfg.ppo().unwrap().clone(), signals, network, &device, 1).unwrap();
         proposed.sequence_length = cfg.sequence_length;
-        proposed.largest_tensor = 4 << 30;
+        proposed.limits = DeviceLimits { largest_tensor: 4 << 30, memory: Some(80_000_000_000) };
         proposed.ensure_tensors_fit(65_536, 6).unwrap();
+        // Its rollout is 17.26 GB: an 80 GB GPU holds it, a 16 GB one does not.
+        proposed.limits.memory = Some(16_000_000_000);
+        let e = format!("{:#}", proposed.ensure_tensors_fit(65_536, 6).unwrap_err());
+        assert!(e.contains("holds 17.26 GB on the device") && e.ends_with("use at most 60755 factories"), "{e}");
+        proposed.limits.memory = None;
         let obs = (proposed.rollout_steps(65_536 * 6) * 65_536 * 6 * s.obs_len() * size_of::<f32>()) as f64;
         assert!((obs * 1e-9 - 15.8).abs() < 0.05, "{obs} bytes of observations");
-        proposed.largest_tensor = 128 << 20;
+        proposed.limits.largest_tensor = 128 << 20;
         let e = format!("{:#}", proposed.ensure_tensors_fit(65_536, 6).unwrap_err());
         assert!(e.starts_with("one step of 393216 lifters") && e.ends_with("use at most 21845 factories"), "{e}");
     }
@@ -1325,7 +1391,7 @@ mod tests {
         let (mut whole, mut passes) = (trainer(), trainer());
         let units = Units::new(&ro, passes.sequence_length);
         let unit_bytes = (units.len * passes.network.widest_row() * size_of::<f32>()) as u64;
-        passes.largest_tensor = 3 * unit_bytes + unit_bytes / 2;
+        passes.limits.largest_tensor = 3 * unit_bytes + unit_bytes / 2;
         let per_batch = minibatch_units(ro.steps * ro.agents, ro.agents, units.len, &passes.hyper);
         assert_eq!((passes.units_per_pass(units.len), per_batch), (3, 8), "units a pass, units a minibatch");
         assert!(whole.units_per_pass(units.len) >= per_batch, "the CPU backend takes a minibatch whole");
