@@ -51,13 +51,16 @@ fn prelude_matches_rust_layouts() {
 }
 
 /// Every kernel's composed source, at the largest array sizes and at the smallest
-/// scenario's, parses, validates, and declares the shared structs exactly as Rust lays
-/// them out; needs no adapter.
+/// scenario's, with its loops to `params`' counts and to constant ones, parses,
+/// validates, and declares the shared structs exactly as Rust lays them out; needs no
+/// adapter.
 #[test]
 fn every_kernel_composes_and_validates() {
     let one = lifters::sim::scenario::load("paper-1", 0).unwrap();
-    for (k, sizes) in
-        lifters::gpu::kernels::KERNELS.iter().flat_map(|k| [(k, ArraySizes::MAX), (k, ArraySizes::of(&one))])
+    let counted = ArraySizes { constant_counts: true, ..ArraySizes::of(&one) };
+    for (k, sizes) in lifters::gpu::kernels::KERNELS
+        .iter()
+        .flat_map(|k| [(k, ArraySizes::MAX), (k, ArraySizes::of(&one)), (k, counted)])
     {
         let src = k.compose(&sizes).unwrap_or_else(|e| panic!("{e:#}"));
         check_layouts(&src).unwrap_or_else(|e| panic!("kernel {}: {e}", k.name));

@@ -33,15 +33,13 @@ fn check_step(cpu: &mut dyn VecEnv, gpu: &mut dyn VecEnv, label: &str) -> Result
     Ok(())
 }
 
-fn rollout(name: &str, factories: usize, decisions: u32, chunk: Option<usize>, tweak: fn(&mut ScenarioConfig)) {
-    let test = format!("{name} rollout");
+fn rollout(name: &str, factories: usize, decisions: u32, opts: GpuOptions, tweak: fn(&mut ScenarioConfig)) {
+    let test = format!("{name} rollout{}", if opts.constant_counts { " with constant counts" } else { "" });
     let Some(ctx) = gpu(&test) else { return };
     let start = Instant::now();
     let s = faulty_with(name, 7, 300, tweak);
     let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
-    let mut gpu =
-        GpuVecEnv::with_context(ctx, &s, factories, GpuOptions { max_chunk_factories: chunk, ..Default::default() })
-            .unwrap();
+    let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, opts).unwrap();
     let full = |cpu: &mut CpuVecEnv, gpu: &mut GpuVecEnv, label: &str| {
         let (c, g) = (cpu.world().unwrap().clone(), gpu.world().unwrap());
         compare(&s, &c, g, Field::ALL, label).unwrap_or_else(|e| panic!("{e}"));
@@ -73,27 +71,37 @@ fn rollout(name: &str, factories: usize, decisions: u32, chunk: Option<usize>, t
 #[test]
 fn rollout_paper_6() {
     // Three chunks, so the RNG's global factory index is exercised across chunk bounds.
-    rollout("paper-6", 256, 200, Some(100), |_| {});
+    rollout("paper-6", 256, 200, GpuOptions { max_chunk_factories: Some(100), ..Default::default() }, |_| {});
 }
 
 #[test]
 fn rollout_factory_64() {
-    rollout("factory-64", 2, 200, None, |_| {});
+    rollout("factory-64", 2, 200, GpuOptions::default(), |_| {});
 }
 
 #[test]
 fn rollout_random_6() {
-    rollout("random-6", 32, 200, None, |_| {});
+    rollout("random-6", 32, 200, GpuOptions::default(), |_| {});
+}
+
+/// The kernels with their loops compiled to the scenario's counts (`benches/gpu-check.sh`
+/// times them against the default): 6 lifters, 64, and one ray and one neighbour slot.
+#[test]
+fn rollout_with_constant_counts() {
+    let counted = GpuOptions { constant_counts: true, ..Default::default() };
+    rollout("paper-6", 32, 200, counted, |_| {});
+    rollout("factory-64", 2, 100, counted, |_| {});
+    rollout("paper-4", 8, 100, counted, |c| (c.observations.rays, c.observations.neighbour_slots) = (1, 1));
 }
 
 /// A decision every step, and episodes that start staggered over whole decisions.
 #[test]
 fn rollout_paper_4_every_step_and_staggered() {
-    rollout("paper-4", 32, 1000, None, |c| {
+    rollout("paper-4", 32, 1000, GpuOptions::default(), |c| {
         c.decision_period = 1;
         c.stagger_starts = true;
     });
-    rollout("paper-4", 32, 200, None, |c| c.stagger_starts = true);
+    rollout("paper-4", 32, 200, GpuOptions::default(), |c| c.stagger_starts = true);
 }
 
 /// The scripted demonstrator drives both paths (it reads the whole state every step), so

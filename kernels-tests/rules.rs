@@ -128,7 +128,11 @@ fn check_rule(name: &str) {
     for p in prepared() {
         let mut start = p.states[k].clone();
         fill_outputs(&p.s, &mut start, r);
-        let opts = GpuOptions { max_chunk_factories: p.case.chunk, max_workgroups_per_dimension: p.case.groups };
+        let opts = GpuOptions {
+            max_chunk_factories: p.case.chunk,
+            max_workgroups_per_dimension: p.case.groups,
+            ..Default::default()
+        };
         let mut env = GpuVecEnv::from_world(ctx.clone(), &p.s, start, opts).unwrap();
         env.run_kernels(&[name]).unwrap();
         let want = &p.states[k + 1];

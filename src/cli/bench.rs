@@ -29,6 +29,10 @@ pub struct BenchArgs {
     /// Decisions per submission with `--resident`.
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=256))]
     pub per_submit: u32,
+    /// With `--resident`: the kernels' loops over lifters, rays and neighbour slots
+    /// compiled to the scenario's counts as constants (`GpuOptions::constant_counts`).
+    #[arg(long)]
+    pub constant_counts: bool,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -62,6 +66,8 @@ pub struct BenchReport {
     pub threads: usize,
     /// Whether the GPU rows were measured device-resident (`--resident`).
     pub resident: bool,
+    /// Whether the kernels' loops ran to constant counts (`--constant-counts`).
+    pub constant_counts: bool,
     pub rows: Vec<BenchRow>,
 }
 
@@ -153,6 +159,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let most = lifters::sim::consts::MAX_LIFTERS as usize;
     anyhow::ensure!(lifters.iter().all(|n| (1..=most).contains(n)), "--lifters must be 1..={most}");
     anyhow::ensure!(!a.resident || a.backend == Backend::Gpu, "--resident needs --backend gpu");
+    anyhow::ensure!(!a.constant_counts || a.resident, "--constant-counts needs --resident");
     // Opened before the loop, so that a machine without an adapter gets one error.
     let adapter = match a.backend {
         Backend::Cpu => None,
@@ -165,7 +172,8 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         let s = scenario::load(&name, 0)?;
         for &f in &factories {
             let measured = if a.resident {
-                GpuVecEnv::with_context(lifters::env::gpu_context()?, &s, f, GpuOptions::default())
+                let opts = GpuOptions { constant_counts: a.constant_counts, ..Default::default() };
+                GpuVecEnv::with_context(lifters::env::gpu_context()?, &s, f, opts)
                     .and_then(|mut env| measure_resident(&mut env, a.seconds, a.per_submit))
             } else {
                 lifters::env::make_env(&s, f, a.backend)
@@ -203,6 +211,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         adapter,
         threads: rayon::current_num_threads(),
         resident: a.resident,
+        constant_counts: a.constant_counts,
         rows,
     };
     if a.json {
@@ -213,7 +222,11 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                 "{} backend on {gpu}{}; median agent-steps/s",
                 report.backend,
                 if a.resident {
-                    format!(", device-resident, {} decisions per submission", a.per_submit)
+                    format!(
+                        ", device-resident, {} decisions per submission{}",
+                        a.per_submit,
+                        if a.constant_counts { ", loops to constant counts" } else { "" }
+                    )
                 } else {
                     String::new()
                 }

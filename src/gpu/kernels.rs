@@ -42,40 +42,84 @@ const HELPERS: &[(&str, &str)] = &[
 /// pipelines are compiled per scenario), so that a lifter's thread does not carry, and
 /// zero-fill on entry as naga's output does, arrays sized for the largest scenario
 /// (64 lifters, 64 rays): 2.9 KB per lifter thread in `assign_partitions` and
-/// `cast_rays` before. The loops still run to `params`' counts, which equal these.
+/// `cast_rays` before. The loops run to `params`' counts, which equal these, unless
+/// `constant_counts` compiles them to the constants.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct ArraySizes {
     pub lifters: u32,
+    /// May be 0; the arrays still have one element, as a zero-length array is not WGSL.
     pub rays: u32,
     pub neighbour_slots: u32,
+    /// Loops over lifters, rays and neighbour slots (and the entry point's division by
+    /// the lifters) run to the counts above as constants, not to `params`' ones, so that
+    /// a driver may unroll them and divide by a constant ([`GpuOptions::constant_counts`](super::GpuOptions::constant_counts)).
+    pub constant_counts: bool,
 }
+
+/// The `params` fields [`ArraySizes::constant_counts`] replaces, and their constants.
+const COUNTED: [(&str, &str); 3] = [
+    ("params.lifters", "COUNT_LIFTERS"),
+    ("params.rays", "COUNT_RAYS"),
+    ("params.neighbour_slots", "COUNT_NEIGHBOUR_SLOTS"),
+];
 
 impl ArraySizes {
     /// The largest every scenario may have (`sim::consts`).
-    pub const MAX: ArraySizes =
-        ArraySizes { lifters: MAX_LIFTERS, rays: MAX_RAYS, neighbour_slots: MAX_NEIGHBOUR_SLOTS };
+    pub const MAX: ArraySizes = ArraySizes {
+        lifters: MAX_LIFTERS,
+        rays: MAX_RAYS,
+        neighbour_slots: MAX_NEIGHBOUR_SLOTS,
+        constant_counts: false,
+    };
 
     pub fn of(s: &Scenario) -> ArraySizes {
-        // A zero-length array is not WGSL; a scenario without rays still declares one.
         ArraySizes {
             lifters: s.params.lifters,
-            rays: s.params.rays.max(1),
-            neighbour_slots: s.params.neighbour_slots.max(1),
+            rays: s.params.rays,
+            neighbour_slots: s.params.neighbour_slots,
+            constant_counts: false,
         }
     }
 
     fn wgsl(&self) -> String {
         format!(
-            "\n// Array sizes of this scenario (src/gpu/kernels.rs ArraySizes).\n\
+            "\n// Array sizes and counts of this scenario (src/gpu/kernels.rs ArraySizes).\n\
              const SCENE_LIFTERS: u32 = {}u;\nconst SCENE_RAYS: u32 = {}u;\n\
              const SCENE_NEIGHBOUR_SLOTS: u32 = {}u;\n\
              // A cell is the floor's rectangle cut by at most one bisector per other lifter.\n\
-             const SCENE_CELL_VERTICES: u32 = {}u;\n",
+             const SCENE_CELL_VERTICES: u32 = {}u;\n\
+             const COUNT_LIFTERS: u32 = {}u;\nconst COUNT_RAYS: u32 = {}u;\nconst COUNT_NEIGHBOUR_SLOTS: u32 = {}u;\n",
+            self.lifters,
+            self.rays.max(1),
+            self.neighbour_slots.max(1),
+            4 + self.lifters,
             self.lifters,
             self.rays,
             self.neighbour_slots,
-            4 + self.lifters
         )
+    }
+
+    /// `wgsl` with each counted `params` field (a whole name, not a prefix of a longer
+    /// one) replaced by its constant, when [`Self::constant_counts`] asks for it.
+    fn counted(&self, wgsl: &str) -> String {
+        if !self.constant_counts {
+            return wgsl.to_string();
+        }
+        let mut out = wgsl.to_string();
+        for (field, constant) in COUNTED {
+            let mut replaced = String::with_capacity(out.len());
+            let mut rest = out.as_str();
+            while let Some(at) = rest.find(field) {
+                let after = &rest[at + field.len()..];
+                let whole = !after.starts_with(|c: char| c.is_ascii_alphanumeric() || c == '_');
+                replaced.push_str(&rest[..at]);
+                replaced.push_str(if whole { constant } else { field });
+                rest = after;
+            }
+            replaced.push_str(rest);
+            out = replaced;
+        }
+        out
     }
 }
 
@@ -169,7 +213,7 @@ impl Kernel {
         s.push_str(self.source);
         s.push('\n');
         s.push_str(&self.entry_point());
-        Ok(s)
+        Ok(sizes.counted(&s))
     }
 
     /// The body function's name, `<name>_at`.
@@ -250,6 +294,35 @@ mod tests {
             assert_eq!(src.matches("@compute").count(), 1, "kernel {}", k.name);
             assert!(src.contains(&format!("\nfn {}(@builtin(workgroup_id)", k.name)), "kernel {}", k.name);
         }
+    }
+
+    /// With constant counts, every use of the counted `params` fields, in the rules, the
+    /// helpers, the strides and the entry points, is the constant; a longer name that
+    /// begins with one (`params.lifter_radius`) is left as it is.
+    #[test]
+    fn constant_counts_replace_every_counted_field_and_only_those() {
+        let counted = ArraySizes { constant_counts: true, ..ArraySizes::MAX };
+        let mut replaced = 0;
+        for k in KERNELS {
+            let (plain, src) = (k.compose(&ArraySizes::MAX).unwrap(), k.compose(&counted).unwrap());
+            for (field, constant) in COUNTED {
+                assert!(
+                    !src.contains(&format!("{field} ")) && !src.contains(&format!("{field};")),
+                    "kernel {}",
+                    k.name
+                );
+                replaced += plain.matches(field).count() - src.matches(field).count();
+                assert!(src.matches(constant).count() >= plain.matches(field).count(), "kernel {}", k.name);
+            }
+        }
+        assert!(replaced > 30, "only {replaced} uses of the counted fields were replaced");
+        let src = kernel_with(
+            "fn try_rule_at(f: u32) {\n    let r = params.lifter_radius + params.rays_x + params.rays;\n}\n",
+            Threads::Factory,
+        )
+        .compose(&counted)
+        .unwrap();
+        assert!(src.contains("let r = params.lifter_radius + params.rays_x + COUNT_RAYS;"), "{src}");
     }
 
     #[test]

@@ -34,6 +34,11 @@ pub struct GpuOptions {
     /// At most this many workgroups per dispatch dimension (the adapter's limit
     /// otherwise); tests use it to exercise two-dimensional dispatches at small sizes.
     pub max_workgroups_per_dimension: Option<u32>,
+    /// Compile the kernels' loops over lifters, rays and neighbour slots to the scenario's
+    /// counts as constants ([`ArraySizes::constant_counts`]), so that a driver may unroll
+    /// them. Off by default: on lavapipe it made `cast_rays` slower (docs/gpu.md), and on
+    /// a GPU it is not yet measured (`benches/gpu-check.sh` times both).
+    pub constant_counts: bool,
 }
 
 struct Chunk {
@@ -376,7 +381,7 @@ impl GpuVecEnv {
             );
         }
         check_binding_counts(&ctx)?;
-        let sizes = ArraySizes::of(&scenario);
+        let sizes = ArraySizes { constant_counts: opts.constant_counts, ..ArraySizes::of(&scenario) };
         let pipelines = KERNELS.iter().map(|k| ctx.pipeline(k.name, sizes)).collect::<anyhow::Result<Vec<_>>>()?;
         let cap = chunk_capacity(&ctx, &dims, opts)?;
         let count = dims.factories.div_ceil(cap);

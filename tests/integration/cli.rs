@@ -90,6 +90,7 @@ fn bad_input_is_one_line_and_exit_code_2() {
         (vec!["render", "--out", "picture.bmp"], ".png or .gif"),
         (vec!["simulate", "--steps", "many"], "invalid value"),
         (vec!["bench", "--resident"], "--resident needs --backend gpu"),
+        (vec!["bench", "--backend", "gpu", "--constant-counts"], "--constant-counts needs --resident"),
         (vec!["bench", "--lifters", "6,0"], "--lifters must be 1..=64"),
     ] {
         let out = lifters(&args);
