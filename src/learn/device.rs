@@ -63,10 +63,11 @@ pub struct DeviceLimits {
     /// chain of errors that names neither the tensor nor a fix. Unbounded on the CPU
     /// backends.
     pub largest_tensor: u64,
-    /// The most bytes all tensors together may hold: on Vulkan the largest device-local
-    /// heap the driver reports (cubecl's `max_memory`, or else the adopted device's
-    /// [`GpuContext::device_memory`](crate::gpu::GpuContext::device_memory)). `None` on
-    /// the CPU backends and where neither has a figure.
+    /// The most bytes all tensors together may hold: the adopted device's
+    /// [`GpuContext::device_memory`](crate::gpu::GpuContext::device_memory) (on Vulkan the
+    /// largest device-local heap, on a software adapter the host's available memory), or
+    /// else cubecl's `max_memory`. `None` on the CPU backends and where neither has a
+    /// figure.
     pub memory: Option<u64>,
 }
 
@@ -85,7 +86,7 @@ pub fn device_limits(device: &Device) -> DeviceLimits {
             let adopted = ADOPTED_MEMORY.get().copied().flatten();
             DeviceLimits {
                 largest_tensor: memory.max_page_size / align * align,
-                memory: memory.max_memory().or(adopted),
+                memory: adopted.or(memory.max_memory()),
             }
         }
         Err(_) => DeviceLimits::UNBOUNDED,

@@ -1117,6 +1117,13 @@ mod tests {
         assert!(e.ends_with("make buffer_size at most 102"), "{e}");
         in_memory(102, 50_000).ensure_tensors_fit(1, 6).unwrap();
         assert!(in_memory(103, 50_000).ensure_tensors_fit(1, 6).is_err(), "102 is not the largest buffer that fits");
+        // A policy that masks also holds a row's mask logits and bits: 6 floats more, so
+        // 100 factories need 520 800 bytes.
+        let mut masking = in_memory(256, 520_800);
+        masking.network.mask_unsafe_moves = true;
+        masking.ensure_tensors_fit(100, 6).unwrap();
+        masking.limits.memory = Some(520_799);
+        assert!(refused(&masking, 100).ends_with("use at most 99 factories"));
 
         // The proposed model (configs/proposed.yaml: LSTM sequences of 64, two value heads
         // with GAIL) at 65 536 paper-6 factories fits the 4 GiB bindings of NVIDIA's
