@@ -13,8 +13,9 @@
 # --allow-software, the lavapipe rehearsal), then runs the GPU tests (kernels-tests/,
 # the learner's GPU rollout included) with LIFTERS_REQUIRE_GPU=1, the per-decision and the
 # device-resident bench of paper-6 at 4096, 16384 and 65536 factories with the
-# per-kernel split (and at the largest size with --constant-counts too), and a PPO run of GPU_CHECK_DECISIONS decisions (1 M by default) on
-# GPU_CHECK_FACTORIES factories (4096), and prints one table. Logs and JSON land in
+# per-kernel split (and at the largest size with --constant-counts too), and a PPO run
+# of GPU_CHECK_DECISIONS decisions (1 M by default) on GPU_CHECK_FACTORIES factories
+# (4096), and prints one table. Logs and JSON land in
 # gpu-check/out/ (or $OUT when set, as on the device machine).
 set -euo pipefail
 cd "$(dirname "$0")/.."
