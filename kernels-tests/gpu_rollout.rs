@@ -185,9 +185,7 @@ fn the_ppo_rollout_stays_on_the_device() {
         if ctx.info.device_type == wgpu::DeviceType::Cpu {
             // Not the heap lavapipe reports (2 GiB): what the host has available, to within
             // what this process and others took since burn adopted the device.
-            let info = std::fs::read_to_string("/proc/meminfo").unwrap();
-            let kb = info.lines().find_map(|l| l.strip_prefix("MemTotal:")).unwrap().trim().trim_end_matches("kB");
-            let total = 1024 * kb.trim().parse::<u64>().unwrap();
+            let total = lifters::sim::vecenv::meminfo_bytes("MemTotal").unwrap();
             let available = lifters::sim::vecenv::available_memory().unwrap();
             assert!(
                 memory <= total && memory.abs_diff(available) <= total / 4,

@@ -1058,9 +1058,9 @@ mod tests {
         assert_eq!(epoch(16 * 393_216, 393_216, 16), 16, "minibatch steps per epoch at 65 536 factories");
     }
 
-    /// Each tensor a rollout makes is checked against the largest the device holds: one
-    /// step's and the rollout's other columns, each with its fix, and the fix each names
-    /// is the largest that fits.
+    /// Each tensor a rollout makes is checked against the largest the device holds (one
+    /// step's and the rollout's other columns) and the whole rollout against the device's
+    /// memory, each with its fix, and the fix each names is the largest that fits.
     #[test]
     fn tensors_larger_than_the_device_holds_are_refused_with_a_fix_that_fits() {
         let device = crate::learn::device::cpu_device(crate::learn::device::DEFAULT_CPU);

@@ -162,8 +162,14 @@ pub fn ensure_memory_for(dims: &Dims, copies: usize, available: Option<u64>) -> 
 /// The memory this machine has available (Linux's `MemAvailable`), or `None` where it
 /// does not say.
 pub fn available_memory() -> Option<u64> {
+    meminfo_bytes("MemAvailable")
+}
+
+/// Field `key` of Linux's `/proc/meminfo` (`MemTotal`, `MemAvailable`…) in bytes, or
+/// `None` where there is none.
+pub fn meminfo_bytes(key: &str) -> Option<u64> {
     let info = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let kb = info.lines().find_map(|l| l.strip_prefix("MemAvailable:"))?.trim().strip_suffix("kB")?;
+    let kb = info.lines().find_map(|l| l.strip_prefix(key)?.strip_prefix(':'))?.trim().strip_suffix("kB")?;
     Some(kb.trim().parse::<u64>().ok()? * 1024)
 }
 
