@@ -13,7 +13,8 @@
 # --allow-software, the lavapipe rehearsal), then runs the GPU tests (kernels-tests/,
 # the learner's GPU rollout included) with LIFTERS_REQUIRE_GPU=1, the per-decision and the
 # device-resident bench of paper-6 at 4096, 16384 and 65536 factories with the
-# per-kernel split (and at the largest size with --constant-counts too), and a PPO run
+# per-kernel split (and at the largest size with --constant-counts and with --ray-threads
+# too), and a PPO run
 # of GPU_CHECK_DECISIONS decisions (1 M by default) on GPU_CHECK_FACTORIES factories
 # (4096), and prints one table. Logs and JSON land in
 # gpu-check/out/ (or $OUT when set, as on the device machine).
@@ -95,7 +96,7 @@ run)
 
     # Each step has a time limit, so that one that hangs or runs long still leaves the
     # others' figures and the table inside one call of a device tool (600 s on this
-    # project's): at most 60 + 150 + 7 × 25 + 150 s by default, and 5 s more a step that
+    # project's): at most 60 + 150 + 8 × 25 + 150 s by default, and 5 s more a step that
     # has to be killed.
     status=0
     tests_line() { grep -E "^test result" "$1" | tail -1 | sed 's/^test result: //; s/; finished.*//'; }
@@ -110,16 +111,22 @@ run)
 
     # One process per size and mode, so that a size that runs long loses its own figure.
     # At the largest size the resident step also runs with its loops compiled to the
-    # scenario's counts (`--constant-counts`, slower on lavapipe), to decide on a GPU
-    # whether that should be the default there.
+    # scenario's counts (`--constant-counts`) and with `cast_rays` a thread per ray
+    # (`--ray-threads`), both slower on lavapipe, to decide on a GPU whether either
+    # should be the default there.
     bench_s=${GPU_CHECK_BENCH_S:-25}
     IFS=, read -r -a sizes <<<"${GPU_CHECK_SIZES:-4096,16384,65536}"
     rm -f "$out"/bench-*.json "$out"/bench-*.log
     for f in "${sizes[@]}"; do
         modes="plain resident"
-        [ "$f" = "${sizes[-1]}" ] && modes="$modes counted"
+        [ "$f" = "${sizes[-1]}" ] && modes="$modes counted perray"
         for mode in $modes; do
-            case $mode in resident) flag=--resident ;; counted) flag="--resident --constant-counts" ;; *) flag= ;; esac
+            case $mode in
+            resident) flag=--resident ;;
+            counted) flag="--resident --constant-counts" ;;
+            perray) flag="--resident --ray-threads" ;;
+            *) flag= ;;
+            esac
             log="$out/bench-$mode-$f.log"
             if limit "$bench_s" "$bin/lifters" bench --backend gpu $flag --lifters 6 --factories "$f" --seconds 3 \
                 --json >"$out/bench-$mode-$f.json" 2>"$log"; then :; else
@@ -155,7 +162,7 @@ def rows(mode):
         except (OSError, ValueError, KeyError):
             pass
     return found
-plain, resident, counted = rows("plain"), rows("resident"), rows("counted")
+plain, resident, counted, perray = rows("plain"), rows("resident"), rows("counted"), rows("perray")
 def result(name):
     try:
         lines = [l for l in open(f"{out}/{name}.log") if l.startswith("test result")]
@@ -171,10 +178,15 @@ for f in sorted({int(x) for x in sizes.split() if x.isdigit()} | set(plain) | se
     r = resident.get(f, {}).get("agent_steps_per_s")
     fmt = lambda x: f"{x:.3g}" if x else "- (see its log)"
     print(f"| paper-6 × {f}: agent-steps/s per decision / device-resident | {fmt(p)} / {fmt(r)} |")
-for f, r in sorted(counted.items()):
-    base = resident.get(f, {}).get("agent_steps_per_s")
-    ratio = f", {r['agent_steps_per_s'] / base:.2f}× the default" if base else ""
-    print(f"| paper-6 × {f}: device-resident, loops to constant counts | {r['agent_steps_per_s']:.3g}{ratio} |")
+def cast_rays_ms(row):
+    t = dict(row.get("kernel_seconds") or []).get("cast_rays")
+    return f"{t * 1e3:.2f} ms" if t is not None else "-"
+for what, found in (("loops to constant counts", counted), ("cast_rays a thread per ray", perray)):
+    for f, r in sorted(found.items()):
+        base = resident.get(f, {})
+        ratio = f", {r['agent_steps_per_s'] / base['agent_steps_per_s']:.2f}× the default" if base else ""
+        print(f"| paper-6 × {f}: device-resident, {what} | {r['agent_steps_per_s']:.3g}{ratio}; "
+              f"cast_rays {cast_rays_ms(r)} per decision (default {cast_rays_ms(base)}) |")
 if resident:
     top = resident[max(resident)]
     split = sorted(top.get("kernel_seconds") or [], key=lambda k: -k[1])

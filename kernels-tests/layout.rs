@@ -51,16 +51,18 @@ fn prelude_matches_rust_layouts() {
 }
 
 /// Every kernel's composed source, at the largest array sizes and at the smallest
-/// scenario's, with its loops to `params`' counts and to constant ones, parses,
+/// scenario's, with its loops to `params`' counts and to constant ones, and with
+/// `cast_rays` a thread per ray (at the largest sizes, 4 lifters of 64 rays a workgroup), parses,
 /// validates, and declares the shared structs exactly as Rust lays them out; needs no
 /// adapter.
 #[test]
 fn every_kernel_composes_and_validates() {
     let one = lifters::sim::scenario::load("paper-1", 0).unwrap();
     let counted = ArraySizes { constant_counts: true, ..ArraySizes::of(&one) };
+    let per_ray = ArraySizes { ray_threads: true, ..ArraySizes::MAX };
     for (k, sizes) in lifters::gpu::kernels::KERNELS
         .iter()
-        .flat_map(|k| [(k, ArraySizes::MAX), (k, ArraySizes::of(&one)), (k, counted)])
+        .flat_map(|k| [(k, ArraySizes::MAX), (k, ArraySizes::of(&one)), (k, counted), (k, per_ray)])
     {
         let src = k.compose(&sizes).unwrap_or_else(|e| panic!("{e:#}"));
         check_layouts(&src).unwrap_or_else(|e| panic!("kernel {}: {e}", k.name));

@@ -34,7 +34,11 @@ fn check_step(cpu: &mut dyn VecEnv, gpu: &mut dyn VecEnv, label: &str) -> Result
 }
 
 fn rollout(name: &str, factories: usize, decisions: u32, opts: GpuOptions, tweak: fn(&mut ScenarioConfig)) {
-    let test = format!("{name} rollout{}", if opts.constant_counts { " with constant counts" } else { "" });
+    let test = format!(
+        "{name} rollout{}{}",
+        if opts.constant_counts { " with constant counts" } else { "" },
+        if opts.ray_threads { " with a thread per ray" } else { "" }
+    );
     let Some(ctx) = gpu(&test) else { return };
     let start = Instant::now();
     let s = faulty_with(name, 7, 300, tweak);
@@ -92,6 +96,17 @@ fn rollout_with_constant_counts() {
     rollout("paper-6", 32, 200, counted, |_| {});
     rollout("factory-64", 2, 100, counted, |_| {});
     rollout("paper-4", 8, 100, counted, |c| (c.observations.rays, c.observations.neighbour_slots) = (1, 1));
+}
+
+/// `cast_rays` with a thread per ray (`benches/gpu-check.sh` times it against the
+/// default), alone and with constant counts: 6 lifters in one workgroup, 64 in four, and
+/// one ray.
+#[test]
+fn rollout_with_a_thread_per_ray() {
+    let per_ray = GpuOptions { ray_threads: true, ..Default::default() };
+    rollout("paper-6", 32, 200, GpuOptions { max_chunk_factories: Some(20), ..per_ray }, |_| {});
+    rollout("factory-64", 2, 100, per_ray, |_| {});
+    rollout("paper-4", 8, 100, GpuOptions { constant_counts: true, ..per_ray }, |c| c.observations.rays = 1);
 }
 
 /// A decision every step, and episodes that start staggered over whole decisions.

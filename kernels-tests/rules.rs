@@ -120,7 +120,19 @@ fn count_changes(a: &World, b: &World) -> usize {
 
 /// Runs rule `name`'s kernel on every prepared state and compares it with the twin.
 fn check_rule(name: &str) {
-    let test = format!("kernel {name} vs its CPU twin");
+    check_rule_with(name, GpuOptions::default());
+}
+
+/// `cast_rays` with a thread per ray (`GpuOptions::ray_threads`), on the same states:
+/// blocks of 16 lifters (4 per factory of factory-64), of 6 (paper-6), and of one ray.
+#[test]
+fn cast_rays_with_a_thread_per_ray() {
+    check_rule_with("cast_rays", GpuOptions { ray_threads: true, ..Default::default() });
+}
+
+/// [`check_rule`] with the kernels compiled and laid out as `base` asks.
+fn check_rule_with(name: &str, base: GpuOptions) {
+    let test = format!("kernel {name}{} vs its CPU twin", if base.ray_threads { " with a thread per ray" } else { "" });
     let Some(ctx) = gpu(&test) else { return };
     let k = RULES.iter().position(|r| r.name == name).expect("a rule");
     let r = rule(name).expect("a rule");
@@ -128,15 +140,12 @@ fn check_rule(name: &str) {
     for p in prepared() {
         let mut start = p.states[k].clone();
         fill_outputs(&p.s, &mut start, r);
-        let opts = GpuOptions {
-            max_chunk_factories: p.case.chunk,
-            max_workgroups_per_dimension: p.case.groups,
-            ..Default::default()
-        };
+        let opts =
+            GpuOptions { max_chunk_factories: p.case.chunk, max_workgroups_per_dimension: p.case.groups, ..base };
         let mut env = GpuVecEnv::from_world(ctx.clone(), &p.s, start, opts).unwrap();
         env.run_kernels(&[name]).unwrap();
         let want = &p.states[k + 1];
-        if let Err(e) = compare(&p.s, want, env.world().unwrap(), Field::ALL, &format!("{}, kernel {name}", p.label)) {
+        if let Err(e) = compare(&p.s, want, env.world().unwrap(), Field::ALL, &format!("{}, {test}", p.label)) {
             panic!("{e}");
         }
         let case = CASES.iter().position(|c| std::ptr::eq(c, p.case)).expect("a case");

@@ -8,96 +8,6 @@
 // an earlier one. The angular cull is conservative by margins far above its float error,
 // so a driver that rounds it differently still tests every ray that can hit.
 
-const MISS: f32 = -1.0;
-
-// rays::fmin / fmax: plain comparisons, so ±0 come out as on the CPU (WGSL's min and max
-// may return either zero).
-fn fmin(a: f32, b: f32) -> f32 {
-    return select(b, a, a < b);
-}
-
-fn fmax(a: f32, b: f32) -> f32 {
-    return select(b, a, a > b);
-}
-
-// rays::ray_box: distance to where the ray enters the box, 0 from inside, MISS otherwise.
-// The two axes are written out: indexing a vector by a loop variable is slow on some
-// drivers (lavapipe among them).
-fn ray_box(o: vec2<f32>, dir: vec4<f32>, b: vec4<i32>) -> f32 {
-    var enter = -FAR;
-    var exit = FAR;
-    if (dir.x == 0.0) {
-        if (o.x < f32(b.x) || o.x > f32(b.z)) {
-            return MISS;
-        }
-    } else {
-        let t1 = (f32(b.x) - o.x) * dir.z;
-        let t2 = (f32(b.z) - o.x) * dir.z;
-        enter = fmax(enter, fmin(t1, t2));
-        exit = fmin(exit, fmax(t1, t2));
-    }
-    if (dir.y == 0.0) {
-        if (o.y < f32(b.y) || o.y > f32(b.w)) {
-            return MISS;
-        }
-    } else {
-        let t1 = (f32(b.y) - o.y) * dir.w;
-        let t2 = (f32(b.w) - o.y) * dir.w;
-        enter = fmax(enter, fmin(t1, t2));
-        exit = fmin(exit, fmax(t1, t2));
-    }
-    if (exit < 0.0 || enter > exit) {
-        return MISS;
-    }
-    // A comparison, as on the CPU, so that a hit at the origin is +0.0.
-    return select(0.0, enter, enter > 0.0);
-}
-
-// rays::ray_circle, in the same integers: distance to a circle ahead of the origin, MISS
-// otherwise.
-fn ray_circle(o: Vec2i, dir: vec4<f32>, c: Vec2i, r: i32) -> f32 {
-    let mx = o.x - c.x;
-    let my = o.y - c.y;
-    if (mx * mx + my * my < r * r) {
-        return MISS;
-    }
-    let dx = i32(dir.x * f32(RAY_DIR_ONE));
-    let dy = i32(dir.y * f32(RAY_DIR_ONE));
-    let along = mx * dx + my * dy;
-    let across = abs(mx * dy - my * dx);
-    if (along > 0 || across > r * RAY_DIR_ONE) {
-        return MISS;
-    }
-    let shift = RAY_DIR_BITS - RAY_DIST_BITS;
-    let r_fixed = r * RAY_DIST_ONE;
-    let a = across >> shift;
-    let half_chord = i32(isqrt_u32(u32(r_fixed - a) * u32(r_fixed + a)));
-    let s = ((-along) >> shift) - half_chord;
-    return select(0.0, f32(s) * (1.0 / f32(RAY_DIST_ONE)), s > 0);
-}
-
-// rays::ray_walls.
-fn ray_walls(o: vec2<f32>, dir: vec4<f32>) -> f32 {
-    var s = FAR;
-    if (dir.x > 0.0) {
-        s = fmin(s, (f32(params.floor_w) - o.x) * dir.z);
-    } else if (dir.x < 0.0) {
-        s = fmin(s, (0.0 - o.x) * dir.z);
-    }
-    if (dir.y > 0.0) {
-        s = fmin(s, (f32(params.floor_h) - o.y) * dir.w);
-    } else if (dir.y < 0.0) {
-        s = fmin(s, (0.0 - o.y) * dir.w);
-    }
-    return s;
-}
-
-// The update rule of rays::cast_all: a hit replaces the current one when strictly
-// nearer, or when nothing was hit yet and it is within the ray.
-fn replaces(hit: f32, d: f32, tag: u32) -> bool {
-    return hit >= 0.0 && (hit < d || (tag == NO_HIT && hit <= d));
-}
-
 // Per ray of this thread's lifter: distance to the first hit so far, and its tag.
 var<private> ray_d: array<f32, SCENE_RAYS>;
 var<private> ray_tag: array<u32, SCENE_RAYS>;
@@ -204,12 +114,8 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
     for (var e = ray_grid[c]; e < ray_grid[c + 1u]; e++) {
         let id = ray_grid[e];
         let rect = solid_rect(id);
-        var tag = TAG_TRUCK;
-        if (id < params.boxes) {
-            tag = select(TAG_OBSTACLE, TAG_MACHINE, boxes[id].kind == BOX_HEAVY_MACHINE);
-        }
         if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
-            offer_box(origin, rect, tag);
+            offer_box(origin, rect, solid_tag(id));
         }
     }
     let ms = stride_machine();

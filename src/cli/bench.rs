@@ -33,6 +33,10 @@ pub struct BenchArgs {
     /// compiled to the scenario's counts as constants (`GpuOptions::constant_counts`).
     #[arg(long)]
     pub constant_counts: bool,
+    /// With `--resident`: `cast_rays` with a thread per (lifter, ray) and the factory's
+    /// bricks staged in workgroup memory (`GpuOptions::ray_threads`).
+    #[arg(long)]
+    pub ray_threads: bool,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -68,6 +72,8 @@ pub struct BenchReport {
     pub resident: bool,
     /// Whether the kernels' loops ran to constant counts (`--constant-counts`).
     pub constant_counts: bool,
+    /// Whether `cast_rays` ran a thread per ray (`--ray-threads`).
+    pub ray_threads: bool,
     pub rows: Vec<BenchRow>,
 }
 
@@ -160,6 +166,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     anyhow::ensure!(lifters.iter().all(|n| (1..=most).contains(n)), "--lifters must be 1..={most}");
     anyhow::ensure!(!a.resident || a.backend == Backend::Gpu, "--resident needs --backend gpu");
     anyhow::ensure!(!a.constant_counts || a.resident, "--constant-counts needs --resident");
+    anyhow::ensure!(!a.ray_threads || a.resident, "--ray-threads needs --resident");
     // Opened before the loop, so that a machine without an adapter gets one error.
     let adapter = match a.backend {
         Backend::Cpu => None,
@@ -172,7 +179,8 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         let s = scenario::load(&name, 0)?;
         for &f in &factories {
             let measured = if a.resident {
-                let opts = GpuOptions { constant_counts: a.constant_counts, ..Default::default() };
+                let opts =
+                    GpuOptions { constant_counts: a.constant_counts, ray_threads: a.ray_threads, ..Default::default() };
                 GpuVecEnv::with_context(lifters::env::gpu_context()?, &s, f, opts)
                     .and_then(|mut env| measure_resident(&mut env, a.seconds, a.per_submit))
             } else {
@@ -212,6 +220,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         threads: rayon::current_num_threads(),
         resident: a.resident,
         constant_counts: a.constant_counts,
+        ray_threads: a.ray_threads,
         rows,
     };
     if a.json {
@@ -223,9 +232,10 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                 report.backend,
                 if a.resident {
                     format!(
-                        ", device-resident, {} decisions per submission{}",
+                        ", device-resident, {} decisions per submission{}{}",
                         a.per_submit,
-                        if a.constant_counts { ", loops to constant counts" } else { "" }
+                        if a.constant_counts { ", loops to constant counts" } else { "" },
+                        if a.ray_threads { ", a thread per ray" } else { "" }
                     )
                 } else {
                     String::new()

@@ -1,7 +1,7 @@
 //! One wgpu instance, adapter, device and queue, built once and shared by every GPU
 //! vector environment (and, later, the trainer), with the compiled kernels cached.
 
-use super::kernels::{ArraySizes, KERNELS, Kernel};
+use super::kernels::{ArraySizes, Grid, KERNELS, Kernel};
 use crate::sim::rules::Access;
 use anyhow::Context as _;
 use std::collections::HashMap;
@@ -10,6 +10,8 @@ use std::sync::{Arc, Mutex};
 /// A compiled kernel and the layout of its one bind group.
 pub struct Pipeline {
     pub kernel: &'static Kernel,
+    /// How its threads sit in workgroups, which its dispatches follow.
+    pub grid: Grid,
     pub layout: wgpu::BindGroupLayout,
     pub pipeline: wgpu::ComputePipeline,
 }
@@ -217,13 +219,14 @@ impl GpuContext {
             return Ok(p.clone());
         }
         let source = kernel.compose(&sizes)?;
-        let p = Arc::new(self.checked(&format!("compiling kernel {name}"), || self.compile(kernel, source))?);
+        let grid = kernel.grid(&sizes);
+        let p = Arc::new(self.checked(&format!("compiling kernel {name}"), || self.compile(kernel, grid, source))?);
         self.pipelines.lock().unwrap_or_else(|p| p.into_inner()).insert((kernel.name, sizes), p.clone());
         Ok(p)
     }
 
     /// `source`: the kernel's composed WGSL ([`Kernel::compose`]).
-    fn compile(&self, kernel: &'static Kernel, source: String) -> Pipeline {
+    fn compile(&self, kernel: &'static Kernel, grid: Grid, source: String) -> Pipeline {
         let d = &self.device;
         let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(kernel.name),
@@ -262,7 +265,7 @@ impl GpuContext {
             compilation_options: Default::default(),
             cache: None,
         });
-        Pipeline { kernel, layout, pipeline }
+        Pipeline { kernel, grid, layout, pipeline }
     }
 }
 

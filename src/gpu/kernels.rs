@@ -19,6 +19,11 @@
 //! `@compute` entry of its own; composing one that does, or that lacks its body function,
 //! fails with an error naming the kernel. Helpers in `shaders/lib/` other than
 //! `common.wgsl` touch bindings, so a kernel includes one only when it calls it.
+//!
+//! A rule may have a second layout in `shaders/variants/<name>_<layout>.wgsl`, compiled
+//! when an [`ArraySizes`] option asks for it and checked against the same CPU twin:
+//! `cast_rays_per_ray.wgsl`, `fn cast_rays_at(f: u32, block: u32, lid: u32)` for a
+//! workgroup per block of a factory's lifters and a thread per ray ([`Grid::RayBlocks`]).
 
 use super::buffers::Buf;
 use super::prelude::{wgsl_prelude, wgsl_strides};
@@ -35,8 +40,57 @@ pub const COMMON: &str = include_str!("../../shaders/lib/common.wgsl");
 /// Helpers that use bindings: (function name, source). A kernel includes each it calls.
 const HELPERS: &[(&str, &str)] = &[
     ("nearest_active", include_str!("../../shaders/lib/nearest_active.wgsl")),
+    ("ray_box", include_str!("../../shaders/lib/rays.wgsl")),
     ("solid_rect", include_str!("../../shaders/lib/solid_rect.wgsl")),
 ];
+
+/// Another layout of a rule's kernel, with its own shader in `shaders/variants/`.
+struct Variant {
+    rule: &'static str,
+    /// Within `shaders/`.
+    file: &'static str,
+    source: &'static str,
+}
+
+/// `cast_rays` laid out with a thread per (lifter, ray) ([`ArraySizes::ray_threads`]).
+const PER_RAY: Variant = Variant {
+    rule: "cast_rays",
+    file: "variants/cast_rays_per_ray.wgsl",
+    source: include_str!("../../shaders/variants/cast_rays_per_ray.wgsl"),
+};
+
+/// Threads per workgroup of the per-ray `cast_rays` at most: what wgpu's default limits
+/// (`max_compute_invocations_per_workgroup`) let every adapter run.
+pub const MAX_RAY_BLOCK_THREADS: u32 = 256;
+
+/// How a kernel's threads sit in workgroups.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Grid {
+    /// [`WORKGROUP`] threads per workgroup, one per entity of the kernel's [`Threads`], the
+    /// factories' threads one after another.
+    Entities,
+    /// The per-ray `cast_rays`'s workgroups.
+    RayBlocks(RayBlocks),
+}
+
+/// `blocks` workgroups per factory, each of `threads` threads: `lifters` of the factory's
+/// lifters, a thread per ray (`threads` rounded up to whole warps of 32).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RayBlocks {
+    pub lifters: u32,
+    pub threads: u32,
+    pub blocks: u32,
+}
+
+impl Grid {
+    /// Workgroups for `factories` factories of a kernel with `per_factory` threads each.
+    pub fn workgroups(self, per_factory: u32, factories: usize) -> u64 {
+        match self {
+            Grid::Entities => (per_factory as u64 * factories as u64).div_ceil(WORKGROUP as u64),
+            Grid::RayBlocks(b) => b.blocks as u64 * factories as u64,
+        }
+    }
+}
 
 /// The sizes a kernel's private arrays are declared with: the scenario's own (the
 /// pipelines are compiled per scenario), so that a lifter's thread does not carry, and
@@ -54,6 +108,9 @@ pub struct ArraySizes {
     /// the lifters) run to the counts above as constants, not to `params`' ones, so that
     /// a driver may unroll them and divide by a constant ([`GpuOptions::constant_counts`](super::GpuOptions::constant_counts)).
     pub constant_counts: bool,
+    /// `cast_rays` runs a thread per (lifter, ray), in workgroups of a factory's lifters
+    /// ([`Grid::RayBlocks`], [`GpuOptions::ray_threads`](super::GpuOptions::ray_threads)).
+    pub ray_threads: bool,
 }
 
 /// The `params` fields [`ArraySizes::constant_counts`] replaces, and their constants.
@@ -70,6 +127,7 @@ impl ArraySizes {
         rays: MAX_RAYS,
         neighbour_slots: MAX_NEIGHBOUR_SLOTS,
         constant_counts: false,
+        ray_threads: false,
     };
 
     pub fn of(s: &Scenario) -> ArraySizes {
@@ -78,17 +136,32 @@ impl ArraySizes {
             rays: s.params.rays,
             neighbour_slots: s.params.neighbour_slots,
             constant_counts: false,
+            ray_threads: false,
         }
     }
 
+    /// The workgroups of the per-ray `cast_rays`: as many whole lifters as
+    /// [`MAX_RAY_BLOCK_THREADS`] holds (at least one, as a lifter has at most
+    /// `MAX_RAYS` ≤ 256 rays), their rays rounded up to warps of 32 threads.
+    pub fn ray_blocks(&self) -> RayBlocks {
+        let rays = self.rays.max(1);
+        let lifters = (MAX_RAY_BLOCK_THREADS / rays).clamp(1, self.lifters.max(1));
+        let threads = (lifters * rays).next_multiple_of(32).min(MAX_RAY_BLOCK_THREADS);
+        RayBlocks { lifters, threads, blocks: self.lifters.div_ceil(lifters) }
+    }
+
     fn wgsl(&self) -> String {
+        let RayBlocks { lifters, threads, blocks } = self.ray_blocks();
         format!(
             "\n// Array sizes and counts of this scenario (src/gpu/kernels.rs ArraySizes).\n\
              const SCENE_LIFTERS: u32 = {}u;\nconst SCENE_RAYS: u32 = {}u;\n\
              const SCENE_NEIGHBOUR_SLOTS: u32 = {}u;\n\
              // A cell is the floor's rectangle cut by at most one bisector per other lifter.\n\
              const SCENE_CELL_VERTICES: u32 = {}u;\n\
-             const COUNT_LIFTERS: u32 = {}u;\nconst COUNT_RAYS: u32 = {}u;\nconst COUNT_NEIGHBOUR_SLOTS: u32 = {}u;\n",
+             const COUNT_LIFTERS: u32 = {}u;\nconst COUNT_RAYS: u32 = {}u;\nconst COUNT_NEIGHBOUR_SLOTS: u32 = {}u;\n\
+             // The workgroups of cast_rays with a thread per ray (Grid::RayBlocks).\n\
+             const RAY_BLOCK_LIFTERS: u32 = {lifters}u;\nconst RAY_BLOCK_THREADS: u32 = {threads}u;\n\
+             const RAY_BLOCKS: u32 = {blocks}u;\n",
             self.lifters,
             self.rays.max(1),
             self.neighbour_slots.max(1),
@@ -186,7 +259,8 @@ impl Kernel {
     /// entry point. Fails, naming the kernel, when the file declares an entry point itself
     /// or lacks its body function.
     pub fn compose(&self, sizes: &ArraySizes) -> anyhow::Result<String> {
-        self.check_source()?;
+        let (file, source) = self.source(sizes);
+        self.check_source(&file, source, self.grid(sizes))?;
         let mut s = wgsl_prelude();
         s.push_str(&format!("const WORKGROUP: u32 = {WORKGROUP}u;\n"));
         s.push_str(&sizes.wgsl());
@@ -204,16 +278,38 @@ impl Kernel {
         s.push('\n');
         s.push_str(COMMON);
         for (function, helper) in HELPERS {
-            if self.source.contains(&format!("{function}(")) {
+            if source.contains(&format!("{function}(")) {
                 s.push('\n');
                 s.push_str(helper);
             }
         }
         s.push('\n');
-        s.push_str(self.source);
+        s.push_str(source);
         s.push('\n');
-        s.push_str(&self.entry_point());
+        s.push_str(&match self.grid(sizes) {
+            Grid::Entities => self.entry_point(),
+            Grid::RayBlocks(_) => self.ray_block_entry_point(),
+        });
         Ok(sizes.counted(&s))
+    }
+
+    /// The shader this kernel is compiled from with `sizes`: its rule's file, or for
+    /// `cast_rays` with [`ArraySizes::ray_threads`] the per-ray layout.
+    fn source(&self, sizes: &ArraySizes) -> (String, &'static str) {
+        if sizes.ray_threads && self.name == PER_RAY.rule {
+            (PER_RAY.file.to_string(), PER_RAY.source)
+        } else {
+            (format!("{}.wgsl", self.name), self.source)
+        }
+    }
+
+    /// How this kernel's threads sit in workgroups when compiled with `sizes`.
+    pub fn grid(&self, sizes: &ArraySizes) -> Grid {
+        if sizes.ray_threads && self.name == PER_RAY.rule {
+            Grid::RayBlocks(sizes.ray_blocks())
+        } else {
+            Grid::Entities
+        }
     }
 
     /// The body function's name, `<name>_at`.
@@ -223,25 +319,29 @@ impl Kernel {
 
     /// The shader file defines `<name>_at` and no entry point (neither `@compute` nor a
     /// function named like the kernel).
-    fn check_source(&self) -> anyhow::Result<()> {
+    fn check_source(&self, file: &str, source: &str, grid: Grid) -> anyhow::Result<()> {
         let (name, body) = (self.name, self.body());
         let defines = |f: &str| {
-            self.source.lines().any(|l| {
+            source.lines().any(|l| {
                 l.trim_start()
                     .strip_prefix("fn ")
                     .is_some_and(|r| r.trim_start().strip_prefix(f).is_some_and(|r| r.trim_start().starts_with('(')))
             })
         };
-        if self.source.lines().any(|l| l.trim_start().starts_with("@compute")) || defines(name) {
+        if source.lines().any(|l| l.trim_start().starts_with("@compute")) || defines(name) {
             anyhow::bail!(
-                "kernel {name}: shaders/{name}.wgsl declares its own entry point; the entry `{name}` is generated \
+                "kernel {name}: shaders/{file} declares its own entry point; the entry `{name}` is generated \
                  (src/gpu/kernels.rs), the shader defines only `fn {body}(…)`"
             );
         }
         if !defines(&body) {
-            let params = if self.threads == Threads::Factory { "f: u32" } else { "f: u32, i: u32, id: u32" };
+            let params = match (grid, self.threads) {
+                (Grid::RayBlocks(_), _) => "f: u32, block: u32, lid: u32",
+                (Grid::Entities, Threads::Factory) => "f: u32",
+                (Grid::Entities, _) => "f: u32, i: u32, id: u32",
+            };
             anyhow::bail!(
-                "kernel {name}: shaders/{name}.wgsl defines no `fn {body}({params})`, the rule its generated entry point calls"
+                "kernel {name}: shaders/{file} defines no `fn {body}({params})`, the rule its generated entry point calls"
             );
         }
         Ok(())
@@ -276,6 +376,24 @@ impl Kernel {
             ));
         }
         s
+    }
+
+    /// `@compute fn <name>` of the per-ray `cast_rays` ([`Grid::RayBlocks`]): the
+    /// workgroup's factory and block of lifters, the bounds check (the same for every
+    /// thread of a workgroup, as the body's barriers need) and the call to `<name>_at`.
+    fn ray_block_entry_point(&self) -> String {
+        let (name, body) = (self.name, self.body());
+        let indent = " ".repeat("fn (".len() + name.len());
+        format!(
+            "// Entry point generated by src/gpu/kernels.rs (Grid::RayBlocks): a workgroup per\n\
+             // RAY_BLOCK_LIFTERS lifters of a factory, a thread per ray.\n\
+             @compute @workgroup_size(RAY_BLOCK_THREADS)\n\
+             fn {name}(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,\n\
+             {indent}@builtin(local_invocation_index) lid: u32) {{\n    \
+             let g = wid.y * groups.x + wid.x;\n    \
+             if (g >= chunk.factories * RAY_BLOCKS) {{\n        return;\n    }}\n    \
+             {body}(g / RAY_BLOCKS, g % RAY_BLOCKS, lid);\n}}\n"
+        )
     }
 }
 
@@ -323,6 +441,49 @@ mod tests {
         .compose(&counted)
         .unwrap();
         assert!(src.contains("let r = params.lifter_radius + params.rays_x + COUNT_RAYS;"), "{src}");
+    }
+
+    /// The per-ray `cast_rays`'s workgroups hold whole lifters, at most 256 threads in
+    /// warps of 32, and cover every lifter; only `cast_rays` is laid out so.
+    #[test]
+    fn a_thread_per_ray_lays_whole_lifters_into_workgroups() {
+        let blocks = |lifters, rays| ArraySizes { lifters, rays, ray_threads: true, ..ArraySizes::MAX }.ray_blocks();
+        let b = |lifters, threads, blocks| RayBlocks { lifters, threads, blocks };
+        assert_eq!(blocks(6, 16), b(6, 96, 1));
+        assert_eq!(blocks(64, 16), b(16, 256, 4));
+        assert_eq!(blocks(64, 64), b(4, 256, 16));
+        assert_eq!(blocks(6, 5), b(6, 32, 1));
+        assert_eq!(blocks(4, 12), b(4, 64, 1));
+        assert_eq!(blocks(1, 1), b(1, 32, 1));
+        assert_eq!(blocks(3, 0), b(3, 32, 1));
+        assert_eq!(blocks(5, 60), b(4, 256, 2));
+        for lifters in 1..=64 {
+            for rays in 0..=64 {
+                let r = blocks(lifters, rays);
+                assert!(r.threads <= MAX_RAY_BLOCK_THREADS && r.threads % 32 == 0, "{lifters} × {rays}: {r:?}");
+                assert!(
+                    r.lifters * rays.max(1) <= r.threads && r.lifters * r.blocks >= lifters,
+                    "{lifters} × {rays}: {r:?}"
+                );
+                assert!(r.lifters * (r.blocks - 1) < lifters, "{lifters} × {rays}: an empty block, {r:?}");
+            }
+        }
+        assert_eq!(Grid::RayBlocks(b(16, 256, 4)).workgroups(64, 10), 40);
+        assert_eq!(Grid::Entities.workgroups(6, 11), 2);
+
+        let per_ray = ArraySizes { ray_threads: true, ..ArraySizes::MAX };
+        for k in KERNELS {
+            let (plain, src) = (k.compose(&ArraySizes::MAX).unwrap(), k.compose(&per_ray).unwrap());
+            if k.name == "cast_rays" {
+                assert_eq!(k.grid(&per_ray), Grid::RayBlocks(per_ray.ray_blocks()));
+                assert!(src.contains("@compute @workgroup_size(RAY_BLOCK_THREADS)\nfn cast_rays("), "{src}");
+                assert!(src.contains("cast_rays_at(g / RAY_BLOCKS, g % RAY_BLOCKS, lid);"), "{src}");
+                assert!(src.contains("var<workgroup> tile") && !plain.contains("var<workgroup>"));
+            } else {
+                assert_eq!(k.grid(&per_ray), Grid::Entities, "kernel {}", k.name);
+                assert_eq!(src, plain, "kernel {}", k.name);
+            }
+        }
     }
 
     #[test]
@@ -380,5 +541,19 @@ mod files {
             }
         }
         assert!(stray.is_empty(), "files in shaders/ that are no rule of sim::rules: {stray:?}");
+    }
+
+    /// `shaders/variants/` holds the other layouts of a rule's kernel that `kernels.rs`
+    /// compiles, and nothing else, each named after its rule.
+    #[test]
+    fn every_variant_file_is_compiled() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/shaders/variants");
+        let files: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| format!("variants/{}", e.unwrap().file_name().to_string_lossy()))
+            .collect();
+        assert_eq!(files, [super::PER_RAY.file], "files in shaders/variants/");
+        assert!(super::PER_RAY.file.starts_with(&format!("variants/{}_", super::PER_RAY.rule)));
+        assert!(crate::sim::rules::rule(super::PER_RAY.rule).is_some());
     }
 }

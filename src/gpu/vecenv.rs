@@ -10,7 +10,7 @@
 
 use super::buffers::Buf;
 use super::context::{GpuContext, Pipeline};
-use super::kernels::{ArraySizes, KERNELS, WORKGROUP};
+use super::kernels::{ArraySizes, KERNELS};
 use crate::sim::layout::{ChunkInfo, FactoryStats, StepEvents};
 use crate::sim::rules::{self, Access, Phase};
 use crate::sim::scenario::{Scenario, SceneArray};
@@ -39,6 +39,12 @@ pub struct GpuOptions {
     /// them. Off by default: on lavapipe it made `cast_rays` slower (docs/gpu.md), and on
     /// a GPU it is not yet measured (`benches/gpu-check.sh` times both).
     pub constant_counts: bool,
+    /// Run `cast_rays` with a thread per (lifter, ray) and the factory's bricks staged in
+    /// workgroup memory ([`ArraySizes::ray_threads`], `shaders/variants/cast_rays_per_ray.wgsl`),
+    /// instead of a thread per lifter. Off by default: it is the layout for GPUs, where
+    /// lanes of one lifter share their reads; on lavapipe it is slower (docs/gpu.md), and
+    /// on a GPU it is not yet measured (`benches/gpu-check.sh` times both).
+    pub ray_threads: bool,
 }
 
 struct Chunk {
@@ -381,7 +387,11 @@ impl GpuVecEnv {
             );
         }
         check_binding_counts(&ctx)?;
-        let sizes = ArraySizes { constant_counts: opts.constant_counts, ..ArraySizes::of(&scenario) };
+        let sizes = ArraySizes {
+            constant_counts: opts.constant_counts,
+            ray_threads: opts.ray_threads,
+            ..ArraySizes::of(&scenario)
+        };
         let pipelines = KERNELS.iter().map(|k| ctx.pipeline(k.name, sizes)).collect::<anyhow::Result<Vec<_>>>()?;
         let cap = chunk_capacity(&ctx, &dims, opts)?;
         let count = dims.factories.div_ceil(cap);
@@ -544,9 +554,9 @@ impl GpuVecEnv {
     ) -> anyhow::Result<()> {
         let dispatch = |pass: &mut wgpu::ComputePass<'_>, k: usize| {
             let p = &self.pipelines[k];
-            let per = p.kernel.threads.per_factory(&self.scenario) as u64;
+            let per = p.kernel.threads.per_factory(&self.scenario);
             for c in &self.chunks {
-                let groups = (per * c.factories as u64).div_ceil(WORKGROUP as u64);
+                let groups = p.grid.workgroups(per, c.factories);
                 if groups == 0 {
                     continue;
                 }

@@ -91,6 +91,7 @@ fn bad_input_is_one_line_and_exit_code_2() {
         (vec!["simulate", "--steps", "many"], "invalid value"),
         (vec!["bench", "--resident"], "--resident needs --backend gpu"),
         (vec!["bench", "--backend", "gpu", "--constant-counts"], "--constant-counts needs --resident"),
+        (vec!["bench", "--backend", "gpu", "--ray-threads"], "--ray-threads needs --resident"),
         (vec!["bench", "--lifters", "6,0"], "--lifters must be 1..=64"),
     ] {
         let out = lifters(&args);
