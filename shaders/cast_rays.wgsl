@@ -168,19 +168,7 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
             offer_box(origin, vec4<i32>(x.x - hb, x.y - hb, x.x + hb, x.y + hb), TAG_BRICK);
         }
     }
-    let first = id * params.obs_len + OBS_NEIGHBOURS + OBS_NEIGHBOUR_STRIDE * params.neighbour_slots;
     for (var k = 0u; k < params.rays; k++) {
-        let slot = first + k * RAY_STRIDE;
-        for (var e = 0u; e < RAY_STRIDE; e++) {
-            obs[slot + e] = 0.0;
-        }
-        let tag = ray_tag[k];
-        if (tag == NO_HIT) {
-            obs[slot + RAY_TAGS] = 1.0;
-            obs[slot + RAY_TAGS + 1u] = 1.0;
-        } else {
-            obs[slot + tag] = 1.0;
-            obs[slot + RAY_TAGS + 1u] = ray_d[k] / lf;
-        }
+        observe_ray(id, k, ray_d[k], ray_tag[k]);
     }
 }

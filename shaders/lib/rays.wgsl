@@ -1,6 +1,6 @@
 // The ray tests of src/sim/rules/cast_rays.rs (rays::*), shared by the two layouts of the
 // `cast_rays` kernel: shaders/cast_rays.wgsl (a thread per lifter) and
-// shaders/variants/cast_rays_per_ray.wgsl (a thread per ray), which bind `boxes`.
+// shaders/variants/cast_rays_per_ray.wgsl (a thread per ray), which bind `boxes` and `obs`.
 
 const MISS: f32 = -1.0;
 
@@ -99,4 +99,20 @@ fn solid_tag(id: u32) -> u32 {
         return select(TAG_OBSTACLE, TAG_MACHINE, boxes[id].kind == BOX_HEAVY_MACHINE);
     }
     return TAG_TRUCK;
+}
+
+// cast_rays.rs's observation of ray k of lifter `id` (its index in the chunk): a one-hot
+// of the tag and the hit fraction, or the miss flag and 1.
+fn observe_ray(id: u32, k: u32, d: f32, tag: u32) {
+    let slot = id * params.obs_len + OBS_NEIGHBOURS + OBS_NEIGHBOUR_STRIDE * params.neighbour_slots + k * RAY_STRIDE;
+    for (var e = 0u; e < RAY_STRIDE; e++) {
+        obs[slot + e] = 0.0;
+    }
+    if (tag == NO_HIT) {
+        obs[slot + RAY_TAGS] = 1.0;
+        obs[slot + RAY_TAGS + 1u] = 1.0;
+    } else {
+        obs[slot + tag] = 1.0;
+        obs[slot + RAY_TAGS + 1u] = d / f32(params.ray_length);
+    }
 }

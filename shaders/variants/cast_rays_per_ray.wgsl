@@ -30,13 +30,11 @@ fn offered(r: Ray, hit: f32, tag: u32) -> Ray {
     return r;
 }
 
-// Ray k of lifter id against the walls, the static solids, the machines, the other lifters
-// and the humans: everything but the bricks.
-fn cast_past_bricks(f: u32, i: u32, id: u32, k: u32) -> Ray {
+// The ray `dir` of lifter i of factory f, at `o`, against the walls, the static solids,
+// the machines, the other lifters and the humans: everything but the bricks.
+fn cast_past_bricks(f: u32, i: u32, o: Vec2i, dir: vec4<f32>) -> Ray {
     let n = params.lifters;
-    let o = pos[id];
     let origin = vec2<f32>(f32(o.x), f32(o.y));
-    let dir = ray_dirs[k];
     let l = params.ray_length;
     var r = Ray(f32(l), NO_HIT);
     let wall = ray_walls(origin, dir);
@@ -84,14 +82,14 @@ fn cast_rays_at(f: u32, block: u32, lid: u32) {
     // Every thread stages bricks and meets the barriers; only these cast.
     let casts = params.rays > 0u && lid < RAY_BLOCK_LIFTERS * rays && i < n;
     let id = f * n + min(i, n - 1u);
+    let o = pos[id];
+    let origin = vec2<f32>(f32(o.x), f32(o.y));
     var r = Ray(0.0, NO_HIT);
     var dir = vec4<f32>(0.0);
     if (casts) {
-        r = cast_past_bricks(f, i, id, k);
         dir = ray_dirs[k];
+        r = cast_past_bricks(f, i, o, dir);
     }
-    let o = pos[id];
-    let origin = vec2<f32>(f32(o.x), f32(o.y));
     let l = params.ray_length;
     let hb = params.brick_half;
     let first_brick = f * params.bricks;
@@ -113,18 +111,7 @@ fn cast_rays_at(f: u32, block: u32, lid: u32) {
             }
         }
     }
-    if (!casts) {
-        return;
-    }
-    let slot = id * params.obs_len + OBS_NEIGHBOURS + OBS_NEIGHBOUR_STRIDE * params.neighbour_slots + k * RAY_STRIDE;
-    for (var e = 0u; e < RAY_STRIDE; e++) {
-        obs[slot + e] = 0.0;
-    }
-    if (r.tag == NO_HIT) {
-        obs[slot + RAY_TAGS] = 1.0;
-        obs[slot + RAY_TAGS + 1u] = 1.0;
-    } else {
-        obs[slot + r.tag] = 1.0;
-        obs[slot + RAY_TAGS + 1u] = r.d / f32(l);
+    if (casts) {
+        observe_ray(id, k, r.d, r.tag);
     }
 }

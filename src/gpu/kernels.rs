@@ -260,7 +260,8 @@ impl Kernel {
     /// or lacks its body function.
     pub fn compose(&self, sizes: &ArraySizes) -> anyhow::Result<String> {
         let (file, source) = self.source(sizes);
-        self.check_source(&file, source, self.grid(sizes))?;
+        let grid = self.grid(sizes);
+        self.check_source(&file, source, grid)?;
         let mut s = wgsl_prelude();
         s.push_str(&format!("const WORKGROUP: u32 = {WORKGROUP}u;\n"));
         s.push_str(&sizes.wgsl());
@@ -286,7 +287,7 @@ impl Kernel {
         s.push('\n');
         s.push_str(source);
         s.push('\n');
-        s.push_str(&match self.grid(sizes) {
+        s.push_str(&match grid {
             Grid::Entities => self.entry_point(),
             Grid::RayBlocks(_) => self.ray_block_entry_point(),
         });
@@ -296,20 +297,21 @@ impl Kernel {
     /// The shader this kernel is compiled from with `sizes`: its rule's file, or for
     /// `cast_rays` with [`ArraySizes::ray_threads`] the per-ray layout.
     fn source(&self, sizes: &ArraySizes) -> (String, &'static str) {
-        if sizes.ray_threads && self.name == PER_RAY.rule {
+        if self.per_ray(sizes) {
             (PER_RAY.file.to_string(), PER_RAY.source)
         } else {
             (format!("{}.wgsl", self.name), self.source)
         }
     }
 
+    /// Whether `sizes` compiles this kernel from [`PER_RAY`].
+    fn per_ray(&self, sizes: &ArraySizes) -> bool {
+        sizes.ray_threads && self.name == PER_RAY.rule
+    }
+
     /// How this kernel's threads sit in workgroups when compiled with `sizes`.
     pub fn grid(&self, sizes: &ArraySizes) -> Grid {
-        if sizes.ray_threads && self.name == PER_RAY.rule {
-            Grid::RayBlocks(sizes.ray_blocks())
-        } else {
-            Grid::Entities
-        }
+        if self.per_ray(sizes) { Grid::RayBlocks(sizes.ray_blocks()) } else { Grid::Entities }
     }
 
     /// The body function's name, `<name>_at`.
