@@ -13,8 +13,8 @@
 # --allow-software, the lavapipe rehearsal), then runs the GPU tests (kernels-tests/,
 # the learner's GPU rollout included) with LIFTERS_REQUIRE_GPU=1, the per-decision and the
 # device-resident bench of paper-6 at 4096, 16384 and 65536 factories with the
-# per-kernel split (and at the largest size with --constant-counts and with --ray-threads
-# too), and a PPO run
+# per-kernel split (and at the largest size with --constant-counts, with --ray-threads
+# and with --unfused too), and a PPO run
 # of GPU_CHECK_DECISIONS decisions (1 M by default) on GPU_CHECK_FACTORIES factories
 # (4096), and prints one table. Logs and JSON land in
 # gpu-check/out/ (or $OUT when set, as on the device machine).
@@ -96,7 +96,7 @@ run)
 
     # Each step has a time limit, so that one that hangs or runs long still leaves the
     # others' figures and the table inside one call of a device tool (600 s on this
-    # project's): at most 60 + 150 + 8 × 25 + 150 s by default, and 5 s more a step that
+    # project's): at most 60 + 150 + 9 × 20 + 150 s by default, and 5 s more a step that
     # has to be killed.
     status=0
     tests_line() { grep -E "^test result" "$1" | tail -1 | sed 's/^test result: //; s/; finished.*//'; }
@@ -113,18 +113,20 @@ run)
     # At the largest size the resident step also runs with its loops compiled to the
     # scenario's counts (`--constant-counts`) and with `cast_rays` a thread per ray
     # (`--ray-threads`), both slower on lavapipe, to decide on a GPU whether either
-    # should be the default there.
-    bench_s=${GPU_CHECK_BENCH_S:-25}
+    # should be the default there; and with every kernel a dispatch of its own
+    # (`--unfused`), for what fusing saves and a split that times each rule.
+    bench_s=${GPU_CHECK_BENCH_S:-20}
     IFS=, read -r -a sizes <<<"${GPU_CHECK_SIZES:-4096,16384,65536}"
     rm -f "$out"/bench-*.json "$out"/bench-*.log
     for f in "${sizes[@]}"; do
         modes="plain resident"
-        [ "$f" = "${sizes[-1]}" ] && modes="$modes counted perray"
+        [ "$f" = "${sizes[-1]}" ] && modes="$modes counted perray unfused"
         for mode in $modes; do
             case $mode in
             resident) flag=--resident ;;
             counted) flag="--resident --constant-counts" ;;
             perray) flag="--resident --ray-threads" ;;
+            unfused) flag="--resident --unfused" ;;
             *) flag= ;;
             esac
             log="$out/bench-$mode-$f.log"
@@ -162,7 +164,7 @@ def rows(mode):
         except (OSError, ValueError, KeyError):
             pass
     return found
-plain, resident, counted, perray = rows("plain"), rows("resident"), rows("counted"), rows("perray")
+plain, resident, counted, perray, unfused = (rows(m) for m in ("plain", "resident", "counted", "perray", "unfused"))
 def result(name):
     try:
         lines = [l for l in open(f"{out}/{name}.log") if l.startswith("test result")]
@@ -178,20 +180,28 @@ for f in sorted({int(x) for x in sizes.split() if x.isdigit()} | set(plain) | se
     r = resident.get(f, {}).get("agent_steps_per_s")
     fmt = lambda x: f"{x:.3g}" if x else "- (see its log)"
     print(f"| paper-6 × {f}: agent-steps/s per decision / device-resident | {fmt(p)} / {fmt(r)} |")
-def cast_rays_ms(row):
-    t = dict(row.get("kernel_seconds") or []).get("cast_rays")
-    return f"{t * 1e3:.2f} ms" if t is not None else "-"
-for what, found in (("loops to constant counts", counted), ("cast_rays a thread per ray", perray)):
+def pass_ms(row, kernel):
+    """The time of the pass that runs `kernel`, named where other kernels share it."""
+    for name, t in row.get("kernel_seconds") or []:
+        if kernel in name.split("+"):
+            return f"{t * 1e3:.2f} ms" + ("" if name == kernel else f" ({name})")
+    return "-"
+layouts = (("loops to constant counts", counted), ("cast_rays a thread per ray", perray),
+           ("every kernel a dispatch of its own", unfused))
+for what, found in layouts:
     for f, r in sorted(found.items()):
         base = resident.get(f, {})
         ratio = f", {r['agent_steps_per_s'] / base['agent_steps_per_s']:.2f}× the default" if base else ""
         print(f"| paper-6 × {f}: device-resident, {what} | {r['agent_steps_per_s']:.3g}{ratio}; "
-              f"cast_rays {cast_rays_ms(r)} per decision (default {cast_rays_ms(base)}) |")
-if resident:
-    top = resident[max(resident)]
+              f"cast_rays {pass_ms(r, 'cast_rays')} per decision (unfused default "
+              f"{pass_ms(unfused.get(f, base), 'cast_rays')}) |")
+# The unfused split times each rule; the default's names its fused passes `a+b`.
+split_rows = unfused or resident
+if split_rows:
+    top = split_rows[max(split_rows)]
     split = sorted(top.get("kernel_seconds") or [], key=lambda k: -k[1])
     total = sum(t for _, t in split) or 1.0
-    print(f"| kernel split at {max(resident)} factories (ms per decision) | " +
+    print(f"| kernel split at {max(split_rows)} factories (ms per decision) | " +
           ", ".join(f"{k} {t * 1e3:.2f} ({100 * t / total:.0f} %)" for k, t in split[:6]) + " |")
 try:
     print(f"| PPO, {decisions} decisions on {factories} factories | {train_s} s, {int(decisions) / float(train_s):.3g} decisions/s |")

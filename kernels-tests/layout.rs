@@ -1,6 +1,6 @@
 //! The generated WGSL declarations against the Rust layouts, as naga sees them.
 
-use lifters::gpu::kernels::ArraySizes;
+use lifters::gpu::kernels::{ArraySizes, KERNELS, Kernel, Pass, plan_passes};
 use lifters::gpu::prelude::{scalar, wgsl_ident, wgsl_prelude};
 use lifters::sim::layout::structs;
 use wgpu::naga::common::wgsl::TypeContext;
@@ -50,33 +50,41 @@ fn prelude_matches_rust_layouts() {
     check_layouts(&wgsl_prelude()).unwrap();
 }
 
-/// Every kernel's composed source, at the largest array sizes and at the smallest
-/// scenario's, with its loops to `params`' counts and to constant ones, and with
-/// `cast_rays` a thread per ray (at the largest sizes, 4 lifters of 64 rays a workgroup), parses,
-/// validates, and declares the shared structs exactly as Rust lays them out; needs no
-/// adapter.
+/// Every kernel's composed source, and every fused pass of a step's plan, at the largest
+/// array sizes and at the smallest scenario's, with its loops to `params`' counts and to
+/// constant ones, and with `cast_rays` a thread per ray (at the largest sizes, 4 lifters
+/// of 64 rays a workgroup), parses, validates, and declares the shared structs exactly as
+/// Rust lays them out; needs no adapter.
 #[test]
 fn every_kernel_composes_and_validates() {
     let one = lifters::sim::scenario::load("paper-1", 0).unwrap();
     let counted = ArraySizes { constant_counts: true, ..ArraySizes::of(&one) };
     let per_ray = ArraySizes { ray_threads: true, ..ArraySizes::MAX };
-    for (k, sizes) in lifters::gpu::kernels::KERNELS
-        .iter()
-        .flat_map(|k| [(k, ArraySizes::MAX), (k, ArraySizes::of(&one)), (k, counted), (k, per_ray)])
-    {
-        let src = k.compose(&sizes).unwrap_or_else(|e| panic!("{e:#}"));
-        check_layouts(&src).unwrap_or_else(|e| panic!("kernel {}: {e}", k.name));
-        let module = wgpu::naga::front::wgsl::parse_str(&src).unwrap();
-        wgpu::naga::valid::Validator::new(
-            wgpu::naga::valid::ValidationFlags::all(),
-            wgpu::naga::valid::Capabilities::empty(),
-        )
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("kernel {}: {}", k.name, e.emit_to_string(&src)));
-        assert!(
-            module.entry_points.iter().any(|e| e.name == k.name),
-            "kernel {} has no entry point of its name",
-            k.name
-        );
+    let kernels: Vec<&Kernel> = KERNELS.iter().collect();
+    let mut fused = 0;
+    for sizes in [ArraySizes::MAX, ArraySizes::of(&one), counted, per_ray] {
+        let singles = kernels.iter().map(|&k| Pass::single(k));
+        let fused_passes: Vec<Pass> =
+            plan_passes(&kernels, &sizes, u32::MAX).into_iter().filter(|p| p.kernels.len() > 1).collect();
+        fused += fused_passes.len();
+        for pass in singles.chain(fused_passes) {
+            let name = pass.name();
+            let src = pass.compose(&sizes).unwrap_or_else(|e| panic!("{e:#}"));
+            check_layouts(&src).unwrap_or_else(|e| panic!("kernel {name}: {e}"));
+            let module = wgpu::naga::front::wgsl::parse_str(&src)
+                .unwrap_or_else(|e| panic!("kernel {name}: {}", e.emit_to_string(&src)));
+            wgpu::naga::valid::Validator::new(
+                wgpu::naga::valid::ValidationFlags::all(),
+                wgpu::naga::valid::Capabilities::empty(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("kernel {name}: {}", e.emit_to_string(&src)));
+            assert!(
+                module.entry_points.iter().any(|e| e.name == pass.entry()),
+                "kernel {name} has no entry point named {}",
+                pass.entry()
+            );
+        }
     }
+    assert_eq!(fused, 2 + 2 + 2 + 1, "fused passes of the four sizes' plans");
 }

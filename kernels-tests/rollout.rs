@@ -35,9 +35,10 @@ fn check_step(cpu: &mut dyn VecEnv, gpu: &mut dyn VecEnv, label: &str) -> Result
 
 fn rollout(name: &str, factories: usize, decisions: u32, opts: GpuOptions, tweak: fn(&mut ScenarioConfig)) {
     let test = format!(
-        "{name} rollout{}{}",
+        "{name} rollout{}{}{}",
         if opts.constant_counts { " with constant counts" } else { "" },
-        if opts.ray_threads { " with a thread per ray" } else { "" }
+        if opts.ray_threads { " with a thread per ray" } else { "" },
+        if opts.unfused { " unfused" } else { "" }
     );
     let Some(ctx) = gpu(&test) else { return };
     let start = Instant::now();
@@ -107,6 +108,13 @@ fn rollout_with_a_thread_per_ray() {
     rollout("paper-6", 32, 200, GpuOptions { max_chunk_factories: Some(20), ..per_ray }, |_| {});
     rollout("factory-64", 2, 100, per_ray, |_| {});
     rollout("paper-4", 8, 100, GpuOptions { constant_counts: true, ..per_ray }, |c| c.observations.rays = 1);
+}
+
+/// Every kernel a dispatch of its own (`GpuOptions::unfused`, for a split that times
+/// each rule), not fused as by default.
+#[test]
+fn rollout_unfused() {
+    rollout("paper-6", 32, 200, GpuOptions { unfused: true, ..Default::default() }, |_| {});
 }
 
 /// A decision every step, and episodes that start staggered over whole decisions.
@@ -206,11 +214,12 @@ fn resident_decisions_in_one_submission() {
         return;
     }
     let split = kernel_split(&mut gpu, &actions, 2).unwrap();
-    let mut names: Vec<&str> = split.iter().map(|(k, _)| *k).collect();
+    let mut names: Vec<&str> = split.iter().flat_map(|(k, _)| k.split('+')).collect();
     names.sort();
     let mut expected: Vec<&str> = lifters::sim::rules::RULES.iter().map(|r| r.name).collect();
     expected.sort();
     assert_eq!(names, expected, "{test}: the profile names every kernel once");
+    assert!(split.iter().any(|(k, _)| k == "observe+cast_rays+mask_moves"), "{test}: {split:?}");
     assert!(split.iter().all(|(_, t)| t.is_finite() && *t >= 0.0), "{test}: {split:?}");
     assert!(split.iter().map(|(_, t)| t).sum::<f64>() > 0.0, "{test}: a decision took no GPU time: {split:?}");
 }

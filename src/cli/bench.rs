@@ -29,6 +29,17 @@ pub struct BenchArgs {
     /// Decisions per submission with `--resident`.
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=256))]
     pub per_submit: u32,
+    #[command(flatten)]
+    pub layout: Layout,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// How the GPU path lays its kernels out, with `--resident` (`GpuOptions`); each flag
+/// is measured against the default in `benches/gpu-check.sh`.
+#[derive(clap::Args, Serialize, Debug, Clone, Copy, Default)]
+pub struct Layout {
     /// With `--resident`: the kernels' loops over lifters, rays and neighbour slots
     /// compiled to the scenario's counts as constants (`GpuOptions::constant_counts`).
     #[arg(long)]
@@ -37,9 +48,30 @@ pub struct BenchArgs {
     /// bricks staged in workgroup memory (`GpuOptions::ray_threads`).
     #[arg(long)]
     pub ray_threads: bool,
-    /// Print one JSON object instead of a table.
+    /// With `--resident`: every kernel a dispatch of its own, none fused, so that the
+    /// split times each rule (`GpuOptions::unfused`).
     #[arg(long)]
-    pub json: bool,
+    pub unfused: bool,
+}
+
+impl Layout {
+    /// (flag, whether set, how the table's header says it).
+    fn flags(self) -> [(&'static str, bool, &'static str); 3] {
+        [
+            ("--constant-counts", self.constant_counts, "loops to constant counts"),
+            ("--ray-threads", self.ray_threads, "a thread per ray"),
+            ("--unfused", self.unfused, "every kernel a dispatch of its own"),
+        ]
+    }
+
+    fn options(self) -> GpuOptions {
+        GpuOptions {
+            constant_counts: self.constant_counts,
+            ray_threads: self.ray_threads,
+            unfused: self.unfused,
+            ..Default::default()
+        }
+    }
 }
 
 #[derive(Serialize, Debug, Clone)]
@@ -70,10 +102,9 @@ pub struct BenchReport {
     pub threads: usize,
     /// Whether the GPU rows were measured device-resident (`--resident`).
     pub resident: bool,
-    /// Whether the kernels' loops ran to constant counts (`--constant-counts`).
-    pub constant_counts: bool,
-    /// Whether `cast_rays` ran a thread per ray (`--ray-threads`).
-    pub ray_threads: bool,
+    /// The layout flags, each `true` where given.
+    #[serde(flatten)]
+    pub layout: Layout,
     pub rows: Vec<BenchRow>,
 }
 
@@ -142,7 +173,7 @@ pub fn measure_resident(
         Ok(())
     })?;
     let split = match kernel_split(env, &actions, 2) {
-        Ok(split) => Some(split.into_iter().map(|(k, t)| (k.to_string(), t)).collect()),
+        Ok(split) => Some(split),
         Err(e) => {
             eprintln!("note: no per-kernel split: {e:#}");
             None
@@ -165,8 +196,9 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let most = lifters::sim::consts::MAX_LIFTERS as usize;
     anyhow::ensure!(lifters.iter().all(|n| (1..=most).contains(n)), "--lifters must be 1..={most}");
     anyhow::ensure!(!a.resident || a.backend == Backend::Gpu, "--resident needs --backend gpu");
-    anyhow::ensure!(!a.constant_counts || a.resident, "--constant-counts needs --resident");
-    anyhow::ensure!(!a.ray_threads || a.resident, "--ray-threads needs --resident");
+    for (flag, set, _) in a.layout.flags() {
+        anyhow::ensure!(!set || a.resident, "{flag} needs --resident");
+    }
     // Opened before the loop, so that a machine without an adapter gets one error.
     let adapter = match a.backend {
         Backend::Cpu => None,
@@ -179,9 +211,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         let s = scenario::load(&name, 0)?;
         for &f in &factories {
             let measured = if a.resident {
-                let opts =
-                    GpuOptions { constant_counts: a.constant_counts, ray_threads: a.ray_threads, ..Default::default() };
-                GpuVecEnv::with_context(lifters::env::gpu_context()?, &s, f, opts)
+                GpuVecEnv::with_context(lifters::env::gpu_context()?, &s, f, a.layout.options())
                     .and_then(|mut env| measure_resident(&mut env, a.seconds, a.per_submit))
             } else {
                 lifters::env::make_env(&s, f, a.backend)
@@ -219,8 +249,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         adapter,
         threads: rayon::current_num_threads(),
         resident: a.resident,
-        constant_counts: a.constant_counts,
-        ray_threads: a.ray_threads,
+        layout: a.layout,
         rows,
     };
     if a.json {
@@ -231,12 +260,9 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                 "{} backend on {gpu}{}; median agent-steps/s",
                 report.backend,
                 if a.resident {
-                    format!(
-                        ", device-resident, {} decisions per submission{}{}",
-                        a.per_submit,
-                        if a.constant_counts { ", loops to constant counts" } else { "" },
-                        if a.ray_threads { ", a thread per ray" } else { "" }
-                    )
+                    let layout: String =
+                        a.layout.flags().iter().filter(|f| f.1).map(|(_, _, says)| format!(", {says}")).collect();
+                    format!(", device-resident, {} decisions per submission{layout}", a.per_submit)
                 } else {
                     String::new()
                 }
@@ -273,7 +299,8 @@ fn print_split(r: &BenchRow, split: &[(String, f64)]) {
     println!("\n{} × {} factories: GPU time per decision {:.3} ms", r.scenario, r.factories, total * 1e3);
     let mut sorted = split.to_vec();
     sorted.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let width = sorted.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
     for (k, t) in sorted {
-        println!("  {k:<20} {:>9.3} ms {:>6.1} %", t * 1e3, 100.0 * t / total.max(f64::MIN_POSITIVE));
+        println!("  {k:<width$} {:>9.3} ms {:>6.1} %", t * 1e3, 100.0 * t / total.max(f64::MIN_POSITIVE));
     }
 }

@@ -1,15 +1,17 @@
 //! One wgpu instance, adapter, device and queue, built once and shared by every GPU
 //! vector environment (and, later, the trainer), with the compiled kernels cached.
 
-use super::kernels::{ArraySizes, Grid, KERNELS, Kernel};
+use super::kernels::{ArraySizes, Grid, Pass};
 use crate::sim::rules::Access;
 use anyhow::Context as _;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
-/// A compiled kernel and the layout of its one bind group.
+/// A compiled pass (one kernel, or several fused) and the layout of its one bind group.
 pub struct Pipeline {
-    pub kernel: &'static Kernel,
+    pub pass: Pass<'static>,
+    /// [`Pass::name`].
+    pub name: String,
     /// How its threads sit in workgroups, which its dispatches follow.
     pub grid: Grid,
     pub layout: wgpu::BindGroupLayout,
@@ -22,7 +24,7 @@ pub struct GpuContext {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
-    pipelines: Mutex<HashMap<(&'static str, ArraySizes), Arc<Pipeline>>>,
+    pipelines: Mutex<HashMap<(String, ArraySizes), Arc<Pipeline>>>,
     /// Errors that no error scope caught (wgpu would panic on them by default).
     uncaptured: Arc<Mutex<Option<String>>>,
 }
@@ -211,28 +213,29 @@ impl GpuContext {
         Ok(r)
     }
 
-    /// The kernel `name` compiled for a scenario's array sizes (on first use, then
-    /// shared).
-    pub fn pipeline(&self, name: &str, sizes: ArraySizes) -> anyhow::Result<Arc<Pipeline>> {
-        let kernel = KERNELS.iter().find(|k| k.name == name).with_context(|| format!("no kernel named `{name}`"))?;
-        if let Some(p) = self.pipelines.lock().unwrap_or_else(|p| p.into_inner()).get(&(kernel.name, sizes)) {
+    /// The pass compiled for a scenario's array sizes (on first use, then shared).
+    pub fn pipeline(&self, pass: &Pass<'static>, sizes: ArraySizes) -> anyhow::Result<Arc<Pipeline>> {
+        let key = (pass.name(), sizes);
+        if let Some(p) = self.pipelines.lock().unwrap_or_else(|p| p.into_inner()).get(&key) {
             return Ok(p.clone());
         }
-        let source = kernel.compose(&sizes)?;
-        let grid = kernel.grid(&sizes);
-        let p = Arc::new(self.checked(&format!("compiling kernel {name}"), || self.compile(kernel, grid, source))?);
-        self.pipelines.lock().unwrap_or_else(|p| p.into_inner()).insert((kernel.name, sizes), p.clone());
+        let source = pass.compose(&sizes)?;
+        let grid = pass.grid(&sizes);
+        let p = Arc::new(self.checked(&format!("compiling kernel {}", key.0), || self.compile(pass, grid, source))?);
+        self.pipelines.lock().unwrap_or_else(|p| p.into_inner()).insert(key, p.clone());
         Ok(p)
     }
 
-    /// `source`: the kernel's composed WGSL ([`Kernel::compose`]).
-    fn compile(&self, kernel: &'static Kernel, grid: Grid, source: String) -> Pipeline {
+    /// `source`: the pass's composed WGSL ([`Pass::compose`]).
+    fn compile(&self, pass: &Pass<'static>, grid: Grid, source: String) -> Pipeline {
         let d = &self.device;
+        let (name, entry) = (pass.name(), pass.entry());
+        let label = Some(name.as_str());
         let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(kernel.name),
+            label,
             source: wgpu::ShaderSource::Wgsl(source.into()),
         });
-        let entries: Vec<wgpu::BindGroupLayoutEntry> = kernel
+        let entries: Vec<wgpu::BindGroupLayoutEntry> = pass
             .all_bindings()
             .into_iter()
             .map(|(b, access)| wgpu::BindGroupLayoutEntry {
@@ -250,22 +253,21 @@ impl GpuContext {
                 count: None,
             })
             .collect();
-        let layout = d
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(kernel.name), entries: &entries });
+        let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label, entries: &entries });
         let pipeline_layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some(kernel.name),
+            label,
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
         let pipeline = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some(kernel.name),
+            label,
             layout: Some(&pipeline_layout),
             module: &module,
-            entry_point: Some(kernel.name),
+            entry_point: Some(&entry),
             compilation_options: Default::default(),
             cache: None,
         });
-        Pipeline { kernel, grid, layout, pipeline }
+        Pipeline { pass: pass.clone(), name, grid, layout, pipeline }
     }
 }
 

@@ -44,14 +44,15 @@ impl ResidentActions {
     }
 }
 
-/// GPU seconds per decision of each kernel, averaged over `decisions` profiled
-/// decisions, in step order; the kernels of the dynamics count every repeat of the
-/// decision period.
+/// GPU seconds per decision of each pass (a kernel, or fused kernels named `a+b`;
+/// [`GpuOptions::unfused`](super::GpuOptions::unfused) times every kernel alone), averaged
+/// over `decisions` profiled decisions, in step order; the passes of the dynamics count
+/// every repeat of the decision period.
 pub fn kernel_split(
     env: &mut GpuVecEnv,
     actions: &ResidentActions,
     decisions: u32,
-) -> anyhow::Result<Vec<(&'static str, f64)>> {
+) -> anyhow::Result<Vec<(String, f64)>> {
     let decisions = decisions.max(1);
     let passes = env.kernels_per_decision() as u32 * decisions;
     let mut profiler = KernelProfiler::new(env.context(), passes)?;

@@ -2,7 +2,8 @@
 //! [`crate::sim::vecenv::CpuVecEnv`].
 //!
 //! Buffers, bind groups and pipelines are created once. A step uploads the actions and
-//! records every kernel into one compute pass, with no readback; results come back only
+//! records every kernel, some fused into one dispatch ([`plan_passes`]), into one compute
+//! pass, with no readback; results come back only
 //! when a trait method asks for them, into a host mirror of the [`World`] that tracks
 //! which of its fields are current. Per-factory buffers are split into chunks of
 //! factories so that none exceeds the adapter's largest storage binding (observations
@@ -10,9 +11,9 @@
 
 use super::buffers::Buf;
 use super::context::{GpuContext, Pipeline};
-use super::kernels::{ArraySizes, KERNELS};
+use super::kernels::{ArraySizes, KERNELS, Kernel, Pass, plan_passes};
 use crate::sim::layout::{ChunkInfo, FactoryStats, StepEvents};
-use crate::sim::rules::{self, Access, Phase};
+use crate::sim::rules::{self, Phase};
 use crate::sim::scenario::{Scenario, SceneArray};
 use crate::sim::state::{Dims, Field, World};
 use crate::sim::vecenv::{
@@ -45,17 +46,24 @@ pub struct GpuOptions {
     /// lanes of one lifter share their reads; on lavapipe it is slower (docs/gpu.md), and
     /// on a GPU it is not yet measured (`benches/gpu-check.sh` times both).
     pub ray_threads: bool,
+    /// Run every kernel as a dispatch of its own, so that the per-kernel split
+    /// ([`KernelProfiler`]) times each rule. By default consecutive kernels that the
+    /// same threads may run one after another are fused into one dispatch
+    /// ([`plan_passes`]): `apply_faults`, `advance_clock` and `reset_factories`, and
+    /// `observe`, `cast_rays` and `mask_moves`, 48 dispatches a decision of paper-6
+    /// instead of 60.
+    pub unfused: bool,
 }
 
 struct Chunk {
     first: usize,
     factories: usize,
-    /// Bound by every kernel's bind group; kept here so its lifetime is plain.
-    _info: wgpu::Buffer,
+    /// Bound by every pass's bind group.
+    info: wgpu::Buffer,
     state: BTreeMap<Field, wgpu::Buffer>,
     /// Readback buffers, made on first use.
     staging: BTreeMap<Field, wgpu::Buffer>,
-    /// One per kernel, in `KERNELS` order.
+    /// One per pass of [`GpuVecEnv::passes`], in its order.
     groups: Vec<wgpu::BindGroup>,
 }
 
@@ -64,9 +72,12 @@ pub struct GpuVecEnv {
     scenario: Scenario,
     dims: Dims,
     chunks: Vec<Chunk>,
-    /// In `KERNELS` order.
-    pipelines: Vec<Arc<Pipeline>>,
-    /// The kernels of a decision and of a reset, as indices into `KERNELS`, made once.
+    /// Every pass compiled so far, in the order first asked for.
+    passes: Vec<Arc<Pipeline>>,
+    sizes: ArraySizes,
+    /// Whether a decision's kernels are fused ([`GpuOptions::unfused`]).
+    fuse: bool,
+    /// The passes of a decision and of a reset, as indices into `passes`, made once.
     step_order: Arc<[usize]>,
     reset_order: Arc<[usize]>,
     max_groups: u32,
@@ -119,12 +130,9 @@ fn map_and_wait(ctx: &GpuContext, slices: &[wgpu::BufferSlice<'_>], what: &str) 
     Ok(())
 }
 
-/// The kernels `names` as indices into `KERNELS`.
-fn kernel_order(names: &[&str]) -> anyhow::Result<Vec<usize>> {
-    names
-        .iter()
-        .map(|name| KERNELS.iter().position(|k| k.name == *name).with_context(|| format!("no kernel named `{name}`")))
-        .collect()
+/// The kernels named `names`.
+fn kernels_named(names: &[&str]) -> anyhow::Result<Vec<&'static Kernel>> {
+    names.iter().map(|name| super::kernels::kernel(name).with_context(|| format!("no kernel named `{name}`"))).collect()
 }
 
 /// GPU time per kernel from timestamp queries written around one compute pass per kernel
@@ -135,8 +143,9 @@ pub struct KernelProfiler {
     queries: wgpu::QuerySet,
     resolved: wgpu::Buffer,
     readback: wgpu::Buffer,
-    /// The kernel of each recorded pass, in order; pass `i` wrote queries `2i` and `2i + 1`.
-    passes: Vec<&'static str>,
+    /// The pass ([`Pass::name`]) of each recorded compute pass, in order; pass `i` wrote
+    /// queries `2i` and `2i + 1`.
+    passes: Vec<String>,
     capacity: u32,
     nanoseconds_per_tick: f64,
 }
@@ -173,15 +182,15 @@ impl KernelProfiler {
         })
     }
 
-    /// The query indices of the next pass, which runs kernel `name`.
-    fn next(&mut self, name: &'static str) -> anyhow::Result<(u32, u32)> {
+    /// The query indices of the next pass, which runs `name`.
+    fn next(&mut self, name: &str) -> anyhow::Result<(u32, u32)> {
         let i = self.passes.len() as u32;
         anyhow::ensure!(
             i < self.capacity,
             "the kernel profiler holds {} passes; profile fewer decisions at once",
             self.capacity
         );
-        self.passes.push(name);
+        self.passes.push(name.to_string());
         Ok((2 * i, 2 * i + 1))
     }
 
@@ -193,9 +202,10 @@ impl KernelProfiler {
         }
     }
 
-    /// Waits for the GPU and returns the seconds each kernel took over the passes
-    /// recorded since the last call, summed per kernel, in the order kernels first ran.
-    pub fn read(&mut self, ctx: &GpuContext) -> anyhow::Result<Vec<(&'static str, f64)>> {
+    /// Waits for the GPU and returns the seconds each pass (a kernel, or fused kernels
+    /// named `a+b`) took over the passes recorded since the last call, summed per pass,
+    /// in the order they first ran.
+    pub fn read(&mut self, ctx: &GpuContext) -> anyhow::Result<Vec<(String, f64)>> {
         let n = self.passes.len();
         if n == 0 {
             return Ok(vec![]);
@@ -206,7 +216,7 @@ impl KernelProfiler {
         let ticks: Vec<u64> =
             bytemuck::cast_slice(&slice.get_mapped_range().context("reading the kernel timestamps")?).to_vec();
         self.readback.unmap();
-        let mut times: Vec<(&'static str, f64)> = vec![];
+        let mut times: Vec<(String, f64)> = vec![];
         for (name, pair) in self.passes.drain(..).zip(ticks.chunks_exact(2)) {
             let seconds = pair[1].saturating_sub(pair[0]) as f64 * self.nanoseconds_per_tick * 1e-9;
             match times.iter_mut().find(|(k, _)| *k == name) {
@@ -269,17 +279,9 @@ fn scene_buffers(device: &wgpu::Device, s: &Scenario) -> BTreeMap<SceneArray, wg
         .collect()
 }
 
-/// What a chunk's bind groups point at besides its own state.
-struct Shared<'a> {
-    device: &'a wgpu::Device,
-    pipelines: &'a [Arc<Pipeline>],
-    params: &'a wgpu::Buffer,
-    scene: &'a BTreeMap<SceneArray, wgpu::Buffer>,
-}
-
-/// Factories `first..first + factories`: their state buffers and one bind group per kernel.
-fn make_chunk(sh: &Shared, dims: &Dims, first: usize, factories: usize) -> Chunk {
-    let device = sh.device;
+/// Factories `first..first + factories`, with their state buffers; their bind groups
+/// are made with each pass ([`GpuVecEnv::passes_for`]).
+fn make_chunk(device: &wgpu::Device, dims: &Dims, first: usize, factories: usize) -> Chunk {
     let info = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("chunk"),
         contents: bytemuck::bytes_of(&ChunkInfo {
@@ -301,32 +303,7 @@ fn make_chunk(sh: &Shared, dims: &Dims, first: usize, factories: usize) -> Chunk
             (f, buf)
         })
         .collect();
-    let groups = sh
-        .pipelines
-        .iter()
-        .map(|p| {
-            let entries: Vec<wgpu::BindGroupEntry> = p
-                .kernel
-                .all_bindings()
-                .iter()
-                .map(|&(b, _)| wgpu::BindGroupEntry {
-                    binding: b.binding(),
-                    resource: match b {
-                        Buf::Params => sh.params.as_entire_binding(),
-                        Buf::Chunk => info.as_entire_binding(),
-                        Buf::Scene(a) => sh.scene[&a].as_entire_binding(),
-                        Buf::State(f) => state[&f].as_entire_binding(),
-                    },
-                })
-                .collect();
-            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(p.kernel.name),
-                layout: &p.layout,
-                entries: &entries,
-            })
-        })
-        .collect();
-    Chunk { first, factories, _info: info, state, staging: BTreeMap::new(), groups }
+    Chunk { first, factories, info, state, staging: BTreeMap::new(), groups: vec![] }
 }
 
 impl GpuVecEnv {
@@ -392,7 +369,6 @@ impl GpuVecEnv {
             ray_threads: opts.ray_threads,
             ..ArraySizes::of(&scenario)
         };
-        let pipelines = KERNELS.iter().map(|k| ctx.pipeline(k.name, sizes)).collect::<anyhow::Result<Vec<_>>>()?;
         let cap = chunk_capacity(&ctx, &dims, opts)?;
         let count = dims.factories.div_ceil(cap);
         let size = dims.factories.div_ceil(count);
@@ -405,15 +381,12 @@ impl GpuVecEnv {
                     usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
                 });
                 let scene = scene_buffers(device, &scenario);
-                let shared = Shared { device, pipelines: &pipelines, params: &params, scene: &scene };
                 let chunks: Vec<Chunk> = (0..count)
-                    .map(|c| make_chunk(&shared, &dims, c * size, size.min(dims.factories - c * size)))
+                    .map(|c| make_chunk(device, &dims, c * size, size.min(dims.factories - c * size)))
                     .collect();
                 (params, scene, chunks)
             })?;
         let limits = ctx.limits();
-        let (step_order, reset_order) =
-            (kernel_order(&step_kernels(&scenario))?.into(), kernel_order(&reset_kernels())?.into());
         let mut env = GpuVecEnv {
             max_groups: opts
                 .max_workgroups_per_dimension
@@ -423,16 +396,74 @@ impl GpuVecEnv {
             scenario,
             dims,
             chunks,
-            step_order,
-            reset_order,
-            pipelines,
+            passes: vec![],
+            sizes,
+            fuse: !opts.unfused,
+            step_order: Arc::new([]),
+            reset_order: Arc::new([]),
             params,
             scene,
             mirror: world,
             fresh: vec![true; Field::ALL.len()],
         };
+        env.step_order = env.passes_for(&step_kernels(&env.scenario), env.fuse)?.into();
+        env.reset_order = env.passes_for(&reset_kernels(), env.fuse)?.into();
         env.upload(Field::ALL);
         Ok(env)
+    }
+
+    /// The kernels `names` in passes (fused as [`plan_passes`] allows when `fuse`), as
+    /// indices into `passes`; a pass not compiled before is compiled and bound to every
+    /// chunk here.
+    fn passes_for(&mut self, names: &[&str], fuse: bool) -> anyhow::Result<Vec<usize>> {
+        let kernels = kernels_named(names)?;
+        let plan = if fuse {
+            plan_passes(&kernels, &self.sizes, self.ctx.limits().max_storage_buffers_per_shader_stage)
+        } else {
+            kernels.into_iter().map(Pass::single).collect()
+        };
+        let mut order = vec![];
+        for pass in plan {
+            let name = pass.name();
+            if let Some(at) = self.passes.iter().position(|p| p.name == name) {
+                order.push(at);
+                continue;
+            }
+            let p = self.ctx.pipeline(&pass, self.sizes)?;
+            let device = &self.ctx.device;
+            let groups = self.ctx.checked(&format!("binding kernel {name}"), || {
+                self.chunks.iter().map(|c| self.bind_group(device, &p, c)).collect::<Vec<_>>()
+            })?;
+            for (c, g) in self.chunks.iter_mut().zip(groups) {
+                c.groups.push(g);
+            }
+            order.push(self.passes.len());
+            self.passes.push(p);
+        }
+        Ok(order)
+    }
+
+    /// Chunk `c`'s bind group of pass `p`.
+    fn bind_group(&self, device: &wgpu::Device, p: &Pipeline, c: &Chunk) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = p
+            .pass
+            .all_bindings()
+            .iter()
+            .map(|&(b, _)| wgpu::BindGroupEntry {
+                binding: b.binding(),
+                resource: match b {
+                    Buf::Params => self.params.as_entire_binding(),
+                    Buf::Chunk => c.info.as_entire_binding(),
+                    Buf::Scene(a) => self.scene[&a].as_entire_binding(),
+                    Buf::State(f) => c.state[&f].as_entire_binding(),
+                },
+            })
+            .collect();
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(&p.name),
+            layout: &p.layout,
+            entries: &entries,
+        })
     }
 
     pub fn context(&self) -> &Arc<GpuContext> {
@@ -506,7 +537,7 @@ impl GpuVecEnv {
         Ok(())
     }
 
-    /// Kernel dispatches (over all chunks, one per kernel) in one decision.
+    /// Passes (over all chunks, one dispatch each) in one decision.
     pub fn kernels_per_decision(&self) -> usize {
         self.step_order.len()
     }
@@ -519,7 +550,8 @@ impl GpuVecEnv {
 
     /// Runs the named kernels alone, in order, over every factory (kernel tests).
     pub fn run_kernels(&mut self, names: &[&str]) -> anyhow::Result<()> {
-        self.dispatch(&kernel_order(names)?)
+        let order = self.passes_for(names, false)?;
+        self.dispatch(&order)
     }
 
     fn byte_range(&self, c: &Chunk, f: Field) -> Range<usize> {
@@ -553,8 +585,8 @@ impl GpuVecEnv {
         profile: Option<&mut KernelProfiler>,
     ) -> anyhow::Result<()> {
         let dispatch = |pass: &mut wgpu::ComputePass<'_>, k: usize| {
-            let p = &self.pipelines[k];
-            let per = p.kernel.threads.per_factory(&self.scenario);
+            let p = &self.passes[k];
+            let per = p.pass.threads().per_factory(&self.scenario);
             for c in &self.chunks {
                 let groups = p.grid.workgroups(per, c.factories);
                 if groups == 0 {
@@ -576,9 +608,10 @@ impl GpuVecEnv {
             }
             Some(prof) => {
                 for &k in order {
-                    let (begin, end) = prof.next(KERNELS[k].name)?;
+                    let name = &self.passes[k].name;
+                    let (begin, end) = prof.next(name)?;
                     let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                        label: Some(KERNELS[k].name),
+                        label: Some(name),
                         timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
                             query_set: &prof.queries,
                             beginning_of_pass_write_index: Some(begin),
@@ -597,10 +630,8 @@ impl GpuVecEnv {
     fn submit(&mut self, enc: wgpu::CommandEncoder, order: &[usize]) -> anyhow::Result<()> {
         self.ctx.queue.submit([enc.finish()]);
         for &k in order {
-            for b in self.pipelines[k].kernel.bindings {
-                if let (rules::Data::State(f), Access::Write | Access::Modify) = (b.data, b.access) {
-                    self.fresh[f as usize] = false;
-                }
+            for f in self.passes[k].pass.written() {
+                self.fresh[f as usize] = false;
             }
         }
         self.ctx.take_error()
@@ -683,7 +714,7 @@ impl VecEnv for GpuVecEnv {
                 queue.write_buffer(&self.scene[&a], 0, s.array_bytes(a));
             }
         }
-        self.step_order = kernel_order(&step_kernels(&s))?.into();
+        self.step_order = self.passes_for(&step_kernels(&s), self.fuse)?.into();
         self.scenario = s;
         self.reset()
     }

@@ -92,6 +92,7 @@ fn bad_input_is_one_line_and_exit_code_2() {
         (vec!["bench", "--resident"], "--resident needs --backend gpu"),
         (vec!["bench", "--backend", "gpu", "--constant-counts"], "--constant-counts needs --resident"),
         (vec!["bench", "--backend", "gpu", "--ray-threads"], "--ray-threads needs --resident"),
+        (vec!["bench", "--backend", "gpu", "--unfused"], "--unfused needs --resident"),
         (vec!["bench", "--lifters", "6,0"], "--lifters must be 1..=64"),
     ] {
         let out = lifters(&args);
@@ -166,42 +167,52 @@ fn bench_json_reports_every_configuration() {
 }
 
 /// `bench --resident` on the GPU (lavapipe in CI): a rate and, where the adapter has
-/// timestamp queries, every kernel's share of a decision. Skipped without an adapter
-/// unless `LIFTERS_REQUIRE_GPU=1`.
+/// timestamp queries, every pass's share of a decision, each rule in one pass in step
+/// order (fused passes named `a+b`), or with `--unfused` each rule alone. Skipped without
+/// an adapter unless `LIFTERS_REQUIRE_GPU=1`.
 #[test]
 fn bench_resident_reports_a_rate_and_the_kernel_split() {
-    let args = [
-        "bench",
-        "--backend",
-        "gpu",
-        "--resident",
-        "--lifters",
-        "6",
-        "--factories",
-        "8",
-        "--seconds",
-        "0.05",
-        "--per-submit",
-        "2",
-        "--json",
-    ];
-    let out = lifters(&args);
-    if !out.status.success() {
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(
-            !std::env::var("LIFTERS_REQUIRE_GPU").is_ok_and(|v| v == "1"),
-            "LIFTERS_REQUIRE_GPU=1 but `lifters bench --resident` failed: {err}"
-        );
-        eprintln!("bench --resident skipped: {err}");
-        return;
-    }
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["resident"], true);
-    let row = &v["rows"][0];
-    assert!(row["agent_steps_per_s"].as_f64().unwrap() > 0.0, "{row}");
-    assert_eq!(row["decisions"].as_u64().unwrap() % 2, 0, "whole submissions of 2 decisions: {row}");
-    if let Some(split) = row["kernel_seconds"].as_array() {
-        assert_eq!(split.len(), lifters::sim::rules::RULES.len(), "one entry per kernel: {row}");
-        assert!(split.iter().all(|k| k[1].as_f64().unwrap() >= 0.0), "{row}");
+    let rules: Vec<&str> = lifters::sim::rules::RULES.iter().map(|r| r.name).collect();
+    for unfused in [false, true] {
+        let mut args = vec![
+            "bench",
+            "--backend",
+            "gpu",
+            "--resident",
+            "--lifters",
+            "6",
+            "--factories",
+            "8",
+            "--seconds",
+            "0.05",
+            "--per-submit",
+            "2",
+            "--json",
+        ];
+        if unfused {
+            args.push("--unfused");
+        }
+        let out = lifters(&args);
+        if !out.status.success() {
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(
+                !std::env::var("LIFTERS_REQUIRE_GPU").is_ok_and(|v| v == "1"),
+                "LIFTERS_REQUIRE_GPU=1 but `lifters bench --resident` failed: {err}"
+            );
+            eprintln!("bench --resident skipped: {err}");
+            return;
+        }
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!((v["resident"].as_bool(), v["unfused"].as_bool()), (Some(true), Some(unfused)), "{v}");
+        let row = &v["rows"][0];
+        assert!(row["agent_steps_per_s"].as_f64().unwrap() > 0.0, "{row}");
+        assert_eq!(row["decisions"].as_u64().unwrap() % 2, 0, "whole submissions of 2 decisions: {row}");
+        if let Some(split) = row["kernel_seconds"].as_array() {
+            let passes: Vec<&str> = split.iter().map(|k| k[0].as_str().unwrap()).collect();
+            let named: Vec<&str> = passes.iter().flat_map(|p| p.split('+')).collect();
+            assert_eq!(named, rules, "every rule once, in step order: {row}");
+            assert_eq!(passes.len() < rules.len(), !unfused, "fused by default, not with --unfused: {row}");
+            assert!(split.iter().all(|k| k[1].as_f64().unwrap() >= 0.0), "{row}");
+        }
     }
 }
