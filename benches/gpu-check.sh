@@ -193,15 +193,17 @@ for what, found in layouts:
         base = resident.get(f, {})
         ratio = f", {r['agent_steps_per_s'] / base['agent_steps_per_s']:.2f}× the default" if base else ""
         print(f"| paper-6 × {f}: device-resident, {what} | {r['agent_steps_per_s']:.3g}{ratio}; "
-              f"cast_rays {pass_ms(r, 'cast_rays')} per decision (unfused default "
-              f"{pass_ms(unfused.get(f, base), 'cast_rays')}) |")
-# The unfused split times each rule; the default's names its fused passes `a+b`.
-split_rows = unfused or resident
-if split_rows:
-    top = split_rows[max(split_rows)]
-    split = sorted(top.get("kernel_seconds") or [], key=lambda k: -k[1])
+              f"cast_rays {pass_ms(r, 'cast_rays')} per decision (default {pass_ms(base, 'cast_rays')}) |")
+# The split per rule from the --unfused run where it has one, else the default's, whose
+# fused passes are named `a+b`.
+timed = [(mode, f, r) for mode, found in (("unfused", unfused), ("default", resident))
+         for f, r in sorted(found.items()) if r.get("kernel_seconds")]
+if timed:
+    mode = timed[0][0]
+    _, f, top = max((t for t in timed if t[0] == mode), key=lambda t: t[1])
+    split = sorted(top["kernel_seconds"], key=lambda k: -k[1])
     total = sum(t for _, t in split) or 1.0
-    print(f"| kernel split at {max(split_rows)} factories (ms per decision) | " +
+    print(f"| kernel split at {f} factories, {mode} (ms per decision) | " +
           ", ".join(f"{k} {t * 1e3:.2f} ({100 * t / total:.0f} %)" for k, t in split[:6]) + " |")
 try:
     print(f"| PPO, {decisions} decisions on {factories} factories | {train_s} s, {int(decisions) / float(train_s):.3g} decisions/s |")

@@ -50,8 +50,9 @@ fn prelude_matches_rust_layouts() {
     check_layouts(&wgsl_prelude()).unwrap();
 }
 
-/// Every kernel's composed source, and every fused pass of a step's plan, at the largest
-/// array sizes and at the smallest scenario's, with its loops to `params`' counts and to
+/// Every kernel's composed source, and every fused pass that a plan of one step makes
+/// under some storage limit (the whole fusions, and the parts a device of fewer storage
+/// buffers gets), at the largest array sizes and at the smallest scenario's, with its loops to `params`' counts and to
 /// constant ones, and with `cast_rays` a thread per ray (at the largest sizes, 4 lifters
 /// of 64 rays a workgroup), parses, validates, and declares the shared structs exactly as
 /// Rust lays them out; needs no adapter.
@@ -61,12 +62,18 @@ fn every_kernel_composes_and_validates() {
     let counted = ArraySizes { constant_counts: true, ..ArraySizes::of(&one) };
     let per_ray = ArraySizes { ray_threads: true, ..ArraySizes::MAX };
     let kernels: Vec<&Kernel> = KERNELS.iter().collect();
-    let mut fused = 0;
+    let mut fused = std::collections::BTreeSet::new();
     for sizes in [ArraySizes::MAX, ArraySizes::of(&one), counted, per_ray] {
         let singles = kernels.iter().map(|&k| Pass::single(k));
-        let fused_passes: Vec<Pass> =
-            plan_passes(&kernels, &sizes, u32::MAX).into_iter().filter(|p| p.kernels.len() > 1).collect();
-        fused += fused_passes.len();
+        let mut fused_passes: Vec<Pass> = vec![];
+        for max in [u32::MAX, 20, 17, 16, 14, 13, 12] {
+            for pass in plan_passes(&kernels, &sizes, max) {
+                if pass.kernels.len() > 1 && !fused_passes.iter().any(|p| p.name() == pass.name()) {
+                    fused.insert(pass.name());
+                    fused_passes.push(pass);
+                }
+            }
+        }
         for pass in singles.chain(fused_passes) {
             let name = pass.name();
             let src = pass.compose(&sizes).unwrap_or_else(|e| panic!("{e:#}"));
@@ -86,5 +93,12 @@ fn every_kernel_composes_and_validates() {
             );
         }
     }
-    assert_eq!(fused, 2 + 2 + 2 + 1, "fused passes of the four sizes' plans");
+    for name in [
+        "apply_faults+advance_clock+reset_factories",
+        "apply_faults+advance_clock",
+        "observe+cast_rays+mask_moves",
+        "observe+cast_rays",
+    ] {
+        assert!(fused.contains(name), "{name} is not among the fused passes checked: {fused:?}");
+    }
 }

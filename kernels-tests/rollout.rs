@@ -214,11 +214,10 @@ fn resident_decisions_in_one_submission() {
         return;
     }
     let split = kernel_split(&mut gpu, &actions, 2).unwrap();
-    let mut names: Vec<&str> = split.iter().flat_map(|(k, _)| k.split('+')).collect();
-    names.sort();
-    let mut expected: Vec<&str> = lifters::sim::rules::RULES.iter().map(|r| r.name).collect();
-    expected.sort();
-    assert_eq!(names, expected, "{test}: the profile names every kernel once");
+    let names: Vec<&str> = split.iter().flat_map(|(k, _)| k.split('+')).collect();
+    let expected: Vec<&str> = lifters::sim::rules::RULES.iter().map(|r| r.name).collect();
+    assert_eq!(names, expected, "{test}: the profile names every kernel once, in step order");
+    assert_eq!(gpu.passes_per_decision(), 48, "{test}: passes a decision");
     assert!(split.iter().any(|(k, _)| k == "observe+cast_rays+mask_moves"), "{test}: {split:?}");
     assert!(split.iter().all(|(_, t)| t.is_finite() && *t >= 0.0), "{test}: {split:?}");
     assert!(split.iter().map(|(_, t)| t).sum::<f64>() > 0.0, "{test}: a decision took no GPU time: {split:?}");

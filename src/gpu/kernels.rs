@@ -350,8 +350,8 @@ pub struct Pass<'a> {
 /// guarantee that an entity writes only its own entries ([`rules`]) kept: unfused, every
 /// thread of `earlier` finishes before any of `later` starts, so fused, no thread may
 /// read what another thread's `earlier` writes, nor write what another's `earlier`
-/// reads. Threads of a factory see only their own factory, so factory kernels always
-/// fuse; entity kernels fuse when neither reads a field the other writes (two that
+/// reads. A thread per factory sees only its own factory ([`rules`]), so factory kernels
+/// always fuse; entity kernels fuse when neither reads a field the other writes (two that
 /// write disjoint entries of one field, as `observe` and `cast_rays` write the parts of
 /// `obs`, may). A per-ray `cast_rays` has workgroups of its own and fuses with nothing.
 pub fn may_follow(earlier: &Kernel, later: &Kernel, sizes: &ArraySizes) -> bool {
@@ -464,7 +464,7 @@ impl<'a> Pass<'a> {
         let mut s = wgsl_prelude();
         s.push_str(&format!("const WORKGROUP: u32 = {WORKGROUP}u;\n"));
         s.push_str(&sizes.wgsl());
-        s.push_str("\n// Bindings of this kernel (src/gpu/kernels.rs).\n");
+        s.push_str("\n// Bindings of this pass (src/gpu/kernels.rs).\n");
         for (b, access) in self.all_bindings() {
             let space = if b.is_uniform() {
                 "uniform".to_string()
@@ -679,6 +679,21 @@ mod tests {
         // Other threads.
         assert!(!may_follow(k("drop_bricks"), k("apply_faults"), m));
         assert!(!may_follow(k("assign_owners"), k("assign_partitions"), m));
+
+        // Each conflict alone, between kernels that share nothing else.
+        const READ: &[Binding] = &[Field::Pos.read()];
+        const WRITE: &[Binding] = &[Field::Pos.write()];
+        const MODIFY: &[Binding] = &[Field::Pos.modify()];
+        const OBS: &[Binding] = &[Field::Obs.write()];
+        let lifter = |bindings| Kernel { name: "try_rule", source: "", threads: Threads::Lifter, bindings };
+        let (reads_pos, writes_pos, moves, writes_obs) = (lifter(READ), lifter(WRITE), lifter(MODIFY), lifter(OBS));
+        assert!(!may_follow(&reads_pos, &writes_pos, m), "a write after another thread's read");
+        assert!(!may_follow(&writes_pos, &reads_pos, m), "a read after another thread's write");
+        assert!(!may_follow(&moves, &moves, m), "a field both read and written");
+        assert!(may_follow(&reads_pos, &reads_pos, m) && may_follow(&writes_obs, &writes_obs, m));
+        assert!(may_follow(&reads_pos, &writes_obs, m) && may_follow(&writes_obs, &moves, m));
+        let factory = |bindings| Kernel { threads: Threads::Factory, ..lifter(bindings) };
+        assert!(may_follow(&factory(READ), &factory(WRITE), m));
     }
 
     /// A fused pass declares each buffer once, read-write where any kernel writes it, and

@@ -54,7 +54,7 @@ pub fn kernel_split(
     decisions: u32,
 ) -> anyhow::Result<Vec<(String, f64)>> {
     let decisions = decisions.max(1);
-    let passes = env.kernels_per_decision() as u32 * decisions;
+    let passes = env.passes_per_decision() as u32 * decisions;
     let mut profiler = KernelProfiler::new(env.context(), passes)?;
     env.step_resident(&actions.buffer, &actions.offsets(0, decisions), Some(&mut profiler))?;
     let times = profiler.read(env.context())?;

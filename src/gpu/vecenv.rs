@@ -135,7 +135,7 @@ fn kernels_named(names: &[&str]) -> anyhow::Result<Vec<&'static Kernel>> {
     names.iter().map(|name| super::kernels::kernel(name).with_context(|| format!("no kernel named `{name}`"))).collect()
 }
 
-/// GPU time per kernel from timestamp queries written around one compute pass per kernel
+/// GPU time per pass from timestamp queries written around one compute pass per
 /// dispatch ([`GpuVecEnv::step_resident`]). Needs `Features::TIMESTAMP_QUERY`; what a
 /// pass of its own costs (a barrier, on most drivers one the single pass has anyway) is
 /// inside the times, so their sum is a little above an unprofiled step.
@@ -505,8 +505,8 @@ impl GpuVecEnv {
     /// the action words at `offsets[d]` of `actions` (laid out as for
     /// [`Self::step_with_device_actions`]) and runs the step kernels. Nothing is read
     /// back or waited for, so the host only records commands (the resident bench). With
-    /// `profile`, every kernel dispatch gets a compute pass of its own with timestamps
-    /// around it, which [`KernelProfiler::read`] turns into GPU time per kernel.
+    /// `profile`, every dispatch gets a compute pass of its own with timestamps around
+    /// it, which [`KernelProfiler::read`] turns into GPU time per pass.
     pub fn step_resident(
         &mut self,
         actions: &wgpu::Buffer,
@@ -538,7 +538,7 @@ impl GpuVecEnv {
     }
 
     /// Passes (over all chunks, one dispatch each) in one decision.
-    pub fn kernels_per_decision(&self) -> usize {
+    pub fn passes_per_decision(&self) -> usize {
         self.step_order.len()
     }
 
@@ -568,16 +568,16 @@ impl GpuVecEnv {
         }
     }
 
-    /// Records and submits the kernels `order` (indices into `KERNELS`) in one compute pass.
+    /// Records and submits the passes `order` (indices into `passes`) in one compute pass.
     fn dispatch(&mut self, order: &[usize]) -> anyhow::Result<()> {
         let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         self.record(&mut enc, order, None)?;
         self.submit(enc, order)
     }
 
-    /// Records the kernels `order` (indices into `KERNELS`) over every chunk: in one
+    /// Records the passes `order` (indices into `passes`) over every chunk: in one
     /// compute pass, where wgpu makes each dispatch see the writes of the ones before it,
-    /// or with `profile` in one timed pass per kernel.
+    /// or with `profile` in one timed compute pass per dispatch.
     fn record(
         &self,
         enc: &mut wgpu::CommandEncoder,
@@ -759,7 +759,23 @@ impl VecEnv for GpuVecEnv {
 
 #[cfg(test)]
 mod tests {
-    use super::fold_groups;
+    use super::*;
+
+    /// paper-6's decision is its eleven dynamics kernels five times and the five
+    /// observation kernels: 60 kernels in 48 passes; a reset is 4 passes.
+    #[test]
+    fn a_decision_of_paper_6_is_48_dispatches() {
+        let s = crate::sim::scenario::load("paper-6", 0).unwrap();
+        let sizes = ArraySizes::of(&s);
+        let plan = |names: &[&str]| plan_passes(&kernels_named(names).unwrap(), &sizes, u32::MAX);
+        assert_eq!((s.params.decision_period, step_kernels(&s).len()), (5, 60));
+        let step = plan(&step_kernels(&s));
+        assert_eq!(step.len(), 48);
+        assert_eq!(step.iter().filter(|p| p.name() == "apply_faults+advance_clock+reset_factories").count(), 5);
+        assert_eq!(step.last().map(Pass::name).as_deref(), Some("observe+cast_rays+mask_moves"));
+        let reset: Vec<String> = plan(&reset_kernels()).iter().map(Pass::name).collect();
+        assert_eq!(reset, ["reset_factories", "assign_owners", "assign_partitions", "observe+cast_rays+mask_moves"]);
+    }
 
     #[test]
     fn the_fold_covers_every_group_and_wastes_less_than_a_row() {

@@ -7,8 +7,9 @@
 //! one kernel test per rule, so a rule without a shader, or a shader without a rule, does
 //! not compile.
 //!
-//! A rule works on one factory. Within a rule every entity reads only the state that the
-//! earlier rules wrote and writes only its own entries, so a GPU thread per entity
+//! A rule works on one factory: a rule with a thread per factory ([`Threads::Factory`])
+//! reads and writes that factory's entries alone. Within a rule every entity reads only
+//! the state that the earlier rules wrote and writes only its own entries, so a GPU thread per entity
 //! ([`Threads`]) computes the same thing as the CPU's loop, in any order. Each rule also
 //! declares what it reads and writes ([`Spec::bindings`]): the GPU path binds exactly
 //! that, and the kernel tests fill what a rule fully overwrites with a sentinel.
