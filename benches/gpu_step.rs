@@ -2,8 +2,11 @@
 //! with random actions made on the host and uploaded (all kernels, observations
 //! included, waited for but not read back). `gpu_step_resident`: the device-resident
 //! step, actions already on the device and 8 decisions per submission, so that the
-//! kernels are what is timed. Skips cleanly when there is no GPU adapter. On a software
-//! adapter (lavapipe) the sizes are small, since one step of 4096 factories takes seconds.
+//! kernels are what is timed. `gpu_step_resident_unfused`: the same at the first size
+//! measured, every kernel a dispatch of its own (`GpuOptions::unfused`), so that the fused
+//! default is compared with it in one run. Skips cleanly when there is no GPU adapter. On
+//! a software adapter (lavapipe) the sizes are small, since one step of 4096 factories
+//! takes seconds.
 
 mod support;
 
@@ -52,6 +55,20 @@ fn gpu_step(c: &mut Criterion) {
         bench_resident(&mut group, s, env);
     }
     group.finish();
+    // The first size measured, again unfused, after the fused environments are gone.
+    let Some((s, first)) = envs.drain(..).next() else { return };
+    let factories = first.factories();
+    drop(first);
+    let unfused = GpuOptions { unfused: true, ..Default::default() };
+    match GpuVecEnv::with_context(ctx.clone(), &s, factories, unfused) {
+        Ok(mut env) => {
+            let mut group = c.benchmark_group("gpu_step_resident_unfused");
+            group.sample_size(10);
+            bench_resident(&mut group, &s, &mut env);
+            group.finish();
+        }
+        Err(e) => println!("gpu_step_resident_unfused {} × {factories}: skipped ({e:#})", s.config.name),
+    }
 }
 
 const DECISIONS_PER_SUBMIT: u32 = 8;
