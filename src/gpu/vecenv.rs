@@ -2,12 +2,12 @@
 //! [`crate::sim::vecenv::CpuVecEnv`].
 //!
 //! Buffers, bind groups and pipelines are created once. A step uploads the actions and
-//! records every kernel, some fused into one dispatch ([`plan_passes`]), into one compute
-//! pass, with no readback; results come back only
-//! when a trait method asks for them, into a host mirror of the [`World`] that tracks
-//! which of its fields are current. Per-factory buffers are split into chunks of
-//! factories so that none exceeds the adapter's largest storage binding (observations
-//! for 65 536 × 6 lifters are 247 MB; lavapipe binds at most 128 MiB).
+//! records every kernel, some fused into one dispatch ([`plan_passes`]), into one
+//! compute pass, with no readback; results come back only when a trait method asks for
+//! them, into a host mirror of the [`World`] that tracks which of its fields are current.
+//! Per-factory buffers are split into chunks of factories so that none exceeds the
+//! adapter's largest storage binding (observations for 65 536 × 6 lifters are 247 MB;
+//! lavapipe binds at most 128 MiB).
 
 use super::buffers::Buf;
 use super::context::{GpuContext, Pipeline};
@@ -430,9 +430,8 @@ impl GpuVecEnv {
                 continue;
             }
             let p = self.ctx.pipeline(&pass, self.sizes)?;
-            let device = &self.ctx.device;
             let groups = self.ctx.checked(&format!("binding kernel {name}"), || {
-                self.chunks.iter().map(|c| self.bind_group(device, &p, c)).collect::<Vec<_>>()
+                self.chunks.iter().map(|c| self.bind_group(&p, c)).collect::<Vec<_>>()
             })?;
             for (c, g) in self.chunks.iter_mut().zip(groups) {
                 c.groups.push(g);
@@ -444,7 +443,7 @@ impl GpuVecEnv {
     }
 
     /// Chunk `c`'s bind group of pass `p`.
-    fn bind_group(&self, device: &wgpu::Device, p: &Pipeline, c: &Chunk) -> wgpu::BindGroup {
+    fn bind_group(&self, p: &Pipeline, c: &Chunk) -> wgpu::BindGroup {
         let entries: Vec<wgpu::BindGroupEntry> = p
             .pass
             .all_bindings()
@@ -459,7 +458,7 @@ impl GpuVecEnv {
                 },
             })
             .collect();
-        device.create_bind_group(&wgpu::BindGroupDescriptor {
+        self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some(&p.name),
             layout: &p.layout,
             entries: &entries,
