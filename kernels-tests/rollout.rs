@@ -35,10 +35,14 @@ fn check_step(cpu: &mut dyn VecEnv, gpu: &mut dyn VecEnv, label: &str) -> Result
 
 fn rollout(name: &str, factories: usize, decisions: u32, opts: GpuOptions, tweak: fn(&mut ScenarioConfig)) {
     let test = format!(
-        "{name} rollout{}{}{}",
+        "{name} rollout{}{}{}{}",
         if opts.constant_counts { " with constant counts" } else { "" },
         if opts.ray_threads { " with a thread per ray" } else { "" },
-        if opts.unfused { " unfused" } else { "" }
+        if opts.unfused { " unfused" } else { "" },
+        match opts.max_fused_storage_buffers {
+            Some(n) => format!(" fused to {n} storage buffers"),
+            None => String::new(),
+        }
     );
     let Some(ctx) = gpu(&test) else { return };
     let start = Instant::now();
@@ -115,6 +119,19 @@ fn rollout_with_a_thread_per_ray() {
 #[test]
 fn rollout_unfused() {
     rollout("paper-6", 32, 200, GpuOptions { unfused: true, ..Default::default() }, |_| {});
+}
+
+/// The partial fusions of a device that allows fewer storage buffers in one pass:
+/// `apply_faults+advance_clock` (13), then `reset_factories` alone, and
+/// `observe+cast_rays` (16), then `mask_moves` alone.
+#[test]
+fn rollout_fused_in_parts() {
+    let parts = GpuOptions { max_fused_storage_buffers: Some(16), ..Default::default() };
+    let Some(ctx) = gpu("paper-6 fused in parts") else { return };
+    let s = faulty_with("paper-6", 7, 300, |_| {});
+    // Ten passes a step, four for the observations, against 9 and 3 fused whole.
+    assert_eq!(GpuVecEnv::with_context(ctx, &s, 4, parts).unwrap().passes_per_decision(), 5 * 10 + 4);
+    rollout("paper-6", 32, 200, parts, |_| {});
 }
 
 /// A decision every step, and episodes that start staggered over whole decisions.

@@ -35,6 +35,9 @@ pub struct GpuOptions {
     /// At most this many workgroups per dispatch dimension (the adapter's limit
     /// otherwise); tests use it to exercise two-dimensional dispatches at small sizes.
     pub max_workgroups_per_dimension: Option<u32>,
+    /// At most this many storage buffers in a fused pass (the adapter's limit otherwise);
+    /// tests use it to run the partial fusions that a device with fewer gets.
+    pub max_fused_storage_buffers: Option<u32>,
     /// Compile the kernels' loops over lifters, rays and neighbour slots to the scenario's
     /// counts as constants ([`ArraySizes::constant_counts`]), so that a driver may unroll
     /// them. Off by default: on lavapipe it made `cast_rays` slower (docs/gpu.md), and on
@@ -77,6 +80,8 @@ pub struct GpuVecEnv {
     sizes: ArraySizes,
     /// Whether a decision's kernels are fused ([`GpuOptions::unfused`]).
     fuse: bool,
+    /// The most storage buffers a fused pass may bind.
+    max_fused_storage: u32,
     /// The passes of a decision and of a reset, as indices into `passes`, made once.
     step_order: Arc<[usize]>,
     reset_order: Arc<[usize]>,
@@ -399,6 +404,10 @@ impl GpuVecEnv {
             passes: vec![],
             sizes,
             fuse: !opts.unfused,
+            max_fused_storage: opts
+                .max_fused_storage_buffers
+                .unwrap_or(u32::MAX)
+                .min(limits.max_storage_buffers_per_shader_stage),
             step_order: Arc::new([]),
             reset_order: Arc::new([]),
             params,
@@ -418,7 +427,7 @@ impl GpuVecEnv {
     fn passes_for(&mut self, names: &[&str], fuse: bool) -> anyhow::Result<Vec<usize>> {
         let kernels = kernels_named(names)?;
         let plan = if fuse {
-            plan_passes(&kernels, &self.sizes, self.ctx.limits().max_storage_buffers_per_shader_stage)
+            plan_passes(&kernels, &self.sizes, self.max_fused_storage)
         } else {
             kernels.into_iter().map(Pass::single).collect()
         };
