@@ -351,9 +351,11 @@ pub struct Pass<'a> {
 /// thread of `earlier` finishes before any of `later` starts, so fused, no thread may
 /// read what another thread's `earlier` writes, nor write what another's `earlier`
 /// reads. A thread per factory sees only its own factory ([`rules`]), so factory kernels
-/// always fuse; entity kernels fuse when neither reads a field the other writes (two that
-/// write disjoint entries of one field, as `observe` and `cast_rays` write the parts of
-/// `obs`, may). A per-ray `cast_rays` has workgroups of its own and fuses with nothing.
+/// always fuse; entity kernels fuse when neither reads a field the other writes
+/// (`Modify` counts as both). Two that both `Write` one field may: `Write` is every entry
+/// overwritten by its own entity's thread, so each thread still writes its own entries in
+/// step order (`observe` and `cast_rays` write the parts of `obs`). A per-ray
+/// `cast_rays` has workgroups of its own and fuses with nothing.
 pub fn may_follow(earlier: &Kernel, later: &Kernel, sizes: &ArraySizes) -> bool {
     if earlier.threads != later.threads || earlier.grid(sizes) != Grid::Entities || later.grid(sizes) != Grid::Entities
     {
