@@ -52,10 +52,10 @@ fn prelude_matches_rust_layouts() {
 
 /// Every kernel's composed source, and every fused pass that a plan of one step makes
 /// under some storage limit (the whole fusions, and the parts a device of fewer storage
-/// buffers gets), at the largest array sizes and at the smallest scenario's, with its loops to `params`' counts and to
-/// constant ones, and with `cast_rays` a thread per ray (at the largest sizes, 4 lifters
-/// of 64 rays a workgroup), parses, validates, and declares the shared structs exactly as
-/// Rust lays them out; needs no adapter.
+/// buffers gets), at the largest array sizes and at the smallest scenario's, with its
+/// loops to `params`' counts and to constant ones, and with `cast_rays` a thread per ray
+/// (at the largest sizes, 4 lifters of 64 rays a workgroup), parses, validates, and
+/// declares the shared structs exactly as Rust lays them out; needs no adapter.
 #[test]
 fn every_kernel_composes_and_validates() {
     let one = lifters::sim::scenario::load("paper-1", 0).unwrap();

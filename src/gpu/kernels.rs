@@ -509,18 +509,20 @@ impl<'a> Pass<'a> {
              {indent}@builtin(local_invocation_index) lid: u32) {{\n",
             what(threads),
         );
-        let (index, count, args) = match threads {
-            Threads::Factory => ("f", "1u", "f"),
-            _ => ("id", wgsl_count(threads), "id / n, id % n, id"),
+        let args = match threads {
+            Threads::Factory => {
+                s.push_str("    let f = thread_index(wid, groups, lid);\n    if (f >= chunk.factories) {\n        return;\n    }\n");
+                "f"
+            }
+            _ => {
+                s.push_str(&format!(
+                    "    let id = thread_index(wid, groups, lid);\n    let n = {};\n    \
+                     if (id >= chunk.factories * n) {{\n        return;\n    }}\n",
+                    wgsl_count(threads)
+                ));
+                "id / n, id % n, id"
+            }
         };
-        s.push_str(&format!("    let {index} = thread_index(wid, groups, lid);\n"));
-        if threads == Threads::Factory {
-            s.push_str("    if (f >= chunk.factories) {\n        return;\n    }\n");
-        } else {
-            s.push_str(&format!(
-                "    let n = {count};\n    if (id >= chunk.factories * n) {{\n        return;\n    }}\n"
-            ));
-        }
         for k in &self.kernels {
             s.push_str(&format!("    {}({args});\n", k.body()));
         }

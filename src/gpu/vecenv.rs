@@ -11,7 +11,7 @@
 
 use super::buffers::Buf;
 use super::context::{GpuContext, Pipeline};
-use super::kernels::{ArraySizes, KERNELS, Kernel, Pass, plan_passes};
+use super::kernels::{ArraySizes, KERNELS, Kernel, plan_passes};
 use crate::sim::layout::{ChunkInfo, FactoryStats, StepEvents};
 use crate::sim::rules::{self, Phase};
 use crate::sim::scenario::{Scenario, SceneArray};
@@ -78,9 +78,8 @@ pub struct GpuVecEnv {
     /// Every pass compiled so far, in the order first asked for.
     passes: Vec<Arc<Pipeline>>,
     sizes: ArraySizes,
-    /// Whether a decision's kernels are fused ([`GpuOptions::unfused`]).
-    fuse: bool,
-    /// The most storage buffers a fused pass may bind.
+    /// The most storage buffers a fused pass of a decision or a reset may bind: 0, so
+    /// nothing fuses, with [`GpuOptions::unfused`].
     max_fused_storage: u32,
     /// The passes of a decision and of a reset, as indices into `passes`, made once.
     step_order: Arc<[usize]>,
@@ -148,8 +147,8 @@ pub struct KernelProfiler {
     queries: wgpu::QuerySet,
     resolved: wgpu::Buffer,
     readback: wgpu::Buffer,
-    /// The pass ([`Pass::name`]) of each recorded compute pass, in order; pass `i` wrote
-    /// queries `2i` and `2i + 1`.
+    /// The pass ([`Pass::name`](super::kernels::Pass::name)) of each recorded compute
+    /// pass, in order; pass `i` wrote queries `2i` and `2i + 1`.
     passes: Vec<String>,
     capacity: u32,
     nanoseconds_per_tick: f64,
@@ -403,11 +402,11 @@ impl GpuVecEnv {
             chunks,
             passes: vec![],
             sizes,
-            fuse: !opts.unfused,
-            max_fused_storage: opts
-                .max_fused_storage_buffers
-                .unwrap_or(u32::MAX)
-                .min(limits.max_storage_buffers_per_shader_stage),
+            max_fused_storage: if opts.unfused {
+                0
+            } else {
+                opts.max_fused_storage_buffers.unwrap_or(u32::MAX).min(limits.max_storage_buffers_per_shader_stage)
+            },
             step_order: Arc::new([]),
             reset_order: Arc::new([]),
             params,
@@ -415,24 +414,18 @@ impl GpuVecEnv {
             mirror: world,
             fresh: vec![true; Field::ALL.len()],
         };
-        env.step_order = env.passes_for(&step_kernels(&env.scenario), env.fuse)?.into();
-        env.reset_order = env.passes_for(&reset_kernels(), env.fuse)?.into();
+        env.step_order = env.passes_for(&step_kernels(&env.scenario), env.max_fused_storage)?.into();
+        env.reset_order = env.passes_for(&reset_kernels(), env.max_fused_storage)?.into();
         env.upload(Field::ALL);
         Ok(env)
     }
 
-    /// The kernels `names` in passes (fused as [`plan_passes`] allows when `fuse`), as
-    /// indices into `passes`; a pass not compiled before is compiled and bound to every
-    /// chunk here.
-    fn passes_for(&mut self, names: &[&str], fuse: bool) -> anyhow::Result<Vec<usize>> {
-        let kernels = kernels_named(names)?;
-        let plan = if fuse {
-            plan_passes(&kernels, &self.sizes, self.max_fused_storage)
-        } else {
-            kernels.into_iter().map(Pass::single).collect()
-        };
+    /// The kernels `names` in passes, fused as [`plan_passes`] allows with at most
+    /// `max_storage` storage buffers a fused pass (0: none fused), as indices into
+    /// `passes`; a pass not compiled before is compiled and bound to every chunk here.
+    fn passes_for(&mut self, names: &[&str], max_storage: u32) -> anyhow::Result<Vec<usize>> {
         let mut order = vec![];
-        for pass in plan {
+        for pass in plan_passes(&kernels_named(names)?, &self.sizes, max_storage) {
             let name = pass.name();
             if let Some(at) = self.passes.iter().position(|p| p.name == name) {
                 order.push(at);
@@ -558,7 +551,7 @@ impl GpuVecEnv {
 
     /// Runs the named kernels alone, in order, over every factory (kernel tests).
     pub fn run_kernels(&mut self, names: &[&str]) -> anyhow::Result<()> {
-        let order = self.passes_for(names, false)?;
+        let order = self.passes_for(names, 0)?;
         self.dispatch(&order)
     }
 
@@ -722,7 +715,7 @@ impl VecEnv for GpuVecEnv {
                 queue.write_buffer(&self.scene[&a], 0, s.array_bytes(a));
             }
         }
-        self.step_order = self.passes_for(&step_kernels(&s), self.fuse)?.into();
+        self.step_order = self.passes_for(&step_kernels(&s), self.max_fused_storage)?.into();
         self.scenario = s;
         self.reset()
     }
@@ -767,6 +760,7 @@ impl VecEnv for GpuVecEnv {
 
 #[cfg(test)]
 mod tests {
+    use super::super::kernels::Pass;
     use super::*;
 
     /// paper-6's decision is its eleven dynamics kernels five times and the five
