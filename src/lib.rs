@@ -7,7 +7,7 @@
 //!   environment. It knows nothing of the modules below.
 //! - [`gpu`]: the same rules as WGSL kernels, stepped by `GpuVecEnv`.
 //! - [`demonstrator`]: the scripted expert.
-//! - [`env`]: the simulation path, building environments, one rollout loop for any actor.
+//! - [`env`](mod@env): the simulation path, building environments, one rollout loop for any actor.
 //! - [`gym`]: Gymnasium's view of a vector environment (auto-reset modes, final
 //!   observations, episode statistics), which the Python API in `python/` wraps.
 //! - [`learn`]: PPO, SAC, GAIL, BC and the trainer on burn.

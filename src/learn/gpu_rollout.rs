@@ -47,7 +47,7 @@
 //!   read), and, for a write into fresh memory, the ones that used that memory before it
 //!   was handed to this tensor, which would otherwise run after our copy and see or
 //!   clobber it. `resolve_tensor_*` turns the fusion queue into cubecl work,
-//!   `get_resource` records it, and [`Pinned::of`] then calls `ComputeClient::flush`,
+//!   `get_resource` records it, and `Pinned::of` then calls `ComputeClient::flush`,
 //!   which submits it;
 //! - a kernel of burn's that reads a tensor we wrote is recorded after our copy was
 //!   submitted (we submit before returning the tensor), so it runs after it;

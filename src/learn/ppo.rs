@@ -13,7 +13,7 @@
 //! 4. [`Ppo::update`]: advantages averaged over signals and normalised, then `num_epoch`
 //!    passes over the buffer in shuffled minibatches of `batch_size` steps (k times that
 //!    where one step of every agent fills the buffer and the rollout holds k buffers,
-//!    [`minibatch_units`]): clipped
+//!    `minibatch_units`): clipped
 //!    surrogate (ε decayed linearly), clipped value loss, entropy bonus β (decayed
 //!    linearly), Adam with a linearly decayed learning rate.
 //!

@@ -3,7 +3,7 @@
 //! Scenario-dependent values (floor size, radii, speeds, rewards, ...) are fields of
 //! [`crate::sim::scenario::Scenario`]; what lives here is what both paths must agree on at
 //! compile time: hard capacity limits, the ray-tag and action encodings, the observation
-//! layout and the RNG stream identifiers. Each is declared once, through [`constants!`],
+//! layout and the RNG stream identifiers. Each is declared once, through `constants!`,
 //! which also lists it in [`ALL`]; the GPU path writes its WGSL declarations from that
 //! list, so a shader can never drift from this file, and no constant needs a second entry.
 

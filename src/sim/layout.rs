@@ -1,7 +1,7 @@
 //! The one definition of every struct that both paths share, and that crosses between
 //! the CPU and the GPU.
 //!
-//! Each struct is declared once, in the [`shared_structs!`] invocation below, which emits
+//! Each struct is declared once, in the `shared_structs!` invocation below, which emits
 //! the `#[repr(C)]` Pod type, a compile-time size assert and its field table ([`Element`]),
 //! and lists it in [`structs`]. Every field is one 4-byte scalar, so the C layout and
 //! WGSL's storage-buffer layout coincide (no vec2/vec3 alignment surprises); the GPU path

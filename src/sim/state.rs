@@ -1,7 +1,7 @@
 //! The simulated state of F factories, struct-of-arrays by component: every array is
 //! indexed `factory * stride + item`, exactly as the GPU buffers of the same names are.
 //!
-//! The layout is written once, in the [`state!`] table below: a field's name, its element
+//! The layout is written once, in the `state!` table below: a field's name, its element
 //! type, how many elements one factory has ([`Per`]) and its initial value. From that one
 //! table come [`World`], the per-factory views the rules work on ([`FactoryMut`],
 //! [`FactoryRef`]), the parallel split over factories, and [`Field`], through which the GPU

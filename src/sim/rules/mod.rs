@@ -2,7 +2,7 @@
 //!
 //! Rule `X` is the function `X` in `src/sim/rules/X.rs`, the CPU twin of the WGSL kernel
 //! `shaders/X.wgsl`, and is checked against it by `cargo test --test kernels X`. The one
-//! list of names is [`with_rules!`]: it declares the rule modules and [`RULES`] here, the
+//! list of names is `with_rules!`: it declares the rule modules and [`RULES`] here, the
 //! kernels of the GPU path (`gpu::kernels`, which includes `shaders/X.wgsl` for each) and
 //! one kernel test per rule, so a rule without a shader, or a shader without a rule, does
 //! not compile.
