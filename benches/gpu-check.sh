@@ -3,7 +3,7 @@
 #
 #   benches/gpu-check.sh build          # on the Rust machine, from the repository root:
 #                                       # builds the binaries, strips them and packs
-#                                       # gpu-check/bundle.tar.xz (about 40 MiB with the
+#                                       # gpu-check/bundle.tar.xz (about 26 MiB with the
 #                                       # Vulkan loader), which the GPU machine gets
 #   benches/gpu-check.sh run [--allow-software]
 #                                       # on the GPU machine, from a checkout of the same
