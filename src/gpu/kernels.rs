@@ -509,20 +509,17 @@ impl<'a> Pass<'a> {
              {indent}@builtin(local_invocation_index) lid: u32) {{\n",
             what(threads),
         );
-        let args = match threads {
-            Threads::Factory => {
-                s.push_str("    let f = thread_index(wid, groups, lid);\n    if (f >= chunk.factories) {\n        return;\n    }\n");
-                "f"
-            }
-            _ => {
-                s.push_str(&format!(
-                    "    let id = thread_index(wid, groups, lid);\n    let n = {};\n    \
-                     if (id >= chunk.factories * n) {{\n        return;\n    }}\n",
-                    wgsl_count(threads)
-                ));
-                "id / n, id % n, id"
-            }
+        // A factory's thread is its own index; an entity's thread also needs the count per
+        // factory, to split its index into (factory, entity).
+        let (index, count, limit, args) = match threads {
+            Threads::Factory => ("f", None, "chunk.factories", "f"),
+            _ => ("id", Some(wgsl_count(threads)), "chunk.factories * n", "id / n, id % n, id"),
         };
+        s.push_str(&format!("    let {index} = thread_index(wid, groups, lid);\n"));
+        if let Some(n) = count {
+            s.push_str(&format!("    let n = {n};\n"));
+        }
+        s.push_str(&format!("    if ({index} >= {limit}) {{\n        return;\n    }}\n"));
         for k in &self.kernels {
             s.push_str(&format!("    {}({args});\n", k.body()));
         }

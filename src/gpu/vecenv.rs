@@ -760,8 +760,8 @@ impl VecEnv for GpuVecEnv {
 
 #[cfg(test)]
 mod tests {
-    use super::super::kernels::Pass;
     use super::*;
+    use crate::gpu::kernels::Pass;
 
     /// paper-6's decision is its eleven dynamics kernels five times and the five
     /// observation kernels: 60 kernels in 48 passes; a reset is 4 passes.
