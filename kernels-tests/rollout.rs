@@ -129,8 +129,8 @@ fn rollout_fused_in_parts() {
     let parts = GpuOptions { max_fused_storage_buffers: Some(16), ..Default::default() };
     let Some(ctx) = gpu("paper-6 fused in parts") else { return };
     let s = faulty_with("paper-6", 7, 300, |_| {});
-    // Ten passes a step, four for the observations, against 9 and 3 fused whole.
-    assert_eq!(GpuVecEnv::with_context(ctx, &s, 4, parts).unwrap().passes_per_decision(), 5 * 10 + 4);
+    // Nine passes a step, four for the observations, against 8 and 3 fused whole.
+    assert_eq!(GpuVecEnv::with_context(ctx, &s, 4, parts).unwrap().passes_per_decision(), 5 * 9 + 4);
     rollout("paper-6", 32, 200, parts, |_| {});
 }
 
@@ -234,7 +234,7 @@ fn resident_decisions_in_one_submission() {
     let names: Vec<&str> = split.iter().flat_map(|(k, _)| k.split('+')).collect();
     let expected: Vec<&str> = lifters::sim::rules::RULES.iter().map(|r| r.name).collect();
     assert_eq!(names, expected, "{test}: the profile names every kernel once, in step order");
-    assert_eq!(gpu.passes_per_decision(), 48, "{test}: passes a decision");
+    assert_eq!(gpu.passes_per_decision(), 43, "{test}: passes a decision");
     assert!(split.iter().any(|(k, _)| k == "observe+cast_rays+mask_moves"), "{test}: {split:?}");
     assert!(split.iter().all(|(_, t)| t.is_finite() && *t >= 0.0), "{test}: {split:?}");
     assert!(split.iter().map(|(_, t)| t).sum::<f64>() > 0.0, "{test}: a decision took no GPU time: {split:?}");

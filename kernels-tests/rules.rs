@@ -4,7 +4,8 @@
 //! situations (see `support::perturb`). The rules run in step order on the CPU; before
 //! each one the GPU gets the same state, with the rule's outputs overwritten by a
 //! sentinel, runs the rule's kernel alone, and its whole world must equal the CPU's after
-//! the twin.
+//! the twin. `fused_passes` runs each pass that fuses several kernels the same way,
+//! against their twins run one after another.
 
 use crate::support::*;
 use lifters::gpu::{GpuOptions, GpuVecEnv};
@@ -143,7 +144,7 @@ fn check_rule_with(name: &str, base: GpuOptions) {
         let opts =
             GpuOptions { max_chunk_factories: p.case.chunk, max_workgroups_per_dimension: p.case.groups, ..base };
         let mut env = GpuVecEnv::from_world(ctx.clone(), &p.s, start, opts).unwrap();
-        env.run_kernels(&[name]).unwrap();
+        env.run_kernels(&[name], false).unwrap();
         let want = &p.states[k + 1];
         if let Err(e) = compare(&p.s, want, env.world().unwrap(), Field::ALL, &format!("{}, {test}", p.label)) {
             panic!("{e}");
@@ -158,6 +159,57 @@ fn check_rule_with(name: &str, base: GpuOptions) {
             (name == "advance_machines" && s.machines.is_empty()) || (name == "advance_humans" && s.routes.is_empty());
         assert!(c > 0 || idle, "the random states of {} never exercised {name}", case.name);
     }
+}
+
+/// Every pass that a decision fuses from several kernels (`gpu::kernels::plan_passes`),
+/// on every prepared state, against the twins of its rules run one after another: fused,
+/// a thread runs every body for its own entity, and no thread may see what another
+/// thread's earlier body wrote or has yet to read. Sentinels fill what the pass's rules
+/// overwrite, except what an earlier rule of the pass reads.
+#[test]
+fn fused_passes() {
+    let test = "fused passes vs their rules' CPU twins in turn";
+    let Some(ctx) = gpu(test) else { return };
+    let mut checked = std::collections::BTreeMap::<String, usize>::new();
+    for p in prepared() {
+        let opts = GpuOptions {
+            max_chunk_factories: p.case.chunk,
+            max_workgroups_per_dimension: p.case.groups,
+            ..Default::default()
+        };
+        let env = GpuVecEnv::from_world(ctx.clone(), &p.s, p.states[0].clone(), opts).unwrap();
+        let fused: std::collections::BTreeSet<String> =
+            env.pass_names().into_iter().filter(|n| n.contains('+')).collect();
+        for pass in fused {
+            let names: Vec<&str> = pass.split('+').collect();
+            let first = RULES.iter().position(|r| r.name == names[0]).expect("a rule");
+            let rules: Vec<_> = names.iter().map(|n| rule(n).expect("a rule")).collect();
+            assert!(rules.iter().zip(&RULES[first..]).all(|(a, b)| a.name == b.name), "{pass}: not consecutive rules");
+            let mut start = p.states[first].clone();
+            for (k, r) in rules.iter().enumerate() {
+                fill_outputs_not_read_by(&p.s, &mut start, r, &rules[..k]);
+            }
+            let mut env = GpuVecEnv::from_world(ctx.clone(), &p.s, start, opts).unwrap();
+            assert_eq!(
+                env.run_kernels(&names, true).unwrap(),
+                std::slice::from_ref(&pass),
+                "{}: run as one pass",
+                p.label
+            );
+            let want = &p.states[first + names.len()];
+            if let Err(e) = compare(&p.s, want, env.world().unwrap(), Field::ALL, &format!("{}, pass {pass}", p.label))
+            {
+                panic!("{e}");
+            }
+            *checked.entry(pass).or_default() += count_changes(&p.states[first], want);
+        }
+    }
+    let passes: Vec<&str> = checked.keys().map(String::as_str).collect();
+    assert_eq!(
+        passes,
+        ["apply_faults+advance_clock+reset_factories", "observe+cast_rays+mask_moves", "resolve_picks+drop_bricks"]
+    );
+    assert!(checked.values().all(|&c| c > 0), "a fused pass had nothing to do: {checked:?}");
 }
 
 macro_rules! rule_tests {

@@ -77,9 +77,21 @@ pub fn obs_part(s: &Scenario, rule: &str) -> Range<usize> {
 /// Fills every field that `rule` fully overwrites with the sentinel, so that an entry its
 /// kernel fails to write shows up as a mismatch.
 pub fn fill_outputs(s: &Scenario, w: &mut World, rule: &Rule) {
+    fill_outputs_not_read_by(s, w, rule, &[]);
+}
+
+/// [`fill_outputs`], but not of the fields that one of `before` reads: the rules before
+/// `rule` in a fused pass, which must find their real values when the pass starts.
+pub fn fill_outputs_not_read_by(s: &Scenario, w: &mut World, rule: &Rule, before: &[&Rule]) {
     let d = w.dims.obs;
+    let read_before = |f: Field| {
+        before.iter().flat_map(|r| r.spec.bindings).any(|b| b.data == Data::State(f) && b.access != Access::Write)
+    };
     for b in rule.spec.bindings {
         let (Data::State(f), Access::Write) = (b.data, b.access) else { continue };
+        if read_before(f) {
+            continue;
+        }
         let words: &mut [u32] = bytemuck::cast_slice_mut(w.bytes_mut(f));
         if f == Field::Obs {
             let part = obs_part(s, rule.name);

@@ -352,10 +352,12 @@ pub struct Pass<'a> {
 /// read what another thread's `earlier` writes, nor write what another's `earlier`
 /// reads. A thread per factory sees only its own factory ([`rules`]), so factory kernels
 /// always fuse; entity kernels fuse when neither reads a field the other writes
-/// (`Modify` counts as both). Two that both `Write` one field may: `Write` is every entry
-/// overwritten by its own entity's thread, so each thread still writes its own entries in
-/// step order (`observe` and `cast_rays` write the parts of `obs`). A per-ray
-/// `cast_rays` has workgroups of its own and fuses with nothing.
+/// (`Modify` and `Own` count as both). Two that both `Write` one field may: `Write` is
+/// every entry overwritten by its own entity's thread, so each thread still writes its
+/// own entries in step order (`observe` and `cast_rays` write the parts of `obs`). So may
+/// two that both `Own` one: no other thread touches the entries either one uses
+/// (`resolve_picks` and `drop_bricks`, on a lifter's cargo and the brick it holds). A
+/// per-ray `cast_rays` has workgroups of its own and fuses with nothing.
 pub fn may_follow(earlier: &Kernel, later: &Kernel, sizes: &ArraySizes) -> bool {
     if earlier.threads != later.threads || earlier.grid(sizes) != Grid::Entities || later.grid(sizes) != Grid::Entities
     {
@@ -366,8 +368,11 @@ pub fn may_follow(earlier: &Kernel, later: &Kernel, sizes: &ArraySizes) -> bool 
     }
     let reads = |b: &Binding| b.access != Access::Write;
     let writes = |b: &Binding| b.access != Access::Read;
+    let private_to_each_thread = |e: &Binding, l: &Binding| e.access == Access::Own && l.access == Access::Own;
     !earlier.bindings.iter().any(|e| {
-        later.bindings.iter().any(|l| l.data == e.data && ((writes(e) && reads(l)) || (reads(e) && writes(l))))
+        later.bindings.iter().any(|l| {
+            l.data == e.data && ((writes(e) && reads(l)) || (reads(e) && writes(l))) && !private_to_each_thread(e, l)
+        })
     })
 }
 
@@ -436,7 +441,7 @@ impl<'a> Pass<'a> {
     /// The fields some kernel of the pass writes.
     pub fn written(&self) -> impl Iterator<Item = Field> + '_ {
         self.kernels.iter().flat_map(|k| k.bindings).filter_map(|b| match (b.data, b.access) {
-            (Data::State(f), Access::Write | Access::Modify) => Some(f),
+            (Data::State(f), Access::Write | Access::Modify | Access::Own) => Some(f),
             _ => None,
         })
     }
@@ -638,8 +643,7 @@ mod tests {
                 "resolve_moves",
                 "commit_moves",
                 "choose_picks",
-                "resolve_picks",
-                "drop_bricks",
+                "resolve_picks+drop_bricks",
                 "apply_faults+advance_clock+reset_factories",
                 "assign_owners",
                 "assign_partitions",
@@ -647,7 +651,7 @@ mod tests {
             ]
         );
         let per_ray = ArraySizes { ray_threads: true, ..ArraySizes::MAX };
-        assert_eq!(names(&plan_passes(&order, &per_ray, u32::MAX))[11..], ["observe", "cast_rays", "mask_moves"]);
+        assert_eq!(names(&plan_passes(&order, &per_ray, u32::MAX))[10..], ["observe", "cast_rays", "mask_moves"]);
         let all: Vec<&str> = KERNELS.iter().map(|k| k.name).collect();
         let mut fused_at = vec![];
         for max in [0, 8, 12, 16, 18, 20, 24, u32::MAX] {
@@ -677,6 +681,10 @@ mod tests {
         // Both write `obs`, each its own part of it; a thread per factory sees only its own.
         assert!(may_follow(k("observe"), k("cast_rays"), m));
         assert!(may_follow(k("apply_faults"), k("reset_factories"), m));
+        // A lifter's cargo, reward and counters, and the brick it wins or holds.
+        assert!(may_follow(k("resolve_picks"), k("drop_bricks"), m));
+        // choose_picks reads every floor brick, which another thread's resolve_picks may win.
+        assert!(!may_follow(k("choose_picks"), k("resolve_picks"), m));
         // Other threads.
         assert!(!may_follow(k("drop_bricks"), k("apply_faults"), m));
         assert!(!may_follow(k("assign_owners"), k("assign_partitions"), m));
@@ -685,12 +693,18 @@ mod tests {
         const READ: &[Binding] = &[Field::Pos.read()];
         const WRITE: &[Binding] = &[Field::Pos.write()];
         const MODIFY: &[Binding] = &[Field::Pos.modify()];
+        const OWN: &[Binding] = &[Field::Pos.own()];
         const OBS: &[Binding] = &[Field::Obs.write()];
         let lifter = |bindings| Kernel { name: "try_rule", source: "", threads: Threads::Lifter, bindings };
         let (reads_pos, writes_pos, moves, writes_obs) = (lifter(READ), lifter(WRITE), lifter(MODIFY), lifter(OBS));
+        let owns_pos = lifter(OWN);
         assert!(!may_follow(&reads_pos, &writes_pos, m), "a write after another thread's read");
         assert!(!may_follow(&writes_pos, &reads_pos, m), "a read after another thread's write");
         assert!(!may_follow(&moves, &moves, m), "a field both read and written");
+        assert!(may_follow(&owns_pos, &owns_pos, m), "entries no other thread touches");
+        for other in [&reads_pos, &writes_pos, &moves] {
+            assert!(!may_follow(&owns_pos, other, m) && !may_follow(other, &owns_pos, m), "{:?}", other.bindings);
+        }
         assert!(may_follow(&reads_pos, &reads_pos, m) && may_follow(&writes_obs, &writes_obs, m));
         assert!(may_follow(&reads_pos, &writes_obs, m) && may_follow(&writes_obs, &moves, m));
         let factory = |bindings| Kernel { threads: Threads::Factory, ..lifter(bindings) };

@@ -52,9 +52,9 @@ pub struct GpuOptions {
     /// Run every kernel as a dispatch of its own, so that the per-kernel split
     /// ([`KernelProfiler`]) times each rule. By default consecutive kernels that the
     /// same threads may run one after another are fused into one dispatch
-    /// ([`plan_passes`]): `apply_faults`, `advance_clock` and `reset_factories`, and
-    /// `observe`, `cast_rays` and `mask_moves`, 48 dispatches a decision of paper-6
-    /// instead of 60.
+    /// ([`plan_passes`]): `resolve_picks` and `drop_bricks`; `apply_faults`,
+    /// `advance_clock` and `reset_factories`; and `observe`, `cast_rays` and
+    /// `mask_moves`, 43 dispatches a decision of paper-6 instead of 60.
     pub unfused: bool,
 }
 
@@ -549,10 +549,17 @@ impl GpuVecEnv {
         self.ctx.take_error()
     }
 
-    /// Runs the named kernels alone, in order, over every factory (kernel tests).
-    pub fn run_kernels(&mut self, names: &[&str]) -> anyhow::Result<()> {
-        let order = self.passes_for(names, 0)?;
-        self.dispatch(&order)
+    /// Runs the named kernels in order over every factory (kernel tests): each alone, or
+    /// `fused` as a decision fuses them. Returns the names of the passes run.
+    pub fn run_kernels(&mut self, names: &[&str], fused: bool) -> anyhow::Result<Vec<String>> {
+        let order = self.passes_for(names, if fused { self.max_fused_storage } else { 0 })?;
+        self.dispatch(&order)?;
+        Ok(order.iter().map(|&k| self.passes[k].name.clone()).collect())
+    }
+
+    /// The names of a decision's passes, in order (fused kernels joined by `+`).
+    pub fn pass_names(&self) -> Vec<String> {
+        self.step_order.iter().map(|&k| self.passes[k].name.clone()).collect()
     }
 
     fn byte_range(&self, c: &Chunk, f: Field) -> Range<usize> {
@@ -764,15 +771,16 @@ mod tests {
     use crate::gpu::kernels::Pass;
 
     /// paper-6's decision is its eleven dynamics kernels five times and the five
-    /// observation kernels: 60 kernels in 48 passes; a reset is 4 passes.
+    /// observation kernels: 60 kernels in 43 passes; a reset is 4 passes.
     #[test]
-    fn a_decision_of_paper_6_is_48_dispatches() {
+    fn a_decision_of_paper_6_is_43_dispatches() {
         let s = crate::sim::scenario::load("paper-6", 0).unwrap();
         let sizes = ArraySizes::of(&s);
         let plan = |names: &[&str]| plan_passes(&kernels_named(names).unwrap(), &sizes, u32::MAX);
         assert_eq!((s.params.decision_period, step_kernels(&s).len()), (5, 60));
         let step = plan(&step_kernels(&s));
-        assert_eq!(step.len(), 48);
+        assert_eq!(step.len(), 43);
+        assert_eq!(step.iter().filter(|p| p.name() == "resolve_picks+drop_bricks").count(), 5);
         assert_eq!(step.iter().filter(|p| p.name() == "apply_faults+advance_clock+reset_factories").count(), 5);
         assert_eq!(step.last().map(Pass::name).as_deref(), Some("observe+cast_rays+mask_moves"));
         let reset: Vec<String> = plan(&reset_kernels()).iter().map(Pass::name).collect();

@@ -21,8 +21,8 @@ pub const SPEC: Spec = Spec {
         F::Shuttle.read(),
         F::Pos.read(),
         F::Clock.read(),
-        F::HumanPos.modify(),
-        F::Walk.modify(),
+        F::HumanPos.own(),
+        F::Walk.own(),
     ],
 };
 

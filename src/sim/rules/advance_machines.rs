@@ -11,7 +11,7 @@ use crate::sim::state::{FactoryMut, Field as F};
 pub const SPEC: Spec = Spec {
     threads: Threads::Machine,
     phase: Phase::Dynamics,
-    bindings: &[S::Machines.read(), F::Pos.read(), F::HumanPos.read(), F::Shuttle.modify()],
+    bindings: &[S::Machines.read(), F::Pos.read(), F::HumanPos.read(), F::Shuttle.own()],
 };
 
 pub fn advance_machines(s: &Scenario, w: &mut FactoryMut) {

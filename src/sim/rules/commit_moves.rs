@@ -13,8 +13,8 @@ pub const SPEC: Spec = Spec {
     bindings: &[
         F::Blocked.read(),
         F::Proposal.read(),
-        F::Pos.modify(),
-        F::Totals.modify(),
+        F::Pos.own(),
+        F::Totals.own(),
         F::Vel.write(),
         F::Events.write(),
         F::Reward.write(),

@@ -12,11 +12,11 @@ pub const SPEC: Spec = Spec {
         S::Trucks.read(),
         F::Pos.read(),
         F::Health.read(),
-        F::Cargo.modify(),
-        F::Bricks.modify(),
-        F::Events.modify(),
-        F::Reward.modify(),
-        F::Totals.modify(),
+        F::Cargo.own(),
+        F::Bricks.own(),
+        F::Events.own(),
+        F::Reward.own(),
+        F::Totals.own(),
     ],
 };
 

@@ -63,6 +63,12 @@ pub enum Access {
     Write,
     /// Read and written, some entries possibly left as they were.
     Modify,
+    /// Read and written only at entries that no other thread of the step touches: its
+    /// entity's own, and for a lifter the brick it holds or wins (a brick has at most one
+    /// holder, and only the lowest-index lifter choosing a floor brick wins it). Two rules
+    /// that `Own` one field may run in one thread, one after the other (`resolve_picks`
+    /// and `drop_bricks`); a rule that reads other entities' entries declares `Modify`.
+    Own,
 }
 
 /// What one thread of a rule's kernel stands for.
@@ -120,6 +126,9 @@ impl Field {
     }
     pub const fn modify(self) -> Binding {
         Binding { data: Data::State(self), access: Access::Modify }
+    }
+    pub const fn own(self) -> Binding {
+        Binding { data: Data::State(self), access: Access::Own }
     }
 }
 

@@ -10,11 +10,11 @@ pub const SPEC: Spec = Spec {
     phase: Phase::Dynamics,
     bindings: &[
         F::Candidate.read(),
-        F::Cargo.modify(),
-        F::Bricks.modify(),
-        F::Events.modify(),
-        F::Reward.modify(),
-        F::Totals.modify(),
+        F::Cargo.own(),
+        F::Bricks.own(),
+        F::Events.own(),
+        F::Reward.own(),
+        F::Totals.own(),
     ],
 };
 
