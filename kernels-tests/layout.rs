@@ -98,6 +98,7 @@ fn every_kernel_composes_and_validates() {
         "apply_faults+advance_clock",
         "observe+cast_rays+mask_moves",
         "observe+cast_rays",
+        "resolve_picks+drop_bricks",
     ] {
         assert!(fused.contains(name), "{name} is not among the fused passes checked: {fused:?}");
     }

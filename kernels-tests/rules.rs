@@ -205,10 +205,13 @@ fn fused_passes() {
         }
     }
     let passes: Vec<&str> = checked.keys().map(String::as_str).collect();
-    assert_eq!(
-        passes,
-        ["apply_faults+advance_clock+reset_factories", "observe+cast_rays+mask_moves", "resolve_picks+drop_bricks"]
-    );
+    // The factory pass binds 21 storage buffers; a device with fewer splits it.
+    if ctx.device.limits().max_storage_buffers_per_shader_stage >= 21 {
+        assert_eq!(
+            passes,
+            ["apply_faults+advance_clock+reset_factories", "observe+cast_rays+mask_moves", "resolve_picks+drop_bricks"]
+        );
+    }
     assert!(checked.values().all(|&c| c > 0), "a fused pass had nothing to do: {checked:?}");
 }
 

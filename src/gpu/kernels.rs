@@ -626,12 +626,13 @@ mod tests {
         passes.iter().map(Pass::name).collect()
     }
 
-    /// One step's kernels then the observations (the order of `KERNELS`): the factory
-    /// kernels fuse, and so do the three observation kernels that read nothing another
-    /// writes; with a per-ray `cast_rays` its neighbours stay apart. Whatever the storage
-    /// limit, a plan keeps every kernel once, in order, and no fused pass binds more.
+    /// One step's kernels then the observations (the order of `KERNELS`): the two pick
+    /// kernels fuse (each lifter's own entries and brick), the factory kernels do, and so
+    /// do the three observation kernels that read nothing another writes; with a per-ray
+    /// `cast_rays` its neighbours stay apart. Whatever the storage limit, a plan keeps
+    /// every kernel once, in order, and no fused pass binds more.
     #[test]
-    fn the_step_fuses_the_factory_kernels_and_the_observations() {
+    fn the_step_fuses_the_picks_the_factory_kernels_and_the_observations() {
         let order: Vec<&Kernel> = KERNELS.iter().collect();
         let plan = plan_passes(&order, &ArraySizes::MAX, u32::MAX);
         assert_eq!(

@@ -61,13 +61,18 @@ pub enum Access {
     /// Every entry (or, for `obs`, every element of the rule's part) is written whatever it
     /// held before: kernel tests pre-fill these with a sentinel.
     Write,
-    /// Read and written, some entries possibly left as they were.
+    /// Read and written, some entries possibly left as they were; a thread may use
+    /// entries of other entities (a thread per factory: any of its factory's).
     Modify,
-    /// Read and written only at entries that no other thread of the step touches: its
-    /// entity's own, and for a lifter the brick it holds or wins (a brick has at most one
-    /// holder, and only the lowest-index lifter choosing a floor brick wins it). Two rules
-    /// that `Own` one field may run in one thread, one after the other (`resolve_picks`
-    /// and `drop_bricks`); a rule that reads other entities' entries declares `Modify`.
+    /// Read and written, each thread only at its own entity's entries of the field: for
+    /// every field but `bricks` the entity's own; for a lifter's `bricks`, the brick its
+    /// cargo names (whose holder is that lifter, never a floor brick) or the floor brick
+    /// it wins (only the lowest-index lifter choosing a brick wins it). No two threads'
+    /// entries meet within a step, so two rules of one thread kind that both `Own` a
+    /// field may run in one thread, one after the other (`resolve_picks` and
+    /// `drop_bricks`). Other rules may still read those entries: `Read`, `Write` or
+    /// `Modify` beside `Own` keeps two rules apart. A rule marking `bricks` `Own` must mean
+    /// exactly those bricks, or the plan fuses it wrongly.
     Own,
 }
 
