@@ -355,9 +355,10 @@ pub struct Pass<'a> {
 /// (`Modify` and `Own` count as both). Two that both `Write` one field may: `Write` is
 /// every entry overwritten by its own entity's thread, so each thread still writes its
 /// own entries in step order (`observe` and `cast_rays` write the parts of `obs`). So may
-/// two that both `Own` one: no other thread touches the entries either one uses
-/// (`resolve_picks` and `drop_bricks`, on a lifter's cargo and the brick it holds). A
-/// per-ray `cast_rays` has workgroups of its own and fuses with nothing.
+/// two that both `Own` one: each thread of either uses only its own entity's entries of
+/// it, and no two threads' entries meet (`resolve_picks` and `drop_bricks`, on a lifter's
+/// cargo and the brick it carries or wins). A per-ray `cast_rays` has workgroups of its
+/// own and fuses with nothing.
 pub fn may_follow(earlier: &Kernel, later: &Kernel, sizes: &ArraySizes) -> bool {
     if earlier.threads != later.threads || earlier.grid(sizes) != Grid::Entities || later.grid(sizes) != Grid::Entities
     {
