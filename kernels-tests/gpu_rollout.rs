@@ -74,7 +74,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     // Observations copied on the device are the simulator's, bit for bit; actions
     // sampled on the device are in range and are what the simulator ran: its state
     // matches a CPU twin stepped with them (through two episode resets).
-    let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
+    let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone()).unwrap();
     for t in 0..20 {
         let obs = gpu_rollout::observations(&env, &device).unwrap();
         let copied = to_vec(obs.clone()).unwrap();
@@ -201,7 +201,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     let five_steps = (5 * n * ol * size_of::<f32>()) as u64;
     // The host's update, the reference, reads its observations from one tensor.
     ppo.limits.largest_tensor = five_steps;
-    let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
+    let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone()).unwrap();
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
     let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).unwrap();
     assert!(
@@ -265,7 +265,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     let masking =
         || Ppo::new(ppo.hyper.clone(), vec![Signal { name: "extrinsic", gamma: 0.99 }], cmask.clone(), &device, 6);
     let (mut ppo, mut host_ppo) = (masking().unwrap(), masking().unwrap());
-    let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone());
+    let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone()).unwrap();
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
     // Read back for the host as well (as for GAIL), the columns kept on the device.
     let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, true).unwrap();
@@ -371,7 +371,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     let cc = NetworkConfig::new(sc.obs_len(), sc.action_dim()).with_continuous(true).with_hidden_units(16).with_seed(6);
     let pc = Policy::new(cc.clone(), ActorCritic::new(&cc, &device).unwrap());
     let dim = sc.action_dim();
-    let mut twin = CpuVecEnv::from_world(&sc, envc.world().unwrap().clone());
+    let mut twin = CpuVecEnv::from_world(&sc, envc.world().unwrap().clone()).unwrap();
     let log_std = to_vec(pc.model.log_std.as_ref().unwrap().val()).unwrap();
     let mut zs = vec![];
     for t in 0..5 {

@@ -219,7 +219,8 @@ pub fn compare(s: &Scenario, cpu: &World, gpu: &World, fields: &[Field], label: 
 /// lifters crowding one brick, loaded lifters in drop zones, collections and episodes
 /// about to end, failures and repairs, scheduled-fault steps, humans arriving at
 /// waypoints or brushing lifters, machines at the ends of their lanes. Keeps the state's
-/// invariants (a brick's holder and its lifter's cargo agree; failed lifters carry nothing).
+/// invariants (a brick's holder and its lifter's cargo agree, as `World::check_consistent`
+/// asks; failed lifters carry nothing; `collection_delivered` counts the delivered bricks).
 /// Factory f gets situation `(first + f) % 9`, so a few factories cover them all. One
 /// `match` over the situations, so the catalogue reads in one place (~110 lines).
 pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
@@ -245,6 +246,21 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                     w.bricks[b].holder = i as i32;
                     w.cargo[i] = b as i32;
                 }
+            };
+            // The end of a collection, as the rules reach it: every brick delivered but the
+            // carried ones and the first `floor` left on the floor, `collection_delivered`
+            // counting them (a collection completes only with every brick delivered, and
+            // its successor is laid out around no carried brick).
+            let near_collection_end = |w: &mut lifters::sim::state::FactoryMut, floor: usize| {
+                let mut left = floor;
+                for b in w.bricks.iter_mut().filter(|b| b.holder == BRICK_ON_FLOOR) {
+                    if left > 0 {
+                        left -= 1;
+                    } else {
+                        b.holder = BRICK_DELIVERED;
+                    }
+                }
+                w.clock.collection_delivered = w.bricks.iter().filter(|b| b.holder == BRICK_DELIVERED).count() as u32;
             };
             match choice {
                 0 => {
@@ -272,7 +288,7 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                         }
                     }
                     if choice == 2 {
-                        w.clock.collection_delivered = p.bricks.saturating_sub(1 + picks[9] % 2);
+                        near_collection_end(&mut w, picks[9] as usize % 2);
                     }
                 }
                 3 => w.clock.step = p.max_steps - 1,
@@ -297,8 +313,8 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                     }
                     if picks[14].is_multiple_of(3) {
                         w.clock.step = p.max_steps - 1;
-                        w.clock.collection_delivered = p.bricks - 1;
                         give_brick(&mut w, 0);
+                        near_collection_end(&mut w, 0);
                         if w.cargo[0] != NONE {
                             w.pos[0] = zone_point(&s.trucks[0], picks[2], picks[3]);
                         }

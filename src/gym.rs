@@ -161,7 +161,7 @@ impl GymVecEnv {
             let mut endless = self.env.scenario().clone();
             endless.params.max_steps = u32::MAX;
             for (f, one) in before {
-                let mut lookahead = CpuVecEnv::from_world(&endless, one);
+                let mut lookahead = CpuVecEnv::from_world(&endless, one)?;
                 lookahead.step(factory_actions(actions, f, lifters))?;
                 self.final_obs[f * per_factory..(f + 1) * per_factory].copy_from_slice(lookahead.observations()?);
                 self.written.push(f);

@@ -336,7 +336,8 @@ impl GpuVecEnv {
     }
 
     /// Starts from a given state, as [`crate::sim::vecenv::CpuVecEnv::from_world`] (kernel
-    /// tests, tools). Nothing runs until asked.
+    /// tests, tools), refused where the rules could not have made it
+    /// ([`World::check_consistent`]). Nothing runs until asked.
     pub fn from_world(
         ctx: Arc<GpuContext>,
         scenario: &Scenario,
@@ -345,10 +346,7 @@ impl GpuVecEnv {
     ) -> anyhow::Result<Self> {
         let mut s = scenario.clone();
         s.params.factories = world.dims.factories as u32;
-        anyhow::ensure!(
-            world.dims == Dims::new(&s, world.dims.factories),
-            "the world's sizes do not match the scenario"
-        );
+        world.check_consistent(&s)?;
         anyhow::ensure!(
             world.first_factory == 0,
             "a GPU environment starts from a whole world, not one cut from another"
@@ -359,14 +357,6 @@ impl GpuVecEnv {
     fn build(ctx: Arc<GpuContext>, scenario: Scenario, world: World, opts: GpuOptions) -> anyhow::Result<Self> {
         let dims = world.dims;
         anyhow::ensure!(dims.factories >= 1, "need at least one factory");
-        for &f in Field::ALL {
-            let (have, want) = (world.bytes(f).len(), f.bytes_per_factory(&dims) * dims.factories);
-            anyhow::ensure!(
-                have == want,
-                "the world's `{}` holds {have} bytes, not the {want} its sizes call for",
-                f.name()
-            );
-        }
         check_binding_counts(&ctx)?;
         let sizes = ArraySizes {
             constant_counts: opts.constant_counts,

@@ -9,7 +9,7 @@
 //! one line here (plus the rule that uses it); every `match` over [`Field`] or [`Per`] is
 //! exhaustive, so a forgotten case is a compile error.
 
-use crate::sim::consts::{BRICK_GROUP, NONE};
+use crate::sim::consts::{BRICK_DELIVERED, BRICK_GROUP, BRICK_ON_FLOOR, NONE};
 use crate::sim::layout::*;
 use crate::sim::scenario::Scenario;
 
@@ -380,5 +380,86 @@ impl World {
     pub fn with_factory<R>(&mut self, f: usize, body: impl FnOnce(FactoryMut<'_>) -> R) -> R {
         let (_, from_f) = self.all_factories().split_at(f);
         body(from_f.into_first())
+    }
+
+    /// Refuses a world that `s` could not have made, naming the first fault: sizes that
+    /// are not the scenario's, or a state that no run of the rules reaches, on which the
+    /// CPU's rules would index out of range and the GPU's fused kernels could race
+    /// (`rules::Access::Own` rests on a loaded lifter's cargo being a brick that it
+    /// holds). Checked: each field's length; a lifter's cargo and its brick's holder name
+    /// each other; every floor brick lies in its group's bounds (rules skip groups by
+    /// them); every human walks towards a waypoint of its route. Scratch fields and the
+    /// observations are not checked: the rules overwrite them before reading.
+    pub fn check_consistent(&self, s: &Scenario) -> anyhow::Result<()> {
+        let d = self.dims;
+        anyhow::ensure!(d.factories >= 1, "the world has no factory");
+        anyhow::ensure!(d == Dims::new(s, d.factories), "the world's sizes do not match the scenario's");
+        for &f in Field::ALL {
+            let (have, want) = (self.bytes(f).len(), f.bytes_per_factory(&d) * d.factories);
+            anyhow::ensure!(
+                have == want,
+                "the world's `{}` holds {have} bytes, not the {want} its sizes call for",
+                f.name()
+            );
+        }
+        for f in 0..d.factories {
+            let w = self.factory(f);
+            for (i, &c) in w.cargo.iter().enumerate() {
+                if c == NONE {
+                    continue;
+                }
+                let holder = usize::try_from(c).ok().and_then(|b| w.bricks.get(b)).map(|b| b.holder);
+                anyhow::ensure!(
+                    holder == Some(i as i32),
+                    "inconsistent world: factory {f}, lifter {i} carries brick {c}, {}",
+                    match holder {
+                        None => format!("but a factory has bricks 0..{}", d.bricks),
+                        Some(h) => format!("whose holder is {h}, not lifter {i}"),
+                    }
+                );
+            }
+            for (b, brick) in w.bricks.iter().enumerate() {
+                match brick.holder {
+                    BRICK_ON_FLOOR => {
+                        let g = &w.brick_bounds[b / BRICK_GROUP as usize];
+                        anyhow::ensure!(
+                            (g.x0..=g.x1).contains(&brick.x) && (g.y0..=g.y1).contains(&brick.y),
+                            "inconsistent world: factory {f}, brick {b} lies on the floor at ({}, {}), outside its \
+                             group's bounds ({}, {})..=({}, {}) (lay bricks with `FactoryMut::lay_brick`)",
+                            brick.x,
+                            brick.y,
+                            g.x0,
+                            g.y0,
+                            g.x1,
+                            g.y1
+                        );
+                    }
+                    BRICK_DELIVERED => {}
+                    h => {
+                        let cargo = usize::try_from(h).ok().and_then(|i| w.cargo.get(i));
+                        anyhow::ensure!(
+                            cargo == Some(&(b as i32)),
+                            "inconsistent world: factory {f}, brick {b} has holder {h}, {}",
+                            match cargo {
+                                None => format!(
+                                    "which is neither a lifter (0..{}) nor -1 (floor) or -2 (delivered)",
+                                    d.lifters
+                                ),
+                                Some(c) => format!("but lifter {h} carries {c}"),
+                            }
+                        );
+                    }
+                }
+            }
+            for (h, walk) in w.walk.iter().enumerate() {
+                let stops = s.routes[h].count;
+                anyhow::ensure!(
+                    walk.target < stops,
+                    "inconsistent world: factory {f}, human {h} walks to waypoint {} of a route of {stops}",
+                    walk.target
+                );
+            }
+        }
+        Ok(())
     }
 }

@@ -191,11 +191,13 @@ impl CpuVecEnv {
         Ok(env)
     }
 
-    /// Starts from a given state (kernel tests, tools).
-    pub fn from_world(scenario: &Scenario, world: World) -> Self {
+    /// Starts from a given state (kernel tests, tools), refused, naming the fault, where
+    /// the rules could not have made it ([`World::check_consistent`]).
+    pub fn from_world(scenario: &Scenario, world: World) -> anyhow::Result<Self> {
         let mut s = scenario.clone();
         s.params.factories = world.dims.factories as u32;
-        CpuVecEnv { scenario: s, world }
+        world.check_consistent(&s)?;
+        Ok(CpuVecEnv { scenario: s, world })
     }
 
     pub fn world_mut(&mut self) -> &mut World {

@@ -13,3 +13,4 @@ mod learn_cli;
 mod learning;
 mod rules;
 mod support;
+mod world;

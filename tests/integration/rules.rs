@@ -1247,7 +1247,7 @@ proptest! {
                 for m in (0..4).filter(|m| bits >> m & 1 == 0) {
                     let mut trial = a.clone();
                     trial[k] = m;
-                    let mut copy = CpuVecEnv::from_world(&s, now.clone());
+                    let mut copy = CpuVecEnv::from_world(&s, now.clone()).unwrap();
                     copy.step(Actions::Discrete(&trial)).unwrap();
                     let (t0, t1) = (now.totals[k], copy.world().unwrap().totals[k]);
                     prop_assert!(
