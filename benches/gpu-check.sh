@@ -13,8 +13,8 @@
 # --allow-software, the lavapipe rehearsal), then runs the GPU tests (kernels-tests/,
 # the learner's GPU rollout included) with LIFTERS_REQUIRE_GPU=1, the per-decision and the
 # device-resident bench of paper-6 at 4096, 16384 and 65536 factories with the
-# per-kernel split (and at the largest size with --constant-counts, with --ray-threads
-# and with --unfused too), and a PPO run
+# per-kernel split (and at the largest size with --constant-counts, with --ray-threads,
+# with --unfused and with --skip-obs-stores too), and a PPO run
 # of GPU_CHECK_DECISIONS decisions (1 M by default) on GPU_CHECK_FACTORIES factories
 # (4096), and prints one table. Logs and JSON land in
 # gpu-check/out/ (or $OUT when set, as on the device machine).
@@ -114,19 +114,22 @@ run)
     # scenario's counts (`--constant-counts`) and with `cast_rays` a thread per ray
     # (`--ray-threads`), both slower on lavapipe, to decide on a GPU whether either
     # should be the default there; and with every kernel a dispatch of its own
-    # (`--unfused`), for what fusing saves and a split that times each rule.
+    # (`--unfused`), for what fusing saves and a split that times each rule; and with the
+    # observation stores skipped (`--skip-obs-stores`, timing only), for what the
+    # scattered stores cost and so whether coalescing them would pay.
     bench_s=${GPU_CHECK_BENCH_S:-20}
     IFS=, read -r -a sizes <<<"${GPU_CHECK_SIZES:-4096,16384,65536}"
     rm -f "$out"/bench-*.json "$out"/bench-*.log
     for f in "${sizes[@]}"; do
         modes="plain resident"
-        [ "$f" = "${sizes[-1]}" ] && modes="$modes counted perray unfused"
+        [ "$f" = "${sizes[-1]}" ] && modes="$modes counted perray unfused nostores"
         for mode in $modes; do
             case $mode in
             resident) flag=--resident ;;
             counted) flag="--resident --constant-counts" ;;
             perray) flag="--resident --ray-threads" ;;
             unfused) flag="--resident --unfused" ;;
+            nostores) flag="--resident --skip-obs-stores" ;;
             *) flag= ;;
             esac
             log="$out/bench-$mode-$f.log"
@@ -164,7 +167,8 @@ def rows(mode):
         except (OSError, ValueError, KeyError):
             pass
     return found
-plain, resident, counted, perray, unfused = (rows(m) for m in ("plain", "resident", "counted", "perray", "unfused"))
+plain, resident, counted, perray, unfused, nostores = (
+    rows(m) for m in ("plain", "resident", "counted", "perray", "unfused", "nostores"))
 def result(name):
     try:
         lines = [l for l in open(f"{out}/{name}.log") if l.startswith("test result")]
@@ -187,7 +191,8 @@ def pass_ms(row, kernel):
             return f"{t * 1e3:.2f} ms" + ("" if name == kernel else f" ({name})")
     return "-"
 layouts = (("loops to constant counts", counted), ("cast_rays a thread per ray", perray),
-           ("every kernel a dispatch of its own", unfused))
+           ("every kernel a dispatch of its own", unfused),
+           ("observation stores skipped (timing only)", nostores))
 for what, found in layouts:
     for f, r in sorted(found.items()):
         base = resident.get(f, {})

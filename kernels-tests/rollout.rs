@@ -114,6 +114,51 @@ fn rollout_with_a_thread_per_ray() {
     rollout("paper-4", 8, 100, GpuOptions { constant_counts: true, ..per_ray }, |c| c.observations.rays = 1);
 }
 
+/// The observation stores skipped (`GpuOptions::skip_obs_stores`, timing only, as
+/// `benches/gpu-check.sh` runs it), in three chunks: every field but the observations
+/// equals the CPU's, so the knockout changes nothing else; each lifter's thread stores, at
+/// its own index of its chunk, the sum of the observation the CPU made for it, so every
+/// element is still computed; and the rest of the observations stay as allocated (zero).
+#[test]
+fn rollout_with_the_observation_stores_skipped() {
+    let test = "paper-6 rollout with the observation stores skipped";
+    let Some(ctx) = gpu(test) else { return };
+    let factories = 24;
+    let s = faulty_with("paper-6", 7, 300, |_| {});
+    let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
+    let opts = GpuOptions { skip_obs_stores: true, max_chunk_factories: Some(10), ..Default::default() };
+    let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, opts).unwrap();
+    let chunks = gpu.chunks();
+    assert_eq!(chunks.len(), 3, "{test}");
+    let not_obs: Vec<Field> = Field::ALL.iter().copied().filter(|&f| f != Field::Obs).collect();
+    let (n, len) = (s.lifters(), s.obs_len());
+    for t in 0..60 {
+        let a = action_words(&s, factories, t);
+        step_words(&mut cpu, &a).unwrap();
+        step_words(&mut gpu, &a).unwrap();
+        let label = format!("{test}, decision {}", t + 1);
+        let c = cpu.world().unwrap().clone();
+        let g = gpu.world().unwrap();
+        compare(&s, &c, g, &not_obs, &label).unwrap_or_else(|e| panic!("{e}"));
+        for chunk in &chunks {
+            let sums = &g.obs[chunk.start * n * len..chunk.end * n * len];
+            let stored = sums[chunk.len() * n..].iter().position(|&x| x != 0.0);
+            assert_eq!(stored, None, "{label}: an observation was stored in factories {chunk:?}");
+            for (id, &sum) in sums[..chunk.len() * n].iter().enumerate() {
+                let agent = chunk.start * n + id;
+                let want: f32 = c.obs[agent * len..(agent + 1) * len].iter().sum();
+                assert!(
+                    (sum - want).abs() <= 1e-3 * want.abs().max(1.0),
+                    "{label}: factory {}, lifter {}: the stored sum is {} where the CPU's observation sums to {want}",
+                    agent / n,
+                    agent % n,
+                    sum
+                );
+            }
+        }
+    }
+}
+
 /// Every kernel a dispatch of its own (`GpuOptions::unfused`, for a split that times
 /// each rule), not fused as by default.
 #[test]

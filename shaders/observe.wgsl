@@ -51,12 +51,12 @@ fn observe_at(f: u32, i: u32, id: u32) {
     let scale = f32(max(params.floor_w, params.floor_h));
     let speed = f32(params.lifter_speed);
     let me = pos[id];
-    obs[o + 0u] = f32(me.x) / fw;
-    obs[o + 1u] = f32(me.y) / fh;
-    obs[o + 2u] = f32(vel[id].x) / speed;
-    obs[o + 3u] = f32(vel[id].y) / speed;
-    obs[o + 4u] = as_flag(cargo[id] != NONE);
-    obs[o + 5u] = f32(health[id].active_);
+    put_obs(o + 0u, f32(me.x) / fw);
+    put_obs(o + 1u, f32(me.y) / fh);
+    put_obs(o + 2u, f32(vel[id].x) / speed);
+    put_obs(o + 3u, f32(vel[id].y) / speed);
+    put_obs(o + 4u, as_flag(cargo[id] != NONE));
+    put_obs(o + 5u, f32(health[id].active_));
     let goal = goal_point(f, i);
     let g = o + OBS_GOAL;
     if (goal.x != 0) {
@@ -69,15 +69,15 @@ fn observe_at(f: u32, i: u32, id: u32) {
             ux = f32(dx) / dist;
             uy = f32(dy) / dist;
         }
-        obs[g] = ux;
-        obs[g + 1u] = uy;
-        obs[g + 2u] = dist / scale;
-        obs[g + 3u] = 0.0;
+        put_obs(g, ux);
+        put_obs(g + 1u, uy);
+        put_obs(g + 2u, dist / scale);
+        put_obs(g + 3u, 0.0);
     } else {
-        obs[g] = 0.0;
-        obs[g + 1u] = 0.0;
-        obs[g + 2u] = 0.0;
-        obs[g + 3u] = 1.0;
+        put_obs(g, 0.0);
+        put_obs(g + 1u, 0.0);
+        put_obs(g + 2u, 0.0);
+        put_obs(g + 3u, 1.0);
     }
     let cell = cells[id];
     var cdx = 0.0;
@@ -87,24 +87,24 @@ fn observe_at(f: u32, i: u32, id: u32) {
         cdy = (cell.cy - f32(me.y)) / fh;
     }
     let c = o + OBS_CELL;
-    obs[c] = cdx;
-    obs[c + 1u] = cdy;
-    obs[c + 2u] = cell.area / (fw * fh);
+    put_obs(c, cdx);
+    put_obs(c + 1u, cdy);
+    put_obs(c + 2u, cell.area / (fw * fh));
     let slots = f * stride_neighbour_slot() + i * k;
     for (var s = 0u; s < k; s++) {
         let at = o + OBS_NEIGHBOURS + s * OBS_NEIGHBOUR_STRIDE;
         let j = neighbours[slots + s];
         if (j == NONE) {
-            obs[at] = 0.0;
-            obs[at + 1u] = 0.0;
-            obs[at + 2u] = 0.0;
-            obs[at + 3u] = 0.0;
+            put_obs(at, 0.0);
+            put_obs(at + 1u, 0.0);
+            put_obs(at + 2u, 0.0);
+            put_obs(at + 3u, 0.0);
         } else {
             let q = pos[f * n + u32(j)];
-            obs[at] = f32(q.x - me.x) / fw;
-            obs[at + 1u] = f32(q.y - me.y) / fh;
-            obs[at + 2u] = as_flag(cargo[f * n + u32(j)] != NONE);
-            obs[at + 3u] = 1.0;
+            put_obs(at, f32(q.x - me.x) / fw);
+            put_obs(at + 1u, f32(q.y - me.y) / fh);
+            put_obs(at + 2u, as_flag(cargo[f * n + u32(j)] != NONE));
+            put_obs(at + 3u, 1.0);
         }
     }
 }

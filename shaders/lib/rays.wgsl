@@ -106,13 +106,13 @@ fn solid_tag(id: u32) -> u32 {
 fn observe_ray(id: u32, k: u32, d: f32, tag: u32) {
     let slot = id * params.obs_len + OBS_NEIGHBOURS + OBS_NEIGHBOUR_STRIDE * params.neighbour_slots + k * RAY_STRIDE;
     for (var e = 0u; e < RAY_STRIDE; e++) {
-        obs[slot + e] = 0.0;
+        put_obs(slot + e, 0.0);
     }
     if (tag == NO_HIT) {
-        obs[slot + RAY_TAGS] = 1.0;
-        obs[slot + RAY_TAGS + 1u] = 1.0;
+        put_obs(slot + RAY_TAGS, 1.0);
+        put_obs(slot + RAY_TAGS + 1u, 1.0);
     } else {
-        obs[slot + tag] = 1.0;
-        obs[slot + RAY_TAGS + 1u] = d / f32(params.ray_length);
+        put_obs(slot + tag, 1.0);
+        put_obs(slot + RAY_TAGS + 1u, d / f32(params.ray_length));
     }
 }

@@ -52,15 +52,21 @@ pub struct Layout {
     /// split times each rule (`GpuOptions::unfused`).
     #[arg(long)]
     pub unfused: bool,
+    /// With `--resident`, timing only (the observations are wrong): each lifter's
+    /// observation summed, not stored, so that the difference from the default is what
+    /// its scattered stores cost (`GpuOptions::skip_obs_stores`).
+    #[arg(long)]
+    pub skip_obs_stores: bool,
 }
 
 impl Layout {
     /// (flag, whether set, how the table's header says it).
-    fn flags(self) -> [(&'static str, bool, &'static str); 3] {
+    fn flags(self) -> [(&'static str, bool, &'static str); 4] {
         [
             ("--constant-counts", self.constant_counts, "loops to constant counts"),
             ("--ray-threads", self.ray_threads, "a thread per ray"),
             ("--unfused", self.unfused, "every kernel a dispatch of its own"),
+            ("--skip-obs-stores", self.skip_obs_stores, "observation stores skipped (timing only)"),
         ]
     }
 
@@ -69,6 +75,7 @@ impl Layout {
             constant_counts: self.constant_counts,
             ray_threads: self.ray_threads,
             unfused: self.unfused,
+            skip_obs_stores: self.skip_obs_stores,
             ..Default::default()
         }
     }

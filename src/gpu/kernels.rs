@@ -116,6 +116,10 @@ pub struct ArraySizes {
     /// `cast_rays` runs a thread per (lifter, ray), in workgroups of a factory's lifters
     /// ([`Grid::RayBlocks`], [`GpuOptions::ray_threads`](super::GpuOptions::ray_threads)).
     pub ray_threads: bool,
+    /// Timing only: `put_obs` adds each observation element to a per-thread sum instead
+    /// of storing it, and the thread stores the sum once, at its own index of `obs`
+    /// ([`GpuOptions::skip_obs_stores`](super::GpuOptions::skip_obs_stores)).
+    pub skip_obs_stores: bool,
 }
 
 /// The `params` fields [`ArraySizes::constant_counts`] replaces, and their constants.
@@ -133,6 +137,7 @@ impl ArraySizes {
         neighbour_slots: MAX_NEIGHBOUR_SLOTS,
         constant_counts: false,
         ray_threads: false,
+        skip_obs_stores: false,
     };
 
     pub fn of(s: &Scenario) -> ArraySizes {
@@ -142,6 +147,7 @@ impl ArraySizes {
             neighbour_slots: s.params.neighbour_slots,
             constant_counts: false,
             ray_threads: false,
+            skip_obs_stores: false,
         }
     }
 
@@ -179,6 +185,21 @@ impl ArraySizes {
 
     /// `wgsl` with each counted `params` field (a whole name, not a prefix of a longer
     /// one) replaced by its constant, when [`Self::constant_counts`] asks for it.
+    /// `put_obs`, through which every kernel writes `obs`: a store, or with
+    /// [`Self::skip_obs_stores`] an add to the thread's `obs_sum`, which the entry point
+    /// stores at the end, so that the compiler keeps all the work the observations need.
+    fn put_obs(&self) -> &'static str {
+        if self.skip_obs_stores {
+            "// put_obs (src/gpu/kernels.rs ArraySizes::skip_obs_stores): timing only, the sum of the\n\
+             // observations is stored once per thread instead of each one.\n\
+             var<private> obs_sum: f32;\n\
+             fn put_obs(at: u32, v: f32) {\n    obs_sum += v;\n}\n"
+        } else {
+            "// put_obs (src/gpu/kernels.rs ArraySizes::put_obs): element `at` of this chunk's observations.\n\
+             fn put_obs(at: u32, v: f32) {\n    obs[at] = v;\n}\n"
+        }
+    }
+
     fn counted(&self, wgsl: &str) -> String {
         if !self.constant_counts {
             return wgsl.to_string();
@@ -223,6 +244,11 @@ macro_rules! kernel_list {
     };
 }
 crate::with_rules!(kernel_list);
+
+/// Whether WGSL `source` indexes the `obs` binding (`obs[`, not `xobs[`).
+fn indexes_obs(source: &str) -> bool {
+    source.match_indices("obs[").any(|(at, _)| !source[..at].ends_with(|c: char| c.is_ascii_alphanumeric() || c == '_'))
+}
 
 pub fn kernel(name: &str) -> Option<&'static Kernel> {
     KERNELS.iter().find(|k| k.name == name)
@@ -462,6 +488,12 @@ impl<'a> Pass<'a> {
             let (file, source) = k.source(sizes);
             k.check_source(&file, source, k.grid(sizes))?;
             anyhow::ensure!(
+                !indexes_obs(source),
+                "kernel {}: shaders/{file} indexes `obs` itself; write observations through `put_obs`, which \
+                 `skip_obs_stores` replaces",
+                k.name
+            );
+            anyhow::ensure!(
                 self.kernels.len() == 1 || (k.grid(sizes) == Grid::Entities && k.threads == self.threads()),
                 "pass {}: kernel {} runs on other threads than the pass, so it cannot be fused",
                 self.name(),
@@ -485,11 +517,30 @@ impl<'a> Pass<'a> {
         s.push_str(&wgsl_strides());
         s.push('\n');
         s.push_str(COMMON);
-        for (function, helper) in HELPERS {
-            if sources.iter().any(|source| source.contains(&format!("{function}("))) {
-                s.push('\n');
-                s.push_str(helper);
-            }
+        let helpers: Vec<&str> = HELPERS
+            .iter()
+            .filter(|(function, _)| sources.iter().any(|source| source.contains(&format!("{function}("))))
+            .map(|&(_, helper)| helper)
+            .collect();
+        for helper in &helpers {
+            anyhow::ensure!(
+                !indexes_obs(helper),
+                "pass {}: a helper of shaders/lib that it includes indexes `obs` itself; write observations \
+                 through `put_obs`",
+                self.name()
+            );
+            s.push('\n');
+            s.push_str(helper);
+        }
+        let puts_obs = sources.iter().chain(&helpers).any(|source| source.contains("put_obs("));
+        if puts_obs {
+            anyhow::ensure!(
+                !(sizes.skip_obs_stores && grid != Grid::Entities),
+                "pass {}: skipping the observation stores times the default layouts only, not a thread per ray",
+                self.name()
+            );
+            s.push('\n');
+            s.push_str(sizes.put_obs());
         }
         for source in sources {
             s.push('\n');
@@ -497,7 +548,7 @@ impl<'a> Pass<'a> {
         }
         s.push('\n');
         s.push_str(&match grid {
-            Grid::Entities => self.entry_point(),
+            Grid::Entities => self.entry_point(puts_obs && sizes.skip_obs_stores),
             Grid::RayBlocks(_) => self.kernels[0].ray_block_entry_point(),
         });
         Ok(sizes.counted(&s))
@@ -505,7 +556,7 @@ impl<'a> Pass<'a> {
 
     /// `@compute fn <entry>`: the thread's index, the bounds check that the threads
     /// imply, and the call to each kernel's `<name>_at` in turn.
-    fn entry_point(&self) -> String {
+    fn entry_point(&self, store_obs_sum: bool) -> String {
         let (name, threads) = (self.entry(), self.threads());
         let indent = " ".repeat("fn (".len() + name.len());
         let mut s = format!(
@@ -529,6 +580,9 @@ impl<'a> Pass<'a> {
         for k in &self.kernels {
             s.push_str(&format!("    {}({args});\n", k.body()));
         }
+        if store_obs_sum {
+            s.push_str(&format!("    obs[{index}] = obs_sum;\n"));
+        }
         s.push_str("}\n");
         s
     }
@@ -540,6 +594,31 @@ mod tests {
 
     fn kernel_with(source: &'static str, threads: Threads) -> Kernel {
         Kernel { name: "try_rule", source, threads, bindings: &[] }
+    }
+
+    /// Every observation goes through `put_obs`: a store by default; with the stores
+    /// skipped, an add to the thread's sum, stored once at the end of the pass's entry.
+    /// A shader that indexes `obs` itself is refused by name.
+    #[test]
+    fn observations_are_written_through_put_obs() {
+        let skip = ArraySizes { skip_obs_stores: true, ..ArraySizes::MAX };
+        let pass = Pass { kernels: ["observe", "cast_rays", "mask_moves"].map(|k| kernel(k).unwrap()).to_vec() };
+        let stored = pass.compose(&ArraySizes::MAX).unwrap();
+        assert!(stored.contains("fn put_obs(at: u32, v: f32) {\n    obs[at] = v;\n}") && !stored.contains("obs_sum"));
+        let summed = pass.compose(&skip).unwrap();
+        assert!(summed.contains("    obs_sum += v;\n") && !summed.contains("obs[at]"), "{summed}");
+        assert!(summed.ends_with("    mask_moves_at(id / n, id % n, id);\n    obs[id] = obs_sum;\n}\n"), "{summed}");
+        // Only passes that write observations get put_obs, through a helper too.
+        assert!(kernel("cast_rays").unwrap().compose(&skip).unwrap().contains("    obs_sum += v;\n"));
+        let owners = kernel("assign_owners").unwrap().compose(&skip).unwrap();
+        assert!(!owners.contains("put_obs") && !owners.contains("obs_sum"));
+        let per_ray = ArraySizes { ray_threads: true, ..skip };
+        let e = format!("{:#}", kernel("cast_rays").unwrap().compose(&per_ray).unwrap_err());
+        assert!(e.contains("pass cast_rays: skipping the observation stores times the default layouts only"), "{e}");
+        let direct = kernel_with("fn try_rule_at(f: u32, i: u32, id: u32) {\n    obs[id] = 1.0;\n}\n", Threads::Lifter);
+        let e = format!("{:#}", direct.compose(&ArraySizes::MAX).unwrap_err());
+        assert!(e.contains("kernel try_rule: shaders/try_rule.wgsl indexes `obs` itself"), "{e}");
+        assert!(!indexes_obs("let nobs[0]") && indexes_obs("x = obs[0];") && indexes_obs("(obs[1])"));
     }
 
     #[test]

@@ -49,6 +49,11 @@ pub struct GpuOptions {
     /// lanes of one lifter share their reads; on lavapipe it is slower (docs/gpu.md), and
     /// on a GPU it is not yet measured (`benches/gpu-check.sh` times both).
     pub ray_threads: bool,
+    /// Timing only, the observations wrong: every observation element is added to its
+    /// thread's sum instead of stored, and the sum stored once per thread
+    /// ([`ArraySizes::skip_obs_stores`]), so that a GPU check measures what the scattered
+    /// stores cost (189 per lifter of paper-6, 628 bytes apart between lanes), and so whether coalescing them would pay. With the default `cast_rays` only.
+    pub skip_obs_stores: bool,
     /// Run every kernel as a dispatch of its own, so that the per-kernel split
     /// ([`KernelProfiler`]) times each rule. By default consecutive kernels that the
     /// same threads may run one after another are fused into one dispatch
@@ -358,9 +363,14 @@ impl GpuVecEnv {
         let dims = world.dims;
         anyhow::ensure!(dims.factories >= 1, "need at least one factory");
         check_binding_counts(&ctx)?;
+        anyhow::ensure!(
+            !(opts.skip_obs_stores && opts.ray_threads),
+            "skipping the observation stores times the default `cast_rays`, not a thread per ray: drop one of the two"
+        );
         let sizes = ArraySizes {
             constant_counts: opts.constant_counts,
             ray_threads: opts.ray_threads,
+            skip_obs_stores: opts.skip_obs_stores,
             ..ArraySizes::of(&scenario)
         };
         let cap = chunk_capacity(&ctx, &dims, opts)?;
