@@ -96,8 +96,8 @@ run)
 
     # Each step has a time limit, so that one that hangs or runs long still leaves the
     # others' figures and the table inside one call of a device tool (600 s on this
-    # project's): at most 60 + 150 + 9 × 20 + 150 s by default, and 5 s more a step that
-    # has to be killed.
+    # project's): at most 60 + 150 + 10 × 18 + 145 = 535 s by default, and 5 s more for
+    # each of the 13 steps that has to be killed (600 s in all).
     status=0
     tests_line() { grep -E "^test result" "$1" | tail -1 | sed 's/^test result: //; s/; finished.*//'; }
     for t in kernels; do
@@ -117,7 +117,7 @@ run)
     # (`--unfused`), for what fusing saves and a split that times each rule; and with the
     # observation stores skipped (`--skip-obs-stores`, timing only), for what the
     # scattered stores cost and so whether coalescing them would pay.
-    bench_s=${GPU_CHECK_BENCH_S:-20}
+    bench_s=${GPU_CHECK_BENCH_S:-18}
     IFS=, read -r -a sizes <<<"${GPU_CHECK_SIZES:-4096,16384,65536}"
     rm -f "$out"/bench-*.json "$out"/bench-*.log
     for f in "${sizes[@]}"; do
@@ -143,7 +143,7 @@ run)
 
     decisions=${GPU_CHECK_DECISIONS:-1000000}
     factories=${GPU_CHECK_FACTORIES:-4096}
-    train_limit=${GPU_CHECK_TRAIN_S:-150}
+    train_limit=${GPU_CHECK_TRAIN_S:-145}
     runs="$work/runs"
     rm -f "$out/train-metrics.csv"
     start=$(date +%s.%N)

@@ -115,7 +115,8 @@ fn rollout_with_a_thread_per_ray() {
 }
 
 /// The observation stores skipped (`GpuOptions::skip_obs_stores`, timing only, as
-/// `benches/gpu-check.sh` runs it), in three chunks: every field but the observations
+/// `benches/gpu-check.sh` runs it), refused where the observations would be written in
+/// two passes (unfused, or a thread per ray); in three chunks, every field but the observations
 /// equals the CPU's, so the knockout changes nothing else; each lifter's thread stores, at
 /// its own index of its chunk, the sum of the observation the CPU made for it, so every
 /// element is still computed; and the rest of the observations stay as allocated (zero).
@@ -127,7 +128,13 @@ fn rollout_with_the_observation_stores_skipped() {
     let s = faulty_with("paper-6", 7, 300, |_| {});
     let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
     let opts = GpuOptions { skip_obs_stores: true, max_chunk_factories: Some(10), ..Default::default() };
+    for split in [GpuOptions { unfused: true, ..opts }, GpuOptions { ray_threads: true, ..opts }] {
+        let e =
+            format!("{:#}", GpuVecEnv::with_context(ctx.clone(), &s, 4, split).err().expect("a split pass refused"));
+        assert!(!e.contains('\n') && e.contains("skipping the observation stores"), "{test}: {e}");
+    }
     let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, opts).unwrap();
+    assert!(gpu.pass_names().iter().any(|p| p.starts_with("observe+cast_rays")), "{test}: {:?}", gpu.pass_names());
     let chunks = gpu.chunks();
     assert_eq!(chunks.len(), 3, "{test}");
     let not_obs: Vec<Field> = Field::ALL.iter().copied().filter(|&f| f != Field::Obs).collect();

@@ -252,7 +252,9 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
             // counting them (a collection completes only with every brick delivered, and
             // its successor is laid out around no carried brick).
             let near_collection_end = |w: &mut lifters::sim::state::FactoryMut, floor: usize| {
-                let mut left = floor;
+                // A brick is left on the floor where none is carried: with every brick
+                // delivered the collection would already have been replaced.
+                let mut left = floor.max(w.cargo.iter().all(|&c| c == NONE) as usize);
                 for b in w.bricks.iter_mut().filter(|b| b.holder == BRICK_ON_FLOOR) {
                     if left > 0 {
                         left -= 1;

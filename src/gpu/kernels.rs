@@ -183,8 +183,6 @@ impl ArraySizes {
         )
     }
 
-    /// `wgsl` with each counted `params` field (a whole name, not a prefix of a longer
-    /// one) replaced by its constant, when [`Self::constant_counts`] asks for it.
     /// `put_obs`, through which every kernel writes `obs`: a store, or with
     /// [`Self::skip_obs_stores`] an add to the thread's `obs_sum`, which the entry point
     /// stores at the end, so that the compiler keeps all the work the observations need.
@@ -200,6 +198,8 @@ impl ArraySizes {
         }
     }
 
+    /// `wgsl` with each counted `params` field (a whole name, not a prefix of a longer
+    /// one) replaced by its constant, when [`Self::constant_counts`] asks for it.
     fn counted(&self, wgsl: &str) -> String {
         if !self.constant_counts {
             return wgsl.to_string();
@@ -517,22 +517,23 @@ impl<'a> Pass<'a> {
         s.push_str(&wgsl_strides());
         s.push('\n');
         s.push_str(COMMON);
-        let helpers: Vec<&str> = HELPERS
+        let helpers: Vec<(&str, &str)> = HELPERS
             .iter()
             .filter(|(function, _)| sources.iter().any(|source| source.contains(&format!("{function}("))))
-            .map(|&(_, helper)| helper)
+            .copied()
             .collect();
-        for helper in &helpers {
+        for (function, helper) in &helpers {
             anyhow::ensure!(
                 !indexes_obs(helper),
-                "pass {}: a helper of shaders/lib that it includes indexes `obs` itself; write observations \
+                "pass {}: the helper file of `{function}` (shaders/lib) indexes `obs` itself; write observations \
                  through `put_obs`",
                 self.name()
             );
             s.push('\n');
             s.push_str(helper);
         }
-        let puts_obs = sources.iter().chain(&helpers).any(|source| source.contains("put_obs("));
+        let puts_obs =
+            sources.iter().chain(helpers.iter().map(|(_, helper)| helper)).any(|source| source.contains("put_obs("));
         if puts_obs {
             anyhow::ensure!(
                 !(sizes.skip_obs_stores && grid != Grid::Entities),

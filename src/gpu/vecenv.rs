@@ -52,7 +52,9 @@ pub struct GpuOptions {
     /// Timing only, the observations wrong: every observation element is added to its
     /// thread's sum instead of stored, and the sum stored once per thread
     /// ([`ArraySizes::skip_obs_stores`]), so that a GPU check measures what the scattered
-    /// stores cost (189 per lifter of paper-6, 628 bytes apart between lanes), and so whether coalescing them would pay. With the default `cast_rays` only.
+    /// stores cost (189 per lifter of paper-6, 628 bytes apart between lanes), and so
+    /// whether coalescing them would pay. Needs every observation written in one pass:
+    /// the default `cast_rays`, fused with `observe`.
     pub skip_obs_stores: bool,
     /// Run every kernel as a dispatch of its own, so that the per-kernel split
     /// ([`KernelProfiler`]) times each rule. By default consecutive kernels that the
@@ -363,10 +365,6 @@ impl GpuVecEnv {
         let dims = world.dims;
         anyhow::ensure!(dims.factories >= 1, "need at least one factory");
         check_binding_counts(&ctx)?;
-        anyhow::ensure!(
-            !(opts.skip_obs_stores && opts.ray_threads),
-            "skipping the observation stores times the default `cast_rays`, not a thread per ray: drop one of the two"
-        );
         let sizes = ArraySizes {
             constant_counts: opts.constant_counts,
             ray_threads: opts.ray_threads,
@@ -416,6 +414,25 @@ impl GpuVecEnv {
         };
         env.step_order = env.passes_for(&step_kernels(&env.scenario), env.max_fused_storage)?.into();
         env.reset_order = env.passes_for(&reset_kernels(), env.max_fused_storage)?.into();
+        if opts.skip_obs_stores {
+            // Each pass that writes observations stores its own sum at the thread's index,
+            // so a second such pass would overwrite the first one's.
+            for order in [&env.step_order, &env.reset_order] {
+                let writers: Vec<&str> = order
+                    .iter()
+                    .map(|&k| &env.passes[k])
+                    .filter(|p| p.pass.written().any(|f| f == Field::Obs))
+                    .map(|p| p.name.as_str())
+                    .collect();
+                anyhow::ensure!(
+                    writers.len() == 1,
+                    "skipping the observation stores needs one pass to write all the observations, but {} do ({}): \
+                     drop --unfused or --ray-threads, or this device's storage-buffer limit splits them",
+                    writers.len(),
+                    writers.join(", ")
+                );
+            }
+        }
         env.upload(Field::ALL);
         Ok(env)
     }

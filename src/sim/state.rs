@@ -388,8 +388,12 @@ impl World {
     /// (`rules::Access::Own` rests on a loaded lifter's cargo being a brick that it
     /// holds). Checked: each field's length; a lifter's cargo and its brick's holder name
     /// each other; every floor brick lies in its group's bounds (rules skip groups by
-    /// them); every human walks towards a waypoint of its route. Scratch fields and the
-    /// observations are not checked: the rules overwrite them before reading.
+    /// them); a collection's delivered count is below its size and at most its delivered
+    /// bricks (a collection is replaced only when every brick is delivered, so no lifter
+    /// carries a brick of the one before); every human walks towards a waypoint of its
+    /// route. Each holds between any two rules of a step, where the kernel tests start.
+    /// Scratch fields and the observations are not checked: a step overwrites them
+    /// before it reads them (a kernel test that starts mid-step fills them itself).
     pub fn check_consistent(&self, s: &Scenario) -> anyhow::Result<()> {
         let d = self.dims;
         anyhow::ensure!(d.factories >= 1, "the world has no factory");
@@ -451,11 +455,19 @@ impl World {
                     }
                 }
             }
+            let delivered = w.bricks.iter().filter(|b| b.holder == BRICK_DELIVERED).count();
+            let counted = w.clock.collection_delivered as usize;
+            anyhow::ensure!(
+                counted < d.bricks && counted <= delivered,
+                "inconsistent world: factory {f} counts {counted} bricks of its collection of {} delivered, and {delivered} \
+                 are",
+                d.bricks
+            );
             for (h, walk) in w.walk.iter().enumerate() {
                 let stops = s.routes[h].count;
                 anyhow::ensure!(
                     walk.target < stops,
-                    "inconsistent world: factory {f}, human {h} walks to waypoint {} of a route of {stops}",
+                    "inconsistent world: factory {f}, human {h} walks to waypoint {} of a route of {stops} waypoints",
                     walk.target
                 );
             }
