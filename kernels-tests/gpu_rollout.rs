@@ -321,7 +321,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     // Two steps' observations in one tensor: blocks of two steps, so that a block ends
     // inside a sequence of 4, and minibatches of 24 sequences taken in two passes.
     ppo.limits.largest_tensor = 2 * five_steps / 5;
-    assert_eq!(ppo.units_per_pass(4), 12, "sequences in one pass of the update");
+    assert_eq!(ppo.units_per_pass(4, 12 * n, n), 12, "sequences in one pass of the update");
     // Episodes of 7 decisions: with 2, as above, every sequence of 4 would start right
     // after an episode end, from zero memory.
     let mut env = six_factories(&ctx, &paper4(35));
@@ -443,6 +443,53 @@ fn the_ppo_rollout_stays_on_the_device() {
     let e = format!("{:#}", gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).err().unwrap());
     assert!(e.starts_with(&format!("one step of {n} lifters")) && e.ends_with("use at most 5 factories"), "{e}");
 
+    // A minibatch that the memory the rollout leaves cannot hold is taken in passes
+    // (`units_per_pass`), and they hold less on the device: configs/ppo.yaml's network on
+    // paper-6's rows, one minibatch of a host rollout (its columns uploaded too), taken
+    // whole and then in eight passes. The planned bytes are printed beside what burn's
+    // allocator reserved; at this size its pages (tens of MB) would hide an estimate too
+    // low, so the estimate's measurements are larger ones (docs/gpu.md).
+    let p6 = Scenario::compile(ScenarioConfig::builtin("paper-6", 0).unwrap().unwrap(), 0).unwrap();
+    let c6 = NetworkConfig::new(p6.obs_len(), p6.action_dim()).with_mask_unsafe_moves(true).with_seed(7);
+    let (steps, agents) = (4, 1024);
+    let rows = steps * agents;
+    let mut held = vec![];
+    for passes in [1, 8] {
+        let hyper = PpoHyper { batch_size: rows, buffer_size: rows, num_epoch: 1, ..ppo.hyper.clone() };
+        let mut ppo = Ppo::new(hyper, vec![Signal { name: "extrinsic", gamma: 0.99 }], c6.clone(), &device, 7).unwrap();
+        if passes > 1 {
+            // Memory for the rollout and the working set of an eighth of its rows.
+            let eighth = (rows / passes) as u64 * ppo.unit_pass_bytes(1);
+            ppo.limits.memory = Some(ppo.rollout_bytes(rows as u64, agents) + eighth);
+        }
+        let per_pass = ppo.units_per_pass(1, rows, agents).min(rows);
+        assert_eq!(rows.div_ceil(per_pass), passes, "passes of {per_pass} rows");
+        let ro = host_rollout(&c6, steps, agents);
+        let before = lifters::learn::device::reserved_memory(&device, true).unwrap().unwrap();
+        ppo.update(&ro, 0.0).unwrap();
+        let after = lifters::learn::device::reserved_memory(&device, false).unwrap().unwrap();
+        let (grew, planned) = (after.saturating_sub(before), ppo.planned_update_bytes(&ro));
+        println!(
+            "{TEST}: an update of {rows} rows in {passes} pass(es) reserved {:.1} MB more, planned {:.1} MB",
+            grew as f64 * 1e-6,
+            planned as f64 * 1e-6
+        );
+        held.push(grew);
+    }
+    // On lavapipe the minibatch has reserved 21–30 MB taken whole and 10.6 MB in eighths,
+    // and 31.6 MB with the passes undone: under three quarters says the passes happened.
+    if held[0] > 0 {
+        assert!(
+            4 * held[1] < 3 * held[0],
+            "passes of an eighth reserved {} bytes, the whole minibatch {}: not the passes planned",
+            held[1],
+            held[0]
+        );
+    } else {
+        // A device whose pools kept pages large enough from the sections above.
+        println!("{TEST}: the update reserved no new page, so its passes cannot be compared here");
+    }
+
     // `lifters train --backend gpu` end to end: the device loop, the step count, a
     // finite loss, and a policy that loads and acts on the CPU.
     let dir = std::env::temp_dir().join(format!("lifters-test-gpu-rollout-{}", std::process::id()));
@@ -487,6 +534,26 @@ fn the_ppo_rollout_stays_on_the_device() {
     assert!(!dir.join("too-big").exists(), "a failed start must not leave a run directory");
     let _ = std::fs::remove_dir_all(&dir);
     println!("{TEST}: done in {:.1} s", started.elapsed().as_secs_f64());
+}
+
+/// A host rollout of `steps` steps of `agents` agents for network `c`, its values made up:
+/// what an update reads, for measuring it.
+fn host_rollout(c: &NetworkConfig, steps: usize, agents: usize) -> Rollout {
+    let rows = steps * agents;
+    let mut ro = Rollout::empty(steps, agents, c);
+    ro.obs = (0..rows * c.obs_len).map(|i| (i * 7919 % 1000) as f32 * 1e-3).collect();
+    ro.actions = (0..rows).map(|i| (i % c.action_dim) as u32).collect();
+    ro.logp = vec![-(c.action_dim as f32).ln(); rows];
+    ro.values = vec![0.1; rows];
+    ro.rewards = (0..rows).map(|i| (i % 5) as f32 * 0.1).collect();
+    ro.extrinsic = ro.rewards.clone();
+    ro.dones = vec![false; rows];
+    ro.last_values = vec![0.0; agents];
+    ro.last_obs = vec![0.5; agents * c.obs_len];
+    if c.mask_unsafe_moves {
+        ro.unsafe_moves = (0..rows).map(|i| (i % 3) as u32).collect();
+    }
+    ro
 }
 
 /// `ppo`'s update of `on_device`, a rollout kept on the device, is `host_ppo`'s update of

@@ -75,22 +75,35 @@ impl DeviceLimits {
     pub const UNBOUNDED: DeviceLimits = DeviceLimits { largest_tensor: u64::MAX, memory: None };
 }
 
+type CubeClient = burn::cubecl::client::Client;
+
+/// burn's runtime (cubecl) client of a wgpu `device`; `None` on the CPU backends.
+fn cube_client(device: &Device) -> Option<CubeClient> {
+    let probe = Tensor::<1>::zeros([1], device);
+    let fusion = probe.try_into_primitive::<burn::backend::Cube>().ok()?;
+    Some(fusion.client.clone().resolve_tensor_float::<burn::backend::wgpu::CubeBackend>(fusion).client)
+}
+
 /// The limits of `device`, from the properties burn's runtime (cubecl) keeps for it.
 pub fn device_limits(device: &Device) -> DeviceLimits {
-    let probe = Tensor::<1>::zeros([1], device);
-    match probe.try_into_primitive::<burn::backend::Cube>() {
-        Ok(fusion) => {
-            let cube = fusion.client.clone().resolve_tensor_float::<burn::backend::wgpu::CubeBackend>(fusion);
-            let memory = &cube.client.properties().memory;
-            let align = memory.alignment.max(1);
-            let adopted = ADOPTED_MEMORY.get().copied().flatten();
-            DeviceLimits {
-                largest_tensor: memory.max_page_size / align * align,
-                memory: adopted.or(memory.max_memory()),
-            }
-        }
-        Err(_) => DeviceLimits::UNBOUNDED,
+    let Some(client) = cube_client(device) else { return DeviceLimits::UNBOUNDED };
+    let memory = &client.properties().memory;
+    let align = memory.alignment.max(1);
+    let adopted = ADOPTED_MEMORY.get().copied().flatten();
+    DeviceLimits { largest_tensor: memory.max_page_size / align * align, memory: adopted.or(memory.max_memory()) }
+}
+
+/// The bytes burn's allocator holds on a wgpu `device` now: every pool's pages on every
+/// stream (the update's two halves run on two threads, each its own stream), in use or
+/// not, after handing back what it can when `release_first`. The pools keep their pages
+/// between uses, so after some work this is its peak, to a page. `None` on the CPU
+/// backends.
+pub fn reserved_memory(device: &Device, release_first: bool) -> anyhow::Result<Option<u64>> {
+    let Some(client) = cube_client(device) else { return Ok(None) };
+    if release_first {
+        client.memory_cleanup().map_err(|e| anyhow::anyhow!("burn's allocator could not release memory: {e:?}"))?;
     }
+    Ok(Some(client.memory_report(burn::cubecl::MemoryScope::Device).usage().bytes_reserved))
 }
 
 /// The inference device for a backend (add `.autodiff()` for training). For the GPU,

@@ -79,6 +79,25 @@ impl NetworkConfig {
     pub fn widest_row(&self) -> usize {
         self.obs_len.max(self.hidden_units).max(4 * self.lstm_hidden()).max(self.action_dim)
     }
+
+    /// Floats a row of one pass of the update holds on the device at its peak, besides the
+    /// row it reads: what the forward of both trunks and both heads makes and autodiff
+    /// keeps for the backward, counted twice for the gradients the backward makes of them.
+    /// An estimate from the ops, meant to be an upper bound; `kernels-tests/gpu_rollout.rs`
+    /// checks it against burn's allocator on lavapipe, and docs/gpu.md has the
+    /// measurements.
+    pub fn update_floats_per_row(&self) -> usize {
+        // Per dense layer: its input, its output and the output's swish.
+        let mlp = 3 * self.num_layers * self.hidden_units;
+        // The input projection and its time-major copy (4 H each), the cell's saved gates
+        // and tanh c' (5 H), h' and c' (2 H), the hidden states back in row order (H).
+        let lstm = if self.memory_size > 0 { 16 * self.lstm_hidden() } else { 0 };
+        // Logits, masked logits, the log-softmax, its exponent and the loss's products.
+        let heads = 5 * self.action_dim + 2 * self.value_heads;
+        let normalizer = if self.normalize { 2 * self.obs_len } else { 0 };
+        2 * (2 * (mlp + lstm) + heads + normalizer)
+    }
+
     pub fn validate(&self) -> anyhow::Result<()> {
         anyhow::ensure!(self.obs_len > 0, "network: observations must have at least one float");
         anyhow::ensure!(self.action_dim > 0, "network: need at least one action");

@@ -388,7 +388,7 @@ pub struct Ppo {
     /// What the device holds ([`device_limits`]). The rollout's observations are split into
     /// blocks of at most one tensor ([`RowBlocks`]), a minibatch into passes
     /// ([`Ppo::units_per_pass`]), and one step's tensors, the rollout's other columns and
-    /// the whole rollout must fit ([`Ppo::ensure_tensors_fit`]).
+    /// the whole rollout with one unit of its update must fit ([`Ppo::ensure_tensors_fit`]).
     pub limits: DeviceLimits,
 }
 
@@ -431,13 +431,15 @@ impl Ppo {
 
     /// Refuses, before anything is allocated, a run whose rollout or update on `factories`
     /// factories of `lifters` would make a tensor larger than one can be on the device
-    /// ([`DeviceLimits::largest_tensor`]), or whose rollout alone is more than the device's
-    /// memory ([`DeviceLimits::memory`]): past either, burn's allocator fails with a chain of
-    /// errors that names neither the tensor nor a fix. Each case names its fix. The
-    /// observations of the whole rollout are not one tensor ([`RowBlocks`]), so only one
-    /// step of them must fit, and a minibatch too large is taken in passes
-    /// ([`Ppo::update`]). The update's own tensors are not counted against the memory, so
-    /// a run that passes may still not fit.
+    /// ([`DeviceLimits::largest_tensor`]), or whose rollout and one training unit of its
+    /// update are more than the device's memory ([`DeviceLimits::memory`]): past either,
+    /// burn's allocator fails with a chain of errors that names neither the tensor nor a
+    /// fix. Each case names its fix. The observations of the whole rollout are not one
+    /// tensor ([`RowBlocks`]), so only one step of them must fit, and a minibatch too large
+    /// for one tensor or for the memory the rollout leaves is taken in passes
+    /// ([`Ppo::units_per_pass`]). The update's working set is an estimate
+    /// ([`NetworkConfig::update_floats_per_row`]), and the model and optimiser are not
+    /// counted.
     pub fn ensure_tensors_fit(&self, factories: usize, lifters: usize) -> anyhow::Result<()> {
         let limit = self.limits.largest_tensor;
         let float = size_of::<f32>() as u64;
@@ -473,21 +475,47 @@ impl Ppo {
             );
         }
         if let Some(memory) = self.limits.memory {
-            // The rows, and the observation after the last step.
-            let last = self.network.obs_len as u64 * float;
-            let held = |f: usize, b: usize| rows(f, b) * self.rollout_row_bytes() + (f * lifters) as u64 * last;
+            // The update takes a minibatch in passes as small as one training unit where
+            // the memory the rollout leaves is short (`units_per_pass`), so that unit is
+            // what must fit beside the rollout.
+            let unit = self.unit_pass_bytes(self.sequence_length);
+            let held = |f: usize, b: usize| self.rollout_bytes(rows(f, b), f * lifters);
             let need = held(factories, buffer);
             anyhow::ensure!(
-                need <= memory,
+                need + unit <= memory,
                 "a rollout of {} steps × {n} lifters holds {:.2} GB on the device (observations, actions, values, \
-                 advantages), more than its memory ({:.2} GB): {}",
+                 advantages) and its update at least {:.1} MB more, more than its memory ({:.2} GB): {}",
                 self.rollout_steps(n),
                 need as f64 * 1e-9,
+                unit as f64 * 1e-6,
                 memory as f64 * 1e-9,
-                fix_that_fits(factories, buffer, |f, b| held(f, b) <= memory)
+                fix_that_fits(factories, buffer, |f, b| held(f, b) + unit <= memory)
             );
         }
         Ok(())
+    }
+
+    /// Bytes a rollout of `rows` rows of `agents` agents holds on the device through its
+    /// update: its rows, and the observation after its last step.
+    pub fn rollout_bytes(&self, rows: u64, agents: usize) -> u64 {
+        rows * self.rollout_row_bytes() + (agents * self.network.obs_len * size_of::<f32>()) as u64
+    }
+
+    /// Bytes one training unit of `len` steps holds in a pass of the update at its peak:
+    /// its gathered rows ([`Ppo::rollout_row_bytes`]) and what the networks make of them
+    /// ([`NetworkConfig::update_floats_per_row`]).
+    pub fn unit_pass_bytes(&self, len: usize) -> u64 {
+        len as u64 * (self.rollout_row_bytes() + (self.network.update_floats_per_row() * size_of::<f32>()) as u64)
+    }
+
+    /// Bytes the update of `ro` is planned to hold on the device at its peak: the rollout,
+    /// and one pass of a minibatch ([`Ppo::units_per_pass`]).
+    pub fn planned_update_bytes(&self, ro: &Rollout) -> u64 {
+        let units = Units::new(ro, self.sequence_length);
+        let (rows, agents) = (ro.steps * ro.agents, ro.agents);
+        let per_batch = minibatch_units(rows, agents, units.len, &self.hyper).min(units.count);
+        let per_pass = balanced_pass(per_batch, self.units_per_pass(units.len, rows, agents));
+        self.rollout_bytes(rows as u64, agents) + per_pass as u64 * self.unit_pass_bytes(units.len)
     }
 
     /// Bytes one row of a rollout holds on the device through the update ([`Columns`],
@@ -701,11 +729,18 @@ impl Ppo {
         }
     }
 
-    /// Training units (of `len` steps) in one pass of the update: as many as fit in the
-    /// largest tensor the device holds, a row of each the widest the networks make.
-    pub fn units_per_pass(&self, len: usize) -> usize {
-        let unit_bytes = (len * self.network.widest_row() * size_of::<f32>()).max(1) as u64;
-        usize::try_from(self.limits.largest_tensor / unit_bytes).unwrap_or(usize::MAX).max(1)
+    /// Training units (of `len` steps) in one pass of the update of a rollout of `rows`
+    /// rows of `agents` agents: as many as fit in the largest tensor the device holds (a
+    /// row of each the widest the networks make) and, where the device's memory is
+    /// known, in the memory the rollout leaves ([`Ppo::unit_pass_bytes`]). At least one,
+    /// which [`Ppo::ensure_tensors_fit`] checks fits.
+    pub fn units_per_pass(&self, len: usize, rows: usize, agents: usize) -> usize {
+        let widest_unit = (len * self.network.widest_row() * size_of::<f32>()).max(1) as u64;
+        let in_tensor = self.limits.largest_tensor / widest_unit;
+        let in_memory = self.limits.memory.map_or(u64::MAX, |memory| {
+            memory.saturating_sub(self.rollout_bytes(rows as u64, agents)) / self.unit_pass_bytes(len).max(1)
+        });
+        usize::try_from(in_tensor.min(in_memory)).unwrap_or(usize::MAX).max(1)
     }
 
     /// One pass of a minibatch (`mb`, of units of `len` steps): the gradients of its share
@@ -771,7 +806,7 @@ impl Ppo {
         let units = Units::new(ro, self.sequence_length);
         let columns = self.columns(ro, &units);
         let per_batch = minibatch_units(ro.steps * ro.agents, ro.agents, units.len, h);
-        let per_pass = self.units_per_pass(units.len);
+        let per_pass = self.units_per_pass(units.len, ro.steps * ro.agents, ro.agents);
         let (mut sum_p, mut sum_v, mut sum_e, mut batches) =
             (None::<Tensor<1>>, None::<Tensor<1>>, None::<Tensor<1>>, 0usize);
         let add = |acc: &mut Option<Tensor<1>>, x: Tensor<1>| {
@@ -786,12 +821,13 @@ impl Ppo {
         for _ in 0..h.num_epoch {
             let order = self.rng.permutation(units.count);
             for chunk in order.chunks(per_batch).take(whole) {
-                // A minibatch whose tensors would outgrow one that the device can hold
-                // is taken in passes of whole units, their gradients summed: the same step.
+                // A minibatch whose tensors would outgrow one that the device can hold,
+                // or the memory the rollout leaves, is taken in passes of whole units,
+                // their gradients summed: the same step.
                 let valid = units.valid(ro, chunk);
                 let mut grads = Vec::new();
                 let mut losses = [None, None, None];
-                for pass in chunk.chunks(per_pass) {
+                for pass in chunk.chunks(balanced_pass(chunk.len(), per_pass)) {
                     let mb = units.gather(ro, &columns, pass, &self.device);
                     let (pass_grads, parts) = self.pass_gradients(&mb, units.len, valid, eps, beta);
                     grads.extend(pass_grads);
@@ -821,6 +857,14 @@ impl Ppo {
             beta,
         })
     }
+}
+
+/// Units in each pass of a minibatch of `units` taken in passes of at most `per_pass`: as
+/// few passes as that allows, as even as they can be (24 576 units at most 12 028 a pass
+/// are three of 8 192, not two and a remainder of 520), since a GPU does a pass's work at
+/// once and a small pass wastes it.
+fn balanced_pass(units: usize, per_pass: usize) -> usize {
+    units.div_ceil(units.div_ceil(per_pass.max(1)).max(1))
 }
 
 /// [`Ppo::rollout_steps`] for a buffer of `buffer_size` steps and sequences of `sequence_length`.
@@ -1094,35 +1138,40 @@ mod tests {
         // Minibatches larger than a tensor can be are taken in passes.
         trainer(64, 20_000).ensure_tensors_fit(1, 6).unwrap();
 
-        // The whole rollout against the device's memory: a row holds 100 + 5 + 4 + 2 floats
-        // (444 bytes), and the observation after the last step 400 bytes a lifter. 100
-        // factories take one step of 600 rows: 506 400 bytes.
+        // The whole rollout and one training unit of its update against the device's
+        // memory: a row holds 100 + 5 + 4 + 2 floats (444 bytes), the observation after the
+        // last step 400 bytes a lifter, and a step of the update 444 bytes and 438 floats
+        // more (2 196 bytes). 100 factories take one step of 600 rows: 506 400 + 2 196
+        // bytes.
         let in_memory = |buffer_size, memory| {
             let mut ppo = trainer(64, u64::MAX);
             ppo.hyper.buffer_size = buffer_size;
             ppo.limits.memory = Some(memory);
             ppo
         };
-        in_memory(256, 506_400).ensure_tensors_fit(100, 6).unwrap();
-        let e = refused(&in_memory(256, 506_399), 100);
+        assert_eq!(in_memory(256, 0).unit_pass_bytes(1), 2_196);
+        in_memory(256, 508_596).ensure_tensors_fit(100, 6).unwrap();
+        let e = refused(&in_memory(256, 508_595), 100);
         assert!(
             e.starts_with("a rollout of 1 steps × 600 lifters holds 0.00 GB on the device")
+                && e.contains("and its update at least 0.0 MB more")
                 && e.ends_with("use at most 99 factories"),
             "{e}"
         );
-        in_memory(256, 506_399).ensure_tensors_fit(99, 6).unwrap();
-        // One factory: 17 steps of 6 rows fit 50 000 bytes (47 688 with the last
-        // observation), 18 do not, so a buffer of 102 fits and 103 does not.
+        in_memory(256, 508_595).ensure_tensors_fit(99, 6).unwrap();
+        // One factory: 17 steps of 6 rows fit 50 000 bytes (49 884 with the last
+        // observation and the update's step), 18 do not, so a buffer of 102 fits and 103
+        // does not.
         let e = refused(&in_memory(256, 50_000), 1);
         assert!(e.ends_with("make buffer_size at most 102"), "{e}");
         in_memory(102, 50_000).ensure_tensors_fit(1, 6).unwrap();
         assert!(in_memory(103, 50_000).ensure_tensors_fit(1, 6).is_err(), "102 is not the largest buffer that fits");
         // A policy that masks also holds a row's mask logits and bits: 6 floats more, so
-        // 100 factories need 520 800 bytes.
-        let mut masking = in_memory(256, 520_800);
+        // 100 factories need 520 800 + 2 220 bytes.
+        let mut masking = in_memory(256, 523_020);
         masking.network.mask_unsafe_moves = true;
         masking.ensure_tensors_fit(100, 6).unwrap();
-        masking.limits.memory = Some(520_799);
+        masking.limits.memory = Some(523_019);
         assert!(refused(&masking, 100).ends_with("use at most 99 factories"));
 
         // The proposed model (configs/proposed.yaml: LSTM sequences of 64, two value heads
@@ -1148,7 +1197,22 @@ mod tests {
         // Its rollout is 17.26 GB: an 80 GB GPU holds it, a 16 GB one does not.
         proposed.limits.memory = Some(16_000_000_000);
         let e = format!("{:#}", proposed.ensure_tensors_fit(65_536, 6).unwrap_err());
-        assert!(e.contains("holds 17.26 GB on the device") && e.ends_with("use at most 60755 factories"), "{e}");
+        assert!(
+            e.contains("holds 17.26 GB on the device")
+                && e.contains("its update at least 1.9 MB more")
+                && e.ends_with("use at most 60748 factories"),
+            "{e}"
+        );
+        // An update of that rollout takes minibatches of 24 576 sequences (1.9 MB each
+        // in a pass): whole on an 80 GB GPU, in passes on a 40 GB one.
+        let rows = proposed.rollout_steps(65_536 * 6) * 65_536 * 6;
+        let per_batch = minibatch_units(rows, 65_536 * 6, 64, &proposed.hyper);
+        let per_pass = |p: &Ppo| p.units_per_pass(64, rows, 65_536 * 6);
+        proposed.limits.memory = Some(80_000_000_000);
+        assert_eq!((per_batch, per_pass(&proposed) >= per_batch), (24_576, true));
+        proposed.limits.memory = Some(40_000_000_000);
+        assert_eq!(per_pass(&proposed), 12_028, "sequences a pass on 40 GB");
+        assert_eq!(balanced_pass(per_batch, per_pass(&proposed)), 8_192, "three passes of a third");
         proposed.limits.memory = None;
         let obs = (proposed.rollout_steps(65_536 * 6) * 65_536 * 6 * s.obs_len() * size_of::<f32>()) as f64;
         assert!((obs * 1e-9 - 15.8).abs() < 0.05, "{obs} bytes of observations");
@@ -1390,22 +1454,37 @@ mod tests {
     }
 
     /// A minibatch taken in passes (as when its tensors would outgrow one that the device
-    /// can hold) is the same step as one taken whole: passes of 3, 3 and 2 of its 8
-    /// sequences, with episode ends inside them, masked moves and two reward signals.
+    /// can hold, or its working set the memory the rollout leaves) is the same step as one
+    /// taken whole: passes of 3, 3 and 2 of its 8 sequences, with episode ends inside
+    /// them, masked moves and two reward signals.
     #[test]
     fn an_update_in_passes_is_the_update_in_one() {
         let (trainer, ro) = lstm_rollout();
-        let (mut whole, mut passes) = (trainer(), trainer());
-        let units = Units::new(&ro, passes.sequence_length);
-        let unit_bytes = (units.len * passes.network.widest_row() * size_of::<f32>()) as u64;
-        passes.limits.largest_tensor = 3 * unit_bytes + unit_bytes / 2;
-        let per_batch = minibatch_units(ro.steps * ro.agents, ro.agents, units.len, &passes.hyper);
-        assert_eq!((passes.units_per_pass(units.len), per_batch), (3, 8), "units a pass, units a minibatch");
-        assert!(whole.units_per_pass(units.len) >= per_batch, "the CPU backend takes a minibatch whole");
+        let (rows, agents) = (ro.steps * ro.agents, ro.agents);
+        let (mut whole, mut by_tensor, mut by_memory) = (trainer(), trainer(), trainer());
+        let units = Units::new(&ro, by_tensor.sequence_length);
+        let unit_bytes = (units.len * by_tensor.network.widest_row() * size_of::<f32>()) as u64;
+        by_tensor.limits.largest_tensor = 3 * unit_bytes + unit_bytes / 2;
+        let unit = by_memory.unit_pass_bytes(units.len);
+        by_memory.limits.memory = Some(by_memory.rollout_bytes(rows as u64, agents) + 3 * unit + unit / 2);
+        let per_batch = minibatch_units(rows, agents, units.len, &whole.hyper);
+        for (ppo, limit) in [(&by_tensor, "largest tensor"), (&by_memory, "memory")] {
+            assert_eq!(
+                (ppo.units_per_pass(units.len, rows, agents), per_batch),
+                (3, 8),
+                "{limit}: units a pass, a minibatch"
+            );
+            let planned = ppo.planned_update_bytes(&ro) - ppo.rollout_bytes(rows as u64, agents);
+            assert_eq!(planned, 3 * unit, "{limit}: a pass of three units planned");
+        }
+        assert!(whole.units_per_pass(units.len, rows, agents) >= per_batch, "the CPU backend takes a minibatch whole");
+        by_memory.ensure_tensors_fit(4, agents / 4).unwrap();
 
         let lw = whole.update(&ro, 0.3).unwrap();
-        let lp = passes.update(&ro, 0.3).unwrap();
-        same_step(&trainer(), (&whole, lw), (&passes, lp), "whole", "in passes");
+        for (mut ppo, limit) in [(by_tensor, "by the largest tensor"), (by_memory, "by the memory")] {
+            let lp = ppo.update(&ro, 0.3).unwrap();
+            same_step(&trainer(), (&whole, lw), (&ppo, lp), "whole", &format!("in passes {limit}"));
+        }
     }
 
     #[test]
