@@ -218,6 +218,12 @@ except ValueError:
     except (OSError, IndexError):
         reached = "no metrics row"
     print(f"| PPO, {decisions} decisions on {factories} factories | {train_s} (train.log; last metrics step: {reached}) |")
+try:
+    held = [l.strip() for l in open(f"{out}/train.log") if l.startswith("device memory:")]
+except OSError:
+    held = []
+# What burn's allocator held against PPO's plan for its update (NetworkConfig::update_floats_per_row).
+print(f"| PPO device memory | {held[-1][len('device memory: '):] if held else '- (see train.log)'} |")
 PY
     exit $status
     ;;

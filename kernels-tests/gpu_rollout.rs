@@ -468,7 +468,7 @@ fn the_ppo_rollout_stays_on_the_device() {
         let before = lifters::learn::device::reserved_memory(&device, true).unwrap().unwrap();
         ppo.update(&ro, 0.0).unwrap();
         let after = lifters::learn::device::reserved_memory(&device, false).unwrap().unwrap();
-        let (grew, planned) = (after.saturating_sub(before), ppo.planned_update_bytes(&ro));
+        let (grew, planned) = (after.saturating_sub(before), ppo.planned_update_bytes(steps, agents));
         println!(
             "{TEST}: an update of {rows} rows in {passes} pass(es) reserved {:.1} MB more, planned {:.1} MB",
             grew as f64 * 1e-6,
@@ -508,6 +508,11 @@ fn the_ppo_rollout_stays_on_the_device() {
     let r = train(&o).unwrap();
     println!("{TEST}: GPU PPO, {} agent steps in {:.1} s", r.steps, t0.elapsed().as_secs_f64());
     assert_eq!(r.steps, 512);
+    // What the device held is reported beside the plan: burn's allocator holds at least
+    // the planned rollout and pass after the run (and the model, and its pages).
+    let m = r.device_memory.expect("a GPU run reports its device's memory");
+    println!("{TEST}: GPU PPO: {m:?}");
+    assert!(m.planned.is_some_and(|p| p > 0 && p <= m.reserved) && m.memory.is_some(), "{m:?}");
     let rows = read_metrics(&r.run_dir).unwrap();
     assert!(rows.last().unwrap().policy_loss.is_finite());
     let (policy, _) = lifters::learn::train::load_run_policy(&r.run_dir, &cpu_device(DEFAULT_CPU)).unwrap();

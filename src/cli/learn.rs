@@ -117,6 +117,19 @@ pub fn run_train(a: TrainArgs) -> anyhow::Result<()> {
             row.reward_per_step, row.bricks_per_lifter_5min, row.policy_loss, row.value_loss, row.entropy
         );
     }
+    if let Some(m) = r.device_memory {
+        let gb = |b: u64| {
+            if b < 1 << 30 { format!("{:.1} MB", b as f64 * 1e-6) } else { format!("{:.2} GB", b as f64 * 1e-9) }
+        };
+        let planned = m.planned.map(|p| format!(", planned {} for a rollout and a pass of its update", gb(p)));
+        let of = m.memory.map(|b| format!(", of {}", gb(b)));
+        println!(
+            "device memory: burn's allocator held {} after the run (about its peak){}{}",
+            gb(m.reserved),
+            planned.unwrap_or_default(),
+            of.unwrap_or_default()
+        );
+    }
     if !r.interrupted {
         println!("curves: {}", r.run_dir.join("curves.png").display());
     }

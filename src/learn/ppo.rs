@@ -508,14 +508,14 @@ impl Ppo {
         len as u64 * (self.rollout_row_bytes() + (self.network.update_floats_per_row() * size_of::<f32>()) as u64)
     }
 
-    /// Bytes the update of `ro` is planned to hold on the device at its peak: the rollout,
-    /// and one pass of a minibatch ([`Ppo::units_per_pass`]).
-    pub fn planned_update_bytes(&self, ro: &Rollout) -> u64 {
-        let units = Units::new(ro, self.sequence_length);
-        let (rows, agents) = (ro.steps * ro.agents, ro.agents);
-        let per_batch = minibatch_units(rows, agents, units.len, &self.hyper).min(units.count);
-        let per_pass = balanced_pass(per_batch, self.units_per_pass(units.len, rows, agents));
-        self.rollout_bytes(rows as u64, agents) + per_pass as u64 * self.unit_pass_bytes(units.len)
+    /// Bytes the update of a rollout of `steps` steps of `agents` agents is planned to hold
+    /// on the device at its peak: the rollout, and one pass of a minibatch
+    /// ([`Ppo::units_per_pass`]).
+    pub fn planned_update_bytes(&self, steps: usize, agents: usize) -> u64 {
+        let (len, rows) = (self.sequence_length.max(1), steps * agents);
+        let per_batch = minibatch_units(rows, agents, len, &self.hyper).min(steps.div_ceil(len) * agents);
+        let per_pass = balanced_pass(per_batch, self.units_per_pass(len, rows, agents));
+        self.rollout_bytes(rows as u64, agents) + per_pass as u64 * self.unit_pass_bytes(len)
     }
 
     /// Bytes one row of a rollout holds on the device through the update ([`Columns`],
@@ -1474,7 +1474,7 @@ mod tests {
                 (3, 8),
                 "{limit}: units a pass, a minibatch"
             );
-            let planned = ppo.planned_update_bytes(&ro) - ppo.rollout_bytes(rows as u64, agents);
+            let planned = ppo.planned_update_bytes(ro.steps, agents) - ppo.rollout_bytes(rows as u64, agents);
             assert_eq!(planned, 3 * unit, "{limit}: a pass of three units planned");
         }
         assert!(whole.units_per_pass(units.len, rows, agents) >= per_batch, "the CPU backend takes a minibatch whole");

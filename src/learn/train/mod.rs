@@ -110,6 +110,20 @@ pub struct TrainReport {
     pub last_row: Option<MetricsRow>,
     /// True when `stop_after_updates` ended the run early.
     pub interrupted: bool,
+    /// `--backend gpu`: what the networks' device held.
+    pub device_memory: Option<DeviceMemory>,
+}
+
+/// What the networks' device held in a run, against what was planned.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DeviceMemory {
+    /// burn's allocator's pages after the run ([`crate::learn::device::reserved_memory`]):
+    /// its pools keep them, so about its peak.
+    pub reserved: u64,
+    /// PPO's plan for a rollout and one pass of its update ([`Ppo::planned_update_bytes`]).
+    pub planned: Option<u64>,
+    /// The device's memory, where the driver tells it.
+    pub memory: Option<u64>,
 }
 
 /// Means of the losses since the last row.
@@ -315,6 +329,7 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
     if !o.resume {
         create_run_dir(&run_dir, &resolved, &info)?;
     }
+    let agents = env.factories() * env.lifters();
     let mut run = Run::start(o, &cfg, env, &mut learner, state, run_dir, max_steps)?;
     let mut interrupted = false;
     while run.state.step < max_steps {
@@ -324,7 +339,8 @@ pub fn train(o: &TrainOptions) -> anyhow::Result<TrainReport> {
             break;
         }
     }
-    run.finish(&learner, interrupted)
+    let report = run.finish(&learner, interrupted)?;
+    Ok(TrainReport { device_memory: device_memory(&nn_device, &learner, agents)?, ..report })
 }
 
 /// The factories a run trains on from `state` on. A resumed run meets fresh episodes, not
@@ -676,8 +692,26 @@ impl<'a> Run<'a> {
             phases: PHASE_ORDER.iter().filter_map(|&p| phases.get(p).map(|&t| (p.to_string(), t))).collect(),
             last_row,
             interrupted,
+            device_memory: None,
         })
     }
+}
+
+/// [`DeviceMemory`] of `learner`'s run on `device` with `agents` agents; `None` on the CPU
+/// backends.
+fn device_memory(
+    device: &burn::prelude::Device,
+    learner: &Learner,
+    agents: usize,
+) -> anyhow::Result<Option<DeviceMemory>> {
+    let Some(reserved) = crate::learn::device::reserved_memory(device, false)? else { return Ok(None) };
+    let (planned, memory) = match learner {
+        Learner::Ppo { ppo, .. } => {
+            (Some(ppo.planned_update_bytes(ppo.rollout_steps(agents), agents)), ppo.limits.memory)
+        }
+        Learner::Sac(_) => (None, crate::learn::device::device_limits(device).memory),
+    };
+    Ok(Some(DeviceMemory { reserved, planned, memory }))
 }
 
 /// The parts of an update, in the loop's order.
