@@ -119,7 +119,7 @@ pub fn run_train(a: TrainArgs) -> anyhow::Result<()> {
     }
     if let Some(m) = r.device_memory {
         let gb = |b: u64| {
-            if b < 1 << 30 { format!("{:.1} MB", b as f64 * 1e-6) } else { format!("{:.2} GB", b as f64 * 1e-9) }
+            if b < 1_000_000_000 { format!("{:.1} MB", b as f64 * 1e-6) } else { format!("{:.2} GB", b as f64 * 1e-9) }
         };
         let planned = m.planned.map(|p| format!(", planned {} for a rollout and a pass of its update", gb(p)));
         let of = m.memory.map(|b| format!(", of {}", gb(b)));
