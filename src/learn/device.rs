@@ -75,10 +75,8 @@ impl DeviceLimits {
     pub const UNBOUNDED: DeviceLimits = DeviceLimits { largest_tensor: u64::MAX, memory: None };
 }
 
-type CubeClient = burn::cubecl::client::Client;
-
 /// burn's runtime (cubecl) client of a wgpu `device`; `None` on the CPU backends.
-fn cube_client(device: &Device) -> Option<CubeClient> {
+fn cube_client(device: &Device) -> Option<burn::cubecl::client::Client> {
     let probe = Tensor::<1>::zeros([1], device);
     let fusion = probe.try_into_primitive::<burn::backend::Cube>().ok()?;
     Some(fusion.client.clone().resolve_tensor_float::<burn::backend::wgpu::CubeBackend>(fusion).client)

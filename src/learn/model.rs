@@ -83,9 +83,8 @@ impl NetworkConfig {
     /// Floats a row of one pass of the update holds on the device at its peak, besides the
     /// row it reads: what the forward of both trunks and both heads makes and autodiff
     /// keeps for the backward, counted twice for the gradients the backward makes of them.
-    /// An estimate from the ops, meant to be an upper bound; `kernels-tests/gpu_rollout.rs`
-    /// checks it against burn's allocator on lavapipe, and docs/gpu.md has the
-    /// measurements.
+    /// An estimate from the ops, meant to be an upper bound: 1.5–2× what burn's allocator
+    /// reserved on lavapipe (docs/gpu.md has the measurements).
     pub fn update_floats_per_row(&self) -> usize {
         // Per dense layer: its input, its output and the output's swish.
         let mlp = 3 * self.num_layers * self.hidden_units;

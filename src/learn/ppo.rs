@@ -512,10 +512,20 @@ impl Ppo {
     /// on the device at its peak: the rollout, and one pass of a minibatch
     /// ([`Ppo::units_per_pass`]).
     pub fn planned_update_bytes(&self, steps: usize, agents: usize) -> u64 {
-        let (len, rows) = (self.sequence_length.max(1), steps * agents);
+        let (_, per_pass) = self.minibatch_plan(steps, agents);
+        self.rollout_bytes((steps * agents) as u64, agents)
+            + per_pass as u64 * self.unit_pass_bytes(self.sequence_length)
+    }
+
+    /// Training units (of `sequence_length` steps) a minibatch and a pass of the update of
+    /// a rollout of `steps` steps of `agents` agents: what [`Ppo::update`] takes and
+    /// [`Ppo::planned_update_bytes`] counts. The update takes whole minibatches only, so
+    /// every one has this size: `batch_size`'s share, or the whole rollout where that is
+    /// smaller.
+    fn minibatch_plan(&self, steps: usize, agents: usize) -> (usize, usize) {
+        let (len, rows) = (self.sequence_length, steps * agents);
         let per_batch = minibatch_units(rows, agents, len, &self.hyper).min(steps.div_ceil(len) * agents);
-        let per_pass = balanced_pass(per_batch, self.units_per_pass(len, rows, agents));
-        self.rollout_bytes(rows as u64, agents) + per_pass as u64 * self.unit_pass_bytes(len)
+        (per_batch, balanced_pass(per_batch, self.units_per_pass(len, rows, agents)))
     }
 
     /// Bytes one row of a rollout holds on the device through the update ([`Columns`],
@@ -805,8 +815,7 @@ impl Ppo {
         let beta = h.beta_schedule.at(h.beta, BETA_FLOOR, progress);
         let units = Units::new(ro, self.sequence_length);
         let columns = self.columns(ro, &units);
-        let per_batch = minibatch_units(ro.steps * ro.agents, ro.agents, units.len, h);
-        let per_pass = self.units_per_pass(units.len, ro.steps * ro.agents, ro.agents);
+        let (per_batch, per_pass) = self.minibatch_plan(ro.steps, ro.agents);
         let (mut sum_p, mut sum_v, mut sum_e, mut batches) =
             (None::<Tensor<1>>, None::<Tensor<1>>, None::<Tensor<1>>, 0usize);
         let add = |acc: &mut Option<Tensor<1>>, x: Tensor<1>| {
@@ -827,7 +836,7 @@ impl Ppo {
                 let valid = units.valid(ro, chunk);
                 let mut grads = Vec::new();
                 let mut losses = [None, None, None];
-                for pass in chunk.chunks(balanced_pass(chunk.len(), per_pass)) {
+                for pass in chunk.chunks(per_pass) {
                     let mb = units.gather(ro, &columns, pass, &self.device);
                     let (pass_grads, parts) = self.pass_gradients(&mb, units.len, valid, eps, beta);
                     grads.extend(pass_grads);
