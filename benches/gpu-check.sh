@@ -14,7 +14,7 @@
 # the learner's GPU rollout included) with LIFTERS_REQUIRE_GPU=1, the per-decision and the
 # device-resident bench of paper-6 at 4096, 16384 and 65536 factories with the
 # per-kernel split (and at the largest size with --constant-counts, with --ray-threads,
-# with --unfused and with --skip-obs-stores too), and a PPO run
+# with --unfused, with --skip-obs-stores and with --stage-obs-stores too), and a PPO run
 # of GPU_CHECK_DECISIONS decisions (1 M by default) on GPU_CHECK_FACTORIES factories
 # (4096), and prints one table. Logs and JSON land in
 # gpu-check/out/ (or $OUT when set, as on the device machine).
@@ -81,7 +81,7 @@ run)
         echo "gpu-check: no NVIDIA Vulkan ICD file (have: ${icds:-none}); wrote one for $nvidia_lib"
     fi
     limit() { timeout --kill-after=5 "$1" "${@:2}"; }
-    if ! limit 60 "$bin/lifters" bench --backend gpu --resident --lifters 6 --factories 64 --seconds 0.1 --json \
+    if ! limit 45 "$bin/lifters" bench --backend gpu --resident --lifters 6 --factories 64 --seconds 0.1 --json \
         >"$out/adapter.json" 2>"$out/adapter.log"; then
         echo "gpu-check: no Vulkan adapter opens ($(tail -1 "$out/adapter.log")); ICD files: ${icds:-none}; libGLX_nvidia: ${nvidia_lib:-none}" >&2
         exit 1
@@ -96,8 +96,8 @@ run)
 
     # Each step has a time limit, so that one that hangs or runs long still leaves the
     # others' figures and the table inside one call of a device tool (600 s on this
-    # project's): at most 60 + 150 + 10 × 18 + 145 = 535 s by default, and 5 s more for
-    # each of the 13 steps that has to be killed (600 s in all).
+    # project's): at most 45 + 150 + 11 × 18 + 130 = 523 s by default, and 5 s more for
+    # each of the 14 steps that has to be killed (593 s in all).
     status=0
     tests_line() { grep -E "^test result" "$1" | tail -1 | sed 's/^test result: //; s/; finished.*//'; }
     for t in kernels; do
@@ -116,13 +116,15 @@ run)
     # should be the default there; and with every kernel a dispatch of its own
     # (`--unfused`), for what fusing saves and a split that times each rule; and with the
     # observation stores skipped (`--skip-obs-stores`, timing only), for what the
-    # scattered stores cost and so whether coalescing them would pay.
+    # scattered stores cost and so whether coalescing them would pay; and with them
+    # staged in workgroup memory and stored together (`--stage-obs-stores`), the
+    # coalescing itself.
     bench_s=${GPU_CHECK_BENCH_S:-18}
     IFS=, read -r -a sizes <<<"${GPU_CHECK_SIZES:-4096,16384,65536}"
     rm -f "$out"/bench-*.json "$out"/bench-*.log
     for f in "${sizes[@]}"; do
         modes="plain resident"
-        [ "$f" = "${sizes[-1]}" ] && modes="$modes counted perray unfused nostores"
+        [ "$f" = "${sizes[-1]}" ] && modes="$modes counted perray unfused nostores staged"
         for mode in $modes; do
             case $mode in
             resident) flag=--resident ;;
@@ -130,6 +132,7 @@ run)
             perray) flag="--resident --ray-threads" ;;
             unfused) flag="--resident --unfused" ;;
             nostores) flag="--resident --skip-obs-stores" ;;
+            staged) flag="--resident --stage-obs-stores" ;;
             *) flag= ;;
             esac
             log="$out/bench-$mode-$f.log"
@@ -143,7 +146,7 @@ run)
 
     decisions=${GPU_CHECK_DECISIONS:-1000000}
     factories=${GPU_CHECK_FACTORIES:-4096}
-    train_limit=${GPU_CHECK_TRAIN_S:-145}
+    train_limit=${GPU_CHECK_TRAIN_S:-130}
     runs="$work/runs"
     rm -f "$out/train-metrics.csv"
     start=$(date +%s.%N)
@@ -167,8 +170,8 @@ def rows(mode):
         except (OSError, ValueError, KeyError):
             pass
     return found
-plain, resident, counted, perray, unfused, nostores = (
-    rows(m) for m in ("plain", "resident", "counted", "perray", "unfused", "nostores"))
+plain, resident, counted, perray, unfused, nostores, staged = (
+    rows(m) for m in ("plain", "resident", "counted", "perray", "unfused", "nostores", "staged"))
 def result(name):
     try:
         lines = [l for l in open(f"{out}/{name}.log") if l.startswith("test result")]
@@ -192,7 +195,8 @@ def pass_ms(row, kernel):
     return "-"
 layouts = (("loops to constant counts", counted), ("cast_rays a thread per ray", perray),
            ("every kernel a dispatch of its own", unfused),
-           ("observation stores skipped (timing only)", nostores))
+           ("observation stores skipped (timing only)", nostores),
+           ("observation stores staged in workgroup memory", staged))
 for what, found in layouts:
     for f, r in sorted(found.items()):
         base = resident.get(f, {})

@@ -55,7 +55,7 @@ fn prelude_matches_rust_layouts() {
 /// buffers gets), at the largest array sizes and at the smallest scenario's, with its
 /// loops to `params`' counts and to constant ones, and with `cast_rays` a thread per ray
 /// (at the largest sizes, 4 lifters of 64 rays a workgroup), and with the observation
-/// stores skipped (`skip_obs_stores`), parses, validates, and
+/// stores skipped (`skip_obs_stores`) and staged (`staged_obs_rows`), parses, validates, and
 /// declares the shared structs exactly as Rust lays them out; needs no adapter.
 #[test]
 fn every_kernel_composes_and_validates() {
@@ -63,9 +63,10 @@ fn every_kernel_composes_and_validates() {
     let counted = ArraySizes { constant_counts: true, ..ArraySizes::of(&one) };
     let per_ray = ArraySizes { ray_threads: true, ..ArraySizes::MAX };
     let no_stores = ArraySizes { skip_obs_stores: true, ..ArraySizes::MAX };
+    let staged = ArraySizes { staged_obs_rows: 6, ..ArraySizes::MAX };
     let kernels: Vec<&Kernel> = KERNELS.iter().collect();
     let mut fused = std::collections::BTreeSet::new();
-    for sizes in [ArraySizes::MAX, ArraySizes::of(&one), counted, per_ray, no_stores] {
+    for sizes in [ArraySizes::MAX, ArraySizes::of(&one), counted, per_ray, no_stores, staged] {
         let singles = kernels.iter().map(|&k| Pass::single(k));
         let mut fused_passes: Vec<Pass> = vec![];
         for max in [u32::MAX, 20, 17, 16, 14, 13, 12] {

@@ -5,10 +5,11 @@
 //! the whole state (observations within 1e-5) every 100 decisions and at the end.
 
 use crate::support::*;
-use lifters::gpu::{GpuOptions, GpuVecEnv};
-use lifters::sim::scenario::{self, ScenarioConfig};
+use lifters::gpu::{GpuContext, GpuOptions, GpuVecEnv};
+use lifters::sim::scenario::{self, Scenario, ScenarioConfig};
 use lifters::sim::state::Field;
 use lifters::sim::vecenv::{CpuVecEnv, VecEnv};
+use std::sync::Arc;
 use std::time::Instant;
 
 fn check_step(cpu: &mut dyn VecEnv, gpu: &mut dyn VecEnv, label: &str) -> Result<(), String> {
@@ -35,10 +36,11 @@ fn check_step(cpu: &mut dyn VecEnv, gpu: &mut dyn VecEnv, label: &str) -> Result
 
 fn rollout(name: &str, factories: usize, decisions: u32, opts: GpuOptions, tweak: fn(&mut ScenarioConfig)) {
     let test = format!(
-        "{name} rollout{}{}{}{}",
+        "{name} rollout{}{}{}{}{}",
         if opts.constant_counts { " with constant counts" } else { "" },
         if opts.ray_threads { " with a thread per ray" } else { "" },
         if opts.unfused { " unfused" } else { "" },
+        if opts.stage_obs_stores { " with staged observation stores" } else { "" },
         match opts.max_fused_storage_buffers {
             Some(n) => format!(" fused to {n} storage buffers"),
             None => String::new(),
@@ -114,6 +116,13 @@ fn rollout_with_a_thread_per_ray() {
     rollout("paper-4", 8, 100, GpuOptions { constant_counts: true, ..per_ray }, |c| c.observations.rays = 1);
 }
 
+/// Building an environment with `opts` fails with one line that says `says`.
+fn assert_refused(ctx: &Arc<GpuContext>, s: &Scenario, opts: GpuOptions, says: &str, test: &str) {
+    let e = GpuVecEnv::with_context(ctx.clone(), s, 4, opts).err();
+    let e = format!("{:#}", e.unwrap_or_else(|| panic!("{test}: {opts:?} was not refused")));
+    assert!(!e.contains('\n') && e.contains(says), "{test}: {e}");
+}
+
 /// The observation stores skipped (`GpuOptions::skip_obs_stores`, timing only, as
 /// `benches/gpu-check.sh` runs it), refused where the observations would be written in
 /// two passes (unfused, or a thread per ray); in three chunks, every field but the observations
@@ -129,9 +138,7 @@ fn rollout_with_the_observation_stores_skipped() {
     let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
     let opts = GpuOptions { skip_obs_stores: true, max_chunk_factories: Some(10), ..Default::default() };
     for split in [GpuOptions { unfused: true, ..opts }, GpuOptions { ray_threads: true, ..opts }] {
-        let e =
-            format!("{:#}", GpuVecEnv::with_context(ctx.clone(), &s, 4, split).err().expect("a split pass refused"));
-        assert!(!e.contains('\n') && e.contains("skipping the observation stores"), "{test}: {e}");
+        assert_refused(&ctx, &s, split, "skipping the observation stores", test);
     }
     let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, opts).unwrap();
     assert!(gpu.pass_names().iter().any(|p| p.starts_with("observe+cast_rays")), "{test}: {:?}", gpu.pass_names());
@@ -164,6 +171,45 @@ fn rollout_with_the_observation_stores_skipped() {
             }
         }
     }
+}
+
+/// The observation stores staged in workgroup memory (`GpuOptions::stage_obs_stores`,
+/// which `benches/gpu-check.sh` times against the default), refused where the
+/// observations would be written in two passes or the stores are also skipped; in three
+/// chunks of 8 factories, so that each chunk's last workgroup is part full, the whole
+/// state, every observation included, equals the CPU's after every decision; and in
+/// free-running rollouts of 6 and 64 lifters, with constant counts for the second.
+#[test]
+fn rollout_with_the_observation_stores_staged() {
+    let test = "paper-6 rollout with the observation stores staged";
+    let Some(ctx) = gpu(test) else { return };
+    let factories = 24;
+    let s = faulty_with("paper-6", 7, 300, |_| {});
+    let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
+    let opts = GpuOptions { stage_obs_stores: true, max_chunk_factories: Some(10), ..Default::default() };
+    for (refused, says) in [
+        (GpuOptions { unfused: true, ..opts }, "staging the observation stores needs one pass"),
+        (GpuOptions { ray_threads: true, ..opts }, "observation stores are staged for a thread per lifter only"),
+        (GpuOptions { skip_obs_stores: true, ..opts }, "skipped or staged, not both"),
+    ] {
+        assert_refused(&ctx, &s, refused, says, test);
+    }
+    let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, opts).unwrap();
+    let rows = gpu.array_sizes().staged_obs_rows as usize;
+    let per_chunk: Vec<usize> = gpu.chunks().iter().map(|c| c.len() * s.lifters()).collect();
+    assert_eq!(per_chunk, [48, 48, 48], "{test}");
+    assert!(rows > 0 && 48 % rows != 0, "{test}: {rows} rows a workgroup leave none part full");
+    for t in 0..60 {
+        let a = action_words(&s, factories, t);
+        step_words(&mut cpu, &a).unwrap();
+        step_words(&mut gpu, &a).unwrap();
+        let c = cpu.world().unwrap().clone();
+        compare(&s, &c, gpu.world().unwrap(), Field::ALL, &format!("{test}, decision {}", t + 1))
+            .unwrap_or_else(|e| panic!("{e}"));
+    }
+    let staged = GpuOptions { stage_obs_stores: true, ..Default::default() };
+    rollout("paper-6", 32, 200, staged, |_| {});
+    rollout("factory-64", 2, 100, GpuOptions { constant_counts: true, ..staged }, |_| {});
 }
 
 /// Every kernel a dispatch of its own (`GpuOptions::unfused`, for a split that times

@@ -57,16 +57,21 @@ pub struct Layout {
     /// its scattered stores cost (`GpuOptions::skip_obs_stores`).
     #[arg(long)]
     pub skip_obs_stores: bool,
+    /// With `--resident`: each workgroup's observation rows staged in workgroup memory
+    /// and stored together, so that a warp's stores coalesce (`GpuOptions::stage_obs_stores`).
+    #[arg(long, conflicts_with = "skip_obs_stores")]
+    pub stage_obs_stores: bool,
 }
 
 impl Layout {
     /// (flag, whether set, how the table's header says it).
-    fn flags(self) -> [(&'static str, bool, &'static str); 4] {
+    fn flags(self) -> [(&'static str, bool, &'static str); 5] {
         [
             ("--constant-counts", self.constant_counts, "loops to constant counts"),
             ("--ray-threads", self.ray_threads, "a thread per ray"),
             ("--unfused", self.unfused, "every kernel a dispatch of its own"),
             ("--skip-obs-stores", self.skip_obs_stores, "observation stores skipped (timing only)"),
+            ("--stage-obs-stores", self.stage_obs_stores, "observation stores staged"),
         ]
     }
 
@@ -76,6 +81,7 @@ impl Layout {
             ray_threads: self.ray_threads,
             unfused: self.unfused,
             skip_obs_stores: self.skip_obs_stores,
+            stage_obs_stores: self.stage_obs_stores,
             ..Default::default()
         }
     }

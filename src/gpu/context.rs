@@ -264,7 +264,13 @@ impl GpuContext {
             layout: Some(&pipeline_layout),
             module: &module,
             entry_point: Some(&entry),
-            compilation_options: Default::default(),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                // The staged observation rows are read only where a thread of the
+                // workgroup wrote its whole row first (Pass::staged_obs_entry_point), so
+                // zeroing them on entry would be a memset and a barrier for nothing.
+                zero_initialize_workgroup_memory: !matches!(grid, Grid::ObsRows(_)),
+                ..Default::default()
+            },
             cache: None,
         });
         Pipeline { pass: pass.clone(), name, grid, layout, pipeline }

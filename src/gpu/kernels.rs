@@ -24,6 +24,12 @@
 //! may run one body after another ([`may_follow`], [`plan_passes`]), composed into one
 //! module with one generated entry point that calls each body in turn.
 //!
+//! Observations are written through `put_obs(at, v)`, never by indexing `obs`, so that
+//! the pass's layout decides how they reach memory: a store in place, or with
+//! [`ArraySizes::staged_obs_rows`] a row of the workgroup's stage, which the entry point
+//! stores after a barrier ([`Grid::ObsRows`]; its bounds check skips the bodies rather
+//! than returning, so every thread reaches the barrier).
+//!
 //! A rule may have a second layout in `shaders/variants/<name>_<layout>.wgsl`, compiled
 //! when an [`ArraySizes`] option asks for it and checked against the same CPU twin:
 //! `cast_rays_per_ray.wgsl`, `fn cast_rays_at(f: u32, block: u32, lid: u32)` for a
@@ -31,7 +37,7 @@
 
 use super::buffers::Buf;
 use super::prelude::{wgsl_prelude, wgsl_strides};
-use crate::sim::consts::{MAX_LIFTERS, MAX_NEIGHBOUR_SLOTS, MAX_RAYS};
+use crate::sim::consts::{MAX_LIFTERS, MAX_NEIGHBOUR_SLOTS, MAX_RAYS, obs_len};
 use crate::sim::rules::{self, Access, Binding, Data, Threads};
 use crate::sim::scenario::Scenario;
 use crate::sim::state::Field;
@@ -76,6 +82,10 @@ pub enum Grid {
     Entities,
     /// The per-ray `cast_rays`'s workgroups.
     RayBlocks(RayBlocks),
+    /// As [`Grid::Entities`] with this many threads per workgroup (at most [`WORKGROUP`]):
+    /// a pass whose observations are staged in workgroup memory
+    /// ([`ArraySizes::staged_obs_rows`]), a thread's row each.
+    ObsRows(u32),
 }
 
 /// `blocks` workgroups per factory, each of `threads` threads: `lifters` of the factory's
@@ -93,6 +103,7 @@ impl Grid {
         match self {
             Grid::Entities => (per_factory as u64 * factories as u64).div_ceil(WORKGROUP as u64),
             Grid::RayBlocks(b) => b.blocks as u64 * factories as u64,
+            Grid::ObsRows(rows) => (per_factory as u64 * factories as u64).div_ceil(rows as u64),
         }
     }
 }
@@ -120,6 +131,13 @@ pub struct ArraySizes {
     /// of storing it, and the thread stores the sum once, at its own index of `obs`
     /// ([`GpuOptions::skip_obs_stores`](super::GpuOptions::skip_obs_stores)).
     pub skip_obs_stores: bool,
+    /// Observations staged in workgroup memory: a pass that writes them runs this many
+    /// lifters a workgroup ([`Grid::ObsRows`]), `put_obs` writes into the workgroup's
+    /// rows, and after a barrier the workgroup stores them together, consecutive threads
+    /// consecutive words, instead of each thread its own row 4 × `obs_len` bytes from the
+    /// next one's ([`GpuOptions::stage_obs_stores`](super::GpuOptions::stage_obs_stores)).
+    /// 0: each thread stores its own.
+    pub staged_obs_rows: u32,
 }
 
 /// The `params` fields [`ArraySizes::constant_counts`] replaces, and their constants.
@@ -138,6 +156,7 @@ impl ArraySizes {
         constant_counts: false,
         ray_threads: false,
         skip_obs_stores: false,
+        staged_obs_rows: 0,
     };
 
     pub fn of(s: &Scenario) -> ArraySizes {
@@ -148,7 +167,13 @@ impl ArraySizes {
             constant_counts: false,
             ray_threads: false,
             skip_obs_stores: false,
+            staged_obs_rows: 0,
         }
+    }
+
+    /// Floats of one lifter's observation, as the scenario's `params.obs_len`.
+    pub fn obs_len(&self) -> u32 {
+        obs_len(self.neighbour_slots, self.rays)
     }
 
     /// The workgroups of the per-ray `cast_rays`: as many whole lifters as
@@ -186,15 +211,29 @@ impl ArraySizes {
     /// `put_obs`, through which every kernel writes `obs`: a store, or with
     /// [`Self::skip_obs_stores`] an add to the thread's `obs_sum`, which the entry point
     /// stores at the end, so that the compiler keeps all the work the observations need.
-    fn put_obs(&self) -> &'static str {
+    fn put_obs(&self) -> String {
         if self.skip_obs_stores {
             "// put_obs (src/gpu/kernels.rs ArraySizes::skip_obs_stores): timing only, the sum of the\n\
              // observations is stored once per thread instead of each one.\n\
              var<private> obs_sum: f32;\n\
              fn put_obs(at: u32, v: f32) {\n    obs_sum += v;\n}\n"
+                .to_string()
+        } else if self.staged_obs_rows > 0 {
+            format!(
+                "// put_obs (src/gpu/kernels.rs ArraySizes::staged_obs_rows): element `at` of this chunk's\n\
+                 // observations, into the workgroup's rows, which the entry point stores together.\n\
+                 const STAGED_OBS_LEN: u32 = {}u;\n\
+                 var<workgroup> obs_stage: array<f32, {}>;\n\
+                 // Where the workgroup's first row begins in `obs`.\n\
+                 var<private> obs_stage_start: u32;\n\
+                 fn put_obs(at: u32, v: f32) {{\n    obs_stage[at - obs_stage_start] = v;\n}}\n",
+                self.obs_len(),
+                self.staged_obs_rows * self.obs_len()
+            )
         } else {
             "// put_obs (src/gpu/kernels.rs ArraySizes::put_obs): element `at` of this chunk's observations.\n\
              fn put_obs(at: u32, v: f32) {\n    obs[at] = v;\n}\n"
+                .to_string()
         }
     }
 
@@ -333,8 +372,8 @@ impl Kernel {
         if !defines(&body) {
             let params = match (grid, self.threads) {
                 (Grid::RayBlocks(_), _) => "f: u32, block: u32, lid: u32",
-                (Grid::Entities, Threads::Factory) => "f: u32",
-                (Grid::Entities, _) => "f: u32, i: u32, id: u32",
+                (Grid::Entities | Grid::ObsRows(_), Threads::Factory) => "f: u32",
+                (Grid::Entities | Grid::ObsRows(_), _) => "f: u32, i: u32, id: u32",
             };
             anyhow::bail!(
                 "kernel {name}: shaders/{file} defines no `fn {body}({params})`, the rule its generated entry point calls"
@@ -445,9 +484,16 @@ impl<'a> Pass<'a> {
         self.kernels[0].threads
     }
 
-    /// How the pass's threads sit in workgroups when compiled with `sizes`.
+    /// How the pass's threads sit in workgroups when compiled with `sizes`: the first
+    /// kernel's layout, in workgroups of [`ArraySizes::staged_obs_rows`] where the pass
+    /// writes observations and they are staged.
     pub fn grid(&self, sizes: &ArraySizes) -> Grid {
-        self.kernels[0].grid(sizes)
+        match self.kernels[0].grid(sizes) {
+            Grid::Entities if sizes.staged_obs_rows > 0 && self.written().any(|f| f == Field::Obs) => {
+                Grid::ObsRows(sizes.staged_obs_rows)
+            }
+            grid => grid,
+        }
     }
 
     /// Every kernel's bindings, each buffer once (read-write if any kernel writes it),
@@ -502,7 +548,11 @@ impl<'a> Pass<'a> {
             sources.push(source);
         }
         let mut s = wgsl_prelude();
-        s.push_str(&format!("const WORKGROUP: u32 = {WORKGROUP}u;\n"));
+        let workgroup = match grid {
+            Grid::ObsRows(rows) => rows,
+            _ => WORKGROUP,
+        };
+        s.push_str(&format!("const WORKGROUP: u32 = {workgroup}u;\n"));
         s.push_str(&sizes.wgsl());
         s.push_str("\n// Bindings of this pass (src/gpu/kernels.rs).\n");
         for (b, access) in self.all_bindings() {
@@ -537,11 +587,17 @@ impl<'a> Pass<'a> {
         if puts_obs {
             anyhow::ensure!(
                 !(sizes.skip_obs_stores && grid != Grid::Entities),
-                "pass {}: skipping the observation stores times the default layouts only, not a thread per ray",
+                "pass {}: skipping the observation stores times the default layouts only, not a thread per ray \
+                 nor staged stores",
+                self.name()
+            );
+            anyhow::ensure!(
+                sizes.staged_obs_rows == 0 || matches!(grid, Grid::ObsRows(_)),
+                "pass {}: observation stores are staged for a thread per lifter only, not a thread per ray",
                 self.name()
             );
             s.push('\n');
-            s.push_str(sizes.put_obs());
+            s.push_str(&sizes.put_obs());
         }
         for source in sources {
             s.push('\n');
@@ -550,6 +606,7 @@ impl<'a> Pass<'a> {
         s.push('\n');
         s.push_str(&match grid {
             Grid::Entities => self.entry_point(puts_obs && sizes.skip_obs_stores),
+            Grid::ObsRows(_) => self.staged_obs_entry_point(),
             Grid::RayBlocks(_) => self.kernels[0].ray_block_entry_point(),
         });
         Ok(sizes.counted(&s))
@@ -587,6 +644,42 @@ impl<'a> Pass<'a> {
         s.push_str("}\n");
         s
     }
+
+    /// The entry point of a pass whose observations are staged ([`Grid::ObsRows`]): every
+    /// thread of the workgroup reaches the barrier, so the bounds check skips the bodies
+    /// instead of returning; then the workgroup's rows in the chunk are stored, word `e`
+    /// of them by thread `e % WORKGROUP`.
+    fn staged_obs_entry_point(&self) -> String {
+        let (name, threads) = (self.entry(), self.threads());
+        let indent = " ".repeat("fn (".len() + name.len());
+        let mut s = format!(
+            "// Entry point generated by src/gpu/kernels.rs (Grid::ObsRows): one thread per {}, the\n\
+             // workgroup's observation rows staged and stored together.\n\
+             @compute @workgroup_size(WORKGROUP)\n\
+             fn {name}(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,\n\
+             {indent}@builtin(local_invocation_index) lid: u32) {{\n    \
+             let id = thread_index(wid, groups, lid);\n    \
+             let n = {};\n    \
+             let limit = chunk.factories * n;\n    \
+             let first = id - lid;\n    \
+             obs_stage_start = first * STAGED_OBS_LEN;\n    \
+             if (id < limit) {{\n",
+            what(threads),
+            wgsl_count(threads),
+        );
+        for k in &self.kernels {
+            s.push_str(&format!("        {}(id / n, id % n, id);\n", k.body()));
+        }
+        s.push_str(
+            "    }\n    \
+             workgroupBarrier();\n    \
+             let words = (min(first + WORKGROUP, max(first, limit)) - first) * STAGED_OBS_LEN;\n    \
+             for (var e = lid; e < words; e += WORKGROUP) {\n        \
+             obs[obs_stage_start + e] = obs_stage[e];\n    \
+             }\n}\n",
+        );
+        s
+    }
 }
 
 #[cfg(test)]
@@ -620,6 +713,37 @@ mod tests {
         let e = format!("{:#}", direct.compose(&ArraySizes::MAX).unwrap_err());
         assert!(e.contains("kernel try_rule: shaders/try_rule.wgsl indexes `obs` itself"), "{e}");
         assert!(!indexes_obs("let nobs[0]") && indexes_obs("x = obs[0];") && indexes_obs("(obs[1])"));
+    }
+
+    /// With staged stores, the pass that writes observations runs workgroups of the staged
+    /// rows, writes into the workgroup's stage and stores the rows after a barrier that
+    /// every thread reaches; other passes keep their workgroups and store nothing so.
+    #[test]
+    fn staged_observations_are_stored_by_the_workgroup() {
+        let staged = ArraySizes { staged_obs_rows: 6, ..ArraySizes::MAX };
+        let pass = Pass { kernels: ["observe", "cast_rays", "mask_moves"].map(|k| kernel(k).unwrap()).to_vec() };
+        assert_eq!(pass.grid(&staged), Grid::ObsRows(6));
+        assert_eq!(pass.grid(&ArraySizes::MAX), Grid::Entities);
+        assert_eq!(Grid::ObsRows(6).workgroups(6, 11), 11);
+        let src = pass.compose(&staged).unwrap();
+        assert!(src.contains("const WORKGROUP: u32 = 6u;\n"), "{src}");
+        assert!(src.contains(&format!("var<workgroup> obs_stage: array<f32, {}>;", 6 * staged.obs_len())), "{src}");
+        assert!(src.contains("    obs_stage[at - obs_stage_start] = v;\n") && !src.contains("obs[at]"), "{src}");
+        let entry = &src[src.find("fn observe_then_cast_rays_then_mask_moves(").unwrap()..];
+        assert!(!entry.contains("return"), "a thread that returns would miss the barrier: {entry}");
+        let (bodies, stores) = entry.split_once("workgroupBarrier();").unwrap();
+        assert!(bodies.contains("    if (id < limit) {\n        observe_at(id / n, id % n, id);\n"), "{entry}");
+        assert!(bodies.contains("        mask_moves_at(id / n, id % n, id);\n    }\n"), "{entry}");
+        assert!(stores.contains("obs[obs_stage_start + e] = obs_stage[e];"), "{entry}");
+        let owners = kernel("assign_owners").unwrap();
+        assert_eq!(Pass::single(owners).grid(&staged), Grid::Entities);
+        let src = owners.compose(&staged).unwrap();
+        assert!(src.contains("const WORKGROUP: u32 = 64u;\n") && !src.contains("obs_stage"), "{src}");
+        let e = format!(
+            "{:#}",
+            kernel("cast_rays").unwrap().compose(&ArraySizes { ray_threads: true, ..staged }).unwrap_err()
+        );
+        assert!(e.contains("pass cast_rays: observation stores are staged for a thread per lifter only"), "{e}");
     }
 
     #[test]

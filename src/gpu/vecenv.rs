@@ -11,7 +11,7 @@
 
 use super::buffers::Buf;
 use super::context::{GpuContext, Pipeline};
-use super::kernels::{ArraySizes, KERNELS, Kernel, plan_passes};
+use super::kernels::{ArraySizes, KERNELS, Kernel, WORKGROUP, plan_passes};
 use crate::sim::layout::{ChunkInfo, FactoryStats, StepEvents};
 use crate::sim::rules::{self, Phase};
 use crate::sim::scenario::{Scenario, SceneArray};
@@ -56,6 +56,17 @@ pub struct GpuOptions {
     /// whether coalescing them would pay. Needs every observation written in one pass:
     /// the default `cast_rays`, fused with `observe`.
     pub skip_obs_stores: bool,
+    /// Stage each workgroup's observation rows in workgroup memory and store them
+    /// together, consecutive threads consecutive words ([`ArraySizes::staged_obs_rows`]),
+    /// instead of each thread its own row, 4 × `obs_len` bytes from the next lane's, so
+    /// that a warp's stores coalesce. The workgroups of that pass hold as many lifters as
+    /// the device's workgroup memory has rows for, in whole warps of 32 where it has room
+    /// for one, at most [`WORKGROUP`](super::kernels::WORKGROUP): 32 on lavapipe (32 KB),
+    /// 64 where 48 KB. Off by default: on lavapipe workgroup memory is ordinary memory
+    /// and staging only adds a copy (docs/gpu.md); on a GPU it is not yet measured
+    /// (`benches/gpu-check.sh` times both). Needs every observation written in one
+    /// pass, as [`Self::skip_obs_stores`] does.
+    pub stage_obs_stores: bool,
     /// Run every kernel as a dispatch of its own, so that the per-kernel split
     /// ([`KernelProfiler`]) times each rule. By default consecutive kernels that the
     /// same threads may run one after another are fused into one dispatch
@@ -111,6 +122,22 @@ fn step_kernels(s: &Scenario) -> Vec<&'static str> {
 /// The kernels of [`VecEnv::reset`]: every factory restarts, then the observations.
 fn reset_kernels() -> Vec<&'static str> {
     std::iter::once("reset_factories").chain(rules::phase(Phase::Observation).map(|r| r.name)).collect()
+}
+
+/// Lifters a workgroup of staged observations holds ([`ArraySizes::staged_obs_rows`]):
+/// as many rows of `obs_len` floats as `workgroup_bytes` of workgroup memory hold, at
+/// most [`WORKGROUP`](super::kernels::WORKGROUP), in whole warps of 32 where there is
+/// room for one.
+fn staged_obs_rows(obs_len: u32, workgroup_bytes: u32) -> anyhow::Result<u32> {
+    let row = obs_len * 4;
+    let fit = workgroup_bytes / row;
+    anyhow::ensure!(
+        fit >= 1,
+        "staging the observation stores needs {row} bytes of workgroup memory for one lifter's observation, \
+         more than this device has ({workgroup_bytes})"
+    );
+    let rows = fit.min(WORKGROUP);
+    Ok(if rows >= 32 { rows / 32 * 32 } else { rows })
 }
 
 /// `groups` workgroups as an (x, y) grid with x ≤ `max`: as few rows as fit, each as
@@ -365,12 +392,19 @@ impl GpuVecEnv {
         let dims = world.dims;
         anyhow::ensure!(dims.factories >= 1, "need at least one factory");
         check_binding_counts(&ctx)?;
-        let sizes = ArraySizes {
+        anyhow::ensure!(
+            !(opts.skip_obs_stores && opts.stage_obs_stores),
+            "the observation stores can be skipped or staged, not both"
+        );
+        let mut sizes = ArraySizes {
             constant_counts: opts.constant_counts,
             ray_threads: opts.ray_threads,
             skip_obs_stores: opts.skip_obs_stores,
             ..ArraySizes::of(&scenario)
         };
+        if opts.stage_obs_stores {
+            sizes.staged_obs_rows = staged_obs_rows(sizes.obs_len(), ctx.limits().max_compute_workgroup_storage_size)?;
+        }
         let cap = chunk_capacity(&ctx, &dims, opts)?;
         let count = dims.factories.div_ceil(cap);
         let size = dims.factories.div_ceil(count);
@@ -414,9 +448,9 @@ impl GpuVecEnv {
         };
         env.step_order = env.passes_for(&step_kernels(&env.scenario), env.max_fused_storage)?.into();
         env.reset_order = env.passes_for(&reset_kernels(), env.max_fused_storage)?.into();
-        if opts.skip_obs_stores {
+        if opts.skip_obs_stores || opts.stage_obs_stores {
             // Each pass that writes observations stores its own sum at the thread's index,
-            // so a second such pass would overwrite the first one's.
+            // or its staged rows whole, so a second such pass would overwrite the first one's.
             for order in [&env.step_order, &env.reset_order] {
                 let writers: Vec<&str> = order
                     .iter()
@@ -426,8 +460,9 @@ impl GpuVecEnv {
                     .collect();
                 anyhow::ensure!(
                     writers.len() == 1,
-                    "skipping the observation stores needs one pass to write all the observations, but {} do ({}): \
+                    "{} the observation stores needs one pass to write all the observations, but {} do ({}): \
                      drop --unfused or --ray-threads, or this device's storage-buffer limit splits them",
+                    if opts.skip_obs_stores { "skipping" } else { "staging" },
                     writers.len(),
                     writers.join(", ")
                 );
@@ -486,6 +521,11 @@ impl GpuVecEnv {
 
     pub fn context(&self) -> &Arc<GpuContext> {
         &self.ctx
+    }
+
+    /// The sizes and layouts the kernels are compiled with.
+    pub fn array_sizes(&self) -> ArraySizes {
+        self.sizes
     }
 
     /// How the factories are split into chunks (their factory ranges).
@@ -802,6 +842,17 @@ mod tests {
         assert_eq!(step.last().map(Pass::name).as_deref(), Some("observe+cast_rays+mask_moves"));
         let reset: Vec<String> = plan(&reset_kernels()).iter().map(Pass::name).collect();
         assert_eq!(reset, ["reset_factories", "assign_owners", "assign_partitions", "observe+cast_rays+mask_moves"]);
+    }
+
+    #[test]
+    fn staged_observation_rows_fit_the_workgroup_memory_in_whole_warps() {
+        // paper-6's 157 floats: lavapipe's 32 KB, an H100's 48 KB, wgpu's default 16 KB.
+        assert_eq!(staged_obs_rows(157, 32_768).unwrap(), 32);
+        assert_eq!(staged_obs_rows(157, 49_152).unwrap(), 64);
+        assert_eq!(staged_obs_rows(157, 16_384).unwrap(), 26);
+        assert_eq!(staged_obs_rows(157, 628).unwrap(), 1);
+        let e = staged_obs_rows(589, 2000).unwrap_err().to_string();
+        assert!(e.contains("needs 2356 bytes of workgroup memory") && e.contains("(2000)"), "{e}");
     }
 
     #[test]
