@@ -55,7 +55,8 @@ fn prelude_matches_rust_layouts() {
 /// buffers gets), at the largest array sizes and at the smallest scenario's, with its
 /// loops to `params`' counts and to constant ones, and with `cast_rays` a thread per ray
 /// (at the largest sizes, 4 lifters of 64 rays a workgroup), and with the observation
-/// stores skipped (`skip_obs_stores`) and staged (`staged_obs_rows`), parses, validates, and
+/// stores skipped (`skip_obs_stores`) and staged (`staged_obs_rows`, at the largest sizes and
+/// at the smallest scenario's with constant counts), parses, validates, and
 /// declares the shared structs exactly as Rust lays them out; needs no adapter.
 #[test]
 fn every_kernel_composes_and_validates() {
@@ -64,9 +65,10 @@ fn every_kernel_composes_and_validates() {
     let per_ray = ArraySizes { ray_threads: true, ..ArraySizes::MAX };
     let no_stores = ArraySizes { skip_obs_stores: true, ..ArraySizes::MAX };
     let staged = ArraySizes { staged_obs_rows: 6, ..ArraySizes::MAX };
+    let staged_counted = ArraySizes { staged_obs_rows: 32, ..counted };
     let kernels: Vec<&Kernel> = KERNELS.iter().collect();
     let mut fused = std::collections::BTreeSet::new();
-    for sizes in [ArraySizes::MAX, ArraySizes::of(&one), counted, per_ray, no_stores, staged] {
+    for sizes in [ArraySizes::MAX, ArraySizes::of(&one), counted, per_ray, no_stores, staged, staged_counted] {
         let singles = kernels.iter().map(|&k| Pass::single(k));
         let mut fused_passes: Vec<Pass> = vec![];
         for max in [u32::MAX, 20, 17, 16, 14, 13, 12] {

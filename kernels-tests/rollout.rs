@@ -178,7 +178,8 @@ fn rollout_with_the_observation_stores_skipped() {
 /// observations would be written in two passes or the stores are also skipped; in three
 /// chunks of 8 factories, so that each chunk's last workgroup is part full, the whole
 /// state, every observation included, equals the CPU's after every decision; and in
-/// free-running rollouts of 6 and 64 lifters, with constant counts for the second.
+/// free-running rollouts of 6 lifters, in chunks whose two-dimensional fold launches a
+/// workgroup past the end, and of 64 with constant counts.
 #[test]
 fn rollout_with_the_observation_stores_staged() {
     let test = "paper-6 rollout with the observation stores staged";
@@ -208,7 +209,10 @@ fn rollout_with_the_observation_stores_staged() {
             .unwrap_or_else(|e| panic!("{e}"));
     }
     let staged = GpuOptions { stage_obs_stores: true, ..Default::default() };
-    rollout("paper-6", 32, 200, staged, |_| {});
+    // Chunks of 96 lifters folded into rows of two workgroups: with 32 lifters a
+    // workgroup (lavapipe), the fourth workgroup lies past the chunk and stores nothing.
+    let folded = GpuOptions { max_chunk_factories: Some(16), max_workgroups_per_dimension: Some(2), ..staged };
+    rollout("paper-6", 32, 200, folded, |_| {});
     rollout("factory-64", 2, 100, GpuOptions { constant_counts: true, ..staged }, |_| {});
 }
 

@@ -593,7 +593,8 @@ impl<'a> Pass<'a> {
             );
             anyhow::ensure!(
                 sizes.staged_obs_rows == 0 || matches!(grid, Grid::ObsRows(_)),
-                "pass {}: observation stores are staged for a thread per lifter only, not a thread per ray",
+                "pass {}: observation stores are staged for a thread per lifter only, not a thread per ray: \
+                 drop --ray-threads or --stage-obs-stores",
                 self.name()
             );
             s.push('\n');
@@ -734,6 +735,9 @@ mod tests {
         let (bodies, stores) = entry.split_once("workgroupBarrier();").unwrap();
         assert!(bodies.contains("    if (id < limit) {\n        observe_at(id / n, id % n, id);\n"), "{entry}");
         assert!(bodies.contains("        mask_moves_at(id / n, id % n, id);\n    }\n"), "{entry}");
+        // Only the rows inside the chunk: none for a workgroup past its end, which the
+        // two-dimensional fold launches (kernels-tests run that case against the CPU).
+        assert!(stores.contains("let words = (min(first + WORKGROUP, max(first, limit)) - first) * STAGED_OBS_LEN;"));
         assert!(stores.contains("obs[obs_stage_start + e] = obs_stage[e];"), "{entry}");
         let owners = kernel("assign_owners").unwrap();
         assert_eq!(Pass::single(owners).grid(&staged), Grid::Entities);
