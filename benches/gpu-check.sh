@@ -201,7 +201,8 @@ for what, found in layouts:
     for f, r in sorted(found.items()):
         base = resident.get(f, {})
         ratio = f", {r['agent_steps_per_s'] / base['agent_steps_per_s']:.2f}× the default" if base else ""
-        print(f"| paper-6 × {f}: device-resident, {what} | {r['agent_steps_per_s']:.3g}{ratio}; "
+        rows_note = f" ({r['staged_obs_rows']} lifters a workgroup)" if r.get("staged_obs_rows") else ""
+        print(f"| paper-6 × {f}: device-resident, {what}{rows_note} | {r['agent_steps_per_s']:.3g}{ratio}; "
               f"cast_rays {pass_ms(r, 'cast_rays')} per decision (default {pass_ms(base, 'cast_rays')}) |")
 # The split per rule from the --unfused run where it has one, else the default's, whose
 # fused passes are named `a+b`.

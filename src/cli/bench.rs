@@ -104,6 +104,10 @@ pub struct BenchRow {
     /// decision of each kernel, in step order.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub kernel_seconds: Option<KernelSeconds>,
+    /// With `--stage-obs-stores`: lifters a workgroup of the pass that stages the
+    /// observations, as this device's workgroup memory allows (`ArraySizes::staged_obs_rows`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub staged_obs_rows: Option<u32>,
 }
 
 #[derive(Serialize, Debug, Clone)]
@@ -224,15 +228,17 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         let s = scenario::load(&name, 0)?;
         for &f in &factories {
             let measured = if a.resident {
-                GpuVecEnv::with_context(lifters::env::gpu_context()?, &s, f, a.layout.options())
-                    .and_then(|mut env| measure_resident(&mut env, a.seconds, a.per_submit))
+                GpuVecEnv::with_context(lifters::env::gpu_context()?, &s, f, a.layout.options()).and_then(|mut env| {
+                    let staged = Some(env.array_sizes().staged_obs_rows).filter(|&rows| rows > 0);
+                    measure_resident(&mut env, a.seconds, a.per_submit).map(|m| (m, staged))
+                })
             } else {
                 lifters::env::make_env(&s, f, a.backend)
                     .and_then(|mut env| measure(env.as_mut(), a.seconds))
-                    .map(|(decisions, rate)| (decisions, rate, None))
+                    .map(|(decisions, rate)| ((decisions, rate, None), None))
             };
             match measured {
-                Ok((decisions, rate, kernel_seconds)) => rows.push(BenchRow {
+                Ok(((decisions, rate, kernel_seconds), staged_obs_rows)) => rows.push(BenchRow {
                     scenario: name.clone(),
                     lifters: n,
                     factories: f,
@@ -241,6 +247,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                     agent_steps_per_s: rate,
                     decisions_per_s: rate / s.params.decision_period as f64,
                     kernel_seconds,
+                    staged_obs_rows,
                 }),
                 // A size beyond this GPU's memory or limits is reported; the others still run.
                 Err(e) if a.backend == Backend::Gpu => {
@@ -309,7 +316,14 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
 /// One row's per-kernel GPU time per decision, largest first, with its share.
 fn print_split(r: &BenchRow, split: &[(String, f64)]) {
     let total: f64 = split.iter().map(|(_, t)| t).sum();
-    println!("\n{} × {} factories: GPU time per decision {:.3} ms", r.scenario, r.factories, total * 1e3);
+    let staged = r.staged_obs_rows.map(|rows| format!(", observations staged {rows} lifters a workgroup"));
+    println!(
+        "\n{} × {} factories: GPU time per decision {:.3} ms{}",
+        r.scenario,
+        r.factories,
+        total * 1e3,
+        staged.unwrap_or_default()
+    );
     let mut sorted = split.to_vec();
     sorted.sort_by(|a, b| b.1.total_cmp(&a.1));
     let width = sorted.iter().map(|(k, _)| k.len()).max().unwrap_or(0);

@@ -168,12 +168,13 @@ fn bench_json_reports_every_configuration() {
 
 /// `bench --resident` on the GPU (lavapipe in CI): a rate and, where the adapter has
 /// timestamp queries, every pass's share of a decision, each rule in one pass in step
-/// order (fused passes named `a+b`), or with `--unfused` each rule alone. Skipped without
-/// an adapter unless `LIFTERS_REQUIRE_GPU=1`.
+/// order (fused passes named `a+b`), or with `--unfused` each rule alone; with
+/// `--stage-obs-stores`, the lifters a workgroup of the staged pass. Skipped without an
+/// adapter unless `LIFTERS_REQUIRE_GPU=1`.
 #[test]
 fn bench_resident_reports_a_rate_and_the_kernel_split() {
     let rules: Vec<&str> = lifters::sim::rules::RULES.iter().map(|r| r.name).collect();
-    for unfused in [false, true] {
+    for (unfused, staged) in [(false, false), (true, false), (false, true)] {
         let mut args = vec![
             "bench",
             "--backend",
@@ -192,6 +193,9 @@ fn bench_resident_reports_a_rate_and_the_kernel_split() {
         if unfused {
             args.push("--unfused");
         }
+        if staged {
+            args.push("--stage-obs-stores");
+        }
         let out = lifters(&args);
         if !out.status.success() {
             let err = String::from_utf8_lossy(&out.stderr);
@@ -207,6 +211,9 @@ fn bench_resident_reports_a_rate_and_the_kernel_split() {
         let row = &v["rows"][0];
         assert!(row["agent_steps_per_s"].as_f64().unwrap() > 0.0, "{row}");
         assert_eq!(row["decisions"].as_u64().unwrap() % 2, 0, "whole submissions of 2 decisions: {row}");
+        let rows = row["staged_obs_rows"].as_u64();
+        assert_eq!(rows.is_some(), staged, "{row}");
+        assert!(rows.is_none_or(|r| (1..=64).contains(&r)), "{row}");
         if let Some(split) = row["kernel_seconds"].as_array() {
             let passes: Vec<&str> = split.iter().map(|k| k[0].as_str().unwrap()).collect();
             let named: Vec<&str> = passes.iter().flat_map(|p| p.split('+')).collect();
