@@ -208,9 +208,11 @@ impl ArraySizes {
         )
     }
 
-    /// `put_obs`, through which every kernel writes `obs`: a store, or with
+    /// `put_obs`, through which every kernel writes `obs`: a store; with
     /// [`Self::skip_obs_stores`] an add to the thread's `obs_sum`, which the entry point
-    /// stores at the end, so that the compiler keeps all the work the observations need.
+    /// stores at the end, so that the compiler keeps all the work the observations need;
+    /// with [`Self::staged_obs_rows`] a write into the workgroup's stage, which the entry
+    /// point stores after its barrier.
     fn put_obs(&self) -> String {
         if self.skip_obs_stores {
             "// put_obs (src/gpu/kernels.rs ArraySizes::skip_obs_stores): timing only, the sum of the\n\
