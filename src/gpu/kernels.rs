@@ -374,8 +374,8 @@ impl Kernel {
         if !defines(&body) {
             let params = match (grid, self.threads) {
                 (Grid::RayBlocks(_), _) => "f: u32, block: u32, lid: u32",
-                (Grid::Entities | Grid::ObsRows(_), Threads::Factory) => "f: u32",
-                (Grid::Entities | Grid::ObsRows(_), _) => "f: u32, i: u32, id: u32",
+                (_, Threads::Factory) => "f: u32",
+                _ => "f: u32, i: u32, id: u32",
             };
             anyhow::bail!(
                 "kernel {name}: shaders/{file} defines no `fn {body}({params})`, the rule its generated entry point calls"
@@ -693,13 +693,18 @@ mod tests {
         Kernel { name: "try_rule", source, threads, bindings: &[] }
     }
 
+    /// The default step's fused pass that writes the observations.
+    fn observation_pass() -> Pass<'static> {
+        Pass { kernels: ["observe", "cast_rays", "mask_moves"].map(|k| kernel(k).unwrap()).to_vec() }
+    }
+
     /// Every observation goes through `put_obs`: a store by default; with the stores
     /// skipped, an add to the thread's sum, stored once at the end of the pass's entry.
     /// A shader that indexes `obs` itself is refused by name.
     #[test]
     fn observations_are_written_through_put_obs() {
         let skip = ArraySizes { skip_obs_stores: true, ..ArraySizes::MAX };
-        let pass = Pass { kernels: ["observe", "cast_rays", "mask_moves"].map(|k| kernel(k).unwrap()).to_vec() };
+        let pass = observation_pass();
         let stored = pass.compose(&ArraySizes::MAX).unwrap();
         assert!(stored.contains("fn put_obs(at: u32, v: f32) {\n    obs[at] = v;\n}") && !stored.contains("obs_sum"));
         let summed = pass.compose(&skip).unwrap();
@@ -724,7 +729,7 @@ mod tests {
     #[test]
     fn staged_observations_are_stored_by_the_workgroup() {
         let staged = ArraySizes { staged_obs_rows: 6, ..ArraySizes::MAX };
-        let pass = Pass { kernels: ["observe", "cast_rays", "mask_moves"].map(|k| kernel(k).unwrap()).to_vec() };
+        let pass = observation_pass();
         assert_eq!(pass.grid(&staged), Grid::ObsRows(6));
         assert_eq!(pass.grid(&ArraySizes::MAX), Grid::Entities);
         assert_eq!(Grid::ObsRows(6).workgroups(6, 11), 11);

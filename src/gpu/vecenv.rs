@@ -396,15 +396,19 @@ impl GpuVecEnv {
             !(opts.skip_obs_stores && opts.stage_obs_stores),
             "the observation stores can be skipped or staged, not both"
         );
-        let mut sizes = ArraySizes {
+        let of_scenario = ArraySizes::of(&scenario);
+        let staged_obs_rows = if opts.stage_obs_stores {
+            staged_obs_rows(of_scenario.obs_len(), ctx.limits().max_compute_workgroup_storage_size)?
+        } else {
+            0
+        };
+        let sizes = ArraySizes {
             constant_counts: opts.constant_counts,
             ray_threads: opts.ray_threads,
             skip_obs_stores: opts.skip_obs_stores,
-            ..ArraySizes::of(&scenario)
+            staged_obs_rows,
+            ..of_scenario
         };
-        if opts.stage_obs_stores {
-            sizes.staged_obs_rows = staged_obs_rows(sizes.obs_len(), ctx.limits().max_compute_workgroup_storage_size)?;
-        }
         let cap = chunk_capacity(&ctx, &dims, opts)?;
         let count = dims.factories.div_ceil(cap);
         let size = dims.factories.div_ceil(count);
