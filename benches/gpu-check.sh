@@ -14,7 +14,8 @@
 # the learner's GPU rollout included) with LIFTERS_REQUIRE_GPU=1, the per-decision and the
 # device-resident bench of paper-6 at 4096, 16384 and 65536 factories with the
 # per-kernel split (and at the largest size with --constant-counts, with --ray-threads,
-# with --unfused, with --skip-obs-stores and with --stage-obs-stores too), and a PPO run
+# with --unfused, with --skip-obs-stores, with --stage-obs-stores and with --plain-loads
+# too), and a PPO run
 # of GPU_CHECK_DECISIONS decisions (1 M by default) on GPU_CHECK_FACTORIES factories
 # (4096), and prints one table. Logs and JSON land in
 # gpu-check/out/ (or $OUT when set, as on the device machine).
@@ -96,8 +97,8 @@ run)
 
     # Each step has a time limit, so that one that hangs or runs long still leaves the
     # others' figures and the table inside one call of a device tool (600 s on this
-    # project's): at most 45 + 150 + 11 × 18 + 130 = 523 s by default, and 5 s more for
-    # each of the 14 steps that has to be killed (593 s in all).
+    # project's): at most 45 + 150 + 12 × 17 + 130 = 529 s by default, and 5 s more for
+    # each of the 15 steps that has to be killed (604 s in all).
     status=0
     tests_line() { grep -E "^test result" "$1" | tail -1 | sed 's/^test result: //; s/; finished.*//'; }
     for t in kernels; do
@@ -118,13 +119,14 @@ run)
     # observation stores skipped (`--skip-obs-stores`, timing only), for what the
     # scattered stores cost and so whether coalescing them would pay; and with them
     # staged in workgroup memory and stored together (`--stage-obs-stores`), the
-    # coalescing itself.
-    bench_s=${GPU_CHECK_BENCH_S:-18}
+    # coalescing itself; and with every lane loading every object (`--plain-loads`), for
+    # whether the loads a subgroup's lanes share pay on a GPU too.
+    bench_s=${GPU_CHECK_BENCH_S:-17}
     IFS=, read -r -a sizes <<<"${GPU_CHECK_SIZES:-4096,16384,65536}"
     rm -f "$out"/bench-*.json "$out"/bench-*.log
     for f in "${sizes[@]}"; do
         modes="plain resident"
-        [ "$f" = "${sizes[-1]}" ] && modes="$modes counted perray unfused nostores staged"
+        [ "$f" = "${sizes[-1]}" ] && modes="$modes counted perray unfused nostores staged plainloads"
         for mode in $modes; do
             case $mode in
             resident) flag=--resident ;;
@@ -133,6 +135,7 @@ run)
             unfused) flag="--resident --unfused" ;;
             nostores) flag="--resident --skip-obs-stores" ;;
             staged) flag="--resident --stage-obs-stores" ;;
+            plainloads) flag="--resident --plain-loads" ;;
             *) flag= ;;
             esac
             log="$out/bench-$mode-$f.log"
@@ -170,8 +173,8 @@ def rows(mode):
         except (OSError, ValueError, KeyError):
             pass
     return found
-plain, resident, counted, perray, unfused, nostores, staged = (
-    rows(m) for m in ("plain", "resident", "counted", "perray", "unfused", "nostores", "staged"))
+plain, resident, counted, perray, unfused, nostores, staged, plainloads = (
+    rows(m) for m in ("plain", "resident", "counted", "perray", "unfused", "nostores", "staged", "plainloads"))
 def result(name):
     try:
         lines = [l for l in open(f"{out}/{name}.log") if l.startswith("test result")]
@@ -193,17 +196,21 @@ def pass_ms(row, kernel):
         if kernel in name.split("+"):
             return f"{t * 1e3:.2f} ms" + ("" if name == kernel else f" ({name})")
     return "-"
-layouts = (("loops to constant counts", counted), ("cast_rays a thread per ray", perray),
-           ("every kernel a dispatch of its own", unfused),
-           ("observation stores skipped (timing only)", nostores),
-           ("observation stores staged in workgroup memory", staged))
-for what, found in layouts:
+# Each layout with the kernel it changes most, whose pass time is shown beside the default's.
+layouts = (("loops to constant counts", counted, "cast_rays"), ("cast_rays a thread per ray", perray, "cast_rays"),
+           ("every kernel a dispatch of its own", unfused, "cast_rays"),
+           ("observation stores skipped (timing only)", nostores, "cast_rays"),
+           ("observation stores staged in workgroup memory", staged, "cast_rays"),
+           ("every lane loading every object", plainloads, "assign_owners"))
+for what, found, kernel in layouts:
     for f, r in sorted(found.items()):
         base = resident.get(f, {})
         ratio = f", {r['agent_steps_per_s'] / base['agent_steps_per_s']:.2f}× the default" if base else ""
         rows_note = f" ({r['staged_obs_rows']} lifters a workgroup)" if r.get("staged_obs_rows") else ""
+        if found is plainloads:
+            rows_note = f" (the default shares them: {'yes' if base.get('subgroup_loads') else 'no'})"
         print(f"| paper-6 × {f}: device-resident, {what}{rows_note} | {r['agent_steps_per_s']:.3g}{ratio}; "
-              f"cast_rays {pass_ms(r, 'cast_rays')} per decision (default {pass_ms(base, 'cast_rays')}) |")
+              f"{kernel} {pass_ms(r, kernel)} per decision (default {pass_ms(base, kernel)}) |")
 # The split per rule from the --unfused run where it has one, else the default's, whose
 # fused passes are named `a+b`.
 timed = [(mode, f, r) for mode, found in (("unfused", unfused), ("default", resident))

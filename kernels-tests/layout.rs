@@ -66,9 +66,21 @@ fn every_kernel_composes_and_validates() {
     let no_stores = ArraySizes { skip_obs_stores: true, ..ArraySizes::MAX };
     let staged = ArraySizes { staged_obs_rows: 6, ..ArraySizes::MAX };
     let staged_counted = ArraySizes { staged_obs_rows: 32, ..counted };
+    let shared = ArraySizes { subgroup_loads: true, ..ArraySizes::MAX };
+    let shared_counted = ArraySizes { subgroup_loads: true, ..counted };
     let kernels: Vec<&Kernel> = KERNELS.iter().collect();
     let mut fused = std::collections::BTreeSet::new();
-    for sizes in [ArraySizes::MAX, ArraySizes::of(&one), counted, per_ray, no_stores, staged, staged_counted] {
+    for sizes in [
+        ArraySizes::MAX,
+        ArraySizes::of(&one),
+        counted,
+        per_ray,
+        no_stores,
+        staged,
+        staged_counted,
+        shared,
+        shared_counted,
+    ] {
         let singles = kernels.iter().map(|&k| Pass::single(k));
         let mut fused_passes: Vec<Pass> = vec![];
         for max in [u32::MAX, 20, 17, 16, 14, 13, 12] {
@@ -85,12 +97,16 @@ fn every_kernel_composes_and_validates() {
             check_layouts(&src).unwrap_or_else(|e| panic!("kernel {name}: {e}"));
             let module = wgpu::naga::front::wgsl::parse_str(&src)
                 .unwrap_or_else(|e| panic!("kernel {name}: {}", e.emit_to_string(&src)));
-            wgpu::naga::valid::Validator::new(
-                wgpu::naga::valid::ValidationFlags::all(),
-                wgpu::naga::valid::Capabilities::empty(),
-            )
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("kernel {name}: {}", e.emit_to_string(&src)));
+            // Only the shared loads may use subgroups: without them the kernels compile for
+            // a device that has none.
+            let capabilities = if sizes.subgroup_loads {
+                wgpu::naga::valid::Capabilities::SUBGROUP
+            } else {
+                wgpu::naga::valid::Capabilities::empty()
+            };
+            wgpu::naga::valid::Validator::new(wgpu::naga::valid::ValidationFlags::all(), capabilities)
+                .validate(&module)
+                .unwrap_or_else(|e| panic!("kernel {name}: {}", e.emit_to_string(&src)));
             assert!(
                 module.entry_points.iter().any(|e| e.name == pass.entry()),
                 "kernel {name} has no entry point named {}",

@@ -56,10 +56,12 @@ static CASES: &[Case] = &[
             c.observations.rays = 5;
         },
     },
-    // One lifter and one ray (the ray-range wrap's smallest case).
+    // One lifter and one ray (the ray-range wrap's smallest case). 12 bricks a factory,
+    // so a subgroup of lavapipe's eight lanes spans two factories, and 37 × 12 = 444 bricks
+    // end inside a workgroup.
     Case {
         name: "paper-1",
-        factories: 32,
+        factories: 37,
         chunk: None,
         groups: None,
         tweak: |c| {
@@ -131,9 +133,22 @@ fn cast_rays_with_a_thread_per_ray() {
     check_rule_with("cast_rays", GpuOptions { ray_threads: true, ..Default::default() });
 }
 
+/// `assign_owners` with every lane loading the lifters itself (`GpuOptions::plain_loads`),
+/// as a device without subgroups runs it; by default (`rules::assign_owners`) lavapipe's
+/// subgroups share the loads.
+#[test]
+fn assign_owners_with_plain_loads() {
+    check_rule_with("assign_owners", GpuOptions { plain_loads: true, ..Default::default() });
+}
+
 /// [`check_rule`] with the kernels compiled and laid out as `base` asks.
 fn check_rule_with(name: &str, base: GpuOptions) {
-    let test = format!("kernel {name}{} vs its CPU twin", if base.ray_threads { " with a thread per ray" } else { "" });
+    let layout = match (base.ray_threads, base.plain_loads) {
+        (true, _) => " with a thread per ray",
+        (_, true) => " with plain loads",
+        _ => "",
+    };
+    let test = format!("kernel {name}{layout} vs its CPU twin");
     let Some(ctx) = gpu(&test) else { return };
     let k = RULES.iter().position(|r| r.name == name).expect("a rule");
     let r = rule(name).expect("a rule");

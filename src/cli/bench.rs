@@ -61,17 +61,22 @@ pub struct Layout {
     /// and stored together, so that a warp's stores coalesce (`GpuOptions::stage_obs_stores`).
     #[arg(long, conflicts_with = "skip_obs_stores")]
     pub stage_obs_stores: bool,
+    /// With `--resident`: every lane loads every object itself, as on a device without
+    /// subgroups, instead of the loads a subgroup's lanes share (`GpuOptions::plain_loads`).
+    #[arg(long)]
+    pub plain_loads: bool,
 }
 
 impl Layout {
     /// (flag, whether set, how the table's header says it).
-    fn flags(self) -> [(&'static str, bool, &'static str); 5] {
+    fn flags(self) -> [(&'static str, bool, &'static str); 6] {
         [
             ("--constant-counts", self.constant_counts, "loops to constant counts"),
             ("--ray-threads", self.ray_threads, "a thread per ray"),
             ("--unfused", self.unfused, "every kernel a dispatch of its own"),
             ("--skip-obs-stores", self.skip_obs_stores, "observation stores skipped (timing only)"),
             ("--stage-obs-stores", self.stage_obs_stores, "observation stores staged"),
+            ("--plain-loads", self.plain_loads, "loads in every lane"),
         ]
     }
 
@@ -82,6 +87,7 @@ impl Layout {
             unfused: self.unfused,
             skip_obs_stores: self.skip_obs_stores,
             stage_obs_stores: self.stage_obs_stores,
+            plain_loads: self.plain_loads,
             ..Default::default()
         }
     }
@@ -108,6 +114,10 @@ pub struct BenchRow {
     /// observations, as this device's workgroup memory allows (`ArraySizes::staged_obs_rows`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub staged_obs_rows: Option<u32>,
+    /// With `--resident`: whether the lanes of a subgroup shared their loads
+    /// (`ArraySizes::subgroup_loads`: the device has subgroups and `--plain-loads` is off).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub subgroup_loads: Option<bool>,
 }
 
 #[derive(Serialize, Debug, Clone)]
@@ -229,8 +239,8 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         for &f in &factories {
             let measured = if a.resident {
                 GpuVecEnv::with_context(lifters::env::gpu_context()?, &s, f, a.layout.options()).and_then(|mut env| {
-                    let staged = Some(env.array_sizes().staged_obs_rows).filter(|&rows| rows > 0);
-                    measure_resident(&mut env, a.seconds, a.per_submit).map(|m| (m, staged))
+                    let sizes = env.array_sizes();
+                    measure_resident(&mut env, a.seconds, a.per_submit).map(|m| (m, Some(sizes)))
                 })
             } else {
                 lifters::env::make_env(&s, f, a.backend)
@@ -238,7 +248,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                     .map(|(decisions, rate)| ((decisions, rate, None), None))
             };
             match measured {
-                Ok(((decisions, rate, kernel_seconds), staged_obs_rows)) => rows.push(BenchRow {
+                Ok(((decisions, rate, kernel_seconds), sizes)) => rows.push(BenchRow {
                     scenario: name.clone(),
                     lifters: n,
                     factories: f,
@@ -247,7 +257,8 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                     agent_steps_per_s: rate,
                     decisions_per_s: rate / s.params.decision_period as f64,
                     kernel_seconds,
-                    staged_obs_rows,
+                    staged_obs_rows: sizes.map(|z| z.staged_obs_rows).filter(|&rows| rows > 0),
+                    subgroup_loads: sizes.map(|z| z.subgroup_loads),
                 }),
                 // A size beyond this GPU's memory or limits is reported; the others still run.
                 Err(e) if a.backend == Backend::Gpu => {
@@ -317,8 +328,13 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
 fn print_split(r: &BenchRow, split: &[(String, f64)]) {
     let total: f64 = split.iter().map(|(_, t)| t).sum();
     let staged = r.staged_obs_rows.map(|rows| format!(", observations staged {rows} lifters a workgroup"));
+    let loads = match r.subgroup_loads {
+        Some(true) => ", loads shared by subgroups",
+        Some(false) => ", loads in every lane",
+        None => "",
+    };
     println!(
-        "\n{} × {} factories: GPU time per decision {:.3} ms{}",
+        "\n{} × {} factories: GPU time per decision {:.3} ms{}{loads}",
         r.scenario,
         r.factories,
         total * 1e3,

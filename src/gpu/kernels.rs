@@ -55,6 +55,22 @@ const HELPERS: &[(&str, &str)] = &[
     ("solid_rect", include_str!("../../shaders/lib/solid_rect.wgsl")),
 ];
 
+/// Helpers whose loads a subgroup's lanes share ([`ArraySizes::subgroup_loads`]): each
+/// function name, with the file that shares them by subgroup shuffles and the one that
+/// loads in every lane instead. A kernel that calls one needs every lane of a subgroup
+/// running, so its pass gets the entry point of [`Pass::shares_loads`].
+const SHARED_LOADS: &[&str] = &["nearest_active_shared"];
+const SHARED_LOADS_SUBGROUP: &str = include_str!("../../shaders/lib/shared_loads.wgsl");
+const SHARED_LOADS_PLAIN: &str = include_str!("../../shaders/lib/shared_loads_plain.wgsl");
+
+/// Whether WGSL `source` calls `function`.
+fn calls(source: &str, function: &str) -> bool {
+    source.match_indices(&format!("{function}(")).any(|(at, _)| {
+        !source[..at].ends_with(|c: char| c.is_ascii_alphanumeric() || c == '_')
+            && !source[..at].trim_end().ends_with("fn")
+    })
+}
+
 /// Another layout of a rule's kernel, with its own shader in `shaders/variants/`.
 struct Variant {
     rule: &'static str,
@@ -138,6 +154,11 @@ pub struct ArraySizes {
     /// next one's ([`GpuOptions::stage_obs_stores`](super::GpuOptions::stage_obs_stores)).
     /// 0: each thread stores its own.
     pub staged_obs_rows: u32,
+    /// Loops over a factory's objects that call a [`SHARED_LOADS`] helper load each
+    /// object once per subgroup and pass it between lanes by `subgroupShuffle`
+    /// (`shaders/lib/shared_loads.wgsl`), rather than in every lane: on a device with
+    /// `SUBGROUP`, unless [`GpuOptions::plain_loads`](super::GpuOptions::plain_loads).
+    pub subgroup_loads: bool,
 }
 
 /// The `params` fields [`ArraySizes::constant_counts`] replaces, and their constants.
@@ -157,6 +178,7 @@ impl ArraySizes {
         ray_threads: false,
         skip_obs_stores: false,
         staged_obs_rows: 0,
+        subgroup_loads: false,
     };
 
     pub fn of(s: &Scenario) -> ArraySizes {
@@ -168,6 +190,7 @@ impl ArraySizes {
             ray_threads: false,
             skip_obs_stores: false,
             staged_obs_rows: 0,
+            subgroup_loads: false,
         }
     }
 
@@ -347,6 +370,13 @@ impl Kernel {
     /// How this kernel's threads sit in workgroups when compiled with `sizes`.
     pub fn grid(&self, sizes: &ArraySizes) -> Grid {
         if self.per_ray(sizes) { Grid::RayBlocks(sizes.ray_blocks()) } else { Grid::Entities }
+    }
+
+    /// Whether this kernel, compiled with `sizes`, calls a helper whose loads a subgroup's
+    /// lanes share ([`SHARED_LOADS`]).
+    fn shares_loads(&self, sizes: &ArraySizes) -> bool {
+        let (_, source) = self.source(sizes);
+        SHARED_LOADS.iter().any(|function| calls(source, function))
     }
 
     /// The body function's name, `<name>_at`.
@@ -569,11 +599,17 @@ impl<'a> Pass<'a> {
         s.push_str(&wgsl_strides());
         s.push('\n');
         s.push_str(COMMON);
-        let helpers: Vec<(&str, &str)> = HELPERS
-            .iter()
-            .filter(|(function, _)| sources.iter().any(|source| source.contains(&format!("{function}("))))
-            .copied()
-            .collect();
+        // Each helper file that the kernels call, or that a helper they include calls.
+        let shared = if sizes.subgroup_loads { SHARED_LOADS_SUBGROUP } else { SHARED_LOADS_PLAIN };
+        let candidates: Vec<(&str, &str)> =
+            HELPERS.iter().copied().chain(SHARED_LOADS.iter().map(|&function| (function, shared))).collect();
+        let mut helpers: Vec<(&str, &str)> = vec![];
+        while let Some(&next) = candidates.iter().find(|(function, file)| {
+            !helpers.iter().any(|(_, have)| std::ptr::eq(*have, *file))
+                && sources.iter().chain(helpers.iter().map(|(_, have)| have)).any(|source| calls(source, function))
+        }) {
+            helpers.push(next);
+        }
         for (function, helper) in &helpers {
             anyhow::ensure!(
                 !indexes_obs(helper),
@@ -606,9 +642,24 @@ impl<'a> Pass<'a> {
             s.push('\n');
             s.push_str(source);
         }
+        let sharing: Vec<&str> = self.kernels.iter().filter(|k| k.shares_loads(sizes)).map(|k| k.name).collect();
+        if let Some(first) = sharing.first() {
+            anyhow::ensure!(
+                grid == Grid::Entities && self.threads() != Threads::Factory,
+                "pass {}: kernel {first} shares its loads between the lanes of a subgroup, which needs a thread per \
+                 entity in workgroups of WORKGROUP, not {:?} threads in {grid:?}",
+                self.name(),
+                self.threads()
+            );
+            s.push_str(
+                "\n// Whether the thread's entity lies in the chunk (src/gpu/kernels.rs Pass::shares_loads): the\n\
+                 // threads past it run too, as the chunk's last entity, and write nothing.\n\
+                 var<private> in_chunk: bool;\n",
+            );
+        }
         s.push('\n');
         s.push_str(&match grid {
-            Grid::Entities => self.entry_point(puts_obs && sizes.skip_obs_stores),
+            Grid::Entities => self.entry_point(puts_obs && sizes.skip_obs_stores, sizes),
             Grid::ObsRows(_) => self.staged_obs_entry_point(),
             Grid::RayBlocks(_) => self.kernels[0].ray_block_entry_point(),
         });
@@ -616,15 +667,26 @@ impl<'a> Pass<'a> {
     }
 
     /// `@compute fn <entry>`: the thread's index, the bounds check that the threads
-    /// imply, and the call to each kernel's `<name>_at` in turn.
-    fn entry_point(&self, store_obs_sum: bool) -> String {
+    /// imply, and the call to each kernel's `<name>_at` in turn. Where a kernel shares its
+    /// loads between a subgroup's lanes ([`Kernel::shares_loads`]), every thread runs
+    /// that kernel's body, those past the chunk as its last entity with `in_chunk` false
+    /// (the kernel writes only where it is true), and the other kernels' bodies only inside
+    /// the chunk; with [`ArraySizes::subgroup_loads`] it also takes the subgroup's lane and
+    /// size.
+    fn entry_point(&self, store_obs_sum: bool, sizes: &ArraySizes) -> String {
         let (name, threads) = (self.entry(), self.threads());
         let indent = " ".repeat("fn (".len() + name.len());
+        let sharing = self.kernels.iter().any(|k| k.shares_loads(sizes));
+        let lanes = if sharing && sizes.subgroup_loads {
+            format!(",\n{indent}@builtin(subgroup_invocation_id) lane: u32, @builtin(subgroup_size) lanes: u32")
+        } else {
+            String::new()
+        };
         let mut s = format!(
             "// Entry point generated by src/gpu/kernels.rs (Threads::{threads:?}): one thread per {}.\n\
              @compute @workgroup_size(WORKGROUP)\n\
              fn {name}(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>,\n\
-             {indent}@builtin(local_invocation_index) lid: u32) {{\n",
+             {indent}@builtin(local_invocation_index) lid: u32{lanes}) {{\n",
             what(threads),
         );
         // A factory's thread is its own index; an entity's thread also needs the count per
@@ -633,16 +695,37 @@ impl<'a> Pass<'a> {
             Threads::Factory => ("f", None, "chunk.factories", "f"),
             _ => ("id", Some(wgsl_count(threads)), "chunk.factories * n", "id / n, id % n, id"),
         };
-        s.push_str(&format!("    let {index} = thread_index(wid, groups, lid);\n"));
-        if let Some(n) = count {
-            s.push_str(&format!("    let n = {n};\n"));
-        }
-        s.push_str(&format!("    if ({index} >= {limit}) {{\n        return;\n    }}\n"));
-        for k in &self.kernels {
-            s.push_str(&format!("    {}({args});\n", k.body()));
+        let count_line = count.map(|n| format!("    let n = {n};\n")).unwrap_or_default();
+        let mut store = format!("obs[{index}] = obs_sum;");
+        if sharing {
+            s.push_str(&count_line);
+            s.push_str(&format!(
+                "    let limit = {limit};\n    if (limit == 0u) {{\n        return;\n    }}\n    \
+                 let raw = thread_index(wid, groups, lid);\n    in_chunk = raw < limit;\n    \
+                 let {index} = min(raw, limit - 1u);\n"
+            ));
+            if sizes.subgroup_loads {
+                s.push_str("    subgroup_lane = lane;\n    subgroup_lanes = lanes;\n");
+            }
+            for k in &self.kernels {
+                let call = format!("{}({args});", k.body());
+                s.push_str(&if k.shares_loads(sizes) {
+                    format!("    {call}\n")
+                } else {
+                    format!("    if (in_chunk) {{\n        {call}\n    }}\n")
+                });
+            }
+            store = format!("if (in_chunk) {{\n        {store}\n    }}");
+        } else {
+            s.push_str(&format!("    let {index} = thread_index(wid, groups, lid);\n"));
+            s.push_str(&count_line);
+            s.push_str(&format!("    if ({index} >= {limit}) {{\n        return;\n    }}\n"));
+            for k in &self.kernels {
+                s.push_str(&format!("    {}({args});\n", k.body()));
+            }
         }
         if store_obs_sum {
-            s.push_str(&format!("    obs[{index}] = obs_sum;\n"));
+            s.push_str(&format!("    {store}\n"));
         }
         s.push_str("}\n");
         s
@@ -724,6 +807,54 @@ mod tests {
     }
 
     /// With staged stores, the pass that writes observations runs workgroups of the staged
+    /// A kernel that shares its loads between a subgroup's lanes runs in every thread of
+    /// the dispatch, those past the chunk as its last entity and with `in_chunk` false,
+    /// while a kernel fused with it still runs inside the chunk only. Without subgroups
+    /// the same kernel compiles with no subgroup builtin or operation.
+    #[test]
+    fn shared_loads_keep_every_lane_of_a_subgroup_running() {
+        let shared = ArraySizes { subgroup_loads: true, ..ArraySizes::MAX };
+        let src = kernel("assign_owners").unwrap().compose(&shared).unwrap();
+        for line in [
+            "@builtin(subgroup_invocation_id) lane: u32, @builtin(subgroup_size) lanes: u32) {",
+            "    if (limit == 0u) {\n        return;\n    }\n    let raw = thread_index(wid, groups, lid);\n    \
+             in_chunk = raw < limit;\n    let id = min(raw, limit - 1u);\n    subgroup_lane = lane;\n    \
+             subgroup_lanes = lanes;\n    assign_owners_at(id / n, id % n, id);\n}",
+            "var<private> in_chunk: bool;",
+            "subgroupShuffle(",
+        ] {
+            assert!(src.contains(line), "{line:?} not in\n{src}");
+        }
+        let plain = kernel("assign_owners").unwrap().compose(&ArraySizes::MAX).unwrap();
+        assert!(!plain.contains("@builtin(subgroup") && !plain.contains("subgroupShuffle("), "{plain}");
+        assert!(plain.contains("fn nearest_active(") && plain.contains("return nearest_active(f, at);"), "{plain}");
+        assert!(plain.contains("    let id = min(raw, limit - 1u);\n    assign_owners_at(id / n, id % n, id);\n}"));
+
+        let sharing = kernel_with(
+            "fn try_rule_at(f: u32, i: u32, id: u32) {\n    nearest_active_shared(f, pos[id]);\n}\n",
+            Threads::Lifter,
+        );
+        let other = Kernel {
+            name: "then_rule",
+            ..kernel_with("fn then_rule_at(f: u32, i: u32, id: u32) {\n}\n", Threads::Lifter)
+        };
+        let pass = Pass { kernels: vec![&other, &sharing] }.compose(&shared).unwrap();
+        assert!(
+            pass.contains("    if (in_chunk) {\n        then_rule_at(id / n, id % n, id);\n    }\n    try_rule_at(id / n, id % n, id);\n}"),
+            "{pass}"
+        );
+        let untouched = kernel("assign_partitions").unwrap().compose(&shared).unwrap();
+        assert!(
+            !untouched.contains("in_chunk") && untouched.contains("    if (id >= chunk.factories * n) {"),
+            "{untouched}"
+        );
+
+        let per_factory =
+            kernel_with("fn try_rule_at(f: u32) {\n    nearest_active_shared(f, Vec2i(0, 0));\n}\n", Threads::Factory);
+        let e = per_factory.compose(&shared).unwrap_err().to_string();
+        assert!(e.contains("kernel try_rule shares its loads") && e.contains("Factory"), "{e}");
+    }
+
     /// rows, writes into the workgroup's stage and stores the rows after a barrier that
     /// every thread reaches; other passes keep their workgroups and store nothing so.
     #[test]

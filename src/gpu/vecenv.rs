@@ -74,6 +74,13 @@ pub struct GpuOptions {
     /// `advance_clock` and `reset_factories`; and `observe`, `cast_rays` and
     /// `mask_moves`, 43 dispatches a decision of paper-6 instead of 60.
     pub unfused: bool,
+    /// Load every object in every lane, as on a device without `SUBGROUP`, instead of
+    /// once per subgroup and passed between lanes by shuffles
+    /// ([`ArraySizes::subgroup_loads`], `shaders/lib/shared_loads.wgsl`). By default the
+    /// loads are shared wherever the device has subgroups: on lavapipe, where every word a
+    /// lane loads costs a loop over its lanes, `assign_owners` takes a third of the time
+    /// (docs/gpu.md). On a GPU it is not yet measured (`benches/gpu-check.sh` times both).
+    pub plain_loads: bool,
 }
 
 struct Chunk {
@@ -407,6 +414,7 @@ impl GpuVecEnv {
             ray_threads: opts.ray_threads,
             skip_obs_stores: opts.skip_obs_stores,
             staged_obs_rows,
+            subgroup_loads: !opts.plain_loads && ctx.device.features().contains(wgpu::Features::SUBGROUP),
             ..of_scenario
         };
         let cap = chunk_capacity(&ctx, &dims, opts)?;
