@@ -133,12 +133,14 @@ fn cast_rays_with_a_thread_per_ray() {
     check_rule_with("cast_rays", GpuOptions { ray_threads: true, ..Default::default() });
 }
 
-/// `assign_owners` with every lane loading the lifters itself (`GpuOptions::plain_loads`),
-/// as a device without subgroups runs it; by default (`rules::assign_owners`) lavapipe's
-/// subgroups share the loads.
+/// The rules whose loads a subgroup's lanes share, with every lane loading every object
+/// itself (`GpuOptions::plain_loads`), as a device without subgroups runs them; by default
+/// (`rules::assign_owners`, `rules::advance_humans`) lavapipe's subgroups share the loads.
 #[test]
-fn assign_owners_with_plain_loads() {
-    check_rule_with("assign_owners", GpuOptions { plain_loads: true, ..Default::default() });
+fn shared_load_rules_with_plain_loads() {
+    for name in ["assign_owners", "advance_humans"] {
+        check_rule_with(name, GpuOptions { plain_loads: true, ..Default::default() });
+    }
 }
 
 /// [`check_rule`] with the kernels compiled and laid out as `base` asks.

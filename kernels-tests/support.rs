@@ -360,6 +360,32 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                         }
                     }
                 }
+                8 if !s.machines.is_empty() => {
+                    // Humans a few centimetres from a machine's box, on the side away from
+                    // their waypoint, so that their next step walks into it and they wait
+                    // (the builtin layouts keep walkways and lanes apart); some about to give way.
+                    for (h, route) in s.routes.iter().enumerate() {
+                        let m = h % s.machines.len();
+                        let (x0, y0, x1, y1) = lifters::sim::geometry::machine_box(&s.machines[m], w.shuttle[m].offset);
+                        let goal = s.waypoints[(route.first + w.walk[h].target) as usize];
+                        let (cx, cy) = ((x0 + x1) / 2, (y0 + y1) / 2);
+                        let (dx, dy) = ((cx - goal.x) as f64, (cy - goal.y) as f64);
+                        let len = dx.hypot(dy).max(1.0);
+                        // Out from the box's centre, away from the waypoint, to the first point clear of it.
+                        let clear = (0..)
+                            .map(|k| {
+                                let t = 4.0 * k as f64;
+                                Vec2i { x: cx + (dx / len * t) as i32, y: cy + (dy / len * t) as i32 }
+                            })
+                            .find(|q| {
+                                !lifters::sim::geometry::circle_overlaps_rect(q.x, q.y, p.human_radius, x0, y0, x1, y1)
+                            })
+                            .expect("a point clear of the box");
+                        w.human_pos[h] = clear;
+                        w.walk[h].pause = 0;
+                        w.walk[h].waited = if picks[h % 16].is_multiple_of(2) { p.yield_patience - 1 } else { 0 };
+                    }
+                }
                 _ => {}
             }
         });

@@ -1,14 +1,14 @@
 // Humans walk their loops, pause at random on reaching a waypoint, and wait when they
 // would newly touch a lifter (old positions) or a machine (new positions); after
 // `yield_patience` steps of waiting one turns back. One thread per (factory, human).
+//
+// The lifters and machines are loaded once per subgroup (shaders/lib/shared_loads/), so
+// every thread tests its step against them, pausing or not, before it looks at its pause,
+// and only the threads inside the chunk write.
 
 fn advance_humans_at(f: u32, h: u32, id: u32) {
     let route = routes[h];
     let w = walk[id];
-    if (w.pause > 0u) {
-        walk[id].pause = w.pause - 1u;
-        return;
-    }
     let here = human_pos[id];
     let goal = waypoints[route.first + w.target_];
     let dx = goal.x - here.x;
@@ -20,19 +20,17 @@ fn advance_humans_at(f: u32, h: u32, id: u32) {
     if (!arrived) {
         next = Vec2i(here.x + dx * speed / dist, here.y + dy * speed / dist);
     }
-    let rl = params.human_radius + params.lifter_radius;
-    var hits = false;
-    for (var i = 0u; i < params.lifters; i++) {
-        let l = pos[f * params.lifters + i];
-        hits = hits || (circles_overlap(next, l, rl) && !circles_overlap(here, l, rl));
+    // Both called before the `||`, which would leave lanes out of the second.
+    let hits_lifter = lifter_newly_hit_shared(f, here, next, params.human_radius + params.lifter_radius);
+    let hits_machine = machine_newly_hit_shared(f, here, next, params.human_radius);
+    if (!in_chunk) {
+        return;
     }
-    let ms = stride_machine();
-    for (var m = 0u; m < params.machines; m++) {
-        let b = machine_box(machines[m], shuttle[f * ms + m].offset);
-        hits = hits || (circle_overlaps_rect(next.x, next.y, params.human_radius, b)
-            && !circle_overlaps_rect(here.x, here.y, params.human_radius, b));
+    if (w.pause > 0u) {
+        walk[id].pause = w.pause - 1u;
+        return;
     }
-    if (hits) {
+    if (hits_lifter || hits_machine) {
         if (w.waited + 1u >= params.yield_patience) {
             // Back the way it came: to the previous waypoint, or the one before when it
             // stands on that one already.

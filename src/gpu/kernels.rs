@@ -56,12 +56,30 @@ const HELPERS: &[(&str, &str)] = &[
 ];
 
 /// Helpers whose loads a subgroup's lanes share ([`ArraySizes::subgroup_loads`]): each
-/// function name, with the file that shares them by subgroup shuffles and the one that
-/// loads in every lane instead. A kernel that calls one needs every lane of a subgroup
-/// running, so its pass gets the entry point of [`Pass::shares_loads`].
-const SHARED_LOADS: &[&str] = &["nearest_active_shared"];
-const SHARED_LOADS_SUBGROUP: &str = include_str!("../../shaders/lib/shared_loads.wgsl");
-const SHARED_LOADS_PLAIN: &str = include_str!("../../shaders/lib/shared_loads_plain.wgsl");
+/// function, the file that shares them by subgroup shuffles (`shaders/lib/shared_loads/`,
+/// which all call [`SHARE`]) and the one that loads in every lane instead
+/// (`shaders/lib/plain_loads/`). A kernel that calls one needs every lane of a subgroup
+/// running, so its pass gets the entry point of [`Kernel::shares_loads`].
+const SHARED_LOADS: &[(&str, &str, &str)] = &[
+    (
+        "nearest_active_shared",
+        include_str!("../../shaders/lib/shared_loads/nearest_active.wgsl"),
+        include_str!("../../shaders/lib/plain_loads/nearest_active.wgsl"),
+    ),
+    (
+        "lifter_newly_hit_shared",
+        include_str!("../../shaders/lib/shared_loads/lifter_newly_hit.wgsl"),
+        include_str!("../../shaders/lib/plain_loads/lifter_newly_hit.wgsl"),
+    ),
+    (
+        "machine_newly_hit_shared",
+        include_str!("../../shaders/lib/shared_loads/machine_newly_hit.wgsl"),
+        include_str!("../../shaders/lib/plain_loads/machine_newly_hit.wgsl"),
+    ),
+];
+
+/// Which lanes load and hold what: the part of the shared loads every function uses.
+const SHARE: (&str, &str) = ("share", include_str!("../../shaders/lib/shared_loads/share.wgsl"));
 
 /// Whether WGSL `source` calls `function`.
 fn calls(source: &str, function: &str) -> bool {
@@ -156,7 +174,7 @@ pub struct ArraySizes {
     pub staged_obs_rows: u32,
     /// Loops over a factory's objects that call a [`SHARED_LOADS`] helper load each
     /// object once per subgroup and pass it between lanes by `subgroupShuffle`
-    /// (`shaders/lib/shared_loads.wgsl`), rather than in every lane: on a device with
+    /// (`shaders/lib/shared_loads/`), rather than in every lane: on a device with
     /// `SUBGROUP`, unless [`GpuOptions::plain_loads`](super::GpuOptions::plain_loads).
     pub subgroup_loads: bool,
 }
@@ -376,7 +394,7 @@ impl Kernel {
     /// lanes share ([`SHARED_LOADS`]).
     fn shares_loads(&self, sizes: &ArraySizes) -> bool {
         let (_, source) = self.source(sizes);
-        SHARED_LOADS.iter().any(|function| calls(source, function))
+        SHARED_LOADS.iter().any(|(function, _, _)| calls(source, function))
     }
 
     /// The body function's name, `<name>_at`.
@@ -600,9 +618,16 @@ impl<'a> Pass<'a> {
         s.push('\n');
         s.push_str(COMMON);
         // Each helper file that the kernels call, or that a helper they include calls.
-        let shared = if sizes.subgroup_loads { SHARED_LOADS_SUBGROUP } else { SHARED_LOADS_PLAIN };
-        let candidates: Vec<(&str, &str)> =
-            HELPERS.iter().copied().chain(SHARED_LOADS.iter().map(|&function| (function, shared))).collect();
+        let candidates: Vec<(&str, &str)> = HELPERS
+            .iter()
+            .copied()
+            .chain(
+                SHARED_LOADS
+                    .iter()
+                    .map(|&(function, shared, plain)| (function, if sizes.subgroup_loads { shared } else { plain })),
+            )
+            .chain([SHARE])
+            .collect();
         let mut helpers: Vec<(&str, &str)> = vec![];
         while let Some(&next) = candidates.iter().find(|(function, file)| {
             !helpers.iter().any(|(_, have)| std::ptr::eq(*have, *file))

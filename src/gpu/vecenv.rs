@@ -76,7 +76,7 @@ pub struct GpuOptions {
     pub unfused: bool,
     /// Load every object in every lane, as on a device without `SUBGROUP`, instead of
     /// once per subgroup and passed between lanes by shuffles
-    /// ([`ArraySizes::subgroup_loads`], `shaders/lib/shared_loads.wgsl`). By default the
+    /// ([`ArraySizes::subgroup_loads`], `shaders/lib/shared_loads/`). By default the
     /// loads are shared wherever the device has subgroups: on lavapipe, where every word a
     /// lane loads costs a loop over its lanes, `assign_owners` takes a third of the time
     /// (docs/gpu.md). On a GPU it is not yet measured (`benches/gpu-check.sh` times both).

@@ -1,0 +1,23 @@
+// nearest_active (shaders/lib/nearest_active.wgsl) from shared loads: ties to the lower
+// index, as the lifters come in index order.
+fn nearest_active_shared(f: u32, at: Vec2i) -> i32 {
+    let s = share(f, params.lifters);
+    var best = NONE;
+    var best_d = 2147483647;
+    for (var t = 0u; t < s.rounds; t++) {
+        let k = share_index(s, t);
+        let p = pos[k];
+        let on = health[k].active_;
+        for (var j = 0u; j < params.lifters; j++) {
+            let holder = share_holder(s, t, j);
+            let lane = u32(max(holder, 0));
+            let q = Vec2i(subgroupShuffle(p.x, lane), subgroupShuffle(p.y, lane));
+            let d = dist2(q, at);
+            if (holder >= 0 && subgroupShuffle(on, lane) != 0u && d < best_d) {
+                best = i32(j);
+                best_d = d;
+            }
+        }
+    }
+    return best;
+}

@@ -1,6 +1,0 @@
-// shared_loads.wgsl's functions for a device without subgroups, or where
-// GpuOptions::plain_loads asks: every lane loads every object itself.
-
-fn nearest_active_shared(f: u32, at: Vec2i) -> i32 {
-    return nearest_active(f, at);
-}
