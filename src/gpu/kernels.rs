@@ -667,17 +667,17 @@ impl<'a> Pass<'a> {
             s.push('\n');
             s.push_str(source);
         }
-        let sharing: Vec<&str> = self.kernels.iter().filter(|k| k.shares_loads(sizes)).map(|k| k.name).collect();
-        if let Some(first) = sharing.first() {
+        if let Some(sharing) = self.kernels.iter().find(|k| k.shares_loads(sizes)) {
             anyhow::ensure!(
                 grid == Grid::Entities && self.threads() != Threads::Factory,
-                "pass {}: kernel {first} shares its loads between the lanes of a subgroup, which needs a thread per \
+                "pass {}: kernel {} shares its loads between the lanes of a subgroup, which needs a thread per \
                  entity in workgroups of WORKGROUP, not {:?} threads in {grid:?}",
                 self.name(),
+                sharing.name,
                 self.threads()
             );
             s.push_str(
-                "\n// Whether the thread's entity lies in the chunk (src/gpu/kernels.rs Pass::shares_loads): the\n\
+                "\n// Whether the thread's entity lies in the chunk (src/gpu/kernels.rs Kernel::shares_loads): the\n\
                  // threads past it run too, as the chunk's last entity, and write nothing.\n\
                  var<private> in_chunk: bool;\n",
             );
