@@ -97,8 +97,8 @@ run)
 
     # Each step has a time limit, so that one that hangs or runs long still leaves the
     # others' figures and the table inside one call of a device tool (600 s on this
-    # project's): at most 45 + 150 + 12 × 17 + 130 = 529 s by default, and 5 s more for
-    # each of the 15 steps that has to be killed (604 s in all).
+    # project's): at most 45 + 150 + 12 × 17 + 125 = 524 s by default, and 5 s more for
+    # each of the 15 steps that has to be killed (599 s in all).
     status=0
     tests_line() { grep -E "^test result" "$1" | tail -1 | sed 's/^test result: //; s/; finished.*//'; }
     for t in kernels; do
@@ -149,7 +149,7 @@ run)
 
     decisions=${GPU_CHECK_DECISIONS:-1000000}
     factories=${GPU_CHECK_FACTORIES:-4096}
-    train_limit=${GPU_CHECK_TRAIN_S:-130}
+    train_limit=${GPU_CHECK_TRAIN_S:-125}
     runs="$work/runs"
     rm -f "$out/train-metrics.csv"
     start=$(date +%s.%N)

@@ -369,10 +369,16 @@ pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
                         let (x0, y0, x1, y1) = lifters::sim::geometry::machine_box(&s.machines[m], w.shuttle[m].offset);
                         let goal = s.waypoints[(route.first + w.walk[h].target) as usize];
                         let (cx, cy) = ((x0 + x1) / 2, (y0 + y1) / 2);
-                        let (dx, dy) = ((cx - goal.x) as f64, (cy - goal.y) as f64);
-                        let len = dx.hypot(dy).max(1.0);
-                        // Out from the box's centre, away from the waypoint, to the first point clear of it.
-                        let clear = (0..)
+                        // Away from the waypoint (east where it is the box's centre).
+                        let (dx, dy) = if (cx, cy) == (goal.x, goal.y) {
+                            (1.0, 0.0)
+                        } else {
+                            ((cx - goal.x) as f64, (cy - goal.y) as f64)
+                        };
+                        let len = dx.hypot(dy);
+                        // Out from the box's centre to the first point clear of it, within
+                        // the box's size and the human's.
+                        let clear = (0..1 + (x1 - x0 + y1 - y0 + 2 * p.human_radius) / 4)
                             .map(|k| {
                                 let t = 4.0 * k as f64;
                                 Vec2i { x: cx + (dx / len * t) as i32, y: cy + (dy / len * t) as i32 }

@@ -832,6 +832,19 @@ mod tests {
     }
 
     /// With staged stores, the pass that writes observations runs workgroups of the staged
+    /// `Kernel::shares_loads` looks for the shared-load functions in a kernel's own file,
+    /// so no other helper may call one: its pass would get the plain entry point, and the
+    /// shuffles would read lanes that do not run.
+    #[test]
+    fn only_kernels_call_the_shared_loads() {
+        for (name, helper) in HELPERS.iter().chain([&SHARE]) {
+            for (function, _, _) in SHARED_LOADS {
+                assert!(!calls(helper, function), "the helper file of {name} calls {function}");
+            }
+        }
+        assert!(calls("    let o = nearest_active_shared(f, at);", "nearest_active_shared"));
+    }
+
     /// A kernel that shares its loads between a subgroup's lanes runs in every thread of
     /// the dispatch, those past the chunk as its last entity and with `in_chunk` false,
     /// while a kernel fused with it still runs inside the chunk only. Without subgroups

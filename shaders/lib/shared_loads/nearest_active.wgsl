@@ -11,9 +11,11 @@ fn nearest_active_shared(f: u32, at: Vec2i) -> i32 {
         for (var j = 0u; j < params.lifters; j++) {
             let holder = share_holder(s, t, j);
             let lane = u32(max(holder, 0));
+            // Every shuffle before the test: `&&` would leave lanes out of one after it.
             let q = Vec2i(subgroupShuffle(p.x, lane), subgroupShuffle(p.y, lane));
+            let q_on = subgroupShuffle(on, lane);
             let d = dist2(q, at);
-            if (holder >= 0 && subgroupShuffle(on, lane) != 0u && d < best_d) {
+            if (holder >= 0 && q_on != 0u && d < best_d) {
                 best = i32(j);
                 best_d = d;
             }
