@@ -78,8 +78,9 @@ pub struct GpuOptions {
     /// once per subgroup and passed between lanes by shuffles
     /// ([`ArraySizes::subgroup_loads`], `shaders/lib/shared_loads/`). By default the
     /// loads are shared wherever the device has subgroups: on lavapipe, where every word a
-    /// lane loads costs a loop over its lanes, `assign_owners` takes a third of the time
-    /// (docs/gpu.md). On a GPU it is not yet measured (`benches/gpu-check.sh` times both).
+    /// lane loads costs a loop over its lanes, `assign_owners` then takes about 40 % of
+    /// its time and `advance_humans` 70 % (docs/gpu.md). On a GPU it is not yet measured
+    /// (`benches/gpu-check.sh` times both).
     pub plain_loads: bool,
 }
 
