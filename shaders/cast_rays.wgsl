@@ -147,25 +147,40 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
             offer_circle(o, c, hr, TAG_HUMAN);
         }
     }
-    // Bricks 32 at a time: first which are on the floor and in range (cheap, for every
-    // brick), then the rays for those alone, lowest index first. The lanes of a warp then
-    // run the ray tests of the most any one of them has in range, not of every brick that
-    // any of them has.
+    // Bricks by group (`brick_bounds`, the bricks' centres grown by half a brick, holds
+    // every floor brick of the group): first which groups can be in range, then in those
+    // which bricks are on the floor and in range, then the rays for those alone, lowest
+    // index first. A lane runs the brick loads of the most groups any lane of its
+    // subgroup has in range (a few of a factory's), not of every brick: on lavapipe the
+    // loads are what costs (docs/gpu.md).
     let hb = params.brick_half;
     let first_brick = f * params.bricks;
-    for (var base = 0u; base < params.bricks; base += 32u) {
-        var in_range = 0u;
-        for (var k = 0u; k < 32u && base + k < params.bricks; k++) {
-            let x = bricks[first_brick + base + k];
-            if (x.holder == BRICK_ON_FLOOR
-                && dist2_point_box(o.x, o.y, x.x - hb, x.y - hb, x.x + hb, x.y + hb) <= l * l) {
-                in_range |= 1u << k;
+    let first_group = f * stride_brick_group();
+    let groups = (params.bricks + BRICK_GROUP - 1u) / BRICK_GROUP;
+    for (var base = 0u; base < groups; base += 32u) {
+        var near = 0u;
+        for (var k = 0u; k < 32u && base + k < groups; k++) {
+            let g = brick_bounds[first_group + base + k];
+            if (bounds_within(BrickBounds(g.x0 - hb, g.y0 - hb, g.x1 + hb, g.y1 + hb), o, l)) {
+                near |= 1u << k;
             }
         }
-        while (in_range != 0u) {
-            let x = bricks[first_brick + base + countTrailingZeros(in_range)];
-            in_range &= in_range - 1u;
-            offer_box(origin, vec4<i32>(x.x - hb, x.y - hb, x.x + hb, x.y + hb), TAG_BRICK);
+        while (near != 0u) {
+            let first = (base + countTrailingZeros(near)) * BRICK_GROUP;
+            near &= near - 1u;
+            var in_range = 0u;
+            for (var b = first; b < min(first + BRICK_GROUP, params.bricks); b++) {
+                let x = bricks[first_brick + b];
+                if (x.holder == BRICK_ON_FLOOR
+                    && dist2_point_box(o.x, o.y, x.x - hb, x.y - hb, x.x + hb, x.y + hb) <= l * l) {
+                    in_range |= 1u << (b - first);
+                }
+            }
+            while (in_range != 0u) {
+                let x = bricks[first_brick + first + countTrailingZeros(in_range)];
+                in_range &= in_range - 1u;
+                offer_box(origin, vec4<i32>(x.x - hb, x.y - hb, x.x + hb, x.y + hb), TAG_BRICK);
+            }
         }
     }
     for (var k = 0u; k < params.rays; k++) {

@@ -32,6 +32,9 @@ pub const SPEC: Spec = Spec {
         F::Pos.read(),
         F::HumanPos.read(),
         F::Bricks.read(),
+        // The kernel skips a group of bricks whose bounds are out of range; the CPU, which
+        // gathers the floor bricks once per factory, culls brick by brick.
+        F::BrickBounds.read(),
         S::RayDirs.read(),
         F::Obs.write(),
     ],
