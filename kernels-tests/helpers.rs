@@ -1,8 +1,10 @@
 //! The helpers of `shaders/common.wgsl` against their Rust originals, on edge values: the
-//! counter RNG, the exact integer square root and the 64-bit product compare.
+//! counter RNG, the exact integer square root and the 64-bit product compare; and
+//! `shaders/lib/shared_loads/share.wgsl` on its own, in subgroups full and not.
 
 use crate::support::gpu;
-use lifters::gpu::kernels::{COMMON, WORKGROUP};
+use lifters::gpu::GpuContext;
+use lifters::gpu::kernels::{COMMON, SHARE, WORKGROUP};
 use lifters::sim::consts::ISQRT_U32_LIMIT;
 use lifters::sim::rng::{RngKey, Sequence, draw};
 use wgpu::util::DeviceExt as _;
@@ -77,57 +79,16 @@ fn common_helpers_match_rust() {
     }
     let src =
         format!("{}const WORKGROUP: u32 = {WORKGROUP}u;\n{COMMON}\n{ENTRY}", lifters::gpu::prelude::wgsl_prelude());
-    let d = &ctx.device;
-    let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("helpers"),
-        source: wgpu::ShaderSource::Wgsl(src.into()),
-    });
-    let pipeline = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some("helpers"),
-        layout: None,
-        module: &module,
-        entry_point: Some("helpers"),
-        compilation_options: Default::default(),
-        cache: None,
-    });
-    let input = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some("input"),
-        contents: bytemuck::cast_slice(&cases),
-        usage: wgpu::BufferUsages::STORAGE,
-    });
-    let size = (cases.len() * 32) as u64;
-    let output = d.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("output"),
-        size,
-        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-        mapped_at_creation: false,
-    });
-    let staging = d.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("staging"),
-        size,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: None,
-        layout: &pipeline.get_bind_group_layout(0),
-        entries: &[
-            wgpu::BindGroupEntry { binding: 0, resource: input.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 1, resource: output.as_entire_binding() },
-        ],
-    });
-    let mut enc = d.create_command_encoder(&Default::default());
-    {
-        let mut pass = enc.begin_compute_pass(&Default::default());
-        pass.set_pipeline(&pipeline);
-        pass.set_bind_group(0, &group, &[]);
-        pass.dispatch_workgroups((cases.len() as u32).div_ceil(WORKGROUP), 1, 1);
-    }
-    enc.copy_buffer_to_buffer(&output, 0, &staging, 0, size);
-    ctx.queue.submit([enc.finish()]);
-    staging.slice(..).map_async(wgpu::MapMode::Read, |r| r.expect("mapping"));
-    d.poll(wgpu::PollType::wait_indefinitely()).unwrap();
-    let out: Vec<[u32; 4]> = bytemuck::cast_slice(&staging.slice(..).get_mapped_range().unwrap()).to_vec();
+    let out: Vec<[u32; 4]> = bytemuck::cast_slice(&run_once(
+        &ctx,
+        &src,
+        "helpers",
+        &[bytemuck::cast_slice(&cases)],
+        &vec![0; cases.len() * 32],
+        cases.len() as u32,
+        WORKGROUP,
+    ))
+    .to_vec();
     for (t, c) in cases.iter().enumerate() {
         let [a, b, x, y] = *c;
         let w = c.map(|v| v as u32);
@@ -142,5 +103,164 @@ fn common_helpers_match_rust() {
         let (bd, yd) = (b.unsigned_abs().max(1) as i64, y.unsigned_abs().max(1) as i64);
         let less = (a as i64) * yd < (x as i64) * bd;
         assert_eq!(got[2] == 1, less, "{a}/{bd} < {x}/{yd}");
+    }
+}
+
+/// `entry` of `src` run once over `threads` threads in workgroups of `workgroup`: the
+/// `inputs` bound read-only at 0, 1, …, then a read-write buffer holding `output` at the
+/// next binding, whose contents come back.
+fn run_once(
+    ctx: &GpuContext,
+    src: &str,
+    entry: &str,
+    inputs: &[&[u8]],
+    output: &[u8],
+    threads: u32,
+    workgroup: u32,
+) -> Vec<u8> {
+    let d = &ctx.device;
+    let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(entry),
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    });
+    let pipeline = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(entry),
+        layout: None,
+        module: &module,
+        entry_point: Some(entry),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let storage = |contents: &[u8], usage| {
+        d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: None,
+            contents,
+            usage: wgpu::BufferUsages::STORAGE | usage,
+        })
+    };
+    let buffers: Vec<wgpu::Buffer> = inputs
+        .iter()
+        .map(|b| storage(b, wgpu::BufferUsages::empty()))
+        .chain([storage(output, wgpu::BufferUsages::COPY_SRC)])
+        .collect();
+    let size = output.len() as u64;
+    let staging = d.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("staging"),
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let entries: Vec<wgpu::BindGroupEntry> = buffers
+        .iter()
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+        .collect();
+    let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &entries,
+    });
+    let mut enc = d.create_command_encoder(&Default::default());
+    {
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &group, &[]);
+        pass.dispatch_workgroups(threads.div_ceil(workgroup), 1, 1);
+    }
+    enc.copy_buffer_to_buffer(buffers.last().unwrap(), 0, &staging, 0, size);
+    ctx.queue.submit([enc.finish()]);
+    staging.slice(..).map_async(wgpu::MapMode::Read, |r| r.expect("mapping"));
+    d.poll(wgpu::PollType::wait_indefinitely()).unwrap();
+    staging.slice(..).get_mapped_range().unwrap().to_vec()
+}
+
+/// Each thread stands for entity `t % per` of factory `t / per` (threads past the last
+/// run as the last, as the generated entry points do, and write nothing) and walks the
+/// `count` objects of its factory through `share`: `seen` gets, per thread, the object
+/// each index `j` brought (NOT_SEEN if none, SEEN_TWICE if more than one round held it),
+/// whether the subgroup counted as full, and its size.
+const SHARE_ENTRY: &str = r#"
+const NOT_SEEN: u32 = 0xffffffffu;
+const SEEN_TWICE: u32 = 0xfffffffeu;
+@group(0) @binding(0) var<storage, read> setup: array<u32>;
+@group(0) @binding(1) var<storage, read> objects: array<u32>;
+@group(0) @binding(2) var<storage, read_write> seen: array<u32>;
+
+@compute @workgroup_size(WORKGROUP)
+fn share_test(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(subgroup_invocation_id) lane: u32,
+    @builtin(subgroup_size) lanes: u32) {
+    subgroup_lane = lane;
+    subgroup_lanes = lanes;
+    let per = setup[0];
+    let count = setup[1];
+    let threads = setup[2];
+    let t = min(gid.x, threads - 1u);
+    let s = share(t / per, count);
+    let out = t * (count + 2u);
+    for (var r = 0u; r < s.rounds; r++) {
+        let v = objects[share_index(s, r)];
+        for (var j = 0u; j < count; j++) {
+            let holder = share_holder(s, r, j);
+            let got = subgroupShuffle(v, u32(max(holder, 0)));
+            if (gid.x < threads && holder >= 0) {
+                seen[out + j] = select(SEEN_TWICE, got, seen[out + j] == NOT_SEEN);
+            }
+        }
+    }
+    let full = subgroupAdd(1u) == subgroup_lanes;
+    if (gid.x < threads) {
+        seen[out + count] = select(0u, 1u, full);
+        seen[out + count + 1u] = lanes;
+    }
+}
+"#;
+
+/// `share` hands every lane each object of its own factory once, from the lane that
+/// loaded it, for subgroups spanning one factory or several, and in subgroups that are
+/// not full, which fall back to loading for themselves: workgroups of 4 threads, smaller
+/// than a subgroup on lavapipe (8 lanes) or any GPU, reach that path, which the
+/// rules' workgroups of 64 never do on lavapipe.
+#[test]
+fn share_hands_each_lane_its_factorys_objects() {
+    let Some(ctx) = gpu("share") else { return };
+    if !ctx.device.features().contains(wgpu::Features::SUBGROUP) {
+        println!("share: skipped (the adapter has no subgroups, so nothing shares loads)");
+        return;
+    }
+    const NOT_SEEN: u32 = u32::MAX;
+    for workgroup in [WORKGROUP, 4] {
+        let src = format!("const WORKGROUP: u32 = {workgroup}u;\n{}\n{SHARE_ENTRY}", SHARE.1);
+        for (per, count, factories) in [(6, 4, 37), (1, 5, 13), (3, 12, 11), (7, 1, 9), (64, 3, 2)] {
+            let threads = per * factories;
+            let objects: Vec<u32> = (0..count * factories).map(|k| 1000 + 7 * k).collect();
+            let stride = (count + 2) as usize;
+            let seen = run_once(
+                &ctx,
+                &src,
+                "share_test",
+                &[bytemuck::cast_slice(&[per, count, threads]), bytemuck::cast_slice(&objects)],
+                bytemuck::cast_slice(&vec![NOT_SEEN; threads as usize * stride]),
+                threads,
+                workgroup,
+            );
+            let seen: &[u32] = bytemuck::cast_slice(&seen);
+            for t in 0..threads {
+                let row = &seen[t as usize * stride..][..stride];
+                let (f, lanes) = (t / per, row[count as usize + 1]);
+                let case =
+                    format!("workgroups of {workgroup}, {per} threads and {count} objects a factory, thread {t}");
+                for j in 0..count {
+                    assert_eq!(row[j as usize], objects[(f * count + j) as usize], "{case}: object {j} (factory {f})");
+                }
+                // Every lane of a dispatched workgroup runs (the ones past the threads as the
+                // last), so a subgroup is full unless the workgroup is smaller.
+                let full = row[count as usize] == 1;
+                assert_eq!(
+                    full,
+                    workgroup >= lanes,
+                    "{case}: a subgroup of {lanes} lanes in a workgroup of {workgroup}, full: {full}"
+                );
+            }
+        }
     }
 }

@@ -78,8 +78,9 @@ const SHARED_LOADS: &[(&str, &str, &str)] = &[
     ),
 ];
 
-/// Which lanes load and hold what: the part of the shared loads every function uses.
-const SHARE: (&str, &str) = ("share", include_str!("../../shaders/lib/shared_loads/share.wgsl"));
+/// Which lanes load and hold what: the part of the shared loads every function uses (public
+/// for the kernel test that checks it on its own, subgroups full and not).
+pub const SHARE: (&str, &str) = ("share", include_str!("../../shaders/lib/shared_loads/share.wgsl"));
 
 /// Whether WGSL `source` calls `function`.
 fn calls(source: &str, function: &str) -> bool {
