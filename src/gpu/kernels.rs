@@ -82,12 +82,20 @@ const SHARED_LOADS: &[(&str, &str, &str)] = &[
 /// for the kernel test that checks it on its own, subgroups full and not).
 pub const SHARE: (&str, &str) = ("share", include_str!("../../shaders/lib/shared_loads/share.wgsl"));
 
-/// Whether WGSL `source` calls `function`.
+/// Whether `c` may continue a WGSL identifier.
+fn identifier_char(c: char) -> bool {
+    c.is_ascii_alphanumeric() || c == '_'
+}
+
+/// Where `token` (a name and what follows it, such as `obs[`) starts in WGSL `source` as a
+/// whole name: not the tail of a longer one (`xobs[`).
+fn whole_name_at<'a>(source: &'a str, token: &'a str) -> impl Iterator<Item = usize> + 'a {
+    source.match_indices(token).map(|(at, _)| at).filter(|&at| !source[..at].ends_with(identifier_char))
+}
+
+/// Whether WGSL `source` calls `function` (not only defines it).
 fn calls(source: &str, function: &str) -> bool {
-    source.match_indices(&format!("{function}(")).any(|(at, _)| {
-        !source[..at].ends_with(|c: char| c.is_ascii_alphanumeric() || c == '_')
-            && !source[..at].trim_end().ends_with("fn")
-    })
+    whole_name_at(source, &format!("{function}(")).any(|at| !source[..at].trim_end().ends_with("fn"))
 }
 
 /// Another layout of a rule's kernel, with its own shader in `shaders/variants/`.
@@ -293,7 +301,7 @@ impl ArraySizes {
             let mut rest = out.as_str();
             while let Some(at) = rest.find(field) {
                 let after = &rest[at + field.len()..];
-                let whole = !after.starts_with(|c: char| c.is_ascii_alphanumeric() || c == '_');
+                let whole = !after.starts_with(identifier_char);
                 replaced.push_str(&rest[..at]);
                 replaced.push_str(if whole { constant } else { field });
                 rest = after;
@@ -330,7 +338,7 @@ crate::with_rules!(kernel_list);
 
 /// Whether WGSL `source` indexes the `obs` binding (`obs[`, not `xobs[`).
 fn indexes_obs(source: &str) -> bool {
-    source.match_indices("obs[").any(|(at, _)| !source[..at].ends_with(|c: char| c.is_ascii_alphanumeric() || c == '_'))
+    whole_name_at(source, "obs[").next().is_some()
 }
 
 pub fn kernel(name: &str) -> Option<&'static Kernel> {
