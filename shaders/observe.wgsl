@@ -10,13 +10,23 @@ fn goal_point(f: u32, i: u32) -> vec3<i32> {
     var best_d = 0;
     var best = vec2<i32>(0, 0);
     if (cargo[f * params.lifters + i] == NONE) {
-        for (var b = 0u; b < params.bricks; b++) {
-            let k = f * params.bricks + b;
-            let brick = bricks[k];
-            let mine = params.partitions == 0u || owner[k] == i32(i);
-            if (brick.holder == BRICK_ON_FLOOR && mine) {
+        // Which bricks this lifter owns first, a word each, then the rest of a brick only
+        // for those, in index order: a lifter owns a few of its factory's bricks, and on
+        // lavapipe the words loaded are what costs (docs/gpu.md). `owner` names floor
+        // bricks only, but the holder is tested again, so any state gives the CPU's answer.
+        let first = f * params.bricks;
+        for (var base = 0u; base < params.bricks; base += 32u) {
+            var mine = 0u;
+            for (var k = 0u; k < 32u && base + k < params.bricks; k++) {
+                if (params.partitions == 0u || owner[first + base + k] == i32(i)) {
+                    mine |= 1u << k;
+                }
+            }
+            while (mine != 0u) {
+                let brick = bricks[first + base + countTrailingZeros(mine)];
+                mine &= mine - 1u;
                 let d = dist2(me, Vec2i(brick.x, brick.y));
-                if (found == 0 || d < best_d) {
+                if (brick.holder == BRICK_ON_FLOOR && (found == 0 || d < best_d)) {
                     found = 1;
                     best_d = d;
                     best = vec2<i32>(brick.x, brick.y);
