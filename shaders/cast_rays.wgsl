@@ -165,8 +165,7 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
     for (var base = 0u; base < groups; base += 32u) {
         var near = 0u;
         for (var k = 0u; k < 32u && base + k < groups; k++) {
-            let g = brick_bounds[first_group + base + k];
-            if (bounds_within(BrickBounds(g.x0 - hb, g.y0 - hb, g.x1 + hb, g.y1 + hb), o, l)) {
+            if (group_within(first_group + base + k, o, hb, l)) {
                 near |= 1u << k;
             }
         }

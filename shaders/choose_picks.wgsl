@@ -46,7 +46,7 @@ fn choose_picks_at(f: u32, i: u32, id: u32) {
         for (var base = 0u; base < groups && c == NONE; base += 32u) {
             var near = 0u;
             for (var k = 0u; k < 32u && base + k < groups; k++) {
-                if (bounds_within(brick_bounds[first_group + base + k], me, reach)) {
+                if (group_within(first_group + base + k, me, 0, reach)) {
                     near |= 1u << k;
                 }
             }

@@ -104,18 +104,6 @@ fn extend_bounds(b: BrickBounds, p: Vec2i) -> BrickBounds {
     return BrickBounds(min(b.x0, p.x), min(b.y0, p.y), max(b.x1, p.x), max(b.y1, p.y));
 }
 
-// BrickBounds::within: some point of the box lies within `range` of p. The gaps are at
-// most 2^31 apart only for an empty box's sentinels, which the first test rejects; a real
-// box lies on the floor, so its squared gap fits in i32.
-fn bounds_within(b: BrickBounds, p: Vec2i, range: i32) -> bool {
-    if (b.x0 > b.x1) {
-        return false;
-    }
-    let gx = max(max(b.x0 - p.x, 0), p.x - b.x1);
-    let gy = max(max(b.y0 - p.y, 0), p.y - b.y1);
-    return gx * gx + gy * gy <= range * range;
-}
-
 // A moving machine's box at `offset` cm along its lane (geometry::machine_box).
 fn machine_box(p: MachinePath, offset: i32) -> vec4<i32> {
     let x = p.ax + signum(p.bx - p.ax) * offset;

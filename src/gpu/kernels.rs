@@ -50,6 +50,7 @@ pub const COMMON: &str = include_str!("../../shaders/lib/common.wgsl");
 
 /// Helpers that use bindings: (function name, source). A kernel includes each it calls.
 const HELPERS: &[(&str, &str)] = &[
+    ("group_within", include_str!("../../shaders/lib/group_within.wgsl")),
     ("nearest_active", include_str!("../../shaders/lib/nearest_active.wgsl")),
     ("ray_box", include_str!("../../shaders/lib/rays.wgsl")),
     ("solid_rect", include_str!("../../shaders/lib/solid_rect.wgsl")),
