@@ -29,16 +29,24 @@ fn resolve_moves_at(f: u32, i: u32, id: u32) {
             break;
         }
     }
+    // Humans and lifters by x first: most are farther than the radii along x alone, and
+    // then their y is not loaded (on lavapipe each word loaded is what costs, docs/gpu.md).
     let hs = stride_human();
+    let rh = r + params.human_radius;
     for (var h = 0u; h < params.humans; h++) {
-        if (circles_overlap(q, human_pos[f * hs + h], r + params.human_radius)) {
+        let x = human_pos[f * hs + h].x;
+        if (abs(x - q.x) < rh && circles_overlap(q, Vec2i(x, human_pos[f * hs + h].y), rh)) {
             hit |= HIT_HUMAN;
             break;
         }
     }
     for (var j = 0u; j < n; j++) {
         let k = f * n + j;
-        if (j != i && (circles_overlap(q, pos[k], 2 * r) || circles_overlap(q, proposal[k], 2 * r))) {
+        let old_x = pos[k].x;
+        let new_x = proposal[k].x;
+        let near_old = abs(old_x - q.x) < 2 * r && circles_overlap(q, Vec2i(old_x, pos[k].y), 2 * r);
+        let near_new = abs(new_x - q.x) < 2 * r && circles_overlap(q, Vec2i(new_x, proposal[k].y), 2 * r);
+        if (j != i && (near_old || near_new)) {
             hit |= HIT_LIFTER;
             break;
         }
