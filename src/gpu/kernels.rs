@@ -841,7 +841,6 @@ mod tests {
         assert!(!indexes_obs("let nobs[0]") && indexes_obs("x = obs[0];") && indexes_obs("(obs[1])"));
     }
 
-    /// With staged stores, the pass that writes observations runs workgroups of the staged
     /// `Kernel::shares_loads` looks for the shared-load functions in a kernel's own file,
     /// so no other helper may call one: its pass would get the plain entry point, and the
     /// shuffles would read lanes that do not run.
@@ -903,6 +902,7 @@ mod tests {
         assert!(e.contains("kernel try_rule shares its loads") && e.contains("Factory"), "{e}");
     }
 
+    /// With staged stores, the pass that writes observations runs workgroups of the staged
     /// rows, writes into the workgroup's stage and stores the rows after a barrier that
     /// every thread reaches; other passes keep their workgroups and store nothing so.
     #[test]
