@@ -41,12 +41,17 @@ fn resolve_moves_at(f: u32, i: u32, id: u32) {
         }
     }
     for (var j = 0u; j < n; j++) {
+        if (j == i) {
+            continue;
+        }
         let k = f * n + j;
         let old_x = pos[k].x;
-        let new_x = proposal[k].x;
-        let near_old = abs(old_x - q.x) < 2 * r && circles_overlap(q, Vec2i(old_x, pos[k].y), 2 * r);
-        let near_new = abs(new_x - q.x) < 2 * r && circles_overlap(q, Vec2i(new_x, proposal[k].y), 2 * r);
-        if (j != i && (near_old || near_new)) {
+        var near = abs(old_x - q.x) < 2 * r && circles_overlap(q, Vec2i(old_x, pos[k].y), 2 * r);
+        if (!near) {
+            let new_x = proposal[k].x;
+            near = abs(new_x - q.x) < 2 * r && circles_overlap(q, Vec2i(new_x, proposal[k].y), 2 * r);
+        }
+        if (near) {
             hit |= HIT_LIFTER;
             break;
         }
