@@ -180,7 +180,6 @@ fn run_once(
 /// each index `j` brought (NOT_SEEN if none, SEEN_TWICE if more than one round held it),
 /// whether the subgroup counted as full, and its size.
 const SHARE_ENTRY: &str = r#"
-const NOT_SEEN: u32 = 0xffffffffu;
 const SEEN_TWICE: u32 = 0xfffffffeu;
 @group(0) @binding(0) var<storage, read> setup: array<u32>;
 @group(0) @binding(1) var<storage, read> objects: array<u32>;
@@ -229,7 +228,10 @@ fn share_hands_each_lane_its_factorys_objects() {
     }
     const NOT_SEEN: u32 = u32::MAX;
     for workgroup in [WORKGROUP, 4] {
-        let src = format!("const WORKGROUP: u32 = {workgroup}u;\n{}\n{SHARE_ENTRY}", SHARE.1);
+        let src = format!(
+            "const WORKGROUP: u32 = {workgroup}u;\nconst NOT_SEEN: u32 = {NOT_SEEN}u;\n{}\n{SHARE_ENTRY}",
+            SHARE.1
+        );
         for (per, count, factories) in [(6, 4, 37), (1, 5, 13), (3, 12, 11), (7, 1, 9), (64, 3, 2)] {
             let threads = per * factories;
             let objects: Vec<u32> = (0..count * factories).map(|k| 1000 + 7 * k).collect();
