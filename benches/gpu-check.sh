@@ -14,7 +14,8 @@
 # the learner's GPU rollout included) with LIFTERS_REQUIRE_GPU=1, the per-decision and the
 # device-resident bench of paper-6 at 4096, 16384 and 65536 factories with the
 # per-kernel split (and at the largest size with --constant-counts, with --ray-threads,
-# with --unfused, with --skip-obs-stores, with --stage-obs-stores and with --plain-loads
+# with --unfused, with --skip-obs-stores, with --stage-obs-stores, with --plain-loads and
+# with --scene-storage
 # too), and a PPO run
 # of GPU_CHECK_DECISIONS decisions (1 M by default) on GPU_CHECK_FACTORIES factories
 # (4096), and prints one table. Logs and JSON land in
@@ -120,13 +121,15 @@ run)
     # scattered stores cost and so whether coalescing them would pay; and with them
     # staged in workgroup memory and stored together (`--stage-obs-stores`), the
     # coalescing itself; and with every lane loading every object (`--plain-loads`), for
-    # whether the loads a subgroup's lanes share pay on a GPU too.
+    # whether the loads a subgroup's lanes share pay on a GPU too; and with the scenario's
+    # arrays in storage buffers (`--scene-storage`), for whether uniform buffers, whose
+    # lanes read different words, pay on a GPU too.
     bench_s=${GPU_CHECK_BENCH_S:-17}
     IFS=, read -r -a sizes <<<"${GPU_CHECK_SIZES:-4096,16384,65536}"
     rm -f "$out"/bench-*.json "$out"/bench-*.log
     for f in "${sizes[@]}"; do
         modes="plain resident"
-        [ "$f" = "${sizes[-1]}" ] && modes="$modes counted perray unfused nostores staged plainloads"
+        [ "$f" = "${sizes[-1]}" ] && modes="$modes counted perray unfused nostores staged plainloads scenestorage"
         for mode in $modes; do
             case $mode in
             resident) flag=--resident ;;
@@ -136,6 +139,7 @@ run)
             nostores) flag="--resident --skip-obs-stores" ;;
             staged) flag="--resident --stage-obs-stores" ;;
             plainloads) flag="--resident --plain-loads" ;;
+            scenestorage) flag="--resident --scene-storage" ;;
             *) flag= ;;
             esac
             log="$out/bench-$mode-$f.log"
@@ -173,8 +177,9 @@ def rows(mode):
         except (OSError, ValueError, KeyError):
             pass
     return found
-plain, resident, counted, perray, unfused, nostores, staged, plainloads = (
-    rows(m) for m in ("plain", "resident", "counted", "perray", "unfused", "nostores", "staged", "plainloads"))
+plain, resident, counted, perray, unfused, nostores, staged, plainloads, scenestorage = (
+    rows(m) for m in ("plain", "resident", "counted", "perray", "unfused", "nostores", "staged", "plainloads",
+                      "scenestorage"))
 def result(name):
     try:
         lines = [l for l in open(f"{out}/{name}.log") if l.startswith("test result")]
@@ -201,7 +206,8 @@ layouts = (("loops to constant counts", counted, "cast_rays"), ("cast_rays a thr
            ("every kernel a dispatch of its own", unfused, "cast_rays"),
            ("observation stores skipped (timing only)", nostores, "cast_rays"),
            ("observation stores staged in workgroup memory", staged, "cast_rays"),
-           ("every lane loading every object", plainloads, "assign_owners"))
+           ("every lane loading every object", plainloads, "assign_owners"),
+           ("the scene in storage buffers", scenestorage, "resolve_moves"))
 for what, found, kernel in layouts:
     for f, r in sorted(found.items()):
         base = resident.get(f, {})

@@ -68,6 +68,8 @@ fn every_kernel_composes_and_validates() {
     let staged_counted = ArraySizes { staged_obs_rows: 32, ..counted };
     let shared = ArraySizes { subgroup_loads: true, ..ArraySizes::MAX };
     let shared_counted = ArraySizes { subgroup_loads: true, ..counted };
+    let uniform_scene = ArraySizes { uniform_scene: u32::MAX, ..shared };
+    let uniform_per_ray = ArraySizes { uniform_scene: u32::MAX, ..per_ray };
     let kernels: Vec<&Kernel> = KERNELS.iter().collect();
     let mut fused = std::collections::BTreeSet::new();
     for sizes in [
@@ -80,6 +82,8 @@ fn every_kernel_composes_and_validates() {
         staged_counted,
         shared,
         shared_counted,
+        uniform_scene,
+        uniform_per_ray,
     ] {
         let singles = kernels.iter().map(|&k| Pass::single(k));
         let mut fused_passes: Vec<Pass> = vec![];

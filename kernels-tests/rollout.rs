@@ -225,10 +225,11 @@ fn rollout_unfused() {
 
 /// The partial fusions of a device that allows fewer storage buffers in one pass:
 /// `apply_faults+advance_clock` (13), then `reset_factories` alone, and
-/// `observe+cast_rays` (16), then `mask_moves` alone.
+/// `observe+cast_rays` (16), then `mask_moves` alone. The scenario's arrays stay in
+/// storage buffers, where these counts hold (in uniform buffers, 16 fuse every pass).
 #[test]
 fn rollout_fused_in_parts() {
-    let parts = GpuOptions { max_fused_storage_buffers: Some(16), ..Default::default() };
+    let parts = GpuOptions { max_fused_storage_buffers: Some(16), scene_in_storage: true, ..Default::default() };
     let Some(ctx) = gpu("paper-6 fused in parts") else { return };
     let s = faulty_with("paper-6", 7, 300, |_| {});
     // Nine passes a step, four for the observations, against 8 and 3 fused whole.

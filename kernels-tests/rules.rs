@@ -9,7 +9,7 @@
 
 use crate::support::*;
 use lifters::gpu::{GpuOptions, GpuVecEnv};
-use lifters::sim::rules::{RULES, rule};
+use lifters::sim::rules::{Data, RULES, rule};
 use lifters::sim::scenario::{ActionKind, Scenario, ScenarioConfig};
 use lifters::sim::state::{Field, World};
 use lifters::sim::vecenv::{CpuVecEnv, VecEnv};
@@ -143,11 +143,25 @@ fn shared_load_rules_with_plain_loads() {
     }
 }
 
+/// The rules that read a scenario array, with every array in a storage buffer
+/// (`GpuOptions::scene_in_storage`), as on a device without room for them in uniform
+/// buffers; by default lavapipe binds them all as uniform buffers of their words.
+#[test]
+fn scene_rules_with_the_scene_in_storage() {
+    let reading = RULES.iter().filter(|r| r.spec.bindings.iter().any(|b| matches!(b.data, Data::Scene(_))));
+    let names: Vec<&str> = reading.map(|r| r.name).collect();
+    assert!(names.len() >= 8 && names.contains(&"resolve_moves"), "{names:?}");
+    for name in names {
+        check_rule_with(name, GpuOptions { scene_in_storage: true, ..Default::default() });
+    }
+}
+
 /// [`check_rule`] with the kernels compiled and laid out as `base` asks.
 fn check_rule_with(name: &str, base: GpuOptions) {
-    let layout = match (base.ray_threads, base.plain_loads) {
-        (true, _) => " with a thread per ray",
-        (_, true) => " with plain loads",
+    let layout = match (base.ray_threads, base.plain_loads, base.scene_in_storage) {
+        (true, _, _) => " with a thread per ray",
+        (_, true, _) => " with plain loads",
+        (_, _, true) => " with the scene in storage",
         _ => "",
     };
     let test = format!("kernel {name}{layout} vs its CPU twin");

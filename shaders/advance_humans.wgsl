@@ -7,10 +7,10 @@
 // and only the threads inside the chunk write.
 
 fn advance_humans_at(f: u32, h: u32, id: u32) {
-    let route = routes[h];
+    let route = routes_at(h);
     let w = walk[id];
     let here = human_pos[id];
-    let goal = waypoints[route.first + w.target_];
+    let goal = waypoints_at(route.first + w.target_);
     let dx = goal.x - here.x;
     let dy = goal.y - here.y;
     let dist = isqrt(dx * dx + dy * dy);
@@ -35,7 +35,7 @@ fn advance_humans_at(f: u32, h: u32, id: u32) {
             // Back the way it came: to the previous waypoint, or the one before when it
             // stands on that one already.
             var back = (w.target_ + route.count - 1u) % route.count;
-            let at = waypoints[route.first + back];
+            let at = waypoints_at(route.first + back);
             if (at.x == here.x && at.y == here.y) {
                 back = (w.target_ + route.count - 2u) % route.count;
             }

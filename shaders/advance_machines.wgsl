@@ -7,7 +7,7 @@ fn newly_overlaps(now: vec4<i32>, later: vec4<i32>, c: Vec2i, r: i32) -> bool {
 }
 
 fn advance_machines_at(f: u32, m: u32, id: u32) {
-    let path = machines[m];
+    let path = machines_at(m);
     let sh = shuttle[id];
     var next = sh.offset + sh.dir * path.speed;
     var dir = sh.dir;

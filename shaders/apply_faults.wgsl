@@ -14,7 +14,7 @@ fn apply_faults_at(f: u32) {
         scheduled_now[i] = false;
     }
     for (var k = 0u; k < params.scheduled_faults; k++) {
-        let sf = faults[k];
+        let sf = faults_at(k);
         if (sf.step == c.step && sf.lifter < params.lifters) {
             scheduled_now[sf.lifter] = true;
             scheduled_repair[sf.lifter] = sf.repair_after;

@@ -104,7 +104,7 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
     let l = params.ray_length;
     let lf = f32(l);
     for (var k = 0u; k < params.rays; k++) {
-        dirs[k] = ray_dirs[k];
+        dirs[k] = ray_dirs_at(k);
         let wall = ray_walls(origin, dirs[k]);
         ray_d[k] = lf;
         ray_tag[k] = NO_HIT;
@@ -115,9 +115,9 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
     }
     // The static solids within ray range (cast_rays.rs): boxes, then trucks, in index
     // order, as the fixed order asks.
-    let c = grid_cell(ray_grid[0], ray_grid[1], o.x, o.y);
-    for (var e = ray_grid[c]; e < ray_grid[c + 1u]; e++) {
-        let id = ray_grid[e];
+    let c = grid_cell(ray_grid_at(0), ray_grid_at(1), o.x, o.y);
+    for (var e = ray_grid_at(c); e < ray_grid_at(c + 1u); e++) {
+        let id = ray_grid_at(e);
         let rect = solid_rect(id);
         if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
             offer_box(origin, rect, solid_tag(id));
@@ -125,7 +125,7 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
     }
     let ms = stride_machine();
     for (var m = 0u; m < params.machines; m++) {
-        let rect = machine_box(machines[m], shuttle[f * ms + m].offset);
+        let rect = machine_box(machines_at(m), shuttle[f * ms + m].offset);
         if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
             offer_box(origin, rect, TAG_MACHINE);
         }

@@ -9,7 +9,7 @@ fn drop_bricks_at(f: u32, i: u32, id: u32) {
     let l = pos[id];
     var in_zone = false;
     for (var k = 0u; k < params.trucks; k++) {
-        let t = trucks[k];
+        let t = trucks_at(k);
         in_zone = in_zone || (l.x >= t.zone_x0 && l.x <= t.zone_x1 && l.y >= t.zone_y0 && l.y <= t.zone_y1);
     }
     if (in_zone) {

@@ -58,13 +58,13 @@ fn mask_moves_at(f: u32, i: u32, id: u32) {
         | select(0u, 1u << ACTION_LEFT, outside_walls(left, r, fw, fh))
         | select(0u, 1u << ACTION_RIGHT, outside_walls(right, r, fw, fh));
     // Every static solid a move of this decision can reach (mask_moves.rs).
-    let c = grid_cell(mask_grid[0], mask_grid[1], start.x, start.y);
-    for (var e = mask_grid[c]; e < mask_grid[c + 1u]; e++) {
-        bits |= near_box(s, solid_rect(mask_grid[e]), r);
+    let c = grid_cell(mask_grid_at(0), mask_grid_at(1), start.x, start.y);
+    for (var e = mask_grid_at(c); e < mask_grid_at(c + 1u); e++) {
+        bits |= near_box(s, solid_rect(mask_grid_at(e)), r);
     }
     let ms = stride_machine();
     for (var m = 0u; m < params.machines; m++) {
-        bits |= near_box(s, machine_box(machines[m], shuttle[f * ms + m].offset), r);
+        bits |= near_box(s, machine_box(machines_at(m), shuttle[f * ms + m].offset), r);
     }
     // A human is a point within `r + human_radius` of the sweep: a box of zero size.
     let hs = stride_human();

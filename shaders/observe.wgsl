@@ -35,7 +35,7 @@ fn goal_point(f: u32, i: u32) -> vec3<i32> {
         }
     } else {
         for (var k = 0u; k < params.trucks; k++) {
-            let z = trucks[k];
+            let z = trucks_at(k);
             let t = Vec2i(clamp(me.x, z.zone_x0, z.zone_x1), clamp(me.y, z.zone_y0, z.zone_y1));
             let d = dist2(me, t);
             if (found == 0 || d < best_d) {

@@ -20,21 +20,21 @@ fn reset_factories_at(f: u32) {
             let k = f * params.lifters + j;
             let jx = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_LIFTER, 2u * j) % span;
             let jy = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_LIFTER, 2u * j + 1u) % span;
-            let s = spawns[j];
+            let s = spawns_at(j);
             pos[k] = Vec2i(s.x + i32(jx) - jit, s.y + i32(jy) - jit);
             vel[k] = Vec2i(0, 0);
             cargo[k] = NONE;
             health[k] = Health(1u, 0u);
         }
         for (var h = 0u; h < params.humans; h++) {
-            let route = routes[h];
+            let route = routes_at(h);
             let start = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_HUMAN, h) % route.count;
             let k = f * stride_human() + h;
-            human_pos[k] = waypoints[route.first + start];
+            human_pos[k] = waypoints_at(route.first + start);
             walk[k] = Walk((start + 1u) % route.count, 0u, 0u);
         }
         for (var m = 0u; m < params.machines; m++) {
-            let path = machines[m];
+            let path = machines_at(m);
             let r = draw(params.seed, gf, c.episode, c.step, STREAM_RESET_MACHINE, m);
             shuttle[f * stride_machine() + m] = Shuttle(i32(r >> 1u) % (path.length + 1), select(-1, 1, (r & 1u) == 0u), 0u);
         }
@@ -44,7 +44,7 @@ fn reset_factories_at(f: u32) {
         let offset = draw(params.seed, gf, c.episode, rq.step, STREAM_RESET_BRICKS, 0u) % slots;
         let groups = f * stride_brick_group();
         for (var b = 0u; b < params.bricks; b++) {
-            let at = stock[(b + offset) % slots];
+            let at = stock_at((b + offset) % slots);
             bricks[f * params.bricks + b] = Brick(at.x, at.y, BRICK_ON_FLOOR);
             let g = groups + b / BRICK_GROUP;
             if (b % BRICK_GROUP == 0u) {

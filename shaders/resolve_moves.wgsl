@@ -15,16 +15,16 @@ fn resolve_moves_at(f: u32, i: u32, id: u32) {
         hit |= HIT_WALL;
     }
     // The static solids near q (resolve_moves::solid_hits): boxes, then trucks.
-    let c = grid_cell(move_grid[0], move_grid[1], q.x, q.y);
-    for (var e = move_grid[c]; e < move_grid[c + 1u]; e++) {
-        let id = move_grid[e];
+    let c = grid_cell(move_grid_at(0), move_grid_at(1), q.x, q.y);
+    for (var e = move_grid_at(c); e < move_grid_at(c + 1u); e++) {
+        let id = move_grid_at(e);
         if (circle_overlaps_rect(q.x, q.y, r, solid_rect(id))) {
             hit |= select(HIT_TRUCK, HIT_OBSTACLE, id < params.boxes);
         }
     }
     let ms = stride_machine();
     for (var m = 0u; m < params.machines; m++) {
-        if (circle_overlaps_rect(q.x, q.y, r, machine_box(machines[m], shuttle[f * ms + m].offset))) {
+        if (circle_overlaps_rect(q.x, q.y, r, machine_box(machines_at(m), shuttle[f * ms + m].offset))) {
             hit |= HIT_MACHINE;
             break;
         }

@@ -96,7 +96,7 @@ fn replaces(hit: f32, d: f32, tag: u32) -> bool {
 // truck above): a heavy machine's box is a machine, any other box an obstacle.
 fn solid_tag(id: u32) -> u32 {
     if (id < params.boxes) {
-        return select(TAG_OBSTACLE, TAG_MACHINE, boxes[id].kind == BOX_HEAVY_MACHINE);
+        return select(TAG_OBSTACLE, TAG_MACHINE, boxes_at(id).kind == BOX_HEAVY_MACHINE);
     }
     return TAG_TRUCK;
 }

@@ -41,9 +41,9 @@ fn cast_past_bricks(f: u32, i: u32, o: Vec2i, dir: vec4<f32>) -> Ray {
     if (wall <= r.d) {
         r = Ray(wall, TAG_OBSTACLE);
     }
-    let c = grid_cell(ray_grid[0], ray_grid[1], o.x, o.y);
-    for (var e = ray_grid[c]; e < ray_grid[c + 1u]; e++) {
-        let s = ray_grid[e];
+    let c = grid_cell(ray_grid_at(0), ray_grid_at(1), o.x, o.y);
+    for (var e = ray_grid_at(c); e < ray_grid_at(c + 1u); e++) {
+        let s = ray_grid_at(e);
         let rect = solid_rect(s);
         if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
             r = offered(r, ray_box(origin, dir, rect), solid_tag(s));
@@ -51,7 +51,7 @@ fn cast_past_bricks(f: u32, i: u32, o: Vec2i, dir: vec4<f32>) -> Ray {
     }
     let ms = stride_machine();
     for (var m = 0u; m < params.machines; m++) {
-        let rect = machine_box(machines[m], shuttle[f * ms + m].offset);
+        let rect = machine_box(machines_at(m), shuttle[f * ms + m].offset);
         if (dist2_point_box(o.x, o.y, rect.x, rect.y, rect.z, rect.w) <= l * l) {
             r = offered(r, ray_box(origin, dir, rect), TAG_MACHINE);
         }
@@ -87,7 +87,7 @@ fn cast_rays_at(f: u32, block: u32, lid: u32) {
     var r = Ray(0.0, NO_HIT);
     var dir = vec4<f32>(0.0);
     if (casts) {
-        dir = ray_dirs[k];
+        dir = ray_dirs_at(k);
         r = cast_past_bricks(f, i, o, dir);
     }
     let l = params.ray_length;

@@ -65,11 +65,15 @@ pub struct Layout {
     /// subgroups, instead of the loads a subgroup's lanes share (`GpuOptions::plain_loads`).
     #[arg(long)]
     pub plain_loads: bool,
+    /// With `--resident`: every scenario array in a storage buffer, instead of the
+    /// uniform buffers that hold those that fit (`GpuOptions::scene_in_storage`).
+    #[arg(long)]
+    pub scene_storage: bool,
 }
 
 impl Layout {
     /// (flag, whether set, how the table's header says it).
-    fn flags(self) -> [(&'static str, bool, &'static str); 6] {
+    fn flags(self) -> [(&'static str, bool, &'static str); 7] {
         [
             ("--constant-counts", self.constant_counts, "loops to constant counts"),
             ("--ray-threads", self.ray_threads, "a thread per ray"),
@@ -77,6 +81,7 @@ impl Layout {
             ("--skip-obs-stores", self.skip_obs_stores, "observation stores skipped (timing only)"),
             ("--stage-obs-stores", self.stage_obs_stores, "observation stores staged"),
             ("--plain-loads", self.plain_loads, "loads in every lane"),
+            ("--scene-storage", self.scene_storage, "the scene in storage buffers"),
         ]
     }
 
@@ -88,6 +93,7 @@ impl Layout {
             skip_obs_stores: self.skip_obs_stores,
             stage_obs_stores: self.stage_obs_stores,
             plain_loads: self.plain_loads,
+            scene_in_storage: self.scene_storage,
             ..Default::default()
         }
     }
@@ -118,6 +124,10 @@ pub struct BenchRow {
     /// (`ArraySizes::subgroup_loads`: the device has subgroups and `--plain-loads` is off).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub subgroup_loads: Option<bool>,
+    /// With `--resident`: how many of the scenario's arrays were bound as uniform
+    /// buffers (`ArraySizes::uniform_scene`; none with `--scene-storage`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uniform_scene_arrays: Option<u32>,
 }
 
 #[derive(Serialize, Debug, Clone)]
@@ -259,6 +269,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                     kernel_seconds,
                     staged_obs_rows: sizes.map(|z| z.staged_obs_rows).filter(|&rows| rows > 0),
                     subgroup_loads: sizes.map(|z| z.subgroup_loads),
+                    uniform_scene_arrays: sizes.map(|z| z.uniform_scene.count_ones()),
                 }),
                 // A size beyond this GPU's memory or limits is reported; the others still run.
                 Err(e) if a.backend == Backend::Gpu => {
@@ -333,8 +344,11 @@ fn print_split(r: &BenchRow, split: &[(String, f64)]) {
         Some(false) => ", loads in every lane",
         None => "",
     };
+    let scene = r.uniform_scene_arrays.map_or(String::new(), |n| {
+        format!(", {n} of {} scenario arrays in uniform buffers", lifters::sim::scenario::SceneArray::ALL.len())
+    });
     println!(
-        "\n{} × {} factories: GPU time per decision {:.3} ms{}{loads}",
+        "\n{} × {} factories: GPU time per decision {:.3} ms{}{loads}{scene}",
         r.scenario,
         r.factories,
         total * 1e3,

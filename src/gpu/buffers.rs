@@ -1,10 +1,14 @@
 //! Every buffer a kernel can bind: the two uniforms, one per scenario array
 //! ([`SceneArray`]) and one per state field ([`Field`]), all from the simulator's tables.
 //! The binding number is fixed per buffer, the same in every kernel, and the WGSL global
-//! has the scenario's or the [`crate::sim::state::World`]'s field name.
+//! has the scenario's or the [`crate::sim::state::World`]'s field name. Kernels read a
+//! scenario array through its generated accessor (`boxes_at(i)`), whether the array is
+//! bound as storage or, packed into words, as a uniform buffer
+//! ([`ArraySizes::uniform_scene`]).
 
-use super::prelude::element;
-use crate::sim::layout::{ChunkInfo, Params};
+use super::kernels::ArraySizes;
+use super::prelude::{element, scalar};
+use crate::sim::layout::{ChunkInfo, Params, Scalar, Shape, structs};
 use crate::sim::rules::Data;
 use crate::sim::scenario::SceneArray;
 use crate::sim::state::Field;
@@ -41,7 +45,8 @@ impl Buf {
         }
     }
 
-    /// The WGSL global's name.
+    /// The name of the data: the WGSL global's, but for a scenario array in a uniform
+    /// buffer ([`Self::wgsl_name`]).
     pub fn name(self) -> &'static str {
         match self {
             Buf::Params => "params",
@@ -51,11 +56,23 @@ impl Buf {
         }
     }
 
-    /// The WGSL type of the binding: the struct of a uniform, an array otherwise.
-    pub fn wgsl_type(self) -> String {
+    /// The WGSL global's name: a scenario array in a uniform buffer is `<name>_words`, so
+    /// that only its accessor reads it.
+    pub fn wgsl_name(self, sizes: &ArraySizes) -> String {
+        match self {
+            Buf::Scene(a) if sizes.uniform_scene(a) => format!("{}_words", a.name()),
+            b => b.name().to_string(),
+        }
+    }
+
+    /// The WGSL type of the binding: the struct of a uniform, an array otherwise; a
+    /// scenario array in a uniform buffer is its words, four to an element, as uniform
+    /// arrays need a stride of 16 bytes.
+    pub fn wgsl_type(self, sizes: &ArraySizes) -> String {
         match self {
             Buf::Params => "Params".into(),
             Buf::Chunk => "ChunkInfo".into(),
+            Buf::Scene(a) if sizes.uniform_scene(a) => format!("array<vec4<u32>, {}>", UNIFORM_SCENE_BYTES / 16),
             Buf::Scene(a) => format!("array<{}>", element(a.shape())),
             Buf::State(f) => format!("array<{}>", element(f.shape())),
         }
@@ -71,7 +88,49 @@ impl Buf {
         }
     }
 
-    pub fn is_uniform(self) -> bool {
-        matches!(self, Buf::Params | Buf::Chunk)
+    pub fn is_uniform(self, sizes: &ArraySizes) -> bool {
+        match self {
+            Buf::Params | Buf::Chunk => true,
+            Buf::Scene(a) => sizes.uniform_scene(a),
+            Buf::State(_) => false,
+        }
     }
+}
+
+/// Bytes of a scenario array's uniform buffer: the least `maxUniformBufferBindingSize`
+/// WebGPU allows, so that its WGSL array has one size on every device that takes it. An
+/// array longer than this stays in storage.
+pub const UNIFORM_SCENE_BYTES: u64 = 65_536;
+
+/// `fn <name>_at(i: u32) -> <element>`: element `i` of scenario array `a`, the one way
+/// kernels read it. In storage it is an index; in a uniform buffer ([`Buf::wgsl_type`])
+/// each 32-bit field is its word of the packed array, bitcast to the field's type.
+pub fn scene_accessor(a: SceneArray, sizes: &ArraySizes) -> String {
+    let name = a.name();
+    let ty = element(a.shape());
+    if !sizes.uniform_scene(a) {
+        return format!("fn {name}_at(i: u32) -> {ty} {{\n    return {name}[i];\n}}\n");
+    }
+    let word = |k: String, s: Scalar| {
+        let w = format!("{name}_words[({k}) / 4u][({k}) % 4u]");
+        match s {
+            Scalar::U32 => w,
+            other => format!("bitcast<{}>({w})", scalar(other)),
+        }
+    };
+    let value = match a.shape() {
+        Shape::Scalar(s) => word("i".into(), s),
+        Shape::Vec4(s) => format!("bitcast<vec4<{}>>({name}_words[i])", scalar(s)),
+        Shape::Struct(st) => {
+            let layout = structs().into_iter().find(|l| l.name == st).expect("a shared struct");
+            let fields: Vec<String> =
+                layout.fields.iter().map(|&(_, s, offset)| word(format!("w + {}u", offset / 4), s)).collect();
+            return format!(
+                "fn {name}_at(i: u32) -> {ty} {{\n    let w = i * {}u;\n    return {ty}({});\n}}\n",
+                layout.size / 4,
+                fields.join(", ")
+            );
+        }
+    };
+    format!("fn {name}_at(i: u32) -> {ty} {{\n    return {value};\n}}\n")
 }

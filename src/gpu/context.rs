@@ -220,15 +220,15 @@ impl GpuContext {
             return Ok(p.clone());
         }
         let source = pass.compose(&sizes)?;
-        let grid = pass.grid(&sizes);
-        let p = Arc::new(self.checked(&format!("compiling kernel {}", key.0), || self.compile(pass, grid, source))?);
+        let p = Arc::new(self.checked(&format!("compiling kernel {}", key.0), || self.compile(pass, &sizes, source))?);
         self.pipelines.lock().unwrap_or_else(|p| p.into_inner()).insert(key, p.clone());
         Ok(p)
     }
 
-    /// `source`: the pass's composed WGSL ([`Pass::compose`]).
-    fn compile(&self, pass: &Pass<'static>, grid: Grid, source: String) -> Pipeline {
+    /// `source`: the pass's composed WGSL ([`Pass::compose`]) for `sizes`.
+    fn compile(&self, pass: &Pass<'static>, sizes: &ArraySizes, source: String) -> Pipeline {
         let d = &self.device;
+        let grid = pass.grid(sizes);
         let (name, entry) = (pass.name(), pass.entry());
         let label = Some(name.as_str());
         let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -242,7 +242,7 @@ impl GpuContext {
                 binding: b.binding(),
                 visibility: wgpu::ShaderStages::COMPUTE,
                 ty: wgpu::BindingType::Buffer {
-                    ty: if b.is_uniform() {
+                    ty: if b.is_uniform(sizes) {
                         wgpu::BufferBindingType::Uniform
                     } else {
                         wgpu::BufferBindingType::Storage { read_only: access == Access::Read }

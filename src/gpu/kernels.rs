@@ -35,11 +35,11 @@
 //! `cast_rays_per_ray.wgsl`, `fn cast_rays_at(f: u32, block: u32, lid: u32)` for a
 //! workgroup per block of a factory's lifters and a thread per ray ([`Grid::RayBlocks`]).
 
-use super::buffers::Buf;
+use super::buffers::{Buf, scene_accessor};
 use super::prelude::{wgsl_prelude, wgsl_strides};
 use crate::sim::consts::{MAX_LIFTERS, MAX_NEIGHBOUR_SLOTS, MAX_RAYS, obs_len};
 use crate::sim::rules::{self, Access, Binding, Data, Threads};
-use crate::sim::scenario::Scenario;
+use crate::sim::scenario::{Scenario, SceneArray};
 use crate::sim::state::Field;
 
 /// Threads per workgroup of every kernel (`WORKGROUP` in the shaders).
@@ -187,6 +187,11 @@ pub struct ArraySizes {
     /// (`shaders/lib/shared_loads/`), rather than in every lane: on a device with
     /// `SUBGROUP`, unless [`GpuOptions::plain_loads`](super::GpuOptions::plain_loads).
     pub subgroup_loads: bool,
+    /// Bit `a` set: scenario array `a` ([`SceneArray`] as `u32`) is bound as a uniform
+    /// buffer of its words ([`super::buffers::scene_accessor`]), not as storage. On
+    /// lavapipe a word from a uniform buffer costs about a sixth of one from storage
+    /// (docs/gpu.md, "The scene in uniform buffers"); [`GpuOptions::scene_in_storage`](super::GpuOptions::scene_in_storage) keeps them all in storage.
+    pub uniform_scene: u32,
 }
 
 /// The `params` fields [`ArraySizes::constant_counts`] replaces, and their constants.
@@ -207,6 +212,7 @@ impl ArraySizes {
         skip_obs_stores: false,
         staged_obs_rows: 0,
         subgroup_loads: false,
+        uniform_scene: 0,
     };
 
     pub fn of(s: &Scenario) -> ArraySizes {
@@ -219,7 +225,13 @@ impl ArraySizes {
             skip_obs_stores: false,
             staged_obs_rows: 0,
             subgroup_loads: false,
+            uniform_scene: 0,
         }
+    }
+
+    /// Whether scenario array `a` is bound as a uniform buffer ([`Self::uniform_scene`]).
+    pub fn uniform_scene(&self, a: SceneArray) -> bool {
+        self.uniform_scene & (1 << a as u32) != 0
     }
 
     /// Floats of one lifter's observation, as the scenario's `params.obs_len`.
@@ -340,6 +352,12 @@ crate::with_rules!(kernel_list);
 /// Whether WGSL `source` indexes the `obs` binding (`obs[`, not `xobs[`).
 fn indexes_obs(source: &str) -> bool {
     whole_name_at(source, "obs[").next().is_some()
+}
+
+/// The first scenario array that WGSL `source` indexes itself rather than through its
+/// accessor.
+fn indexes_scene(source: &str) -> Option<SceneArray> {
+    SceneArray::ALL.iter().copied().find(|a| whole_name_at(source, &format!("{}[", a.name())).next().is_some())
 }
 
 pub fn kernel(name: &str) -> Option<&'static Kernel> {
@@ -511,7 +529,7 @@ pub fn plan_passes<'a>(order: &[&'a Kernel], sizes: &ArraySizes, max_storage: u3
         if let Some(last) = passes.last_mut() {
             let mut joined = last.clone();
             joined.kernels.push(k);
-            if last.kernels.iter().all(|e| may_follow(e, k, sizes)) && joined.storage_buffers() <= max_storage {
+            if last.kernels.iter().all(|e| may_follow(e, k, sizes)) && joined.storage_buffers(sizes) <= max_storage {
                 *last = joined;
                 continue;
             }
@@ -579,8 +597,8 @@ impl<'a> Pass<'a> {
         })
     }
 
-    pub fn storage_buffers(&self) -> u32 {
-        self.all_bindings().iter().filter(|(b, _)| !b.is_uniform()).count() as u32
+    pub fn storage_buffers(&self, sizes: &ArraySizes) -> u32 {
+        self.all_bindings().iter().filter(|(b, _)| !b.is_uniform(sizes)).count() as u32
     }
 
     /// The complete WGSL source: the generated prelude, the array sizes, the pass's
@@ -599,6 +617,14 @@ impl<'a> Pass<'a> {
                  `skip_obs_stores` replaces",
                 k.name
             );
+            if let Some(a) = indexes_scene(source) {
+                anyhow::bail!(
+                    "kernel {}: shaders/{file} indexes `{array}` itself; read it through `{array}_at`, which reads \
+                     a uniform buffer's words where the array is in one",
+                    k.name,
+                    array = a.name()
+                );
+            }
             anyhow::ensure!(
                 self.kernels.len() == 1 || (k.grid(sizes) == Grid::Entities && k.threads == self.threads()),
                 "pass {}: kernel {} runs on other threads than the pass, so it cannot be fused",
@@ -616,12 +642,23 @@ impl<'a> Pass<'a> {
         s.push_str(&sizes.wgsl());
         s.push_str("\n// Bindings of this pass (src/gpu/kernels.rs).\n");
         for (b, access) in self.all_bindings() {
-            let space = if b.is_uniform() {
+            let space = if b.is_uniform(sizes) {
                 "uniform".to_string()
             } else {
                 format!("storage, {}", if access == Access::Read { "read" } else { "read_write" })
             };
-            s.push_str(&format!("@group(0) @binding({}) var<{space}> {}: {};\n", b.binding(), b.name(), b.wgsl_type()));
+            s.push_str(&format!(
+                "@group(0) @binding({}) var<{space}> {}: {};\n",
+                b.binding(),
+                b.wgsl_name(sizes),
+                b.wgsl_type(sizes)
+            ));
+        }
+        s.push_str("\n// Element i of each scenario array bound (src/gpu/buffers.rs scene_accessor).\n");
+        for (b, _) in self.all_bindings() {
+            if let Buf::Scene(a) = b {
+                s.push_str(&scene_accessor(a, sizes));
+            }
         }
         s.push_str("\n// Per-factory strides (src/sim/state.rs).\n");
         s.push_str(&wgsl_strides());
@@ -652,6 +689,14 @@ impl<'a> Pass<'a> {
                  through `put_obs`",
                 self.name()
             );
+            if let Some(a) = indexes_scene(helper) {
+                anyhow::bail!(
+                    "pass {}: the helper file of `{function}` (shaders/lib) indexes `{array}` itself; read it \
+                     through `{array}_at`",
+                    self.name(),
+                    array = a.name()
+                );
+            }
             s.push('\n');
             s.push_str(helper);
         }
@@ -839,6 +884,47 @@ mod tests {
         let e = format!("{:#}", direct.compose(&ArraySizes::MAX).unwrap_err());
         assert!(e.contains("kernel try_rule: shaders/try_rule.wgsl indexes `obs` itself"), "{e}");
         assert!(!indexes_obs("let nobs[0]") && indexes_obs("x = obs[0];") && indexes_obs("(obs[1])"));
+    }
+
+    /// A scenario array is read through its accessor: an index into storage, or its
+    /// words in a uniform buffer, each field at its offset and bitcast to its type. A
+    /// shader that indexes one itself is refused by name.
+    #[test]
+    fn scenario_arrays_are_read_through_their_accessors() {
+        let resolve = kernel("resolve_moves").unwrap();
+        let storage = resolve.compose(&ArraySizes::MAX).unwrap();
+        assert!(storage.contains("var<storage, read> move_grid: array<u32>;"), "{storage}");
+        assert!(storage.contains("fn move_grid_at(i: u32) -> u32 {\n    return move_grid[i];\n}"), "{storage}");
+        let all = ArraySizes { uniform_scene: u32::MAX, ..ArraySizes::MAX };
+        let uniform = resolve.compose(&all).unwrap();
+        assert!(uniform.contains("var<uniform> move_grid_words: array<vec4<u32>, 4096>;"), "{uniform}");
+        assert!(uniform.contains("    return move_grid_words[(i) / 4u][(i) % 4u];"), "{uniform}");
+        // StaticBox is 5 words: x0..y1 as i32, then the kind as u32.
+        assert!(
+            uniform.contains(
+                "    let w = i * 5u;\n    return StaticBox(bitcast<i32>(boxes_words[(w + 0u) / 4u][(w + 0u) % 4u]), "
+            ) && uniform.contains(", boxes_words[(w + 4u) / 4u][(w + 4u) % 4u]);"),
+            "{uniform}"
+        );
+        assert!(!uniform.contains("var<storage, read> move_grid") && !uniform.contains("move_grid["), "{uniform}");
+        // One array in a uniform buffer, the others where they were.
+        let grid_only = ArraySizes { uniform_scene: 1 << SceneArray::MoveGrid as u32, ..ArraySizes::MAX };
+        let mixed = resolve.compose(&grid_only).unwrap();
+        assert!(
+            mixed.contains("var<uniform> move_grid_words") && mixed.contains("var<storage, read> boxes:"),
+            "{mixed}"
+        );
+        let rays = kernel("cast_rays").unwrap().compose(&all).unwrap();
+        assert!(rays.contains("    return bitcast<vec4<f32>>(ray_dirs_words[i]);"), "{rays}");
+        let direct =
+            kernel_with("fn try_rule_at(f: u32, i: u32, id: u32) {\n    let b = boxes[id];\n}\n", Threads::Lifter);
+        let e = format!("{:#}", direct.compose(&ArraySizes::MAX).unwrap_err());
+        assert!(
+            e.contains("kernel try_rule: shaders/try_rule.wgsl indexes `boxes` itself; read it through `boxes_at`"),
+            "{e}"
+        );
+        assert_eq!(indexes_scene("let b = boxes_at(0); let c = nboxes[1];"), None);
+        assert_eq!(indexes_scene("let t = (trucks[k]);"), Some(SceneArray::Trucks));
     }
 
     /// `Kernel::shares_loads` looks for the shared-load functions in a kernel's own file,
@@ -1055,7 +1141,12 @@ mod tests {
             let flat: Vec<&str> = plan.iter().flat_map(|p| p.names()).collect();
             assert_eq!(flat, all, "at most {max} storage buffers");
             for p in plan.iter().filter(|p| p.kernels.len() > 1) {
-                assert!(p.storage_buffers() <= max, "{} binds {} > {max}", p.name(), p.storage_buffers());
+                assert!(
+                    p.storage_buffers(&ArraySizes::MAX) <= max,
+                    "{} binds {} > {max}",
+                    p.name(),
+                    p.storage_buffers(&ArraySizes::MAX)
+                );
             }
             fused_at.push(plan.len());
         }

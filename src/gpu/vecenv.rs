@@ -9,7 +9,7 @@
 //! adapter's largest storage binding (observations for 65 536 × 6 lifters are 247 MB;
 //! lavapipe binds at most 128 MiB).
 
-use super::buffers::Buf;
+use super::buffers::{Buf, UNIFORM_SCENE_BYTES};
 use super::context::{GpuContext, Pipeline};
 use super::kernels::{ArraySizes, KERNELS, Kernel, WORKGROUP, plan_passes};
 use crate::sim::layout::{ChunkInfo, FactoryStats, StepEvents};
@@ -82,6 +82,14 @@ pub struct GpuOptions {
     /// its time and `advance_humans` 70 % (docs/gpu.md). On a GPU it is not yet measured
     /// (`benches/gpu-check.sh` times both).
     pub plain_loads: bool,
+    /// Bind every scenario array as a storage buffer. By default each one that fits
+    /// [`UNIFORM_SCENE_BYTES`] is a uniform buffer of its words
+    /// ([`ArraySizes::uniform_scene`]) where the device has room for them: they are small,
+    /// read-only and the same for every factory, what uniform buffers are for, and on
+    /// lavapipe a uniform word costs about a sixth of a storage word (docs/gpu.md). On a
+    /// GPU, where lanes reading different words of a uniform buffer may be served one
+    /// address at a time, it is not yet measured (`benches/gpu-check.sh` times both).
+    pub scene_in_storage: bool,
 }
 
 struct Chunk {
@@ -292,33 +300,60 @@ fn chunk_capacity(ctx: &GpuContext, d: &Dims, opts: GpuOptions) -> anyhow::Resul
     Ok(cap)
 }
 
-/// Every kernel binds no more storage buffers than the device allows.
-fn check_binding_counts(ctx: &GpuContext) -> anyhow::Result<()> {
-    let allowed = ctx.limits().max_storage_buffers_per_shader_stage;
+/// Every kernel binds no more storage buffers, nor uniform buffers, than the device allows.
+fn check_binding_counts(ctx: &GpuContext, sizes: &ArraySizes) -> anyhow::Result<()> {
+    let limits = ctx.limits();
     for k in KERNELS {
-        let storage = k.all_bindings().iter().filter(|(b, _)| !b.is_uniform()).count() as u32;
-        anyhow::ensure!(
-            storage <= allowed,
-            "kernel {} binds {storage} storage buffers; {} allows {allowed}",
-            k.name,
-            ctx.describe()
-        );
+        let bindings = k.all_bindings();
+        let uniform = bindings.iter().filter(|(b, _)| b.is_uniform(sizes)).count() as u32;
+        let storage = bindings.len() as u32 - uniform;
+        for (count, kind, allowed) in [
+            (storage, "storage", limits.max_storage_buffers_per_shader_stage),
+            (uniform, "uniform", limits.max_uniform_buffers_per_shader_stage),
+        ] {
+            anyhow::ensure!(
+                count <= allowed,
+                "kernel {} binds {count} {kind} buffers; {} allows {allowed}",
+                k.name,
+                ctx.describe()
+            );
+        }
     }
     Ok(())
 }
 
+/// [`ArraySizes::uniform_scene`] on a device with `limits`: every scenario array that
+/// fits [`UNIFORM_SCENE_BYTES`], in [`SceneArray::ALL`]'s order while a stage has room
+/// for one more uniform buffer beside `params` and `chunk` (every array, on lavapipe and
+/// on most GPUs).
+fn uniform_scene(s: &Scenario, limits: &wgpu::Limits) -> u32 {
+    if limits.max_uniform_buffer_binding_size < UNIFORM_SCENE_BYTES {
+        return 0;
+    }
+    let room = limits.max_uniform_buffers_per_shader_stage.saturating_sub(2);
+    SceneArray::ALL
+        .iter()
+        .filter(|&&a| s.array_bytes(a).len() as u64 <= UNIFORM_SCENE_BYTES)
+        .take(room as usize)
+        .fold(0, |bits, &a| bits | 1 << a as u32)
+}
+
 /// The scenario's arrays, read-only. A binding cannot be empty: a scenario without
-/// machines still gets one (never read) element.
-fn scene_buffers(device: &wgpu::Device, s: &Scenario) -> BTreeMap<SceneArray, wgpu::Buffer> {
+/// machines still gets one (never read) element. One bound as a uniform buffer is
+/// [`UNIFORM_SCENE_BYTES`] long, as its WGSL array.
+fn scene_buffers(device: &wgpu::Device, s: &Scenario, sizes: &ArraySizes) -> BTreeMap<SceneArray, wgpu::Buffer> {
     SceneArray::ALL
         .iter()
         .map(|&a| {
-            let bytes = s.array_bytes(a);
-            let padding = vec![0u8; a.element_bytes()];
+            let mut contents = s.array_bytes(a).to_vec();
+            let len = if sizes.uniform_scene(a) { UNIFORM_SCENE_BYTES as usize } else { a.element_bytes() };
+            if contents.len() < len {
+                contents.resize(len, 0);
+            }
             let buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(a.name()),
-                contents: if bytes.is_empty() { &padding } else { bytes },
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                contents: &contents,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             });
             (a, buf)
         })
@@ -399,7 +434,6 @@ impl GpuVecEnv {
     fn build(ctx: Arc<GpuContext>, scenario: Scenario, world: World, opts: GpuOptions) -> anyhow::Result<Self> {
         let dims = world.dims;
         anyhow::ensure!(dims.factories >= 1, "need at least one factory");
-        check_binding_counts(&ctx)?;
         anyhow::ensure!(
             !(opts.skip_obs_stores && opts.stage_obs_stores),
             "the observation stores can be skipped or staged, not both"
@@ -416,8 +450,10 @@ impl GpuVecEnv {
             skip_obs_stores: opts.skip_obs_stores,
             staged_obs_rows,
             subgroup_loads: !opts.plain_loads && ctx.device.features().contains(wgpu::Features::SUBGROUP),
+            uniform_scene: if opts.scene_in_storage { 0 } else { uniform_scene(&scenario, &ctx.limits()) },
             ..of_scenario
         };
+        check_binding_counts(&ctx, &sizes)?;
         let cap = chunk_capacity(&ctx, &dims, opts)?;
         let count = dims.factories.div_ceil(cap);
         let size = dims.factories.div_ceil(count);
@@ -429,7 +465,7 @@ impl GpuVecEnv {
                     contents: bytemuck::bytes_of(&scenario.params),
                     usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
                 });
-                let scene = scene_buffers(device, &scenario);
+                let scene = scene_buffers(device, &scenario, &sizes);
                 let chunks: Vec<Chunk> = (0..count)
                     .map(|c| make_chunk(device, &dims, c * size, size.min(dims.factories - c * size)))
                     .collect();

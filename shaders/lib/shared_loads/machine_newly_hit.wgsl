@@ -6,7 +6,7 @@ fn machine_newly_hit_shared(f: u32, here: Vec2i, next: Vec2i, r: i32) -> bool {
     var hits = false;
     for (var t = 0u; t < s.rounds; t++) {
         let k = share_index(s, t);
-        let mine = machine_box(machines[k % params.machines], shuttle[k].offset);
+        let mine = machine_box(machines_at(k % params.machines), shuttle[k].offset);
         for (var m = 0u; m < params.machines; m++) {
             let holder = share_holder(s, t, m);
             let lane = u32(max(holder, 0));
