@@ -11,10 +11,6 @@
 // Per ray of this thread's lifter: distance to the first hit so far, and its tag.
 var<private> ray_d: array<f32, SCENE_RAYS>;
 var<private> ray_tag: array<u32, SCENE_RAYS>;
-// The scene's ray directions (`ray_dirs`), loaded once: each is read again for every
-// object a ray may hit, and a private array's element costs lavapipe less than a storage
-// buffer's (docs/gpu.md, "Bricks by group").
-var<private> dirs: array<vec4<f32>, SCENE_RAYS>;
 
 const PI: f32 = 3.14159265358979;
 const FRAC_PI_2: f32 = 1.57079632679490;
@@ -83,7 +79,7 @@ fn offer_box(origin: vec2<f32>, b: vec4<i32>, tag: u32) {
     let range = ray_range(centre.x - origin.x, centre.y - origin.y, 0.5 * sqrt(w * w + h * h) + 1.0);
     var k = range.x;
     for (var e = 0u; e < range.y; e++) {
-        offer(k, ray_box(origin, dirs[k], b), tag);
+        offer(k, ray_box(origin, ray_dirs_at(k), b), tag);
         k = select(k + 1u, 0u, k + 1u == params.rays);
     }
 }
@@ -92,7 +88,7 @@ fn offer_circle(o: Vec2i, c: Vec2i, r: i32, tag: u32) {
     let range = ray_range(f32(c.x - o.x), f32(c.y - o.y), f32(r) + 1.0);
     var k = range.x;
     for (var e = 0u; e < range.y; e++) {
-        offer(k, ray_circle(o, dirs[k], c, r), tag);
+        offer(k, ray_circle(o, ray_dirs_at(k), c, r), tag);
         k = select(k + 1u, 0u, k + 1u == params.rays);
     }
 }
@@ -104,8 +100,7 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
     let l = params.ray_length;
     let lf = f32(l);
     for (var k = 0u; k < params.rays; k++) {
-        dirs[k] = ray_dirs_at(k);
-        let wall = ray_walls(origin, dirs[k]);
+        let wall = ray_walls(origin, ray_dirs_at(k));
         ray_d[k] = lf;
         ray_tag[k] = NO_HIT;
         if (wall <= lf) {
