@@ -125,6 +125,12 @@ fn key_less(a: vec2<i32>, b: vec2<i32>) -> bool {
     return a.x < b.x || (a.x == b.x && a.y < b.y);
 }
 
+// (e + 1) % count for a vertex e < count, without the division, which lavapipe runs
+// lane by lane.
+fn next_vertex(e: u32, count: u32) -> u32 {
+    return select(e + 1u, 0u, e + 1u == count);
+}
+
 // partition::clip_cell + cell_stats: the floor clipped by every other active lifter's
 // bisector, in coordinates relative to lifter i; centroid (floor cm) and area (cm²).
 fn cell_stats(f: u32, i: u32) -> CellStats {
@@ -169,7 +175,7 @@ fn cell_stats(f: u32, i: u32) -> CellStats {
         reach2 = 0.0;
         for (var e = 0u; e < count; e++) {
             let u = poly[cur][e];
-            let v = poly[cur][(e + 1u) % count];
+            let v = poly[cur][next_vertex(e, count)];
             let su = qx * u.x + qy * u.y - c;
             let sv = qx * v.x + qy * v.y - c;
             if (su <= 0.0) {
@@ -193,7 +199,7 @@ fn cell_stats(f: u32, i: u32) -> CellStats {
     var cy = 0.0;
     for (var e = 0u; e < count; e++) {
         let p = poly[cur][e];
-        let q = poly[cur][(e + 1u) % count];
+        let q = poly[cur][next_vertex(e, count)];
         let wedge = p.x * q.y - q.x * p.y;
         twice_area += wedge;
         cx += (p.x + q.x) * wedge;

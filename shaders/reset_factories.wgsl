@@ -48,7 +48,7 @@ fn reset_factories_at(f: u32) {
             bricks[f * params.bricks + b] = Brick(at.x, at.y, BRICK_ON_FLOOR);
             let g = groups + b / BRICK_GROUP;
             if (b % BRICK_GROUP == 0u) {
-                brick_bounds[g] = BrickBounds(at.x, at.y, at.x, at.y);
+                brick_bounds[g] = BrickBounds(bounds_span(at.x, at.x), bounds_span(at.y, at.y));
             } else {
                 brick_bounds[g] = extend_bounds(brick_bounds[g], at);
             }

@@ -99,9 +99,24 @@ fn grid_cell(nx: u32, ny: u32, x: i32, y: i32) -> u32 {
     return GRID_HEADER + u32(cy) * nx + u32(cx);
 }
 
+// A BrickBounds axis (src/sim/layout.rs): its two ends in one word, the low end in the
+// low BOUNDS_END_BITS bits.
+fn bounds_span(lo: i32, hi: i32) -> u32 {
+    return u32(lo) | (u32(hi) << BOUNDS_END_BITS);
+}
+
+fn bounds_lo(span: u32) -> i32 {
+    return i32(span & BOUNDS_END_MASK);
+}
+
+fn bounds_hi(span: u32) -> i32 {
+    return i32(span >> BOUNDS_END_BITS);
+}
+
 // BrickBounds::extend.
 fn extend_bounds(b: BrickBounds, p: Vec2i) -> BrickBounds {
-    return BrickBounds(min(b.x0, p.x), min(b.y0, p.y), max(b.x1, p.x), max(b.y1, p.y));
+    return BrickBounds(bounds_span(min(bounds_lo(b.x), p.x), max(bounds_hi(b.x), p.x)),
+        bounds_span(min(bounds_lo(b.y), p.y), max(bounds_hi(b.y), p.y)));
 }
 
 // A moving machine's box at `offset` cm along its lane (geometry::machine_box).

@@ -48,6 +48,10 @@ constants! {
     /// Bricks per group of `brick_bounds`: consecutive indices, which a collection lays on
     /// consecutive stock slots, so a group lies on one pallet or two.
     BRICK_GROUP: u32 = 4;
+    /// `BrickBounds` packs an axis's two ends into one word: the low end in the low
+    /// `BOUNDS_END_BITS` bits, the high end above (floors fit: `MAX_FLOOR_CM` < 2^16).
+    BOUNDS_END_BITS: u32 = 16;
+    BOUNDS_END_MASK: u32 = 0xffff;
 
     /// Sentinel values of `Brick::holder`.
     BRICK_ON_FLOOR: i32 = -1;
@@ -144,6 +148,8 @@ const _: () = {
     assert!(reach * (RAY_DIST_ONE as i64) < 1 << 24);
     assert!(RAY_DIST_BITS <= RAY_DIR_BITS);
 };
+
+const _: () = assert!(MAX_FLOOR_CM as u32 <= BOUNDS_END_MASK && BOUNDS_END_MASK == (1 << BOUNDS_END_BITS) - 1);
 
 // `choose_picks`' shader marks a group's bricks in one u32 (its lanes loop over set bits).
 const _: () = assert!(BRICK_GROUP <= 32);

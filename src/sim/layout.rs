@@ -219,9 +219,12 @@ shared_structs! {
     /// consecutive bricks, so that a rule scanning bricks can skip a group out of its
     /// reach with one test. Not always the smallest such box: it is set exactly when a
     /// collection is laid out and only grows after that (a failing lifter drops its brick
-    /// where it stands), while picked and delivered bricks stay inside it. Empty: x0 > x1.
-    pub struct BrickBounds { pub x0: i32, pub y0: i32, pub x1: i32, pub y1: i32 }
-    size 16;
+    /// where it stands), while picked and delivered bricks stay inside it. Each axis is
+    /// one word, its low end in the low `BOUNDS_END_BITS` bits and its high end above
+    /// (floor coordinates are never negative and fit), so that a kernel's test on one
+    /// axis loads one word. Empty: x's low end above its high end.
+    pub struct BrickBounds { pub x: u32, pub y: u32 }
+    size 8;
 
     /// A lifter's partition cell, for observations: centroid and area (cm, cm²).
     pub struct CellStats { pub cx: f32, pub cy: f32, pub area: f32 }
@@ -256,23 +259,43 @@ shared_structs! {
     size 12;
 }
 
+/// An axis of a `BrickBounds`: its two ends in one word.
+const fn span(lo: u32, hi: u32) -> u32 {
+    lo | hi << crate::sim::consts::BOUNDS_END_BITS
+}
+
 impl BrickBounds {
     /// Holds nothing.
-    pub const EMPTY: BrickBounds = BrickBounds { x0: i32::MAX, y0: i32::MAX, x1: i32::MIN, y1: i32::MIN };
+    pub const EMPTY: BrickBounds = BrickBounds {
+        x: span(crate::sim::consts::BOUNDS_END_MASK, 0),
+        y: span(crate::sim::consts::BOUNDS_END_MASK, 0),
+    };
 
-    /// Grown to hold (x, y).
-    pub fn extend(&mut self, x: i32, y: i32) {
-        self.x0 = self.x0.min(x);
-        self.y0 = self.y0.min(y);
-        self.x1 = self.x1.max(x);
-        self.y1 = self.y1.max(y);
+    pub fn x0(&self) -> i32 {
+        (self.x & crate::sim::consts::BOUNDS_END_MASK) as i32
+    }
+    pub fn x1(&self) -> i32 {
+        (self.x >> crate::sim::consts::BOUNDS_END_BITS) as i32
+    }
+    pub fn y0(&self) -> i32 {
+        (self.y & crate::sim::consts::BOUNDS_END_MASK) as i32
+    }
+    pub fn y1(&self) -> i32 {
+        (self.y >> crate::sim::consts::BOUNDS_END_BITS) as i32
     }
 
-    /// Whether some point of the box lies within `range` of (x, y) (exact, in i64: an
-    /// empty box's sentinels are far apart).
+    /// Grown to hold (x, y), a point of the floor.
+    pub fn extend(&mut self, x: i32, y: i32) {
+        let fits = 0..=crate::sim::consts::BOUNDS_END_MASK as i32;
+        debug_assert!(fits.contains(&x) && fits.contains(&y), "({x}, {y}) is off any floor");
+        self.x = span(self.x0().min(x) as u32, self.x1().max(x) as u32);
+        self.y = span(self.y0().min(y) as u32, self.y1().max(y) as u32);
+    }
+
+    /// Whether some point of the box lies within `range` of (x, y) (exact, in i64).
     pub fn within(&self, x: i32, y: i32, range: i32) -> bool {
         let gap = |lo: i32, hi: i32, v: i32| (lo as i64 - v as i64).max(v as i64 - hi as i64).max(0);
-        let (gx, gy) = (gap(self.x0, self.x1, x), gap(self.y0, self.y1, y));
-        self.x0 <= self.x1 && gx * gx + gy * gy <= range as i64 * range as i64
+        let (gx, gy) = (gap(self.x0(), self.x1(), x), gap(self.y0(), self.y1(), y));
+        self.x0() <= self.x1() && gx * gx + gy * gy <= range as i64 * range as i64
     }
 }

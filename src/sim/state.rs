@@ -427,15 +427,15 @@ impl World {
                     BRICK_ON_FLOOR => {
                         let g = &w.brick_bounds[b / BRICK_GROUP as usize];
                         anyhow::ensure!(
-                            (g.x0..=g.x1).contains(&brick.x) && (g.y0..=g.y1).contains(&brick.y),
+                            (g.x0()..=g.x1()).contains(&brick.x) && (g.y0()..=g.y1()).contains(&brick.y),
                             "inconsistent world: factory {f}, brick {b} lies on the floor at ({}, {}), outside its \
                              group's bounds ({}, {})..=({}, {}) (lay bricks with `FactoryMut::lay_brick`)",
                             brick.x,
                             brick.y,
-                            g.x0,
-                            g.y0,
-                            g.x1,
-                            g.y1
+                            g.x0(),
+                            g.y0(),
+                            g.x1(),
+                            g.y1()
                         );
                     }
                     BRICK_DELIVERED => {}
