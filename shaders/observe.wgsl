@@ -67,28 +67,23 @@ fn observe_at(f: u32, i: u32, id: u32) {
     put_obs(o + 3u, f32(vel[id].y) / speed);
     put_obs(o + 4u, as_flag(cargo[id] != NONE));
     put_obs(o + 5u, f32(health[id].active_));
+    // One store a float, each its value by `select` (as observe_ray).
     let goal = goal_point(f, i);
+    let found = goal.x != 0;
     let g = o + OBS_GOAL;
-    if (goal.x != 0) {
-        let dx = goal.y - me.x;
-        let dy = goal.z - me.y;
-        let dist = sqrt(f32(dx * dx + dy * dy));
-        var ux = 0.0;
-        var uy = 0.0;
-        if (dist > 0.0) {
-            ux = f32(dx) / dist;
-            uy = f32(dy) / dist;
-        }
-        put_obs(g, ux);
-        put_obs(g + 1u, uy);
-        put_obs(g + 2u, dist / scale);
-        put_obs(g + 3u, 0.0);
-    } else {
-        put_obs(g, 0.0);
-        put_obs(g + 1u, 0.0);
-        put_obs(g + 2u, 0.0);
-        put_obs(g + 3u, 1.0);
+    let dx = goal.y - me.x;
+    let dy = goal.z - me.y;
+    let dist = sqrt(f32(dx * dx + dy * dy));
+    var ux = 0.0;
+    var uy = 0.0;
+    if (found && dist > 0.0) {
+        ux = f32(dx) / dist;
+        uy = f32(dy) / dist;
     }
+    put_obs(g, ux);
+    put_obs(g + 1u, uy);
+    put_obs(g + 2u, select(0.0, dist / scale, found));
+    put_obs(g + 3u, select(1.0, 0.0, found));
     let cell = cells[id];
     var cdx = 0.0;
     var cdy = 0.0;
@@ -104,17 +99,12 @@ fn observe_at(f: u32, i: u32, id: u32) {
     for (var s = 0u; s < k; s++) {
         let at = o + OBS_NEIGHBOURS + s * OBS_NEIGHBOUR_STRIDE;
         let j = neighbours[slots + s];
-        if (j == NONE) {
-            put_obs(at, 0.0);
-            put_obs(at + 1u, 0.0);
-            put_obs(at + 2u, 0.0);
-            put_obs(at + 3u, 0.0);
-        } else {
-            let q = pos[f * n + u32(j)];
-            put_obs(at, f32(q.x - me.x) / fw);
-            put_obs(at + 1u, f32(q.y - me.y) / fh);
-            put_obs(at + 2u, as_flag(cargo[f * n + u32(j)] != NONE));
-            put_obs(at + 3u, 1.0);
-        }
+        let taken = j != NONE;
+        let q = f * n + u32(max(j, 0));
+        let p = pos[q];
+        put_obs(at, select(0.0, f32(p.x - me.x) / fw, taken));
+        put_obs(at + 1u, select(0.0, f32(p.y - me.y) / fh, taken));
+        put_obs(at + 2u, as_flag(taken && cargo[q] != NONE));
+        put_obs(at + 3u, as_flag(taken));
     }
 }

@@ -105,14 +105,12 @@ fn solid_tag(id: u32) -> u32 {
 // of the tag and the hit fraction, or the miss flag and 1.
 fn observe_ray(id: u32, k: u32, d: f32, tag: u32) {
     let slot = id * params.obs_len + OBS_NEIGHBOURS + OBS_NEIGHBOUR_STRIDE * params.neighbour_slots + k * RAY_STRIDE;
-    for (var e = 0u; e < RAY_STRIDE; e++) {
-        put_obs(slot + e, 0.0);
+    // One store a float, each its value by `select`: lavapipe stores a word in a loop
+    // over its lanes, and runs both branches of an `if` whichever the lanes take.
+    let miss = tag == NO_HIT;
+    for (var e = 0u; e < RAY_TAGS; e++) {
+        put_obs(slot + e, select(0.0, 1.0, e == tag));
     }
-    if (tag == NO_HIT) {
-        put_obs(slot + RAY_TAGS, 1.0);
-        put_obs(slot + RAY_TAGS + 1u, 1.0);
-    } else {
-        put_obs(slot + tag, 1.0);
-        put_obs(slot + RAY_TAGS + 1u, d / f32(params.ray_length));
-    }
+    put_obs(slot + RAY_TAGS, select(0.0, 1.0, miss));
+    put_obs(slot + RAY_TAGS + 1u, select(d / f32(params.ray_length), 1.0, miss));
 }
