@@ -299,3 +299,33 @@ impl BrickBounds {
         self.x0() <= self.x1() && gx * gx + gy * gy <= range as i64 * range as i64
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::BrickBounds;
+    use crate::sim::consts::MAX_FLOOR_CM;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Packed, a group's bounds are the smallest box of the points laid in it, on any
+        /// floor, and `within` is the exact distance test to that box.
+        #[test]
+        fn brick_bounds_hold_exactly_the_points_laid(
+            points in prop::collection::vec((0..=MAX_FLOOR_CM, 0..=MAX_FLOOR_CM), 1..6),
+            (x, y) in (-500..=MAX_FLOOR_CM + 500, -500..=MAX_FLOOR_CM + 500),
+            range in 0..3000i32,
+        ) {
+            let mut b = BrickBounds::EMPTY;
+            prop_assert!(!b.within(x, y, range) && !BrickBounds::EMPTY.within(0, 0, MAX_FLOOR_CM));
+            for &(px, py) in &points {
+                b.extend(px, py);
+            }
+            let (xs, ys): (Vec<i32>, Vec<i32>) = points.iter().copied().unzip();
+            let (x0, x1) = (*xs.iter().min().unwrap(), *xs.iter().max().unwrap());
+            let (y0, y1) = (*ys.iter().min().unwrap(), *ys.iter().max().unwrap());
+            prop_assert_eq!((b.x0(), b.y0(), b.x1(), b.y1()), (x0, y0, x1, y1));
+            let (gx, gy) = ((x0 - x).max(x - x1).max(0) as i64, (y0 - y).max(y - y1).max(0) as i64);
+            prop_assert_eq!(b.within(x, y, range), gx * gx + gy * gy <= (range as i64).pow(2));
+        }
+    }
+}
