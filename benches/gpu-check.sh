@@ -98,8 +98,8 @@ run)
 
     # Each step has a time limit, so that one that hangs or runs long still leaves the
     # others' figures and the table inside one call of a device tool (600 s on this
-    # project's): at most 45 + 150 + 12 × 17 + 125 = 524 s by default, and 5 s more for
-    # each of the 15 steps that has to be killed (599 s in all).
+    # project's): at most 45 + 150 + 13 × 15 + 125 = 515 s by default, and 5 s more for
+    # each of the 16 steps that has to be killed (595 s in all).
     status=0
     tests_line() { grep -E "^test result" "$1" | tail -1 | sed 's/^test result: //; s/; finished.*//'; }
     for t in kernels; do
@@ -124,7 +124,7 @@ run)
     # whether the loads a subgroup's lanes share pay on a GPU too; and with the scenario's
     # arrays in storage buffers (`--scene-storage`), for whether uniform buffers, whose
     # lanes read different words, pay on a GPU too.
-    bench_s=${GPU_CHECK_BENCH_S:-17}
+    bench_s=${GPU_CHECK_BENCH_S:-15}
     IFS=, read -r -a sizes <<<"${GPU_CHECK_SIZES:-4096,16384,65536}"
     rm -f "$out"/bench-*.json "$out"/bench-*.log
     for f in "${sizes[@]}"; do
