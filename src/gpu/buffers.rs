@@ -4,9 +4,8 @@
 //! has the scenario's or the [`crate::sim::state::World`]'s field name. Kernels read a
 //! scenario array through its generated accessor (`boxes_at(i)`), whether the array is
 //! bound as storage or, packed into words, as a uniform buffer
-//! ([`ArraySizes::uniform_scene`]).
+//! ([`scene_in_uniform`]).
 
-use super::kernels::ArraySizes;
 use super::prelude::{element, scalar};
 use crate::sim::layout::{ChunkInfo, Params, Scalar, Shape, structs};
 use crate::sim::rules::Data;
@@ -58,9 +57,9 @@ impl Buf {
 
     /// The WGSL global's name: a scenario array in a uniform buffer is `<name>_words`, so
     /// that only its accessor reads it.
-    pub fn wgsl_name(self, sizes: &ArraySizes) -> String {
+    pub fn wgsl_name(self, uniform_scene: u32) -> String {
         match self {
-            Buf::Scene(a) if sizes.uniform_scene(a) => format!("{}_words", a.name()),
+            Buf::Scene(a) if scene_in_uniform(uniform_scene, a) => format!("{}_words", a.name()),
             b => b.name().to_string(),
         }
     }
@@ -68,11 +67,13 @@ impl Buf {
     /// The WGSL type of the binding: the struct of a uniform, an array otherwise; a
     /// scenario array in a uniform buffer is its words, four to an element, as uniform
     /// arrays need a stride of 16 bytes.
-    pub fn wgsl_type(self, sizes: &ArraySizes) -> String {
+    pub fn wgsl_type(self, uniform_scene: u32) -> String {
         match self {
             Buf::Params => "Params".into(),
             Buf::Chunk => "ChunkInfo".into(),
-            Buf::Scene(a) if sizes.uniform_scene(a) => format!("array<vec4<u32>, {}>", UNIFORM_SCENE_BYTES / 16),
+            Buf::Scene(a) if scene_in_uniform(uniform_scene, a) => {
+                format!("array<vec4<u32>, {}>", UNIFORM_SCENE_BYTES / 16)
+            }
             Buf::Scene(a) => format!("array<{}>", element(a.shape())),
             Buf::State(f) => format!("array<{}>", element(f.shape())),
         }
@@ -88,13 +89,20 @@ impl Buf {
         }
     }
 
-    pub fn is_uniform(self, sizes: &ArraySizes) -> bool {
+    /// With `uniform_scene` the scenario arrays in uniform buffers ([`scene_in_uniform`]).
+    pub fn is_uniform(self, uniform_scene: u32) -> bool {
         match self {
             Buf::Params | Buf::Chunk => true,
-            Buf::Scene(a) => sizes.uniform_scene(a),
+            Buf::Scene(a) => scene_in_uniform(uniform_scene, a),
             Buf::State(_) => false,
         }
     }
+}
+
+/// Whether bit `a` of `uniform_scene` (`ArraySizes::uniform_scene`) is set: scenario array
+/// `a` is bound as a uniform buffer of its words, not as storage.
+pub fn scene_in_uniform(uniform_scene: u32, a: SceneArray) -> bool {
+    uniform_scene & (1 << a as u32) != 0
 }
 
 /// Bytes of a scenario array's uniform buffer: the least `maxUniformBufferBindingSize`
@@ -105,10 +113,10 @@ pub const UNIFORM_SCENE_BYTES: u64 = 65_536;
 /// `fn <name>_at(i: u32) -> <element>`: element `i` of scenario array `a`, the one way
 /// kernels read it. In storage it is an index; in a uniform buffer ([`Buf::wgsl_type`])
 /// each 32-bit field is its word of the packed array, bitcast to the field's type.
-pub fn scene_accessor(a: SceneArray, sizes: &ArraySizes) -> String {
+pub fn scene_accessor(a: SceneArray, uniform: bool) -> String {
     let name = a.name();
     let ty = element(a.shape());
-    if !sizes.uniform_scene(a) {
+    if !uniform {
         return format!("fn {name}_at(i: u32) -> {ty} {{\n    return {name}[i];\n}}\n");
     }
     let word = |k: String, s: Scalar| {

@@ -242,7 +242,7 @@ impl GpuContext {
                 binding: b.binding(),
                 visibility: wgpu::ShaderStages::COMPUTE,
                 ty: wgpu::BindingType::Buffer {
-                    ty: if b.is_uniform(sizes) {
+                    ty: if b.is_uniform(sizes.uniform_scene) {
                         wgpu::BufferBindingType::Uniform
                     } else {
                         wgpu::BufferBindingType::Storage { read_only: access == Access::Read }

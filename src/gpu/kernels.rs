@@ -35,7 +35,7 @@
 //! `cast_rays_per_ray.wgsl`, `fn cast_rays_at(f: u32, block: u32, lid: u32)` for a
 //! workgroup per block of a factory's lifters and a thread per ray ([`Grid::RayBlocks`]).
 
-use super::buffers::{Buf, scene_accessor};
+use super::buffers::{Buf, scene_accessor, scene_in_uniform};
 use super::prelude::{wgsl_prelude, wgsl_strides};
 use crate::sim::consts::{MAX_LIFTERS, MAX_NEIGHBOUR_SLOTS, MAX_RAYS, obs_len};
 use crate::sim::rules::{self, Access, Binding, Data, Threads};
@@ -231,7 +231,7 @@ impl ArraySizes {
 
     /// Whether scenario array `a` is bound as a uniform buffer ([`Self::uniform_scene`]).
     pub fn uniform_scene(&self, a: SceneArray) -> bool {
-        self.uniform_scene & (1 << a as u32) != 0
+        scene_in_uniform(self.uniform_scene, a)
     }
 
     /// Floats of one lifter's observation, as the scenario's `params.obs_len`.
@@ -598,7 +598,7 @@ impl<'a> Pass<'a> {
     }
 
     pub fn storage_buffers(&self, sizes: &ArraySizes) -> u32 {
-        self.all_bindings().iter().filter(|(b, _)| !b.is_uniform(sizes)).count() as u32
+        self.all_bindings().iter().filter(|(b, _)| !b.is_uniform(sizes.uniform_scene)).count() as u32
     }
 
     /// The complete WGSL source: the generated prelude, the array sizes, the pass's
@@ -642,7 +642,7 @@ impl<'a> Pass<'a> {
         s.push_str(&sizes.wgsl());
         s.push_str("\n// Bindings of this pass (src/gpu/kernels.rs).\n");
         for (b, access) in self.all_bindings() {
-            let space = if b.is_uniform(sizes) {
+            let space = if b.is_uniform(sizes.uniform_scene) {
                 "uniform".to_string()
             } else {
                 format!("storage, {}", if access == Access::Read { "read" } else { "read_write" })
@@ -650,14 +650,14 @@ impl<'a> Pass<'a> {
             s.push_str(&format!(
                 "@group(0) @binding({}) var<{space}> {}: {};\n",
                 b.binding(),
-                b.wgsl_name(sizes),
-                b.wgsl_type(sizes)
+                b.wgsl_name(sizes.uniform_scene),
+                b.wgsl_type(sizes.uniform_scene)
             ));
         }
         s.push_str("\n// Element i of each scenario array bound (src/gpu/buffers.rs scene_accessor).\n");
         for (b, _) in self.all_bindings() {
             if let Buf::Scene(a) = b {
-                s.push_str(&scene_accessor(a, sizes));
+                s.push_str(&scene_accessor(a, sizes.uniform_scene(a)));
             }
         }
         s.push_str("\n// Per-factory strides (src/sim/state.rs).\n");

@@ -305,7 +305,7 @@ fn check_binding_counts(ctx: &GpuContext, sizes: &ArraySizes) -> anyhow::Result<
     let limits = ctx.limits();
     for k in KERNELS {
         let bindings = k.all_bindings();
-        let uniform = bindings.iter().filter(|(b, _)| b.is_uniform(sizes)).count() as u32;
+        let uniform = bindings.iter().filter(|(b, _)| b.is_uniform(sizes.uniform_scene)).count() as u32;
         let storage = bindings.len() as u32 - uniform;
         for (count, kind, allowed) in [
             (storage, "storage", limits.max_storage_buffers_per_shader_stage),
