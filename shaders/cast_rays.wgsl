@@ -149,10 +149,9 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
     }
     // Bricks by group (`brick_bounds`, the bricks' centres grown by half a brick, holds
     // every floor brick of the group): first which groups can be in range, then in those
-    // which bricks are on the floor and in range, then the rays for those alone, lowest
-    // index first. A lane runs the brick loads of the most groups any lane of its
-    // subgroup has in range (a few of a factory's), not of every brick: on lavapipe the
-    // loads are what costs (docs/gpu.md).
+    // the rays for each brick on the floor and in range, lowest index first. A lane runs
+    // the brick loads of the most groups any lane of its subgroup has in range (a few of
+    // a factory's), not of every brick: on lavapipe the loads are what costs (docs/gpu.md).
     let hb = params.brick_half;
     let first_brick = f * params.bricks;
     let first_group = f * stride_brick_group();
@@ -167,18 +166,15 @@ fn cast_rays_at(f: u32, i: u32, id: u32) {
         while (near != 0u) {
             let first = (base + countTrailingZeros(near)) * BRICK_GROUP;
             near &= near - 1u;
-            var in_range = 0u;
-            for (var b = first; b < min(first + BRICK_GROUP, params.bricks); b++) {
-                let x = bricks[first_brick + b];
-                if (x.holder == BRICK_ON_FLOOR
+            // Each brick loaded once and offered at once: a mask of those in range first,
+            // and a second load of each for its rays, took 9 % longer (docs/gpu.md).
+            for (var k = 0u; k < BRICK_GROUP; k++) {
+                let b = first + k;
+                let x = bricks[first_brick + min(b, params.bricks - 1u)];
+                if (b < params.bricks && x.holder == BRICK_ON_FLOOR
                     && dist2_point_box(o.x, o.y, x.x - hb, x.y - hb, x.x + hb, x.y + hb) <= l * l) {
-                    in_range |= 1u << (b - first);
+                    offer_box(origin, vec4<i32>(x.x - hb, x.y - hb, x.x + hb, x.y + hb), TAG_BRICK);
                 }
-            }
-            while (in_range != 0u) {
-                let x = bricks[first_brick + first + countTrailingZeros(in_range)];
-                in_range &= in_range - 1u;
-                offer_box(origin, vec4<i32>(x.x - hb, x.y - hb, x.x + hb, x.y + hb), TAG_BRICK);
             }
         }
     }

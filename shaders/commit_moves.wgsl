@@ -41,12 +41,16 @@ fn commit_moves_at(f: u32, i: u32, id: u32) {
     }
     events[id] = StepEvents(hit, 0u, 0u, 0u);
     reward[id] = collision_reward(hit);
-    var t = totals[id];
-    t.wall += flag(hit, HIT_WALL);
-    t.obstacle += flag(hit, HIT_OBSTACLE);
-    t.machine += flag(hit, HIT_MACHINE);
-    t.truck += flag(hit, HIT_TRUCK);
-    t.human += flag(hit, HIT_HUMAN);
-    t.lifter += flag(hit, HIT_LIFTER);
-    totals[id] = t;
+    // Only a lane that hit something loads and stores its totals: lavapipe skips the
+    // loads and stores of lanes an `if` leaves out (docs/gpu.md).
+    if (hit != 0u) {
+        var t = totals[id];
+        t.wall += flag(hit, HIT_WALL);
+        t.obstacle += flag(hit, HIT_OBSTACLE);
+        t.machine += flag(hit, HIT_MACHINE);
+        t.truck += flag(hit, HIT_TRUCK);
+        t.human += flag(hit, HIT_HUMAN);
+        t.lifter += flag(hit, HIT_LIFTER);
+        totals[id] = t;
+    }
 }
