@@ -8,6 +8,7 @@
 //! writes the WGSL declarations from these tables, and `kernels-tests` parses them with
 //! naga and checks every member offset against the Rust one anyway.
 
+use crate::sim::consts::{BOUNDS_END_BITS, BOUNDS_END_MASK};
 use bytemuck::{Pod, Zeroable};
 
 /// The type of one 4-byte word.
@@ -261,32 +262,29 @@ shared_structs! {
 
 /// An axis of a `BrickBounds`: its two ends in one word.
 const fn span(lo: u32, hi: u32) -> u32 {
-    lo | hi << crate::sim::consts::BOUNDS_END_BITS
+    lo | hi << BOUNDS_END_BITS
 }
 
 impl BrickBounds {
     /// Holds nothing.
-    pub const EMPTY: BrickBounds = BrickBounds {
-        x: span(crate::sim::consts::BOUNDS_END_MASK, 0),
-        y: span(crate::sim::consts::BOUNDS_END_MASK, 0),
-    };
+    pub const EMPTY: BrickBounds = BrickBounds { x: span(BOUNDS_END_MASK, 0), y: span(BOUNDS_END_MASK, 0) };
 
     pub fn x0(&self) -> i32 {
-        (self.x & crate::sim::consts::BOUNDS_END_MASK) as i32
+        (self.x & BOUNDS_END_MASK) as i32
     }
     pub fn x1(&self) -> i32 {
-        (self.x >> crate::sim::consts::BOUNDS_END_BITS) as i32
+        (self.x >> BOUNDS_END_BITS) as i32
     }
     pub fn y0(&self) -> i32 {
-        (self.y & crate::sim::consts::BOUNDS_END_MASK) as i32
+        (self.y & BOUNDS_END_MASK) as i32
     }
     pub fn y1(&self) -> i32 {
-        (self.y >> crate::sim::consts::BOUNDS_END_BITS) as i32
+        (self.y >> BOUNDS_END_BITS) as i32
     }
 
     /// Grown to hold (x, y), a point of the floor.
     pub fn extend(&mut self, x: i32, y: i32) {
-        let fits = 0..=crate::sim::consts::BOUNDS_END_MASK as i32;
+        let fits = 0..=BOUNDS_END_MASK as i32;
         debug_assert!(fits.contains(&x) && fits.contains(&y), "({x}, {y}) is off any floor");
         self.x = span(self.x0().min(x) as u32, self.x1().max(x) as u32);
         self.y = span(self.y0().min(y) as u32, self.y1().max(y) as u32);
