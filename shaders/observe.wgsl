@@ -15,11 +15,17 @@ fn goal_point(f: u32, i: u32) -> vec3<i32> {
         // lavapipe the words loaded are what costs (docs/gpu.md). `owner` names floor
         // bricks only, but the holder is tested again, so any state gives the CPU's answer.
         let first = f * params.bricks;
+        let first_group = f * stride_brick_group();
         for (var base = 0u; base < params.bricks; base += 32u) {
             var mine = 0u;
-            for (var k = 0u; k < 32u && base + k < params.bricks; k++) {
-                if (params.partitions == 0u || owner[first + base + k] == i32(i)) {
-                    mine |= 1u << k;
+            // A word of owners a group (OWNER_BITS a brick): a quarter of the loads.
+            for (var k = 0u; k < 32u && base + k < params.bricks; k += BRICK_GROUP) {
+                let word = owner[first_group + (base + k) / BRICK_GROUP];
+                for (var q = 0u; q < BRICK_GROUP; q++) {
+                    let owned = ((word >> (q * OWNER_BITS)) & OWNER_MASK) == i;
+                    if (base + k + q < params.bricks && (params.partitions == 0u || owned)) {
+                        mine |= 1u << (k + q);
+                    }
                 }
             }
             while (mine != 0u) {

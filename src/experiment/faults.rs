@@ -12,6 +12,7 @@ use crate::env::{Actor, ScriptedPolicy, make_env, rollout};
 use crate::learn::eval::{ActorChoice, MeanSpread, mean_spread};
 use crate::learn::policy::{Mode, Policy};
 use crate::sim::consts::{BRICK_ON_FLOOR, NONE};
+use crate::sim::rules::assign_owners::owner_of;
 use crate::sim::scenario::{self, Scenario};
 use crate::sim::state::World;
 use crate::sim::vecenv::Summary;
@@ -60,13 +61,16 @@ pub struct FaultsResult {
 /// Seconds per simulated step (the paper's physics step).
 const STEP_SECONDS: f64 = 0.1;
 
-/// Floor bricks with no active owner.
+/// Floor bricks with no active owner (a world of one factory).
 fn unowned_floor_bricks(w: &World) -> u64 {
-    w.bricks
-        .iter()
-        .zip(&w.owner)
-        .filter(|&(b, &o)| b.holder == BRICK_ON_FLOOR && (o == NONE || w.health[o as usize].active == 0))
-        .count() as u64
+    let unowned = |o: i32| o == NONE || w.health[o as usize].active == 0;
+    (0..w.bricks.len()).filter(|&b| w.bricks[b].holder == BRICK_ON_FLOOR && unowned(owner_of(&w.owner, b))).count()
+        as u64
+}
+
+/// Each brick's owner (a world of one factory).
+fn owners(w: &World) -> Vec<i32> {
+    (0..w.bricks.len()).map(|b| owner_of(&w.owner, b)).collect()
 }
 
 /// The policy a reference names, loaded (trained ones from their run directory).
@@ -115,7 +119,7 @@ fn fault_run(
         None => None,
     };
     // Who owned and who held each brick at the end of the previous decision.
-    let mut owner_before: Vec<i32> = env.world()?.owner.clone();
+    let mut owner_before = owners(env.world()?);
     let mut holder_before: Vec<i32> = env.world()?.bricks.iter().map(|b| b.holder).collect();
     // The failed lifters' bricks not yet picked up by another lifter.
     let mut orphans: Vec<usize> = vec![];
@@ -145,7 +149,7 @@ fn fault_run(
                 picked_at = Some(now);
             }
         }
-        owner_before.clone_from(&w.owner);
+        owner_before = owners(w);
         holder_before.clear();
         holder_before.extend(w.bricks.iter().map(|b| b.holder));
         if let Some(areas) = areas.as_deref_mut() {

@@ -372,7 +372,7 @@ fn wgsl_count(t: Threads) -> &'static str {
         Threads::Lifter => "params.lifters",
         Threads::Human => "params.humans",
         Threads::Machine => "params.machines",
-        Threads::Brick => "params.bricks",
+        Threads::BrickGroup => "(params.bricks + BRICK_GROUP - 1u) / BRICK_GROUP",
     }
 }
 
@@ -383,7 +383,7 @@ fn what(t: Threads) -> &'static str {
         Threads::Lifter => "(factory, lifter)",
         Threads::Human => "(factory, human)",
         Threads::Machine => "(factory, machine)",
-        Threads::Brick => "(factory, brick)",
+        Threads::BrickGroup => "(factory, group of bricks)",
     }
 }
 
@@ -960,11 +960,14 @@ mod tests {
         }
         let plain = kernel("assign_owners").unwrap().compose(&ArraySizes::MAX).unwrap();
         assert!(!plain.contains("@builtin(subgroup") && !plain.contains("subgroupShuffle("), "{plain}");
-        assert!(plain.contains("fn nearest_active(") && plain.contains("return nearest_active(f, at);"), "{plain}");
+        assert!(
+            plain.contains("fn nearest_active(") && plain.contains("best[k] = nearest_active(f, points[k]);"),
+            "{plain}"
+        );
         assert!(plain.contains("    let id = min(raw, limit - 1u);\n    assign_owners_at(id / n, id % n, id);\n}"));
 
         let sharing = kernel_with(
-            "fn try_rule_at(f: u32, i: u32, id: u32) {\n    nearest_active_shared(f, pos[id]);\n}\n",
+            "fn try_rule_at(f: u32, i: u32, id: u32) {\n    nearest_active_shared(f, array(pos[id], pos[id], pos[id], pos[id]));\n}\n",
             Threads::Lifter,
         );
         let other = Kernel {
@@ -982,8 +985,10 @@ mod tests {
             "{untouched}"
         );
 
-        let per_factory =
-            kernel_with("fn try_rule_at(f: u32) {\n    nearest_active_shared(f, Vec2i(0, 0));\n}\n", Threads::Factory);
+        let per_factory = kernel_with(
+            "fn try_rule_at(f: u32) {\n    nearest_active_shared(f, array<Vec2i, 4>());\n}\n",
+            Threads::Factory,
+        );
         let e = per_factory.compose(&shared).unwrap_err().to_string();
         assert!(e.contains("kernel try_rule shares its loads") && e.contains("Factory"), "{e}");
     }
@@ -1226,13 +1231,15 @@ mod tests {
 
     #[test]
     fn generated_entry_checks_bounds_and_calls_the_body() {
-        let src = kernel_with("fn try_rule_at(f: u32, b: u32, id: u32) {\n}\n", Threads::Brick)
+        let src = kernel_with("fn try_rule_at(f: u32, g: u32, id: u32) {\n}\n", Threads::BrickGroup)
             .compose(&ArraySizes::MAX)
             .unwrap();
         let entry = &src[src.find("@compute").unwrap()..];
         assert!(entry.contains("fn try_rule(@builtin(workgroup_id) wid: vec3<u32>"));
         assert!(entry.contains("\n            @builtin(local_invocation_index) lid: u32) {\n"));
-        assert!(entry.contains("let n = params.bricks;\n    if (id >= chunk.factories * n) {"));
+        assert!(entry.contains(
+            "let n = (params.bricks + BRICK_GROUP - 1u) / BRICK_GROUP;\n    if (id >= chunk.factories * n) {"
+        ));
         assert!(entry.contains("try_rule_at(id / n, id % n, id);"));
         let src = kernel_with("fn try_rule_at(f: u32) {\n}\n", Threads::Factory).compose(&ArraySizes::MAX).unwrap();
         assert!(src.contains("if (f >= chunk.factories) {\n        return;\n    }\n    try_rule_at(f);\n}\n"));

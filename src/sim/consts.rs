@@ -52,6 +52,13 @@ constants! {
     /// `BOUNDS_END_BITS` bits, the high end above (floors fit: `MAX_FLOOR_CM` < 2^16).
     BOUNDS_END_BITS: u32 = 16;
     BOUNDS_END_MASK: u32 = 0xffff;
+    /// `owner` packs a group's owners into one word, a byte a brick (the first brick in
+    /// the low byte), `OWNER_MASK` for a brick without one: `observe` reads a quarter of
+    /// the words it would read at a word a brick.
+    OWNER_BITS: u32 = 8;
+    OWNER_MASK: u32 = 0xff;
+    /// An `owner` word whose bricks have no owner.
+    NO_OWNERS: u32 = 0xffff_ffff;
 
     /// Sentinel values of `Brick::holder`.
     BRICK_ON_FLOOR: i32 = -1;
@@ -150,6 +157,13 @@ const _: () = {
 };
 
 const _: () = assert!(MAX_FLOOR_CM as u32 <= BOUNDS_END_MASK && BOUNDS_END_MASK == (1 << BOUNDS_END_BITS) - 1);
+
+const _: () = assert!(
+    BRICK_GROUP * OWNER_BITS == 32
+        && OWNER_MASK == (1 << OWNER_BITS) - 1
+        && MAX_LIFTERS < OWNER_MASK
+        && NO_OWNERS == u32::MAX
+);
 
 // `choose_picks`' shader marks a group's bricks in one u32 (its lanes loop over set bits).
 const _: () = assert!(BRICK_GROUP <= 32);

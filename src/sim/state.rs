@@ -9,7 +9,7 @@
 //! one line here (plus the rule that uses it); every `match` over [`Field`] or [`Per`] is
 //! exhaustive, so a forgotten case is a compile error.
 
-use crate::sim::consts::{BRICK_DELIVERED, BRICK_GROUP, BRICK_ON_FLOOR, NONE};
+use crate::sim::consts::{BRICK_DELIVERED, BRICK_GROUP, BRICK_ON_FLOOR, NO_OWNERS, NONE};
 use crate::sim::layout::*;
 use crate::sim::scenario::Scenario;
 
@@ -328,7 +328,8 @@ state! {
     Shuttle shuttle: Shuttle, per Machine;
     /// Lay a brick on the floor with `FactoryMut::lay_brick`, which keeps `brick_bounds`.
     Bricks bricks: Brick, per Brick;
-    Owner owner: i32, per Brick, init NONE;
+    /// A byte a brick, `BRICK_GROUP` to a word (`rules::assign_owners::owner_of`).
+    Owner owner: u32, per BrickGroup, init NO_OWNERS;
     /// Where each group of bricks may lie on the floor (`BrickBounds`).
     BrickBounds brick_bounds: BrickBounds, per BrickGroup, init BrickBounds::EMPTY;
     Clock clock: Clock, per Factory;

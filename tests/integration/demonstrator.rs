@@ -6,6 +6,7 @@
 use lifters::demonstrator::Demonstrator;
 use lifters::sim::consts::*;
 use lifters::sim::layout::{EventTotals, Vec2i};
+use lifters::sim::rules::assign_owners::owner_of;
 use lifters::sim::scenario::*;
 use lifters::sim::vecenv::*;
 
@@ -73,7 +74,11 @@ fn run(s: &Scenario, steps: u32, demonstrator: bool, mut each: impl FnMut(u32, &
             let hits = |t: &EventTotals| t.wall + t.obstacle + t.machine + t.truck + t.human + t.lifter;
             r.drops += dropped;
             r.collisions += hits(&now) - hits(&was);
-            let owns = w.bricks.iter().zip(&w.owner).any(|(b, &o)| b.holder == BRICK_ON_FLOOR && o == i as i32);
+            let owns = w
+                .bricks
+                .iter()
+                .enumerate()
+                .any(|(b, x)| x.holder == BRICK_ON_FLOOR && owner_of(&w.owner, b) == i as i32);
             let work = w.health[i].active != 0 && (w.cargo[i] != NONE || owns);
             gap[i] = if dropped != 0 { 0 } else { gap[i] + period * work as u32 };
             if gap[i] > r.worst_gap {

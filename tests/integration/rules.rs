@@ -12,7 +12,7 @@ use lifters::sim::geometry::machine_box;
 use lifters::sim::geometry::{circle_overlaps_box, circle_overlaps_rect, circles_overlap, dist2};
 use lifters::sim::layout::*;
 use lifters::sim::rules;
-use lifters::sim::rules::assign_owners::nearest_active;
+use lifters::sim::rules::assign_owners::{nearest_active, owner_of};
 use lifters::sim::rules::commit_moves::collision_reward;
 use lifters::sim::scenario::*;
 use lifters::sim::state::World;
@@ -643,8 +643,12 @@ fn equal_distance_goes_to_the_lower_index() {
         f.step(&[STAY, STAY]);
         let w = f.w();
         assert_eq!((w.cargo[0], w.cargo[1]), (0, NONE), "swap {swap}: the tie goes to lifter 0");
-        assert_eq!(w.owner[1], 0, "swap {swap}: owner of the equidistant floor brick");
-        assert_eq!(w.owner[1], nearest_active(&w.pos, &w.health, at(1170, 3500)), "owner table vs nearest_active");
+        assert_eq!(owner_of(&w.owner, 1), 0, "swap {swap}: owner of the equidistant floor brick");
+        assert_eq!(
+            owner_of(&w.owner, 1),
+            nearest_active(&w.pos, &w.health, at(1170, 3500)),
+            "owner table vs nearest_active"
+        );
     }
 }
 
@@ -731,7 +735,11 @@ fn a_failure_drops_the_brick_grows_the_neighbours_and_a_neighbour_picks_it_up() 
             "lifter 0's neighbours after: lifter 2, across the vanished cell"
         );
         assert_eq!(w.neighbours[4..8], [NONE; 4], "a failed lifter has no neighbours");
-        assert_eq!(w.owner[0], 2, "the dropped brick belongs to the nearest active lifter (2 at 970 cm, 0 at 1030 cm)");
+        assert_eq!(
+            owner_of(&w.owner, 0),
+            2,
+            "the dropped brick belongs to the nearest active lifter (2 at 970 cm, 0 at 1030 cm)"
+        );
     }
     conserved(&mut f, "after the failure");
     // Lifter 2 walks to the brick lying under the failed lifter: in reach (175) at 160 cm,
@@ -834,7 +842,7 @@ fn an_episode_ends_after_max_steps_and_the_factory_resets_in_place() {
         assert_eq!(brick.holder, BRICK_ON_FLOOR, "brick {b} holder");
         assert!(stock.contains(&at(brick.x, brick.y)), "brick {b} not on a stock slot");
         let owner = nearest_active(&w.pos, &w.health, at(brick.x, brick.y));
-        assert_eq!(w.owner[b], owner, "brick {b}: owner recomputed for the new episode");
+        assert_eq!(owner_of(&w.owner, b), owner, "brick {b}: owner recomputed for the new episode");
     }
     f.step(&[UP, RIGHT]);
     assert_eq!(f.env.dones().unwrap(), vec![0], "the next step is not done");
@@ -1213,7 +1221,7 @@ proptest! {
             let w = env.world().unwrap();
             for (i, waiting) in without_delivery.iter_mut().enumerate() {
                 let delivered = w.totals[i].drops > before.totals[i].drops;
-                let owns = w.bricks.iter().zip(&w.owner).any(|(b, &o)| b.holder == BRICK_ON_FLOOR && o == i as i32);
+                let owns = w.bricks.iter().enumerate().any(|(b, x)| x.holder == BRICK_ON_FLOOR && owner_of(&w.owner, b) == i as i32);
                 let work = w.cargo[i] != NONE || owns;
                 *waiting = if delivered || !work { 0 } else { *waiting + period };
                 prop_assert!(*waiting <= 1200, "decision {d}: lifter {i} has had work and no delivery for {waiting} steps");

@@ -83,7 +83,8 @@ pub enum Threads {
     Lifter,
     Human,
     Machine,
-    Brick,
+    /// A group of `BRICK_GROUP` consecutive bricks.
+    BrickGroup,
 }
 
 impl Threads {
@@ -95,7 +96,7 @@ impl Threads {
             Threads::Lifter => p.lifters,
             Threads::Human => p.humans,
             Threads::Machine => p.machines,
-            Threads::Brick => p.bricks,
+            Threads::BrickGroup => p.bricks.div_ceil(crate::sim::consts::BRICK_GROUP),
         }
     }
 }

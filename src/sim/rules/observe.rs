@@ -1,6 +1,7 @@
 //! Every lifter's observation except the rays (DESIGN §2.8, `docs/observations.md`).
 
 use super::{Phase, Spec, Threads};
+use super::assign_owners::owner_of;
 use crate::sim::consts::*;
 use crate::sim::geometry::dist2;
 use crate::sim::layout::{Brick, Vec2i};
@@ -79,7 +80,7 @@ pub fn observe(s: &Scenario, w: &mut FactoryMut) {
 /// Where lifter `i` should head: the nearest floor brick it owns (any floor brick with
 /// partitions off) when empty, the nearest point of the nearest drop zone when loaded.
 /// Exact squared distances; ties to the lower index.
-pub fn goal_point(s: &Scenario, pos: &[Vec2i], cargo: &[i32], bricks: &[Brick], owner: &[i32], i: usize) -> Option<Vec2i> {
+pub fn goal_point(s: &Scenario, pos: &[Vec2i], cargo: &[i32], bricks: &[Brick], owner: &[u32], i: usize) -> Option<Vec2i> {
     let me = pos[i];
     let mut best: Option<(i32, Vec2i)> = None;
     let mut consider = |t: Vec2i| {
@@ -90,7 +91,7 @@ pub fn goal_point(s: &Scenario, pos: &[Vec2i], cargo: &[i32], bricks: &[Brick], 
     };
     if cargo[i] == NONE {
         for (b, brick) in bricks.iter().enumerate() {
-            let mine = s.params.partitions == 0 || owner[b] == i as i32;
+            let mine = s.params.partitions == 0 || owner_of(owner, b) == i as i32;
             if brick.holder == BRICK_ON_FLOOR && mine {
                 consider(Vec2i { x: brick.x, y: brick.y });
             }
