@@ -8,6 +8,7 @@
 //! against their twins run one after another.
 
 use crate::support::*;
+use lifters::gpu::kernels::{ArraySizes, KERNELS};
 use lifters::gpu::{GpuOptions, GpuVecEnv};
 use lifters::sim::rules::{Data, RULES, rule};
 use lifters::sim::scenario::{ActionKind, Scenario, ScenarioConfig};
@@ -135,10 +136,13 @@ fn cast_rays_with_a_thread_per_ray() {
 
 /// The rules whose loads a subgroup's lanes share, with every lane loading every object
 /// itself (`GpuOptions::plain_loads`), as a device without subgroups runs them; by default
-/// (`rules::assign_owners`, `rules::advance_humans`) lavapipe's subgroups share the loads.
+/// (`rules::assign_owners`, `rules::choose_picks`, …) lavapipe's subgroups share the loads.
 #[test]
 fn shared_load_rules_with_plain_loads() {
-    for name in ["assign_owners", "advance_humans"] {
+    let shared = ArraySizes { subgroup_loads: true, ..ArraySizes::MAX };
+    let sharing: Vec<&str> = KERNELS.iter().filter(|k| k.shares_loads(&shared)).map(|k| k.name).collect();
+    assert_eq!(sharing, ["advance_humans", "choose_picks", "assign_owners"], "the rules that share loads");
+    for name in sharing {
         check_rule_with(name, GpuOptions { plain_loads: true, ..Default::default() });
     }
 }

@@ -32,29 +32,26 @@ fn pick_in_group(f: u32, i: u32, g: u32, me: Vec2i, reach: i32) -> i32 {
 
 fn choose_picks_at(f: u32, i: u32, id: u32) {
     var c = NONE;
-    if (health[id].active_ != 0u && cargo[id] == NONE) {
-        let reach = params.lifter_radius + params.pick_reach;
-        let me = pos[id];
-        let first_group = f * stride_brick_group();
-        let groups = (params.bricks + BRICK_GROUP - 1u) / BRICK_GROUP;
-        // Masks first, work after: which groups are within reach (32 at a time), then
-        // which of a group's bricks lie on the floor within reach, and only for those the
-        // partition test. lavapipe runs the body of an `if` for the whole vector of lanes
-        // even when none takes it, so a skipped group cost its brick loads and its
-        // nearest_active scan all the same; a loop over set bits runs only as often as the
-        // most bits any lane has.
-        for (var base = 0u; base < groups && c == NONE; base += 32u) {
-            var near = 0u;
-            for (var k = 0u; k < 32u && base + k < groups; k++) {
-                if (group_within(first_group + base + k, me, 0, reach)) {
-                    near |= 1u << k;
-                }
-            }
-            while (near != 0u && c == NONE) {
-                c = pick_in_group(f, i, base + countTrailingZeros(near), me, reach);
-                near &= near - 1u;
-            }
+    let wants = health[id].active_ != 0u && cargo[id] == NONE;
+    let reach = params.lifter_radius + params.pick_reach;
+    let me = pos[id];
+    let groups = (params.bricks + BRICK_GROUP - 1u) / BRICK_GROUP;
+    // Masks first, work after: which groups are within reach (32 at a time, from loads the
+    // subgroup's lanes share, so every lane takes part whether it wants a brick or not),
+    // then which of a group's bricks lie on the floor within reach, and only for those the
+    // partition test. lavapipe runs the body of an `if` for the whole vector of lanes
+    // even when none takes it, so a skipped group cost its brick loads and its
+    // nearest_active scan all the same; a loop over set bits runs only as often as the
+    // most bits any lane has.
+    for (var base = 0u; base < groups; base += 32u) {
+        let in_reach = near_groups_shared(f, base, min(32u, groups - base), me, 0, reach);
+        var near = select(0u, in_reach, wants && c == NONE);
+        while (near != 0u && c == NONE) {
+            c = pick_in_group(f, i, base + countTrailingZeros(near), me, reach);
+            near &= near - 1u;
         }
     }
-    candidate[id] = c;
+    if (in_chunk) {
+        candidate[id] = c;
+    }
 }

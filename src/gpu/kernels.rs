@@ -73,6 +73,11 @@ const SHARED_LOADS: &[(&str, &str, &str)] = &[
         include_str!("../../shaders/lib/plain_loads/lifter_newly_hit.wgsl"),
     ),
     (
+        "near_groups_shared",
+        include_str!("../../shaders/lib/shared_loads/near_groups.wgsl"),
+        include_str!("../../shaders/lib/plain_loads/near_groups.wgsl"),
+    ),
+    (
         "machine_newly_hit_shared",
         include_str!("../../shaders/lib/shared_loads/machine_newly_hit.wgsl"),
         include_str!("../../shaders/lib/plain_loads/machine_newly_hit.wgsl"),
@@ -420,7 +425,7 @@ impl Kernel {
 
     /// Whether this kernel, compiled with `sizes`, calls a helper whose loads a subgroup's
     /// lanes share ([`SHARED_LOADS`]).
-    fn shares_loads(&self, sizes: &ArraySizes) -> bool {
+    pub fn shares_loads(&self, sizes: &ArraySizes) -> bool {
         let (_, source) = self.source(sizes);
         SHARED_LOADS.iter().any(|(function, _, _)| calls(source, function))
     }
