@@ -447,10 +447,6 @@ impl BehaviorConfig {
             !(n.normalize && self.trainer_type == TrainerType::Sac),
             "network_settings.normalize: observation normalisation is implemented for PPO only"
         );
-        anyhow::ensure!(
-            !(n.mask_unsafe_moves && self.trainer_type == TrainerType::Sac),
-            "network_settings.mask_unsafe_moves: action masking is implemented for PPO only"
-        );
         let extrinsic = self.reward_signals.resolve()?;
         if let Some(b) = &self.behavioral_cloning {
             b.check(self.trainer_type)?;
@@ -722,11 +718,6 @@ mod tests {
                 "behaviors:\n  L:\n    trainer_type: sac\n    network_settings:\n      normalize: true\n".to_string(),
                 "normalize",
             ),
-            (
-                "behaviors:\n  L:\n    trainer_type: sac\n    network_settings:\n      mask_unsafe_moves: true\n"
-                    .to_string(),
-                "mask_unsafe_moves: action masking is implemented for PPO only",
-            ),
             (format!("{base}    network_settings:\n      mask_unsafe_moves: 1\n"), "mask_unsafe_moves"),
         ];
         for (text, needle) in cases {
@@ -735,6 +726,16 @@ mod tests {
         }
         let ok = TrainerConfig::parse(&format!("{base}    max_steps: 5.0e6\n"), "c.yaml").unwrap();
         assert_eq!(ok.max_steps, 5_000_000);
+    }
+
+    #[test]
+    fn both_trainers_take_the_move_masks() {
+        for trainer in ["ppo", "sac"] {
+            let text = format!(
+                "behaviors:\n  L:\n    trainer_type: {trainer}\n    network_settings:\n      mask_unsafe_moves: true\n"
+            );
+            assert!(TrainerConfig::parse(&text, "c.yaml").unwrap().mask_unsafe_moves, "{trainer}");
+        }
     }
 
     #[test]

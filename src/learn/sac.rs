@@ -9,6 +9,9 @@
 //! - policy loss Σₐ π(a|s)(α log π(a|s) − mean_k min Q₁,₂,k(s, a));
 //! - automatic temperature: log α is trained so that the policy's entropy tracks
 //!   0.2 · log |A| (ML-Agents' discrete target-entropy scale);
+//! - with `mask_unsafe_moves`, the environment's unsafe moves get probability 0 wherever
+//!   π is used: sampling, π(·|s) in the policy and temperature losses and π(·|s′) in the
+//!   target, each from the masks stored with its row of the replay buffer;
 //! - a replay buffer of `buffer_size` transitions ([`Replay`], compact); one gradient
 //!   update per `steps_per_update` agent decisions once the buffer holds
 //!   `max(batch_size, buffer_init_steps)` transitions, with no readback until the end of
@@ -16,7 +19,7 @@
 
 use super::adam::{Adam, AdamConfig};
 use super::config::SacHyper;
-use super::model::{ActorCritic, NetworkConfig, Trunk, linear};
+use super::model::{ActorCritic, NetworkConfig, Trunk, linear, mask_rows};
 use super::policy::{Mode, Policy};
 use super::ppo::Collector;
 use super::rand::Rng;
@@ -95,6 +98,11 @@ pub struct Replay {
     obs_len: usize,
     slots: usize,
     obs: Vec<f16>,
+    /// Each decision's `unsafe_moves` bits, for a policy that masks (empty otherwise):
+    /// 4 bytes an agent and row, against 2 per observation float, and like the
+    /// observations stored once, a row serving as s of its transition and s′ of the one
+    /// before.
+    unsafe_moves: Vec<u32>,
     actions: Vec<u32>,
     /// `streams` per transition.
     rewards: Vec<f32>,
@@ -104,16 +112,29 @@ pub struct Replay {
     written: usize,
 }
 
+/// A minibatch of transitions on the host, row by row.
+struct Batch {
+    obs: Vec<f32>,
+    next: Vec<f32>,
+    actions: Vec<u32>,
+    rewards: Vec<f32>,
+    /// The `unsafe_moves` bits at s and at s′; empty unless the replay stores them.
+    unsafe_moves: Vec<u32>,
+    next_unsafe_moves: Vec<u32>,
+}
+
 impl Replay {
     /// Room for at least `capacity` transitions of `agents` agents, with `streams` rewards
-    /// each.
-    pub fn new(capacity: usize, agents: usize, obs_len: usize, streams: usize) -> Self {
-        let slots = capacity.div_ceil(agents).max(2);
+    /// each and, when `masks`, the `unsafe_moves` bits of each decision. No agents: an
+    /// empty buffer, to be sized for an environment.
+    pub fn new(capacity: usize, agents: usize, obs_len: usize, streams: usize, masks: bool) -> Self {
+        let slots = capacity.div_ceil(agents.max(1)).max(2);
         Replay {
             agents,
             obs_len,
             slots,
             obs: vec![f16::ZERO; slots * agents * obs_len],
+            unsafe_moves: vec![0; if masks { slots * agents } else { 0 }],
             actions: vec![0; slots * agents],
             rewards: vec![0.0; slots * agents * streams],
             streams,
@@ -122,19 +143,32 @@ impl Replay {
         }
     }
 
-    /// One decision of every agent: what it saw, did and got (`streams` rewards each), and
-    /// whether its episode ended.
-    pub fn push(&mut self, obs: &[f32], actions: &[u32], rewards: &[f32], ended: &[bool]) {
+    /// One decision of every agent: what it saw (and which moves were unsafe, for a
+    /// buffer that stores them), did and got (`streams` rewards each), and whether its
+    /// episode ended.
+    pub fn push(
+        &mut self,
+        obs: &[f32],
+        unsafe_moves: Option<&[u32]>,
+        actions: &[u32],
+        rewards: &[f32],
+        ended: &[bool],
+    ) -> anyhow::Result<()> {
         let row = self.written % self.slots;
         let (n, l) = (self.agents, self.obs_len);
         for (o, &x) in self.obs[row * n * l..(row + 1) * n * l].iter_mut().zip(obs) {
             *o = f16::from_f32(x);
+        }
+        if !self.unsafe_moves.is_empty() {
+            let bits = unsafe_moves.ok_or_else(|| anyhow::anyhow!("the replay stores move masks, but none came"))?;
+            self.unsafe_moves[row * n..(row + 1) * n].copy_from_slice(bits);
         }
         self.actions[row * n..(row + 1) * n].copy_from_slice(actions);
         let h = self.streams;
         self.rewards[row * n * h..(row + 1) * n * h].copy_from_slice(rewards);
         self.ended[row * n..(row + 1) * n].copy_from_slice(ended);
         self.written += 1;
+        Ok(())
     }
 
     /// Transitions that can be drawn (those of ended episodes among them).
@@ -164,6 +198,60 @@ impl Replay {
         let start = (row * self.agents + agent) * l;
         out.extend(self.obs[start..start + l].iter().map(|x| x.to_f32()));
     }
+
+    /// `size` random usable transitions.
+    fn batch(&self, size: usize, rng: &mut Rng) -> anyhow::Result<Batch> {
+        let (l, h) = (self.obs_len, self.streams);
+        let masks = if self.unsafe_moves.is_empty() { 0 } else { size };
+        let mut b = Batch {
+            obs: Vec::with_capacity(size * l),
+            next: Vec::with_capacity(size * l),
+            actions: Vec::with_capacity(size),
+            rewards: Vec::with_capacity(size * h),
+            unsafe_moves: Vec::with_capacity(masks),
+            next_unsafe_moves: Vec::with_capacity(masks),
+        };
+        for _ in 0..size {
+            let Some((row, agent)) = self.draw(rng) else {
+                anyhow::bail!("the replay buffer holds only transitions that end an episode");
+            };
+            let next_row = (row + 1) % self.slots;
+            self.obs_into(row, agent, &mut b.obs);
+            self.obs_into(next_row, agent, &mut b.next);
+            let (k, next_k) = (row * self.agents + agent, next_row * self.agents + agent);
+            b.actions.push(self.actions[k]);
+            b.rewards.extend_from_slice(&self.rewards[k * h..(k + 1) * h]);
+            if masks > 0 {
+                b.unsafe_moves.push(self.unsafe_moves[k]);
+                b.next_unsafe_moves.push(self.unsafe_moves[next_k]);
+            }
+        }
+        Ok(b)
+    }
+}
+
+/// log π(·|s) from the actor's logits, with what [`mask_rows`] adds for the `unsafe_moves`
+/// bits `bits` where the policy masks (`bits` empty: it does not), so that a masked
+/// action's π is exactly 0 in f32 and its log π about −10⁹.
+fn log_policy(logits: Tensor<2>, bits: &[u32]) -> Tensor<2> {
+    if bits.is_empty() {
+        return log_softmax(logits, 1);
+    }
+    let [b, na] = logits.dims();
+    let mask = tensor2(&mask_rows(bits, na), b, na, &logits.device());
+    log_softmax(logits + mask, 1)
+}
+
+/// The soft value Σₐ π(a|s)(Q(s, a) − α log π(a|s)) of each stream, `[batch, streams]`,
+/// from `logp` `[batch, actions]`, `q` `[batch, streams, actions]` and α `[1, 1]`. A masked
+/// action adds exactly nothing, nor any gradient: its π is 0 and what it multiplies is
+/// finite (log π about −10⁹, α·10⁹ far inside f32's range, Q a network output), so
+/// whatever Q the critics give an action that is never taken does not leak in.
+fn soft_value(logp: Tensor<2>, q: Tensor<3>, alpha: Tensor<2>) -> Tensor<2> {
+    let [b, h, na] = q.dims();
+    let logp: Tensor<3> = logp.reshape([b, 1, na]);
+    let soft = q - logp.clone() * alpha.reshape([1, 1, 1]);
+    (logp.exp() * soft).sum_dim(2).reshape([b, h])
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -247,7 +335,7 @@ impl Sac {
         };
         Ok(Sac {
             // Sized for the environment at the first `run`.
-            replay: Replay::new(2, 1, network.obs_len, streams),
+            replay: Replay::new(0, 0, network.obs_len, streams, network.mask_unsafe_moves),
             hyper,
             network,
             gammas,
@@ -282,7 +370,8 @@ impl Sac {
         let lifters = env.lifters();
         let n = env.factories() * lifters;
         if self.replay.agents != n {
-            self.replay = Replay::new(self.hyper.buffer_size, n, self.network.obs_len, self.gammas.len());
+            let (ol, h, masks) = (self.network.obs_len, self.gammas.len(), self.network.mask_unsafe_moves);
+            self.replay = Replay::new(self.hyper.buffer_size, n, ol, h, masks);
         }
         let mut policy = self.policy();
         let mut sums = Sums::default();
@@ -293,7 +382,8 @@ impl Sac {
         let ol = self.network.obs_len;
         let mut obs = env.observations()?.to_vec();
         for _ in 0..steps {
-            let (d, _) = policy.act(&obs, None, None, &mut self.rng, Mode::Sample, false)?;
+            let masks = policy.unsafe_moves(env)?;
+            let (d, _) = policy.act(&obs, masks.as_deref(), None, &mut self.rng, Mode::Sample, false)?;
             env.step(Actions::Discrete(&d.actions))?;
             let rewards = env.rewards()?.to_vec();
             let dones = env.dones()?.to_vec();
@@ -306,7 +396,7 @@ impl Sac {
                 }
                 col.book(a, rewards[a], ended[a]);
             }
-            self.replay.push(&obs, &d.actions, &scaled, &ended);
+            self.replay.push(&obs, masks.as_deref(), &d.actions, &scaled, &ended)?;
             obs = next;
             col.stats.agent_steps += n as u64;
             self.update_credit += n as f64;
@@ -348,37 +438,23 @@ impl Sac {
         let ol = self.network.obs_len;
         let na = self.network.action_dim;
         let h = self.gammas.len();
-        let mut obs = Vec::with_capacity(b * ol);
-        let mut next = Vec::with_capacity(b * ol);
-        let mut onehot = vec![0f32; b * na];
-        let mut rew = Vec::with_capacity(b * h);
-        for r in 0..b {
-            let Some((row, agent)) = self.replay.draw(&mut self.rng) else {
-                anyhow::bail!("the replay buffer holds only transitions that end an episode");
-            };
-            self.replay.obs_into(row, agent, &mut obs);
-            self.replay.obs_into((row + 1) % self.replay.slots, agent, &mut next);
-            let k = row * self.replay.agents + agent;
-            onehot[r * na + self.replay.actions[k] as usize] = 1.0;
-            rew.extend_from_slice(&self.replay.rewards[k * h..(k + 1) * h]);
-        }
+        let batch = self.replay.batch(b, &mut self.rng)?;
         let dev = &self.device;
         let inner = dev.clone().inner();
         let alpha = self.temperature.log_alpha.val().inner().exp().reshape([1, 1]);
 
         // Critics, every stream at once as [batch, stream, action].
         let streams = |q: Tensor<2>| -> Tensor<3> { q.reshape([b, h, na]) };
-        let x_next = tensor2(&next, b, ol, &inner);
+        let x_next = tensor2(&batch.next, b, ol, &inner);
         let actor_inf = self.actor.valid();
-        let logp_next: Tensor<3> = log_softmax(actor_inf.policy_out(x_next.clone(), None).0, 1).reshape([b, 1, na]);
+        let logp_next = log_policy(actor_inf.policy_out(x_next.clone(), None).0, &batch.next_unsafe_moves);
         let q_next = streams(self.targets.q1.forward(x_next.clone()).min_pair(self.targets.q2.forward(x_next)));
-        let soft = q_next - logp_next.clone() * alpha.clone().reshape([1, 1, 1]);
-        let v_next: Tensor<2> = (logp_next.exp() * soft).sum_dim(2).reshape([b, h]);
+        let v_next = soft_value(logp_next, q_next, alpha.clone());
         let gammas: Vec<f32> = self.gammas.iter().map(|&g| g as f32).collect();
-        let y = tensor2(&rew, b, h, &inner) + v_next * tensor2(&gammas, 1, h, &inner);
+        let y = tensor2(&batch.rewards, b, h, &inner) + v_next * tensor2(&gammas, 1, h, &inner);
         let y = Tensor::from_inner(y);
-        let x = tensor2(&obs, b, ol, dev);
-        let a: Tensor<3> = tensor2(&onehot, b, na, dev).reshape([b, 1, na]);
+        let x = tensor2(&batch.obs, b, ol, dev);
+        let a: Tensor<3> = tensor2(&super::one_hot(&batch.actions, na), b, na, dev).reshape([b, 1, na]);
         let taken = |q: Tensor<2>| -> Tensor<2> { (streams(q) * a.clone()).sum_dim(2).reshape([b, h]) };
         let q1 = taken(self.critics.q1.forward(x.clone()));
         let q2 = taken(self.critics.q2.forward(x.clone()));
@@ -386,18 +462,21 @@ impl Sac {
         let grads = q_loss.backward();
         self.critics = self.critic_optim.step(lr, self.critics.clone(), grads);
 
-        // Actor, against the updated critics (detached), their streams averaged as ML-Agents.
+        // Actor, against the updated critics (detached), their streams averaged as ML-Agents:
+        // the loss Σₐ π(α log π − Q) is minus the soft value.
         let q_min = self.critics.q1.forward(x.clone()).min_pair(self.critics.q2.forward(x.clone()));
-        let q_min: Tensor<2> = streams(q_min).mean_dim(1).reshape([b, na]);
+        let q_min: Tensor<3> = streams(q_min).mean_dim(1);
         let q_min = Tensor::from_inner(q_min.detach().inner());
-        let logp = log_softmax(self.actor.policy_out(x, None).0, 1);
+        let logp = log_policy(self.actor.policy_out(x, None).0, &batch.unsafe_moves);
         let p = logp.clone().exp();
-        let policy_loss = (p.clone() * (logp.clone() * Tensor::from_inner(alpha) - q_min)).sum_dim(1).mean();
+        let policy_loss = -soft_value(logp.clone(), q_min, Tensor::from_inner(alpha)).mean();
         let entropy = -(p.clone() * logp.clone()).sum_dim(1).mean();
         let grads = policy_loss.backward();
         self.actor = self.actor_optim.step(lr, self.actor.clone(), grads);
 
-        // Temperature: raise α when the entropy is below target, lower it above.
+        // Temperature: raise α when the entropy is below target, lower it above. The target
+        // is ML-Agents' 0.2 · log |A| whatever the masks, as ML-Agents keeps it: a state
+        // with one allowed move has no entropy to give and pulls α up a little.
         let target = TARGET_ENTROPY_SCALE * (na as f64).ln();
         let deficit =
             Tensor::from_inner((p.detach().inner() * logp.detach().inner().add_scalar(target)).sum_dim(1).mean());
@@ -411,5 +490,118 @@ impl Sac {
         add(&mut sums.q, q_loss.detach().inner());
         add(&mut sums.entropy, entropy.detach().inner());
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::device::{DEFAULT_CPU, cpu_device};
+    use crate::learn::model::masked_actions;
+    use crate::learn::to_vec;
+
+    /// A row's s′ is the next row of the same agent, ring wrap included, and the masks a
+    /// transition draws are those of its s and its s′.
+    #[test]
+    fn a_drawn_transition_carries_the_masks_of_its_state_and_of_the_next() {
+        let (agents, ol) = (3, 2);
+        let mut replay = Replay::new(12, agents, ol, 1, true);
+        // Each decision of each agent has its own id, seen as its first observation float.
+        let bits = |id: usize| (id * 7 % 16) as u32;
+        for row in 0..10 {
+            let ids: Vec<usize> = (row * agents..(row + 1) * agents).collect();
+            let obs: Vec<f32> = ids.iter().flat_map(|&id| [id as f32, 0.0]).collect();
+            let masks: Vec<u32> = ids.iter().map(|&id| bits(id)).collect();
+            replay.push(&obs, Some(masks.as_slice()), &[0; 3], &[0.0; 3], &[false; 3]).unwrap();
+        }
+        let b = replay.batch(200, &mut Rng::new(1)).unwrap();
+        let kept = 6 * agents..9 * agents;
+        for r in 0..200 {
+            let (s, next) = (b.obs[r * ol] as usize, b.next[r * ol] as usize);
+            assert!(kept.contains(&s) && next == s + agents, "transition {s} → {next}");
+            assert_eq!((b.unsafe_moves[r], b.next_unsafe_moves[r]), (bits(s), bits(next)), "transition {s}");
+        }
+        assert!(replay.push(&[0.0; 6], None, &[0; 3], &[0.0; 3], &[false; 3]).is_err(), "a decision without masks");
+    }
+
+    /// Σₐ π(a|s)(Q − α log π) over the allowed actions only: the value, and the policy
+    /// loss's gradient through it, are the same whatever Q a masked action has, and a row
+    /// with every move unsafe masks nothing.
+    #[test]
+    fn the_soft_value_ignores_the_q_of_masked_actions() {
+        let dev = cpu_device(DEFAULT_CPU).autodiff();
+        let (b, na, alpha) = (3, 4, 0.2f32);
+        let raw: Vec<f32> = (0..b * na).map(|i| (i as f32 * 0.7).sin()).collect();
+        let bits = [0b0100, 0b1011, 0b1111];
+        let masked = |r: usize, a: usize| masked_actions(bits[r], na) >> a & 1 != 0;
+        let q_of = |q_masked: f32| -> Vec<f32> {
+            (0..b * na).map(|i| if masked(i / na, i % na) { q_masked } else { (i as f32 * 0.3).cos() }).collect()
+        };
+        let run = |q_masked: f32, masks: &[u32]| {
+            let logits = tensor2(&raw, b, na, &dev).require_grad();
+            let q = tensor2(&q_of(q_masked), b, na, &dev).reshape([b, 1, na]);
+            let v = soft_value(log_policy(logits.clone(), masks), q, tensor2(&[alpha], 1, 1, &dev));
+            let grads = (-v.clone().mean()).backward();
+            (to_vec(v.inner()).unwrap(), to_vec(logits.grad(&grads).unwrap()).unwrap())
+        };
+        let (value, grad) = run(0.0, &bits);
+        for r in 0..b {
+            let allowed: Vec<usize> = (0..na).filter(|&a| !masked(r, a)).collect();
+            let z: f32 = allowed.iter().map(|&a| raw[r * na + a].exp()).sum();
+            let expected: f32 = allowed
+                .iter()
+                .map(|&a| {
+                    let p = raw[r * na + a].exp() / z;
+                    p * (q_of(0.0)[r * na + a] - alpha * p.ln())
+                })
+                .sum();
+            assert!((value[r] - expected).abs() < 1e-5, "row {r}: {} vs {expected}", value[r]);
+            for a in (0..na).filter(|&a| masked(r, a)) {
+                assert_eq!(grad[r * na + a], 0.0, "row {r}: gradient into masked action {a}");
+            }
+        }
+        for q_masked in [1e30, -1e30, 1e6] {
+            assert_eq!(run(q_masked, &bits), (value.clone(), grad.clone()), "masked actions' Q {q_masked}");
+        }
+        assert_ne!(run(1e6, &[]).0, run(0.0, &[]).0, "unmasked, the same Q moves the value");
+    }
+
+    /// SAC with masks on eight one-bay factories, updating once a decision from its third
+    /// on: no collected decision takes a move that was masked for it, while many had one.
+    #[test]
+    fn sac_with_masks_never_samples_a_masked_move() {
+        use crate::sim::vecenv::CpuVecEnv;
+        let s = crate::learn::testbed::one_bay(30);
+        let network = NetworkConfig::new(s.obs_len(), s.action_dim())
+            .with_hidden_units(16)
+            .with_mask_unsafe_moves(true)
+            .with_seed(2);
+        let hyper = SacHyper {
+            batch_size: 16,
+            buffer_size: 4096,
+            learning_rate: 1e-3,
+            learning_rate_schedule: crate::learn::config::Schedule::Constant,
+            buffer_init_steps: 0,
+            tau: 0.01,
+            steps_per_update: 8.0,
+            init_entcoef: 0.5,
+            reward_signal_steps_per_update: 8.0,
+        };
+        let mut sac = Sac::new(hyper, network, vec![0.99], None, &cpu_device(DEFAULT_CPU), 3).unwrap();
+        let mut env = CpuVecEnv::new(&s, 8).unwrap();
+        let mut col = Collector::new(&sac.policy(), &mut env).unwrap();
+        let losses = sac.run(&mut env, &mut col, 120, 0.0).unwrap();
+        assert!(losses.updates > 0 && losses.policy.is_finite() && losses.q.is_finite(), "{losses:?}");
+        let r = &sac.replay;
+        assert!(r.written * r.agents == 960 && r.written <= r.slots, "every decision is still in the buffer");
+        let na = s.action_dim();
+        let mut masked_decisions = 0;
+        for (i, (&a, &bits)) in r.actions.iter().zip(&r.unsafe_moves).enumerate().take(960) {
+            let masked = masked_actions(bits, na);
+            assert_eq!(masked >> a & 1, 0, "decision {i} took masked move {a} (mask {masked:04b})");
+            masked_decisions += (masked != 0) as usize;
+        }
+        // A policy that ignored the masks would take a masked move among these almost surely.
+        assert!(masked_decisions >= 100, "only {masked_decisions} decisions had a masked move");
     }
 }
