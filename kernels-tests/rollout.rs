@@ -6,6 +6,7 @@
 
 use crate::support::*;
 use lifters::gpu::{GpuContext, GpuOptions, GpuVecEnv};
+use lifters::sim::layout::EventTotals;
 use lifters::sim::scenario::{self, Scenario, ScenarioConfig};
 use lifters::sim::state::Field;
 use lifters::sim::vecenv::{CpuVecEnv, VecEnv};
@@ -34,7 +35,16 @@ fn check_step(cpu: &mut dyn VecEnv, gpu: &mut dyn VecEnv, label: &str) -> Result
     Ok(())
 }
 
-fn rollout(name: &str, factories: usize, decisions: u32, opts: GpuOptions, tweak: fn(&mut ScenarioConfig)) {
+/// How often, over a rollout, one lifter began a contact of one kind twice within one
+/// decision: the contact began, ended and began again between two observations.
+fn contacts_renewed_within_a_decision(before: &[EventTotals], after: &[EventTotals]) -> usize {
+    let kinds = |t: &EventTotals| {
+        [t.contact_wall, t.contact_obstacle, t.contact_machine, t.contact_truck, t.contact_human, t.contact_lifter]
+    };
+    before.iter().zip(after).map(|(a, b)| kinds(a).iter().zip(kinds(b)).filter(|(x, y)| y - *x >= 2).count()).sum()
+}
+
+fn rollout(name: &str, factories: usize, decisions: u32, opts: GpuOptions, tweak: fn(&mut ScenarioConfig)) -> usize {
     let test = format!(
         "{name} rollout{}{}{}{}{}",
         if opts.constant_counts { " with constant counts" } else { "" },
@@ -46,7 +56,7 @@ fn rollout(name: &str, factories: usize, decisions: u32, opts: GpuOptions, tweak
             None => String::new(),
         }
     );
-    let Some(ctx) = gpu(&test) else { return };
+    let Some(ctx) = gpu(&test) else { return 0 };
     let start = Instant::now();
     let s = faulty_with(name, 7, 300, tweak);
     let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
@@ -56,11 +66,13 @@ fn rollout(name: &str, factories: usize, decisions: u32, opts: GpuOptions, tweak
         compare(&s, &c, g, Field::ALL, label).unwrap_or_else(|e| panic!("{e}"));
     };
     full(&mut cpu, &mut gpu, &format!("{test}, after the reset"));
-    let mut resets = 0;
+    let (mut resets, mut renewed) = (0, 0);
     for t in 0..decisions {
         let a = action_words(&s, factories, t);
+        let before = cpu.world().unwrap().totals.clone();
         step_words(&mut cpu, &a).unwrap();
         step_words(&mut gpu, &a).unwrap();
+        renewed += contacts_renewed_within_a_decision(&before, &cpu.world().unwrap().totals);
         let label = format!("{test}, decision {}", t + 1);
         check_step(&mut cpu, &mut gpu, &label).unwrap_or_else(|e| panic!("{e}"));
         resets += cpu.dones().unwrap().iter().filter(|&&d| d == 1).count();
@@ -77,12 +89,25 @@ fn rollout(name: &str, factories: usize, decisions: u32, opts: GpuOptions, tweak
         s.lifters(),
         start.elapsed().as_secs_f64()
     );
+    renewed
 }
 
 #[test]
 fn rollout_paper_6() {
     // Three chunks, so the RNG's global factory index is exercised across chunk bounds.
     rollout("paper-6", 256, 200, GpuOptions { max_chunk_factories: Some(100), ..Default::default() }, |_| {});
+}
+
+/// The shared floor, where contacts also begin and end within one held decision (a human
+/// or a lifter moves out of the way and back), and its largest size.
+#[test]
+fn rollout_shared_6() {
+    let renewed =
+        rollout("shared-6", 128, 200, GpuOptions { max_chunk_factories: Some(50), ..Default::default() }, |_| {});
+    if gpu("shared-6 renewed contacts").is_some() {
+        assert!(renewed > 0, "no contact began twice within a decision: the case is not exercised");
+    }
+    rollout("shared-64", 2, 100, GpuOptions::default(), |_| {});
 }
 
 #[test]

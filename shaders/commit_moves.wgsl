@@ -39,10 +39,13 @@ fn commit_moves_at(f: u32, i: u32, id: u32) {
     } else {
         vel[id] = Vec2i(0, 0);
     }
-    events[id] = StepEvents(hit, 0u, 0u, 0u);
-    reward[id] = collision_reward(hit);
+    let began = hit & ~contact[id];
+    contact[id] = hit;
+    events[id] = StepEvents(hit, 0u, 0u, 0u, began);
+    reward[id] = collision_reward(select(hit, began, params.per_contact != 0u));
     // Only a lane that hit something loads and stores its totals: lavapipe skips the
-    // loads and stores of lanes an `if` leaves out (docs/gpu.md).
+    // loads and stores of lanes an `if` leaves out (docs/gpu.md). A contact begins only
+    // on a hit, so its counters are inside the same test.
     if (hit != 0u) {
         var t = totals[id];
         t.wall += flag(hit, HIT_WALL);
@@ -51,6 +54,12 @@ fn commit_moves_at(f: u32, i: u32, id: u32) {
         t.truck += flag(hit, HIT_TRUCK);
         t.human += flag(hit, HIT_HUMAN);
         t.lifter += flag(hit, HIT_LIFTER);
+        t.contact_wall += flag(began, HIT_WALL);
+        t.contact_obstacle += flag(began, HIT_OBSTACLE);
+        t.contact_machine += flag(began, HIT_MACHINE);
+        t.contact_truck += flag(began, HIT_TRUCK);
+        t.contact_human += flag(began, HIT_HUMAN);
+        t.contact_lifter += flag(began, HIT_LIFTER);
         totals[id] = t;
     }
 }

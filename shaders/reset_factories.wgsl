@@ -24,6 +24,7 @@ fn reset_factories_at(f: u32) {
             pos[k] = Vec2i(s.x + i32(jx) - jit, s.y + i32(jy) - jit);
             vel[k] = Vec2i(0, 0);
             cargo[k] = NONE;
+            contact[k] = 0u;
             health[k] = Health(1u, 0u);
         }
         for (var h = 0u; h < params.humans; h++) {

@@ -226,8 +226,9 @@ fn factory_actions(actions: Actions<'_>, f: usize, lifters: usize) -> Actions<'_
 }
 
 fn delta(now: &EventTotals, last: &EventTotals) -> EventTotals {
-    let (now, last): (&[u32; 8], &[u32; 8]) = (bytemuck::cast_ref(now), bytemuck::cast_ref(last));
-    bytemuck::cast(std::array::from_fn::<u32, 8, _>(|i| now[i].wrapping_sub(last[i])))
+    const WORDS: usize = size_of::<EventTotals>() / 4;
+    let (now, last): (&[u32; WORDS], &[u32; WORDS]) = (bytemuck::cast_ref(now), bytemuck::cast_ref(last));
+    bytemuck::cast(std::array::from_fn::<u32, WORDS, _>(|i| now[i].wrapping_sub(last[i])))
 }
 
 #[cfg(test)]

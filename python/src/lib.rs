@@ -39,16 +39,24 @@ fn backend(name: &str) -> PyResult<Backend> {
 }
 
 /// The columns of `events()`: the fields of `EventTotals`, in their order.
-const EVENT_COLUMNS: [&str; 8] = [
-    "collisions_wall",
-    "collisions_obstacle",
-    "collisions_machine",
-    "collisions_truck",
-    "collisions_human",
-    "collisions_lifter",
+const EVENT_COLUMNS: [&str; 14] = [
+    // Steps on which a move was blocked, by what blocked it.
+    "blocked_steps_wall",
+    "blocked_steps_obstacle",
+    "blocked_steps_machine",
+    "blocked_steps_truck",
+    "blocked_steps_human",
+    "blocked_steps_lifter",
     "picks",
     // `EventTotals::drops`: a brick set down in a drop zone is a delivery.
     "deliveries",
+    // Collisions as events: contacts begun, by kind.
+    "contacts_wall",
+    "contacts_obstacle",
+    "contacts_machine",
+    "contacts_truck",
+    "contacts_human",
+    "contacts_lifter",
 ];
 const _: () = assert!(std::mem::size_of::<lifters::sim::layout::EventTotals>() == 4 * EVENT_COLUMNS.len());
 
@@ -183,7 +191,7 @@ impl CoreVecEnv {
     }
 
     /// The last step's `(rewards float32[agents], truncated bool[agents], events
-    /// uint32[agents, 8])`, copies; the events' columns are `EVENT_COLUMNS` (checked
+    /// uint32[agents, 14])`, copies; the events' columns are `EVENT_COLUMNS` (checked
     /// against the summary's counters by the Python tests).
     #[allow(clippy::type_complexity)]
     fn outputs<'py>(

@@ -56,11 +56,11 @@ def test_a_trained_policy_acts_in_python_as_on_the_command_line(run, masked_run,
         masks = env.action_masks() if masked else None
         obs, _, _, ended, _ = env.step(policy.act(obs, deterministic=greedy, ended=ended, action_masks=masks))
     mine = env.summary()
-    for key in ["bricks_delivered", "picks", "collisions", "mean_reward_per_lifter"]:
+    for key in ["bricks_delivered", "picks", "contacts", "blocked_steps", "mean_reward_per_lifter"]:
         assert mine[key] == ref[key], key
     # Something to agree on: the greedy policy drives into the truck, the sampled one
     # also picks bricks (after 1024 decisions of training).
-    assert sum(ref["collisions"].values()) + ref["picks"] > 0
+    assert sum(ref["blocked_steps"].values()) + ref["picks"] > 0
 
 
 def test_action_masks_allow_all_but_the_unsafe_moves_and_a_masking_policy_needs_them(masked_run):

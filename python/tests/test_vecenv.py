@@ -102,7 +102,7 @@ def test_python_equals_lifters_simulate_bit_for_bit(scenario, tmp_path):
     rewards = random_rollout(env, ref["decisions"])
     mine = env.summary()
     for key in ["bricks_delivered", "picks", "collections_completed", "bricks_on_floor", "bricks_carried",
-                "collisions", "mean_reward_per_lifter"]:
+                "contacts", "blocked_steps", "mean_reward_per_lifter"]:
         assert mine[key] == ref[key], f"{scenario}: {key}"
     final = np.fromfile(obs_file, "<f4").reshape(env.num_agents, env.obs_len)
     assert np.array_equal(env._obs, final), f"{scenario}: the last observations, bit for bit"
@@ -121,9 +121,10 @@ def test_event_columns_add_up_to_the_summary():
             sums[name] += int(infos[name].sum())
     s = env.summary()
     assert sums["picks"] == s["picks"] > 0
-    for kind, n in s["collisions"].items():
-        assert sums[f"collisions_{kind}"] == n, kind
-    assert sum(s["collisions"].values()) > 0
+    for figure in ("contacts", "blocked_steps"):
+        for kind, n in s[figure].items():
+            assert sums[f"{figure}_{kind}"] == n, (figure, kind)
+    assert 0 < sum(s["contacts"].values()) <= sum(s["blocked_steps"].values())
 
 
 def test_bad_input_is_a_value_error_naming_the_problem(tmp_path):

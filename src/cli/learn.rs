@@ -4,7 +4,7 @@ use lifters::env::Backend;
 use lifters::learn::curves::{Curves, write_curves};
 use lifters::learn::demos::Demos;
 use lifters::learn::device::{CpuKind, cpu_device};
-use lifters::learn::eval::{EvalReport, evaluate};
+use lifters::learn::eval::{EvalReport, MeanSpread, evaluate};
 use lifters::learn::train::{TrainOptions, read_metrics, train};
 use lifters::sim::scenario;
 use std::path::PathBuf;
@@ -199,16 +199,21 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
 
 fn print_eval(r: &EvalReport) {
     println!("{} policy on {} · {} lifters · {} steps per seed", r.policy, r.scenario, r.lifters, r.steps);
-    println!("{:>6} {:>10} {:>11} {:>12}", "seed", "bricks", "collisions", "mean reward");
+    println!("{:>6} {:>10} {:>10} {:>13} {:>12}", "seed", "bricks", "contacts", "blocked steps", "mean reward");
     for s in &r.seeds {
-        println!("{:>6} {:>10} {:>11} {:>12.3}", s.seed, s.bricks_delivered, s.collisions, s.mean_reward);
+        println!(
+            "{:>6} {:>10} {:>10} {:>13} {:>12.3}",
+            s.seed, s.bricks_delivered, s.contacts, s.blocked_steps, s.mean_reward
+        );
     }
+    let pm = |m: &MeanSpread, digits: usize| format!("{:.digits$}±{:.digits$}", m.mean, m.spread);
     println!(
-        "{:>6} {:>10} {:>11} {:>12}",
+        "{:>6} {:>10} {:>10} {:>13} {:>12}",
         "mean",
-        format!("{:.1}±{:.1}", r.bricks_delivered.mean, r.bricks_delivered.spread),
-        format!("{:.1}±{:.1}", r.collisions.mean, r.collisions.spread),
-        format!("{:.3}±{:.3}", r.mean_reward.mean, r.mean_reward.spread)
+        pm(&r.bricks_delivered, 1),
+        pm(&r.contacts, 1),
+        pm(&r.blocked_steps, 1),
+        pm(&r.mean_reward, 3)
     );
 }
 

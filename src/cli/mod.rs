@@ -61,6 +61,24 @@ pub enum Command {
     /// Run a whole experiment from a spec: train and evaluate a matrix, measure faults and
     /// scaling, draw the figures and write the report.
     Experiment(experiment::ExperimentArgs),
+    /// Print a scenario (a built-in or a file) as the TOML file that describes it exactly.
+    Scenario(ScenarioArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ScenarioArgs {
+    /// A built-in scenario (shared-N, paper-1, paper-4, paper-6, factory-N, random-N) or a
+    /// TOML file.
+    pub scenario: String,
+    /// Seeds the layout of random-N.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u32,
+}
+
+fn print_scenario(a: ScenarioArgs) -> anyhow::Result<()> {
+    let s = lifters::sim::scenario::load(&a.scenario, a.seed)?;
+    print!("{}", toml::to_string(&s.config)?);
+    Ok(())
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -74,5 +92,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::BenchNn(a) => learn::bench_nn(a),
         Command::Plot(a) => learn::plot(a),
         Command::Experiment(a) => experiment::run_experiment(a),
+        Command::Scenario(a) => print_scenario(a),
     }
 }

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct PolicyArgs {
-    /// A built-in scenario (paper-1, paper-4, paper-6, factory-N, random-N) or a TOML file
+    /// A built-in scenario (shared-N, paper-1, paper-4, paper-6, factory-N, random-N) or a TOML file
     /// [default: the run's scenario with --run, paper-6 otherwise].
     #[arg(long)]
     pub scenario: Option<String>,

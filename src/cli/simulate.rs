@@ -99,7 +99,6 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&r)?);
         return Ok(());
     }
-    let c = &r.summary.collisions;
     println!(
         "scenario {} · {} policy · {} factories × {} lifters · {} steps ({} decisions) · seed {}",
         r.scenario, r.policy, r.factories, r.lifters, r.steps, r.decisions, r.seed
@@ -109,10 +108,18 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
     println!("collections completed {:>10}", r.summary.collections_completed);
     println!("bricks on floor       {:>10}", r.summary.bricks_on_floor);
     println!("bricks carried        {:>10}", r.summary.bricks_carried);
-    println!(
-        "collisions            wall {} · lifter {} · human {} · truck {} · obstacle {} · machine {}",
-        c.wall, c.lifter, c.human, c.truck, c.obstacle, c.machine
-    );
+    for (name, c) in [("contacts", &r.summary.contacts), ("blocked steps", &r.summary.blocked_steps)] {
+        println!(
+            "{name:<21} {:>10}  (wall {} · lifter {} · human {} · truck {} · obstacle {} · machine {})",
+            c.total(),
+            c.wall,
+            c.lifter,
+            c.human,
+            c.truck,
+            c.obstacle,
+            c.machine
+        );
+    }
     println!("mean reward / lifter  {:>10.3}", r.summary.mean_reward_per_lifter);
     println!("agent-steps / s       {:>10.0}  ({:.0} decisions / s)", r.agent_steps_per_s, r.decisions_per_s);
     Ok(())

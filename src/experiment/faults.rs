@@ -163,14 +163,13 @@ fn fault_run(
         Ok(())
     })?;
     let sum = Summary::of(&sc, env.world()?);
-    let accounted = sum.bricks_delivered + sum.bricks_on_floor + sum.bricks_carried + sum.bricks_retired;
     let since_failure = |t: Option<u32>| first_failure.zip(t).map(|(f, t)| (t - f) as f64 * STEP_SECONDS);
     let seconds_to_new_owners = since_failure(resolved_at);
     let seconds_to_pick_orphans = if orphaned_at_failure == 0 { None } else { since_failure(picked_at) };
     Ok(FaultRun {
         seed,
         bricks_delivered: sum.bricks_delivered,
-        bricks_lost: sum.bricks_spawned as i64 - accounted as i64,
+        bricks_lost: sum.bricks_lost(),
         orphaned_at_failure,
         seconds_to_new_owners,
         seconds_to_pick_orphans,

@@ -309,7 +309,7 @@ pub fn scaling(path: &Path, r: &ScalingResult) -> anyhow::Result<()> {
             .map_err(&err)?;
         chart
             .configure_mesh()
-            .x_desc("lifters per factory (factory-N)")
+            .x_desc(format!("lifters per factory ({}-N)", r.family))
             .y_desc(y_label)
             .y_label_formatter(&|v| format_steps(*v))
             .label_style(("sans-serif", 13))

@@ -382,8 +382,12 @@ fn plan(ctx: &Experiment) -> anyhow::Result<Vec<Work>> {
 /// demonstrations of the cell's scenario.
 fn write_cell_config(ctx: &Experiment, trainer: &Trainer, scenario: &str) -> anyhow::Result<()> {
     let m = ctx.spec.matrix.as_ref().expect("cells come from the matrix");
-    let budget =
-        Budget { max_steps: m.max_steps, summary_freq: m.summary_freq, checkpoint_interval: m.checkpoint_interval };
+    let budget = Budget {
+        max_steps: m.max_steps,
+        summary_freq: m.summary_freq,
+        checkpoint_interval: m.checkpoint_interval,
+        mask_unsafe_moves: m.mask_unsafe_moves,
+    };
     write_config(&trainer.config, &ctx.layout.cell_config(&trainer.name, scenario), &ctx.layout.demo(scenario), budget)
 }
 
@@ -393,6 +397,8 @@ pub struct Budget {
     pub max_steps: Count,
     pub summary_freq: Option<Count>,
     pub checkpoint_interval: Option<Count>,
+    /// Replaces every config's `network_settings.mask_unsafe_moves`.
+    pub mask_unsafe_moves: Option<bool>,
 }
 
 /// Writes `config` with `budget` and the demonstrations at `demo` to `path` (rewritten
@@ -405,6 +411,9 @@ pub fn write_config(config: &TrainerConfig, path: &Path, demo: &Path, budget: Bu
     }
     if let Some(c) = budget.checkpoint_interval {
         file.checkpoint_interval = c;
+    }
+    if let Some(m) = budget.mask_unsafe_moves {
+        file.network_settings.mask_unsafe_moves = m;
     }
     // Absolute, because a trainer reads demo paths from the working directory.
     let demo = std::path::absolute(demo)?.display().to_string();

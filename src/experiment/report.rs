@@ -15,13 +15,15 @@ use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 /// Bricks moved in the first five minutes of testing, as the paper publishes them:
-/// (scenario, trainer, bricks, where).
-pub const PAPER_BRICKS: &[(&str, &str, f64, &str)] = &[
-    ("paper-1", "proposed", 20.0, "Fig. 6"),
-    ("paper-4", "proposed", 155.0, "Fig. 7"),
-    ("paper-6", "proposed", 405.0, "Fig. 8"),
-    ("paper-6", "ppo", 252.0, "Fig. 8"),
-    ("paper-6", "sac", 63.0, "Fig. 8"),
+/// (lifters, trainer, bricks, where). They stand beside every scenario with that many
+/// lifters (the paper's factory layout is not published, so both `paper-N` and
+/// `shared-N` are readings of it).
+pub const PAPER_BRICKS: &[(usize, &str, f64, &str)] = &[
+    (1, "proposed", 20.0, "Fig. 6"),
+    (4, "proposed", 155.0, "Fig. 7"),
+    (6, "proposed", 405.0, "Fig. 8"),
+    (6, "ppo", 252.0, "Fig. 8"),
+    (6, "sac", 63.0, "Fig. 8"),
 ];
 
 /// The paper's test: the first five minutes, 3000 steps of 0.1 s.
@@ -47,7 +49,12 @@ pub struct MatrixRow {
     /// Over training seeds of each cell's eval mean (one seed, and references: over the
     /// eval seeds).
     pub bricks: MeanSpread,
-    pub collisions: MeanSpread,
+    /// Collisions as events (contacts begun), and the steps on which a move was blocked.
+    pub contacts: MeanSpread,
+    pub blocked_steps: MeanSpread,
+    /// Bricks not delivered by the end of the eval, and bricks lost (conservation: 0).
+    pub bricks_left: MeanSpread,
+    pub bricks_lost: i64,
     pub seeds: usize,
     /// Training decisions per second over the row's cells (references: none).
     pub decisions_per_s: Option<f64>,
@@ -103,7 +110,10 @@ pub fn matrix_rows(spec: &Spec, layout: &Layout) -> Vec<MatrixRow> {
                 scenario: scenario.clone(),
                 policy: t.to_string(),
                 bricks: over(|c| c.eval.bricks_delivered),
-                collisions: over(|c| c.eval.collisions),
+                contacts: over(|c| c.eval.contacts),
+                blocked_steps: over(|c| c.eval.blocked_steps),
+                bricks_left: over(|c| c.eval.bricks_left),
+                bricks_lost: mine.iter().map(|c| c.eval.bricks_lost).sum(),
                 seeds: mine.len(),
                 decisions_per_s: Some(decisions / seconds.max(1e-9)),
             });
@@ -114,7 +124,10 @@ pub fn matrix_rows(spec: &Spec, layout: &Layout) -> Vec<MatrixRow> {
                     scenario: scenario.clone(),
                     policy: policy.into(),
                     bricks: r.eval.bricks_delivered,
-                    collisions: r.eval.collisions,
+                    contacts: r.eval.contacts,
+                    blocked_steps: r.eval.blocked_steps,
+                    bricks_left: r.eval.bricks_left,
+                    bricks_lost: r.eval.bricks_lost,
                     seeds: r.eval.seeds.len(),
                     decisions_per_s: None,
                 });
@@ -126,7 +139,8 @@ pub fn matrix_rows(spec: &Spec, layout: &Layout) -> Vec<MatrixRow> {
 
 /// The paper's figure for a row, if it publishes one.
 pub fn paper_bricks(scenario: &str, policy: &str) -> Option<(f64, &'static str)> {
-    PAPER_BRICKS.iter().find(|p| p.0 == scenario && p.1 == policy).map(|p| (p.2, p.3))
+    let lifters = crate::sim::scenario::load(scenario, 0).ok()?.lifters();
+    PAPER_BRICKS.iter().find(|p| p.0 == lifters && p.1 == policy).map(|p| (p.2, p.3))
 }
 
 /// The matrix table's line for a row, exactly as the report writes it; the paper's
@@ -141,12 +155,15 @@ pub fn matrix_line(r: &MatrixRow, demonstrator: Option<f64>, comparable: bool) -
         .map_or("—".to_string(), |(v, fig)| format!("{v:.0} ({fig})"));
     let speed = r.decisions_per_s.map_or("—".to_string(), |v| format!("{v:.0}"));
     format!(
-        "| {} | {} | {} | {} | {vs} | {} | {paper} | {speed} |",
+        "| {} | {} | {} | {} | {vs} | {} | {} | {} | {} | {paper} | {speed} |",
         r.scenario,
         r.policy,
         r.seeds,
         pm(r.bricks),
-        pm(r.collisions)
+        pm(r.contacts),
+        pm(r.blocked_steps),
+        pm(r.bricks_left),
+        r.bricks_lost
     )
 }
 
@@ -328,8 +345,10 @@ pub fn write(spec: &Spec, layout: &Layout, facts: &RunFacts) -> anyhow::Result<P
         writeln!(w, "## Matrix\n")?;
         writeln!(
             w,
-            "{} scenarios × {} trainers × {} seeds, {} decisions per run, {} factories. Bricks and collisions per factory \
-             in the eval protocol; ± is the sample standard deviation over the training seeds (of each seed's mean over the \
+            "{} scenarios × {} trainers × {} seeds, {} decisions per run, {} factories. Bricks, contacts (collisions as \
+             events: a contact counts once, however long it lasts), blocked steps, the bricks not delivered by the end (left on \
+             the floor or carried) and the bricks lost (spawned but neither delivered, left nor retired: 0 unless a \
+             rule loses one; summed over the seeds) per factory in the eval protocol; ± is the sample standard deviation over the training seeds (of each seed's mean over the \
              eval seeds), or over the eval seeds for a single training seed and for the reference policies. The paper's \
              figures are shown when the protocol is its own (the first 5 minutes).\n",
             m.scenarios.len(),
@@ -340,9 +359,9 @@ pub fn write(spec: &Spec, layout: &Layout, facts: &RunFacts) -> anyhow::Result<P
         )?;
         writeln!(
             w,
-            "| scenario | policy | seeds | bricks | of demonstrator | collisions | paper's bricks | train decisions/s |"
+            "| scenario | policy | seeds | bricks | of demonstrator | contacts | blocked steps | bricks left | bricks lost | paper's bricks | train decisions/s |"
         )?;
-        writeln!(w, "| --- | --- | --- | --- | --- | --- | --- | --- |")?;
+        writeln!(w, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")?;
         for r in &rows {
             let demo =
                 rows.iter().find(|d| d.scenario == r.scenario && d.policy == "demonstrator").map(|d| d.bricks.mean);
@@ -352,18 +371,22 @@ pub fn write(spec: &Spec, layout: &Layout, facts: &RunFacts) -> anyhow::Result<P
             writeln!(w, "\nNot finished (left out above): {}.", missing.join(", "))?;
         }
         writeln!(w, "\n### Cells\n")?;
-        writeln!(w, "| cell | decisions | train wall | decisions/s | bricks (eval seeds) | collisions | eval wall |")?;
-        writeln!(w, "| --- | --- | --- | --- | --- | --- | --- |")?;
+        writeln!(
+            w,
+            "| cell | decisions | train wall | decisions/s | bricks (eval seeds) | contacts | blocked steps | eval wall |"
+        )?;
+        writeln!(w, "| --- | --- | --- | --- | --- | --- | --- | --- |")?;
         for c in &cells {
             writeln!(
                 w,
-                "| {} | {} | {} | {:.0} | {} | {} | {} |",
+                "| {} | {} | {} | {:.0} | {} | {} | {} | {} |",
                 cell_id(&c.scenario, &c.trainer, c.seed),
                 c.decisions,
                 hms(c.train_seconds),
                 c.decisions as f64 / c.train_seconds.max(1e-9),
                 pm(c.eval.bricks_delivered),
-                pm(c.eval.collisions),
+                pm(c.eval.contacts),
+                pm(c.eval.blocked_steps),
                 hms(c.eval_seconds)
             )?;
         }
@@ -445,7 +468,7 @@ fn write_faults(w: &mut String, f: &FaultsResult, gif: bool) -> anyhow::Result<(
 }
 
 fn write_scaling(w: &mut String, s: &ScalingResult) -> anyhow::Result<()> {
-    writeln!(w, "\n## Scaling (factory-N)\n")?;
+    writeln!(w, "\n## Scaling ({}-N)\n", s.family)?;
     writeln!(
         w,
         "Bricks per lifter in the eval protocol (trained policies transferred from {}); the simulator's agent-steps/s under \

@@ -1,10 +1,10 @@
-//! Scaling: `factory-N` for each N of the spec — bricks per lifter in the eval protocol for
-//! each policy (a trained policy is the matrix's, trained on paper-6 and transferred:
-//! its observations do not depend on N), the simulator's speed under random moves, and
-//! the trainer's end-to-end speed.
+//! Scaling: `<family>-N` (`factory-N` or `shared-N`) for each N of the spec — bricks per
+//! lifter in the eval protocol for each policy (a trained policy is the matrix's, trained
+//! on `trained_on` and transferred: its observations do not depend on N), the simulator's
+//! speed under random moves, and the trainer's end-to-end speed.
 
 use super::faults::{actor_choice, load_policy};
-use super::spec::{PolicyRef, TRAINED_ON, trainer_name};
+use super::spec::{PolicyRef, trainer_name};
 use super::{Budget, Experiment, needs_demos, read_result, record_demos, write_config, write_result};
 use crate::env::{RandomActor, make_env, rollout};
 use crate::learn::config::TrainerConfig;
@@ -18,7 +18,10 @@ pub struct PolicyBricks {
     pub policy: String,
     /// Bricks per lifter over the eval steps, mean and spread over the eval seeds.
     pub bricks_per_lifter: MeanSpread,
-    pub collisions: MeanSpread,
+    #[serde(default)]
+    pub contacts: MeanSpread,
+    #[serde(alias = "collisions")]
+    pub blocked_steps: MeanSpread,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -37,7 +40,15 @@ pub struct ScalingResult {
     /// The timed trainer config's name (its file's stem).
     pub trainer: String,
     pub transferred_from: String,
+    /// The scenarios measured: `<family>-N`.
+    #[serde(default = "factory_family")]
+    pub family: String,
     pub rows: Vec<ScalingRow>,
+}
+
+/// What results written before `scaling.family` measured.
+fn factory_family() -> String {
+    "factory".into()
 }
 
 pub fn run(ctx: &Experiment) -> anyhow::Result<Option<bool>> {
@@ -50,12 +61,12 @@ pub fn run(ctx: &Experiment) -> anyhow::Result<Option<bool>> {
     let refs: Vec<PolicyRef> = sc.policies.iter().map(|p| PolicyRef::parse(p)).collect();
     let mut loaded = vec![];
     for p in &refs {
-        loaded.push(load_policy(ctx, p, TRAINED_ON)?);
+        loaded.push(load_policy(ctx, p, &sc.trained_on)?);
     }
     let bar = ctx.bar(sc.lifters.len() as u64, "scaling measurement");
     let mut rows = vec![];
     for &n in &sc.lifters {
-        let name = format!("factory-{n}");
+        let name = sc.scenario(n);
         let s = scenario::load(&name, 0)?;
         let mut policies = vec![];
         for (p, policy) in refs.iter().zip(&loaded) {
@@ -67,7 +78,8 @@ pub fn run(ctx: &Experiment) -> anyhow::Result<Option<bool>> {
             policies.push(PolicyBricks {
                 policy: p.label(),
                 bricks_per_lifter: per(e.bricks_delivered),
-                collisions: e.collisions,
+                contacts: e.contacts,
+                blocked_steps: e.blocked_steps,
             });
         }
         let mut env = make_env(&s, sc.factories, ctx.backend)?;
@@ -85,7 +97,8 @@ pub fn run(ctx: &Experiment) -> anyhow::Result<Option<bool>> {
     let r = ScalingResult {
         factories: sc.factories,
         trainer: trainer_name(&sc.trainer),
-        transferred_from: TRAINED_ON.into(),
+        transferred_from: sc.trained_on.clone(),
+        family: sc.family.clone(),
         rows,
     };
     write_result(&path, &r)?;
@@ -102,7 +115,12 @@ fn time_trainer(ctx: &Experiment, trainer: &TrainerConfig, scenario: &str) -> an
         record_demos(ctx, scenario, 1, &demo)?;
     }
     let config = ctx.layout.dir.join("configs").join(format!("scaling-{scenario}.yaml"));
-    let budget = Budget { max_steps: sc.train_decisions, summary_freq: None, checkpoint_interval: None };
+    let budget = Budget {
+        max_steps: sc.train_decisions,
+        summary_freq: None,
+        checkpoint_interval: None,
+        mask_unsafe_moves: None,
+    };
     write_config(trainer, &config, &demo, budget)?;
     let runs = ctx.layout.dir.join("scaling-runs");
     let mut o = TrainOptions::new(&config, scenario, scenario);

@@ -47,6 +47,10 @@ pub struct Matrix {
     /// Demonstrator episodes recorded per scenario for the configs that read demos.
     #[serde(default = "default_demo_episodes")]
     pub demo_episodes: usize,
+    /// Replaces every trainer config's `network_settings.mask_unsafe_moves`, so that the
+    /// trainers compared are all masked or none is. Required where the configs disagree.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mask_unsafe_moves: Option<bool>,
 }
 
 fn first_seed() -> Vec<u32> {
@@ -94,10 +98,17 @@ pub struct FaultVariant {
     pub faults: Vec<ScheduledFaultConfig>,
 }
 
-/// Bricks per lifter and speeds as the lifter count grows (`factory-N`).
+/// Bricks per lifter and speeds as the lifter count grows (`<family>-N`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScalingSpec {
+    /// The built-in family measured at each N: `factory` (separate bays) or `shared`
+    /// (one floor).
+    #[serde(default = "default_family")]
+    pub family: String,
+    /// The matrix scenario whose trained policies are carried to every N.
+    #[serde(default = "default_trained_on")]
+    pub trained_on: String,
     pub lifters: Vec<usize>,
     /// As in `faults.policies`: each is evaluated at every N.
     pub policies: Vec<String>,
@@ -113,15 +124,26 @@ pub struct ScalingSpec {
     pub train_decisions: Count,
 }
 
+fn default_family() -> String {
+    "factory".into()
+}
+fn default_trained_on() -> String {
+    "paper-6".into()
+}
+
+impl ScalingSpec {
+    /// The scenario measured at `n` lifters.
+    pub fn scenario(&self, n: usize) -> String {
+        format!("{}-{n}", self.family)
+    }
+}
+
 fn default_timed_decisions() -> u32 {
     200
 }
 fn default_train_decisions() -> Count {
     Count(16384)
 }
-
-/// The scenario on which the scaling measurement's trained policies were trained.
-pub const TRAINED_ON: &str = "paper-6";
 
 /// Who drives the lifters in a fault or scaling measurement.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -202,6 +224,17 @@ impl Spec {
             anyhow::ensure!(m.max_steps.0 >= 1, "matrix.max_steps: must be at least 1");
             anyhow::ensure!(m.factories >= 1, "matrix.factories: must be at least 1");
             anyhow::ensure!(m.demo_episodes >= 1, "matrix.demo_episodes: must be at least 1");
+            if m.mask_unsafe_moves.is_none() {
+                let (masked, unmasked): (Vec<&Trainer>, Vec<&Trainer>) =
+                    trainers.iter().partition(|t| t.config.mask_unsafe_moves);
+                if let (Some(a), Some(b)) = (masked.first(), unmasked.first()) {
+                    anyhow::bail!(
+                        "matrix.mask_unsafe_moves: `{}` masks unsafe moves and `{}` does not; set it to true or false so that every trainer is treated the same",
+                        a.name,
+                        b.name
+                    );
+                }
+            }
             let mut seen = std::collections::BTreeSet::new();
             for s in &m.scenarios {
                 let sc = scenario::load(s, 0).with_context(|| format!("matrix.scenarios: {s}"))?;
@@ -228,7 +261,7 @@ impl Spec {
         if let Some(f) = &self.faults {
             let s = scenario::load(&f.scenario, 0).with_context(|| format!("faults.scenario: {}", f.scenario))?;
             crate::env::decisions_in(&s, self.eval.steps, "eval.steps")?;
-            self.check_policies(&f.policies, "faults.policies", &trainers, Some(&f.scenario))?;
+            self.check_policies(&f.policies, "faults.policies", &trainers, &f.scenario)?;
             anyhow::ensure!(!f.variants.is_empty(), "faults.variants: must hold at least one variant");
             for (k, v) in f.variants.iter().enumerate() {
                 if let Some(late) = v.faults.iter().find(|x| x.step >= self.eval.steps) {
@@ -247,13 +280,13 @@ impl Spec {
         if let Some(sc) = &self.scaling {
             anyhow::ensure!(!sc.lifters.is_empty(), "scaling.lifters: must hold at least one count");
             for &n in &sc.lifters {
-                scenario::load(&format!("factory-{n}"), 0).with_context(|| format!("scaling.lifters: {n}"))?;
+                scenario::load(&sc.scenario(n), 0).with_context(|| format!("scaling.lifters: {n}"))?;
             }
             anyhow::ensure!(sc.factories >= 1, "scaling.factories: must be at least 1");
             anyhow::ensure!(sc.timed_decisions >= 1, "scaling.timed_decisions: must be at least 1");
             anyhow::ensure!(sc.train_decisions.0 >= 1, "scaling.train_decisions: must be at least 1");
             TrainerConfig::load(&sc.trainer).context("scaling.trainer")?;
-            self.check_policies(&sc.policies, "scaling.policies", &trainers, None)?;
+            self.check_policies(&sc.policies, "scaling.policies", &trainers, &sc.trained_on)?;
         }
         Ok(())
     }
@@ -263,7 +296,7 @@ impl Spec {
         policies: &[String],
         key: &str,
         trainers: &[Trainer],
-        scenario: Option<&str>,
+        trained_on: &str,
     ) -> anyhow::Result<()> {
         anyhow::ensure!(!policies.is_empty(), "{key}: must name at least one policy");
         for p in policies {
@@ -273,11 +306,10 @@ impl Spec {
                         trainers.iter().any(|x| x.name == t),
                         "{key}: `{t}` is not demonstrator, random, run:<dir> or a trainer of matrix.trainers"
                     );
-                    let on = scenario.unwrap_or(TRAINED_ON);
                     let m = self.matrix.as_ref().expect("trainers come from the matrix");
                     anyhow::ensure!(
-                        m.scenarios.iter().any(|s| s == on),
-                        "{key}: `{t}` is trained only on matrix.scenarios, which do not hold {on}"
+                        m.scenarios.iter().any(|s| s == trained_on),
+                        "{key}: `{t}` is trained only on matrix.scenarios, which do not hold {trained_on}"
                     );
                 }
                 PolicyRef::Run(dir) => {
@@ -364,6 +396,16 @@ mod tests {
             (BASE.replace("name: t", "name: a/b"), "name:"),
             (format!("{BASE}eval:\n  steps: 0\n"), "eval.steps: must be at least 1"),
             (
+                BASE.replace("[configs/ppo.yaml]", "[configs/ppo.yaml, configs/proposed.yaml]"),
+                "matrix.mask_unsafe_moves: `proposed` masks unsafe moves and `ppo` does not",
+            ),
+            (
+                format!(
+                    "{BASE}scaling:\n  family: bays\n  lifters: [6]\n  policies: [demonstrator]\n  trainer: configs/ppo.yaml\n"
+                ),
+                "scaling.lifters: 6",
+            ),
+            (
                 format!(
                     "{BASE}faults:\n  scenario: paper-6\n  policies: [demonstrator]\n  variants:\n    - name: a\n      faults: [{{lifter: 1, step: 3000}}]\n"
                 ),
@@ -375,6 +417,32 @@ mod tests {
             assert!(e.contains(want), "{yaml}\n→ {e}\n(wanted `{want}`)");
             assert!(!e.contains('\n'), "not one line: {e}");
         }
+    }
+
+    /// Every committed spec parses and names only what exists, and the paper's comparisons
+    /// treat every trainer the same about masks.
+    #[test]
+    fn the_committed_specs_parse() {
+        // Cargo runs tests in the package's root, which the specs' paths are relative to.
+        let dir = Path::new("configs/experiments");
+        let mut names = vec![];
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            let spec = Spec::load(&path).unwrap_or_else(|e| panic!("{e:#}"));
+            names.push(spec.name.clone());
+            if let Some(m) = &spec.matrix {
+                let masked = match spec.name.as_str() {
+                    "paper" | "bays" | "smoke" => Some(false),
+                    "masked" => Some(true),
+                    _ => m.mask_unsafe_moves,
+                };
+                assert_eq!(m.mask_unsafe_moves, masked, "{}", path.display());
+            }
+        }
+        names.sort();
+        assert_eq!(names, ["bays", "faults", "masked", "paper", "partitions", "scaling", "smoke"]);
+        let paper = Spec::load(&dir.join("paper.yaml")).unwrap().matrix.unwrap();
+        assert_eq!(paper.scenarios, ["shared-1", "shared-4", "shared-6"], "the paper's matrix is on the shared floor");
     }
 
     #[test]

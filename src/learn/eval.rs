@@ -39,11 +39,24 @@ pub fn sampling_seed(seed: u32) -> u64 {
 pub struct SeedResult {
     pub seed: u32,
     pub bricks_delivered: u64,
-    pub collisions: u64,
+    /// Collisions as events: contacts begun (0 in results written before they were
+    /// counted).
+    #[serde(default)]
+    pub contacts: u64,
+    /// Steps on which a move was blocked (what results before contacts called
+    /// `collisions`).
+    #[serde(alias = "collisions")]
+    pub blocked_steps: u64,
     pub mean_reward: f64,
+    /// Bricks still on the floor or carried at the end (not delivered in time).
+    #[serde(default)]
+    pub bricks_left: u64,
+    /// Spawned − delivered − on the floor − carried − retired: 0 unless a brick vanished.
+    #[serde(default)]
+    pub bricks_lost: i64,
 }
 
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct MeanSpread {
     pub mean: f64,
     pub spread: f64,
@@ -67,8 +80,16 @@ pub struct EvalReport {
     pub lifters: usize,
     pub seeds: Vec<SeedResult>,
     pub bricks_delivered: MeanSpread,
-    pub collisions: MeanSpread,
+    #[serde(default)]
+    pub contacts: MeanSpread,
+    #[serde(alias = "collisions")]
+    pub blocked_steps: MeanSpread,
     pub mean_reward: MeanSpread,
+    #[serde(default)]
+    pub bricks_left: MeanSpread,
+    /// Summed over the seeds.
+    #[serde(default)]
+    pub bricks_lost: i64,
 }
 
 /// Runs `actor` for `steps` simulated steps (a whole number of decisions) on seeds
@@ -93,11 +114,13 @@ pub fn evaluate(
         let mut env = make_env(&sc, 1, backend)?;
         rollout(env.as_mut(), actor.make(&sc, 1, seed).as_mut(), decisions, |_| Ok(()))?;
         let sum = Summary::of(&sc, env.world()?);
-        let c = sum.collisions;
         results.push(SeedResult {
             seed,
             bricks_delivered: sum.bricks_delivered,
-            collisions: c.wall + c.lifter + c.human + c.truck + c.obstacle + c.machine,
+            contacts: sum.contacts.total(),
+            blocked_steps: sum.blocked_steps.total(),
+            bricks_left: sum.bricks_on_floor + sum.bricks_carried,
+            bricks_lost: sum.bricks_lost(),
             mean_reward: sum.mean_reward_per_lifter,
         });
         progress();
@@ -110,8 +133,11 @@ pub fn evaluate(
         decisions,
         lifters: n,
         bricks_delivered: col(|r| r.bricks_delivered as f64),
-        collisions: col(|r| r.collisions as f64),
+        contacts: col(|r| r.contacts as f64),
+        blocked_steps: col(|r| r.blocked_steps as f64),
         mean_reward: col(|r| r.mean_reward),
+        bricks_left: col(|r| r.bricks_left as f64),
+        bricks_lost: results.iter().map(|r| r.bricks_lost).sum(),
         seeds: results,
     })
 }

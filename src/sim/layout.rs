@@ -180,7 +180,9 @@ shared_structs! {
         pub reward_collection: f32,
         pub decision_period: u32,
         pub yield_patience: u32,
-        pub _pad0: u32,
+        /// 1: a collision's penalty is charged when its contact begins
+        /// (`CollisionPenalty::PerContact`); 0: on every blocked step.
+        pub per_contact: u32,
         pub _pad1: u32,
     }
     size 176;
@@ -190,16 +192,22 @@ shared_structs! {
     pub struct Health { pub active: u32, pub repair_at: u32 }
     size 8;
 
-    /// What happened to one lifter in the last step. `collisions` is a mask of `HIT_*`.
-    pub struct StepEvents { pub collisions: u32, pub picked: u32, pub dropped: u32, pub bonus: u32 }
-    size 16;
+    /// What happened to one lifter in the last step. `collisions` is the `HIT_*` mask of
+    /// what blocked its move; `contacts` the part of it that did not block the step before
+    /// (contacts that began this step).
+    pub struct StepEvents { pub collisions: u32, pub picked: u32, pub dropped: u32, pub bonus: u32, pub contacts: u32 }
+    size 20;
 
-    /// A lifter's event counters since the vector environment was created.
+    /// A lifter's event counters since the vector environment was created: blocked steps
+    /// by what blocked them (`wall` … `lifter`), picks and drops, and contacts begun by
+    /// kind (`contact_*`, as `StepEvents::contacts`).
     pub struct EventTotals {
         pub wall: u32, pub obstacle: u32, pub machine: u32, pub truck: u32,
         pub human: u32, pub lifter: u32, pub picks: u32, pub drops: u32,
+        pub contact_wall: u32, pub contact_obstacle: u32, pub contact_machine: u32, pub contact_truck: u32,
+        pub contact_human: u32, pub contact_lifter: u32,
     }
-    size 32;
+    size 56;
 
     /// Where a human is on its loop: the waypoint it walks to, how many more steps it
     /// stands still, and how many steps it has waited for a lifter in its way.

@@ -315,6 +315,9 @@ state! {
     /// scratch: the brick each lifter would pick.
     Candidate candidate: i32, per Lifter, init NONE;
     Events events: StepEvents, per Lifter;
+    /// The `HIT_*` mask of what blocked the lifter's last step: the contacts it is in, so
+    /// that a contact's penalty is charged once (`Params::per_contact`). A reset clears it.
+    Contact contact: u32, per Lifter;
     Totals totals: EventTotals, per Lifter;
     /// The reward of the last step.
     Reward reward: f32, per Lifter;

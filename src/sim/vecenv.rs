@@ -4,7 +4,7 @@
 //! parallel over factories with rayon and allocation-free per step.
 
 use crate::sim::consts::*;
-use crate::sim::layout::{FactoryStats, ResetRequest, StepEvents};
+use crate::sim::layout::{EventTotals, FactoryStats, Params, ResetRequest, StepEvents};
 use crate::sim::rng::{RngKey, draw};
 use crate::sim::rules;
 use crate::sim::scenario::Scenario;
@@ -273,7 +273,7 @@ pub fn random_actions(s: &Scenario, factories: usize, step: u32, out: &mut [u32]
     debug_assert_eq!(out.len(), factories * n);
 }
 
-/// Collision counts by kind, summed.
+/// Collision counts by kind, summed: contacts begun, or blocked steps.
 #[derive(Clone, Copy, Debug, Default, Serialize, PartialEq, Eq)]
 pub struct Collisions {
     pub wall: u64,
@@ -282,6 +282,23 @@ pub struct Collisions {
     pub truck: u64,
     pub obstacle: u64,
     pub machine: u64,
+}
+
+impl Collisions {
+    /// Every kind together.
+    pub fn total(&self) -> u64 {
+        self.wall + self.lifter + self.human + self.truck + self.obstacle + self.machine
+    }
+
+    /// The penalties these collisions cost, kind by kind (a moving machine costs the
+    /// obstacle penalty, as `commit_moves::collision_reward`).
+    fn penalty(&self, p: &Params) -> f64 {
+        self.wall as f64 * p.reward_wall as f64
+            + (self.obstacle + self.machine) as f64 * p.reward_obstacle as f64
+            + self.truck as f64 * p.reward_truck as f64
+            + self.human as f64 * p.reward_human as f64
+            + self.lifter as f64 * p.reward_lifter as f64
+    }
 }
 
 /// Totals over every factory, computed from the integer state alone (so both paths agree
@@ -296,32 +313,49 @@ pub struct Summary {
     pub bricks_spawned: u64,
     pub bricks_retired: u64,
     pub episodes_completed: u64,
-    pub collisions: Collisions,
+    /// Collisions as the paper's events: contacts begun, by kind.
+    pub contacts: Collisions,
+    /// Steps on which a move was blocked, by what blocked it (one contact held for 20
+    /// steps is one contact and 20 blocked steps).
+    pub blocked_steps: Collisions,
     /// Sum of every lifter's rewards since the start, over the number of lifters;
     /// recomputed from the event counters.
     pub mean_reward_per_lifter: f64,
 }
 
 impl Summary {
+    /// Bricks that left the accounts: spawned − delivered − on the floor − carried −
+    /// retired, which the rules keep at 0.
+    pub fn bricks_lost(&self) -> i64 {
+        let accounted = self.bricks_delivered + self.bricks_on_floor + self.bricks_carried + self.bricks_retired;
+        self.bricks_spawned as i64 - accounted as i64
+    }
+
     pub fn of(s: &Scenario, w: &World) -> Self {
-        let mut t = [0u64; 8];
-        for x in &w.totals {
-            for (acc, v) in
-                t.iter_mut().zip([x.wall, x.obstacle, x.machine, x.truck, x.human, x.lifter, x.picks, x.drops])
-            {
-                *acc += v as u64;
-            }
-        }
-        let [wall, obstacle, machine, truck, human, lifter, picks, drops] = t;
+        let sum_totals = |f: fn(&EventTotals) -> u32| w.totals.iter().map(|x| f(x) as u64).sum::<u64>();
+        let blocked_steps = Collisions {
+            wall: sum_totals(|x| x.wall),
+            lifter: sum_totals(|x| x.lifter),
+            human: sum_totals(|x| x.human),
+            truck: sum_totals(|x| x.truck),
+            obstacle: sum_totals(|x| x.obstacle),
+            machine: sum_totals(|x| x.machine),
+        };
+        let contacts = Collisions {
+            wall: sum_totals(|x| x.contact_wall),
+            lifter: sum_totals(|x| x.contact_lifter),
+            human: sum_totals(|x| x.contact_human),
+            truck: sum_totals(|x| x.contact_truck),
+            obstacle: sum_totals(|x| x.contact_obstacle),
+            machine: sum_totals(|x| x.contact_machine),
+        };
+        let (picks, drops) = (sum_totals(|x| x.picks), sum_totals(|x| x.drops));
         let sum = |f: fn(&FactoryStats) -> u32| w.stats.iter().map(|x| f(x) as u64).sum::<u64>();
         let collections = sum(|x| x.collections);
         let p = &s.params;
         let agents = (w.dims.factories * w.dims.lifters) as f64;
-        let reward = wall as f64 * p.reward_wall as f64
-            + (obstacle + machine) as f64 * p.reward_obstacle as f64
-            + truck as f64 * p.reward_truck as f64
-            + human as f64 * p.reward_human as f64
-            + lifter as f64 * p.reward_lifter as f64
+        let charged = if p.per_contact != 0 { &contacts } else { &blocked_steps };
+        let reward = charged.penalty(p)
             + picks as f64 * p.reward_pick as f64
             + drops as f64 * p.reward_drop as f64
             + collections as f64 * w.dims.lifters as f64 * p.reward_collection as f64;
@@ -334,7 +368,8 @@ impl Summary {
             bricks_spawned: sum(|x| x.spawned),
             bricks_retired: sum(|x| x.retired),
             episodes_completed: sum(|x| x.episodes),
-            collisions: Collisions { wall, lifter, human, truck, obstacle, machine },
+            contacts,
+            blocked_steps,
             mean_reward_per_lifter: reward / agents,
         }
     }

@@ -39,14 +39,17 @@ fn simulate_json_has_the_documented_fields_and_is_deterministic() {
         "bricks_on_floor",
         "bricks_carried",
         "bricks_spawned",
-        "collisions",
+        "contacts",
+        "blocked_steps",
         "mean_reward_per_lifter",
         "agent_steps_per_s",
     ] {
         assert!(a.get(field).is_some(), "missing field `{field}` in {a}");
     }
-    for kind in ["wall", "lifter", "human", "truck", "obstacle"] {
-        assert!(a["collisions"].get(kind).is_some(), "missing collisions.{kind}");
+    for kind in ["wall", "lifter", "human", "truck", "obstacle", "machine"] {
+        for figure in ["contacts", "blocked_steps"] {
+            assert!(a[figure].get(kind).is_some(), "missing {figure}.{kind}");
+        }
     }
     assert_eq!(a["lifters"], 4);
     assert_eq!(a["factories"], 3);
@@ -76,7 +79,40 @@ fn simulate_json_has_the_documented_fields_and_is_deterministic() {
         "8",
         "--json",
     ]);
-    assert_ne!(a["collisions"], c["collisions"], "a different seed and policy should change the run");
+    assert_ne!(a["blocked_steps"], c["blocked_steps"], "a different seed and policy should change the run");
+}
+
+/// `lifters scenario` prints a file that describes the scenario exactly: simulating the
+/// file gives what simulating the built-in gives.
+#[test]
+fn a_printed_scenario_is_the_same_factory() {
+    let out = lifters(&["scenario", "shared-6"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let dir = scratch("cli-scenario");
+    let file = dir.join("floor.toml");
+    std::fs::write(&file, &out.stdout).unwrap();
+    let run = |scenario: &str| {
+        let mut v = json(&[
+            "simulate",
+            "--scenario",
+            scenario,
+            "--policy",
+            "demonstrator",
+            "--steps",
+            "300",
+            "--seed",
+            "3",
+            "--json",
+        ]);
+        for volatile in ["agent_steps_per_s", "decisions_per_s", "scenario"] {
+            v.as_object_mut().unwrap().remove(volatile);
+        }
+        v
+    };
+    let built_in = run("shared-6");
+    assert_eq!(run(file.to_str().unwrap()), built_in);
+    assert!(built_in["bricks_delivered"].as_u64().unwrap() > 0, "{built_in}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -84,6 +120,9 @@ fn bad_input_is_one_line_and_exit_code_2() {
     for (args, needle) in [
         (vec!["simulate", "--scenario", "nowhere.toml"], "unknown scenario `nowhere.toml`"),
         (vec!["simulate", "--scenario", "factory-99"], "1..=64"),
+        (vec!["simulate", "--scenario", "shared-0"], "`shared-0`: the lifter count must be 1..=64"),
+        (vec!["simulate", "--scenario", "shared-65"], "`shared-65`: the lifter count must be 1..=64"),
+        (vec!["scenario", "shared-65"], "`shared-65`: the lifter count must be 1..=64"),
         (vec!["simulate", "--factories", "0"], "--factories"),
         // 8 TB of state: refused before allocating, where the OOM killer would end it silently.
         (vec!["simulate", "--factories", "1000000000"], "of memory available, which holds the state of at most"),

@@ -85,8 +85,10 @@ fn a_trained_policy_drives_simulate_render_and_eval_alike() {
     let eval = json(&["eval", "--run", run, "--seeds", "1", "--steps", "400", "--json"]);
     let seed = &eval["seeds"][0];
     assert_eq!(seed["bricks_delivered"], sim["bricks_delivered"], "eval {eval} vs simulate {sim}");
-    let collisions: u64 = sim["collisions"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
-    assert_eq!(seed["collisions"].as_u64(), Some(collisions), "eval {eval} vs simulate {sim}");
+    for figure in ["contacts", "blocked_steps"] {
+        let total: u64 = sim[figure].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
+        assert_eq!(seed[figure].as_u64(), Some(total), "{figure}: eval {eval} vs simulate {sim}");
+    }
     assert_eq!(seed["mean_reward"], sim["mean_reward_per_lifter"], "eval {eval} vs simulate {sim}");
     // A trained policy on a scenario of another shape is refused in one line.
     let out = lifters(&["simulate", "--run", run, "--scenario", "paper-6", "--steps", "1"]);
@@ -113,8 +115,9 @@ fn every_policy_drives_a_continuous_action_scenario() {
     let demo = run("demonstrator");
     assert!(demo["bricks_delivered"].as_u64().unwrap() >= 4, "the demonstrator delivers at full speed: {demo}");
     let random = run("random");
-    let total =
-        |v: &serde_json::Value| v["collisions"].as_object().unwrap().values().map(|x| x.as_u64().unwrap()).sum::<u64>();
+    let total = |v: &serde_json::Value| {
+        v["blocked_steps"].as_object().unwrap().values().map(|x| x.as_u64().unwrap()).sum::<u64>()
+    };
     assert!(
         total(&random) > 0 && total(&demo) == 0,
         "random moves collide, the demonstrator's do not: {random} {demo}"

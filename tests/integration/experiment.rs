@@ -86,7 +86,8 @@ fn the_smoke_experiment_writes_every_file_and_its_table_equals_the_eval_json() {
     assert_eq!(r.kept, 0);
     let report = std::fs::read_to_string(&r.report).unwrap();
     let files = linked_files(&report);
-    for f in ["reward-paper-1.png", "bricks-paper-6.png", "gail-loss.png", "gail-grad-mag.png", "paper-vs-lifters.png"]
+    for f in
+        ["reward-shared-1.png", "bricks-shared-6.png", "gail-loss.png", "gail-grad-mag.png", "paper-vs-lifters.png"]
     {
         assert!(files.iter().any(|x| x == f), "the report does not show {f}");
     }
@@ -105,7 +106,8 @@ fn the_smoke_experiment_writes_every_file_and_its_table_equals_the_eval_json() {
                     read_result(&out.join(format!("results/references/{scenario}-{policy}.json"))).unwrap();
                 (
                     pm(r.eval.bricks_delivered.mean, r.eval.bricks_delivered.spread),
-                    pm(r.eval.collisions.mean, r.eval.collisions.spread),
+                    pm(r.eval.contacts.mean, r.eval.contacts.spread),
+                    pm(r.eval.blocked_steps.mean, r.eval.blocked_steps.spread),
                 )
             }
             _ => {
@@ -113,29 +115,30 @@ fn the_smoke_experiment_writes_every_file_and_its_table_equals_the_eval_json() {
                     read_result(&out.join(format!("results/cells/{scenario}-{policy}-s0.json"))).unwrap();
                 (
                     pm(c.eval.bricks_delivered.mean, c.eval.bricks_delivered.spread),
-                    pm(c.eval.collisions.mean, c.eval.collisions.spread),
+                    pm(c.eval.contacts.mean, c.eval.contacts.spread),
+                    pm(c.eval.blocked_steps.mean, c.eval.blocked_steps.spread),
                 )
             }
         };
-        assert_eq!((&row[3], &row[5]), (&want.0, &want.1), "{scenario} {policy}: report row {row:?}");
+        assert_eq!((&row[3], &row[5], &row[6]), (&want.0, &want.1, &want.2), "{scenario} {policy}: report row {row:?}");
     }
     // And the stored evaluation is what `lifters eval` says of the cell's policy.
-    let cell = out.join("runs/paper-4-proposed-s0");
+    let cell = out.join("runs/shared-4-proposed-s0");
     let e = lifters(&["eval", "--run", cell.to_str().unwrap(), "--seeds", "2", "--json"]);
     assert!(e.status.success(), "{}", String::from_utf8_lossy(&e.stderr));
     let printed: serde_json::Value = serde_json::from_slice(&e.stdout).unwrap();
     let stored: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("results/cells/paper-4-proposed-s0.json")).unwrap()).unwrap();
+        serde_json::from_slice(&std::fs::read(out.join("results/cells/shared-4-proposed-s0.json")).unwrap()).unwrap();
     assert_eq!(printed["seeds"], stored["eval"]["seeds"], "eval JSON vs the experiment's");
 
     // Damage a finished cell: --resume reruns it alone and says so.
-    std::fs::remove_file(out.join("runs/paper-1-ppo-s0/metrics.csv")).unwrap();
+    std::fs::remove_file(out.join("runs/shared-1-ppo-s0/metrics.csv")).unwrap();
     let mut o = options(spec, &out);
     o.resume = true;
     let again = run(&o).unwrap();
     assert_eq!((again.done, again.kept), (1, r.done - 1), "only the damaged cell is redone");
     let report = std::fs::read_to_string(&again.report).unwrap();
-    assert!(report.contains("cell paper-1-ppo-s0: its run directory is damaged"), "{report}");
+    assert!(report.contains("cell shared-1-ppo-s0: its run directory is damaged"), "{report}");
     // Without --resume the folder is refused; with another spec, --resume is.
     let e = format!("{:#}", run(&options(spec, &out)).unwrap_err());
     assert!(e.contains("already holds an experiment"), "{e}");
@@ -156,6 +159,7 @@ matrix:
   factories: 4
   summary_freq: 4096
   demo_episodes: 1
+  mask_unsafe_moves: false
 eval:
   seeds: 1
   steps: 600
@@ -173,11 +177,11 @@ fn timeless(report: &str) -> String {
         .map(|l| {
             if l.starts_with("| paper-") {
                 let cells: Vec<&str> = l.trim_matches('|').split('|').collect();
-                // Drop the timing columns: the matrix's last, the cell table's 3, 4 and 7.
-                let keep: Vec<&str> = if cells.len() == 8 {
-                    cells[..7].to_vec()
+                // Drop the timing columns: the matrix's last, the cell table's 3, 4 and 8.
+                let keep: Vec<&str> = if cells.len() == 11 {
+                    cells[..10].to_vec()
                 } else {
-                    cells.iter().enumerate().filter(|(i, _)| ![2, 3, 6].contains(i)).map(|(_, c)| *c).collect()
+                    cells.iter().enumerate().filter(|(i, _)| ![2, 3, 7].contains(i)).map(|(_, c)| *c).collect()
                 };
                 keep.join("|")
             } else {

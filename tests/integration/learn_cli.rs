@@ -147,7 +147,7 @@ fn eval_json_reports_every_seed_and_the_mean() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["seeds"].as_array().unwrap().len(), 2);
-    for key in ["bricks_delivered", "collisions", "mean_reward"] {
+    for key in ["bricks_delivered", "contacts", "blocked_steps", "mean_reward"] {
         assert!(v[key]["mean"].is_number() && v[key]["spread"].is_number(), "{key}: {v}");
     }
     assert!(v["bricks_delivered"]["mean"].as_f64().unwrap() > 5.0, "the demonstrator delivers: {v}");

@@ -134,12 +134,12 @@ fn bc_on_paper_1_reaches_half_of_the_demonstrators_bricks() {
     let trained = run(ActorChoice::Trained(&policy, Mode::Sample), "bc");
     let demo = run(ActorChoice::Scripted(ScriptedPolicy::Demonstrator), "demonstrator");
     println!(
-        "paper-1 BC ({EPISODES_P1} episodes, {UPDATES_P1} updates) loss {:.3} → {:.3}; BC bricks {:.1} ± {:.1}, collisions {:.1}, vs demonstrator {:.1} ± {:.1}",
+        "paper-1 BC ({EPISODES_P1} episodes, {UPDATES_P1} updates) loss {:.3} → {:.3}; BC bricks {:.1} ± {:.1}, blocked steps {:.1}, vs demonstrator {:.1} ± {:.1}",
         first.unwrap(),
         last,
         trained.bricks_delivered.mean,
         trained.bricks_delivered.spread,
-        trained.collisions.mean,
+        trained.blocked_steps.mean,
         demo.bricks_delivered.mean,
         demo.bricks_delivered.spread
     );
@@ -176,12 +176,13 @@ fn the_proposed_model_learns_paper_1_from_demonstrations() {
     let trained = run(ActorChoice::Trained(&policy, Mode::Sample), "proposed");
     let demo = run(ActorChoice::Scripted(ScriptedPolicy::Demonstrator), "demonstrator");
     println!(
-        "paper-1 proposed, {} decisions ({:.1} s): training bricks/lifter/5 min {first:.2} → {last:.2}; eval {:.1} ± {:.1} bricks, {:.0} collisions; demonstrator {:.1}",
+        "paper-1 proposed, {} decisions ({:.1} s): training bricks/lifter/5 min {first:.2} → {last:.2}; eval {:.1} ± {:.1} bricks, {:.0} contacts, {:.0} blocked steps; demonstrator {:.1}",
         r.steps,
         r.seconds,
         trained.bricks_delivered.mean,
         trained.bricks_delivered.spread,
-        trained.collisions.mean,
+        trained.contacts.mean,
+        trained.blocked_steps.mean,
         demo.bricks_delivered.mean
     );
     assert!(first < 1.0 && last > 8.0 && last > 5.0 * first, "training bricks/lifter/5 min went {first} → {last}");
@@ -192,9 +193,9 @@ fn the_proposed_model_learns_paper_1_from_demonstrations() {
         demo.bricks_delivered.mean
     );
     assert!(
-        trained.collisions.mean <= 15.0,
-        "masked, the proposed model still collides {} times",
-        trained.collisions.mean
+        trained.blocked_steps.mean <= 15.0,
+        "masked, the proposed model is still blocked on {} steps",
+        trained.blocked_steps.mean
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -12,5 +12,6 @@ mod layering;
 mod learn_cli;
 mod learning;
 mod rules;
+mod shared_floor;
 mod support;
 mod world;

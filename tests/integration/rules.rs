@@ -1071,7 +1071,8 @@ fn check_invariants(s: &Scenario, w: &World, step: u32, seen: &mut [EventTotals]
             }
             let k = f * n + i;
             let e = w.events[k];
-            let mut want = collision_reward(p, e.collisions);
+            let charged = if p.per_contact != 0 { e.contacts } else { e.collisions };
+            let mut want = collision_reward(p, charged);
             want += e.picked as f32 * p.reward_pick
                 + e.dropped as f32 * p.reward_drop
                 + e.bonus as f32 * p.reward_collection;
@@ -1085,6 +1086,18 @@ fn check_invariants(s: &Scenario, w: &World, step: u32, seen: &mut [EventTotals]
             t.truck += (e.collisions & HIT_TRUCK != 0) as u32;
             t.human += (e.collisions & HIT_HUMAN != 0) as u32;
             t.lifter += (e.collisions & HIT_LIFTER != 0) as u32;
+            t.contact_wall += (e.contacts & HIT_WALL != 0) as u32;
+            t.contact_obstacle += (e.contacts & HIT_OBSTACLE != 0) as u32;
+            t.contact_machine += (e.contacts & HIT_MACHINE != 0) as u32;
+            t.contact_truck += (e.contacts & HIT_TRUCK != 0) as u32;
+            t.contact_human += (e.contacts & HIT_HUMAN != 0) as u32;
+            t.contact_lifter += (e.contacts & HIT_LIFTER != 0) as u32;
+            if e.contacts & !e.collisions != 0 {
+                return Err(format!(
+                    "{who}: contacts {:#x} began outside its collisions {:#x}",
+                    e.contacts, e.collisions
+                ));
+            }
             t.picks += e.picked;
             t.drops += e.dropped;
             if *t != w.totals[k] {
@@ -1269,4 +1282,61 @@ proptest! {
         }
         prop_assert!(tried > 0, "{name}: no allowed move tried");
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// Contacts: a collision is charged once when it begins (`collision_penalty`)
+
+/// Lifter 0 pushes into the west wall for 20 steps, steps away and back, and pushes into
+/// it again: 2 contacts and 21 blocked steps. Per contact, each contact costs the wall's penalty
+/// once; per step, every blocked step does.
+#[test]
+fn a_contact_held_for_many_steps_is_one_contact() {
+    for (penalty, charged_steps) in [(CollisionPenalty::PerContact, 2), (CollisionPenalty::PerStep, 21)] {
+        let mut f = Factory::new(ScenarioConfig { collision_penalty: penalty, ..tiny(1) });
+        f.put(0, R, 1500);
+        let mut rewards = vec![];
+        // Steps 0–19 push into the wall, 20 and 21 step out and back, 22 pushes again.
+        let plan = std::iter::repeat_n(LEFT, 20).chain([RIGHT, LEFT, LEFT]);
+        for (t, action) in plan.enumerate() {
+            f.step(&[action]);
+            let w = f.w();
+            let blocked = !(20..22).contains(&t);
+            assert_eq!(w.events[0].collisions, if blocked { HIT_WALL } else { 0 }, "{penalty:?}, step {t}");
+            let begins = t == 0 || t == 22;
+            assert_eq!(w.events[0].contacts, if begins { HIT_WALL } else { 0 }, "{penalty:?}, step {t}: contacts");
+            rewards.push(w.reward[0]);
+        }
+        let t = f.w().totals[0];
+        assert_eq!((t.wall, t.contact_wall), (21, 2), "{penalty:?}: blocked steps and contacts");
+        let charged = rewards.iter().filter(|&&r| r == -0.1).count();
+        assert_eq!(charged, charged_steps, "{penalty:?}: rewards {rewards:?}");
+        assert!(rewards.iter().all(|&r| r == -0.1 || r == 0.0), "{penalty:?}: rewards {rewards:?}");
+        let sum = f.summary();
+        assert_eq!((sum.contacts.wall, sum.blocked_steps.wall), (2, 21), "{penalty:?}: summary");
+        assert!((sum.mean_reward_per_lifter + 0.1 * charged_steps as f64).abs() < 1e-6, "{penalty:?}: {sum:?}");
+    }
+}
+
+/// A contact with one kind of thing goes on while another begins: only the new kind is a
+/// contact, and a reset ends every contact.
+#[test]
+fn contacts_begin_per_kind_and_end_with_the_episode() {
+    let mut f = Factory::new(ScenarioConfig { max_steps: 4, ..tiny(2) });
+    // Lifter 0 pushes into the west wall while lifter 1 closes in from the east; then
+    // lifter 0 turns east into lifter 1.
+    f.put(0, R, 1500);
+    f.put(1, R + 2 * R + 40, 1500);
+    f.step(&[LEFT, STAY]);
+    assert_eq!((f.w().events[0].collisions, f.w().events[0].contacts), (HIT_WALL, HIT_WALL), "step 0");
+    f.step(&[LEFT, LEFT]);
+    assert_eq!(f.w().pos[1], at(R + 2 * R + 10, 1500), "step 1: lifter 1 closed in");
+    assert_eq!((f.w().events[0].collisions, f.w().events[0].contacts), (HIT_WALL, 0), "step 1");
+    f.step(&[RIGHT, STAY]);
+    let e = f.w().events[0];
+    assert_eq!((e.collisions, e.contacts), (HIT_LIFTER, HIT_LIFTER), "step 2: a new kind of contact");
+    f.step(&[RIGHT, STAY]);
+    assert_eq!(f.w().events[0].contacts, 0, "step 3: the lifter contact goes on");
+    // Step 3 ends the 4-step episode; the reset clears every lifter's contacts.
+    assert_eq!(f.w().contact, vec![0, 0], "contacts after the reset");
 }

@@ -1,5 +1,6 @@
 //! Accepted proposals become positions; every lifter's step events, collision counters
-//! and reward start here.
+//! and reward start here. A contact begins where a kind of thing blocks a lifter that it
+//! did not block the step before; per-contact penalties charge only those.
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::*;
@@ -14,6 +15,7 @@ pub const SPEC: Spec = Spec {
         F::Blocked.read(),
         F::Proposal.read(),
         F::Pos.own(),
+        F::Contact.own(),
         F::Totals.own(),
         F::Vel.write(),
         F::Events.write(),
@@ -32,15 +34,24 @@ pub fn commit_moves(s: &Scenario, w: &mut FactoryMut) {
         } else {
             w.vel[i] = Vec2i::default();
         }
-        w.events[i] = StepEvents { collisions: hit, picked: 0, dropped: 0, bonus: 0 };
-        w.reward[i] = collision_reward(p, hit);
+        let began = hit & !w.contact[i];
+        w.contact[i] = hit;
+        w.events[i] = StepEvents { collisions: hit, picked: 0, dropped: 0, bonus: 0, contacts: began };
+        w.reward[i] = collision_reward(p, if p.per_contact != 0 { began } else { hit });
         let t = &mut w.totals[i];
-        t.wall += (hit & HIT_WALL != 0) as u32;
-        t.obstacle += (hit & HIT_OBSTACLE != 0) as u32;
-        t.machine += (hit & HIT_MACHINE != 0) as u32;
-        t.truck += (hit & HIT_TRUCK != 0) as u32;
-        t.human += (hit & HIT_HUMAN != 0) as u32;
-        t.lifter += (hit & HIT_LIFTER != 0) as u32;
+        let flag = |bit: u32, mask: u32| (mask & bit != 0) as u32;
+        t.wall += flag(HIT_WALL, hit);
+        t.obstacle += flag(HIT_OBSTACLE, hit);
+        t.machine += flag(HIT_MACHINE, hit);
+        t.truck += flag(HIT_TRUCK, hit);
+        t.human += flag(HIT_HUMAN, hit);
+        t.lifter += flag(HIT_LIFTER, hit);
+        t.contact_wall += flag(HIT_WALL, began);
+        t.contact_obstacle += flag(HIT_OBSTACLE, began);
+        t.contact_machine += flag(HIT_MACHINE, began);
+        t.contact_truck += flag(HIT_TRUCK, began);
+        t.contact_human += flag(HIT_HUMAN, began);
+        t.contact_lifter += flag(HIT_LIFTER, began);
     }
 }
 

@@ -27,6 +27,7 @@ pub const SPEC: Spec = Spec {
         F::Pos.modify(),
         F::Vel.modify(),
         F::Cargo.modify(),
+        F::Contact.modify(),
         F::Health.modify(),
         F::HumanPos.modify(),
         F::Walk.modify(),
@@ -51,6 +52,7 @@ pub fn reset_factories(s: &Scenario, w: &mut FactoryMut) {
             w.pos[i] = Vec2i { x: spawn.x + jx as i32 - j, y: spawn.y + jy as i32 - j };
             w.vel[i] = Vec2i::default();
             w.cargo[i] = NONE;
+            w.contact[i] = 0;
             w.health[i] = Health { active: 1, repair_at: 0 };
         }
         for (h, route) in s.routes.iter().enumerate() {

@@ -1,6 +1,8 @@
-//! The built-in layouts: `paper-1`, `paper-4`, `paper-6` (the paper's agent counts),
-//! `factory-N` (1 ≤ N ≤ 64, rows of up to eight work bays) and `random-N` (bays at seeded
-//! random places among seeded random obstacles). See `docs/scenarios.md`.
+//! The built-in layouts: `shared-N` (1 ≤ N ≤ 64 lifters sharing one work area whose
+//! stations crowd closer as N grows), `paper-1`, `paper-4`, `paper-6` (the paper's agent
+//! counts, one separate work bay each), `factory-N` (1 ≤ N ≤ 64, rows of up to eight work
+//! bays) and `random-N` (bays at seeded random places among seeded random obstacles). See
+//! `docs/scenarios.md`.
 
 use super::config::*;
 use crate::sim::consts::{MAX_LIFTERS, STREAM_LAYOUT};
@@ -26,7 +28,9 @@ impl ScenarioConfig {
             "paper-4" => paper(4),
             "paper-6" => paper(6),
             _ => {
-                if let Some(n) = count("factory-") {
+                if let Some(n) = count("shared-") {
+                    shared(n?)
+                } else if let Some(n) = count("factory-") {
                     factory(n?)
                 } else if let Some(n) = count("random-") {
                     random(n?, seed)
@@ -135,4 +139,115 @@ fn random(n: usize, seed: u32) -> ScenarioConfig {
         cfg.boxes.push(BoxConfig { min: [x, y], max: [x + w, y + h], kind });
     }
     cfg
+}
+
+/// The shared floor's size, cm: the stations' area (`SHARED_AREA_H` deep) and, north of
+/// it, a strip of heavy machinery, an AGV lane and a walkway. The same for every N.
+pub const SHARED_W: i32 = 6400;
+pub const SHARED_H: i32 = 5600;
+pub const SHARED_AREA_H: i32 = 4800;
+/// A station's span (pallet to drop zone on each axis) is this fraction of its cell's
+/// shorter side, but at least `SHARED_MIN_SPAN`: calibrated once, on shared-1, to the
+/// paper's one-agent figure (docs/scenarios.md); every other N follows from the geometry.
+const SHARED_SPAN_PER_CELL: f64 = 0.25;
+const SHARED_MIN_SPAN: i32 = 360;
+
+/// The stations' grid for `n` lifters: stations per row, south to north, as even as the
+/// floor's aspect allows (cells about square).
+pub fn shared_rows(n: usize) -> Vec<usize> {
+    let aspect = SHARED_W as f64 / SHARED_AREA_H as f64;
+    let cols = ((n as f64 * aspect).sqrt().round() as usize).clamp(1, n);
+    let rows = n.div_ceil(cols);
+    (0..rows).map(|r| n / rows + (r < n % rows) as usize).collect()
+}
+
+/// `n` lifters on one work area. The area is split into a grid of `n` cells, one station
+/// each: a spawn point in the middle, a pallet of 8 bricks to the north-west, a truck
+/// loading from the west to the south-east, and 4 more bricks at the cell's edge where the
+/// next cell of its row begins (the bricks §5 of the paper says agents hesitate over; a
+/// cell alone in its row keeps all 12 on its pallet). Nothing walls the cells off: a brick belongs to the nearest lifter wherever it
+/// lies, any lifter delivers to any truck, and pillars stand at the cells' inner corners.
+/// North of the stations, heavy machines, an AGV and two walking humans share the floor.
+/// As `n` grows the cells, and so every station's pallet-to-truck trip, shrink.
+fn shared(n: usize) -> ScenarioConfig {
+    let mut cfg = ScenarioConfig { floor: Floor { width: SHARED_W, height: SHARED_H }, ..ScenarioConfig::default() };
+    let rows = shared_rows(n);
+    let h = SHARED_AREA_H / rows.len() as i32;
+    for (r, &in_row) in rows.iter().enumerate() {
+        let w = SHARED_W / in_row as i32;
+        for k in 0..in_row {
+            // Cells pair up facing each other, their trucks on the edge they share, so
+            // that edge bricks lie between two trucks; a row's odd last cell faces east
+            // and puts its edge bricks on its west edge, towards its neighbour's pallet.
+            let facing = if k % 2 == 0 { Side::East } else { Side::West };
+            let edge = match (in_row, facing) {
+                (1, _) => None,
+                (_, Side::East) if k + 1 == in_row => Some(Side::West),
+                _ => Some(facing),
+            };
+            add_station(&mut cfg, [k as i32 * w, r as i32 * h], [w, h], facing, edge);
+        }
+    }
+    for x in [500, 2600, 4700] {
+        cfg.boxes.push(BoxConfig { min: [x, 5350], max: [x + 1200, 5550], kind: BoxKind::HeavyMachine });
+    }
+    cfg.machines.push(MachineConfig { size: [300, 150], from: [100, 5100], to: [6000, 5100], speed: 10 });
+    for (x0, x1) in [(200, 3100), (3300, 6200)] {
+        cfg.humans.push(HumanRouteConfig { route: vec![[x0, 4900], [x1, 4900], [x1, 5000], [x0, 5000]] });
+    }
+    cfg
+}
+
+/// A side of a station's cell.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Side {
+    East,
+    West,
+}
+
+impl Side {
+    /// +1 for east, −1 for west.
+    fn sign(self) -> i32 {
+        if self == Side::East { 1 } else { -1 }
+    }
+}
+
+/// One station of the shared floor in the cell with lower-left corner (x0, y0) and size
+/// w × h (see [`shared`]): its truck towards `facing`, its pallet on the other side, and
+/// its 4 edge bricks at the `edge` side (`None`: on the pallet).
+fn add_station(cfg: &mut ScenarioConfig, [x0, y0]: [i32; 2], [w, h]: [i32; 2], facing: Side, edge: Option<Side>) {
+    let (cx, cy) = (x0 + w / 2, y0 + h / 2);
+    let span = ((SHARED_SPAN_PER_CELL * w.min(h) as f64) as i32).max(SHARED_MIN_SPAN);
+    let f = facing.sign();
+    cfg.spawns.push([cx, cy]);
+    // The drop zone, 2 m deep (a lifter's centre stays its radius off the truck, so 1.25 m
+    // of it can hold one), is centred half a span south of the spawn point and half a span
+    // towards `facing`, in front of a 0.8 m × 2.4 m truck loading from the spawn's side.
+    // In a narrow cell the truck moves in so that it stays inside the cell.
+    let (zx, zy) = (cx + f * (span / 2).min(w / 2 - 200), cy - span / 2);
+    let (near, far) = (zx + f * 100, zx + f * 180);
+    cfg.trucks.push(TruckConfig {
+        min: [near.min(far), zy - 120],
+        max: [near.max(far), zy + 120],
+        loading_edge: if facing == Side::East { Edge::West } else { Edge::East },
+        zone_depth: 200,
+    });
+    let mut pallet = |x: i32, y: i32, cols: i32, rows: i32| {
+        for row in 0..rows {
+            for col in 0..cols {
+                cfg.stock.push([x + 60 * col - 30 * (cols - 1), y + 60 * row - 30 * (rows - 1)]);
+            }
+        }
+    };
+    let (px, py) = (cx - f * span / 2, cy + span / 2);
+    match edge {
+        None => pallet(px, py, 4, 3),
+        Some(side) => {
+            pallet(px, py, 4, 2);
+            pallet(if side == Side::East { x0 + w - 130 } else { x0 + 130 }, py, 2, 2);
+        }
+    }
+    if x0 > 0 && y0 > 0 {
+        cfg.boxes.push(BoxConfig { min: [x0 - 30, y0 - 30], max: [x0 + 30, y0 + 30], kind: BoxKind::Obstacle });
+    }
 }

@@ -91,6 +91,20 @@ impl Default for Rewards {
     }
 }
 
+/// When a collision costs its penalty (`rewards.wall` …). The paper's Table 2 lists
+/// collisions as events, as Unity's collision callbacks report them: once when a contact
+/// begins. That reading is this project's (docs/learning.md).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CollisionPenalty {
+    /// Once per contact: on the step a lifter is first blocked by a kind of thing, not
+    /// again while every following step stays blocked by it.
+    #[default]
+    PerContact,
+    /// On every step a move is blocked (the behaviour before contacts were counted).
+    PerStep,
+}
+
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum ActionKind {
@@ -235,6 +249,8 @@ pub struct ScenarioConfig {
     pub collection_per_lifter: u32,
     /// Only a brick's owner (nearest active lifter) may pick it.
     pub partitions: bool,
+    /// `per_contact` (default) or `per_step`.
+    pub collision_penalty: CollisionPenalty,
     pub lifter: LifterConfig,
     pub human: HumanConfig,
     pub rewards: Rewards,
@@ -262,6 +278,7 @@ impl Default for ScenarioConfig {
             stagger_starts: false,
             collection_per_lifter: 12,
             partitions: true,
+            collision_penalty: CollisionPenalty::default(),
             lifter: LifterConfig::default(),
             human: HumanConfig::default(),
             rewards: Rewards::default(),

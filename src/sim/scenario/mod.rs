@@ -108,15 +108,66 @@ pub fn load(name_or_path: &str, seed: u32) -> anyhow::Result<Scenario> {
             let path = Path::new(name_or_path);
             if !path.exists() {
                 anyhow::bail!(
-                    "unknown scenario `{name_or_path}`: not a built-in (paper-1, paper-4, paper-6, factory-N, random-N) and no such file"
+                    "unknown scenario `{name_or_path}`: not a built-in (shared-N, paper-1, paper-4, paper-6, factory-N, random-N) and no such file"
                 );
             }
             let text = std::fs::read_to_string(path)
                 .map_err(|e| anyhow::anyhow!("cannot read scenario file {}: {e}", path.display()))?;
-            ScenarioConfig::from_toml(&text, &path.display().to_string())?
+            let origin = path.display().to_string();
+            match based_on(&text, &origin)? {
+                Some((base, overrides)) => {
+                    let stem = path.file_stem().map_or_else(|| origin.clone(), |s| s.to_string_lossy().to_string());
+                    over_builtin(&base, overrides, &stem, &origin, seed)?
+                }
+                None => ScenarioConfig::from_toml(&text, &origin)?,
+            }
         }
     };
     Ok(Scenario::compile(cfg, seed)?)
+}
+
+/// A scenario file's `base = "<built-in>"` and the rest of its table, if it names one.
+fn based_on(text: &str, origin: &str) -> anyhow::Result<Option<(String, toml::Table)>> {
+    let Ok(mut table) = text.parse::<toml::Table>() else { return Ok(None) };
+    match table.remove("base") {
+        None => Ok(None),
+        Some(toml::Value::String(base)) => Ok(Some((base, table))),
+        Some(other) => anyhow::bail!("scenario file {origin}: `base` must name a built-in scenario, not {other}"),
+    }
+}
+
+/// The built-in `base` with the file's values laid over it: a table replaces the fields it
+/// names, any other value (arrays too) replaces the built-in's whole. Unnamed, the result
+/// is named after the file.
+fn over_builtin(
+    base: &str,
+    overrides: toml::Table,
+    stem: &str,
+    origin: &str,
+    seed: u32,
+) -> anyhow::Result<ScenarioConfig> {
+    let builtin = ScenarioConfig::builtin(base, seed)?
+        .ok_or_else(|| anyhow::anyhow!("scenario file {origin}: `base = \"{base}\"` is not a built-in scenario"))?;
+    let named = overrides.contains_key("name");
+    let mut merged = toml::Table::try_from(&builtin)?;
+    fn lay(into: &mut toml::Table, over: toml::Table) {
+        for (k, v) in over {
+            match (into.get_mut(&k), v) {
+                (Some(toml::Value::Table(a)), toml::Value::Table(b)) => lay(a, b),
+                (_, v) => {
+                    into.insert(k, v);
+                }
+            }
+        }
+    }
+    lay(&mut merged, overrides);
+    let mut cfg: ScenarioConfig = merged
+        .try_into()
+        .map_err(|e: toml::de::Error| anyhow::anyhow!("scenario file {origin}: {}", e.message().replace('\n', " ")))?;
+    if !named {
+        cfg.name = stem.to_string();
+    }
+    Ok(cfg)
 }
 
 impl Scenario {
@@ -258,7 +309,7 @@ fn params(cfg: &ScenarioConfig, seed: u32) -> Params {
         reward_collection: r.collection,
         decision_period: cfg.decision_period,
         yield_patience: cfg.yield_patience,
-        _pad0: 0,
+        per_contact: (cfg.collision_penalty == CollisionPenalty::PerContact) as u32,
         _pad1: 0,
     }
 }
@@ -316,10 +367,61 @@ mod tests {
         assert_eq!(load("paper-6", 0).unwrap().lifters(), 6);
     }
 
+    /// Every size of the shared floor is a valid layout: one station per lifter, all of
+    /// them inside the one area, whatever N.
+    #[test]
+    fn every_shared_floor_compiles_on_one_area() {
+        for n in 1..=MAX_LIFTERS as usize {
+            let s = load(&format!("shared-{n}"), 0).unwrap_or_else(|e| panic!("shared-{n}: {e}"));
+            assert_eq!((s.lifters(), s.trucks.len(), s.stock.len()), (n, n, 12 * n), "shared-{n}");
+            assert_eq!((s.params.floor_w, s.params.floor_h), (builtin::SHARED_W, builtin::SHARED_H), "shared-{n}");
+        }
+    }
+
+    /// A TOML file describes any built-in layout exactly, and a file with `base = "…"`
+    /// changes a built-in by the fields it names.
+    #[test]
+    fn scenario_files_describe_and_change_the_builtins() {
+        let shared = ScenarioConfig::builtin("shared-6", 0).unwrap().unwrap();
+        let text = toml::to_string(&shared).unwrap();
+        assert_eq!(ScenarioConfig::from_toml(&text, "shared-6.toml").unwrap(), shared, "the TOML round trip");
+        let dir = std::env::temp_dir().join(format!("lifters-base-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = |name: &str, body: &str| {
+            let p = dir.join(name);
+            std::fs::write(&p, body).unwrap();
+            p.display().to_string()
+        };
+        let per_step = file(
+            "paper-6-per-step.toml",
+            "base = \"paper-6\"\ncollision_penalty = \"per_step\"\n[lifter]\nspeed = 20\n",
+        );
+        let s = load(&per_step, 0).unwrap();
+        let paper = load("paper-6", 0).unwrap();
+        assert_eq!(
+            (s.params.per_contact, s.params.lifter_speed, s.params.lifter_radius),
+            (0, 20, paper.params.lifter_radius)
+        );
+        assert_eq!(
+            (s.lifters(), s.config.name.as_str()),
+            (6, "paper-6-per-step"),
+            "the base's layout, the file's name"
+        );
+        let bad_base = file("b.toml", "base = \"paper-7\"\n");
+        let e = format!("{:#}", load(&bad_base, 0).unwrap_err());
+        assert!(e.contains("paper-7") && !e.contains('\n'), "{e}");
+        let bad_field = file("c.toml", "base = \"shared-4\"\ncollision_penalty = \"never\"\n");
+        let e = format!("{:#}", load(&bad_field, 0).unwrap_err());
+        assert!(e.contains("c.toml") && e.contains("per_contact") && !e.contains('\n'), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
     #[test]
     fn unknown_names_and_counts_are_rejected() {
-        let e = load("factory-65", 0).unwrap_err().to_string();
-        assert!(e.contains("1..=64"), "{e}");
+        for bad in ["factory-65", "shared-0", "shared-65", "shared-x"] {
+            let e = load(bad, 0).unwrap_err().to_string();
+            assert!(e.contains("1..=64") && e.contains(bad) && !e.contains('\n'), "{e}");
+        }
         let e = load("nonsense", 0).unwrap_err().to_string();
         assert!(e.contains("unknown scenario `nonsense`"), "{e}");
     }
@@ -387,6 +489,20 @@ loading_edge = "north"
         let mut cfg = ScenarioConfig::from_toml(&one_bay_toml(""), "t.toml").unwrap();
         cfg.collection_per_lifter = 4;
         assert_eq!(Scenario::compile(cfg, 0).unwrap_err().field, "stock");
+    }
+
+    #[test]
+    fn a_bad_collision_penalty_is_refused_naming_the_field_and_the_choices() {
+        let e = ScenarioConfig::from_toml(&one_bay_toml(r#"collision_penalty = "sometimes""#), "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("collision_penalty") && e.contains("per_contact") && e.contains("per_step"), "{e}");
+        assert!(!e.contains('\n'), "{e}");
+        let per = |extra: &str| {
+            let cfg = ScenarioConfig::from_toml(&one_bay_toml(extra), "t.toml").unwrap();
+            Scenario::compile(cfg, 0).unwrap().params.per_contact
+        };
+        assert_eq!((per(""), per(r#"collision_penalty = "per_step""#)), (1, 0), "per_contact is the default");
     }
 
     #[test]
