@@ -1,12 +1,13 @@
-# Fault tolerance on paper-6, measured (the paper only claims it): a trained proposed
-# model and the demonstrator, each with no fault, one of six lifters failing at minute 1,
-# two failing, and one failing at minute 1 and repaired at minute 3. The matrix trains the
+# Fault tolerance on the shared floor, shared-6, measured (the paper only claims it): a
+# trained proposed model and the demonstrator, each with no fault, one of six lifters
+# failing at minute 1, two failing, and one failing at minute 1 and repaired at minute 3.
+# On the shared floor a failed lifter's cell, and its stock, pass to its neighbours. The matrix trains the
 # proposed model first (about 13 minutes on a 2-core CPU); to use a policy trained
 # elsewhere, drop the matrix and name it as `run:<run directory>` under `policies`.
 #   lifters experiment --spec configs/experiments/faults.yaml
 name: faults
 matrix:
-  scenarios: [paper-6]
+  scenarios: [shared-6]
   trainers: [configs/proposed.yaml]
   seeds: [0]
   max_steps: 1.5e6
@@ -15,7 +16,7 @@ eval:
   seeds: 5
   steps: 3000
 faults:
-  scenario: paper-6
+  scenario: shared-6
   policies: [proposed, demonstrator]
   variants:
     - name: no fault

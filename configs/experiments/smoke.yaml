@@ -4,7 +4,7 @@
 #   lifters experiment --spec configs/experiments/smoke.yaml
 name: smoke
 matrix:
-  scenarios: [paper-1, paper-4, paper-6]
+  scenarios: [shared-1, shared-4, shared-6]
   trainers: [configs/ppo.yaml, configs/sac.yaml, configs/proposed.yaml]
   seeds: [0]
   # One PPO buffer (16384 decisions), so every trainer makes at least one update.
@@ -12,6 +12,7 @@ matrix:
   factories: 4
   summary_freq: 4096
   demo_episodes: 1
+  mask_unsafe_moves: false
 eval:
   seeds: 2
   steps: 3000
