@@ -79,6 +79,14 @@ pub struct CellResult {
     pub train_seconds: f64,
     pub eval_seconds: f64,
     pub eval: EvalReport,
+    /// The git revision of the binary that evaluated the cell.
+    #[serde(default = "unknown_revision")]
+    pub revision: String,
+}
+
+/// What results written before cells recorded their revision say.
+fn unknown_revision() -> String {
+    "unrecorded".into()
 }
 
 /// A scripted policy's evaluation on one scenario.
@@ -541,6 +549,7 @@ fn run_cell(ctx: &Experiment, cell: &Cell) -> anyhow::Result<bool> {
         train_seconds: last.wall_seconds,
         eval_seconds: started.elapsed().as_secs_f64(),
         eval,
+        revision: report::REVISION.to_string(),
     };
     write_result(&result_path, &r)?;
     Ok(true)

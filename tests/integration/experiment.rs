@@ -85,6 +85,9 @@ fn the_smoke_experiment_writes_every_file_and_its_table_equals_the_eval_json() {
     let r = run(&options(spec, &out)).unwrap();
     assert_eq!(r.kept, 0);
     let report = std::fs::read_to_string(&r.report).unwrap();
+    let revision = lifters::experiment::report::REVISION;
+    assert!(report.contains(&format!("computed its cells: {revision}\n")), "{report}");
+    assert!(report.contains("the cells' wall time, training and evaluation summed: "), "{report}");
     let files = linked_files(&report);
     for f in
         ["reward-shared-1.png", "bricks-shared-6.png", "gail-loss.png", "gail-grad-mag.png", "paper-vs-lifters.png"]
