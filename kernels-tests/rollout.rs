@@ -277,10 +277,22 @@ fn rollout_paper_4_every_step_and_staggered() {
 /// small so that several complete before the episodes end.
 #[test]
 fn rollout_paper_6_demonstrator() {
-    let test = "paper-6 demonstrator rollout";
+    demonstrator_rollout("paper-6 demonstrator rollout", "paper-6", |c| c.collection_per_lifter = 1);
+}
+
+/// The same on the shared floor with every delivered brick restocked at once.
+#[test]
+fn rollout_shared_6_demonstrator_restocked_on_delivery() {
+    demonstrator_rollout("shared-6 demonstrator rollout, restocked on delivery", "shared-6", |c| {
+        c.collection_per_lifter = 1;
+        c.restock = lifters::sim::scenario::Restock::OnDelivery;
+    });
+}
+
+fn demonstrator_rollout(test: &str, name: &str, tweak: fn(&mut ScenarioConfig)) {
     let Some(ctx) = gpu(test) else { return };
     let factories = 8;
-    let s = faulty_with("paper-6", 3, 500, |c| c.collection_per_lifter = 1);
+    let s = faulty_with(name, 3, 500, tweak);
     let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
     let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, GpuOptions::default()).unwrap();
     let mut demo = lifters::demonstrator::Demonstrator::new(&s, factories);

@@ -71,14 +71,18 @@ static CASES: &[Case] = &[
     },
     Case { name: "factory-64", factories: 6, chunk: None, groups: None, tweak: |_| {} },
     Case { name: "random-6", factories: 48, chunk: None, groups: None, tweak: |_| {} },
-    // The shared floor, with per-step collision penalties on one of its sizes.
+    // The shared floor; on one of its sizes per-step collision penalties and bricks
+    // restocked on delivery.
     Case { name: "shared-6", factories: 64, chunk: None, groups: None, tweak: |_| {} },
     Case {
         name: "shared-16",
         factories: 8,
         chunk: None,
         groups: None,
-        tweak: |c| c.collision_penalty = lifters::sim::scenario::CollisionPenalty::PerStep,
+        tweak: |c| {
+            c.collision_penalty = lifters::sim::scenario::CollisionPenalty::PerStep;
+            c.restock = lifters::sim::scenario::Restock::OnDelivery;
+        },
     },
 ];
 

@@ -14,6 +14,7 @@ fn advance_clock_at(f: u32) {
     }
     c.collection_delivered += delivered;
     st.delivered += delivered;
+    st.spawned += params.restock_on_delivery * delivered;
     var rq = ResetRequest(0u, 0u, c.step);
     let collected = c.collection_delivered >= params.bricks;
     if (collected) {
@@ -23,7 +24,7 @@ fn advance_clock_at(f: u32) {
         }
         st.collections += 1u;
         c.collection_delivered = 0u;
-        rq.spawns = 1u;
+        rq.spawns = 1u - params.restock_on_delivery;
     }
     // Decisions start on steps that are multiples of the period (episodes, and staggered
     // starts, begin on one).

@@ -13,7 +13,7 @@ fn drop_bricks_at(f: u32, i: u32, id: u32) {
         in_zone = in_zone || (l.x >= t.zone_x0 && l.x <= t.zone_x1 && l.y >= t.zone_y0 && l.y <= t.zone_y1);
     }
     if (in_zone) {
-        bricks[f * params.bricks + u32(c)].holder = BRICK_DELIVERED;
+        bricks[f * params.bricks + u32(c)].holder = select(BRICK_DELIVERED, BRICK_ON_FLOOR, params.restock_on_delivery != 0u);
         cargo[id] = NONE;
         events[id].dropped = 1u;
         reward[id] += params.reward_drop;

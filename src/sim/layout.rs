@@ -183,7 +183,9 @@ shared_structs! {
         /// 1: a collision's penalty is charged when its contact begins
         /// (`CollisionPenalty::PerContact`); 0: on every blocked step.
         pub per_contact: u32,
-        pub _pad1: u32,
+        /// 1: a delivered brick goes back on the floor where it was picked up
+        /// (`Restock::OnDelivery`); 0: a new collection comes when one is delivered.
+        pub restock_on_delivery: u32,
     }
     size 176;
 

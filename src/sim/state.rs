@@ -461,8 +461,10 @@ impl World {
             }
             let delivered = w.bricks.iter().filter(|b| b.holder == BRICK_DELIVERED).count();
             let counted = w.clock.collection_delivered as usize;
+            // Restocked on delivery, delivered bricks are back on the floor.
+            let restocked = s.params.restock_on_delivery != 0;
             anyhow::ensure!(
-                counted < d.bricks && counted <= delivered,
+                counted < d.bricks && (counted <= delivered || restocked),
                 "inconsistent world: factory {f} counts {counted} bricks of its collection of {} delivered, and {delivered} \
                  are",
                 d.bricks

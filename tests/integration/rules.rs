@@ -553,6 +553,40 @@ fn a_loaded_lifter_drops_its_brick_in_the_drop_zone() {
     assert_eq!(w.events[0].bonus, 0, "one brick of two is not the whole collection");
 }
 
+/// Restocked on delivery, a delivered brick lies again where it was picked up, counts as
+/// spawned, and a collection's worth of deliveries pays the bonus without a new layout.
+#[test]
+fn restocked_on_delivery_a_brick_goes_back_where_it_was_picked() {
+    let mut cfg = tiny(1);
+    cfg.restock = Restock::OnDelivery;
+    let mut f = Factory::new(cfg);
+    let picked_at = [0, 1].map(|b| (f.w().bricks[b].x, f.w().bricks[b].y));
+    f.put(0, 2000, 830);
+    let mut bonuses = vec![];
+    for b in [0, 1] {
+        f.load(0, b);
+        f.step(&[DOWN]);
+        let w = f.w();
+        assert_eq!((w.cargo[0], w.events[0].dropped), (NONE, 1), "brick {b} delivered");
+        assert_eq!(
+            (w.bricks[b].holder, w.bricks[b].x, w.bricks[b].y),
+            (BRICK_ON_FLOOR, picked_at[b].0, picked_at[b].1)
+        );
+        bonuses.push(w.events[0].bonus);
+        f.step(&[UP]);
+    }
+    assert_eq!(bonuses, [0, 1], "the second delivery completes a collection of two");
+    let w = f.w();
+    assert_eq!(
+        (w.stats[0].delivered, w.stats[0].spawned, w.stats[0].collections),
+        (2, 4, 1),
+        "delivered, spawned, collections"
+    );
+    assert!(w.bricks.iter().all(|b| b.holder == BRICK_ON_FLOOR), "every brick is on the floor again");
+    let sum = f.summary();
+    assert_eq!(sum.bricks_lost(), 0, "{sum:?}");
+}
+
 #[test]
 fn the_whole_collection_pays_every_lifter_and_a_new_one_appears() {
     let mut cfg = tiny(2);

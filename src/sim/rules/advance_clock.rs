@@ -29,6 +29,8 @@ pub fn advance_clock(s: &Scenario, w: &mut FactoryMut) {
     let mut c = *w.clock;
     c.collection_delivered += delivered;
     w.stats.delivered += delivered;
+    // Restocked on delivery, each delivered brick is on the floor again: spawned anew.
+    w.stats.spawned += p.restock_on_delivery * delivered;
     let mut request = ResetRequest { reset: 0, spawns: 0, step: c.step };
     let collected = c.collection_delivered >= p.bricks;
     if collected {
@@ -38,7 +40,7 @@ pub fn advance_clock(s: &Scenario, w: &mut FactoryMut) {
         }
         w.stats.collections += 1;
         c.collection_delivered = 0;
-        request.spawns = 1;
+        request.spawns = 1 - p.restock_on_delivery;
     }
     // Decisions start on steps that are multiples of the period (episodes, and staggered
     // starts, begin on one).

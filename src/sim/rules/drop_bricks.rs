@@ -1,4 +1,6 @@
-//! A loaded active lifter whose centre is in a truck's drop zone delivers its brick.
+//! A loaded active lifter whose centre is in a truck's drop zone delivers its brick. With
+//! `restock_on_delivery` the brick goes back on the floor where it was picked up (its
+//! group's bounds already hold that point), otherwise it is delivered for good.
 
 use super::{Phase, Spec, Threads};
 use crate::sim::consts::*;
@@ -31,7 +33,7 @@ pub fn drop_bricks(s: &Scenario, w: &mut FactoryMut) {
         let in_zone =
             s.trucks.iter().any(|t| l.x >= t.zone_x0 && l.x <= t.zone_x1 && l.y >= t.zone_y0 && l.y <= t.zone_y1);
         if in_zone {
-            w.bricks[c as usize].holder = BRICK_DELIVERED;
+            w.bricks[c as usize].holder = if p.restock_on_delivery != 0 { BRICK_ON_FLOOR } else { BRICK_DELIVERED };
             w.cargo[i] = NONE;
             w.events[i].dropped = 1;
             w.reward[i] += p.reward_drop;

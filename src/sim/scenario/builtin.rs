@@ -150,7 +150,7 @@ pub const SHARED_AREA_H: i32 = 4800;
 /// shorter side, but at least `SHARED_MIN_SPAN`: calibrated once, on shared-1, to the
 /// paper's one-agent figure (docs/scenarios.md); every other N follows from the geometry.
 const SHARED_SPAN_PER_CELL: f64 = 0.25;
-const SHARED_MIN_SPAN: i32 = 360;
+const SHARED_MIN_SPAN: i32 = 400;
 
 /// The stations' grid for `n` lifters: stations per row, south to north, as even as the
 /// floor's aspect allows (cells about square).
@@ -185,7 +185,10 @@ fn shared(n: usize) -> ScenarioConfig {
                 (_, Side::East) if k + 1 == in_row => Some(Side::West),
                 _ => Some(facing),
             };
-            add_station(&mut cfg, [k as i32 * w, r as i32 * h], [w, h], facing, edge);
+            // Rows mirror too, so that no pallet lies just across a row's edge from a drop
+            // zone: trucks south of the spawn points in even rows, north in odd ones.
+            let south = if r % 2 == 0 { 1 } else { -1 };
+            add_station(&mut cfg, [k as i32 * w, r as i32 * h], [w, h], [facing.sign(), south], edge);
         }
     }
     for x in [500, 2600, 4700] {
@@ -213,23 +216,29 @@ impl Side {
 }
 
 /// One station of the shared floor in the cell with lower-left corner (x0, y0) and size
-/// w × h (see [`shared`]): its truck towards `facing`, its pallet on the other side, and
-/// its 4 edge bricks at the `edge` side (`None`: on the pallet).
-fn add_station(cfg: &mut ScenarioConfig, [x0, y0]: [i32; 2], [w, h]: [i32; 2], facing: Side, edge: Option<Side>) {
+/// w × h (see [`shared`]): its truck towards `[east, south]` (each ±1), its pallet the
+/// other way on both axes, and its 4 edge bricks at the `edge` side (`None`: on the
+/// pallet).
+fn add_station(
+    cfg: &mut ScenarioConfig,
+    [x0, y0]: [i32; 2],
+    [w, h]: [i32; 2],
+    [f, south]: [i32; 2],
+    edge: Option<Side>,
+) {
     let (cx, cy) = (x0 + w / 2, y0 + h / 2);
     let span = ((SHARED_SPAN_PER_CELL * w.min(h) as f64) as i32).max(SHARED_MIN_SPAN);
-    let f = facing.sign();
     cfg.spawns.push([cx, cy]);
     // The drop zone, 2 m deep (a lifter's centre stays its radius off the truck, so 1.25 m
-    // of it can hold one), is centred half a span south of the spawn point and half a span
-    // towards `facing`, in front of a 0.8 m × 2.4 m truck loading from the spawn's side.
-    // In a narrow cell the truck moves in so that it stays inside the cell.
-    let (zx, zy) = (cx + f * (span / 2).min(w / 2 - 200), cy - span / 2);
+    // of it can hold one), is centred half a span south (or north) of the spawn point and
+    // half a span east (or west), in front of a 0.8 m × 2 m truck loading from the spawn's
+    // side; in a narrow cell the truck moves in so that it stays inside the cell.
+    let (zx, zy) = (cx + f * (span / 2).min(w / 2 - 200), cy - south * span / 2);
     let (near, far) = (zx + f * 100, zx + f * 180);
     cfg.trucks.push(TruckConfig {
-        min: [near.min(far), zy - 120],
-        max: [near.max(far), zy + 120],
-        loading_edge: if facing == Side::East { Edge::West } else { Edge::East },
+        min: [near.min(far), zy - 100],
+        max: [near.max(far), zy + 100],
+        loading_edge: if f > 0 { Edge::West } else { Edge::East },
         zone_depth: 200,
     });
     let mut pallet = |x: i32, y: i32, cols: i32, rows: i32| {
@@ -239,7 +248,7 @@ fn add_station(cfg: &mut ScenarioConfig, [x0, y0]: [i32; 2], [w, h]: [i32; 2], f
             }
         }
     };
-    let (px, py) = (cx - f * span / 2, cy + span / 2);
+    let (px, py) = (cx - f * span / 2, cy + south * span / 2);
     match edge {
         None => pallet(px, py, 4, 3),
         Some(side) => {

@@ -105,6 +105,20 @@ pub enum CollisionPenalty {
     PerStep,
 }
 
+/// When bricks come back to the stock.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Restock {
+    /// A new collection is laid out once the whole collection has been delivered (the
+    /// paper's bonus; this design's reading of when stock reappears).
+    #[default]
+    Collection,
+    /// Every delivered brick reappears at once where it was picked up, so no lifter waits
+    /// for the others to finish a collection; the bonus still comes every collection's
+    /// worth of deliveries.
+    OnDelivery,
+}
+
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum ActionKind {
@@ -251,6 +265,8 @@ pub struct ScenarioConfig {
     pub partitions: bool,
     /// `per_contact` (default) or `per_step`.
     pub collision_penalty: CollisionPenalty,
+    /// `collection` (default) or `on_delivery`.
+    pub restock: Restock,
     pub lifter: LifterConfig,
     pub human: HumanConfig,
     pub rewards: Rewards,
@@ -279,6 +295,7 @@ impl Default for ScenarioConfig {
             collection_per_lifter: 12,
             partitions: true,
             collision_penalty: CollisionPenalty::default(),
+            restock: Restock::default(),
             lifter: LifterConfig::default(),
             human: HumanConfig::default(),
             rewards: Rewards::default(),

@@ -310,7 +310,7 @@ fn params(cfg: &ScenarioConfig, seed: u32) -> Params {
         decision_period: cfg.decision_period,
         yield_patience: cfg.yield_patience,
         per_contact: (cfg.collision_penalty == CollisionPenalty::PerContact) as u32,
-        _pad1: 0,
+        restock_on_delivery: (cfg.restock == Restock::OnDelivery) as u32,
     }
 }
 
@@ -375,6 +375,18 @@ mod tests {
             let s = load(&format!("shared-{n}"), 0).unwrap_or_else(|e| panic!("shared-{n}: {e}"));
             assert_eq!((s.lifters(), s.trucks.len(), s.stock.len()), (n, n, 12 * n), "shared-{n}");
             assert_eq!((s.params.floor_w, s.params.floor_h), (builtin::SHARED_W, builtin::SHARED_H), "shared-{n}");
+            // A lifter standing in a drop zone reaches no stock: every brick is a trip.
+            let reach = (s.params.lifter_radius + s.params.pick_reach + 50) as i64;
+            let gap = |lo: i32, hi: i32, v: i32| (lo - v).max(v - hi).max(0) as i64;
+            for (k, p) in s.stock.iter().enumerate() {
+                for (t, z) in s.trucks.iter().enumerate() {
+                    let (gx, gy) = (gap(z.zone_x0, z.zone_x1, p.x), gap(z.zone_y0, z.zone_y1, p.y));
+                    assert!(
+                        gx * gx + gy * gy > reach * reach,
+                        "shared-{n}: stock[{k}] {p:?} is within reach of truck {t}'s zone"
+                    );
+                }
+            }
         }
     }
 
