@@ -8,7 +8,9 @@
 //! writes the WGSL declarations from these tables, and `kernels-tests` parses them with
 //! naga and checks every member offset against the Rust one anyway.
 
-use crate::sim::consts::{BOUNDS_END_BITS, BOUNDS_END_MASK};
+use crate::sim::consts::{
+    BOUNDS_END_BITS, BOUNDS_END_MASK, HIT_HUMAN, HIT_LIFTER, HIT_MACHINE, HIT_OBSTACLE, HIT_TRUCK, HIT_WALL,
+};
 use bytemuck::{Pod, Zeroable};
 
 /// The type of one 4-byte word.
@@ -268,6 +270,45 @@ shared_structs! {
     /// the clock's episode and `step`.
     pub struct ResetRequest { pub reset: u32, pub spawns: u32, pub step: u32 }
     size 12;
+}
+
+/// The `HIT_*` bits in the order `EventTotals` counts them.
+pub const HIT_KINDS: [u32; 6] = [HIT_WALL, HIT_OBSTACLE, HIT_MACHINE, HIT_TRUCK, HIT_HUMAN, HIT_LIFTER];
+
+impl EventTotals {
+    /// Counts one step: `blocked`, the `HIT_*` mask of what blocked the move, and
+    /// `began`, the contacts of it that began.
+    pub fn count_collisions(&mut self, blocked: u32, began: u32) {
+        let kinds = [
+            (&mut self.wall, &mut self.contact_wall),
+            (&mut self.obstacle, &mut self.contact_obstacle),
+            (&mut self.machine, &mut self.contact_machine),
+            (&mut self.truck, &mut self.contact_truck),
+            (&mut self.human, &mut self.contact_human),
+            (&mut self.lifter, &mut self.contact_lifter),
+        ];
+        for ((steps, contacts), bit) in kinds.into_iter().zip(HIT_KINDS) {
+            *steps += (blocked & bit != 0) as u32;
+            *contacts += (began & bit != 0) as u32;
+        }
+    }
+
+    /// Blocked steps by kind, in `HIT_KINDS` order.
+    pub fn blocked_steps(&self) -> [u32; 6] {
+        [self.wall, self.obstacle, self.machine, self.truck, self.human, self.lifter]
+    }
+
+    /// Contacts begun by kind, in `HIT_KINDS` order.
+    pub fn contacts(&self) -> [u32; 6] {
+        [
+            self.contact_wall,
+            self.contact_obstacle,
+            self.contact_machine,
+            self.contact_truck,
+            self.contact_human,
+            self.contact_lifter,
+        ]
+    }
 }
 
 /// An axis of a `BrickBounds`: its two ends in one word.

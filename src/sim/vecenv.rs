@@ -285,6 +285,18 @@ pub struct Collisions {
 }
 
 impl Collisions {
+    /// Summed over lifters' per-kind counts in `HIT_KINDS` order.
+    fn sum(per_lifter: impl Iterator<Item = [u32; 6]>) -> Self {
+        let mut k = [0u64; 6];
+        for counts in per_lifter {
+            for (acc, c) in k.iter_mut().zip(counts) {
+                *acc += c as u64;
+            }
+        }
+        let [wall, obstacle, machine, truck, human, lifter] = k;
+        Collisions { wall, lifter, human, truck, obstacle, machine }
+    }
+
     /// Every kind together.
     pub fn total(&self) -> u64 {
         self.wall + self.lifter + self.human + self.truck + self.obstacle + self.machine
@@ -333,22 +345,8 @@ impl Summary {
 
     pub fn of(s: &Scenario, w: &World) -> Self {
         let sum_totals = |f: fn(&EventTotals) -> u32| w.totals.iter().map(|x| f(x) as u64).sum::<u64>();
-        let blocked_steps = Collisions {
-            wall: sum_totals(|x| x.wall),
-            lifter: sum_totals(|x| x.lifter),
-            human: sum_totals(|x| x.human),
-            truck: sum_totals(|x| x.truck),
-            obstacle: sum_totals(|x| x.obstacle),
-            machine: sum_totals(|x| x.machine),
-        };
-        let contacts = Collisions {
-            wall: sum_totals(|x| x.contact_wall),
-            lifter: sum_totals(|x| x.contact_lifter),
-            human: sum_totals(|x| x.contact_human),
-            truck: sum_totals(|x| x.contact_truck),
-            obstacle: sum_totals(|x| x.contact_obstacle),
-            machine: sum_totals(|x| x.contact_machine),
-        };
+        let blocked_steps = Collisions::sum(w.totals.iter().map(EventTotals::blocked_steps));
+        let contacts = Collisions::sum(w.totals.iter().map(EventTotals::contacts));
         let (picks, drops) = (sum_totals(|x| x.picks), sum_totals(|x| x.drops));
         let sum = |f: fn(&FactoryStats) -> u32| w.stats.iter().map(|x| f(x) as u64).sum::<u64>();
         let collections = sum(|x| x.collections);

@@ -1114,18 +1114,7 @@ fn check_invariants(s: &Scenario, w: &World, step: u32, seen: &mut [EventTotals]
                 return Err(format!("{who}: reward {} but its events {e:?} are worth {want}", w.reward[k]));
             }
             let t = &mut seen[k];
-            t.wall += (e.collisions & HIT_WALL != 0) as u32;
-            t.obstacle += (e.collisions & HIT_OBSTACLE != 0) as u32;
-            t.machine += (e.collisions & HIT_MACHINE != 0) as u32;
-            t.truck += (e.collisions & HIT_TRUCK != 0) as u32;
-            t.human += (e.collisions & HIT_HUMAN != 0) as u32;
-            t.lifter += (e.collisions & HIT_LIFTER != 0) as u32;
-            t.contact_wall += (e.contacts & HIT_WALL != 0) as u32;
-            t.contact_obstacle += (e.contacts & HIT_OBSTACLE != 0) as u32;
-            t.contact_machine += (e.contacts & HIT_MACHINE != 0) as u32;
-            t.contact_truck += (e.contacts & HIT_TRUCK != 0) as u32;
-            t.contact_human += (e.contacts & HIT_HUMAN != 0) as u32;
-            t.contact_lifter += (e.contacts & HIT_LIFTER != 0) as u32;
+            t.count_collisions(e.collisions, e.contacts);
             if e.contacts & !e.collisions != 0 {
                 return Err(format!(
                     "{who}: contacts {:#x} began outside its collisions {:#x}",

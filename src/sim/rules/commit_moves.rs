@@ -38,20 +38,7 @@ pub fn commit_moves(s: &Scenario, w: &mut FactoryMut) {
         w.contact[i] = hit;
         w.events[i] = StepEvents { collisions: hit, picked: 0, dropped: 0, bonus: 0, contacts: began };
         w.reward[i] = collision_reward(p, if p.per_contact != 0 { began } else { hit });
-        let t = &mut w.totals[i];
-        let flag = |bit: u32, mask: u32| (mask & bit != 0) as u32;
-        t.wall += flag(HIT_WALL, hit);
-        t.obstacle += flag(HIT_OBSTACLE, hit);
-        t.machine += flag(HIT_MACHINE, hit);
-        t.truck += flag(HIT_TRUCK, hit);
-        t.human += flag(HIT_HUMAN, hit);
-        t.lifter += flag(HIT_LIFTER, hit);
-        t.contact_wall += flag(HIT_WALL, began);
-        t.contact_obstacle += flag(HIT_OBSTACLE, began);
-        t.contact_machine += flag(HIT_MACHINE, began);
-        t.contact_truck += flag(HIT_TRUCK, began);
-        t.contact_human += flag(HIT_HUMAN, began);
-        t.contact_lifter += flag(HIT_LIFTER, began);
+        w.totals[i].count_collisions(hit, began);
     }
 }
 
