@@ -88,7 +88,7 @@ def test_both_autoreset_modes_return_the_last_observation_before_the_reset():
         assert np.array_equal(s_obs, n_obs) and np.array_equal(s_r, n_r), f"decision {t} of the next episode"
 
 
-@pytest.mark.parametrize("scenario", ["paper-1", "paper-6", str(ONE_BAY)])
+@pytest.mark.parametrize("scenario", ["paper-1", "paper-6", "shared-6", str(ONE_BAY)])
 def test_python_equals_lifters_simulate_bit_for_bit(scenario, tmp_path):
     factories, steps, seed = 4, 300, 3
     obs_file = tmp_path / "obs.f32"
@@ -113,7 +113,7 @@ def test_python_equals_lifters_simulate_bit_for_bit(scenario, tmp_path):
 
 
 def test_event_columns_add_up_to_the_summary():
-    env = lifters.VecEnv("paper-6", 2, seed=5)
+    env = lifters.VecEnv("shared-6", 2, seed=5)
     sums = {name: 0 for name in lifters.EVENT_COLUMNS}
     for t in range(120):
         *_, infos = env.step(env.random_actions(t))
