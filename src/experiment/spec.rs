@@ -278,6 +278,11 @@ impl Spec {
             }
         }
         if let Some(sc) = &self.scaling {
+            anyhow::ensure!(
+                ["shared", "factory", "random"].contains(&sc.family.as_str()),
+                "scaling.family: `{}` must be shared, factory or random (the built-ins that take a lifter count)",
+                sc.family
+            );
             anyhow::ensure!(!sc.lifters.is_empty(), "scaling.lifters: must hold at least one count");
             for &n in &sc.lifters {
                 scenario::load(&sc.scenario(n), 0).with_context(|| format!("scaling.lifters: {n}"))?;
@@ -403,7 +408,7 @@ mod tests {
                 format!(
                     "{BASE}scaling:\n  family: bays\n  lifters: [6]\n  policies: [demonstrator]\n  trainer: configs/ppo.yaml\n"
                 ),
-                "scaling.lifters: 6",
+                "scaling.family: `bays` must be shared, factory or random",
             ),
             (
                 format!(

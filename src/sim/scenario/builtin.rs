@@ -162,13 +162,14 @@ pub fn shared_rows(n: usize) -> Vec<usize> {
 }
 
 /// `n` lifters on one work area. The area is split into a grid of `n` cells, one station
-/// each: a spawn point in the middle, a pallet of 8 bricks to the north-west, a truck
-/// loading from the west to the south-east, and 4 more bricks at the cell's edge where the
+/// each ([`add_station`]): a spawn point in the middle, a truck and its drop zone to one
+/// side, a pallet of 8 bricks to the other, and 4 more bricks at the cell's edge where the
 /// next cell of its row begins (the bricks §5 of the paper says agents hesitate over; a
-/// cell alone in its row keeps all 12 on its pallet). Nothing walls the cells off: a brick belongs to the nearest lifter wherever it
-/// lies, any lifter delivers to any truck, and pillars stand at the cells' inner corners.
-/// North of the stations, heavy machines, an AGV and two walking humans share the floor.
-/// As `n` grows the cells, and so every station's pallet-to-truck trip, shrink.
+/// cell alone in its row keeps all 12 on its pallet). Nothing walls the cells off: a brick
+/// belongs to the nearest lifter wherever it lies, any lifter delivers to any truck, and
+/// pillars stand at the cells' inner corners. North of the stations, heavy machines, an
+/// AGV and two walking humans share the floor. As `n` grows the cells, and so every
+/// station's pallet-to-truck trip, shrink.
 fn shared(n: usize) -> ScenarioConfig {
     let mut cfg = ScenarioConfig { floor: Floor { width: SHARED_W, height: SHARED_H }, ..ScenarioConfig::default() };
     let rows = shared_rows(n);
