@@ -442,7 +442,7 @@ fn write_faults(w: &mut String, f: &FaultsResult, gif: bool) -> anyhow::Result<(
         if !failed {
             "—".to_string()
         } else if never > 0 {
-            format!("not within the run ({never} of {} seeds)", times.len())
+            format!("not within the run ({never} of the {} seeds it applies to)", times.len())
         } else {
             format!("{:.1} s", times.iter().flatten().fold(0.0f64, |a, &b| a.max(b)))
         }
@@ -458,7 +458,11 @@ fn write_faults(w: &mut String, f: &FaultsResult, gif: bool) -> anyhow::Result<(
             c.variant,
             pm(c.bricks_delivered),
             longest(orphaned > 0, c.runs.iter().map(|r| r.seconds_to_new_owners).collect()),
-            longest(orphaned > 0, c.runs.iter().map(|r| r.seconds_to_pick_orphans).collect()),
+            // A seed whose failure orphaned nothing has nothing to pick up.
+            longest(
+                orphaned > 0,
+                c.runs.iter().filter(|r| r.orphaned_at_failure > 0).map(|r| r.seconds_to_pick_orphans).collect()
+            ),
         )?;
     }
     writeln!(w, "\n![cell areas over time](faults.png)")?;
