@@ -535,3 +535,45 @@ fn write_commands(w: &mut String, spec: &Spec, layout: &Layout) -> anyhow::Resul
 fn display(p: &Path) -> String {
     p.display().to_string()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::faults::{FaultCell, FaultRun};
+
+    fn run(seed: u32, orphans: u64, picked: Option<f64>) -> FaultRun {
+        FaultRun {
+            seed,
+            bricks_delivered: 10,
+            bricks_lost: 0,
+            orphaned_at_failure: orphans,
+            seconds_to_new_owners: Some(0.5),
+            seconds_to_pick_orphans: picked,
+        }
+    }
+
+    /// The orphans' column counts only the seeds whose failure orphaned bricks: one that
+    /// orphaned none has nothing to pick up, while one that left an orphan is reported.
+    #[test]
+    fn orphans_are_timed_over_the_seeds_that_had_some() {
+        let table = |runs: Vec<FaultRun>| {
+            let cell = FaultCell {
+                policy: "demonstrator".into(),
+                variant: "1 fails".into(),
+                runs,
+                bricks_delivered: MeanSpread { mean: 10.0, spread: 0.0 },
+                bricks_vs_first_variant: Some(1.0),
+                areas: vec![],
+            };
+            let f =
+                FaultsResult { scenario: "shared-6".into(), steps: 3000, seconds_per_decision: 0.5, cells: vec![cell] };
+            let mut w = String::new();
+            write_faults(&mut w, &f, false).unwrap();
+            w.lines().find(|l| l.starts_with("| demonstrator")).unwrap().to_string()
+        };
+        let picked = table(vec![run(0, 3, Some(28.5)), run(1, 0, None), run(2, 2, Some(41.5))]);
+        assert!(picked.ends_with("| 0.5 s | 41.5 s |"), "{picked}");
+        let left = table(vec![run(0, 3, Some(28.5)), run(1, 0, None), run(2, 2, None)]);
+        assert!(left.ends_with("| not within the run (1 of the 2 seeds it applies to) |"), "{left}");
+    }
+}
