@@ -1,6 +1,7 @@
 //! Top-down pictures of one factory: partition cells, every kind of entity in its own
 //! colour, carried bricks, and a heads-up line with the step and the bricks delivered.
 
+use crate::choice::Choice;
 use crate::sim::consts::*;
 use crate::sim::geometry::machine_box;
 use crate::sim::layout::Vec2i;
@@ -12,13 +13,20 @@ use plotters::prelude::*;
 use std::sync::Once;
 
 /// Which part of the floor a picture shows.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum View {
     /// The working area: trucks, stock and spawn points with a margin.
     #[default]
     Work,
     /// The whole floor.
     Full,
+}
+
+impl Choice for View {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (View::Work, "work", "The working area: trucks, stock and spawn points with a margin"),
+        (View::Full, "full", "The whole floor"),
+    ];
 }
 
 const BACKGROUND: RGBColor = RGBColor(236, 236, 230);

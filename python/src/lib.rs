@@ -1,5 +1,5 @@
 //! `lifters._lifters`: the Rust core of the Python package. It holds a
-//! [`lifters::gym::GymVecEnv`] and a trained [`lifters::learn::policy::Policy`]; the
+//! [`lifters::env::gym::GymVecEnv`] and a trained [`lifters::learn::policy::Policy`]; the
 //! Gymnasium spaces, the dict of infos and the PettingZoo API are written in Python on
 //! top (`python/lifters/`).
 //!
@@ -8,8 +8,8 @@
 //! and the view keeps the environment object alive as its base. Each `step` runs with the
 //! GIL released.
 
+use lifters::env::gym::{AutoReset, GymVecEnv};
 use lifters::env::{Backend, make_env, move_as_velocity};
-use lifters::gym::{AutoReset, GymVecEnv};
 use lifters::learn::eval::sampling_seed;
 use lifters::learn::model::{Memory, masked_actions};
 use lifters::learn::policy::{Mode, Policy};

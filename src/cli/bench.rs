@@ -1,5 +1,6 @@
 //! `lifters bench`: agent-steps per second over a grid of factory counts and sizes.
 
+use crate::cli::choice::choice;
 use lifters::env::Backend;
 use lifters::gpu::resident::{ResidentActions, kernel_split};
 use lifters::gpu::{GpuOptions, GpuVecEnv};
@@ -10,7 +11,7 @@ use std::time::Instant;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct BenchArgs {
-    #[arg(long, value_enum, default_value = "cpu")]
+    #[arg(long, value_parser = choice::<Backend>(), default_value = "cpu")]
     pub backend: Backend,
     /// Seconds of stepping per configuration (after one warm-up step).
     #[arg(long, default_value_t = 1.0)]

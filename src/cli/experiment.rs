@@ -1,5 +1,6 @@
 //! `lifters experiment`: the paper's evaluation (or any matrix) from one spec.
 
+use crate::cli::choice::choice;
 use lifters::env::Backend;
 use lifters::experiment::{ExperimentOptions, run};
 use std::path::PathBuf;
@@ -19,7 +20,7 @@ pub struct ExperimentArgs {
     /// Cells trained at once.
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
-    #[arg(long, value_enum, default_value = "cpu")]
+    #[arg(long, value_parser = choice::<Backend>(), default_value = "cpu")]
     pub backend: Backend,
 }
 

@@ -1,5 +1,6 @@
 //! The learning subcommands: `record-demos`, `train`, `eval`, `bench-nn` and `plot`.
 
+use crate::cli::choice::choice;
 use lifters::env::Backend;
 use lifters::learn::curves::{Curves, write_curves};
 use lifters::learn::demos::Demos;
@@ -65,7 +66,7 @@ pub struct TrainArgs {
     #[arg(long, default_value = "runs")]
     pub runs_dir: PathBuf,
     /// Where the simulator and the networks run.
-    #[arg(long, value_enum, default_value = "cpu")]
+    #[arg(long, value_parser = choice::<Backend>(), default_value = "cpu")]
     pub backend: Backend,
     /// Factories stepped together (each with the scenario's lifters).
     #[arg(long, default_value_t = 16)]
@@ -170,7 +171,7 @@ pub struct EvalArgs {
     /// Steps per seed; 3000 is the paper's first five minutes.
     #[arg(long, default_value_t = 3000)]
     pub steps: u32,
-    #[arg(long, value_enum, default_value = "cpu")]
+    #[arg(long, value_parser = choice::<Backend>(), default_value = "cpu")]
     pub backend: Backend,
     #[arg(long)]
     pub json: bool,

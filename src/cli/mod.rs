@@ -1,12 +1,14 @@
 //! Subcommands of the `lifters` binary.
 
 pub mod bench;
+pub mod choice;
 pub mod experiment;
 pub mod learn;
 pub mod policy;
 pub mod render;
 pub mod simulate;
 
+use crate::cli::choice::choice;
 use clap::{Parser, Subcommand, ValueEnum};
 use lifters::env::Backend;
 
@@ -36,7 +38,7 @@ pub struct RunArgs {
     /// Seeds every random draw (and the layout of random-N).
     #[arg(long, default_value_t = 0)]
     pub seed: u32,
-    #[arg(long, value_enum, default_value = "cpu")]
+    #[arg(long, value_parser = choice::<Backend>(), default_value = "cpu")]
     pub backend: Backend,
 }
 

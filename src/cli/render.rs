@@ -1,5 +1,6 @@
 //! `lifters render`: a PNG of a factory after some steps, or an animated GIF of them.
 
+use crate::cli::choice::choice;
 use lifters::env::{decisions_in, make_env, rollout};
 use lifters::render::{GifWriter, View, write_png};
 use lifters::sim::scenario;
@@ -16,7 +17,7 @@ pub struct RenderArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Which part of the floor to show.
-    #[arg(long, value_enum, default_value = "work")]
+    #[arg(long, value_parser = choice::<View>(), default_value = "work")]
     pub view: View,
     /// Picture width in pixels.
     #[arg(long, default_value_t = 1000)]

@@ -210,7 +210,7 @@ impl Experiment<'_> {
 pub fn run(o: &ExperimentOptions) -> anyhow::Result<Outcome> {
     let started = Instant::now();
     let spec = Spec::load(&o.spec)?;
-    anyhow::ensure!(o.jobs >= 1, "--jobs must be at least 1");
+    anyhow::ensure!(o.jobs >= 1, "jobs must be at least 1");
     let dir = o.out.clone().unwrap_or_else(|| PathBuf::from("experiments").join(&spec.name));
     let layout = Layout { dir };
     claim_folder(&layout, &spec, o.resume)?;
@@ -320,7 +320,7 @@ pub fn run(o: &ExperimentOptions) -> anyhow::Result<Outcome> {
     let report = report::write(&spec, &ctx.layout, &report::RunFacts { backend: o.backend, seconds, notices })?;
     anyhow::ensure!(
         failures.is_empty(),
-        "{} of {total} pieces of work failed ({}); the report at {} lists only what finished; fix the cause and pass --resume",
+        "{} of {total} pieces of work failed ({}); the report at {} lists only what finished; fix the cause and resume the experiment",
         failures.len(),
         failures.join(", "),
         report.display()
@@ -328,7 +328,7 @@ pub fn run(o: &ExperimentOptions) -> anyhow::Result<Outcome> {
     Ok(Outcome { dir: ctx.layout.dir.clone(), report, done, kept, seconds })
 }
 
-/// A new experiment gets an empty folder; `--resume` the folder of the same spec.
+/// A new experiment gets an empty folder; a resumed one the folder of the same spec.
 fn claim_folder(layout: &Layout, spec: &Spec, resume: bool) -> anyhow::Result<()> {
     let saved = layout.dir.join("spec.json");
     // The trainer configs' contents too: an edited config is a different experiment.
@@ -337,10 +337,10 @@ fn claim_folder(layout: &Layout, spec: &Spec, resume: bool) -> anyhow::Result<()
     let this = serde_json::to_string_pretty(&serde_json::json!({ "spec": spec, "trainer_configs": configs }))?;
     if resume {
         let text = std::fs::read_to_string(&saved)
-            .with_context(|| format!("--resume: no experiment at {} (no spec.json)", layout.dir.display()))?;
+            .with_context(|| format!("cannot resume: no experiment at {} (no spec.json)", layout.dir.display()))?;
         anyhow::ensure!(
             text == this,
-            "--resume: the spec or a trainer config differs from the one {} was started with ({}); resume with the same ones or choose another --out",
+            "cannot resume: the spec or a trainer config differs from the one {} was started with ({}); resume with the same ones or choose another output folder",
             layout.dir.display(),
             saved.display()
         );
@@ -348,12 +348,16 @@ fn claim_folder(layout: &Layout, spec: &Spec, resume: bool) -> anyhow::Result<()
     }
     anyhow::ensure!(
         !saved.exists(),
-        "{} already holds an experiment; pass --resume to continue it or choose another --out",
+        "{} already holds an experiment; resume it or choose another output folder",
         layout.dir.display()
     );
     // Cells delete run directories they find incomplete: never in a folder of other files.
     let occupied = std::fs::read_dir(&layout.dir).map(|mut d| d.next().is_some()).unwrap_or(false);
-    anyhow::ensure!(!occupied, "{} is not empty and holds no experiment; choose another --out", layout.dir.display());
+    anyhow::ensure!(
+        !occupied,
+        "{} is not empty and holds no experiment; choose another output folder",
+        layout.dir.display()
+    );
     std::fs::create_dir_all(&layout.dir).with_context(|| format!("cannot create {}", layout.dir.display()))?;
     write_atomic(&saved, this.as_bytes())
 }

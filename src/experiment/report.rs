@@ -502,8 +502,12 @@ fn write_scaling(w: &mut String, s: &ScalingResult) -> anyhow::Result<()> {
 
 fn write_commands(w: &mut String, spec: &Spec, layout: &Layout) -> anyhow::Result<()> {
     writeln!(w, "\n## Commands\n")?;
-    writeln!(w, "The whole experiment (`--resume` continues an interrupted one):\n")?;
-    writeln!(w, "```\nlifters experiment --spec <this spec> --out {}\n```\n", layout.dir.display())?;
+    writeln!(w, "The whole experiment, and the same continuing an interrupted one:\n")?;
+    let out = layout.dir.display();
+    writeln!(
+        w,
+        "```\nlifters experiment --spec <this spec> --out {out}\nlifters experiment --spec <this spec> --out {out} --resume\n```\n"
+    )?;
     let Some(m) = &spec.matrix else { return Ok(()) };
     writeln!(w, "Each cell alone, as the experiment runs it:\n\n```")?;
     for scenario in &m.scenarios {

@@ -210,3 +210,138 @@ fn the_reader_sees_a_planted_cycle() {
     let refs = references(&vec!["gpu".into()], "use crate::sim::rules::{self, Access};", &known);
     assert!(refs.contains(&vec!["sim".to_string(), "rules".to_string()]), "{refs:?}");
 }
+
+/// The string literals of some code (with its comments already removed): plain, byte and
+/// raw strings, their text as written. Char literals and lifetimes are stepped over.
+fn string_literals(code: &str) -> Vec<&str> {
+    let b = code.as_bytes();
+    let mut out = vec![];
+    let mut i = 0;
+    while i < b.len() {
+        match b[i] {
+            b'\'' => {
+                // '"', '\'' and '\u{..}' are chars; 'a without a closing quote is a lifetime.
+                if b.get(i + 1) == Some(&b'\\') {
+                    i += 2;
+                    while i < b.len() && b[i] != b'\'' {
+                        i += 1;
+                    }
+                } else if b.get(i + 2) == Some(&b'\'') {
+                    i += 2;
+                }
+                i += 1;
+            }
+            b'r' if (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_'))
+                && matches!(b.get(i + 1), Some(b'"' | b'#')) =>
+            {
+                let hashes = b[i + 1..].iter().take_while(|&&c| c == b'#').count();
+                if b.get(i + 1 + hashes) != Some(&b'"') {
+                    i += 1;
+                    continue;
+                }
+                let start = i + 2 + hashes;
+                let close = format!("\"{}", "#".repeat(hashes));
+                let end = code[start..].find(&close).map_or(code.len(), |e| start + e);
+                out.push(&code[start..end]);
+                i = end + close.len();
+            }
+            b'"' => {
+                let start = i + 1;
+                i = start;
+                while i < b.len() && b[i] != b'"' {
+                    i += if b[i] == b'\\' { 2 } else { 1 };
+                }
+                out.push(&code[start..i.min(code.len())]);
+                i += 1;
+            }
+            _ => i += 1,
+        }
+    }
+    out
+}
+
+/// Whether a library string names a command-line flag. A whole `lifters …` command shown
+/// to a reader (the report's "how to reproduce") is the one place one may.
+fn names_a_flag(literal: &str) -> bool {
+    let b = literal.as_bytes();
+    let flag = (0..b.len().saturating_sub(2)).any(|i| {
+        b[i] == b'-'
+            && b[i + 1] == b'-'
+            && b[i + 2].is_ascii_lowercase()
+            && (i == 0 || !b[i - 1].is_ascii_alphanumeric())
+    });
+    flag && !literal.contains("lifters ")
+}
+
+#[test]
+fn the_library_knows_no_command_line() {
+    let mut found = vec![];
+    for (m, code) in modules() {
+        let name = m.join("::");
+        if code.contains("clap") {
+            found.push(format!("{name} uses clap"));
+        }
+        for literal in string_literals(&code).into_iter().filter(|l| names_a_flag(l)) {
+            found.push(format!("{name} names a flag in \"{literal}\""));
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "the library speaks the command line's language (its types live in src/cli/; library errors name the field or value, and the CLI adds its flag):\n{}",
+        found.join("\n")
+    );
+}
+
+#[test]
+fn the_reader_finds_strings_and_flags() {
+    let code = "let c = '\"'; fn f<'a>(x: &'a str) { g(\"a \\\" --b\", r#\"raw \"q\" --c\"#, '\\'') }";
+    assert_eq!(string_literals(code), vec!["a \\\" --b", "raw \"q\" --c"]);
+    assert!(names_a_flag("--resume: no run"));
+    assert!(names_a_flag("pass --resume to continue"));
+    assert!(!names_a_flag("lifters train --config c.yaml"));
+    assert!(!names_a_flag("a -- b, x--y, ---"));
+}
+
+/// The items (types, functions, constants, modules) that `code` defines.
+fn defined_items(code: &str) -> BTreeSet<&str> {
+    let mut out = BTreeSet::new();
+    for kw in ["struct ", "enum ", "fn ", "trait ", "type ", "const ", "static ", "mod "] {
+        let mut rest = code;
+        while let Some(i) = rest.find(kw) {
+            let before = rest[..i].chars().next_back();
+            rest = &rest[i + kw.len()..];
+            if before.is_none_or(|c| !(c.is_alphanumeric() || c == '_')) {
+                out.insert(ident_at(rest));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn nothing_imports_from_ppo_what_is_not_ppos_own() {
+    let mods = modules();
+    let ppo: Vec<String> = ["learn", "algo", "ppo"].map(String::from).to_vec();
+    let own: BTreeSet<&str> =
+        mods.iter().filter(|(m, _)| m.starts_with(&ppo)).flat_map(|(_, code)| defined_items(code)).collect();
+    assert!(own.len() > 5, "found only {own:?} in learn::algo::ppo: has PPO moved?");
+    for (m, code) in mods.iter().filter(|(m, _)| !m.starts_with(&ppo)) {
+        let mut rest = code.as_str();
+        while let Some(i) = rest.find("ppo::") {
+            rest = &rest[i + "ppo::".len()..];
+            let items: Vec<&str> = match rest.strip_prefix('{') {
+                Some(inner) => {
+                    inner[..inner.find('}').unwrap_or(inner.len())].split(',').map(|s| ident_at(s.trim())).collect()
+                }
+                None => vec![ident_at(rest)],
+            };
+            for item in items.into_iter().filter(|s| !s.is_empty() && *s != "self") {
+                assert!(
+                    own.contains(item),
+                    "{} takes `{item}` from ppo, which only passes it on: import it from where it lives",
+                    m.join("::")
+                );
+            }
+        }
+    }
+}

@@ -3,6 +3,9 @@
 //! process's one GPU device, and one rollout loop that any [`Actor`] drives — random
 //! actions, the scripted demonstrator, or a trained policy (`learn::policy::PolicyActor`).
 
+pub mod gym;
+
+use crate::choice::Choice;
 use crate::demonstrator::Demonstrator;
 use crate::gpu::{GpuContext, GpuVecEnv};
 use crate::sim::scenario::Scenario;
@@ -11,7 +14,7 @@ use std::sync::{Arc, OnceLock};
 use std::time::Instant;
 
 /// Which simulation path steps the factories.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
     /// The plain-Rust reference path, parallel over factories.
@@ -21,9 +24,16 @@ pub enum Backend {
     Gpu,
 }
 
+impl Choice for Backend {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (Backend::Cpu, "cpu", "The plain-Rust reference path, parallel over factories"),
+        (Backend::Gpu, "gpu", "WGSL compute shaders through wgpu"),
+    ];
+}
+
 /// The vector environment `backend` asks for, at the start of episode 0.
 pub fn make_env(s: &Scenario, factories: usize, backend: Backend) -> anyhow::Result<Box<dyn VecEnv + Send>> {
-    anyhow::ensure!(factories >= 1, "--factories must be at least 1");
+    anyhow::ensure!(factories >= 1, "factories must be at least 1");
     match backend {
         Backend::Cpu => Ok(Box::new(CpuVecEnv::new(s, factories)?)),
         Backend::Gpu => Ok(Box::new(GpuVecEnv::with_context(gpu_context()?, s, factories, Default::default())?)),
@@ -100,7 +110,7 @@ impl Actor for DemonstratorActor {
 }
 
 /// The built-in actors, by name.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ScriptedPolicy {
     /// Uniformly random moves from the counter RNG.
     Random,
