@@ -41,6 +41,7 @@ use serde::{Deserialize, Serialize};
 use spec::{PolicyRef, Spec, Trainer, cell_name};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::Relaxed};
 use std::time::Instant;
 
 #[derive(Clone, Debug)]
@@ -229,6 +230,49 @@ pub fn run(o: &ExperimentOptions) -> anyhow::Result<Outcome> {
     let work = plan(&ctx)?;
     let total = work.len() + usize::from(spec.faults.is_some()) + usize::from(spec.scaling.is_some());
     let budget: u64 = work.iter().map(|w| w.decisions(&ctx)).sum();
+    let overall = overall_bar(&ctx, budget);
+    let pieces = AtomicUsize::new(0);
+    let show = || {
+        let active: u64 =
+            ctx.training.lock().unwrap_or_else(|p| p.into_inner()).iter().map(|(_, b)| b.position()).sum();
+        overall.set_position(ctx.decisions_done.load(Relaxed) + active);
+        overall.set_message(format!("{}/{total} pieces of work", pieces.load(Relaxed)));
+    };
+    let mut tally = Tally::default();
+    // Demonstrations first: the cells that need them would otherwise wait on each other.
+    let (first, rest): (Vec<_>, Vec<_>) = work.into_iter().partition(|w| matches!(w, Work::Demos { .. }));
+    for batch in [first, rest] {
+        for (what, cell, r) in run_batch(&ctx, batch, o, &show, &pieces) {
+            tally.record(&ctx, what, cell, r);
+        }
+    }
+    // Faults and scaling may use the matrix's policies, so they follow it, and are
+    // measured again when one of those policies was (re)trained.
+    if tally.retrained {
+        let _ = std::fs::remove_file(ctx.layout.faults());
+        let _ = std::fs::remove_file(ctx.layout.scaling());
+    }
+    for (what, r) in [("the fault measurement", faults::run(&ctx)), ("the scaling measurement", scaling::run(&ctx))] {
+        if let Some(r) = r.transpose() {
+            tally.record(&ctx, what.to_string(), false, r);
+        }
+    }
+    overall.finish_and_clear();
+    let seconds = started.elapsed().as_secs_f64();
+    let notices = ctx.notices.into_inner().unwrap_or_else(|p| p.into_inner());
+    let report = report::write(&spec, &ctx.layout, &report::RunFacts { backend: o.backend, seconds, notices })?;
+    anyhow::ensure!(
+        tally.failures.is_empty(),
+        "{} of {total} pieces of work failed ({}); the report at {} lists only what finished; fix the cause and resume the experiment",
+        tally.failures.len(),
+        tally.failures.join(", "),
+        report.display()
+    );
+    Ok(Outcome { dir: ctx.layout.dir.clone(), report, done: tally.done, kept: tally.kept, seconds })
+}
+
+/// The experiment's one progress line: training decisions done of the whole budget.
+fn overall_bar(ctx: &Experiment, budget: u64) -> indicatif::ProgressBar {
     let overall = ctx.bar(budget.max(1), "experiment");
     overall.set_style(
         indicatif::ProgressStyle::with_template(
@@ -237,95 +281,82 @@ pub fn run(o: &ExperimentOptions) -> anyhow::Result<Outcome> {
         .expect("static template")
         .progress_chars("=> "),
     );
-    let pieces = std::sync::atomic::AtomicUsize::new(0);
-    let show = || {
-        use std::sync::atomic::Ordering::Relaxed;
-        let active: u64 =
-            ctx.training.lock().unwrap_or_else(|p| p.into_inner()).iter().map(|(_, b)| b.position()).sum();
-        overall.set_position(ctx.decisions_done.load(Relaxed) + active);
-        overall.set_message(format!("{}/{total} pieces of work", pieces.load(Relaxed)));
-    };
-    let (mut done, mut kept, mut retrained) = (0, 0, false);
-    let mut failures = vec![];
-    // Demonstrations first: the cells that need them would otherwise wait on each other.
-    let (first, rest): (Vec<_>, Vec<_>) = work.into_iter().partition(|w| matches!(w, Work::Demos { .. }));
-    for batch in [first, rest] {
-        let queue = Mutex::new(batch.into_iter());
-        // The display's ticker runs until the batch's workers are done.
-        let running = std::sync::atomic::AtomicBool::new(true);
-        let outcomes = Mutex::new(vec![]);
-        std::thread::scope(|scope| {
-            let workers: Vec<_> = (0..o.jobs)
-                .map(|_| {
-                    scope.spawn(|| {
-                        loop {
-                            let Some(w) = queue.lock().unwrap_or_else(|p| p.into_inner()).next() else { break };
-                            let r = w.run(&ctx);
-                            ctx.decisions_done.fetch_add(w.decisions(&ctx), std::sync::atomic::Ordering::Relaxed);
-                            pieces.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                            let cell = matches!(w, Work::Cell(_));
-                            outcomes.lock().unwrap_or_else(|p| p.into_inner()).push((w.describe(), cell, r));
-                        }
-                    })
-                })
-                .collect();
-            if o.show_progress {
+    overall
+}
+
+/// What one piece of work came to: its description, whether it is a matrix cell, and
+/// whether it did its work (`false`: it found it done).
+type PieceOutcome = (String, bool, anyhow::Result<bool>);
+
+/// Runs `batch` on `o.jobs` workers, calling `show` while they work (when progress is
+/// shown) and once after.
+fn run_batch(
+    ctx: &Experiment,
+    batch: Vec<Work>,
+    o: &ExperimentOptions,
+    show: &(dyn Fn() + Sync),
+    pieces: &AtomicUsize,
+) -> Vec<PieceOutcome> {
+    let queue = Mutex::new(batch.into_iter());
+    // The display's ticker runs until the batch's workers are done.
+    let running = AtomicBool::new(true);
+    let outcomes = Mutex::new(vec![]);
+    std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..o.jobs)
+            .map(|_| {
                 scope.spawn(|| {
-                    while running.load(std::sync::atomic::Ordering::Relaxed) {
-                        show();
-                        std::thread::sleep(std::time::Duration::from_millis(250));
+                    loop {
+                        let Some(w) = queue.lock().unwrap_or_else(|p| p.into_inner()).next() else { break };
+                        let r = w.run(ctx);
+                        ctx.decisions_done.fetch_add(w.decisions(ctx), Relaxed);
+                        pieces.fetch_add(1, Relaxed);
+                        let cell = matches!(w, Work::Cell(_));
+                        outcomes.lock().unwrap_or_else(|p| p.into_inner()).push((w.describe(), cell, r));
                     }
-                });
-            }
-            for w in workers {
-                let _ = w.join();
-            }
-            running.store(false, std::sync::atomic::Ordering::Relaxed);
-            show();
-        });
-        for (what, cell, r) in outcomes.into_inner().unwrap_or_else(|p| p.into_inner()) {
-            match r {
-                Ok(true) => {
-                    done += 1;
-                    retrained |= cell;
+                })
+            })
+            .collect();
+        if o.show_progress {
+            scope.spawn(|| {
+                while running.load(Relaxed) {
+                    show();
+                    std::thread::sleep(std::time::Duration::from_millis(250));
                 }
-                Ok(false) => kept += 1,
-                Err(e) => {
-                    ctx.notice(format!("{what} failed: {e:#}"));
-                    failures.push(what);
-                }
-            }
+            });
         }
-    }
-    // Faults and scaling may use the matrix's policies, so they follow it, and are
-    // measured again when one of those policies was (re)trained.
-    if retrained {
-        let _ = std::fs::remove_file(ctx.layout.faults());
-        let _ = std::fs::remove_file(ctx.layout.scaling());
-    }
-    for (what, r) in [("the fault measurement", faults::run(&ctx)), ("the scaling measurement", scaling::run(&ctx))] {
+        for w in workers {
+            let _ = w.join();
+        }
+        running.store(false, Relaxed);
+        show();
+    });
+    outcomes.into_inner().unwrap_or_else(|p| p.into_inner())
+}
+
+/// The pieces of work done, kept and failed so far.
+#[derive(Default)]
+struct Tally {
+    done: usize,
+    kept: usize,
+    /// A matrix cell was trained in this run, so the measurements using its policy are stale.
+    retrained: bool,
+    failures: Vec<String>,
+}
+
+impl Tally {
+    fn record(&mut self, ctx: &Experiment, what: String, cell: bool, r: anyhow::Result<bool>) {
         match r {
-            Ok(Some(true)) => done += 1,
-            Ok(Some(false)) => kept += 1,
-            Ok(None) => {}
+            Ok(true) => {
+                self.done += 1;
+                self.retrained |= cell;
+            }
+            Ok(false) => self.kept += 1,
             Err(e) => {
                 ctx.notice(format!("{what} failed: {e:#}"));
-                failures.push(what.to_string());
+                self.failures.push(what);
             }
         }
     }
-    overall.finish_and_clear();
-    let seconds = started.elapsed().as_secs_f64();
-    let notices = ctx.notices.into_inner().unwrap_or_else(|p| p.into_inner());
-    let report = report::write(&spec, &ctx.layout, &report::RunFacts { backend: o.backend, seconds, notices })?;
-    anyhow::ensure!(
-        failures.is_empty(),
-        "{} of {total} pieces of work failed ({}); the report at {} lists only what finished; fix the cause and resume the experiment",
-        failures.len(),
-        failures.join(", "),
-        report.display()
-    );
-    Ok(Outcome { dir: ctx.layout.dir.clone(), report, done, kept, seconds })
 }
 
 /// A new experiment gets an empty folder; a resumed one the folder of the same spec.

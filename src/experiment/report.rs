@@ -5,7 +5,7 @@
 use super::faults::FaultsResult;
 use super::figures::{self, Bar, Group, Line};
 use super::scaling::ScalingResult;
-use super::spec::{Spec, cell_name, trainer_name};
+use super::spec::{Matrix, Spec, cell_name, trainer_name};
 use super::{CellResult, Layout, ReferenceResult, cell_id, read_result};
 use crate::env::Backend;
 use crate::learn::eval::{MeanSpread, mean_spread};
@@ -193,48 +193,68 @@ fn draw_figures(spec: &Spec, layout: &Layout, rows: &[MatrixRow]) -> anyhow::Res
     let Some(m) = &spec.matrix else { return Ok(written) };
     let (cells, _) = finished_cells(spec, layout);
     for scenario in &m.scenarios {
-        let name = cell_name(scenario);
-        let file = format!("reward-{name}.png");
-        let lines = metric_lines(layout, &cells, Some(scenario), |r| r.mean_reward);
-        if figures::lines(
-            &layout.dir.join(&file),
-            &format!("Mean episode return over training, {scenario}"),
-            "mean episode return",
-            &lines,
-        )? {
-            written.push((file, format!("Mean reward over training on {scenario} (the paper's Figs 3–5)")));
-        }
-        let mine: Vec<&MatrixRow> = rows.iter().filter(|r| &r.scenario == scenario).collect();
-        if !mine.is_empty() {
-            let groups: Vec<Group> = mine
-                .iter()
-                .map(|r| Group {
-                    label: r.policy.clone(),
-                    bars: vec![Bar {
-                        value: r.bricks.mean,
-                        error: r.bricks.spread,
-                        colour: match r.policy.as_str() {
-                            "demonstrator" => 5,
-                            "random" => 4,
-                            _ => 1,
-                        },
-                    }],
-                })
-                .collect();
-            let file = format!("bricks-{name}.png");
-            figures::bars(
-                &layout.dir.join(&file),
-                &format!("Bricks delivered in the first {} of testing, {scenario}", duration(spec.eval.steps)),
-                "bricks per factory",
-                &groups,
-                &[("trained (± sd, see the table)", 1), ("demonstrator (± sd over eval seeds)", 5), ("random", 4)],
-            )?;
-            written.push((
-                file,
-                format!("Bricks in the first {} on {scenario} (the paper's Figs 6–8)", duration(spec.eval.steps)),
-            ));
-        }
+        draw_scenario_figures(spec, layout, &cells, rows, scenario, &mut written)?;
     }
+    draw_gail_figures(layout, &cells, &mut written)?;
+    draw_paper_comparison(spec, layout, rows, &mut written)?;
+    Ok(written)
+}
+
+/// One scenario's return curves (the paper's Figs 3–5) and bricks (Figs 6–8).
+fn draw_scenario_figures(
+    spec: &Spec,
+    layout: &Layout,
+    cells: &[CellResult],
+    rows: &[MatrixRow],
+    scenario: &str,
+    written: &mut Vec<(String, String)>,
+) -> anyhow::Result<()> {
+    let name = cell_name(scenario);
+    let file = format!("reward-{name}.png");
+    let lines = metric_lines(layout, cells, Some(scenario), |r| r.mean_reward);
+    if figures::lines(
+        &layout.dir.join(&file),
+        &format!("Mean episode return over training, {scenario}"),
+        "mean episode return",
+        &lines,
+    )? {
+        written.push((file, format!("Mean reward over training on {scenario} (the paper's Figs 3–5)")));
+    }
+    let mine: Vec<&MatrixRow> = rows.iter().filter(|r| r.scenario == scenario).collect();
+    if !mine.is_empty() {
+        let groups: Vec<Group> = mine
+            .iter()
+            .map(|r| Group {
+                label: r.policy.clone(),
+                bars: vec![Bar {
+                    value: r.bricks.mean,
+                    error: r.bricks.spread,
+                    colour: match r.policy.as_str() {
+                        "demonstrator" => 5,
+                        "random" => 4,
+                        _ => 1,
+                    },
+                }],
+            })
+            .collect();
+        let file = format!("bricks-{name}.png");
+        figures::bars(
+            &layout.dir.join(&file),
+            &format!("Bricks delivered in the first {} of testing, {scenario}", duration(spec.eval.steps)),
+            "bricks per factory",
+            &groups,
+            &[("trained (± sd, see the table)", 1), ("demonstrator (± sd over eval seeds)", 5), ("random", 4)],
+        )?;
+        written.push((
+            file,
+            format!("Bricks in the first {} on {scenario} (the paper's Figs 6–8)", duration(spec.eval.steps)),
+        ));
+    }
+    Ok(())
+}
+
+/// GAIL's losses over training (the paper's Figs 9 and 10).
+fn draw_gail_figures(layout: &Layout, cells: &[CellResult], written: &mut Vec<(String, String)>) -> anyhow::Result<()> {
     for (file, title, metric, caption) in [
         (
             "gail-loss.png",
@@ -249,11 +269,21 @@ fn draw_figures(spec: &Spec, layout: &Layout, rows: &[MatrixRow]) -> anyhow::Res
             "GAIL grad-mag loss (the paper's Fig. 10)",
         ),
     ] {
-        let lines = metric_lines(layout, &cells, None, metric);
+        let lines = metric_lines(layout, cells, None, metric);
         if figures::lines(&layout.dir.join(file), title, "loss", &lines)? {
             written.push((file.to_string(), caption.to_string()));
         }
     }
+    Ok(())
+}
+
+/// The paper's published bricks beside ours, where the protocol is the paper's.
+fn draw_paper_comparison(
+    spec: &Spec,
+    layout: &Layout,
+    rows: &[MatrixRow],
+    written: &mut Vec<(String, String)>,
+) -> anyhow::Result<()> {
     // The paper counts the first five minutes; other protocols are not comparable.
     let comparable = spec.eval.steps == PAPER_EVAL_STEPS;
     let mut pairs = vec![];
@@ -279,7 +309,7 @@ fn draw_figures(spec: &Spec, layout: &Layout, rows: &[MatrixRow]) -> anyhow::Res
         )?;
         written.push((file.into(), "The paper's bricks beside ours".into()));
     }
-    Ok(written)
+    Ok(())
 }
 
 /// The git revision this binary was built from (`build.rs`).
@@ -318,79 +348,9 @@ pub fn write(spec: &Spec, layout: &Layout, facts: &RunFacts) -> anyhow::Result<P
     let (cells, missing) = finished_cells(spec, layout);
     let mut md = String::new();
     let w = &mut md;
-    writeln!(w, "# Experiment `{}`\n", spec.name)?;
-    writeln!(
-        w,
-        "Generated by `lifters experiment` from the files in this folder; every number below is read from \
-         `results/` and the runs' `metrics.csv`, except the paper's published figures, cited by figure.\n"
-    )?;
-    let mut revisions: Vec<&str> = cells.iter().map(|c| c.revision.as_str()).collect();
-    revisions.sort_unstable();
-    revisions.dedup();
-    writeln!(w, "- git revision of the binary that wrote this report: {REVISION}")?;
-    if !revisions.is_empty() {
-        writeln!(w, "- git revisions of the binaries that computed its cells: {}", revisions.join(", "))?;
-        let summed: f64 = cells.iter().map(|c| c.train_seconds + c.eval_seconds).sum();
-        writeln!(w, "- the cells' wall time, training and evaluation summed: {}", hms(summed))?;
-    }
-    writeln!(w, "- machine: {}", machine(facts.backend))?;
-    writeln!(w, "- wall time of the last `lifters experiment` process: {}", hms(facts.seconds))?;
-    writeln!(
-        w,
-        "- eval protocol: {} seeds × {} steps ({:.0} s) on one factory each, sampled actions\n",
-        spec.eval.seeds,
-        spec.eval.steps,
-        spec.eval.steps as f64 / 10.0
-    )?;
+    write_header(w, spec, &cells, facts)?;
     if let Some(m) = &spec.matrix {
-        writeln!(w, "## Matrix\n")?;
-        writeln!(
-            w,
-            "{} scenarios × {} trainers × {} seeds, {} decisions per run, {} factories. Bricks, contacts (collisions as \
-             events: a contact counts once, however long it lasts), blocked steps, the bricks not delivered by the end (left on \
-             the floor or carried) and the bricks lost (spawned but neither delivered, left nor retired: 0 unless a \
-             rule loses one; summed over the seeds) per factory in the eval protocol; ± is the sample standard deviation over the training seeds (of each seed's mean over the \
-             eval seeds), or over the eval seeds for a single training seed and for the reference policies. The paper's \
-             figures are shown when the protocol is its own (the first 5 minutes).\n",
-            m.scenarios.len(),
-            m.trainers.len(),
-            m.seeds.len(),
-            m.max_steps.0,
-            m.factories
-        )?;
-        writeln!(
-            w,
-            "| scenario | policy | seeds | bricks | of demonstrator | contacts | blocked steps | bricks left | bricks lost | paper's bricks | train decisions/s |"
-        )?;
-        writeln!(w, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")?;
-        for r in &rows {
-            let demo =
-                rows.iter().find(|d| d.scenario == r.scenario && d.policy == "demonstrator").map(|d| d.bricks.mean);
-            writeln!(w, "{}", matrix_line(r, demo, spec.eval.steps == PAPER_EVAL_STEPS))?;
-        }
-        if !missing.is_empty() {
-            writeln!(w, "\nNot finished (left out above): {}.", missing.join(", "))?;
-        }
-        writeln!(w, "\n### Cells\n")?;
-        writeln!(
-            w,
-            "| cell | decisions | train wall | decisions/s | bricks (eval seeds) | contacts | blocked steps | eval wall |"
-        )?;
-        writeln!(w, "| --- | --- | --- | --- | --- | --- | --- | --- |")?;
-        for c in &cells {
-            writeln!(
-                w,
-                "| {} | {} | {} | {:.0} | {} | {} | {} | {} |",
-                cell_id(&c.scenario, &c.trainer, c.seed),
-                c.decisions,
-                hms(c.train_seconds),
-                c.decisions as f64 / c.train_seconds.max(1e-9),
-                pm(c.eval.bricks_delivered),
-                pm(c.eval.contacts),
-                pm(c.eval.blocked_steps),
-                hms(c.eval_seconds)
-            )?;
-        }
+        write_matrix(w, spec, m, &rows, &cells, &missing)?;
     }
     if !figures.is_empty() {
         writeln!(w, "\n## Figures\n")?;
@@ -416,6 +376,94 @@ pub fn write(spec: &Spec, layout: &Layout, facts: &RunFacts) -> anyhow::Result<P
     let path = layout.report();
     crate::learn::binfile::write_atomic(&path, md.as_bytes())?;
     Ok(path)
+}
+
+/// The title and where the numbers come from: revisions, machine, times, protocol.
+fn write_header(w: &mut String, spec: &Spec, cells: &[CellResult], facts: &RunFacts) -> anyhow::Result<()> {
+    writeln!(w, "# Experiment `{}`\n", spec.name)?;
+    writeln!(
+        w,
+        "Generated by `lifters experiment` from the files in this folder; every number below is read from \
+         `results/` and the runs' `metrics.csv`, except the paper's published figures, cited by figure.\n"
+    )?;
+    let mut revisions: Vec<&str> = cells.iter().map(|c| c.revision.as_str()).collect();
+    revisions.sort_unstable();
+    revisions.dedup();
+    writeln!(w, "- git revision of the binary that wrote this report: {REVISION}")?;
+    if !revisions.is_empty() {
+        writeln!(w, "- git revisions of the binaries that computed its cells: {}", revisions.join(", "))?;
+        let summed: f64 = cells.iter().map(|c| c.train_seconds + c.eval_seconds).sum();
+        writeln!(w, "- the cells' wall time, training and evaluation summed: {}", hms(summed))?;
+    }
+    writeln!(w, "- machine: {}", machine(facts.backend))?;
+    writeln!(w, "- wall time of the last `lifters experiment` process: {}", hms(facts.seconds))?;
+    writeln!(
+        w,
+        "- eval protocol: {} seeds × {} steps ({:.0} s) on one factory each, sampled actions\n",
+        spec.eval.seeds,
+        spec.eval.steps,
+        spec.eval.steps as f64 / 10.0
+    )?;
+    Ok(())
+}
+
+/// The matrix's table, one row per scenario and policy, and its cells one by one.
+fn write_matrix(
+    w: &mut String,
+    spec: &Spec,
+    m: &Matrix,
+    rows: &[MatrixRow],
+    cells: &[CellResult],
+    missing: &[String],
+) -> anyhow::Result<()> {
+    writeln!(w, "## Matrix\n")?;
+    writeln!(
+        w,
+        "{} scenarios × {} trainers × {} seeds, {} decisions per run, {} factories. Bricks, contacts (collisions as \
+         events: a contact counts once, however long it lasts), blocked steps, the bricks not delivered by the end (left on \
+         the floor or carried) and the bricks lost (spawned but neither delivered, left nor retired: 0 unless a \
+         rule loses one; summed over the seeds) per factory in the eval protocol; ± is the sample standard deviation over the training seeds (of each seed's mean over the \
+         eval seeds), or over the eval seeds for a single training seed and for the reference policies. The paper's \
+         figures are shown when the protocol is its own (the first 5 minutes).\n",
+        m.scenarios.len(),
+        m.trainers.len(),
+        m.seeds.len(),
+        m.max_steps.0,
+        m.factories
+    )?;
+    writeln!(
+        w,
+        "| scenario | policy | seeds | bricks | of demonstrator | contacts | blocked steps | bricks left | bricks lost | paper's bricks | train decisions/s |"
+    )?;
+    writeln!(w, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")?;
+    for r in rows {
+        let demo = rows.iter().find(|d| d.scenario == r.scenario && d.policy == "demonstrator").map(|d| d.bricks.mean);
+        writeln!(w, "{}", matrix_line(r, demo, spec.eval.steps == PAPER_EVAL_STEPS))?;
+    }
+    if !missing.is_empty() {
+        writeln!(w, "\nNot finished (left out above): {}.", missing.join(", "))?;
+    }
+    writeln!(w, "\n### Cells\n")?;
+    writeln!(
+        w,
+        "| cell | decisions | train wall | decisions/s | bricks (eval seeds) | contacts | blocked steps | eval wall |"
+    )?;
+    writeln!(w, "| --- | --- | --- | --- | --- | --- | --- | --- |")?;
+    for c in cells {
+        writeln!(
+            w,
+            "| {} | {} | {} | {:.0} | {} | {} | {} | {} |",
+            cell_id(&c.scenario, &c.trainer, c.seed),
+            c.decisions,
+            hms(c.train_seconds),
+            c.decisions as f64 / c.train_seconds.max(1e-9),
+            pm(c.eval.bricks_delivered),
+            pm(c.eval.contacts),
+            pm(c.eval.blocked_steps),
+            hms(c.eval_seconds)
+        )?;
+    }
+    Ok(())
 }
 
 fn write_faults(w: &mut String, f: &FaultsResult, gif: bool) -> anyhow::Result<()> {

@@ -218,81 +218,96 @@ impl Spec {
         );
         let trainers = self.trainers()?;
         if let Some(m) = &self.matrix {
-            anyhow::ensure!(!m.scenarios.is_empty(), "matrix.scenarios: must name at least one scenario");
-            anyhow::ensure!(!m.trainers.is_empty(), "matrix.trainers: must name at least one trainer config");
-            anyhow::ensure!(!m.seeds.is_empty(), "matrix.seeds: must hold at least one seed");
-            anyhow::ensure!(m.max_steps.0 >= 1, "matrix.max_steps: must be at least 1");
-            anyhow::ensure!(m.factories >= 1, "matrix.factories: must be at least 1");
-            anyhow::ensure!(m.demo_episodes >= 1, "matrix.demo_episodes: must be at least 1");
-            if m.mask_unsafe_moves.is_none() {
-                let (masked, unmasked): (Vec<&Trainer>, Vec<&Trainer>) =
-                    trainers.iter().partition(|t| t.config.mask_unsafe_moves);
-                if let (Some(a), Some(b)) = (masked.first(), unmasked.first()) {
-                    anyhow::bail!(
-                        "matrix.mask_unsafe_moves: `{}` masks unsafe moves and `{}` does not; set it to true or false so that every trainer is treated the same",
-                        a.name,
-                        b.name
-                    );
-                }
+            self.check_matrix(m, &trainers)?;
+        }
+        if let Some(f) = &self.faults {
+            self.check_faults(f, &trainers)?;
+        }
+        if let Some(sc) = &self.scaling {
+            self.check_scaling(sc, &trainers)?;
+        }
+        Ok(())
+    }
+
+    fn check_matrix(&self, m: &Matrix, trainers: &[Trainer]) -> anyhow::Result<()> {
+        anyhow::ensure!(!m.scenarios.is_empty(), "matrix.scenarios: must name at least one scenario");
+        anyhow::ensure!(!m.trainers.is_empty(), "matrix.trainers: must name at least one trainer config");
+        anyhow::ensure!(!m.seeds.is_empty(), "matrix.seeds: must hold at least one seed");
+        anyhow::ensure!(m.max_steps.0 >= 1, "matrix.max_steps: must be at least 1");
+        anyhow::ensure!(m.factories >= 1, "matrix.factories: must be at least 1");
+        anyhow::ensure!(m.demo_episodes >= 1, "matrix.demo_episodes: must be at least 1");
+        if m.mask_unsafe_moves.is_none() {
+            let (masked, unmasked): (Vec<&Trainer>, Vec<&Trainer>) =
+                trainers.iter().partition(|t| t.config.mask_unsafe_moves);
+            if let (Some(a), Some(b)) = (masked.first(), unmasked.first()) {
+                anyhow::bail!(
+                    "matrix.mask_unsafe_moves: `{}` masks unsafe moves and `{}` does not; set it to true or false so that every trainer is treated the same",
+                    a.name,
+                    b.name
+                );
             }
-            let mut seen = std::collections::BTreeSet::new();
-            for s in &m.scenarios {
-                let sc = scenario::load(s, 0).with_context(|| format!("matrix.scenarios: {s}"))?;
-                crate::env::decisions_in(&sc, self.eval.steps, "eval.steps")?;
-                anyhow::ensure!(seen.insert(cell_name(s)), "matrix.scenarios: `{s}` is listed twice");
-            }
-            // Cells share nothing, so their names must differ (`a` × `b-c` and `a-b` × `c`
-            // would both be `a-b-c-s0`).
-            let mut cells = std::collections::BTreeMap::new();
-            for s in &m.scenarios {
-                for t in &trainers {
-                    for &seed in &m.seeds {
-                        let id = super::cell_id(s, &t.name, seed);
-                        if let Some((s0, t0)) = cells.insert(id.clone(), (s.clone(), t.name.clone())) {
-                            anyhow::bail!(
-                                "matrix: {s} × {} and {s0} × {t0} would share the run directory `{id}`; rename a config or a seed",
-                                t.name
-                            );
-                        }
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for s in &m.scenarios {
+            let sc = scenario::load(s, 0).with_context(|| format!("matrix.scenarios: {s}"))?;
+            crate::env::decisions_in(&sc, self.eval.steps, "eval.steps")?;
+            anyhow::ensure!(seen.insert(cell_name(s)), "matrix.scenarios: `{s}` is listed twice");
+        }
+        // Cells share nothing, so their names must differ (`a` × `b-c` and `a-b` × `c`
+        // would both be `a-b-c-s0`).
+        let mut cells = std::collections::BTreeMap::new();
+        for s in &m.scenarios {
+            for t in trainers {
+                for &seed in &m.seeds {
+                    let id = super::cell_id(s, &t.name, seed);
+                    if let Some((s0, t0)) = cells.insert(id.clone(), (s.clone(), t.name.clone())) {
+                        anyhow::bail!(
+                            "matrix: {s} × {} and {s0} × {t0} would share the run directory `{id}`; rename a config or a seed",
+                            t.name
+                        );
                     }
                 }
             }
         }
-        if let Some(f) = &self.faults {
-            let s = scenario::load(&f.scenario, 0).with_context(|| format!("faults.scenario: {}", f.scenario))?;
-            crate::env::decisions_in(&s, self.eval.steps, "eval.steps")?;
-            self.check_policies(&f.policies, "faults.policies", &trainers, &f.scenario)?;
-            anyhow::ensure!(!f.variants.is_empty(), "faults.variants: must hold at least one variant");
-            for (k, v) in f.variants.iter().enumerate() {
-                if let Some(late) = v.faults.iter().find(|x| x.step >= self.eval.steps) {
-                    anyhow::bail!(
-                        "faults.variants[{k}] ({}): a fault at step {} never happens within eval.steps {}",
-                        v.name,
-                        late.step,
-                        self.eval.steps
-                    );
-                }
-                let mut cfg = s.config.clone();
-                cfg.faults.scheduled = v.faults.clone();
-                scenario::Scenario::compile(cfg, 0).with_context(|| format!("faults.variants[{k}] ({})", v.name))?;
+        Ok(())
+    }
+
+    fn check_faults(&self, f: &FaultsSpec, trainers: &[Trainer]) -> anyhow::Result<()> {
+        let s = scenario::load(&f.scenario, 0).with_context(|| format!("faults.scenario: {}", f.scenario))?;
+        crate::env::decisions_in(&s, self.eval.steps, "eval.steps")?;
+        self.check_policies(&f.policies, "faults.policies", trainers, &f.scenario)?;
+        anyhow::ensure!(!f.variants.is_empty(), "faults.variants: must hold at least one variant");
+        for (k, v) in f.variants.iter().enumerate() {
+            if let Some(late) = v.faults.iter().find(|x| x.step >= self.eval.steps) {
+                anyhow::bail!(
+                    "faults.variants[{k}] ({}): a fault at step {} never happens within eval.steps {}",
+                    v.name,
+                    late.step,
+                    self.eval.steps
+                );
             }
+            let mut cfg = s.config.clone();
+            cfg.faults.scheduled = v.faults.clone();
+            scenario::Scenario::compile(cfg, 0).with_context(|| format!("faults.variants[{k}] ({})", v.name))?;
         }
-        if let Some(sc) = &self.scaling {
-            anyhow::ensure!(
-                ["shared", "factory", "random"].contains(&sc.family.as_str()),
-                "scaling.family: `{}` must be shared, factory or random (the built-ins that take a lifter count)",
-                sc.family
-            );
-            anyhow::ensure!(!sc.lifters.is_empty(), "scaling.lifters: must hold at least one count");
-            for &n in &sc.lifters {
-                scenario::load(&sc.scenario(n), 0).with_context(|| format!("scaling.lifters: {n}"))?;
-            }
-            anyhow::ensure!(sc.factories >= 1, "scaling.factories: must be at least 1");
-            anyhow::ensure!(sc.timed_decisions >= 1, "scaling.timed_decisions: must be at least 1");
-            anyhow::ensure!(sc.train_decisions.0 >= 1, "scaling.train_decisions: must be at least 1");
-            TrainerConfig::load(&sc.trainer).context("scaling.trainer")?;
-            self.check_policies(&sc.policies, "scaling.policies", &trainers, &sc.trained_on)?;
+        Ok(())
+    }
+
+    fn check_scaling(&self, sc: &ScalingSpec, trainers: &[Trainer]) -> anyhow::Result<()> {
+        anyhow::ensure!(
+            ["shared", "factory", "random"].contains(&sc.family.as_str()),
+            "scaling.family: `{}` must be shared, factory or random (the built-ins that take a lifter count)",
+            sc.family
+        );
+        anyhow::ensure!(!sc.lifters.is_empty(), "scaling.lifters: must hold at least one count");
+        for &n in &sc.lifters {
+            scenario::load(&sc.scenario(n), 0).with_context(|| format!("scaling.lifters: {n}"))?;
         }
+        anyhow::ensure!(sc.factories >= 1, "scaling.factories: must be at least 1");
+        anyhow::ensure!(sc.timed_decisions >= 1, "scaling.timed_decisions: must be at least 1");
+        anyhow::ensure!(sc.train_decisions.0 >= 1, "scaling.train_decisions: must be at least 1");
+        TrainerConfig::load(&sc.trainer).context("scaling.trainer")?;
+        self.check_policies(&sc.policies, "scaling.policies", trainers, &sc.trained_on)?;
         Ok(())
     }
 

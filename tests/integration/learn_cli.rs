@@ -13,6 +13,7 @@ fn one_line_error(args: &[&str], needle: &str) {
 
 /// A table of damages and the line each must produce (~90 lines, most of it the table).
 #[test]
+#[allow(clippy::too_many_lines)] // a test table
 fn damaged_demo_files_stop_training_with_one_line_saying_how() {
     let dir = scratch("learn-cli");
     let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/one-bay.toml");

@@ -1035,6 +1035,7 @@ fn invalid_actions_are_refused_with_a_clear_message() {
 /// Every invariant of one world after a step, or what broke it (factory, lifter, field).
 /// The invariants are listed one after another in one function (~110 lines) so that the
 /// whole list reads as a checklist.
+#[allow(clippy::too_many_lines)] // a checklist of invariants, read top to bottom
 fn check_invariants(s: &Scenario, w: &World, step: u32, seen: &mut [EventTotals]) -> Result<(), String> {
     let p = &s.params;
     let d = w.dims;
