@@ -1,4 +1,4 @@
-//! `--backend gpu`'s PPO rollout on the device (`learn::gpu_rollout`), checked against
+//! `--backend gpu`'s PPO rollout on the device (`learn::algo::ppo::gpu_collect`), checked against
 //! the host: observations copied on the device, actions sampled on the device and
 //! executed by the simulator (with a CPU twin stepped on the same actions), the sampling
 //! distribution, a whole rollout and a short training run.
@@ -11,17 +11,18 @@ use crate::support::{compare, or_skip};
 use burn::prelude::*;
 use lifters::env::Backend;
 use lifters::gpu::{GpuContext, GpuOptions, GpuVecEnv};
-use lifters::learn::config::{PpoHyper, Schedule};
-use lifters::learn::device::{DEFAULT_CPU, cpu_device};
-use lifters::learn::eval::{ActorChoice, evaluate};
-use lifters::learn::gpu_rollout::{self, SampledActions};
-use lifters::learn::lstm::lstm_sequence;
-use lifters::learn::model::{ActorCritic, NetworkConfig, mask_rows, probabilities};
-use lifters::learn::policy::{Mode, Policy};
-use lifters::learn::ppo::{Collector, Ppo, Rollout, Signal};
-use lifters::learn::testbed::one_bay;
+use lifters::learn::algo::ppo::PpoHyper;
+use lifters::learn::algo::ppo::gpu_collect::{self, SampledActions};
+use lifters::learn::algo::ppo::{Collector, Ppo, Rollout, Signal};
+use lifters::learn::algo::schedule::Schedule;
+use lifters::learn::infer::eval::{ActorChoice, evaluate};
+use lifters::learn::infer::policy::{Mode, Policy};
+use lifters::learn::nn::device::{DEFAULT_CPU, cpu_device};
+use lifters::learn::nn::lstm::lstm_sequence;
+use lifters::learn::nn::model::{ActorCritic, NetworkConfig, mask_rows, probabilities};
+use lifters::learn::nn::tensor::{tensor2, to_vec};
+use lifters::learn::train::testbed::one_bay;
 use lifters::learn::train::{TrainOptions, read_metrics, train};
-use lifters::learn::{tensor2, to_vec};
 use lifters::sim::scenario::{ActionKind, Scenario, ScenarioConfig};
 use lifters::sim::state::Field;
 use lifters::sim::vecenv::{Actions, CpuVecEnv, VecEnv};
@@ -30,7 +31,7 @@ use std::time::Instant;
 
 /// The process's GPU context and burn's device on it, or `None` ("skipped").
 fn gpu(test: &str) -> Option<(Arc<GpuContext>, Device)> {
-    let r = lifters::env::gpu_context().and_then(|c| Ok((c, lifters::learn::device::device(Backend::Gpu)?)));
+    let r = lifters::env::gpu_context().and_then(|c| Ok((c, lifters::learn::nn::device::device(Backend::Gpu)?)));
     or_skip(test, r.map_err(|e| format!("{e:#}")))
 }
 
@@ -76,7 +77,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     // matches a CPU twin stepped with them (through two episode resets).
     let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone()).unwrap();
     for t in 0..20 {
-        let obs = gpu_rollout::observations(&env, &device).unwrap();
+        let obs = gpu_collect::observations(&env, &device).unwrap();
         let copied = to_vec(obs.clone()).unwrap();
         let host = env.observations().unwrap();
         assert_eq!(copied.len(), n * ol);
@@ -85,8 +86,8 @@ fn the_ppo_rollout_stays_on_the_device() {
             "step {t}: the observation tensor differs from the simulator's observations"
         );
         let (out, _, _) = policy.model.step(obs, None);
-        let sampled = gpu_rollout::sample(&policy, out);
-        gpu_rollout::step(&mut env, &sampled.actions).unwrap();
+        let sampled = gpu_collect::sample(&policy, out);
+        gpu_collect::step(&mut env, &sampled.actions).unwrap();
         let SampledActions::Discrete(a) = sampled.actions else { panic!("discrete actions expected") };
         let a = ints(a);
         assert!(a.len() == n && a.iter().all(|&x| (x as usize) < ad), "step {t}: sampled actions out of range: {a:?}");
@@ -107,7 +108,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     let draws = 100;
     let mut counts = vec![0f64; ad];
     for k in 0..draws {
-        let sampled = gpu_rollout::sample(&policy, logits.clone());
+        let sampled = gpu_collect::sample(&policy, logits.clone());
         let SampledActions::Discrete(a) = sampled.actions else { unreachable!() };
         let a = ints(a);
         if k == 0 {
@@ -203,7 +204,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     ppo.limits.largest_tensor = five_steps;
     let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone()).unwrap();
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
-    let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).unwrap();
+    let on_device = gpu_collect::collect(&mut ppo, &mut env, &mut col, false).unwrap();
     assert!(
         on_device.device.is_some() && on_device.obs.is_empty() && on_device.values.is_empty(),
         "a rollout read back that nothing on the host needs"
@@ -268,7 +269,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     let mut twin = CpuVecEnv::from_world(&s, env.world().unwrap().clone()).unwrap();
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
     // Read back for the host as well (as for GAIL), the columns kept on the device.
-    let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, true).unwrap();
+    let on_device = gpu_collect::collect(&mut ppo, &mut env, &mut col, true).unwrap();
     assert!(on_device.device.is_some(), "a rollout read back for the host lost its device columns");
     let ro = on_device.clone().to_host().unwrap();
     assert_eq!((&on_device.obs, &on_device.unsafe_moves), (&ro.obs, &ro.unsafe_moves));
@@ -326,7 +327,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     // after an episode end, from zero memory.
     let mut env = six_factories(&ctx, &paper4(35));
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
-    let on_device = gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).unwrap();
+    let on_device = gpu_collect::collect(&mut ppo, &mut env, &mut col, false).unwrap();
     let ro = on_device.clone().to_host().unwrap();
     assert_eq!(on_device.device.as_ref().unwrap().obs.blocks().len(), 6, "blocks of two steps");
     assert_eq!(ro.seq_memory.len(), 3);
@@ -375,11 +376,11 @@ fn the_ppo_rollout_stays_on_the_device() {
     let log_std = to_vec(pc.model.log_std.as_ref().unwrap().val()).unwrap();
     let mut zs = vec![];
     for t in 0..5 {
-        let obs = gpu_rollout::observations(&envc, &device).unwrap();
+        let obs = gpu_collect::observations(&envc, &device).unwrap();
         let out = pc.model.policy_out(obs, None).0;
         let mean = to_vec(out.clone()).unwrap();
-        let sampled = gpu_rollout::sample(&pc, out);
-        gpu_rollout::step(&mut envc, &sampled.actions).unwrap();
+        let sampled = gpu_collect::sample(&pc, out);
+        gpu_collect::step(&mut envc, &sampled.actions).unwrap();
         let SampledActions::Continuous(a) = sampled.actions else { panic!("continuous actions expected") };
         let (a, logp) = (to_vec(a).unwrap(), to_vec(sampled.logp).unwrap());
         assert_eq!(a.len(), n * dim);
@@ -440,7 +441,7 @@ fn the_ppo_rollout_stays_on_the_device() {
     let mut ppo = lstm();
     ppo.limits.largest_tensor = (5 * s.lifters() * cm.widest_row() * size_of::<f32>()) as u64;
     let mut col = Collector::new(&ppo.policy(), &mut env).unwrap();
-    let e = format!("{:#}", gpu_rollout::collect(&mut ppo, &mut env, &mut col, false).err().unwrap());
+    let e = format!("{:#}", gpu_collect::collect(&mut ppo, &mut env, &mut col, false).err().unwrap());
     assert!(e.starts_with(&format!("one step of {n} lifters")) && e.ends_with("use at most 5 factories"), "{e}");
 
     // A minibatch that the memory the rollout leaves cannot hold is taken in passes
@@ -465,9 +466,9 @@ fn the_ppo_rollout_stays_on_the_device() {
         let per_pass = ppo.units_per_pass(1, rows, agents).min(rows);
         assert_eq!(rows.div_ceil(per_pass), passes, "passes of {per_pass} rows");
         let ro = host_rollout(&c6, steps, agents);
-        let before = lifters::learn::device::reserved_memory(&device, true).unwrap().unwrap();
+        let before = lifters::learn::nn::device::reserved_memory(&device, true).unwrap().unwrap();
         ppo.update(&ro, 0.0).unwrap();
-        let after = lifters::learn::device::reserved_memory(&device, false).unwrap().unwrap();
+        let after = lifters::learn::nn::device::reserved_memory(&device, false).unwrap().unwrap();
         let (grew, planned) = (after.saturating_sub(before), ppo.planned_update_bytes(steps, agents));
         println!(
             "{TEST}: an update of {rows} rows in {passes} pass(es) reserved {:.1} MB more, planned {:.1} MB",
@@ -630,7 +631,7 @@ fn an_uncaptured_gpu_error_after_burn_adopts_the_device_is_an_error() {
     let Some(ctx) = or_skip(TEST, GpuContext::new().map_err(|e| format!("{e:#}"))) else {
         return;
     };
-    lifters::learn::device::adopt(&ctx).unwrap();
+    lifters::learn::nn::device::adopt(&ctx).unwrap();
     // Mappable for reading and a storage buffer: invalid without MAPPABLE_PRIMARY_BUFFERS,
     // which the context never requests.
     let _invalid = ctx.device.create_buffer(&wgpu::BufferDescriptor {

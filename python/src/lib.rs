@@ -1,5 +1,5 @@
 //! `lifters._lifters`: the Rust core of the Python package. It holds a
-//! [`lifters::gym::GymVecEnv`] and a trained [`lifters::learn::policy::Policy`]; the
+//! [`lifters::gym::GymVecEnv`] and a trained [`lifters::learn::infer::policy::Policy`]; the
 //! Gymnasium spaces, the dict of infos and the PettingZoo API are written in Python on
 //! top (`python/lifters/`).
 //!
@@ -10,10 +10,10 @@
 
 use lifters::env::{Backend, make_env, move_as_velocity};
 use lifters::gym::{AutoReset, GymVecEnv};
-use lifters::learn::eval::sampling_seed;
-use lifters::learn::model::{Memory, masked_actions};
-use lifters::learn::policy::{Mode, Policy};
-use lifters::learn::rand::Rng;
+use lifters::learn::infer::eval::sampling_seed;
+use lifters::learn::infer::policy::{Mode, Policy};
+use lifters::learn::nn::model::{Memory, masked_actions};
+use lifters::learn::nn::rand::Rng;
 use lifters::render::View;
 use lifters::sim::scenario;
 use lifters::sim::state::Field;
@@ -284,7 +284,7 @@ impl CorePolicy {
         if !path.exists() {
             return Err(PyFileNotFoundError::new_err(format!("no policy file at {}", path.display())));
         }
-        let device = lifters::learn::device::device(Backend::Cpu).map_err(value_error)?;
+        let device = lifters::learn::nn::device::device(Backend::Cpu).map_err(value_error)?;
         let (policy, scenario) = Policy::load(&path, &device).map_err(value_error)?;
         let c = policy.config.clone();
         Ok(CorePolicy {

@@ -1,10 +1,10 @@
 //! The learning subcommands: `record-demos`, `train`, `eval`, `bench-nn` and `plot`.
 
 use lifters::env::Backend;
-use lifters::learn::curves::{Curves, write_curves};
-use lifters::learn::demos::Demos;
-use lifters::learn::device::{CpuKind, cpu_device};
-use lifters::learn::eval::{EvalReport, MeanSpread, evaluate};
+use lifters::learn::data::demos::Demos;
+use lifters::learn::infer::eval::{EvalReport, MeanSpread, evaluate};
+use lifters::learn::nn::device::{CpuKind, cpu_device};
+use lifters::learn::train::curves::{Curves, write_curves};
 use lifters::learn::train::{TrainOptions, read_metrics, train};
 use lifters::sim::scenario;
 use std::path::PathBuf;
@@ -251,15 +251,15 @@ pub struct BenchNnRow {
 
 /// Times the networks of `lifters train` on each CPU backend.
 pub fn bench_nn(a: BenchNnArgs) -> anyhow::Result<()> {
-    use lifters::learn::adam::{Adam, AdamConfig};
-    use lifters::learn::model::{ActorCritic, NetworkConfig, evaluate};
-    use lifters::learn::{one_hot, tensor1, tensor2};
+    use lifters::learn::nn::adam::{Adam, AdamConfig};
+    use lifters::learn::nn::model::{ActorCritic, NetworkConfig, evaluate};
+    use lifters::learn::nn::tensor::{one_hot, tensor1, tensor2};
     use std::time::Instant;
     let c = NetworkConfig::new(a.obs_len, 4);
     let mut rows = vec![];
     for kind in [CpuKind::Flex, CpuKind::Ndarray] {
         let dev = cpu_device(kind);
-        let mut rng = lifters::learn::rand::Rng::new(1);
+        let mut rng = lifters::learn::nn::rand::Rng::new(1);
         let obs: Vec<f32> = (0..a.agents.max(a.batch_size) * a.obs_len).map(|_| rng.unit() as f32).collect();
         let infer = ActorCritic::new(&c, &dev)?;
         let time = |mut f: Box<dyn FnMut() -> anyhow::Result<()> + '_>| -> anyhow::Result<f64> {
@@ -275,8 +275,8 @@ pub fn bench_nn(a: BenchNnArgs) -> anyhow::Result<()> {
         let inference_ms = time(Box::new(|| {
             let x = tensor2(&obs[..a.agents * a.obs_len], a.agents, a.obs_len, &dev);
             let (out, v, _) = infer.step(x, None);
-            lifters::learn::to_vec(out)?;
-            lifters::learn::to_vec(v)?;
+            lifters::learn::nn::tensor::to_vec(out)?;
+            lifters::learn::nn::tensor::to_vec(v)?;
             Ok(())
         }))?;
         let ad = dev.clone().autodiff();
@@ -300,7 +300,7 @@ pub fn bench_nn(a: BenchNnArgs) -> anyhow::Result<()> {
             let values: Vec<f32> = (0..m.max(n) * k).map(|_| rng.unit() as f32).collect();
             let (x, w) = (tensor2(&values[..m * k], m, k, &dev), tensor2(&values[..k * n], k, n, &dev));
             let ms = time(Box::new(|| {
-                lifters::learn::to_vec(x.clone().matmul(w.clone()))?;
+                lifters::learn::nn::tensor::to_vec(x.clone().matmul(w.clone()))?;
                 Ok(())
             }))?;
             Ok(2.0 * (m * k * n) as f64 / (ms * 1e6))

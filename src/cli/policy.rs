@@ -3,9 +3,9 @@
 
 use super::PolicyKind;
 use lifters::env::{Backend, ScriptedPolicy};
-use lifters::learn::device::device;
-use lifters::learn::eval::ActorChoice;
-use lifters::learn::policy::{Mode, Policy};
+use lifters::learn::infer::eval::ActorChoice;
+use lifters::learn::infer::policy::{Mode, Policy};
+use lifters::learn::nn::device::device;
 use lifters::learn::train::{load_run_policy, read_run_info};
 use std::path::{Path, PathBuf};
 

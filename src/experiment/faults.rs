@@ -9,8 +9,8 @@
 use super::spec::PolicyRef;
 use super::{Experiment, read_result, write_result};
 use crate::env::{Actor, ScriptedPolicy, make_env, rollout};
-use crate::learn::eval::{ActorChoice, MeanSpread, mean_spread};
-use crate::learn::policy::{Mode, Policy};
+use crate::learn::infer::eval::{ActorChoice, MeanSpread, mean_spread};
+use crate::learn::infer::policy::{Mode, Policy};
 use crate::sim::consts::{BRICK_ON_FLOOR, NONE};
 use crate::sim::rules::assign_owners::owner_of;
 use crate::sim::scenario::{self, Scenario};
@@ -83,7 +83,7 @@ pub fn load_policy(ctx: &Experiment, p: &PolicyRef, scenario: &str) -> anyhow::R
         }
         PolicyRef::Run(d) => d.clone(),
     };
-    let nn = crate::learn::device::device(ctx.backend)?;
+    let nn = crate::learn::nn::device::device(ctx.backend)?;
     Ok(Some(crate::learn::train::load_run_policy(&dir, &nn)?.0))
 }
 

@@ -4,7 +4,7 @@
 
 use super::faults::FaultsResult;
 use super::scaling::ScalingResult;
-use crate::learn::curves::{COLOURS, format_steps};
+use crate::learn::train::curves::{COLOURS, format_steps};
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;

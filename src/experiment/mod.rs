@@ -28,12 +28,12 @@ pub mod scaling;
 pub mod spec;
 
 use crate::env::Backend;
-use crate::learn::binfile::write_atomic;
-use crate::learn::config::{Count, TrainerConfig};
-use crate::learn::demos::Demos;
-use crate::learn::device::device;
-use crate::learn::eval::{ActorChoice, EvalReport, evaluate};
-use crate::learn::policy::Mode;
+use crate::learn::data::binfile::write_atomic;
+use crate::learn::data::demos::Demos;
+use crate::learn::infer::eval::{ActorChoice, EvalReport, evaluate};
+use crate::learn::infer::policy::Mode;
+use crate::learn::nn::device::device;
+use crate::learn::train::config::{Count, TrainerConfig};
 use crate::learn::train::{TrainOptions, check_resume, checkpoints, load_run_policy, read_metrics, train};
 use crate::sim::scenario::{self, Scenario};
 use anyhow::Context;

@@ -8,8 +8,8 @@ use super::scaling::ScalingResult;
 use super::spec::{Spec, cell_name, trainer_name};
 use super::{CellResult, Layout, ReferenceResult, cell_id, read_result};
 use crate::env::Backend;
-use crate::learn::eval::{MeanSpread, mean_spread};
-use crate::learn::metrics::{Column, MetricsRow};
+use crate::learn::infer::eval::{MeanSpread, mean_spread};
+use crate::learn::train::metrics::{Column, MetricsRow};
 use crate::learn::train::read_metrics;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
@@ -414,7 +414,7 @@ pub fn write(spec: &Spec, layout: &Layout, facts: &RunFacts) -> anyhow::Result<P
         }
     }
     let path = layout.report();
-    crate::learn::binfile::write_atomic(&path, md.as_bytes())?;
+    crate::learn::data::binfile::write_atomic(&path, md.as_bytes())?;
     Ok(path)
 }
 

@@ -3,7 +3,7 @@
 //! unknown keys are refused with one line naming them, and every name the spec uses
 //! (scenarios, trainer configs, policies) is checked before anything runs.
 
-use crate::learn::config::{Count, TrainerConfig};
+use crate::learn::train::config::{Count, TrainerConfig};
 use crate::sim::scenario::{self, ScheduledFaultConfig};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};

@@ -2,69 +2,25 @@
 //! discrete SAC, optionally helped by GAIL and behavioural cloning from the scripted
 //! demonstrator's recorded episodes.
 //!
-//! Model ([`model`]), training ([`ppo`], [`sac`], [`bc`], [`gail`], [`train`]) and
-//! inference ([`policy`], [`eval`]) are kept apart: a trained network is a burn module
-//! plus its [`model::NetworkConfig`], and the same code runs on the CPU backend or wgpu.
+//! Its rooms, each importing only from the ones listed before it:
+//!
+//! - [`data`]: the checksummed binary files, and the demonstrations recorded in them;
+//! - [`nn`]: the networks ([`nn::model`], with the LSTM and Swish ops), Adam, the tensor
+//!   helpers, the trainer's random numbers, and the burn device they run on;
+//! - [`infer`]: a trained policy choosing actions, its file, and the evaluation harness;
+//! - [`rollout`]: what every algorithm collects and reads: the rollout, its columns kept on
+//!   the device, and the per-agent episode bookkeeping;
+//! - [`algo`]: the algorithms (PPO, SAC, BC with DAgger) and the reward signals (GAIL,
+//!   curiosity, shaping);
+//! - [`train`]: the training loop, its config, and the run directory it writes (metrics,
+//!   TensorBoard events, checkpoints, curves).
+//!
+//! A trained network is a burn module plus its [`nn::model::NetworkConfig`], and the same
+//! code runs on the CPU backend or wgpu.
 
-pub mod adam;
-pub mod bc;
-pub mod binfile;
-pub mod config;
-pub mod curiosity;
-pub mod curves;
-pub mod dagger;
-pub mod demos;
-pub mod device;
-pub mod eval;
-pub mod gail;
-pub mod gpu_rollout;
-pub mod lstm;
-pub mod metrics;
-pub mod model;
-pub mod policy;
-pub mod ppo;
-pub mod rand;
-pub mod row_blocks;
-pub mod sac;
-pub mod shaping;
-pub mod swish;
-pub mod tensorboard;
-pub mod testbed;
+pub mod algo;
+pub mod data;
+pub mod infer;
+pub mod nn;
+pub mod rollout;
 pub mod train;
-
-use burn::prelude::*;
-
-/// A `[rows, cols]` float tensor from a row-major host slice.
-pub fn tensor2(data: &[f32], rows: usize, cols: usize, device: &Device) -> Tensor<2> {
-    debug_assert_eq!(data.len(), rows * cols);
-    Tensor::from_data(TensorData::new(data.to_vec(), [rows, cols]), device)
-}
-
-/// A `[len]` float tensor from a host slice.
-pub fn tensor1(data: &[f32], device: &Device) -> Tensor<1> {
-    Tensor::from_data(TensorData::new(data.to_vec(), [data.len()]), device)
-}
-
-/// A tensor's values on the host, row-major.
-pub fn to_vec<const D: usize>(t: Tensor<D>) -> anyhow::Result<Vec<f32>> {
-    t.into_data().try_into_vec::<f32>().map_err(|e| anyhow::anyhow!("reading a tensor back: {e:?}"))
-}
-
-/// Int tensor values on the host.
-pub fn to_ints<const D: usize>(t: Tensor<D, Int>) -> anyhow::Result<Vec<i64>> {
-    Ok(t.into_data().iter::<i64>().collect())
-}
-
-/// A scalar tensor's value on the host.
-pub fn scalar(t: Tensor<1>) -> anyhow::Result<f32> {
-    Ok(to_vec(t)?.first().copied().unwrap_or(f32::NAN))
-}
-
-/// One-hot rows for discrete actions.
-pub fn one_hot(actions: &[u32], n: usize) -> Vec<f32> {
-    let mut out = vec![0.0; actions.len() * n];
-    for (row, &a) in out.chunks_mut(n).zip(actions) {
-        row[a as usize] = 1.0;
-    }
-    out
-}

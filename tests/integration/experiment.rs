@@ -242,7 +242,7 @@ fn a_cell_with_a_checkpoint_resumes_from_it() {
     let rows = lifters::learn::train::read_metrics(&run).unwrap();
     let steps: Vec<u64> = rows.iter().map(|r| r.step).collect();
     assert_eq!(steps.last(), Some(&49152), "{steps:?}");
-    let csv = |r: &[lifters::learn::metrics::MetricsRow]| r.iter().map(|x| x.csv()).collect::<Vec<_>>();
+    let csv = |r: &[lifters::learn::train::metrics::MetricsRow]| r.iter().map(|x| x.csv()).collect::<Vec<_>>();
     let before: Vec<_> = kept.iter().filter(|r| r.step <= 16384).cloned().collect();
     assert_eq!(csv(&rows[..before.len()]), csv(&before), "the rows before the checkpoint changed");
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();

@@ -3,13 +3,14 @@
 //! episodes and asking a fresh demonstrator along the way.
 
 use lifters::demonstrator::Demonstrator;
-use lifters::learn::config::TrainerConfig;
-use lifters::learn::config::{PpoHyper, Schedule};
-use lifters::learn::dagger::Labeller;
-use lifters::learn::demos::Demos;
-use lifters::learn::device::{DEFAULT_CPU, cpu_device};
-use lifters::learn::model::NetworkConfig;
-use lifters::learn::ppo::{Collector, Ppo, Signal};
+use lifters::learn::algo::dagger::Labeller;
+use lifters::learn::algo::ppo::PpoHyper;
+use lifters::learn::algo::ppo::{Collector, Ppo, Signal};
+use lifters::learn::algo::schedule::Schedule;
+use lifters::learn::data::demos::Demos;
+use lifters::learn::nn::device::{DEFAULT_CPU, cpu_device};
+use lifters::learn::nn::model::NetworkConfig;
+use lifters::learn::train::config::TrainerConfig;
 use lifters::sim::scenario::load;
 use lifters::sim::vecenv::{Actions, CpuVecEnv, VecEnv};
 

@@ -5,15 +5,15 @@
 use crate::support::scratch;
 use lifters::env::Backend;
 use lifters::env::ScriptedPolicy;
-use lifters::learn::bc::Bc;
-use lifters::learn::demos::Demos;
-use lifters::learn::device::{DEFAULT_CPU, cpu_device};
-use lifters::learn::eval::{ActorChoice, EvalReport, evaluate};
-use lifters::learn::gail::Gail;
-use lifters::learn::model::{ActorCritic, NetworkConfig};
-use lifters::learn::policy::{Mode, Policy};
-use lifters::learn::ppo::{Collector, Ppo, Signal};
-use lifters::learn::testbed::one_bay;
+use lifters::learn::algo::bc::Bc;
+use lifters::learn::algo::gail::Gail;
+use lifters::learn::algo::ppo::{Collector, Ppo, Signal};
+use lifters::learn::data::demos::Demos;
+use lifters::learn::infer::eval::{ActorChoice, EvalReport, evaluate};
+use lifters::learn::infer::policy::{Mode, Policy};
+use lifters::learn::nn::device::{DEFAULT_CPU, cpu_device};
+use lifters::learn::nn::model::{ActorCritic, NetworkConfig};
+use lifters::learn::train::testbed::one_bay;
 use lifters::learn::train::{TrainOptions, checkpoints, read_metrics, train};
 use lifters::sim::vecenv::CpuVecEnv;
 use std::sync::Arc;
@@ -276,7 +276,7 @@ fn the_gail_discriminator_separates_demos_from_random_pairs() {
     let s = one_bay(EPISODE);
     let dev = cpu_device(DEFAULT_CPU);
     let c = NetworkConfig::new(s.obs_len(), s.action_dim()).with_hidden_units(32).with_value_heads(2);
-    let h = lifters::learn::config::TrainerConfig::parse(PPO_YAML, "t").unwrap().ppo().unwrap().clone();
+    let h = lifters::learn::train::config::TrainerConfig::parse(PPO_YAML, "t").unwrap().ppo().unwrap().clone();
     // An untrained policy is close to uniform: its pairs stand in for random ones.
     let mut ppo =
         Ppo::new(h, vec![Signal { name: "extrinsic", gamma: 0.99 }, Signal { name: "gail", gamma: 0.99 }], c, &dev, 2)
@@ -333,8 +333,8 @@ fn a_checkpoint_round_trip_gives_identical_action_probabilities() {
     let (loaded, scenario) = Policy::from_bytes(&bytes, "policy", &dev).unwrap();
     assert_eq!(scenario, "one-bay");
     let probs = |p: &Policy| {
-        lifters::learn::model::probabilities(
-            p.model.policy_out(lifters::learn::tensor2(&obs, 4, c.obs_len, &dev), None).0,
+        lifters::learn::nn::model::probabilities(
+            p.model.policy_out(lifters::learn::nn::tensor::tensor2(&obs, 4, c.obs_len, &dev), None).0,
         )
         .unwrap()
     };
@@ -390,14 +390,14 @@ fn resume_continues_the_step_count_and_the_metrics() {
     assert!(rows[3].wall_seconds >= rows[2].wall_seconds, "wall time restarted");
     assert!(second.run_dir.join("policy.bin").exists());
     // TensorBoard: one event file per process, whose rows are the metrics rows each wrote.
-    use lifters::learn::tensorboard::{event_files, read_events};
+    use lifters::learn::train::tensorboard::{event_files, read_events};
     let files = event_files(&second.run_dir).unwrap();
     assert_eq!(files.len(), 2, "{files:?}");
     let resumed = read_events(&files[1]).unwrap();
     let start = resumed.iter().find(|e| e.session_log.is_some()).expect("the resumed file starts a session");
     assert_eq!(
         (start.step, start.session_log.as_ref().unwrap().status),
-        (6145, lifters::learn::tensorboard::SESSION_START)
+        (6145, lifters::learn::train::tensorboard::SESSION_START)
     );
     let mut seen = vec![];
     for f in &files {

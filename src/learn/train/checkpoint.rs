@@ -3,11 +3,11 @@
 //! run as if it had not stopped.
 
 use super::Learner;
-use crate::learn::adam::{Adam, AdamConfig, AdamState};
-use crate::learn::binfile::{read_sections, write_atomic, write_sections};
-use crate::learn::model::{ActorCritic, NetworkConfig, from_json_with_network_defaults};
-use crate::learn::policy::{load_module, module_bytes};
-use crate::learn::sac::{Temperature, TwinQ};
+use crate::learn::algo::sac::{Temperature, TwinQ};
+use crate::learn::data::binfile::{read_sections, write_atomic, write_sections};
+use crate::learn::infer::policy::{load_module, module_bytes};
+use crate::learn::nn::adam::{Adam, AdamConfig, AdamState};
+use crate::learn::nn::model::{ActorCritic, NetworkConfig, from_json_with_network_defaults};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -190,24 +190,24 @@ pub(super) fn save_checkpoint(
 mod tests {
     use super::super::build;
     use super::*;
-    use crate::learn::config::TrainerConfig;
-    use crate::learn::device::{DEFAULT_CPU, cpu_device};
-    use crate::learn::policy::Policy;
-    use crate::learn::ppo::Collector;
-    use crate::learn::testbed::one_bay;
+    use crate::learn::algo::ppo::Collector;
+    use crate::learn::infer::policy::Policy;
+    use crate::learn::nn::device::{DEFAULT_CPU, cpu_device};
+    use crate::learn::train::config::TrainerConfig;
+    use crate::learn::train::testbed::one_bay;
     use crate::sim::vecenv::{CpuVecEnv, VecEnv};
 
     fn probs(p: &Policy, obs: &[f32]) -> Vec<f32> {
         let n = obs.len() / p.config.obs_len;
-        crate::learn::model::probabilities(
-            p.model.policy_out(crate::learn::tensor2(obs, n, p.config.obs_len, &p.device), None).0,
+        crate::learn::nn::model::probabilities(
+            p.model.policy_out(crate::learn::nn::tensor::tensor2(obs, n, p.config.obs_len, &p.device), None).0,
         )
         .unwrap()
     }
 
     /// One more PPO (+ GAIL + BC) update on `ro`, with every random stream at the state the
     /// test's checkpoint records.
-    fn one_more_update(l: &mut Learner, mut ro: crate::learn::ppo::Rollout) {
+    fn one_more_update(l: &mut Learner, mut ro: crate::learn::algo::ppo::Rollout) {
         let Learner::Ppo { ppo, gail, bc, .. } = l else { unreachable!("a PPO learner") };
         ppo.rng.state = 11;
         if let Some(g) = gail.as_mut() {
@@ -229,7 +229,7 @@ mod tests {
         let s = one_bay(50);
         let dev = cpu_device(DEFAULT_CPU);
         let demo_path = std::env::temp_dir().join(format!("lifters-ckpt-demo-{}.demo", std::process::id()));
-        crate::learn::demos::Demos::record(&s, 1, 0.0, |_| {}).unwrap().save(&demo_path).unwrap();
+        crate::learn::data::demos::Demos::record(&s, 1, 0.0, |_| {}).unwrap().save(&demo_path).unwrap();
         let with_gail_and_bc = format!(
             "behaviors:\n  L:\n    trainer_type: ppo\n    hyperparameters:\n      batch_size: 64\n      buffer_size: 128\n      num_epoch: 1\n    network_settings:\n      hidden_units: 16\n    reward_signals:\n      extrinsic:\n        gamma: 0.99\n      gail:\n        demo_path: {0}\n        strength: 0.5\n    behavioral_cloning:\n      demo_path: {0}\n      strength: 0.5\n      samples_per_update: 128\n",
             demo_path.display()

@@ -15,33 +15,40 @@
 //! factories restart from fresh episodes: their state is not part of a checkpoint.
 //!
 //! The checkpoint format is in `checkpoint.rs`, the run directory's other files in
-//! `run_dir.rs`; this file holds the loop.
+//! `run_dir.rs`, the trainer config in `config.rs`, the metrics rows and what shows them
+//! in `metrics.rs`, `tensorboard.rs` and `curves.rs`, and the small scenario of the
+//! learning tests in `testbed.rs`; this file holds the loop.
 
 mod checkpoint;
+pub mod config;
+pub mod curves;
+pub mod metrics;
 mod run_dir;
+pub mod tensorboard;
+pub mod testbed;
 
-pub use crate::learn::metrics::{METRICS_HEADER, MetricsRow, read_metrics};
 pub use checkpoint::checkpoints;
+pub use metrics::{METRICS_HEADER, MetricsRow, read_metrics};
 pub use run_dir::{RunInfo, load_run_policy, read_run_info};
 
-use super::bc::Bc;
-use super::config::{Algorithm, ShapingSettings, TrainerConfig};
-use super::curiosity::Curiosity;
-use super::dagger::Labeller;
-use super::demos::Demos;
-use super::device::device;
-use super::gail::Gail;
-use super::model::NetworkConfig;
-use super::policy::Policy;
-use super::ppo::{Collector, EpisodeStats, Ppo, Signal};
-use super::sac::Sac;
-use super::shaping::Shaping;
 use crate::env::Backend;
 use crate::gpu::GpuVecEnv;
+use crate::learn::algo::bc::Bc;
+use crate::learn::algo::curiosity::Curiosity;
+use crate::learn::algo::dagger::Labeller;
+use crate::learn::algo::gail::Gail;
+use crate::learn::algo::ppo::{Collector, EpisodeStats, Ppo, Signal};
+use crate::learn::algo::sac::Sac;
+use crate::learn::algo::shaping::Shaping;
+use crate::learn::data::demos::Demos;
+use crate::learn::infer::policy::Policy;
+use crate::learn::nn::device::device;
+use crate::learn::nn::model::NetworkConfig;
 use crate::sim::scenario::{self, Scenario};
 use crate::sim::vecenv::VecEnv;
 use anyhow::Context;
 use checkpoint::{TrainState, restore, save_checkpoint};
+use config::{Algorithm, ShapingSettings, TrainerConfig};
 use run_dir::{append_metrics, check_resumable, create_run_dir, open_metrics, truncate_metrics};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -117,7 +124,7 @@ pub struct TrainReport {
 /// What the networks' device held in a run, against what was planned.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DeviceMemory {
-    /// burn's allocator's pages after the run ([`crate::learn::device::reserved_memory`]):
+    /// burn's allocator's pages after the run ([`crate::learn::nn::device::reserved_memory`]):
     /// its pools keep them, so about its peak.
     pub reserved: u64,
     /// PPO's plan for a rollout and one pass of its update ([`Ppo::planned_update_bytes`]).
@@ -406,7 +413,7 @@ struct Run<'a> {
     window: Window,
     last_row: Option<MetricsRow>,
     metrics: std::fs::File,
-    events: super::tensorboard::EventWriter,
+    events: tensorboard::EventWriter,
     last_checkpoint_step: u64,
     /// DAgger's labeller, while its rounds last.
     labeller: Option<Labeller>,
@@ -446,7 +453,7 @@ impl<'a> Run<'a> {
         }
         let started = Instant::now();
         let metrics = open_metrics(&run_dir)?;
-        let events = super::tensorboard::EventWriter::create(&run_dir, o.resume.then_some(state.step + 1))?;
+        let events = tensorboard::EventWriter::create(&run_dir, o.resume.then_some(state.step + 1))?;
         Ok(Run {
             o,
             cfg,
@@ -510,7 +517,7 @@ impl<'a> Run<'a> {
             // --backend gpu: the rollout stays on the simulator's device.
             (None, Some(gpu)) => {
                 let obs_on_host = ppo.network.normalize || gail.is_some() || curiosity.is_some() || shaping.is_some();
-                super::gpu_rollout::collect(ppo, gpu, col, obs_on_host)?
+                crate::learn::algo::ppo::gpu_collect::collect(ppo, gpu, col, obs_on_host)?
             }
             (None, None) => ppo.collect(env.as_mut(), col)?,
         };
@@ -671,10 +678,7 @@ impl<'a> Run<'a> {
             learner.policy().save(&run_dir.join("policy.bin"), &o.scenario)?;
             let rows = read_metrics(&run_dir)?;
             if !rows.is_empty() {
-                super::curves::write_curves(
-                    &run_dir.join("curves.png"),
-                    &[super::curves::Curves { name: &o.run_id, rows: &rows }],
-                )?;
+                curves::write_curves(&run_dir.join("curves.png"), &[curves::Curves { name: &o.run_id, rows: &rows }])?;
             }
         }
         if let Some(b) = bar.filter(|_| o.progress.is_none()) {
@@ -704,12 +708,12 @@ fn device_memory(
     learner: &Learner,
     agents: usize,
 ) -> anyhow::Result<Option<DeviceMemory>> {
-    let Some(reserved) = crate::learn::device::reserved_memory(device, false)? else { return Ok(None) };
+    let Some(reserved) = crate::learn::nn::device::reserved_memory(device, false)? else { return Ok(None) };
     let (planned, memory) = match learner {
         Learner::Ppo { ppo, .. } => {
             (Some(ppo.planned_update_bytes(ppo.rollout_steps(agents), agents)), ppo.limits.memory)
         }
-        Learner::Sac(_) => (None, crate::learn::device::device_limits(device).memory),
+        Learner::Sac(_) => (None, crate::learn::nn::device::device_limits(device).memory),
     };
     Ok(Some(DeviceMemory { reserved, planned, memory }))
 }

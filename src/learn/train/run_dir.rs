@@ -1,11 +1,11 @@
 //! The run directory's files besides the checkpoints: `config.yaml`, `run.json`, writing
-//! `metrics.csv` (its rows: [`crate::learn::metrics`]), and the policy a run left behind.
+//! `metrics.csv` (its rows: [`crate::learn::train::metrics`]), and the policy a run left behind.
 
 use super::checkpoint::{CKPT_MAGIC, CKPT_VERSION, TrainState, checkpoints, section};
-use crate::learn::binfile::{read_sections, write_atomic};
-use crate::learn::metrics::{METRICS_HEADER, MetricsRow, read_metrics};
-use crate::learn::model::ActorCritic;
-use crate::learn::policy::{Policy, load_module};
+use super::metrics::{METRICS_HEADER, MetricsRow, read_metrics};
+use crate::learn::data::binfile::{read_sections, write_atomic};
+use crate::learn::infer::policy::{Policy, load_module};
+use crate::learn::nn::model::ActorCritic;
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::path::Path;

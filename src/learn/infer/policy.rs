@@ -1,10 +1,12 @@
 //! Inference: a trained network choosing every lifter's action, and the policy file a run
 //! leaves behind (`runs/R/policy.bin`).
 
-use super::binfile::{read_sections, write_atomic, write_sections};
-use super::model::{ActorCritic, Memory, NetworkConfig, from_json_with_network_defaults, mask_rows, probabilities};
-use super::rand::Rng;
-use super::{tensor2, to_vec};
+use crate::learn::data::binfile::{read_sections, write_atomic, write_sections};
+use crate::learn::nn::model::{
+    ActorCritic, Memory, NetworkConfig, from_json_with_network_defaults, mask_rows, probabilities,
+};
+use crate::learn::nn::rand::Rng;
+use crate::learn::nn::tensor::{tensor2, to_vec};
 use burn::module::Module;
 use burn::prelude::*;
 use burn::store::ModuleRecord;

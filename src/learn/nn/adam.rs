@@ -68,7 +68,7 @@ impl Adam {
     pub fn state(&self) -> anyhow::Result<AdamState> {
         let mut moments = vec![];
         for (id, m) in &self.m {
-            moments.push((*id, super::to_vec(m.clone())?, super::to_vec(self.v[id].clone())?));
+            moments.push((*id, super::tensor::to_vec(m.clone())?, super::tensor::to_vec(self.v[id].clone())?));
         }
         Ok(AdamState { steps: self.steps, moments })
     }
@@ -79,8 +79,8 @@ impl Adam {
         let mut a = Adam::new(config);
         a.steps = state.steps;
         for (id, m, v) in &state.moments {
-            a.m.insert(*id, super::tensor1(m, device));
-            a.v.insert(*id, super::tensor1(v, device));
+            a.m.insert(*id, super::tensor::tensor1(m, device));
+            a.v.insert(*id, super::tensor::tensor1(v, device));
         }
         a
     }
@@ -88,7 +88,7 @@ impl Adam {
 
 impl AdamState {
     pub fn to_bytes(&self) -> Vec<u8> {
-        let mut w = super::binfile::Writer::default();
+        let mut w = crate::learn::data::binfile::Writer::default();
         w.u64(self.steps);
         w.u32(self.moments.len() as u32);
         for (id, m, v) in &self.moments {
@@ -101,7 +101,7 @@ impl AdamState {
     }
 
     pub fn from_bytes(bytes: &[u8], what: &str) -> anyhow::Result<AdamState> {
-        let mut r = super::binfile::Reader::new(bytes, what);
+        let mut r = crate::learn::data::binfile::Reader::new(bytes, what);
         let steps = r.u64("optimizer steps")?;
         let n = r.u32("parameter count")?;
         let mut moments = vec![];

@@ -365,7 +365,7 @@ mod tests {
 
     #[test]
     fn a_mismatched_scenario_is_refused_naming_the_difference() {
-        let s = crate::learn::testbed::one_bay(50);
+        let s = crate::learn::train::testbed::one_bay(50);
         let mut d = tiny();
         let e = d.check_matches(&s, "demo file f").unwrap_err().to_string();
         assert!(e.contains("observation floats") && e.contains(&s.obs_len().to_string()), "{e}");

@@ -17,7 +17,7 @@
 use super::lstm::{lstm_cell, lstm_sequence};
 use super::rand::Rng;
 use super::swish::swish;
-use super::{tensor1, tensor2};
+use super::tensor::{tensor1, tensor2};
 use burn::module::Param;
 use burn::nn::Linear;
 use burn::prelude::*;
@@ -162,9 +162,9 @@ impl Normalizer {
             return Ok(self);
         }
         let device = self.mean.val().device();
-        let mean = super::to_vec(self.mean.val())?;
-        let var = super::to_vec(self.var.val())?;
-        let count = super::to_vec(self.count.val())?[0] as f64;
+        let mean = super::tensor::to_vec(self.mean.val())?;
+        let var = super::tensor::to_vec(self.var.val())?;
+        let count = super::tensor::to_vec(self.count.val())?[0] as f64;
         let rows = obs.len() / n;
         let mut new_mean = vec![0f32; n];
         let mut new_var = vec![0f32; n];
@@ -481,15 +481,15 @@ pub fn mask_rows(bits: &[u32], action_dim: usize) -> Vec<f32> {
 
 /// Action probabilities from logits, on the host.
 pub fn probabilities(logits: Tensor<2>) -> anyhow::Result<Vec<f32>> {
-    super::to_vec(softmax(logits, 1))
+    super::tensor::to_vec(softmax(logits, 1))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::device::{DEFAULT_CPU, cpu_device};
-    use crate::learn::policy::{Mode, Policy};
-    use crate::learn::to_vec;
+    use crate::learn::infer::policy::{Mode, Policy};
+    use crate::learn::nn::device::{DEFAULT_CPU, cpu_device};
+    use crate::learn::nn::tensor::to_vec;
 
     fn obs(n: usize, len: usize, seed: u64) -> Vec<f32> {
         let mut r = Rng::new(seed);
@@ -511,7 +511,11 @@ mod tests {
             let p = Policy::new(c.clone(), m);
             let x = obs(6, 9, 1);
             let (d, _) = p.act(&x, None, None, &mut Rng::new(2), Mode::Sample, false).unwrap();
-            let actions = if continuous { d.actions_continuous.clone() } else { crate::learn::one_hot(&d.actions, 4) };
+            let actions = if continuous {
+                d.actions_continuous.clone()
+            } else {
+                crate::learn::nn::tensor::one_hot(&d.actions, 4)
+            };
             let out = p.model.policy_out(tensor2(&x, 6, 9, &dev), None).0;
             let ev = evaluate(out, p.model.log_std.as_ref().map(|l| l.val()), tensor2(&actions, 6, c.action_dim, &dev));
             let logp = to_vec(ev.logp).unwrap();
@@ -543,7 +547,7 @@ mod tests {
                 assert_eq!(bits[i] >> a & 1, 0, "agent {i} sampled masked move {a} (mask {:04b})", bits[i]);
             }
             let out = p.model.policy_out(tensor2(&x, n, 9, &dev), None).0 + tensor2(&mask_rows(&bits, 5), n, 5, &dev);
-            let ev = evaluate(out, None, tensor2(&crate::learn::one_hot(&d.actions, 5), n, 5, &dev));
+            let ev = evaluate(out, None, tensor2(&crate::learn::nn::tensor::one_hot(&d.actions, 5), n, 5, &dev));
             for (i, (a, b)) in to_vec(ev.logp).unwrap().iter().zip(&d.logp).enumerate() {
                 assert!((a - b).abs() < 1e-4, "agent {i}: evaluated {a}, sampled {b}");
             }

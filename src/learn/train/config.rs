@@ -8,6 +8,9 @@
 //! Step counts (`max_steps`, `summary_freq`, …) count agent steps, summed over all
 //! lifters of all factories, and accept ML-Agents' float spelling (`5.0e6`).
 
+use crate::learn::algo::ppo::PpoHyper;
+use crate::learn::algo::sac::SacHyper;
+use crate::learn::algo::schedule::Schedule;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -50,23 +53,6 @@ impl<'de> Deserialize<'de> for Count {
 pub enum TrainerType {
     Ppo,
     Sac,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Schedule {
-    Linear,
-    Constant,
-}
-
-impl Schedule {
-    /// The value at `progress` ∈ [0, 1] of training, decaying linearly to `floor`.
-    pub fn at(self, initial: f64, floor: f64, progress: f64) -> f64 {
-        match self {
-            Schedule::Constant => initial,
-            Schedule::Linear => (initial - (initial - floor) * progress.clamp(0.0, 1.0)).max(floor),
-        }
-    }
 }
 
 /// `hyperparameters`: the union of PPO's and SAC's keys; [`BehaviorConfig::resolve`]
@@ -322,35 +308,6 @@ fn default_keep_checkpoints() -> Count {
 #[serde(deny_unknown_fields)]
 pub struct TrainerFile {
     pub behaviors: BTreeMap<String, BehaviorConfig>,
-}
-
-/// PPO's hyperparameters, resolved.
-#[derive(Clone, Debug, PartialEq)]
-pub struct PpoHyper {
-    pub batch_size: usize,
-    pub buffer_size: usize,
-    pub learning_rate: f64,
-    pub learning_rate_schedule: Schedule,
-    pub beta: f64,
-    pub beta_schedule: Schedule,
-    pub epsilon: f64,
-    pub epsilon_schedule: Schedule,
-    pub lambd: f64,
-    pub num_epoch: usize,
-}
-
-/// SAC's hyperparameters, resolved.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SacHyper {
-    pub batch_size: usize,
-    pub buffer_size: usize,
-    pub learning_rate: f64,
-    pub learning_rate_schedule: Schedule,
-    pub buffer_init_steps: u64,
-    pub tau: f64,
-    pub steps_per_update: f64,
-    pub init_entcoef: f64,
-    pub reward_signal_steps_per_update: f64,
 }
 
 #[derive(Clone, Debug, PartialEq)]

@@ -448,8 +448,8 @@ pub fn lstm_sequence(xw: Tensor<2>, wh: Tensor<2>, h0: Tensor<2>, c0: Tensor<2>,
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::device::{CpuKind, cpu_device};
-    use crate::learn::{tensor2, to_vec};
+    use crate::learn::nn::device::{CpuKind, cpu_device};
+    use crate::learn::nn::tensor::{tensor2, to_vec};
     use burn::tensor::activation::{sigmoid as sig, tanh as th};
 
     /// Every element of `ours` within `tolerance` (relative, plus as much absolute) of `theirs`.

@@ -21,14 +21,16 @@
 //! steps of one lifter, each starting from the memory stored when the rollout reached it,
 //! and the memory is zeroed where an episode starts inside a sequence.
 
-use super::adam::{Adam, AdamConfig};
-use super::config::PpoHyper;
-use super::device::{DeviceLimits, device_limits};
-use super::model::{ActorCritic, Memory, NetworkConfig, evaluate, mask_logits, mask_rows};
-use super::policy::{Decision, Mode, Policy};
-use super::rand::Rng;
-use super::row_blocks::{RowBlocks, steps_per_block};
-use super::{tensor1, tensor2, to_ints, to_vec};
+pub mod gpu_collect;
+
+use super::schedule::Schedule;
+use crate::learn::infer::policy::{Decision, Mode, Policy};
+use crate::learn::nn::adam::{Adam, AdamConfig};
+use crate::learn::nn::device::{DeviceLimits, device_limits};
+use crate::learn::nn::model::{ActorCritic, Memory, NetworkConfig, evaluate, mask_logits, mask_rows};
+use crate::learn::nn::rand::Rng;
+use crate::learn::nn::tensor::{scalar, tensor1, tensor2, to_ints, to_vec};
+use crate::learn::rollout::row_blocks::{RowBlocks, steps_per_block};
 use crate::sim::layout::Clock;
 use crate::sim::state::World;
 use crate::sim::vecenv::{Actions, VecEnv};
@@ -45,6 +47,21 @@ const BETA_FLOOR: f64 = 1e-5;
 pub struct Signal {
     pub name: &'static str,
     pub gamma: f64,
+}
+
+/// PPO's hyperparameters, resolved.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PpoHyper {
+    pub batch_size: usize,
+    pub buffer_size: usize,
+    pub learning_rate: f64,
+    pub learning_rate_schedule: Schedule,
+    pub beta: f64,
+    pub beta_schedule: Schedule,
+    pub epsilon: f64,
+    pub epsilon_schedule: Schedule,
+    pub lambd: f64,
+    pub num_epoch: usize,
 }
 
 /// `T` steps of `n` agents, step-major (index `t·n + a`).
@@ -855,7 +872,7 @@ impl Ppo {
             }
         }
         let mean = |acc: Option<Tensor<1>>| -> anyhow::Result<f32> {
-            Ok(acc.map(super::scalar).transpose()?.unwrap_or(f32::NAN) / batches as f32)
+            Ok(acc.map(scalar).transpose()?.unwrap_or(f32::NAN) / batches as f32)
         };
         Ok(PpoLosses {
             policy: mean(sum_p)?,
@@ -1078,7 +1095,7 @@ mod tests {
 
     /// `configs/ppo.yaml`'s hyperparameters but for the batch and buffer sizes.
     fn sized(batch_size: usize, buffer_size: usize) -> PpoHyper {
-        use crate::learn::config::Schedule::Linear;
+        use crate::learn::algo::schedule::Schedule::Linear;
         PpoHyper {
             batch_size,
             buffer_size,
@@ -1116,7 +1133,7 @@ mod tests {
     /// memory, each with its fix, and the fix each names is the largest that fits.
     #[test]
     fn tensors_larger_than_the_device_holds_are_refused_with_a_fix_that_fits() {
-        let device = crate::learn::device::cpu_device(crate::learn::device::DEFAULT_CPU);
+        let device = crate::learn::nn::device::cpu_device(crate::learn::nn::device::DEFAULT_CPU);
         // Rows of 100 floats (the observations are the widest), 5 actions.
         let network = NetworkConfig::new(100, 5).with_hidden_units(16);
         let trainer = |batch_size, largest| {
@@ -1188,7 +1205,7 @@ mod tests {
         // Vulkan driver: only its rollout's observations (15.8 GB) do not, and they are
         // blocks. On lavapipe's 128 MiB not even one step of it does (the LSTM's gates).
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/proposed.yaml");
-        let cfg = crate::learn::config::TrainerConfig::load(&path).unwrap();
+        let cfg = crate::learn::train::config::TrainerConfig::load(&path).unwrap();
         let s = crate::sim::scenario::Scenario::compile(
             crate::sim::scenario::ScenarioConfig::builtin("paper-6", 0).unwrap().unwrap(),
             0,
@@ -1238,7 +1255,7 @@ mod tests {
     /// `time_horizon` cuts and the rollout's end.
     #[test]
     fn gae_tensors_is_gae() {
-        let device = crate::learn::device::cpu_device(crate::learn::device::DEFAULT_CPU);
+        let device = crate::learn::nn::device::cpu_device(crate::learn::nn::device::DEFAULT_CPU);
         let mut rng = Rng::new(7);
         let (steps, n, h, lambda) = (37, 3, 2, 0.9);
         let rows = steps * n;
@@ -1316,8 +1333,8 @@ mod tests {
     /// rewards are noise. `trainer()` gives a fresh trainer each call, all alike.
     fn lstm_rollout() -> (impl Fn() -> Ppo, Rollout) {
         use crate::sim::vecenv::CpuVecEnv;
-        let device = crate::learn::device::cpu_device(crate::learn::device::DEFAULT_CPU);
-        let s = crate::learn::testbed::one_bay(35);
+        let device = crate::learn::nn::device::cpu_device(crate::learn::nn::device::DEFAULT_CPU);
+        let s = crate::learn::train::testbed::one_bay(35);
         let network = NetworkConfig::new(s.obs_len(), s.action_dim())
             .with_hidden_units(16)
             .with_memory_size(8)
@@ -1328,11 +1345,11 @@ mod tests {
             batch_size: 32,
             buffer_size: 64,
             learning_rate: 1e-3,
-            learning_rate_schedule: crate::learn::config::Schedule::Linear,
+            learning_rate_schedule: crate::learn::algo::schedule::Schedule::Linear,
             beta: 1e-2,
-            beta_schedule: crate::learn::config::Schedule::Linear,
+            beta_schedule: crate::learn::algo::schedule::Schedule::Linear,
             epsilon: 0.2,
-            epsilon_schedule: crate::learn::config::Schedule::Linear,
+            epsilon_schedule: crate::learn::algo::schedule::Schedule::Linear,
             lambd: 0.95,
             num_epoch: 2,
         };
@@ -1407,7 +1424,7 @@ mod tests {
     #[test]
     fn an_update_on_the_device_is_the_host_update() {
         let (trainer, ro) = lstm_rollout();
-        let device = crate::learn::device::cpu_device(crate::learn::device::DEFAULT_CPU);
+        let device = crate::learn::nn::device::cpu_device(crate::learn::nn::device::DEFAULT_CPU);
         // Collecting drew from the collector's random stream; these two start alike, so
         // their minibatches are the same.
         let (mut host, mut dev) = (trainer(), trainer());

@@ -10,12 +10,12 @@
 //! Transitions that end an episode are left out (reward 0, no loss): the simulator resets
 //! a factory inside that decision, so the observation after it is of a new episode.
 
-use super::adam::{Adam, AdamConfig};
-use super::model::linear;
 use super::ppo::Rollout;
-use super::rand::Rng;
-use super::swish::swish;
-use super::{tensor1, tensor2, to_vec};
+use crate::learn::nn::adam::{Adam, AdamConfig};
+use crate::learn::nn::model::linear;
+use crate::learn::nn::rand::Rng;
+use crate::learn::nn::swish::swish;
+use crate::learn::nn::tensor::{scalar, tensor1, tensor2, to_vec};
 use burn::nn::Linear;
 use burn::prelude::*;
 use burn::tensor::activation::log_softmax;
@@ -176,6 +176,6 @@ impl Curiosity {
             }
         }
         self.trained = true;
-        Ok(total.map(super::scalar).transpose()?.unwrap_or(f32::NAN) / count.max(1) as f32)
+        Ok(total.map(scalar).transpose()?.unwrap_or(f32::NAN) / count.max(1) as f32)
     }
 }

@@ -10,11 +10,11 @@
 //! what to do once it is off the demonstrator's path; the oldest give way to new ones
 //! beyond `max_labelled`.
 
-use super::adam::{Adam, AdamConfig, fresh_leaves};
-use super::demos::Demos;
-use super::model::ActorCritic;
-use super::rand::Rng;
-use super::tensor2;
+use crate::learn::data::demos::Demos;
+use crate::learn::nn::adam::{Adam, AdamConfig, fresh_leaves};
+use crate::learn::nn::model::ActorCritic;
+use crate::learn::nn::rand::Rng;
+use crate::learn::nn::tensor::{scalar, tensor2};
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::activation::log_softmax;
@@ -237,7 +237,7 @@ impl Bc {
                 count += 1;
             }
         }
-        let mean = super::scalar(total.expect("at least one batch"))? / count as f32;
+        let mean = scalar(total.expect("at least one batch"))? / count as f32;
         Ok((model, Some(mean)))
     }
 
@@ -300,8 +300,8 @@ impl Bc {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::device::{DEFAULT_CPU, cpu_device};
-    use crate::learn::model::NetworkConfig;
+    use crate::learn::nn::device::{DEFAULT_CPU, cpu_device};
+    use crate::learn::nn::model::NetworkConfig;
     use burn::module::{ModuleVisitor, Param};
 
     /// The two halves' gradients, each on its own parameter leaves, sum to the gradient of
@@ -346,7 +346,8 @@ mod tests {
             fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
                 let Some(whole) = self.whole.get::<D>(param.id) else { return };
                 let sum = self.halves.iter().filter_map(|g| g.get::<D>(param.id)).reduce(|a, b| a + b).unwrap();
-                let (w, s) = (crate::learn::to_vec(whole).unwrap(), crate::learn::to_vec(sum).unwrap());
+                let (w, s) =
+                    (crate::learn::nn::tensor::to_vec(whole).unwrap(), crate::learn::nn::tensor::to_vec(sum).unwrap());
                 for (i, (a, b)) in w.iter().zip(&s).enumerate() {
                     assert!(
                         (a - b).abs() <= 1e-5 * (1.0 + a.abs()),

@@ -9,6 +9,7 @@
 //! each; `Ppo::ensure_tensors_fit` checks that they and one step fit, and `Ppo::update`
 //! takes a minibatch too large for one tensor in passes.
 
+use crate::learn::nn::tensor;
 use burn::prelude::*;
 
 #[derive(Clone, Debug)]
@@ -49,7 +50,7 @@ impl RowBlocks {
         let block_rows = block_rows.max(1);
         let blocks = data
             .chunks((block_rows * cols).max(1))
-            .map(|b| super::tensor2(b, b.len() / cols.max(1), cols, device))
+            .map(|b| tensor::tensor2(b, b.len() / cols.max(1), cols, device))
             .collect();
         RowBlocks::from_blocks(blocks)
     }
@@ -110,7 +111,7 @@ impl RowBlocks {
     pub fn to_vec(&self) -> anyhow::Result<Vec<f32>> {
         let mut out = Vec::new();
         for b in &self.blocks {
-            out.extend(super::to_vec(b.clone())?);
+            out.extend(tensor::to_vec(b.clone())?);
         }
         Ok(out)
     }
@@ -119,16 +120,16 @@ impl RowBlocks {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::rand::Rng;
+    use crate::learn::nn::rand::Rng;
 
     /// Rows selected across blocks (repeats, every block, an uneven last block) are the
     /// rows a single tensor gives, in the order asked for.
     #[test]
     fn selecting_across_blocks_is_selecting_from_one_tensor() {
-        let device = crate::learn::device::cpu_device(crate::learn::device::DEFAULT_CPU);
+        let device = crate::learn::nn::device::cpu_device(crate::learn::nn::device::DEFAULT_CPU);
         let (rows, cols) = (23, 3);
         let data: Vec<f32> = (0..rows * cols).map(|k| k as f32 * 0.5 - 7.0).collect();
-        let whole = super::super::tensor2(&data, rows, cols, &device);
+        let whole = tensor::tensor2(&data, rows, cols, &device);
         let mut rng = Rng::new(9);
         for block_rows in [1, 5, 6, 23, 40] {
             let blocks = RowBlocks::upload(&data, rows, cols, block_rows, &device);
@@ -136,11 +137,11 @@ mod tests {
             assert_eq!(blocks.to_vec().unwrap(), data, "blocks of {block_rows}: read back");
             for _ in 0..4 {
                 let idx: Vec<i64> = (0..17).map(|_| rng.below(rows) as i64).collect();
-                let want = super::super::to_vec(whole.clone().select(0, index_tensor(idx.clone(), &device))).unwrap();
-                let got = super::super::to_vec(blocks.select(&idx)).unwrap();
+                let want = tensor::to_vec(whole.clone().select(0, index_tensor(idx.clone(), &device))).unwrap();
+                let got = tensor::to_vec(blocks.select(&idx)).unwrap();
                 assert_eq!(got, want, "blocks of {block_rows}, rows {idx:?}");
             }
-            let step = super::super::to_vec(blocks.narrow(block_rows.min(rows) - 1, 1)).unwrap();
+            let step = tensor::to_vec(blocks.narrow(block_rows.min(rows) - 1, 1)).unwrap();
             let r = block_rows.min(rows) - 1;
             assert_eq!(step, data[r * cols..(r + 1) * cols], "blocks of {block_rows}: narrow");
         }

@@ -17,13 +17,13 @@
 //!   `max(batch_size, buffer_init_steps)` transitions, with no readback until the end of
 //!   a [`Sac::run`].
 
-use super::adam::{Adam, AdamConfig};
-use super::config::SacHyper;
-use super::model::{ActorCritic, NetworkConfig, Trunk, linear, mask_rows};
-use super::policy::{Mode, Policy};
 use super::ppo::Collector;
-use super::rand::Rng;
-use super::tensor2;
+use super::schedule::Schedule;
+use crate::learn::infer::policy::{Mode, Policy};
+use crate::learn::nn::adam::{Adam, AdamConfig};
+use crate::learn::nn::model::{ActorCritic, NetworkConfig, Trunk, linear, mask_rows};
+use crate::learn::nn::rand::Rng;
+use crate::learn::nn::tensor::{one_hot, scalar, tensor2};
 use crate::sim::vecenv::{Actions, VecEnv};
 use burn::module::Param;
 use burn::nn::Linear;
@@ -32,6 +32,20 @@ use burn::tensor::activation::log_softmax;
 use burn::tensor::f16;
 
 pub const TARGET_ENTROPY_SCALE: f64 = 0.2;
+
+/// SAC's hyperparameters, resolved.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SacHyper {
+    pub batch_size: usize,
+    pub buffer_size: usize,
+    pub learning_rate: f64,
+    pub learning_rate_schedule: Schedule,
+    pub buffer_init_steps: u64,
+    pub tau: f64,
+    pub steps_per_update: f64,
+    pub init_entcoef: f64,
+    pub reward_signal_steps_per_update: f64,
+}
 
 /// Q(s, ·) of every stream: an MLP trunk and one output per stream and action
 /// (stream-major).
@@ -420,13 +434,13 @@ impl Sac {
         col.stats.delivered += delivered.saturating_sub(col.delivered_before());
         col.set_delivered_before(delivered);
         let mean = |acc: Option<Tensor<1>>| -> anyhow::Result<f32> {
-            Ok(acc.map(super::scalar).transpose()?.map_or(f32::NAN, |x| x / updates as f32))
+            Ok(acc.map(scalar).transpose()?.map_or(f32::NAN, |x| x / updates as f32))
         };
         Ok(SacLosses {
             policy: mean(sums.policy)?,
             q: mean(sums.q)?,
             entropy: mean(sums.entropy)?,
-            alpha: super::scalar(self.temperature.log_alpha.val().inner().exp())?,
+            alpha: scalar(self.temperature.log_alpha.val().inner().exp())?,
             updates,
         })
     }
@@ -454,7 +468,7 @@ impl Sac {
         let y = tensor2(&batch.rewards, b, h, &inner) + v_next * tensor2(&gammas, 1, h, &inner);
         let y = Tensor::from_inner(y);
         let x = tensor2(&batch.obs, b, ol, dev);
-        let a: Tensor<3> = tensor2(&super::one_hot(&batch.actions, na), b, na, dev).reshape([b, 1, na]);
+        let a: Tensor<3> = tensor2(&one_hot(&batch.actions, na), b, na, dev).reshape([b, 1, na]);
         let taken = |q: Tensor<2>| -> Tensor<2> { (streams(q) * a.clone()).sum_dim(2).reshape([b, h]) };
         let q1 = taken(self.critics.q1.forward(x.clone()));
         let q2 = taken(self.critics.q2.forward(x.clone()));
@@ -496,9 +510,9 @@ impl Sac {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::device::{DEFAULT_CPU, cpu_device};
-    use crate::learn::model::masked_actions;
-    use crate::learn::to_vec;
+    use crate::learn::nn::device::{DEFAULT_CPU, cpu_device};
+    use crate::learn::nn::model::masked_actions;
+    use crate::learn::nn::tensor::to_vec;
 
     /// A row's s′ is the next row of the same agent, ring wrap included, and the masks a
     /// transition draws are those of its s and its s′.
@@ -571,7 +585,7 @@ mod tests {
     #[test]
     fn sac_with_masks_never_samples_a_masked_move() {
         use crate::sim::vecenv::CpuVecEnv;
-        let s = crate::learn::testbed::one_bay(30);
+        let s = crate::learn::train::testbed::one_bay(30);
         let network = NetworkConfig::new(s.obs_len(), s.action_dim())
             .with_hidden_units(16)
             .with_mask_unsafe_moves(true)
@@ -580,7 +594,7 @@ mod tests {
             batch_size: 16,
             buffer_size: 4096,
             learning_rate: 1e-3,
-            learning_rate_schedule: crate::learn::config::Schedule::Constant,
+            learning_rate_schedule: crate::learn::algo::schedule::Schedule::Constant,
             buffer_init_steps: 0,
             tau: 0.01,
             steps_per_update: 8.0,

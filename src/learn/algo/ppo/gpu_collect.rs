@@ -60,12 +60,12 @@
 //!   rows already written, and our later copies write only rows it has not been given,
 //!   so neither can race the other.
 
-use super::model::{Memory, mask_logits};
-use super::policy::Policy;
-use super::ppo::{Collector, DeviceRollout, Ppo, Rollout};
-use super::row_blocks::{RowBlocks, steps_per_block};
-use super::{to_ints, to_vec};
+use super::{Collector, DeviceRollout, Ppo, Rollout};
 use crate::gpu::GpuVecEnv;
+use crate::learn::infer::policy::Policy;
+use crate::learn::nn::model::{Memory, mask_logits};
+use crate::learn::nn::tensor::{to_ints, to_vec};
+use crate::learn::rollout::row_blocks::{RowBlocks, steps_per_block};
 use crate::sim::layout::Clock;
 use crate::sim::state::Field;
 use crate::sim::vecenv::{Actions, VecEnv, validate_actions};

@@ -243,7 +243,7 @@ pub(crate) fn exp_approx(x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::device::{CpuKind, cpu_device};
+    use crate::learn::nn::device::{CpuKind, cpu_device};
 
     #[test]
     fn exp_approx_is_within_a_few_ulp_of_libm() {
@@ -263,12 +263,14 @@ mod tests {
         for kind in [CpuKind::Flex, CpuKind::Ndarray] {
             let device = cpu_device(kind).autodiff();
             let values: Vec<f32> = (0..600).map(|i| (i as f32 - 300.0) * 0.037).collect();
-            let x = crate::learn::tensor2(&values, 20, 30, &device).require_grad();
-            let weights = crate::learn::tensor2(&values.iter().map(|v| v.sin()).collect::<Vec<_>>(), 20, 30, &device);
+            let x = crate::learn::nn::tensor::tensor2(&values, 20, 30, &device).require_grad();
+            let weights =
+                crate::learn::nn::tensor::tensor2(&values.iter().map(|v| v.sin()).collect::<Vec<_>>(), 20, 30, &device);
             let (a, b) = (ours(x.clone()), reference(x.clone()));
             let (ga, gb) = ((a.clone() * weights.clone()).sum().backward(), (b.clone() * weights).sum().backward());
             let close = |a: Tensor<2>, b: Tensor<2>, what: &str| {
-                let (a, b) = (crate::learn::to_vec(a).unwrap(), crate::learn::to_vec(b).unwrap());
+                let (a, b) =
+                    (crate::learn::nn::tensor::to_vec(a).unwrap(), crate::learn::nn::tensor::to_vec(b).unwrap());
                 for (i, (p, q)) in a.iter().zip(&b).enumerate() {
                     assert!(
                         (p - q).abs() <= 1e-5 * (1.0 + q.abs()),

@@ -9,13 +9,13 @@
 //! out in closed form as tensor ops ([`Discriminator::input_gradient`]: backpropagation
 //! through the MLP by hand) and that expression is differentiated once by autodiff.
 
-use super::adam::{Adam, AdamConfig};
-use super::demos::Demos;
-use super::model::linear;
 use super::ppo::Rollout;
-use super::rand::Rng;
-use super::swish::{swish, swish_slope};
-use super::{tensor2, to_vec};
+use crate::learn::data::demos::Demos;
+use crate::learn::nn::adam::{Adam, AdamConfig};
+use crate::learn::nn::model::linear;
+use crate::learn::nn::rand::Rng;
+use crate::learn::nn::swish::{swish, swish_slope};
+use crate::learn::nn::tensor::{scalar, tensor2, to_vec};
 use burn::nn::Linear;
 use burn::prelude::*;
 use burn::tensor::activation::{sigmoid, softplus};
@@ -216,10 +216,10 @@ impl Gail {
         }
         let n = n.max(1) as f32;
         let mean = |acc: Option<Tensor<1>>| -> anyhow::Result<f32> {
-            Ok(acc.map(super::scalar).transpose()?.unwrap_or(f32::NAN) / n)
+            Ok(acc.map(scalar).transpose()?.unwrap_or(f32::NAN) / n)
         };
         let (expert_estimate, policy_estimate) = match last {
-            Some((e, p)) => (super::scalar(e)?, super::scalar(p)?),
+            Some((e, p)) => (scalar(e)?, scalar(p)?),
             None => (f32::NAN, f32::NAN),
         };
         Ok(GailLosses {
@@ -235,8 +235,8 @@ impl Gail {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::device::DEFAULT_CPU;
-    use crate::learn::device::cpu_device;
+    use crate::learn::nn::device::DEFAULT_CPU;
+    use crate::learn::nn::device::cpu_device;
 
     #[test]
     fn the_closed_form_input_gradient_matches_finite_differences_and_autodiff() {

@@ -1,0 +1,4 @@
+//! A trained policy at work: choosing actions, its file, and the evaluation harness.
+
+pub mod eval;
+pub mod policy;
