@@ -4,12 +4,12 @@
 
 use lifters::demonstrator::Demonstrator;
 use lifters::learn::algo::dagger::Labeller;
-use lifters::learn::algo::ppo::PpoHyper;
-use lifters::learn::algo::ppo::{Collector, Ppo, Signal};
+use lifters::learn::algo::ppo::{Ppo, PpoHyper, Signal};
 use lifters::learn::algo::schedule::Schedule;
 use lifters::learn::data::demos::Demos;
 use lifters::learn::nn::device::{DEFAULT_CPU, cpu_device};
 use lifters::learn::nn::model::NetworkConfig;
+use lifters::learn::rollout::Collector;
 use lifters::learn::train::config::TrainerConfig;
 use lifters::sim::scenario::load;
 use lifters::sim::vecenv::{Actions, CpuVecEnv, VecEnv};

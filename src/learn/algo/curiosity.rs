@@ -10,12 +10,12 @@
 //! Transitions that end an episode are left out (reward 0, no loss): the simulator resets
 //! a factory inside that decision, so the observation after it is of a new episode.
 
-use super::ppo::Rollout;
 use crate::learn::nn::adam::{Adam, AdamConfig};
 use crate::learn::nn::model::linear;
 use crate::learn::nn::rand::Rng;
 use crate::learn::nn::swish::swish;
 use crate::learn::nn::tensor::{scalar, tensor1, tensor2, to_vec};
+use crate::learn::rollout::Rollout;
 use burn::nn::Linear;
 use burn::prelude::*;
 use burn::tensor::activation::log_softmax;

@@ -9,13 +9,13 @@
 //! out in closed form as tensor ops ([`Discriminator::input_gradient`]: backpropagation
 //! through the MLP by hand) and that expression is differentiated once by autodiff.
 
-use super::ppo::Rollout;
 use crate::learn::data::demos::Demos;
 use crate::learn::nn::adam::{Adam, AdamConfig};
 use crate::learn::nn::model::linear;
 use crate::learn::nn::rand::Rng;
 use crate::learn::nn::swish::{swish, swish_slope};
 use crate::learn::nn::tensor::{scalar, tensor2, to_vec};
+use crate::learn::rollout::Rollout;
 use burn::nn::Linear;
 use burn::prelude::*;
 use burn::tensor::activation::{sigmoid, softplus};

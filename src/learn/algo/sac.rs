@@ -17,13 +17,13 @@
 //!   `max(batch_size, buffer_init_steps)` transitions, with no readback until the end of
 //!   a [`Sac::run`].
 
-use super::ppo::Collector;
 use super::schedule::Schedule;
 use crate::learn::infer::policy::{Mode, Policy};
 use crate::learn::nn::adam::{Adam, AdamConfig};
 use crate::learn::nn::model::{ActorCritic, NetworkConfig, Trunk, linear, mask_rows};
 use crate::learn::nn::rand::Rng;
 use crate::learn::nn::tensor::{one_hot, scalar, tensor2};
+use crate::learn::rollout::{Collector, bricks_delivered};
 use crate::sim::vecenv::{Actions, VecEnv};
 use burn::module::Param;
 use burn::nn::Linear;
@@ -430,7 +430,7 @@ impl Sac {
                 policy = self.policy();
             }
         }
-        let delivered = super::ppo::bricks_delivered(env)?;
+        let delivered = bricks_delivered(env)?;
         col.stats.delivered += delivered.saturating_sub(col.delivered_before());
         col.set_delivered_before(delivered);
         let mean = |acc: Option<Tensor<1>>| -> anyhow::Result<f32> {

@@ -17,7 +17,7 @@
 //! Transitions that end an episode get no shaping: the simulator resets a factory inside
 //! that decision, so the observation after it belongs to a new episode.
 
-use super::ppo::Rollout;
+use crate::learn::rollout::Rollout;
 use crate::sim::consts::{OBS_CARRYING, OBS_GOAL};
 
 /// Φ of one observation.

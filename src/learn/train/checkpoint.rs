@@ -190,9 +190,9 @@ pub(super) fn save_checkpoint(
 mod tests {
     use super::super::build;
     use super::*;
-    use crate::learn::algo::ppo::Collector;
     use crate::learn::infer::policy::Policy;
     use crate::learn::nn::device::{DEFAULT_CPU, cpu_device};
+    use crate::learn::rollout::Collector;
     use crate::learn::train::config::TrainerConfig;
     use crate::learn::train::testbed::one_bay;
     use crate::sim::vecenv::{CpuVecEnv, VecEnv};
@@ -207,7 +207,7 @@ mod tests {
 
     /// One more PPO (+ GAIL + BC) update on `ro`, with every random stream at the state the
     /// test's checkpoint records.
-    fn one_more_update(l: &mut Learner, mut ro: crate::learn::algo::ppo::Rollout) {
+    fn one_more_update(l: &mut Learner, mut ro: crate::learn::rollout::Rollout) {
         let Learner::Ppo { ppo, gail, bc, .. } = l else { unreachable!("a PPO learner") };
         ppo.rng.state = 11;
         if let Some(g) = gail.as_mut() {

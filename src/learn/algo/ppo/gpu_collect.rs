@@ -60,12 +60,13 @@
 //!   rows already written, and our later copies write only rows it has not been given,
 //!   so neither can race the other.
 
-use super::{Collector, DeviceRollout, Ppo, Rollout};
+use super::Ppo;
 use crate::gpu::GpuVecEnv;
 use crate::learn::infer::policy::Policy;
 use crate::learn::nn::model::{Memory, mask_logits};
 use crate::learn::nn::tensor::{to_ints, to_vec};
 use crate::learn::rollout::row_blocks::{RowBlocks, steps_per_block};
+use crate::learn::rollout::{Collector, DeviceRollout, Rollout};
 use crate::sim::layout::Clock;
 use crate::sim::state::Field;
 use crate::sim::vecenv::{Actions, VecEnv, validate_actions};
