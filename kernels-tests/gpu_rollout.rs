@@ -1,7 +1,7 @@
-//! `--backend gpu`'s PPO rollout on the device (`learn::algo::ppo::gpu_collect`), checked against
-//! the host: observations copied on the device, actions sampled on the device and
-//! executed by the simulator (with a CPU twin stepped on the same actions), the sampling
-//! distribution, a whole rollout and a short training run.
+//! `--backend gpu`'s PPO rollout on the device (`learn::algo::ppo::gpu_collect`),
+//! checked against the host: observations copied on the device, actions sampled on the
+//! device and executed by the simulator (with a CPU twin stepped on the same actions),
+//! the sampling distribution, a whole rollout and a short training run.
 //!
 //! One test function, so that burn's kernel compilation (most of a minute per process
 //! on lavapipe) is paid once. Without a GPU adapter it prints "skipped" and passes;
@@ -58,9 +58,10 @@ fn six_factories(ctx: &Arc<GpuContext>, s: &Scenario) -> GpuVecEnv {
 
 const TEST: &str = "the_ppo_rollout_stays_on_the_device";
 
-/// Long (~280 lines) on purpose: one test function pays burn's kernel compilation once
-/// (see the module docs); its parts are the sections below, in order.
+/// Long on purpose: one test function pays burn's kernel compilation once (see the
+/// module docs); its parts are the sections below, in order.
 #[test]
+#[allow(clippy::too_many_lines)] // one test, so that burn's kernel compilation is paid once
 fn the_ppo_rollout_stays_on_the_device() {
     let Some((ctx, device)) = gpu(TEST) else { return };
     println!("{TEST}: on {}", ctx.describe());

@@ -37,7 +37,7 @@ use crate::learn::algo::bc::Bc;
 use crate::learn::algo::curiosity::Curiosity;
 use crate::learn::algo::dagger::Labeller;
 use crate::learn::algo::gail::Gail;
-use crate::learn::algo::ppo::{Ppo, Signal};
+use crate::learn::algo::ppo::{Ppo, PpoHyper, Signal};
 use crate::learn::algo::sac::Sac;
 use crate::learn::algo::shaping::Shaping;
 use crate::learn::data::demos::Demos;
@@ -184,34 +184,8 @@ fn load_demos(path: &str, s: &Scenario) -> anyhow::Result<Arc<Demos>> {
 }
 
 fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, seed: u64) -> anyhow::Result<Learner> {
-    // One value head per signal, in this order: extrinsic, GAIL, curiosity, shaping.
-    let mut signals = vec![Signal { name: "extrinsic", gamma: cfg.extrinsic.gamma }];
-    if let Some(g) = &cfg.gail {
-        signals.push(Signal { name: "gail", gamma: g.gamma });
-    }
-    if let Some(c) = &cfg.curiosity {
-        signals.push(Signal { name: "curiosity", gamma: c.gamma });
-    }
-    if let Some(sh) = &cfg.shaping {
-        signals.push(Signal { name: "shaping", gamma: sh.gamma.expect("resolved") });
-    }
-    let network = NetworkConfig {
-        obs_len: s.obs_len(),
-        action_dim: s.action_dim(),
-        continuous: s.params.continuous != 0,
-        hidden_units: cfg.hidden_units,
-        num_layers: cfg.num_layers,
-        value_heads: signals.len(),
-        normalize: cfg.normalize,
-        memory_size: cfg.memory_size,
-        mask_unsafe_moves: cfg.mask_unsafe_moves,
-        seed,
-    };
-    anyhow::ensure!(
-        !(network.mask_unsafe_moves && network.continuous),
-        "network_settings.mask_unsafe_moves: scenario `{}` has continuous actions; masks are for discrete moves",
-        s.config.name
-    );
+    let signals = reward_signals(cfg);
+    let network = network(cfg, s, signals.len(), seed)?;
     let shaping = cfg.shaping.as_ref().map(|sh| shaping_signal(sh, cfg.extrinsic.gamma));
     match &cfg.algorithm {
         Algorithm::Ppo(h) => {
@@ -219,37 +193,8 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
             ppo.time_horizon = cfg.time_horizon;
             ppo.sequence_length = if cfg.memory_size > 0 { cfg.sequence_length } else { 1 };
             ppo.extrinsic_strength = cfg.extrinsic.strength as f32;
-            let gail = match &cfg.gail {
-                Some(g) => Some(Gail::new(
-                    load_demos(&g.demo_path, s)?,
-                    g.strength,
-                    g.use_actions,
-                    g.learning_rate,
-                    g.encoding_size.0 as usize,
-                    seed,
-                    nn_device,
-                )),
-                None => None,
-            };
-            let bc = match &cfg.bc {
-                Some(b) => {
-                    let demos = load_demos(&b.demo_path, s)?;
-                    let mut bc = Bc::new(
-                        &demos,
-                        h.learning_rate,
-                        b.strength,
-                        b.steps.0,
-                        b.batch_size.map(|x| x.0 as usize).unwrap_or(h.batch_size),
-                        b.num_epoch.map(|x| x.0 as usize).unwrap_or(h.num_epoch),
-                        b.samples_per_update.0 as usize,
-                        ppo.sequence_length,
-                        seed,
-                    );
-                    bc.max_labelled = b.dagger_samples.0 as usize;
-                    Some(bc)
-                }
-                None => None,
-            };
+            let gail = gail(cfg, s, seed, nn_device)?;
+            let bc = behavioural_cloning(cfg, h, s, ppo.sequence_length, seed)?;
             let curiosity = cfg.curiosity.as_ref().map(|c| {
                 let (obs, actions) = (s.obs_len(), s.action_dim());
                 Curiosity::new(obs, actions, c.strength, c.learning_rate, c.encoding_size.0 as usize, seed, nn_device)
@@ -269,6 +214,88 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
             Ok(Learner::Sac(Box::new(sac)))
         }
     }
+}
+
+/// One value head per signal, in this order: extrinsic, GAIL, curiosity, shaping.
+fn reward_signals(cfg: &TrainerConfig) -> Vec<Signal> {
+    let mut signals = vec![Signal { name: "extrinsic", gamma: cfg.extrinsic.gamma }];
+    if let Some(g) = &cfg.gail {
+        signals.push(Signal { name: "gail", gamma: g.gamma });
+    }
+    if let Some(c) = &cfg.curiosity {
+        signals.push(Signal { name: "curiosity", gamma: c.gamma });
+    }
+    if let Some(sh) = &cfg.shaping {
+        signals.push(Signal { name: "shaping", gamma: sh.gamma.expect("resolved") });
+    }
+    signals
+}
+
+/// The network of `cfg` on scenario `s`, with `value_heads` value heads.
+fn network(cfg: &TrainerConfig, s: &Scenario, value_heads: usize, seed: u64) -> anyhow::Result<NetworkConfig> {
+    let network = NetworkConfig {
+        obs_len: s.obs_len(),
+        action_dim: s.action_dim(),
+        continuous: s.params.continuous != 0,
+        hidden_units: cfg.hidden_units,
+        num_layers: cfg.num_layers,
+        value_heads,
+        normalize: cfg.normalize,
+        memory_size: cfg.memory_size,
+        mask_unsafe_moves: cfg.mask_unsafe_moves,
+        seed,
+    };
+    anyhow::ensure!(
+        !(network.mask_unsafe_moves && network.continuous),
+        "network_settings.mask_unsafe_moves: scenario `{}` has continuous actions; masks are for discrete moves",
+        s.config.name
+    );
+    Ok(network)
+}
+
+/// GAIL's discriminator on its demo file, when `reward_signals.gail` is configured.
+fn gail(
+    cfg: &TrainerConfig,
+    s: &Scenario,
+    seed: u64,
+    nn_device: &burn::prelude::Device,
+) -> anyhow::Result<Option<Gail>> {
+    let Some(g) = &cfg.gail else { return Ok(None) };
+    Ok(Some(Gail::new(
+        load_demos(&g.demo_path, s)?,
+        g.strength,
+        g.use_actions,
+        g.learning_rate,
+        g.encoding_size.0 as usize,
+        seed,
+        nn_device,
+    )))
+}
+
+/// Behavioural cloning from its demo file, when `behavioral_cloning` is configured; its
+/// batch size and epochs default to PPO's (`h`).
+fn behavioural_cloning(
+    cfg: &TrainerConfig,
+    h: &PpoHyper,
+    s: &Scenario,
+    sequence_length: usize,
+    seed: u64,
+) -> anyhow::Result<Option<Bc>> {
+    let Some(b) = &cfg.bc else { return Ok(None) };
+    let demos = load_demos(&b.demo_path, s)?;
+    let mut bc = Bc::new(
+        &demos,
+        h.learning_rate,
+        b.strength,
+        b.steps.0,
+        b.batch_size.map(|x| x.0 as usize).unwrap_or(h.batch_size),
+        b.num_epoch.map(|x| x.0 as usize).unwrap_or(h.num_epoch),
+        b.samples_per_update.0 as usize,
+        sequence_length,
+        seed,
+    );
+    bc.max_labelled = b.dagger_samples.0 as usize;
+    Ok(Some(bc))
 }
 
 /// The potential's γ is the extrinsic signal's, whatever the shaping head's own discount

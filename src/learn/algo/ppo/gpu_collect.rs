@@ -355,8 +355,9 @@ fn keep_memory(clocks: Tensor<2, Int>, lifters: usize) -> Tensor<2> {
 }
 
 /// One PPO rollout (what `Ppo::collect` does on the host), on the device: the same
-/// rollout layout, statistics and collector state, with one readback at the end. It is
-/// kept as one function (~80 lines) so that it reads beside `Ppo::collect`, step by step.
+/// rollout layout, statistics and collector state, with one readback at the end. Its
+/// steps run on the device ([`steps_on_device`]), step for step as `Ppo::collect`'s on the
+/// host; then the host reads what it checks and books.
 ///
 /// `obs_on_host`: also read the rollout back into the host's fields ([`Rollout::obs`] and
 /// the rest), for whatever reads the observations on the host (the normaliser, GAIL,
@@ -375,37 +376,7 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
     let masks = policy.masks_moves();
     let columns = StepColumns::new(env, steps, masks, ppo.limits.largest_tensor, &device)?;
     let (last_obs, last_obs_pin) = float_target([n, env.scenario().obs_len()], &device, "observations")?;
-    // Per step, outputs of burn's own kernels, concatenated at the end of the rollout.
-    let (mut values_t, mut continuous_t, mut logp_t) =
-        (Vec::<Tensor<2>>::new(), Vec::<Tensor<2>>::new(), Vec::<Tensor<1>>::new());
-    let mut discrete_t = Vec::<Tensor<2, Int>>::new();
-    let mut seq_mem = Vec::<Memory>::new();
-    for t in 0..steps {
-        if t % ppo.sequence_length == 0
-            && let Some(m) = &col.memory
-        {
-            seq_mem.push(m.clone());
-        }
-        columns.copy_unsafe_moves(env, t)?;
-        let (out, values, mem) = policy.model.step(columns.obs.narrow(t * n, n), col.memory.as_ref());
-        let out = match &columns.unsafe_moves {
-            Some((bits, _)) => out + mask_logits(columns.rows(bits, t), c.action_dim),
-            None => out,
-        };
-        let s = sample(&policy, out);
-        step(env, &s.actions)?;
-        columns.after_step(env, t, &last_obs_pin)?;
-        col.memory = mem.map(|m| {
-            let keep = keep_memory(columns.rows(&columns.clocks.0, t), lifters);
-            m.map(|x| x * keep.clone())
-        });
-        match s.actions {
-            SampledActions::Discrete(a) => discrete_t.push(a),
-            SampledActions::Continuous(a) => continuous_t.push(a),
-        }
-        logp_t.push(s.logp);
-        values_t.push(values);
-    }
+    let outputs = steps_on_device(&policy, ppo.sequence_length, env, col, &columns, &last_obs_pin)?;
     // Every copy into the columns is submitted: their pins can go.
     let StepColumns {
         obs, obs_pins, rewards: (rewards, rewards_pin), clocks: (clocks, clocks_pin), unsafe_moves, ..
@@ -414,34 +385,119 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
     drop((last_obs_pin, obs_pins, rewards_pin, clocks_pin));
     let (_, last_values, _) = policy.model.step(last_obs.clone(), col.memory.as_ref());
 
-    // What the host reads in any case: the actions (checked below), the rewards and the
+    // What the host reads in any case: the actions (checked), the rewards and the
     // episode ends (the statistics).
     let mut ro = Rollout::empty(steps, n, &c);
-    let actions = if c.continuous {
-        let a = Tensor::cat(continuous_t, 0);
+    let actions = read_actions(&mut ro, outputs.continuous, outputs.discrete, &device)?;
+    check_actions(env, &ro)?;
+    let (logp, values) = (Tensor::cat(outputs.logp, 0), Tensor::cat(outputs.values, 0));
+    let seq_memory = seq_memory_rows(outputs.seq_mem);
+    ro.device = Some(DeviceRollout { obs, actions, logp, values, last_values, last_obs, unsafe_moves, seq_memory });
+    if obs_on_host {
+        ro.read_back()?;
+    }
+    book_steps(ppo, &mut ro, col, rewards, clocks, lifters)?;
+    col.finish_rollout((steps * n) as u64, env)?;
+    Ok(ro)
+}
+
+/// Per step, the outputs of burn's own kernels, concatenated at the end of the rollout,
+/// and the LSTM memory at each sequence start.
+#[derive(Default)]
+struct StepOutputs {
+    values: Vec<Tensor<2>>,
+    continuous: Vec<Tensor<2>>,
+    discrete: Vec<Tensor<2, Int>>,
+    logp: Vec<Tensor<1>>,
+    seq_mem: Vec<Memory>,
+}
+
+/// The rollout's steps, each the module docs' five: the policy acts on the observations
+/// where they landed in `columns`, the simulator steps on the actions sampled on the
+/// device, and what the step made lands in `columns` (after the last step, the
+/// observations in `last_obs`). The LSTM memory stays in `col`, zeroed where an episode
+/// ended.
+fn steps_on_device(
+    policy: &Policy,
+    sequence_length: usize,
+    env: &mut GpuVecEnv,
+    col: &mut Collector,
+    columns: &StepColumns,
+    last_obs: &Pinned,
+) -> anyhow::Result<StepOutputs> {
+    let (n, lifters, action_dim) = (columns.agents, env.lifters(), policy.config.action_dim);
+    let mut outputs = StepOutputs::default();
+    for t in 0..columns.steps {
+        if t % sequence_length == 0
+            && let Some(m) = &col.memory
+        {
+            outputs.seq_mem.push(m.clone());
+        }
+        columns.copy_unsafe_moves(env, t)?;
+        let (out, values, mem) = policy.model.step(columns.obs.narrow(t * n, n), col.memory.as_ref());
+        let out = match &columns.unsafe_moves {
+            Some((bits, _)) => out + mask_logits(columns.rows(bits, t), action_dim),
+            None => out,
+        };
+        let s = sample(policy, out);
+        step(env, &s.actions)?;
+        columns.after_step(env, t, last_obs)?;
+        col.memory = mem.map(|m| {
+            let keep = keep_memory(columns.rows(&columns.clocks.0, t), lifters);
+            m.map(|x| x * keep.clone())
+        });
+        match s.actions {
+            SampledActions::Discrete(a) => outputs.discrete.push(a),
+            SampledActions::Continuous(a) => outputs.continuous.push(a),
+        }
+        outputs.logp.push(s.logp);
+        outputs.values.push(values);
+    }
+    Ok(outputs)
+}
+
+/// The sampled actions read back into `ro` (what the statistics and [`check_actions`]
+/// read), and as the policy head's rows on the device, `[rows, action_dim]`: one-hot, or
+/// the continuous values.
+fn read_actions(
+    ro: &mut Rollout,
+    continuous: Vec<Tensor<2>>,
+    discrete: Vec<Tensor<2, Int>>,
+    device: &Device,
+) -> anyhow::Result<Tensor<2>> {
+    if ro.continuous {
+        let a = Tensor::cat(continuous, 0);
         ro.actions_continuous = to_vec(a.clone())?;
-        a
+        Ok(a)
     } else {
-        let a = Tensor::cat(discrete_t, 0);
+        let a = Tensor::cat(discrete, 0);
         ro.actions = to_ints(a.clone())?.into_iter().map(|a| a as u32).collect();
         // The sampled actions are i32, as the simulator reads them.
-        let classes = Tensor::<1, Int>::arange(0..c.action_dim as i64, &device).cast(IntDType::I32);
-        a.repeat_dim(1, c.action_dim).equal(classes.unsqueeze_dim::<2>(0).repeat_dim(0, steps * n)).float()
-    };
-    // The simulator has run these already; one that is not valid means the sampling is
-    // broken, and the run stops rather than learn from it.
-    let ad = c.action_dim;
-    for t in 0..steps {
-        let a = if c.continuous {
+        let classes = Tensor::<1, Int>::arange(0..ro.action_dim as i64, device).cast(IntDType::I32);
+        let rows = ro.steps * ro.agents;
+        Ok(a.repeat_dim(1, ro.action_dim).equal(classes.unsqueeze_dim::<2>(0).repeat_dim(0, rows)).float())
+    }
+}
+
+/// The simulator has run the rollout's actions already; one that is not valid means the
+/// sampling is broken, and the run stops rather than learn from it.
+fn check_actions(env: &GpuVecEnv, ro: &Rollout) -> anyhow::Result<()> {
+    let (f, n, ad) = (env.factories(), ro.agents, ro.action_dim);
+    for t in 0..ro.steps {
+        let a = if ro.continuous {
             Actions::Continuous(&ro.actions_continuous[t * n * ad..(t + 1) * n * ad])
         } else {
             Actions::Discrete(&ro.actions[t * n..(t + 1) * n])
         };
         validate_actions(env.scenario(), f, a).with_context(|| format!("step {t} of a rollout sampled on the GPU"))?;
     }
-    let (logp, values) = (Tensor::cat(logp_t, 0), Tensor::cat(values_t, 0));
-    // Per part, the chunks' memories one after another: row chunk · n + a.
-    let seq_memory = (!seq_mem.is_empty()).then(|| {
+    Ok(())
+}
+
+/// The memories at the sequence starts in [`DeviceRollout::seq_memory`]'s layout: per
+/// part, the chunks' memories one after another (row chunk · n + a); `None` without memory.
+fn seq_memory_rows(seq_mem: Vec<Memory>) -> Option<Memory> {
+    (!seq_mem.is_empty()).then(|| {
         let mut parts: [Vec<Tensor<2>>; 4] = Default::default();
         for m in seq_mem {
             for (part, x) in parts.iter_mut().zip(m) {
@@ -449,18 +505,27 @@ pub fn collect(ppo: &mut Ppo, env: &mut GpuVecEnv, col: &mut Collector, obs_on_h
             }
         }
         parts.map(|p| Tensor::cat(p, 0))
-    });
-    ro.device = Some(DeviceRollout { obs, actions, logp, values, last_values, last_obs, unsafe_moves, seq_memory });
-    if obs_on_host {
-        ro.read_back()?;
-    }
+    })
+}
+
+/// Books each step's rewards and episode ends (the `done` word of the factories' clocks),
+/// read back from the device, into the rollout and the collector, as the host's rollout
+/// does ([`Ppo::record_step`]).
+fn book_steps(
+    ppo: &Ppo,
+    ro: &mut Rollout,
+    col: &mut Collector,
+    rewards: Tensor<1>,
+    clocks: Tensor<2, Int>,
+    lifters: usize,
+) -> anyhow::Result<()> {
     let rewards = to_vec(rewards)?;
     let clocks = to_ints(clocks)?;
+    let (n, f) = (ro.agents, ro.agents / lifters);
     let mut ended = vec![false; n];
-    for t in 0..steps {
+    for t in 0..ro.steps {
         let dones: Vec<u32> = (0..f).map(|k| clocks[(t * f + k) * CLOCK_WORDS + DONE_WORD] as u32).collect();
-        ppo.record_step(&mut ro, col, t, lifters, &rewards[t * n..(t + 1) * n], &dones, &mut ended);
+        ppo.record_step(ro, col, t, lifters, &rewards[t * n..(t + 1) * n], &dones, &mut ended);
     }
-    col.finish_rollout((steps * n) as u64, env)?;
-    Ok(ro)
+    Ok(())
 }

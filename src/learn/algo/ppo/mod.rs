@@ -1,4 +1,8 @@
-//! Proximal Policy Optimization, one file top to bottom (DESIGN §4, ML-Agents semantics):
+//! Proximal Policy Optimization (DESIGN §4, ML-Agents semantics), top to bottom in this
+//! file: collect, GAE, the epochs of minibatches, their losses and Adam's step. Beside it:
+//! how a rollout and its update fit the device (`memory_plan.rs`), the rows each minibatch
+//! takes (`minibatch.rs`), and the rollout of `--backend gpu`, kept on the device
+//! ([`gpu_collect`]).
 //!
 //! 1. [`Ppo::collect`]: step every lifter of every factory with the shared policy for
 //!    `T = ⌈buffer_size / agents⌉` steps, storing observations, actions, log-probabilities,
@@ -13,30 +17,32 @@
 //! 4. [`Ppo::update`]: advantages averaged over signals and normalised, then `num_epoch`
 //!    passes over the buffer in shuffled minibatches of `batch_size` steps (k times that
 //!    where one step of every agent fills the buffer and the rollout holds k buffers,
-//!    `minibatch_units`): clipped
-//!    surrogate (ε decayed linearly), clipped value loss, entropy bonus β (decayed
-//!    linearly), Adam with a linearly decayed learning rate.
+//!    `memory_plan::minibatch_units`): clipped surrogate (ε decayed linearly), clipped
+//!    value loss, entropy bonus β (decayed linearly), Adam with a linearly decayed
+//!    learning rate.
 //!
 //! With memory (LSTM), minibatches are made of whole sequences of `sequence_length`
 //! steps of one lifter, each starting from the memory stored when the rollout reached it,
 //! and the memory is zeroed where an episode starts inside a sequence.
 
 pub mod gpu_collect;
+mod memory_plan;
+mod minibatch;
 
 use super::schedule::Schedule;
 use crate::learn::infer::policy::{Decision, Mode, Policy};
 use crate::learn::nn::adam::{Adam, AdamConfig};
 use crate::learn::nn::device::{DeviceLimits, device_limits};
-use crate::learn::nn::model::{ActorCritic, Memory, NetworkConfig, evaluate, mask_logits, mask_rows};
+use crate::learn::nn::model::{ActorCritic, NetworkConfig, evaluate};
 use crate::learn::nn::rand::Rng;
-use crate::learn::nn::tensor::{scalar, tensor1, tensor2, to_vec};
-use crate::learn::rollout::row_blocks::{RowBlocks, steps_per_block};
+use crate::learn::nn::tensor::{scalar, tensor2, to_vec};
+use crate::learn::rollout::row_blocks::RowBlocks;
 use crate::learn::rollout::{Collector, DeviceRollout, Rollout};
-use crate::sim::layout::Clock;
 use crate::sim::state::World;
 use crate::sim::vecenv::{Actions, VecEnv};
 use burn::optim::GradientsParams;
 use burn::prelude::*;
+use minibatch::{Columns, Minibatch, Units};
 
 /// The smallest values the linear schedules decay to (ML-Agents' floors).
 const LR_FLOOR: f64 = 1e-10;
@@ -63,89 +69,6 @@ pub struct PpoHyper {
     pub epsilon_schedule: Schedule,
     pub lambd: f64,
     pub num_epoch: usize,
-}
-
-/// Generalised advantage estimation for one signal (see the module docs for the
-/// truncation rule). Returns (advantages, returns), indexed like the rollout.
-#[allow(clippy::too_many_arguments)]
-pub fn gae(
-    steps: usize,
-    n: usize,
-    rewards: &[f32],
-    values: &[f32],
-    dones: &[bool],
-    last_values: &[f32],
-    gamma: f64,
-    lambda: f64,
-    time_horizon: usize,
-) -> (Vec<f32>, Vec<f32>) {
-    let mut adv = vec![0f32; steps * n];
-    let mut ret = vec![0f32; steps * n];
-    for (a, &last_value) in last_values.iter().enumerate().take(n) {
-        let mut next_adv = 0f64;
-        for t in (0..steps).rev() {
-            let i = t * n + a;
-            let last = t + 1 == steps;
-            let next_value = if dones[i] {
-                values[i] as f64
-            } else if last {
-                last_value as f64
-            } else {
-                values[i + n] as f64
-            };
-            let continues = !dones[i] && !last && (t + 1) % time_horizon != 0;
-            let delta = rewards[i] as f64 + gamma * next_value - values[i] as f64;
-            let a_t = delta + if continues { gamma * lambda * next_adv } else { 0.0 };
-            adv[i] = a_t as f32;
-            ret[i] = (a_t + values[i] as f64) as f32;
-            next_adv = a_t;
-        }
-    }
-    (adv, ret)
-}
-
-/// [`gae`] as tensor ops, for a rollout kept on the device: every signal at once, column
-/// k with discount `gammas[k]`, summed in f32 where [`gae`] sums in f64. `rewards` and
-/// `values` are `[steps · n, heads]`, `dones` `[steps · n]`, `last_values` `[n, heads]`.
-/// Returns (advantages, returns), `[steps · n, heads]`. One step back per iteration, a
-/// handful of element-wise kernels on `[n, heads]` each.
-#[allow(clippy::too_many_arguments)] // gae's own arguments, so the two read side by side
-pub fn gae_tensors(
-    steps: usize,
-    n: usize,
-    rewards: Tensor<2>,
-    values: Tensor<2>,
-    dones: Tensor<1, Bool>,
-    last_values: Tensor<2>,
-    gammas: &[f64],
-    lambda: f64,
-    time_horizon: usize,
-) -> (Tensor<2>, Tensor<2>) {
-    let h = gammas.len();
-    let gamma = tensor2(&gammas.iter().map(|&g| g as f32).collect::<Vec<_>>(), 1, h, &values.device()).repeat_dim(0, n);
-    let at = |x: &Tensor<2>, t: usize| x.clone().slice([t * n..(t + 1) * n, 0..h]);
-    let mut back = Vec::with_capacity(steps);
-    let mut next_adv: Option<Tensor<2>> = None;
-    for t in (0..steps).rev() {
-        let v = at(&values, t);
-        let done = dones.clone().slice(t * n..(t + 1) * n).unsqueeze_dim::<2>(1).repeat_dim(1, h);
-        let last = t + 1 == steps;
-        // An episode end bootstraps from the step's own value (the module docs' rule).
-        let next_value =
-            if last { last_values.clone() } else { at(&values, t + 1) }.mask_where(done.clone(), v.clone());
-        let delta = at(&rewards, t) + gamma.clone() * next_value - v;
-        let a = match next_adv {
-            Some(next) if !(t + 1).is_multiple_of(time_horizon) => {
-                delta + (gamma.clone() * next).mul_scalar(lambda).mask_fill(done, 0.0)
-            }
-            _ => delta,
-        };
-        next_adv = Some(a.clone());
-        back.push(a);
-    }
-    back.reverse();
-    let adv = Tensor::cat(back, 0);
-    (adv.clone(), adv + values)
 }
 
 /// Means over one update.
@@ -216,121 +139,19 @@ impl Ppo {
         rollout_steps(self.hyper.buffer_size, agents, self.sequence_length)
     }
 
-    /// Refuses, before anything is allocated, a run whose rollout or update on `factories`
-    /// factories of `lifters` would make a tensor larger than one can be on the device
-    /// ([`DeviceLimits::largest_tensor`]), or whose rollout and one training unit of its
-    /// update are more than the device's memory ([`DeviceLimits::memory`]): past either,
-    /// burn's allocator fails with a chain of errors that names neither the tensor nor a
-    /// fix. Each case names its fix. The observations of the whole rollout are not one
-    /// tensor ([`RowBlocks`]), so only one step of them must fit, and a minibatch too large
-    /// for one tensor or for the memory the rollout leaves is taken in passes
-    /// ([`Ppo::units_per_pass`]). The update's working set is an estimate
-    /// ([`NetworkConfig::update_floats_per_row`]), and the model and optimiser are not
-    /// counted.
-    pub fn ensure_tensors_fit(&self, factories: usize, lifters: usize) -> anyhow::Result<()> {
-        let limit = self.limits.largest_tensor;
-        let float = size_of::<f32>() as u64;
-        let (n, widest) = (factories * lifters, self.network.widest_row() as u64);
-        let holds = format!("more than one tensor can hold on this device ({:.2} GB)", limit as f64 * 1e-9);
-        let step = n as u64 * widest * float;
-        anyhow::ensure!(
-            step <= limit,
-            "one step of {n} lifters makes tensors of {:.2} GB ({widest} floats a lifter), {}: use at most {} factories",
-            step as f64 * 1e-9,
-            holds,
-            limit / (lifters as u64 * widest * float).max(1)
-        );
-        let buffer = self.hyper.buffer_size;
-        let rows = |f: usize, buffer: usize| {
-            rollout_steps(buffer, f * lifters, self.sequence_length) as u64 * (f * lifters) as u64
-        };
-        // Every other column of a rollout is one tensor; the widest are the actions and
-        // masks (a float per action) or the values (one per head), and the clocks, four
-        // words a factory.
-        let per_agent = self.network.action_dim.max(self.network.value_heads) as u64 * float;
-        let columns = |f: usize, buffer: usize| {
-            (rows(f, buffer) * per_agent).max(rows(f, buffer) / lifters as u64 * size_of::<Clock>() as u64)
-        };
-        let need = columns(factories, buffer);
-        if need > limit {
-            anyhow::bail!(
-                "a rollout of {} steps × {n} lifters makes {:.2} GB columns (actions, values), {}: {}",
-                self.rollout_steps(n),
-                need as f64 * 1e-9,
-                holds,
-                fix_that_fits(factories, buffer, |f, b| columns(f, b) <= limit)
-            );
-        }
-        if let Some(memory) = self.limits.memory {
-            // The update takes a minibatch in passes as small as one training unit where
-            // the memory the rollout leaves is short (`units_per_pass`), so that unit is
-            // what must fit beside the rollout.
-            let unit = self.unit_pass_bytes(self.sequence_length);
-            let held = |f: usize, b: usize| self.rollout_bytes(rows(f, b), f * lifters);
-            let need = held(factories, buffer);
-            anyhow::ensure!(
-                need + unit <= memory,
-                "a rollout of {} steps × {n} lifters holds {:.2} GB on the device (observations, actions, values, \
-                 advantages) and its update at least {:.1} MB more, more than its memory ({:.2} GB): {}",
-                self.rollout_steps(n),
-                need as f64 * 1e-9,
-                unit as f64 * 1e-6,
-                memory as f64 * 1e-9,
-                fix_that_fits(factories, buffer, |f, b| held(f, b) + unit <= memory)
-            );
-        }
-        Ok(())
-    }
-
-    /// Bytes a rollout of `rows` rows of `agents` agents holds on the device through its
-    /// update: its rows, and the observation after its last step.
-    pub fn rollout_bytes(&self, rows: u64, agents: usize) -> u64 {
-        rows * self.rollout_row_bytes() + (agents * self.network.obs_len * size_of::<f32>()) as u64
-    }
-
-    /// Bytes one training unit of `len` steps holds in a pass of the update at its peak:
-    /// its gathered rows ([`Ppo::rollout_row_bytes`]) and what the networks make of them
-    /// ([`NetworkConfig::update_floats_per_row`]).
-    pub fn unit_pass_bytes(&self, len: usize) -> u64 {
-        len as u64 * (self.rollout_row_bytes() + (self.network.update_floats_per_row() * size_of::<f32>()) as u64)
-    }
-
-    /// Bytes the update of a rollout of `steps` steps of `agents` agents is planned to hold
-    /// on the device at its peak: the rollout, and one pass of a minibatch
-    /// ([`Ppo::units_per_pass`]).
-    pub fn planned_update_bytes(&self, steps: usize, agents: usize) -> u64 {
-        let (_, per_pass) = self.minibatch_plan(steps, agents);
-        self.rollout_bytes((steps * agents) as u64, agents)
-            + per_pass as u64 * self.unit_pass_bytes(self.sequence_length)
-    }
-
-    /// Training units (of `sequence_length` steps) a minibatch and a pass of the update of
-    /// a rollout of `steps` steps of `agents` agents: what [`Ppo::update`] takes and
-    /// [`Ppo::planned_update_bytes`] counts. The update takes whole minibatches only, so
-    /// every one has this size: `batch_size`'s share, or the whole rollout where that is
-    /// smaller.
-    fn minibatch_plan(&self, steps: usize, agents: usize) -> (usize, usize) {
-        let (len, rows) = (self.sequence_length, steps * agents);
-        let per_batch = minibatch_units(rows, agents, len, &self.hyper).min(steps.div_ceil(len) * agents);
-        (per_batch, balanced_pass(per_batch, self.units_per_pass(len, rows, agents)))
-    }
-
-    /// Bytes one row of a rollout holds on the device through the update ([`Columns`],
-    /// `gpu_rollout`'s step columns): its observation, action row, log-probability,
-    /// advantage, reward and training-unit flag, a value and a return per head, and for a
-    /// policy that masks, the mask's logits and the `unsafe_moves` bits.
-    fn rollout_row_bytes(&self) -> u64 {
-        let c = &self.network;
-        let mask = if c.mask_unsafe_moves { c.action_dim + 1 } else { 0 };
-        ((c.obs_len + c.action_dim + 4 + 2 * c.value_heads + mask) * size_of::<f32>()) as u64
-    }
-
     /// Folds observations into the normaliser (a no-op unless `normalize` is on).
     pub fn update_normalizer(&mut self, obs: &[f32]) -> anyhow::Result<()> {
         self.model.normalizer = self.model.normalizer.clone().update(obs, self.network.obs_len)?;
         Ok(())
     }
+}
 
+/// [`Ppo::rollout_steps`] for a buffer of `buffer_size` steps and sequences of `sequence_length`.
+fn rollout_steps(buffer_size: usize, agents: usize, sequence_length: usize) -> usize {
+    buffer_size.div_ceil(agents).max(1).next_multiple_of(sequence_length.max(1))
+}
+
+impl Ppo {
     /// Step 1: one rollout of `rollout_steps` steps with the current policy.
     pub fn collect(&mut self, env: &mut dyn VecEnv, col: &mut Collector) -> anyhow::Result<Rollout> {
         self.collect_seeing(env, col, None)
@@ -422,7 +243,92 @@ impl Ppo {
             col.book(a, r, ended[a]);
         }
     }
+}
 
+/// Generalised advantage estimation for one signal (see the module docs for the
+/// truncation rule). Returns (advantages, returns), indexed like the rollout.
+#[allow(clippy::too_many_arguments)]
+pub fn gae(
+    steps: usize,
+    n: usize,
+    rewards: &[f32],
+    values: &[f32],
+    dones: &[bool],
+    last_values: &[f32],
+    gamma: f64,
+    lambda: f64,
+    time_horizon: usize,
+) -> (Vec<f32>, Vec<f32>) {
+    let mut adv = vec![0f32; steps * n];
+    let mut ret = vec![0f32; steps * n];
+    for (a, &last_value) in last_values.iter().enumerate().take(n) {
+        let mut next_adv = 0f64;
+        for t in (0..steps).rev() {
+            let i = t * n + a;
+            let last = t + 1 == steps;
+            let next_value = if dones[i] {
+                values[i] as f64
+            } else if last {
+                last_value as f64
+            } else {
+                values[i + n] as f64
+            };
+            let continues = !dones[i] && !last && (t + 1) % time_horizon != 0;
+            let delta = rewards[i] as f64 + gamma * next_value - values[i] as f64;
+            let a_t = delta + if continues { gamma * lambda * next_adv } else { 0.0 };
+            adv[i] = a_t as f32;
+            ret[i] = (a_t + values[i] as f64) as f32;
+            next_adv = a_t;
+        }
+    }
+    (adv, ret)
+}
+
+/// [`gae`] as tensor ops, for a rollout kept on the device: every signal at once, column
+/// k with discount `gammas[k]`, summed in f32 where [`gae`] sums in f64. `rewards` and
+/// `values` are `[steps · n, heads]`, `dones` `[steps · n]`, `last_values` `[n, heads]`.
+/// Returns (advantages, returns), `[steps · n, heads]`. One step back per iteration, a
+/// handful of element-wise kernels on `[n, heads]` each.
+#[allow(clippy::too_many_arguments)] // gae's own arguments, so the two read side by side
+pub fn gae_tensors(
+    steps: usize,
+    n: usize,
+    rewards: Tensor<2>,
+    values: Tensor<2>,
+    dones: Tensor<1, Bool>,
+    last_values: Tensor<2>,
+    gammas: &[f64],
+    lambda: f64,
+    time_horizon: usize,
+) -> (Tensor<2>, Tensor<2>) {
+    let h = gammas.len();
+    let gamma = tensor2(&gammas.iter().map(|&g| g as f32).collect::<Vec<_>>(), 1, h, &values.device()).repeat_dim(0, n);
+    let at = |x: &Tensor<2>, t: usize| x.clone().slice([t * n..(t + 1) * n, 0..h]);
+    let mut back = Vec::with_capacity(steps);
+    let mut next_adv: Option<Tensor<2>> = None;
+    for t in (0..steps).rev() {
+        let v = at(&values, t);
+        let done = dones.clone().slice(t * n..(t + 1) * n).unsqueeze_dim::<2>(1).repeat_dim(1, h);
+        let last = t + 1 == steps;
+        // An episode end bootstraps from the step's own value (the module docs' rule).
+        let next_value =
+            if last { last_values.clone() } else { at(&values, t + 1) }.mask_where(done.clone(), v.clone());
+        let delta = at(&rewards, t) + gamma.clone() * next_value - v;
+        let a = match next_adv {
+            Some(next) if !(t + 1).is_multiple_of(time_horizon) => {
+                delta + (gamma.clone() * next).mul_scalar(lambda).mask_fill(done, 0.0)
+            }
+            _ => delta,
+        };
+        next_adv = Some(a.clone());
+        back.push(a);
+    }
+    back.reverse();
+    let adv = Tensor::cat(back, 0);
+    (adv.clone(), adv + values)
+}
+
+impl Ppo {
     /// Step 3: advantages averaged over signals and normalised; returns per signal.
     pub fn advantages(&self, ro: &Rollout) -> (Vec<f32>, Vec<f32>) {
         let (steps, n, h) = (ro.steps, ro.agents, ro.heads);
@@ -483,61 +389,67 @@ impl Ppo {
         let std = centred.clone().powi_scalar(2).mean().sqrt().add_scalar(1e-8);
         (centred / std.repeat_dim(0, rows), returns)
     }
+}
 
-    /// Every column the update reads, once per update, on the device the rollout is on:
-    /// uploaded from the host, or left where a device rollout put it.
-    fn columns(&self, ro: &Rollout, units: &Units) -> Columns<RowBlocks> {
-        let (rows, h, ad) = (ro.steps * ro.agents, ro.heads, ro.action_dim);
-        match &ro.device {
-            Some(on) => {
-                let (adv, returns) = self.advantages_on_device(ro, on);
-                Columns {
-                    keep: tensor2(&units.keep(ro), rows, 1, &adv.device()),
-                    obs: on.obs.clone(),
-                    actions: on.actions.clone(),
-                    old_logp: on.logp.clone(),
-                    adv,
-                    returns,
-                    old_values: on.values.clone(),
-                    move_mask: on.unsafe_moves.clone().map(|b| mask_logits(b, ad)),
-                    seq_memory: on.seq_memory.clone(),
-                }
+impl Ppo {
+    /// Step 4: `num_epoch` passes of minibatch updates. `progress` ∈ [0, 1] drives the
+    /// linear schedules.
+    pub fn update(&mut self, ro: &Rollout, progress: f64) -> anyhow::Result<PpoLosses> {
+        let at = self.scheduled(progress);
+        let units = Units::new(ro, self.sequence_length);
+        let columns = self.columns(ro, &units);
+        let (per_batch, per_pass) = self.minibatch_plan(ro.steps, ro.agents);
+        let mut sums = LossSums::default();
+        // As ML-Agents, whole minibatches only: the remainder of an epoch's shuffle waits
+        // for the next epoch (a buffer smaller than one minibatch is one minibatch).
+        let whole = (units.count / per_batch).max(1);
+        for _ in 0..self.hyper.num_epoch {
+            let order = self.rng.permutation(units.count);
+            for chunk in order.chunks(per_batch).take(whole) {
+                let (grads, losses) = self.minibatch_gradients(ro, &units, &columns, chunk, per_pass, &at);
+                // Cloning a module clones tensor handles, not data.
+                self.model = self.optim.step_params(at.lr, self.model.clone(), grads);
+                sums.add(losses);
             }
-            None => {
-                let d = &self.device;
-                let (adv, returns) = self.advantages(ro);
-                let mut actions = vec![];
-                ro.action_rows(&(0..rows).collect::<Vec<_>>(), &mut actions);
-                let block =
-                    steps_per_block(ro.steps, ro.agents, ro.obs_len * size_of::<f32>(), self.limits.largest_tensor);
-                Columns {
-                    obs: RowBlocks::upload(&ro.obs, rows, ro.obs_len, block * ro.agents, d),
-                    actions: tensor2(&actions, rows, ad, d),
-                    old_logp: tensor1(&ro.logp, d),
-                    adv: tensor1(&adv, d),
-                    returns: tensor2(&returns, rows, h, d),
-                    old_values: tensor2(&ro.values, rows, h, d),
-                    keep: tensor2(&units.keep(ro), rows, 1, d),
-                    move_mask: (!ro.unsafe_moves.is_empty())
-                        .then(|| tensor2(&mask_rows(&ro.unsafe_moves, ad), rows, ad, d)),
-                    seq_memory: ro.seq_memory_rows(d),
-                }
-            }
+        }
+        sums.means(&at)
+    }
+
+    /// The schedules' values at `progress` ∈ [0, 1] of training.
+    fn scheduled(&self, progress: f64) -> Scheduled {
+        let h = &self.hyper;
+        Scheduled {
+            lr: h.learning_rate_schedule.at(h.learning_rate, LR_FLOOR, progress),
+            eps: h.epsilon_schedule.at(h.epsilon, EPSILON_FLOOR, progress),
+            beta: h.beta_schedule.at(h.beta, BETA_FLOOR, progress),
         }
     }
 
-    /// Training units (of `len` steps) in one pass of the update of a rollout of `rows`
-    /// rows of `agents` agents: as many as fit in the largest tensor the device holds (a
-    /// row of each the widest the networks make) and, where the device's memory is
-    /// known, in the memory the rollout leaves ([`Ppo::unit_pass_bytes`]). At least one,
-    /// which [`Ppo::ensure_tensors_fit`] checks fits.
-    pub fn units_per_pass(&self, len: usize, rows: usize, agents: usize) -> usize {
-        let widest_unit = (len * self.network.widest_row() * size_of::<f32>()).max(1) as u64;
-        let in_tensor = self.limits.largest_tensor / widest_unit;
-        let in_memory = self.limits.memory.map_or(u64::MAX, |memory| {
-            memory.saturating_sub(self.rollout_bytes(rows as u64, agents)) / self.unit_pass_bytes(len).max(1)
-        });
-        usize::try_from(in_tensor.min(in_memory)).unwrap_or(usize::MAX).max(1)
+    /// The gradients of one minibatch, the training units `chunk`, and its policy loss,
+    /// value loss and entropy. A minibatch whose tensors would outgrow one that the device
+    /// can hold, or the memory the rollout leaves, is taken in passes of `per_pass` whole
+    /// units, their gradients summed: the same step.
+    fn minibatch_gradients(
+        &self,
+        ro: &Rollout,
+        units: &Units,
+        columns: &Columns<RowBlocks>,
+        chunk: &[usize],
+        per_pass: usize,
+        at: &Scheduled,
+    ) -> (Vec<GradientsParams>, [Tensor<1>; 3]) {
+        let valid = units.valid(ro, chunk);
+        let mut grads = Vec::new();
+        let mut losses = [None, None, None];
+        for pass in chunk.chunks(per_pass) {
+            let mb = units.gather(ro, columns, pass, &self.device);
+            let (pass_grads, parts) = self.pass_gradients(&mb, units.len, valid, at.eps, at.beta);
+            grads.extend(pass_grads);
+            for (acc, x) in losses.iter_mut().zip(parts) {
+                accumulate(acc, x);
+            }
+        }
+        (grads, losses.map(|l| l.expect("a minibatch has a pass")))
     }
 
     /// One pass of a minibatch (`mb`, of units of `len` steps): the gradients of its share
@@ -592,230 +504,63 @@ impl Ppo {
         let grads = [actor_grads, critic_grads].map(|g| GradientsParams::from_grads(g, model));
         (grads.into(), [policy_loss.inner(), value_loss.inner(), entropy.inner()])
     }
+}
 
-    /// Step 4: `num_epoch` passes of minibatch updates. `progress` ∈ [0, 1] drives the
-    /// linear schedules.
-    pub fn update(&mut self, ro: &Rollout, progress: f64) -> anyhow::Result<PpoLosses> {
-        let h = &self.hyper;
-        let lr = h.learning_rate_schedule.at(h.learning_rate, LR_FLOOR, progress);
-        let eps = h.epsilon_schedule.at(h.epsilon, EPSILON_FLOOR, progress);
-        let beta = h.beta_schedule.at(h.beta, BETA_FLOOR, progress);
-        let units = Units::new(ro, self.sequence_length);
-        let columns = self.columns(ro, &units);
-        let (per_batch, per_pass) = self.minibatch_plan(ro.steps, ro.agents);
-        let (mut sum_p, mut sum_v, mut sum_e, mut batches) =
-            (None::<Tensor<1>>, None::<Tensor<1>>, None::<Tensor<1>>, 0usize);
-        let add = |acc: &mut Option<Tensor<1>>, x: Tensor<1>| {
-            *acc = Some(match acc.take() {
-                Some(a) => a + x,
-                None => x,
-            })
-        };
-        // As ML-Agents, whole minibatches only: the remainder of an epoch's shuffle waits
-        // for the next epoch (a buffer smaller than one minibatch is one minibatch).
-        let whole = (units.count / per_batch).max(1);
-        for _ in 0..h.num_epoch {
-            let order = self.rng.permutation(units.count);
-            for chunk in order.chunks(per_batch).take(whole) {
-                // A minibatch whose tensors would outgrow one that the device can hold,
-                // or the memory the rollout leaves, is taken in passes of whole units,
-                // their gradients summed: the same step.
-                let valid = units.valid(ro, chunk);
-                let mut grads = Vec::new();
-                let mut losses = [None, None, None];
-                for pass in chunk.chunks(per_pass) {
-                    let mb = units.gather(ro, &columns, pass, &self.device);
-                    let (pass_grads, parts) = self.pass_gradients(&mb, units.len, valid, eps, beta);
-                    grads.extend(pass_grads);
-                    for (acc, x) in losses.iter_mut().zip(parts) {
-                        add(acc, x);
-                    }
-                }
-                // Cloning a module clones tensor handles, not data.
-                self.model = self.optim.step_params(lr, self.model.clone(), grads);
-                let [policy, value, entropy] = losses.map(|l| l.expect("a minibatch has a pass"));
-                // ML-Agents logs the policy loss's magnitude ("Losses/Policy Loss").
-                add(&mut sum_p, policy.abs());
-                add(&mut sum_v, value);
-                add(&mut sum_e, entropy);
-                batches += 1;
-            }
+/// The schedules' values for one update: learning rate, clipping ε and entropy bonus β.
+struct Scheduled {
+    lr: f64,
+    eps: f64,
+    beta: f64,
+}
+
+/// The minibatches' losses summed on the device, read back once at the end of the update.
+#[derive(Default)]
+struct LossSums {
+    /// Policy loss, value loss, entropy.
+    sums: [Option<Tensor<1>>; 3],
+    batches: usize,
+}
+
+impl LossSums {
+    fn add(&mut self, [policy, value, entropy]: [Tensor<1>; 3]) {
+        // ML-Agents logs the policy loss's magnitude ("Losses/Policy Loss").
+        for (acc, x) in self.sums.iter_mut().zip([policy.abs(), value, entropy]) {
+            accumulate(acc, x);
         }
+        self.batches += 1;
+    }
+
+    /// The means over the update's minibatches, with the schedules' values they took.
+    fn means(self, at: &Scheduled) -> anyhow::Result<PpoLosses> {
+        let batches = self.batches;
         let mean = |acc: Option<Tensor<1>>| -> anyhow::Result<f32> {
             Ok(acc.map(scalar).transpose()?.unwrap_or(f32::NAN) / batches as f32)
         };
+        let [policy, value, entropy] = self.sums;
         Ok(PpoLosses {
-            policy: mean(sum_p)?,
-            value: mean(sum_v)?,
-            entropy: mean(sum_e)?,
-            learning_rate: lr,
-            epsilon: eps,
-            beta,
+            policy: mean(policy)?,
+            value: mean(value)?,
+            entropy: mean(entropy)?,
+            learning_rate: at.lr,
+            epsilon: at.eps,
+            beta: at.beta,
         })
     }
 }
 
-/// Units in each pass of a minibatch of `units` taken in passes of at most `per_pass`: as
-/// few passes as that allows, as even as they can be (24 576 units at most 12 028 a pass
-/// are three of 8 192, not two and a remainder of 520), since a GPU does a pass's work at
-/// once and a small pass wastes it.
-fn balanced_pass(units: usize, per_pass: usize) -> usize {
-    units.div_ceil(units.div_ceil(per_pass.max(1)).max(1))
-}
-
-/// [`Ppo::rollout_steps`] for a buffer of `buffer_size` steps and sequences of `sequence_length`.
-fn rollout_steps(buffer_size: usize, agents: usize, sequence_length: usize) -> usize {
-    buffer_size.div_ceil(agents).max(1).next_multiple_of(sequence_length.max(1))
-}
-
-/// The fix for a rollout that does not fit (`fits(factories, buffer_size)` false): the
-/// most factories that fit, or else the largest `buffer_size`. Below `buffer_size /
-/// (sequence_length · lifters)` factories a rollout grows longer as factories are taken
-/// away, so the first scan may find none.
-fn fix_that_fits(factories: usize, buffer: usize, fits: impl Fn(usize, usize) -> bool) -> String {
-    match (1..factories).rev().find(|&f| fits(f, buffer)) {
-        Some(f) => format!("use at most {f} factories"),
-        None => match largest_fitting(buffer, |b| fits(factories, b)) {
-            Some(b) => format!("make buffer_size at most {b}"),
-            None => "use fewer factories".to_string(),
-        },
-    }
-}
-
-/// The largest `x` in `1..=max` for which `fits(x)`, where `fits` holds up to some `x`
-/// and fails above it (a tensor that grows with `x`); `None` where it fails at 1.
-fn largest_fitting(max: usize, fits: impl Fn(usize) -> bool) -> Option<usize> {
-    let (mut yes, mut no) = (0, max + 1);
-    while no - yes > 1 {
-        let mid = yes + (no - yes) / 2;
-        if fits(mid) { yes = mid } else { no = mid }
-    }
-    (yes > 0).then_some(yes)
-}
-
-/// Units per minibatch, for a rollout of `rows` steps of `agents` agents in units of
-/// `unit_len` steps: `batch_size` steps, as ML-Agents. But when one step of every agent
-/// already fills the buffer (at 4096 paper-6 factories 24 576 agents, against the shipped
-/// configs' `buffer_size` of 16 384), a rollout holds k buffers' worth of steps (k = 96
-/// with sequences of 64), and minibatches of `batch_size` would make an update of
-/// thousands of small steps, each one dispatch-bound on a GPU. There, as large-batch PPO
-/// does, minibatches are k times larger: an epoch stays `buffer_size / batch_size`
-/// minibatch steps, each seeing k times the experience. Below that (up to 2730 paper-6
-/// factories with the shipped configs, every CPU run so far) nothing changes.
-fn minibatch_units(rows: usize, agents: usize, unit_len: usize, h: &PpoHyper) -> usize {
-    let buffer = h.buffer_size.max(1);
-    let buffers = if agents >= buffer { (rows / buffer).max(1) } else { 1 };
-    (h.batch_size * buffers / unit_len).max(1)
-}
-
-/// Training units: single steps, or sequences of `len` steps of one agent.
-struct Units {
-    /// Steps per unit.
-    len: usize,
-    count: usize,
-}
-
-/// What the update reads of each step and agent, one row each, on one device: a whole
-/// rollout's, made once per update (its observations in blocks), or a minibatch's,
-/// selected from those (so the host sends a minibatch only its row numbers).
-struct Columns<Obs> {
-    obs: Obs,
-    actions: Tensor<2>,
-    old_logp: Tensor<1>,
-    adv: Tensor<1>,
-    returns: Tensor<2>,
-    old_values: Tensor<2>,
-    /// `[rows, 1]`: 0 where the step before, in the same sequence, ended an episode (the
-    /// memory is zeroed first).
-    keep: Tensor<2>,
-    move_mask: Option<Tensor<2>>,
-    /// Per part, `[units, hidden]`: each sequence's starting memory.
-    seq_memory: Option<Memory>,
-}
-
-/// One minibatch (or one pass of one) on the training device: the rows of its units,
-/// and which are real.
-struct Minibatch {
-    rows: Columns<Tensor<2>>,
-    /// 1 for real steps, 0 for the padding at the end of a short last sequence.
-    mask: Tensor<1>,
-}
-
-impl Units {
-    fn new(ro: &Rollout, len: usize) -> Self {
-        let chunks = ro.steps.div_ceil(len);
-        Units { len, count: chunks * ro.agents }
-    }
-
-    /// Rollout indices of the steps of unit `u` (None: padding).
-    fn steps(&self, ro: &Rollout, u: usize) -> impl Iterator<Item = Option<usize>> + '_ {
-        let n = ro.agents;
-        // Single steps are numbered like the rollout; sequence u is chunk u / n of agent u % n.
-        let (chunk, agent) = (u / n, u % n);
-        let steps = ro.steps;
-        (0..self.len).map(move |k| {
-            let t = chunk * self.len + k;
-            (t < steps).then_some(t * n + agent)
-        })
-    }
-
-    /// The `keep` column (see [`Columns::keep`]), per rollout row.
-    fn keep(&self, ro: &Rollout) -> Vec<f32> {
-        let n = ro.agents;
-        (0..ro.steps * n)
-            .map(|i| {
-                let t = i / n;
-                if !t.is_multiple_of(self.len) && ro.dones[i - n] { 0.0 } else { 1.0 }
-            })
-            .collect()
-    }
-
-    /// The real (not padding) steps of `units`, at least 1: what a minibatch's means divide by.
-    fn valid(&self, ro: &Rollout, units: &[usize]) -> f32 {
-        let real: usize = units.iter().map(|&u| self.steps(ro, u).flatten().count()).sum();
-        real.max(1) as f32
-    }
-
-    fn gather(&self, ro: &Rollout, columns: &Columns<RowBlocks>, units: &[usize], device: &Device) -> Minibatch {
-        let rows = units.len() * self.len;
-        let mut idx = Vec::with_capacity(rows);
-        let mut mask = Vec::with_capacity(rows);
-        for &u in units {
-            for s in self.steps(ro, u) {
-                idx.push(s.unwrap_or(0) as i64);
-                mask.push(if s.is_some() { 1.0f32 } else { 0.0 });
-            }
-        }
-        let on = columns.actions.device();
-        let obs = columns.obs.select(&idx).to_device(device);
-        let at = Tensor::<1, Int>::from_data(TensorData::new(idx, [rows]), &on);
-        let pick = |x: &Tensor<2>| x.clone().select(0, at.clone()).to_device(device);
-        let pick1 = |x: &Tensor<1>| x.clone().select(0, at.clone()).to_device(device);
-        let seq_memory = columns.seq_memory.as_ref().map(|m| {
-            let starts: Vec<i64> = units.iter().map(|&u| u as i64).collect();
-            let starts = Tensor::<1, Int>::from_data(TensorData::new(starts, [units.len()]), &on);
-            m.clone().map(|part| part.select(0, starts.clone()).to_device(device))
-        });
-        Minibatch {
-            rows: Columns {
-                obs,
-                actions: pick(&columns.actions),
-                old_logp: pick1(&columns.old_logp),
-                adv: pick1(&columns.adv),
-                returns: pick(&columns.returns),
-                old_values: pick(&columns.old_values),
-                keep: pick(&columns.keep),
-                move_mask: columns.move_mask.as_ref().map(pick),
-                seq_memory,
-            },
-            mask: tensor1(&mask, device),
-        }
-    }
+/// Adds `x` to the sum in `acc`, which starts as `x`.
+fn accumulate(acc: &mut Option<Tensor<1>>, x: Tensor<1>) {
+    *acc = Some(match acc.take() {
+        Some(a) => a + x,
+        None => x,
+    })
 }
 
 #[cfg(test)]
 mod tests {
+    use super::memory_plan::minibatch_units;
     use super::*;
+    use crate::learn::nn::tensor::tensor1;
 
     /// The definition, term by term: A_t = Σ_k (γλ)^k δ_{t+k} up to and including the
     /// first step that does not continue.
@@ -864,7 +609,7 @@ mod tests {
     }
 
     /// `configs/ppo.yaml`'s hyperparameters but for the batch and buffer sizes.
-    fn sized(batch_size: usize, buffer_size: usize) -> PpoHyper {
+    pub(super) fn sized(batch_size: usize, buffer_size: usize) -> PpoHyper {
         use crate::learn::algo::schedule::Schedule::Linear;
         PpoHyper {
             batch_size,
@@ -878,143 +623,6 @@ mod tests {
             lambd: 0.95,
             num_epoch: 3,
         }
-    }
-
-    /// Minibatches are `batch_size` steps until one step of every agent fills the buffer;
-    /// from there an epoch keeps `buffer_size / batch_size` minibatch steps.
-    #[test]
-    fn minibatches_grow_only_when_one_step_fills_the_buffer() {
-        let h = sized(1024, 16384);
-        // 64 paper-6 factories, sequences of 64: 64 steps of 384 agents, 1.5 buffers.
-        assert_eq!(minibatch_units(64 * 384, 384, 64, &h), 16);
-        // 2048 factories without memory: 2 steps of 12 288 agents, still batch_size.
-        assert_eq!(minibatch_units(2 * 12_288, 12_288, 1, &h), 1024);
-        // 4096 factories: one step of 24 576 agents is 1.5 buffers (k = 1); 64 steps
-        // with memory are 96 buffers, so 96 times the sequences per minibatch.
-        assert_eq!(minibatch_units(24_576, 24_576, 1, &h), 1024);
-        assert_eq!(minibatch_units(64 * 24_576, 24_576, 64, &h), 96 * 16);
-        let epoch = |rows: usize, agents: usize, len: usize| rows / len / minibatch_units(rows, agents, len, &h);
-        assert_eq!(epoch(64 * 24_576, 24_576, 64), 16, "minibatch steps per epoch at 4096 factories");
-        assert_eq!(epoch(16 * 393_216, 393_216, 16), 16, "minibatch steps per epoch at 65 536 factories");
-    }
-
-    /// Each tensor a rollout makes is checked against the largest the device holds (one
-    /// step's and the rollout's other columns) and the whole rollout against the device's
-    /// memory, each with its fix, and the fix each names is the largest that fits.
-    #[test]
-    fn tensors_larger_than_the_device_holds_are_refused_with_a_fix_that_fits() {
-        let device = crate::learn::nn::device::cpu_device(crate::learn::nn::device::DEFAULT_CPU);
-        // Rows of 100 floats (the observations are the widest), 5 actions.
-        let network = NetworkConfig::new(100, 5).with_hidden_units(16);
-        let trainer = |batch_size, largest| {
-            let signals = vec![Signal { name: "extrinsic", gamma: 0.99 }];
-            let mut ppo = Ppo::new(sized(batch_size, 256), signals, network.clone(), &device, 1).unwrap();
-            assert_eq!(ppo.limits, DeviceLimits::UNBOUNDED, "the CPU backends hold any tensor, and any number");
-            ppo.ensure_tensors_fit(1_000_000, 6).unwrap();
-            ppo.limits.largest_tensor = largest;
-            ppo
-        };
-        let refused = |ppo: &Ppo, factories| format!("{:#}", ppo.ensure_tensors_fit(factories, 6).unwrap_err());
-
-        // One step of 100 factories × 6 lifters is 240 000 bytes (its minibatch 128 rows, 51 200).
-        let ppo = trainer(64, 239_999);
-        let e = refused(&ppo, 100);
-        assert!(e.starts_with("one step of 600 lifters") && e.ends_with("use at most 99 factories"), "{e}");
-        ppo.ensure_tensors_fit(99, 6).unwrap();
-
-        // One factory: a rollout of 43 steps × 6 lifters, 258 rows of 5 floats (5 160
-        // bytes), minibatches of 8 rows (3 200 bytes).
-        let ppo = trainer(8, 5_000);
-        let e = refused(&ppo, 1);
-        assert!(e.contains("a rollout of 43 steps × 6 lifters") && e.ends_with("make buffer_size at most 246"), "{e}");
-        let fits = |buffer_size| Ppo { hyper: PpoHyper { buffer_size, ..ppo.hyper.clone() }, ..trainer(8, 5_000) };
-        fits(246).ensure_tensors_fit(1, 6).unwrap();
-        assert!(fits(247).ensure_tensors_fit(1, 6).is_err(), "246 is not the largest buffer that fits");
-
-        // Minibatches larger than a tensor can be are taken in passes.
-        trainer(64, 20_000).ensure_tensors_fit(1, 6).unwrap();
-
-        // The whole rollout and one training unit of its update against the device's
-        // memory: a row holds 100 + 5 + 4 + 2 floats (444 bytes), the observation after the
-        // last step 400 bytes a lifter, and a step of the update 444 bytes and 438 floats
-        // more (2 196 bytes). 100 factories take one step of 600 rows: 506 400 + 2 196
-        // bytes.
-        let in_memory = |buffer_size, memory| {
-            let mut ppo = trainer(64, u64::MAX);
-            ppo.hyper.buffer_size = buffer_size;
-            ppo.limits.memory = Some(memory);
-            ppo
-        };
-        assert_eq!(in_memory(256, 0).unit_pass_bytes(1), 2_196);
-        in_memory(256, 508_596).ensure_tensors_fit(100, 6).unwrap();
-        let e = refused(&in_memory(256, 508_595), 100);
-        assert!(
-            e.starts_with("a rollout of 1 steps × 600 lifters holds 0.00 GB on the device")
-                && e.contains("and its update at least 0.0 MB more")
-                && e.ends_with("use at most 99 factories"),
-            "{e}"
-        );
-        in_memory(256, 508_595).ensure_tensors_fit(99, 6).unwrap();
-        // One factory: 17 steps of 6 rows fit 50 000 bytes (49 884 with the last
-        // observation and the update's step), 18 do not, so a buffer of 102 fits and 103
-        // does not.
-        let e = refused(&in_memory(256, 50_000), 1);
-        assert!(e.ends_with("make buffer_size at most 102"), "{e}");
-        in_memory(102, 50_000).ensure_tensors_fit(1, 6).unwrap();
-        assert!(in_memory(103, 50_000).ensure_tensors_fit(1, 6).is_err(), "102 is not the largest buffer that fits");
-        // A policy that masks also holds a row's mask logits and bits: 6 floats more, so
-        // 100 factories need 520 800 + 2 220 bytes.
-        let mut masking = in_memory(256, 523_020);
-        masking.network.mask_unsafe_moves = true;
-        masking.ensure_tensors_fit(100, 6).unwrap();
-        masking.limits.memory = Some(523_019);
-        assert!(refused(&masking, 100).ends_with("use at most 99 factories"));
-
-        // The proposed model (configs/proposed.yaml: LSTM sequences of 64, two value heads
-        // with GAIL) at 65 536 paper-6 factories fits the 4 GiB bindings of NVIDIA's
-        // Vulkan driver: only its rollout's observations (15.8 GB) do not, and they are
-        // blocks. On lavapipe's 128 MiB not even one step of it does (the LSTM's gates).
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/proposed.yaml");
-        let cfg = crate::learn::train::config::TrainerConfig::load(&path).unwrap();
-        let s = crate::sim::scenario::Scenario::compile(
-            crate::sim::scenario::ScenarioConfig::builtin("paper-6", 0).unwrap().unwrap(),
-            0,
-        )
-        .unwrap();
-        let network = NetworkConfig::new(s.obs_len(), s.action_dim())
-            .with_hidden_units(cfg.hidden_units)
-            .with_memory_size(cfg.memory_size)
-            .with_value_heads(2);
-        let signals = vec![Signal { name: "extrinsic", gamma: 0.99 }, Signal { name: "gail", gamma: 0.99 }];
-        let mut proposed = Ppo::new(cfg.ppo().unwrap().clone(), signals, network, &device, 1).unwrap();
-        proposed.sequence_length = cfg.sequence_length;
-        proposed.limits = DeviceLimits { largest_tensor: 4 << 30, memory: Some(80_000_000_000) };
-        proposed.ensure_tensors_fit(65_536, 6).unwrap();
-        // Its rollout is 17.26 GB: an 80 GB GPU holds it, a 16 GB one does not.
-        proposed.limits.memory = Some(16_000_000_000);
-        let e = format!("{:#}", proposed.ensure_tensors_fit(65_536, 6).unwrap_err());
-        assert!(
-            e.contains("holds 17.26 GB on the device")
-                && e.contains("its update at least 1.9 MB more")
-                && e.ends_with("use at most 60748 factories"),
-            "{e}"
-        );
-        // An update of that rollout takes minibatches of 24 576 sequences (1.9 MB each
-        // in a pass): whole on an 80 GB GPU, in passes on a 40 GB one.
-        let rows = proposed.rollout_steps(65_536 * 6) * 65_536 * 6;
-        let per_batch = minibatch_units(rows, 65_536 * 6, 64, &proposed.hyper);
-        let per_pass = |p: &Ppo| p.units_per_pass(64, rows, 65_536 * 6);
-        proposed.limits.memory = Some(80_000_000_000);
-        assert_eq!((per_batch, per_pass(&proposed) >= per_batch), (24_576, true));
-        proposed.limits.memory = Some(40_000_000_000);
-        assert_eq!(per_pass(&proposed), 12_028, "sequences a pass on 40 GB");
-        assert_eq!(balanced_pass(per_batch, per_pass(&proposed)), 8_192, "three passes of a third");
-        proposed.limits.memory = None;
-        let obs = (proposed.rollout_steps(65_536 * 6) * 65_536 * 6 * s.obs_len() * size_of::<f32>()) as f64;
-        assert!((obs * 1e-9 - 15.8).abs() < 0.05, "{obs} bytes of observations");
-        proposed.limits.largest_tensor = 128 << 20;
-        let e = format!("{:#}", proposed.ensure_tensors_fit(65_536, 6).unwrap_err());
-        assert!(e.starts_with("one step of 393216 lifters") && e.ends_with("use at most 21845 factories"), "{e}");
     }
 
     fn noise(rng: &mut Rng, len: usize) -> Vec<f32> {
@@ -1101,7 +709,7 @@ mod tests {
     /// rollout of it on 4 one-bay factories with episodes of 7 decisions, so that some
     /// end inside a sequence and some sequences start with memory; the second signal's
     /// rewards are noise. `trainer()` gives a fresh trainer each call, all alike.
-    fn lstm_rollout() -> (impl Fn() -> Ppo, Rollout) {
+    pub(super) fn lstm_rollout() -> (impl Fn() -> Ppo, Rollout) {
         use crate::sim::vecenv::CpuVecEnv;
         let device = crate::learn::nn::device::cpu_device(crate::learn::nn::device::DEFAULT_CPU);
         let s = crate::learn::train::testbed::one_bay(35);
@@ -1143,47 +751,6 @@ mod tests {
         assert!(ro.unsafe_moves.iter().any(|&b| b != 0), "no move was masked");
         assert!(ro.seq_memory.iter().flatten().any(|&x| x != 0.0), "every sequence starts from zero memory");
         (trainer, ro)
-    }
-
-    /// A minibatch is the rollout's rows of the units it names, in order: observations,
-    /// each sequence's starting memory, and `keep` 0 right after an episode end inside
-    /// the sequence.
-    #[test]
-    fn a_minibatch_is_the_rows_of_its_units() {
-        let (trainer, ro) = lstm_rollout();
-        let ppo = trainer();
-        let units = Units::new(&ro, 4);
-        let columns = ppo.columns(&ro, &units);
-        let (n, ol, hidden) = (ro.agents, ro.obs_len, ro.seq_memory[0].len() / (4 * ro.agents));
-        let picked = [13, 2, 7, 8, 0];
-        let mb = units.gather(&ro, &columns, &picked, &ppo.device).rows;
-        let (obs, keep) = (to_vec(mb.obs).unwrap(), to_vec(mb.keep).unwrap());
-        let memory = mb.seq_memory.unwrap().map(|m| to_vec(m).unwrap());
-        let mut row = 0;
-        for (j, &u) in picked.iter().enumerate() {
-            let (chunk, agent) = (u / n, u % n);
-            for (p, part) in memory.iter().enumerate() {
-                let start = (p * n + agent) * hidden;
-                assert_eq!(
-                    part[j * hidden..(j + 1) * hidden],
-                    ro.seq_memory[chunk][start..start + hidden],
-                    "unit {u}: the starting memory, part {p}"
-                );
-            }
-            let mut after_end = false;
-            for k in 0..4 {
-                let i = (chunk * 4 + k) * n + agent;
-                assert_eq!(
-                    obs[row * ol..(row + 1) * ol],
-                    ro.obs[i * ol..(i + 1) * ol],
-                    "unit {u}, step {k}: observation"
-                );
-                assert_eq!(keep[row], if after_end { 0.0 } else { 1.0 }, "unit {u}, step {k}: keep");
-                after_end = ro.dones[i];
-                row += 1;
-            }
-        }
-        assert!(keep.contains(&0.0), "no episode ended inside a picked sequence: keep is untested");
     }
 
     /// The update of a rollout kept on the device (flex's CPU device here, as the GPU's
