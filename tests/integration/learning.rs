@@ -378,7 +378,7 @@ fn resume_continues_the_step_count_and_the_metrics() {
     // Without --resume the run directory is refused.
     o.stop_after_updates = None;
     let e = train(&o).unwrap_err().to_string();
-    assert!(e.contains("already exists"), "{e}");
+    assert!(e.ends_with("already exists; resume it or choose another run id"), "{e}");
     o.resume = true;
     let second = train(&o).unwrap();
     assert_eq!(second.steps, 16384);

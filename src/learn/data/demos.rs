@@ -120,8 +120,8 @@ impl Demos {
         noise: f64,
         mut progress: impl FnMut(u64),
     ) -> anyhow::Result<(Demos, Vec<u32>)> {
-        anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
-        anyhow::ensure!((0.0..=1.0).contains(&noise), "--noise {noise} is outside 0..=1");
+        anyhow::ensure!(episodes >= 1, "episodes must be at least 1");
+        anyhow::ensure!((0.0..=1.0).contains(&noise), "noise {noise} is outside 0..=1");
         let continuous = s.params.continuous != 0;
         let n = s.lifters();
         let steps = (s.params.max_steps / s.params.decision_period) as usize;

@@ -105,9 +105,9 @@ pub fn evaluate(
     backend: Backend,
     mut progress: impl FnMut(),
 ) -> anyhow::Result<EvalReport> {
-    anyhow::ensure!(seeds >= 1, "--seeds must be at least 1");
+    anyhow::ensure!(seeds >= 1, "seeds must be at least 1");
     let n = s.lifters();
-    let decisions = crate::env::decisions_in(s, steps, "--steps")?;
+    let decisions = crate::env::decisions_in(s, steps, "steps")?;
     let mut results = vec![];
     for seed in first_seed..first_seed + seeds {
         let sc = s.with_seed(seed);

@@ -9,7 +9,7 @@ use crate::env::Backend;
 use burn::prelude::*;
 
 /// burn's CPU backends.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum CpuKind {
     /// burn-flex, burn's current pure-Rust CPU backend.
@@ -120,7 +120,7 @@ pub fn device(backend: Backend) -> anyhow::Result<Device> {
                     adopt(&ctx)
                 })
                 .clone()
-                .map_err(|e| anyhow::anyhow!("--backend gpu: {e}"))
+                .map_err(|e| anyhow::anyhow!("the GPU backend: {e}"))
         }
     }
 }

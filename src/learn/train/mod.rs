@@ -414,7 +414,7 @@ fn fresh_state(cfg: &TrainerConfig, learner: &Learner) -> TrainState {
 /// `--resume`: the learner and the loop's state as the run's newest checkpoint left them.
 fn resume(learner: &mut Learner, run_dir: &Path) -> anyhow::Result<TrainState> {
     let Some(path) = checkpoints(run_dir)?.pop() else {
-        anyhow::bail!("--resume: {} has no checkpoint to resume from", run_dir.display());
+        anyhow::bail!("{} has no checkpoint to resume from", run_dir.display());
     };
     let bytes = std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
     let state = restore(learner, &bytes, &format!("checkpoint {}", path.display()))?;

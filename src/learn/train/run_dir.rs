@@ -55,7 +55,7 @@ pub(super) fn append_metrics(metrics: &mut std::fs::File, row: &MetricsRow, run_
 pub(super) fn create_run_dir(run_dir: &Path, resolved: &str, info: &RunInfo) -> anyhow::Result<()> {
     anyhow::ensure!(
         !run_dir.exists(),
-        "run directory {} already exists; pass --resume to continue it or choose another --run-id",
+        "run directory {} already exists; resume it or choose another run id",
         run_dir.display()
     );
     std::fs::create_dir_all(run_dir.join("checkpoints"))
@@ -65,23 +65,23 @@ pub(super) fn create_run_dir(run_dir: &Path, resolved: &str, info: &RunInfo) -> 
     write_metrics(run_dir, &[])
 }
 
-/// `--resume` continues only the run this config and these options would start.
+/// A resumed run continues only the run this config and these options would start.
 pub(super) fn check_resumable(run_dir: &Path, config: &Path, resolved: &str, info: &RunInfo) -> anyhow::Result<()> {
     let saved = std::fs::read_to_string(run_dir.join("config.yaml"))
-        .with_context(|| format!("--resume: no run at {}", run_dir.display()))?;
+        .with_context(|| format!("no run to resume at {}", run_dir.display()))?;
     anyhow::ensure!(
         saved == resolved,
-        "--resume: {} resolves differently from the run's {}; resume with the same config",
+        "{} resolves differently from {}, the config of the run to resume; resume with the same config",
         config.display(),
         run_dir.join("config.yaml").display()
     );
     let saved: RunInfo = serde_json::from_str(
         &std::fs::read_to_string(run_dir.join("run.json"))
-            .with_context(|| format!("--resume: {} has no run.json", run_dir.display()))?,
+            .with_context(|| format!("the run to resume at {} has no run.json", run_dir.display()))?,
     )?;
     anyhow::ensure!(
         saved.scenario == info.scenario && saved.seed == info.seed,
-        "--resume: the run was started with --scenario {} --seed {}",
+        "the run to resume was started with scenario {} and seed {}",
         saved.scenario,
         saved.seed
     );
