@@ -1,7 +1,7 @@
 //! What every driver of factories shares (`simulate`, `render`, `eval`, `record-demos`,
 //! training): the choice of simulation path, building a vector environment on it, the
 //! process's one GPU device, and one rollout loop that any [`Actor`] drives — random
-//! actions, the scripted demonstrator, or a trained policy (`learn::policy::PolicyActor`).
+//! actions, the scripted demonstrator, or a trained policy (`learn::infer::policy::PolicyActor`).
 
 use crate::demonstrator::Demonstrator;
 use crate::gpu::{GpuContext, GpuVecEnv};

@@ -135,7 +135,7 @@ impl GpuContext {
 
     /// Makes an error that escapes every error scope wait for [`take_error`](Self::take_error)
     /// instead of panicking, wgpu's default. Called again once burn has adopted the device
-    /// (`learn::device`): cubecl installs its own handler then, which panics.
+    /// (`learn::nn::device`): cubecl installs its own handler then, which panics.
     pub fn catch_uncaptured_errors(&self) {
         let slot = self.uncaptured.clone();
         self.device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {

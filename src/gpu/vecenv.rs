@@ -603,7 +603,7 @@ impl GpuVecEnv {
     /// them out (discrete indices as u32, continuous values as f32 bits). They are copied
     /// into the chunks' action buffers and the step kernels run after the copies, in
     /// one submission. Unlike [`VecEnv::step`] nothing checks them here: the caller
-    /// guarantees they are valid (see `learn::gpu_rollout`).
+    /// guarantees they are valid (see `learn::algo::ppo::gpu_collect`).
     pub fn step_with_device_actions(&mut self, actions: &wgpu::Buffer, offset: u64) -> anyhow::Result<()> {
         self.step_resident(actions, &[offset], None)
     }

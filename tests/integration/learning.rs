@@ -1,4 +1,4 @@
-//! Tests that show learning, on the small testbed (`src/learn/testbed.rs`) and on
+//! Tests that show learning, on the small testbed (`src/learn/train/testbed.rs`) and on
 //! `paper-1`, with fixed seeds. Each prints its figures
 //! (`cargo test --release --test integration learning:: -- --nocapture`).
 

@@ -1,8 +1,8 @@
 //! A rollout's observations as blocks of whole steps, one tensor each.
 //!
 //! On wgpu a tensor can be no larger than one storage binding: cubecl caps its memory
-//! pages there (`learn::device::largest_tensor`), 128 MiB on lavapipe and 4 GiB on NVIDIA's
-//! Vulkan driver. The observations are by far a rollout's widest column (157 floats a row
+//! pages there (`learn::nn::device::DeviceLimits::largest_tensor`), 128 MiB on lavapipe
+//! and 4 GiB on NVIDIA's Vulkan driver. The observations are by far a rollout's widest column (157 floats a row
 //! on paper-6, against at most 9 for any other), and at scale far larger than one binding:
 //! 15.8 GB at 65 536 paper-6 factories with the LSTM's sequences of 64. So they are held
 //! as blocks of whole steps, each within one binding. The other columns stay one tensor

@@ -215,7 +215,7 @@ pub struct CuriositySettings {
     pub learning_rate: f64,
 }
 
-/// Shaping from the goal distance (`src/learn/shaping.rs`): F = γ·Φ(s′) − Φ(s) with
+/// Shaping from the goal distance (`src/learn/algo/shaping.rs`): F = γ·Φ(s′) − Φ(s) with
 /// Φ(s) = −strength × the goal distance the lifter observes and γ the extrinsic signal's.
 /// `gamma` is the discount of the shaping's own value head (SAC: Q stream), 0 by default
 /// (unlike the other signals' 0.99): with the extrinsic γ a learned critic learns −Φ and

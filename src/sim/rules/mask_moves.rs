@@ -13,7 +13,7 @@
 //! decided in the same step, and each lifter's own rays see them.
 //!
 //! The bits are what the geometry says, all four set where every move is unsafe; a policy
-//! that must still choose then masks nothing (`learn::model::mask_rows`). A failed lifter
+//! that must still choose then masks nothing (`learn::nn::model::mask_rows`). A failed lifter
 //! has nothing set. All integer geometry, so both paths give the same bits.
 
 use super::{Phase, Spec, Threads};

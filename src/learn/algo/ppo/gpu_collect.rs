@@ -1,11 +1,11 @@
 //! The PPO rollout of `--backend gpu`, kept on the device. The simulator's buffers and
-//! burn's tensors live on one wgpu device and queue (`learn::device`), so one step is
+//! burn's tensors live on one wgpu device and queue (`learn::nn::device`), so one step is
 //! device-to-device copies and kernels, with nothing read back:
 //!
 //! 1. the simulator's observation buffers (one per chunk of factories) are copied into
 //!    this step's rows of a rollout-long tensor that burn allocated (`StepColumns`; the
 //!    observations' in blocks of whole steps, each within one storage binding,
-//!    `learn::row_blocks`);
+//!    `learn::rollout::row_blocks`);
 //! 2. the policy and value networks run on it (the LSTM memory, if any, stays a tensor);
 //! 3. actions are sampled with tensor ops ([`sample`]): the inverse CDF of the
 //!    categorical against a uniform from `Tensor::random` (what `Rng::categorical` does
@@ -21,7 +21,7 @@
 //! rewards and the clocks, and the stats buffer for the bricks delivered. The rest
 //! (observations, log-probabilities, values, the LSTM memories at sequence starts, the
 //! `unsafe_moves` bits) stays on the device as [`DeviceRollout`], where the update
-//! computes the advantages (`ppo::gae_tensors`) and selects its minibatches
+//! computes the advantages (`super::gae_tensors`) and selects its minibatches
 //! (`Tensor::select`). When something on the host reads the observations
 //! (`obs_on_host`), the whole rollout is also read back into the host's fields
 //! (`Rollout::read_back`), and the update still reads its columns on the device.
@@ -356,7 +356,7 @@ fn keep_memory(clocks: Tensor<2, Int>, lifters: usize) -> Tensor<2> {
 
 /// One PPO rollout (what `Ppo::collect` does on the host), on the device: the same
 /// rollout layout, statistics and collector state, with one readback at the end. Its
-/// steps run on the device ([`steps_on_device`]), step for step as `Ppo::collect`'s on the
+/// steps run on the device (`steps_on_device`), step for step as `Ppo::collect`'s on the
 /// host; then the host reads what it checks and books.
 ///
 /// `obs_on_host`: also read the rollout back into the host's fields ([`Rollout::obs`] and

@@ -17,6 +17,11 @@ impl Ppo {
     /// ([`Ppo::units_per_pass`]). The update's working set is an estimate
     /// ([`NetworkConfig::update_floats_per_row`]), and the model and optimiser are not
     /// counted.
+    ///
+    /// [`DeviceLimits::largest_tensor`]: crate::learn::nn::device::DeviceLimits::largest_tensor
+    /// [`DeviceLimits::memory`]: crate::learn::nn::device::DeviceLimits::memory
+    /// [`RowBlocks`]: crate::learn::rollout::row_blocks::RowBlocks
+    /// [`NetworkConfig::update_floats_per_row`]: crate::learn::nn::model::NetworkConfig::update_floats_per_row
     pub fn ensure_tensors_fit(&self, factories: usize, lifters: usize) -> anyhow::Result<()> {
         let limit = self.limits.largest_tensor;
         let float = size_of::<f32>() as u64;
@@ -81,6 +86,8 @@ impl Ppo {
     /// Bytes one training unit of `len` steps holds in a pass of the update at its peak:
     /// its gathered rows ([`Ppo::rollout_row_bytes`]) and what the networks make of them
     /// ([`NetworkConfig::update_floats_per_row`]).
+    ///
+    /// [`NetworkConfig::update_floats_per_row`]: crate::learn::nn::model::NetworkConfig::update_floats_per_row
     pub fn unit_pass_bytes(&self, len: usize) -> u64 {
         len as u64 * (self.rollout_row_bytes() + (self.network.update_floats_per_row() * size_of::<f32>()) as u64)
     }
@@ -105,8 +112,8 @@ impl Ppo {
         (per_batch, balanced_pass(per_batch, self.units_per_pass(len, rows, agents)))
     }
 
-    /// Bytes one row of a rollout holds on the device through the update ([`Columns`],
-    /// `gpu_rollout`'s step columns): its observation, action row, log-probability,
+    /// Bytes one row of a rollout holds on the device through the update (`Columns`,
+    /// `gpu_collect`'s step columns): its observation, action row, log-probability,
     /// advantage, reward and training-unit flag, a value and a return per head, and for a
     /// policy that masks, the mask's logits and the `unsafe_moves` bits.
     fn rollout_row_bytes(&self) -> u64 {
