@@ -302,6 +302,7 @@ mod tests {
     use super::*;
     use crate::learn::nn::device::{DEFAULT_CPU, cpu_device};
     use crate::learn::nn::model::NetworkConfig;
+    use crate::learn::nn::tensor::to_vec;
     use burn::module::{ModuleVisitor, Param};
 
     /// The two halves' gradients, each on its own parameter leaves, sum to the gradient of
@@ -346,8 +347,7 @@ mod tests {
             fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
                 let Some(whole) = self.whole.get::<D>(param.id) else { return };
                 let sum = self.halves.iter().filter_map(|g| g.get::<D>(param.id)).reduce(|a, b| a + b).unwrap();
-                let (w, s) =
-                    (crate::learn::nn::tensor::to_vec(whole).unwrap(), crate::learn::nn::tensor::to_vec(sum).unwrap());
+                let (w, s) = (to_vec(whole).unwrap(), to_vec(sum).unwrap());
                 for (i, (a, b)) in w.iter().zip(&s).enumerate() {
                     assert!(
                         (a - b).abs() <= 1e-5 * (1.0 + a.abs()),

@@ -489,7 +489,7 @@ mod tests {
     use super::*;
     use crate::learn::infer::policy::{Mode, Policy};
     use crate::learn::nn::device::{DEFAULT_CPU, cpu_device};
-    use crate::learn::nn::tensor::to_vec;
+    use crate::learn::nn::tensor::{one_hot, to_vec};
 
     fn obs(n: usize, len: usize, seed: u64) -> Vec<f32> {
         let mut r = Rng::new(seed);
@@ -511,11 +511,7 @@ mod tests {
             let p = Policy::new(c.clone(), m);
             let x = obs(6, 9, 1);
             let (d, _) = p.act(&x, None, None, &mut Rng::new(2), Mode::Sample, false).unwrap();
-            let actions = if continuous {
-                d.actions_continuous.clone()
-            } else {
-                crate::learn::nn::tensor::one_hot(&d.actions, 4)
-            };
+            let actions = if continuous { d.actions_continuous.clone() } else { one_hot(&d.actions, 4) };
             let out = p.model.policy_out(tensor2(&x, 6, 9, &dev), None).0;
             let ev = evaluate(out, p.model.log_std.as_ref().map(|l| l.val()), tensor2(&actions, 6, c.action_dim, &dev));
             let logp = to_vec(ev.logp).unwrap();
@@ -547,7 +543,7 @@ mod tests {
                 assert_eq!(bits[i] >> a & 1, 0, "agent {i} sampled masked move {a} (mask {:04b})", bits[i]);
             }
             let out = p.model.policy_out(tensor2(&x, n, 9, &dev), None).0 + tensor2(&mask_rows(&bits, 5), n, 5, &dev);
-            let ev = evaluate(out, None, tensor2(&crate::learn::nn::tensor::one_hot(&d.actions, 5), n, 5, &dev));
+            let ev = evaluate(out, None, tensor2(&one_hot(&d.actions, 5), n, 5, &dev));
             for (i, (a, b)) in to_vec(ev.logp).unwrap().iter().zip(&d.logp).enumerate() {
                 assert!((a - b).abs() < 1e-4, "agent {i}: evaluated {a}, sampled {b}");
             }

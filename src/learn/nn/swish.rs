@@ -244,6 +244,7 @@ pub(crate) fn exp_approx(x: f32) -> f32 {
 mod tests {
     use super::*;
     use crate::learn::nn::device::{CpuKind, cpu_device};
+    use crate::learn::nn::tensor::{tensor2, to_vec};
 
     #[test]
     fn exp_approx_is_within_a_few_ulp_of_libm() {
@@ -263,14 +264,12 @@ mod tests {
         for kind in [CpuKind::Flex, CpuKind::Ndarray] {
             let device = cpu_device(kind).autodiff();
             let values: Vec<f32> = (0..600).map(|i| (i as f32 - 300.0) * 0.037).collect();
-            let x = crate::learn::nn::tensor::tensor2(&values, 20, 30, &device).require_grad();
-            let weights =
-                crate::learn::nn::tensor::tensor2(&values.iter().map(|v| v.sin()).collect::<Vec<_>>(), 20, 30, &device);
+            let x = tensor2(&values, 20, 30, &device).require_grad();
+            let weights = tensor2(&values.iter().map(|v| v.sin()).collect::<Vec<_>>(), 20, 30, &device);
             let (a, b) = (ours(x.clone()), reference(x.clone()));
             let (ga, gb) = ((a.clone() * weights.clone()).sum().backward(), (b.clone() * weights).sum().backward());
             let close = |a: Tensor<2>, b: Tensor<2>, what: &str| {
-                let (a, b) =
-                    (crate::learn::nn::tensor::to_vec(a).unwrap(), crate::learn::nn::tensor::to_vec(b).unwrap());
+                let (a, b) = (to_vec(a).unwrap(), to_vec(b).unwrap());
                 for (i, (p, q)) in a.iter().zip(&b).enumerate() {
                     assert!(
                         (p - q).abs() <= 1e-5 * (1.0 + q.abs()),
