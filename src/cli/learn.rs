@@ -2,13 +2,17 @@
 
 use crate::cli::choice::choice;
 use lifters::env::Backend;
-use lifters::learn::curves::{Curves, write_curves};
-use lifters::learn::demos::Demos;
-use lifters::learn::device::{CpuKind, cpu_device};
-use lifters::learn::eval::{EvalReport, MeanSpread, evaluate};
+use lifters::learn::data::demos::Demos;
+use lifters::learn::infer::eval::{EvalReport, MeanSpread, evaluate};
+use lifters::learn::nn::adam::{Adam, AdamConfig};
+use lifters::learn::nn::device::{CpuKind, cpu_device};
+use lifters::learn::nn::model::{self, ActorCritic, NetworkConfig};
+use lifters::learn::nn::tensor::{one_hot, tensor1, tensor2, to_vec};
+use lifters::learn::train::curves::{Curves, write_curves};
 use lifters::learn::train::{TrainOptions, read_metrics, train};
 use lifters::sim::scenario;
 use std::path::PathBuf;
+use std::time::Instant;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct RecordDemosArgs {
@@ -252,70 +256,11 @@ pub struct BenchNnRow {
 
 /// Times the networks of `lifters train` on each CPU backend.
 pub fn bench_nn(a: BenchNnArgs) -> anyhow::Result<()> {
-    use lifters::learn::adam::{Adam, AdamConfig};
-    use lifters::learn::model::{ActorCritic, NetworkConfig, evaluate};
-    use lifters::learn::{one_hot, tensor1, tensor2};
-    use std::time::Instant;
     let c = NetworkConfig::new(a.obs_len, 4);
-    let mut rows = vec![];
-    for kind in [CpuKind::Flex, CpuKind::Ndarray] {
-        let dev = cpu_device(kind);
-        let mut rng = lifters::learn::rand::Rng::new(1);
-        let obs: Vec<f32> = (0..a.agents.max(a.batch_size) * a.obs_len).map(|_| rng.unit() as f32).collect();
-        let infer = ActorCritic::new(&c, &dev)?;
-        let time = |mut f: Box<dyn FnMut() -> anyhow::Result<()> + '_>| -> anyhow::Result<f64> {
-            f()?;
-            let start = Instant::now();
-            let mut n = 0;
-            while n < 3 || start.elapsed().as_secs_f64() < a.seconds {
-                f()?;
-                n += 1;
-            }
-            Ok(start.elapsed().as_secs_f64() * 1e3 / n as f64)
-        };
-        let inference_ms = time(Box::new(|| {
-            let x = tensor2(&obs[..a.agents * a.obs_len], a.agents, a.obs_len, &dev);
-            let (out, v, _) = infer.step(x, None);
-            lifters::learn::to_vec(out)?;
-            lifters::learn::to_vec(v)?;
-            Ok(())
-        }))?;
-        let ad = dev.clone().autodiff();
-        let mut model = ActorCritic::new(&c, &ad)?;
-        let mut adam = Adam::new(AdamConfig::default());
-        let actions: Vec<u32> = (0..a.batch_size).map(|i| (i % 4) as u32).collect();
-        let onehot = one_hot(&actions, 4);
-        let adv: Vec<f32> = (0..a.batch_size).map(|i| (i as f32 / a.batch_size as f32) - 0.5).collect();
-        let train_step_ms = time(Box::new(|| {
-            let x = tensor2(&obs[..a.batch_size * a.obs_len], a.batch_size, a.obs_len, &ad);
-            let (out, _) = model.policy_out(x.clone(), None);
-            let (v, _) = model.values(x, None);
-            let ev = evaluate(out, None, tensor2(&onehot, a.batch_size, 4, &ad));
-            let loss = (ev.logp * tensor1(&adv, &ad)).mean().neg() + v.powi_scalar(2).mean()
-                - ev.entropy.mean().mul_scalar(0.005);
-            let grads = loss.backward();
-            model = adam.step(3e-4, model.clone(), grads);
-            Ok(())
-        }))?;
-        let mut gflops = |m: usize, k: usize, n: usize| -> anyhow::Result<f64> {
-            let values: Vec<f32> = (0..m.max(n) * k).map(|_| rng.unit() as f32).collect();
-            let (x, w) = (tensor2(&values[..m * k], m, k, &dev), tensor2(&values[..k * n], k, n, &dev));
-            let ms = time(Box::new(|| {
-                lifters::learn::to_vec(x.clone().matmul(w.clone()))?;
-                Ok(())
-            }))?;
-            Ok(2.0 * (m * k * n) as f64 / (ms * 1e6))
-        };
-        let layer_gflops = gflops(a.batch_size, a.obs_len, c.hidden_units)?;
-        let peak_gflops = gflops(1024, 1024, 1024)?;
-        rows.push(BenchNnRow {
-            backend: format!("{kind:?}").to_lowercase(),
-            inference_ms,
-            train_step_ms,
-            layer_gflops,
-            peak_gflops,
-        });
-    }
+    let rows = [CpuKind::Flex, CpuKind::Ndarray]
+        .into_iter()
+        .map(|kind| bench_backend(&a, &c, kind))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     if a.json {
         println!("{}", serde_json::to_string(&rows)?);
     } else {
@@ -335,4 +280,66 @@ pub fn bench_nn(a: BenchNnArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The mean milliseconds of `f` over at least 3 calls and `seconds`, after one warm-up.
+fn mean_ms(seconds: f64, mut f: impl FnMut() -> anyhow::Result<()>) -> anyhow::Result<f64> {
+    f()?;
+    let start = Instant::now();
+    let mut n = 0;
+    while n < 3 || start.elapsed().as_secs_f64() < seconds {
+        f()?;
+        n += 1;
+    }
+    Ok(start.elapsed().as_secs_f64() * 1e3 / n as f64)
+}
+
+/// One backend's row: inference, one training step, and matrix products.
+fn bench_backend(a: &BenchNnArgs, c: &NetworkConfig, kind: CpuKind) -> anyhow::Result<BenchNnRow> {
+    let dev = cpu_device(kind);
+    let mut rng = lifters::learn::nn::rand::Rng::new(1);
+    let obs: Vec<f32> = (0..a.agents.max(a.batch_size) * a.obs_len).map(|_| rng.unit() as f32).collect();
+    let infer = ActorCritic::new(c, &dev)?;
+    let inference_ms = mean_ms(a.seconds, || {
+        let x = tensor2(&obs[..a.agents * a.obs_len], a.agents, a.obs_len, &dev);
+        let (out, v, _) = infer.step(x, None);
+        to_vec(out)?;
+        to_vec(v)?;
+        Ok(())
+    })?;
+    let ad = dev.clone().autodiff();
+    let mut model = ActorCritic::new(c, &ad)?;
+    let mut adam = Adam::new(AdamConfig::default());
+    let actions: Vec<u32> = (0..a.batch_size).map(|i| (i % 4) as u32).collect();
+    let onehot = one_hot(&actions, 4);
+    let adv: Vec<f32> = (0..a.batch_size).map(|i| (i as f32 / a.batch_size as f32) - 0.5).collect();
+    let train_step_ms = mean_ms(a.seconds, || {
+        let x = tensor2(&obs[..a.batch_size * a.obs_len], a.batch_size, a.obs_len, &ad);
+        let (out, _) = model.policy_out(x.clone(), None);
+        let (v, _) = model.values(x, None);
+        let ev = model::evaluate(out, None, tensor2(&onehot, a.batch_size, 4, &ad));
+        let loss =
+            (ev.logp * tensor1(&adv, &ad)).mean().neg() + v.powi_scalar(2).mean() - ev.entropy.mean().mul_scalar(0.005);
+        let grads = loss.backward();
+        model = adam.step(3e-4, model.clone(), grads);
+        Ok(())
+    })?;
+    let mut gflops = |m: usize, k: usize, n: usize| -> anyhow::Result<f64> {
+        let values: Vec<f32> = (0..m.max(n) * k).map(|_| rng.unit() as f32).collect();
+        let (x, w) = (tensor2(&values[..m * k], m, k, &dev), tensor2(&values[..k * n], k, n, &dev));
+        let ms = mean_ms(a.seconds, || {
+            to_vec(x.clone().matmul(w.clone()))?;
+            Ok(())
+        })?;
+        Ok(2.0 * (m * k * n) as f64 / (ms * 1e6))
+    };
+    let layer_gflops = gflops(a.batch_size, a.obs_len, c.hidden_units)?;
+    let peak_gflops = gflops(1024, 1024, 1024)?;
+    Ok(BenchNnRow {
+        backend: format!("{kind:?}").to_lowercase(),
+        inference_ms,
+        train_step_ms,
+        layer_gflops,
+        peak_gflops,
+    })
 }

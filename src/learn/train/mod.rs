@@ -15,33 +15,41 @@
 //! factories restart from fresh episodes: their state is not part of a checkpoint.
 //!
 //! The checkpoint format is in `checkpoint.rs`, the run directory's other files in
-//! `run_dir.rs`; this file holds the loop.
+//! `run_dir.rs`, the trainer config in `config.rs`, the metrics rows and what shows them
+//! in `metrics.rs`, `tensorboard.rs` and `curves.rs`, and the small scenario of the
+//! learning tests in `testbed.rs`; this file holds the loop.
 
 mod checkpoint;
+pub mod config;
+pub mod curves;
+pub mod metrics;
 mod run_dir;
+pub mod tensorboard;
+pub mod testbed;
 
-pub use crate::learn::metrics::{METRICS_HEADER, MetricsRow, read_metrics};
 pub use checkpoint::checkpoints;
+pub use metrics::{METRICS_HEADER, MetricsRow, read_metrics};
 pub use run_dir::{RunInfo, load_run_policy, read_run_info};
 
-use super::bc::Bc;
-use super::config::{Algorithm, ShapingSettings, TrainerConfig};
-use super::curiosity::Curiosity;
-use super::dagger::Labeller;
-use super::demos::Demos;
-use super::device::device;
-use super::gail::Gail;
-use super::model::NetworkConfig;
-use super::policy::Policy;
-use super::ppo::{Collector, EpisodeStats, Ppo, Signal};
-use super::sac::Sac;
-use super::shaping::Shaping;
 use crate::env::Backend;
 use crate::gpu::GpuVecEnv;
+use crate::learn::algo::bc::Bc;
+use crate::learn::algo::curiosity::Curiosity;
+use crate::learn::algo::dagger::Labeller;
+use crate::learn::algo::gail::Gail;
+use crate::learn::algo::ppo::{Ppo, PpoHyper, Signal};
+use crate::learn::algo::sac::Sac;
+use crate::learn::algo::shaping::Shaping;
+use crate::learn::data::demos::Demos;
+use crate::learn::infer::policy::Policy;
+use crate::learn::nn::device::device;
+use crate::learn::nn::model::NetworkConfig;
+use crate::learn::rollout::{Collector, EpisodeStats};
 use crate::sim::scenario::{self, Scenario};
 use crate::sim::vecenv::VecEnv;
 use anyhow::Context;
 use checkpoint::{TrainState, restore, save_checkpoint};
+use config::{Algorithm, ShapingSettings, TrainerConfig};
 use run_dir::{append_metrics, check_resumable, create_run_dir, open_metrics, truncate_metrics};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -117,7 +125,7 @@ pub struct TrainReport {
 /// What the networks' device held in a run, against what was planned.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DeviceMemory {
-    /// burn's allocator's pages after the run ([`crate::learn::device::reserved_memory`]):
+    /// burn's allocator's pages after the run ([`crate::learn::nn::device::reserved_memory`]):
     /// its pools keep them, so about its peak.
     pub reserved: u64,
     /// PPO's plan for a rollout and one pass of its update ([`Ppo::planned_update_bytes`]).
@@ -176,34 +184,8 @@ fn load_demos(path: &str, s: &Scenario) -> anyhow::Result<Arc<Demos>> {
 }
 
 fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, seed: u64) -> anyhow::Result<Learner> {
-    // One value head per signal, in this order: extrinsic, GAIL, curiosity, shaping.
-    let mut signals = vec![Signal { name: "extrinsic", gamma: cfg.extrinsic.gamma }];
-    if let Some(g) = &cfg.gail {
-        signals.push(Signal { name: "gail", gamma: g.gamma });
-    }
-    if let Some(c) = &cfg.curiosity {
-        signals.push(Signal { name: "curiosity", gamma: c.gamma });
-    }
-    if let Some(sh) = &cfg.shaping {
-        signals.push(Signal { name: "shaping", gamma: sh.gamma.expect("resolved") });
-    }
-    let network = NetworkConfig {
-        obs_len: s.obs_len(),
-        action_dim: s.action_dim(),
-        continuous: s.params.continuous != 0,
-        hidden_units: cfg.hidden_units,
-        num_layers: cfg.num_layers,
-        value_heads: signals.len(),
-        normalize: cfg.normalize,
-        memory_size: cfg.memory_size,
-        mask_unsafe_moves: cfg.mask_unsafe_moves,
-        seed,
-    };
-    anyhow::ensure!(
-        !(network.mask_unsafe_moves && network.continuous),
-        "network_settings.mask_unsafe_moves: scenario `{}` has continuous actions; masks are for discrete moves",
-        s.config.name
-    );
+    let signals = reward_signals(cfg);
+    let network = network(cfg, s, signals.len(), seed)?;
     let shaping = cfg.shaping.as_ref().map(|sh| shaping_signal(sh, cfg.extrinsic.gamma));
     match &cfg.algorithm {
         Algorithm::Ppo(h) => {
@@ -211,37 +193,8 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
             ppo.time_horizon = cfg.time_horizon;
             ppo.sequence_length = if cfg.memory_size > 0 { cfg.sequence_length } else { 1 };
             ppo.extrinsic_strength = cfg.extrinsic.strength as f32;
-            let gail = match &cfg.gail {
-                Some(g) => Some(Gail::new(
-                    load_demos(&g.demo_path, s)?,
-                    g.strength,
-                    g.use_actions,
-                    g.learning_rate,
-                    g.encoding_size.0 as usize,
-                    seed,
-                    nn_device,
-                )),
-                None => None,
-            };
-            let bc = match &cfg.bc {
-                Some(b) => {
-                    let demos = load_demos(&b.demo_path, s)?;
-                    let mut bc = Bc::new(
-                        &demos,
-                        h.learning_rate,
-                        b.strength,
-                        b.steps.0,
-                        b.batch_size.map(|x| x.0 as usize).unwrap_or(h.batch_size),
-                        b.num_epoch.map(|x| x.0 as usize).unwrap_or(h.num_epoch),
-                        b.samples_per_update.0 as usize,
-                        ppo.sequence_length,
-                        seed,
-                    );
-                    bc.max_labelled = b.dagger_samples.0 as usize;
-                    Some(bc)
-                }
-                None => None,
-            };
+            let gail = gail(cfg, s, seed, nn_device)?;
+            let bc = behavioural_cloning(cfg, h, s, ppo.sequence_length, seed)?;
             let curiosity = cfg.curiosity.as_ref().map(|c| {
                 let (obs, actions) = (s.obs_len(), s.action_dim());
                 Curiosity::new(obs, actions, c.strength, c.learning_rate, c.encoding_size.0 as usize, seed, nn_device)
@@ -261,6 +214,88 @@ fn build(cfg: &TrainerConfig, s: &Scenario, nn_device: &burn::prelude::Device, s
             Ok(Learner::Sac(Box::new(sac)))
         }
     }
+}
+
+/// One value head per signal, in this order: extrinsic, GAIL, curiosity, shaping.
+fn reward_signals(cfg: &TrainerConfig) -> Vec<Signal> {
+    let mut signals = vec![Signal { name: "extrinsic", gamma: cfg.extrinsic.gamma }];
+    if let Some(g) = &cfg.gail {
+        signals.push(Signal { name: "gail", gamma: g.gamma });
+    }
+    if let Some(c) = &cfg.curiosity {
+        signals.push(Signal { name: "curiosity", gamma: c.gamma });
+    }
+    if let Some(sh) = &cfg.shaping {
+        signals.push(Signal { name: "shaping", gamma: sh.gamma.expect("resolved") });
+    }
+    signals
+}
+
+/// The network of `cfg` on scenario `s`, with `value_heads` value heads.
+fn network(cfg: &TrainerConfig, s: &Scenario, value_heads: usize, seed: u64) -> anyhow::Result<NetworkConfig> {
+    let network = NetworkConfig {
+        obs_len: s.obs_len(),
+        action_dim: s.action_dim(),
+        continuous: s.params.continuous != 0,
+        hidden_units: cfg.hidden_units,
+        num_layers: cfg.num_layers,
+        value_heads,
+        normalize: cfg.normalize,
+        memory_size: cfg.memory_size,
+        mask_unsafe_moves: cfg.mask_unsafe_moves,
+        seed,
+    };
+    anyhow::ensure!(
+        !(network.mask_unsafe_moves && network.continuous),
+        "network_settings.mask_unsafe_moves: scenario `{}` has continuous actions; masks are for discrete moves",
+        s.config.name
+    );
+    Ok(network)
+}
+
+/// GAIL's discriminator on its demo file, when `reward_signals.gail` is configured.
+fn gail(
+    cfg: &TrainerConfig,
+    s: &Scenario,
+    seed: u64,
+    nn_device: &burn::prelude::Device,
+) -> anyhow::Result<Option<Gail>> {
+    let Some(g) = &cfg.gail else { return Ok(None) };
+    Ok(Some(Gail::new(
+        load_demos(&g.demo_path, s)?,
+        g.strength,
+        g.use_actions,
+        g.learning_rate,
+        g.encoding_size.0 as usize,
+        seed,
+        nn_device,
+    )))
+}
+
+/// Behavioural cloning from its demo file, when `behavioral_cloning` is configured; its
+/// batch size and epochs default to PPO's (`h`).
+fn behavioural_cloning(
+    cfg: &TrainerConfig,
+    h: &PpoHyper,
+    s: &Scenario,
+    sequence_length: usize,
+    seed: u64,
+) -> anyhow::Result<Option<Bc>> {
+    let Some(b) = &cfg.bc else { return Ok(None) };
+    let demos = load_demos(&b.demo_path, s)?;
+    let mut bc = Bc::new(
+        &demos,
+        h.learning_rate,
+        b.strength,
+        b.steps.0,
+        b.batch_size.map(|x| x.0 as usize).unwrap_or(h.batch_size),
+        b.num_epoch.map(|x| x.0 as usize).unwrap_or(h.num_epoch),
+        b.samples_per_update.0 as usize,
+        sequence_length,
+        seed,
+    );
+    bc.max_labelled = b.dagger_samples.0 as usize;
+    Ok(Some(bc))
 }
 
 /// The potential's γ is the extrinsic signal's, whatever the shaping head's own discount
@@ -379,7 +414,7 @@ fn fresh_state(cfg: &TrainerConfig, learner: &Learner) -> TrainState {
 /// `--resume`: the learner and the loop's state as the run's newest checkpoint left them.
 fn resume(learner: &mut Learner, run_dir: &Path) -> anyhow::Result<TrainState> {
     let Some(path) = checkpoints(run_dir)?.pop() else {
-        anyhow::bail!("--resume: {} has no checkpoint to resume from", run_dir.display());
+        anyhow::bail!("{} has no checkpoint to resume from", run_dir.display());
     };
     let bytes = std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
     let state = restore(learner, &bytes, &format!("checkpoint {}", path.display()))?;
@@ -406,7 +441,7 @@ struct Run<'a> {
     window: Window,
     last_row: Option<MetricsRow>,
     metrics: std::fs::File,
-    events: super::tensorboard::EventWriter,
+    events: tensorboard::EventWriter,
     last_checkpoint_step: u64,
     /// DAgger's labeller, while its rounds last.
     labeller: Option<Labeller>,
@@ -446,7 +481,7 @@ impl<'a> Run<'a> {
         }
         let started = Instant::now();
         let metrics = open_metrics(&run_dir)?;
-        let events = super::tensorboard::EventWriter::create(&run_dir, o.resume.then_some(state.step + 1))?;
+        let events = tensorboard::EventWriter::create(&run_dir, o.resume.then_some(state.step + 1))?;
         Ok(Run {
             o,
             cfg,
@@ -510,7 +545,7 @@ impl<'a> Run<'a> {
             // --backend gpu: the rollout stays on the simulator's device.
             (None, Some(gpu)) => {
                 let obs_on_host = ppo.network.normalize || gail.is_some() || curiosity.is_some() || shaping.is_some();
-                super::gpu_rollout::collect(ppo, gpu, col, obs_on_host)?
+                crate::learn::algo::ppo::gpu_collect::collect(ppo, gpu, col, obs_on_host)?
             }
             (None, None) => ppo.collect(env.as_mut(), col)?,
         };
@@ -671,10 +706,7 @@ impl<'a> Run<'a> {
             learner.policy().save(&run_dir.join("policy.bin"), &o.scenario)?;
             let rows = read_metrics(&run_dir)?;
             if !rows.is_empty() {
-                super::curves::write_curves(
-                    &run_dir.join("curves.png"),
-                    &[super::curves::Curves { name: &o.run_id, rows: &rows }],
-                )?;
+                curves::write_curves(&run_dir.join("curves.png"), &[curves::Curves { name: &o.run_id, rows: &rows }])?;
             }
         }
         if let Some(b) = bar.filter(|_| o.progress.is_none()) {
@@ -704,12 +736,12 @@ fn device_memory(
     learner: &Learner,
     agents: usize,
 ) -> anyhow::Result<Option<DeviceMemory>> {
-    let Some(reserved) = crate::learn::device::reserved_memory(device, false)? else { return Ok(None) };
+    let Some(reserved) = crate::learn::nn::device::reserved_memory(device, false)? else { return Ok(None) };
     let (planned, memory) = match learner {
         Learner::Ppo { ppo, .. } => {
             (Some(ppo.planned_update_bytes(ppo.rollout_steps(agents), agents)), ppo.limits.memory)
         }
-        Learner::Sac(_) => (None, crate::learn::device::device_limits(device).memory),
+        Learner::Sac(_) => (None, crate::learn::nn::device::device_limits(device).memory),
     };
     Ok(Some(DeviceMemory { reserved, planned, memory }))
 }

@@ -120,8 +120,8 @@ impl Demos {
         noise: f64,
         mut progress: impl FnMut(u64),
     ) -> anyhow::Result<(Demos, Vec<u32>)> {
-        anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
-        anyhow::ensure!((0.0..=1.0).contains(&noise), "--noise {noise} is outside 0..=1");
+        anyhow::ensure!(episodes >= 1, "episodes must be at least 1");
+        anyhow::ensure!((0.0..=1.0).contains(&noise), "noise {noise} is outside 0..=1");
         let continuous = s.params.continuous != 0;
         let n = s.lifters();
         let steps = (s.params.max_steps / s.params.decision_period) as usize;
@@ -365,7 +365,7 @@ mod tests {
 
     #[test]
     fn a_mismatched_scenario_is_refused_naming_the_difference() {
-        let s = crate::learn::testbed::one_bay(50);
+        let s = crate::learn::train::testbed::one_bay(50);
         let mut d = tiny();
         let e = d.check_matches(&s, "demo file f").unwrap_err().to_string();
         assert!(e.contains("observation floats") && e.contains(&s.obs_len().to_string()), "{e}");
