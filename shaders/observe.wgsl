@@ -1,4 +1,4 @@
-// Every lifter's observation except the rays (DESIGN §2.8): self, goal, partition
+// Every lifter's observation except the rays (docs/architecture.md#observations): self, goal, partition
 // cell and neighbour slots. One thread per (factory, lifter); it writes the elements
 // before the first ray slot and nothing else.
 

@@ -1,4 +1,4 @@
-//! The scripted demonstrator (DESIGN §4, "Demonstrations"): the policy that imitation
+//! The scripted demonstrator (docs/architecture.md#the-demonstrator): the policy that imitation
 //! learning copies. It reads the full state and plans a whole decision ahead.
 //!
 //! - **Where to go.** An empty lifter heads for its nearest owned floor brick, a loaded

@@ -1,4 +1,4 @@
-//! The GPU path (DESIGN §3): the factory's rules as WGSL compute kernels in `shaders/`,
+//! The GPU path (docs/architecture.md#the-gpu-path): the factory's rules as WGSL compute kernels in `shaders/`,
 //! one per rule of [`crate::sim::rules`] and named like it, stepped by [`GpuVecEnv`].
 
 pub mod buffers;

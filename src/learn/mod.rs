@@ -1,4 +1,4 @@
-//! The learning stack (DESIGN §4): one shared policy for every lifter, trained with PPO or
+//! The learning stack (docs/architecture.md#learning): one shared policy for every lifter, trained with PPO or
 //! discrete SAC, optionally helped by GAIL and behavioural cloning from the scripted
 //! demonstrator's recorded episodes.
 //!

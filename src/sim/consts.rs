@@ -27,7 +27,7 @@ macro_rules! constants {
 }
 
 constants! {
-    /// Largest number of lifters in one factory (DESIGN §2.2: must scale to at least 64).
+    /// Largest number of lifters in one factory (docs/architecture.md#scale: must scale to at least 64).
     MAX_LIFTERS: u32 = 64;
     /// Largest number of neighbour slots in an observation.
     MAX_NEIGHBOUR_SLOTS: u32 = 16;
@@ -66,7 +66,7 @@ constants! {
     /// A lifter that carries nothing, and an empty neighbour slot or pick candidate.
     NONE: i32 = -1;
 
-    /// Discrete actions (DESIGN §2.3). The paper's four moves; `STAY` exists only when the
+    /// Discrete actions (docs/architecture.md#actions). The paper's four moves; `STAY` exists only when the
     /// scenario enables it.
     ACTION_FORWARD: u32 = 0; // +y
     ACTION_BACKWARD: u32 = 1; // -y
@@ -90,7 +90,7 @@ constants! {
     BOX_OBSTACLE: u32 = 0;
     BOX_HEAVY_MACHINE: u32 = 1;
 
-    /// Observation layout (DESIGN §2.8), offsets into one lifter's vector.
+    /// Observation layout (docs/architecture.md#observations), offsets into one lifter's vector.
     /// See `docs/observations.md` for the meaning of every element.
     OBS_SELF: u32 = 0; // x, y, vx, vy, carrying, active
     OBS_SELF_LEN: u32 = 6;

@@ -1,4 +1,4 @@
-//! The factory itself (DESIGN §2): its constants, the shared struct layouts, the state,
+//! The factory itself (docs/architecture.md#the-factory): its constants, the shared struct layouts, the state,
 //! the scenarios, the rules in step order and the CPU vector environment. Nothing here
 //! knows about WGSL, the GPU, learning or the command line; those build on it.
 

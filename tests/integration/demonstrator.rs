@@ -1,4 +1,4 @@
-//! The scripted demonstrator is the reference that imitation learning copies (DESIGN §4),
+//! The scripted demonstrator is the reference that imitation learning copies (docs/architecture.md#the-demonstrator),
 //! so these tests hold it to measurable standards on fixed seeds: throughput, collisions,
 //! margin over the random policy, steady progress of every lifter, and coping with faults.
 //! Run with `--nocapture` to see the measured figures.

@@ -1,4 +1,4 @@
-//! The factory's rules (DESIGN §2.4–2.7) on the CPU path, proven on tiny hand-built
+//! The factory's rules (docs/architecture.md#the-step) on the CPU path, proven on tiny hand-built
 //! factories with known outcomes, plus a property test of brick conservation and of
 //! "nothing ever overlaps" over long random runs with random faults.
 //!
@@ -104,7 +104,7 @@ fn at(x: i32, y: i32) -> Vec2i {
 }
 
 // ---------------------------------------------------------------------------------------
-// Collisions and their rewards (DESIGN §2.4 step 3, §2.5)
+// Collisions and their rewards (docs/architecture.md#moves-and-collisions)
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Hit {
@@ -202,7 +202,7 @@ fn every_collision_is_rejected_and_costs_its_table_reward() {
         let c = crash(Rewards::default(), hit);
         let bit = expected_bit(hit);
         assert_eq!(c.mask, bit, "{hit:?}: events.collisions {:#x}, expected {bit:#x}", c.mask);
-        assert_eq!(c.reward, -0.1, "{hit:?}: reward (DESIGN §2.5 says -0.1)");
+        assert_eq!(c.reward, -0.1, "{hit:?}: reward (docs/architecture.md#rewards says -0.1)");
         assert_eq!(c.after, c.before, "{hit:?}: a rejected lifter must stay put");
         assert_eq!(c.vel, Vec2i::default(), "{hit:?}: a rejected lifter has zero velocity");
         for other in [HIT_WALL, HIT_OBSTACLE, HIT_MACHINE, HIT_TRUCK, HIT_HUMAN, HIT_LIFTER] {
@@ -314,7 +314,7 @@ fn two_lifters_proposing_overlapping_positions_are_both_rejected() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Movers yield (DESIGN §2.4 step 1)
+// Movers yield (docs/architecture.md#movers)
 
 #[test]
 fn humans_wait_for_lifters_and_never_overlap_them() {
@@ -406,7 +406,7 @@ fn a_human_or_machine_kept_waiting_gives_way() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Decisions: actions held for `decision_period` steps (DESIGN §2.1)
+// Decisions: actions held for `decision_period` steps (docs/architecture.md#decisions)
 
 /// A paper-4 factory with faults and short episodes, at decision period `period`.
 #[test]
@@ -498,7 +498,7 @@ fn staggered_starts_spread_the_first_episodes_over_whole_decisions() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Picks, drops and collections (DESIGN §2.4 steps 4–6, §2.5)
+// Picks, drops and collections (docs/architecture.md#picks-drops-and-collections)
 
 #[test]
 fn an_empty_lifter_picks_a_brick_within_reach_once() {
@@ -518,7 +518,7 @@ fn an_empty_lifter_picks_a_brick_within_reach_once() {
         assert_eq!(w.cargo[0], 0, "the lowest-index brick within reach is picked");
         assert_eq!(w.bricks[0].holder, 0, "brick 0 holder");
         assert_eq!(w.events[0].picked, 1, "events.picked");
-        assert_eq!(w.reward[0], 0.3, "pick reward (DESIGN §2.5)");
+        assert_eq!(w.reward[0], 0.3, "pick reward (docs/architecture.md#rewards)");
         assert_eq!(w.totals[0].picks, 1, "totals.picks");
     }
     // Capacity one: brick 1, also within reach, stays on the floor.
@@ -546,7 +546,7 @@ fn a_loaded_lifter_drops_its_brick_in_the_drop_zone() {
     assert_eq!(w.cargo[0], NONE, "cargo after the drop");
     assert_eq!(w.bricks[0].holder, BRICK_DELIVERED, "brick 0 holder");
     assert_eq!(w.events[0].dropped, 1, "events.dropped");
-    assert_eq!(w.reward[0], 0.5, "drop reward (DESIGN §2.5)");
+    assert_eq!(w.reward[0], 0.5, "drop reward (docs/architecture.md#rewards)");
     assert_eq!(w.totals[0].drops, 1, "totals.drops");
     assert_eq!(w.stats[0].delivered, 1, "stats.delivered");
     assert_eq!(w.clock[0].collection_delivered, 1, "clock.collection_delivered");
@@ -623,7 +623,7 @@ fn the_whole_collection_pays_every_lifter_and_a_new_one_appears() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Ownership (DESIGN §2.4 step 4, §2.6)
+// Ownership (docs/architecture.md#partitions-and-ownership)
 
 #[test]
 fn only_the_nearest_active_lifter_may_pick() {
@@ -707,7 +707,7 @@ fn two_lifters_choosing_one_brick_the_lower_index_wins() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Faults (DESIGN §2.6, §2.7)
+// Faults (docs/architecture.md#faults)
 
 fn conserved(f: &mut Factory, when: &str) {
     let s = f.summary();
@@ -835,7 +835,7 @@ fn random_faults_follow_the_rate_and_the_repair_time() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Episodes (DESIGN §2.4 step 6)
+// Episodes (docs/architecture.md#clock-and-episodes)
 
 #[test]
 fn an_episode_ends_after_max_steps_and_the_factory_resets_in_place() {
@@ -958,7 +958,7 @@ fn the_same_seed_gives_the_same_state_and_another_seed_another() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Actions (DESIGN §2.3)
+// Actions (docs/architecture.md#actions)
 
 #[test]
 fn continuous_actions_are_quantised_to_whole_cm_half_to_even_and_clamped() {

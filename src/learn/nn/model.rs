@@ -1,4 +1,4 @@
-//! The networks (DESIGN §4): one policy shared by every lifter, acting on each lifter's
+//! The networks (docs/architecture.md#networks): one policy shared by every lifter, acting on each lifter's
 //! own observation.
 //!
 //! - [`Normalizer`]: optional running mean/variance of the observations, kept inside the

@@ -1,5 +1,5 @@
 //! Every floor brick's owner: the nearest active lifter (`NONE` for bricks that are
-//! carried or delivered), DESIGN §2.6. A group's owners share a word, a byte a brick
+//! carried or delivered; docs/architecture.md#partitions-and-ownership). A group's owners share a word, a byte a brick
 //! ([`owner_of`]), so that `observe` reads a word for four bricks; a group is one entity,
 //! so that a word has one writer on the GPU.
 

@@ -1,5 +1,5 @@
 //! Every lifter's neighbour slots and partition cell: Voronoi partitions of the floor
-//! among the active lifters (DESIGN §2.6).
+//! among the active lifters (docs/architecture.md#partitions-and-ownership).
 //!
 //! Neighbourhood is decided exactly, in integers: cells i and j share an edge when the
 //! part of their bisector that no other generator's half-plane cuts away, clipped to the

@@ -51,7 +51,8 @@ mod tests {
     use crate::sim::rng::Sequence;
     use crate::sim::vecenv::{Actions, CpuVecEnv, VecEnv, random_actions};
 
-    /// The rule as DESIGN §2.6 states it, lifter by lifter: the lowest-index floor brick
+    /// The rule as docs/architecture.md#picks-drops-and-collections states it, lifter by lifter:
+    /// the lowest-index floor brick
     /// within reach that the lifter owns.
     fn by_definition(s: &Scenario, w: &FactoryMut) -> Vec<i32> {
         let p = &s.params;

@@ -1,4 +1,4 @@
-//! The rules of the factory (DESIGN §2.4–2.8), one per concern, in step order.
+//! The rules of the factory (docs/architecture.md#the-step), one per concern, in step order.
 //!
 //! Rule `X` is the function `X` in `src/sim/rules/X.rs`, the CPU twin of the WGSL kernel
 //! `shaders/X.wgsl`, and is checked against it by `cargo test --test kernels X`. The one

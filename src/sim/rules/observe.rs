@@ -1,4 +1,4 @@
-//! Every lifter's observation except the rays (DESIGN §2.8, `docs/observations.md`).
+//! Every lifter's observation except the rays (docs/architecture.md#observations, `docs/observations.md`).
 
 use super::{Phase, Spec, Threads};
 use super::assign_owners::owner_of;

@@ -1,4 +1,5 @@
-//! The scenario as a TOML file writes it: every tunable of DESIGN §2, each with the
+//! The scenario as a TOML file writes it: every tunable of the factory
+//! (docs/architecture.md#the-factory), each with the
 //! paper's default, unknown keys refused.
 
 use serde::{Deserialize, Serialize};
@@ -77,7 +78,7 @@ pub struct Rewards {
 }
 impl Default for Rewards {
     fn default() -> Self {
-        // DESIGN §2.5, the paper's Table 2.
+        // The paper's Table 2 (docs/architecture.md#rewards).
         Self {
             wall: -0.1,
             lifter: -0.1,

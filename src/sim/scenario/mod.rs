@@ -1,4 +1,5 @@
-//! Scenarios: the factory layout and every tunable of DESIGN §2, as a TOML-readable
+//! Scenarios: the factory layout and every tunable of the factory
+//! (docs/architecture.md#the-factory), as a TOML-readable
 //! configuration ([`ScenarioConfig`], `config.rs`; the built-in layouts in `builtin.rs`,
 //! checked by `validate.rs`) and its compiled form ([`Scenario`]): the flat arrays and
 //! [`Params`] that both simulation paths read.

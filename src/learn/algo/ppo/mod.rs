@@ -1,4 +1,4 @@
-//! Proximal Policy Optimization (DESIGN §4, ML-Agents semantics), top to bottom in this
+//! Proximal Policy Optimization (ML-Agents semantics; docs/architecture.md#algorithms), top to bottom in this
 //! file: collect, GAE, the epochs of minibatches, their losses and Adam's step. Beside it:
 //! how a rollout and its update fit the device (`memory_plan.rs`), the rows each minibatch
 //! takes (`minibatch.rs`), and the rollout of `--backend gpu`, kept on the device
