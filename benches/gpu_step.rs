@@ -3,7 +3,7 @@
 //! included, waited for but not read back). `gpu_step_resident`: the device-resident
 //! step, actions already on the device and 8 decisions per submission, so that the
 //! kernels are what is timed. `gpu_step_resident_unfused`: the same at the first size
-//! measured, every kernel a dispatch of its own (`GpuOptions::unfused`), so that the fused
+//! measured, every kernel a dispatch of its own (`GpuLayout::unfused`), so that the fused
 //! default is compared with it in one run. Skips cleanly when there is no GPU adapter. On
 //! a software adapter (lavapipe) the sizes are small, since one step of 4096 factories
 //! takes seconds.
@@ -13,7 +13,7 @@ mod support;
 use criterion::measurement::WallTime;
 use criterion::{BenchmarkGroup, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use lifters::gpu::resident::ResidentActions;
-use lifters::gpu::{GpuContext, GpuOptions, GpuVecEnv};
+use lifters::gpu::{GpuContext, GpuLayout, GpuOptions, GpuVecEnv};
 use lifters::sim::scenario::{self, Scenario};
 use lifters::sim::vecenv::VecEnv;
 
@@ -59,7 +59,7 @@ fn gpu_step(c: &mut Criterion) {
     let Some((s, first)) = envs.drain(..).next() else { return };
     let factories = first.factories();
     drop(first);
-    let unfused = GpuOptions { unfused: true, ..Default::default() };
+    let unfused = GpuOptions::from(GpuLayout { unfused: true, ..Default::default() });
     match GpuVecEnv::with_context(ctx.clone(), &s, factories, unfused) {
         Ok(mut env) => {
             let mut group = c.benchmark_group("gpu_step_resident_unfused");

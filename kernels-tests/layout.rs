@@ -1,5 +1,6 @@
 //! The generated WGSL declarations against the Rust layouts, as naga sees them.
 
+use lifters::gpu::ObsStores;
 use lifters::gpu::kernels::{ArraySizes, KERNELS, Kernel, Pass, plan_passes};
 use lifters::gpu::prelude::{scalar, wgsl_ident, wgsl_prelude};
 use lifters::sim::layout::structs;
@@ -55,7 +56,7 @@ fn prelude_matches_rust_layouts() {
 /// buffers gets), at the largest array sizes and at the smallest scenario's, with its
 /// loops to `params`' counts and to constant ones, and with `cast_rays` a thread per ray
 /// (at the largest sizes, 4 lifters of 64 rays a workgroup), and with the observation
-/// stores skipped (`skip_obs_stores`) and staged (`staged_obs_rows`, at the largest sizes and
+/// stores skipped (`ObsStores::Skipped`) and staged (`ObsStores::Staged`, at the largest sizes and
 /// at the smallest scenario's with constant counts), parses, validates, and
 /// declares the shared structs exactly as Rust lays them out; needs no adapter.
 #[test]
@@ -63,9 +64,9 @@ fn every_kernel_composes_and_validates() {
     let one = lifters::sim::scenario::load("paper-1", 0).unwrap();
     let counted = ArraySizes { constant_counts: true, ..ArraySizes::of(&one) };
     let per_ray = ArraySizes { ray_threads: true, ..ArraySizes::MAX };
-    let no_stores = ArraySizes { skip_obs_stores: true, ..ArraySizes::MAX };
-    let staged = ArraySizes { staged_obs_rows: 6, ..ArraySizes::MAX };
-    let staged_counted = ArraySizes { staged_obs_rows: 32, ..counted };
+    let no_stores = ArraySizes { obs_stores: ObsStores::Skipped, ..ArraySizes::MAX };
+    let staged = ArraySizes { obs_stores: ObsStores::Staged, staged_obs_rows: 6, ..ArraySizes::MAX };
+    let staged_counted = ArraySizes { obs_stores: ObsStores::Staged, staged_obs_rows: 32, ..counted };
     let shared = ArraySizes { subgroup_loads: true, ..ArraySizes::MAX };
     let shared_counted = ArraySizes { subgroup_loads: true, ..counted };
     let uniform_scene = ArraySizes { uniform_scene: u32::MAX, ..shared };

@@ -5,7 +5,7 @@
 //! the whole state (observations within 1e-5) every 100 decisions and at the end.
 
 use crate::support::*;
-use lifters::gpu::{GpuContext, GpuOptions, GpuVecEnv};
+use lifters::gpu::{GpuContext, GpuLayout, GpuOptions, GpuVecEnv, ObsStores};
 use lifters::sim::layout::EventTotals;
 use lifters::sim::scenario::{self, Scenario, ScenarioConfig};
 use lifters::sim::state::Field;
@@ -44,18 +44,24 @@ fn contacts_renewed_within_a_decision(before: &[EventTotals], after: &[EventTota
     before.iter().zip(after).map(|(a, b)| kinds(a).iter().zip(kinds(b)).filter(|(x, y)| y - *x >= 2).count()).sum()
 }
 
+/// Steps the two paths side by side as the module says, the GPU's built with `opts`; a
+/// layout that is timing only ([`lifters::gpu::LayoutChoice::timing_only`]) is compared
+/// on every field but the observations. Returns how often a contact began twice within
+/// a decision.
 fn rollout(name: &str, factories: usize, decisions: u32, opts: GpuOptions, tweak: fn(&mut ScenarioConfig)) -> usize {
+    let layout: String = opts.layout.choices().map(|c| format!(" with {}", c.says)).collect();
     let test = format!(
-        "{name} rollout{}{}{}{}{}",
-        if opts.constant_counts { " with constant counts" } else { "" },
-        if opts.ray_threads { " with a thread per ray" } else { "" },
-        if opts.unfused { " unfused" } else { "" },
-        if opts.stage_obs_stores { " with staged observation stores" } else { "" },
+        "{name} rollout{layout}{}",
         match opts.max_fused_storage_buffers {
             Some(n) => format!(" fused to {n} storage buffers"),
             None => String::new(),
         }
     );
+    let fields: Vec<Field> = if opts.layout.choices().any(|c| c.timing_only) {
+        Field::ALL.iter().copied().filter(|&f| f != Field::Obs).collect()
+    } else {
+        Field::ALL.to_vec()
+    };
     let Some(ctx) = gpu(&test) else { return 0 };
     let start = Instant::now();
     let s = faulty_with(name, 7, 300, tweak);
@@ -63,7 +69,7 @@ fn rollout(name: &str, factories: usize, decisions: u32, opts: GpuOptions, tweak
     let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, opts).unwrap();
     let full = |cpu: &mut CpuVecEnv, gpu: &mut GpuVecEnv, label: &str| {
         let (c, g) = (cpu.world().unwrap().clone(), gpu.world().unwrap());
-        compare(&s, &c, g, Field::ALL, label).unwrap_or_else(|e| panic!("{e}"));
+        compare(&s, &c, g, &fields, label).unwrap_or_else(|e| panic!("{e}"));
     };
     full(&mut cpu, &mut gpu, &format!("{test}, after the reset"));
     let (mut resets, mut renewed) = (0, 0);
@@ -124,7 +130,7 @@ fn rollout_random_6() {
 /// times them against the default): 6 lifters, 64, and one ray and one neighbour slot.
 #[test]
 fn rollout_with_constant_counts() {
-    let counted = GpuOptions { constant_counts: true, ..Default::default() };
+    let counted = GpuOptions::from(GpuLayout { constant_counts: true, ..Default::default() });
     rollout("paper-6", 32, 200, counted, |_| {});
     rollout("factory-64", 2, 100, counted, |_| {});
     rollout("paper-4", 8, 100, counted, |c| (c.observations.rays, c.observations.neighbour_slots) = (1, 1));
@@ -135,10 +141,16 @@ fn rollout_with_constant_counts() {
 /// one ray.
 #[test]
 fn rollout_with_a_thread_per_ray() {
-    let per_ray = GpuOptions { ray_threads: true, ..Default::default() };
-    rollout("paper-6", 32, 200, GpuOptions { max_chunk_factories: Some(20), ..per_ray }, |_| {});
-    rollout("factory-64", 2, 100, per_ray, |_| {});
-    rollout("paper-4", 8, 100, GpuOptions { constant_counts: true, ..per_ray }, |c| c.observations.rays = 1);
+    let per_ray = GpuLayout { ray_threads: true, ..Default::default() };
+    rollout(
+        "paper-6",
+        32,
+        200,
+        GpuOptions { max_chunk_factories: Some(20), layout: per_ray, ..Default::default() },
+        |_| {},
+    );
+    rollout("factory-64", 2, 100, per_ray.into(), |_| {});
+    rollout("paper-4", 8, 100, GpuLayout { constant_counts: true, ..per_ray }.into(), |c| c.observations.rays = 1);
 }
 
 /// Building an environment with `opts` fails with one line that says `says`.
@@ -148,7 +160,7 @@ fn assert_refused(ctx: &Arc<GpuContext>, s: &Scenario, opts: GpuOptions, says: &
     assert!(!e.contains('\n') && e.contains(says), "{test}: {e}");
 }
 
-/// The observation stores skipped (`GpuOptions::skip_obs_stores`, timing only, as
+/// The observation stores skipped (`ObsStores::Skipped`, timing only, as
 /// `benches/gpu-check.sh` runs it), refused where the observations would be written in
 /// two passes (unfused, or a thread per ray); in three chunks, every field but the observations
 /// equals the CPU's, so the knockout changes nothing else; each lifter's thread stores, at
@@ -161,8 +173,10 @@ fn rollout_with_the_observation_stores_skipped() {
     let factories = 24;
     let s = faulty_with("paper-6", 7, 300, |_| {});
     let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
-    let opts = GpuOptions { skip_obs_stores: true, max_chunk_factories: Some(10), ..Default::default() };
-    for split in [GpuOptions { unfused: true, ..opts }, GpuOptions { ray_threads: true, ..opts }] {
+    let skip = GpuLayout { obs_stores: ObsStores::Skipped, ..Default::default() };
+    let opts = GpuOptions { layout: skip, max_chunk_factories: Some(10), ..Default::default() };
+    for split in [GpuLayout { unfused: true, ..skip }, GpuLayout { ray_threads: true, ..skip }] {
+        let split = GpuOptions { layout: split, ..opts };
         assert_refused(&ctx, &s, split, "skipping the observation stores", test);
     }
     let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, opts).unwrap();
@@ -198,9 +212,9 @@ fn rollout_with_the_observation_stores_skipped() {
     }
 }
 
-/// The observation stores staged in workgroup memory (`GpuOptions::stage_obs_stores`,
-/// which `benches/gpu-check.sh` times against the default), refused where the
-/// observations would be written in two passes or the stores are also skipped; in three
+/// The observation stores staged in workgroup memory (`ObsStores::Staged`, which
+/// `benches/gpu-check.sh` times against the default), refused where the observations
+/// would be written in two passes; in three
 /// chunks of 8 factories, so that each chunk's last workgroup is part full, the whole
 /// state, every observation included, equals the CPU's after every decision; and in
 /// free-running rollouts of 6 lifters, in chunks whose two-dimensional fold launches a
@@ -212,13 +226,13 @@ fn rollout_with_the_observation_stores_staged() {
     let factories = 24;
     let s = faulty_with("paper-6", 7, 300, |_| {});
     let mut cpu = CpuVecEnv::new(&s, factories).unwrap();
-    let opts = GpuOptions { stage_obs_stores: true, max_chunk_factories: Some(10), ..Default::default() };
+    let staged = GpuLayout { obs_stores: ObsStores::Staged, ..Default::default() };
+    let opts = GpuOptions { layout: staged, max_chunk_factories: Some(10), ..Default::default() };
     for (refused, says) in [
-        (GpuOptions { unfused: true, ..opts }, "staging the observation stores needs one pass"),
-        (GpuOptions { ray_threads: true, ..opts }, "observation stores are staged for a thread per lifter only"),
-        (GpuOptions { skip_obs_stores: true, ..opts }, "skipped or staged, not both"),
+        (GpuLayout { unfused: true, ..staged }, "staging the observation stores needs one pass"),
+        (GpuLayout { ray_threads: true, ..staged }, "observation stores are staged for a thread per lifter only"),
     ] {
-        assert_refused(&ctx, &s, refused, says, test);
+        assert_refused(&ctx, &s, GpuOptions { layout: refused, ..opts }, says, test);
     }
     let mut gpu = GpuVecEnv::with_context(ctx, &s, factories, opts).unwrap();
     let rows = gpu.array_sizes().staged_obs_rows as usize;
@@ -233,19 +247,23 @@ fn rollout_with_the_observation_stores_staged() {
         compare(&s, &c, gpu.world().unwrap(), Field::ALL, &format!("{test}, decision {}", t + 1))
             .unwrap_or_else(|e| panic!("{e}"));
     }
-    let staged = GpuOptions { stage_obs_stores: true, ..Default::default() };
     // Chunks of 96 lifters folded into rows of two workgroups: with 32 lifters a
     // workgroup (lavapipe), the fourth workgroup lies past the chunk and stores nothing.
-    let folded = GpuOptions { max_chunk_factories: Some(16), max_workgroups_per_dimension: Some(2), ..staged };
+    let folded = GpuOptions {
+        max_chunk_factories: Some(16),
+        max_workgroups_per_dimension: Some(2),
+        layout: staged,
+        ..Default::default()
+    };
     rollout("paper-6", 32, 200, folded, |_| {});
-    rollout("factory-64", 2, 100, GpuOptions { constant_counts: true, ..staged }, |_| {});
+    rollout("factory-64", 2, 100, GpuLayout { constant_counts: true, ..staged }.into(), |_| {});
 }
 
-/// Every kernel a dispatch of its own (`GpuOptions::unfused`, for a split that times
+/// Every kernel a dispatch of its own (`GpuLayout::unfused`, for a split that times
 /// each rule), not fused as by default.
 #[test]
 fn rollout_unfused() {
-    rollout("paper-6", 32, 200, GpuOptions { unfused: true, ..Default::default() }, |_| {});
+    rollout("paper-6", 32, 200, GpuLayout { unfused: true, ..Default::default() }.into(), |_| {});
 }
 
 /// The partial fusions of a device that allows fewer storage buffers in one pass:
@@ -254,7 +272,11 @@ fn rollout_unfused() {
 /// storage buffers, where these counts hold (in uniform buffers, 16 fuse every pass).
 #[test]
 fn rollout_fused_in_parts() {
-    let parts = GpuOptions { max_fused_storage_buffers: Some(16), scene_in_storage: true, ..Default::default() };
+    let parts = GpuOptions {
+        max_fused_storage_buffers: Some(16),
+        layout: GpuLayout { scene_in_storage: true, ..Default::default() },
+        ..Default::default()
+    };
     let Some(ctx) = gpu("paper-6 fused in parts") else { return };
     let s = faulty_with("paper-6", 7, 300, |_| {});
     // Nine passes a step, four for the observations, against 8 and 3 fused whole.

@@ -9,7 +9,7 @@
 
 use crate::support::*;
 use lifters::gpu::kernels::{ArraySizes, KERNELS};
-use lifters::gpu::{GpuOptions, GpuVecEnv};
+use lifters::gpu::{GpuLayout, GpuOptions, GpuVecEnv};
 use lifters::sim::rules::{Data, RULES, rule};
 use lifters::sim::scenario::{ActionKind, Scenario, ScenarioConfig};
 use lifters::sim::state::{Field, World};
@@ -137,18 +137,18 @@ fn count_changes(a: &World, b: &World) -> usize {
 
 /// Runs rule `name`'s kernel on every prepared state and compares it with the twin.
 fn check_rule(name: &str) {
-    check_rule_with(name, GpuOptions::default());
+    check_rule_with(name, GpuLayout::default());
 }
 
-/// `cast_rays` with a thread per ray (`GpuOptions::ray_threads`), on the same states:
+/// `cast_rays` with a thread per ray (`GpuLayout::ray_threads`), on the same states:
 /// blocks of 16 lifters (4 per factory of factory-64), of 6 (paper-6), and of one ray.
 #[test]
 fn cast_rays_with_a_thread_per_ray() {
-    check_rule_with("cast_rays", GpuOptions { ray_threads: true, ..Default::default() });
+    check_rule_with("cast_rays", GpuLayout { ray_threads: true, ..Default::default() });
 }
 
 /// The rules whose loads a subgroup's lanes share, with every lane loading every object
-/// itself (`GpuOptions::plain_loads`), as a device without subgroups runs them; by default
+/// itself (`GpuLayout::plain_loads`), as a device without subgroups runs them; by default
 /// (`rules::assign_owners`, `rules::choose_picks`, …) lavapipe's subgroups share the loads.
 #[test]
 fn shared_load_rules_with_plain_loads() {
@@ -156,12 +156,12 @@ fn shared_load_rules_with_plain_loads() {
     let sharing: Vec<&str> = KERNELS.iter().filter(|k| k.shares_loads(&shared)).map(|k| k.name).collect();
     assert_eq!(sharing, ["advance_humans", "choose_picks", "assign_owners"], "the rules that share loads");
     for name in sharing {
-        check_rule_with(name, GpuOptions { plain_loads: true, ..Default::default() });
+        check_rule_with(name, GpuLayout { plain_loads: true, ..Default::default() });
     }
 }
 
 /// The rules that read a scenario array, with every array in a storage buffer
-/// (`GpuOptions::scene_in_storage`), as on a device without room for them in uniform
+/// (`GpuLayout::scene_in_storage`), as on a device without room for them in uniform
 /// buffers; by default lavapipe binds them all as uniform buffers of their words.
 #[test]
 fn scene_rules_with_the_scene_in_storage() {
@@ -169,19 +169,14 @@ fn scene_rules_with_the_scene_in_storage() {
     let names: Vec<&str> = reading.map(|r| r.name).collect();
     assert!(names.len() >= 8 && names.contains(&"resolve_moves"), "{names:?}");
     for name in names {
-        check_rule_with(name, GpuOptions { scene_in_storage: true, ..Default::default() });
+        check_rule_with(name, GpuLayout { scene_in_storage: true, ..Default::default() });
     }
 }
 
-/// [`check_rule`] with the kernels compiled and laid out as `base` asks.
-fn check_rule_with(name: &str, base: GpuOptions) {
-    let layout = match (base.ray_threads, base.plain_loads, base.scene_in_storage) {
-        (true, _, _) => " with a thread per ray",
-        (_, true, _) => " with plain loads",
-        (_, _, true) => " with the scene in storage",
-        _ => "",
-    };
-    let test = format!("kernel {name}{layout} vs its CPU twin");
+/// [`check_rule`] with the kernels compiled and laid out as `layout` asks.
+fn check_rule_with(name: &str, layout: GpuLayout) {
+    let made: String = layout.choices().map(|c| format!(" with {}", c.says)).collect();
+    let test = format!("kernel {name}{made} vs its CPU twin");
     let Some(ctx) = gpu(&test) else { return };
     let k = RULES.iter().position(|r| r.name == name).expect("a rule");
     let r = rule(name).expect("a rule");
@@ -189,8 +184,12 @@ fn check_rule_with(name: &str, base: GpuOptions) {
     for p in prepared() {
         let mut start = p.states[k].clone();
         fill_outputs(&p.s, &mut start, r);
-        let opts =
-            GpuOptions { max_chunk_factories: p.case.chunk, max_workgroups_per_dimension: p.case.groups, ..base };
+        let opts = GpuOptions {
+            max_chunk_factories: p.case.chunk,
+            max_workgroups_per_dimension: p.case.groups,
+            layout,
+            ..Default::default()
+        };
         let mut env = GpuVecEnv::from_world(ctx.clone(), &p.s, start, opts).unwrap();
         env.run_kernels(&[name], false).unwrap();
         let want = &p.states[k + 1];

@@ -1,11 +1,14 @@
 //! `lifters bench`: agent-steps per second over a grid of factory counts and sizes.
 
+use clap::{Arg, ArgAction, ArgMatches, Command};
 use lifters::env::Backend;
+use lifters::gpu::kernels::ArraySizes;
 use lifters::gpu::resident::{ResidentActions, kernel_split};
-use lifters::gpu::{GpuOptions, GpuVecEnv};
-use lifters::sim::scenario;
+use lifters::gpu::{GpuLayout, GpuOptions, GpuVecEnv, LAYOUT_CHOICES, LayoutChoice};
+use lifters::sim::scenario::{self, Scenario};
 use lifters::sim::vecenv::{Actions, VecEnv, random_actions};
 use serde::Serialize;
+use serde::ser::SerializeMap as _;
 use std::time::Instant;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -31,71 +34,74 @@ pub struct BenchArgs {
     pub per_submit: u32,
     #[command(flatten)]
     pub layout: Layout,
+    /// Print the GPU layout flags, one a line, and exit: the flag's word, the option and
+    /// value it selects (`option=value`), the kernel it changes most and what it does in
+    /// a few words, separated by tabs (`benches/gpu-check.sh` runs a mode of each).
+    #[arg(long)]
+    pub list_gpu_layouts: bool,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
 }
 
-/// How the GPU path lays its kernels out, with `--resident` (`GpuOptions`); each flag
-/// is measured against the default in `benches/gpu-check.sh`.
-#[derive(clap::Args, Serialize, Debug, Clone, Copy, Default)]
-pub struct Layout {
-    /// With `--resident`: the kernels' loops over lifters, rays and neighbour slots
-    /// compiled to the scenario's counts as constants (`GpuOptions::constant_counts`).
-    #[arg(long)]
-    pub constant_counts: bool,
-    /// With `--resident`: `cast_rays` with a thread per (lifter, ray) and the factory's
-    /// bricks staged in workgroup memory (`GpuOptions::ray_threads`).
-    #[arg(long)]
-    pub ray_threads: bool,
-    /// With `--resident`: every kernel a dispatch of its own, none fused, so that the
-    /// split times each rule (`GpuOptions::unfused`).
-    #[arg(long)]
-    pub unfused: bool,
-    /// With `--resident`, timing only (the observations are wrong): each lifter's
-    /// observation summed, not stored, so that the difference from the default is what
-    /// its scattered stores cost (`GpuOptions::skip_obs_stores`).
-    #[arg(long)]
-    pub skip_obs_stores: bool,
-    /// With `--resident`: each workgroup's observation rows staged in workgroup memory
-    /// and stored together, so that a warp's stores coalesce (`GpuOptions::stage_obs_stores`).
-    #[arg(long, conflicts_with = "skip_obs_stores")]
-    pub stage_obs_stores: bool,
-    /// With `--resident`: every lane loads every object itself, as on a device without
-    /// subgroups, instead of the loads a subgroup's lanes share (`GpuOptions::plain_loads`).
-    #[arg(long)]
-    pub plain_loads: bool,
-    /// With `--resident`: every scenario array in a storage buffer, instead of the
-    /// uniform buffers that hold those that fit (`GpuOptions::scene_in_storage`).
-    #[arg(long)]
-    pub scene_storage: bool,
-}
+/// How the GPU path lays its kernels out, with `--resident`: a flag for each choice of
+/// `LAYOUT_CHOICES` (`lifters::gpu::options`), made from that table so that an option
+/// added there needs no edit here; each is measured against the default in
+/// `benches/gpu-check.sh`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Layout(pub GpuLayout);
 
 impl Layout {
-    /// (flag, whether set, how the table's header says it).
-    fn flags(self) -> [(&'static str, bool, &'static str); 7] {
-        [
-            ("--constant-counts", self.constant_counts, "loops to constant counts"),
-            ("--ray-threads", self.ray_threads, "a thread per ray"),
-            ("--unfused", self.unfused, "every kernel a dispatch of its own"),
-            ("--skip-obs-stores", self.skip_obs_stores, "observation stores skipped (timing only)"),
-            ("--stage-obs-stores", self.stage_obs_stores, "observation stores staged"),
-            ("--plain-loads", self.plain_loads, "loads in every lane"),
-            ("--scene-storage", self.scene_storage, "the scene in storage buffers"),
-        ]
+    /// The help of `c`'s flag: its line, and the field it sets.
+    fn help(c: &LayoutChoice) -> String {
+        let field = c.option.replace('-', "_");
+        let value = if c.value == "on" { String::new() } else { format!(": {}", c.value) };
+        format!("With `--resident`, {} (`GpuLayout::{field}`{value})", c.doc)
+    }
+}
+
+impl clap::Args for Layout {
+    fn augment_args(cmd: Command) -> Command {
+        LAYOUT_CHOICES.iter().fold(cmd, |cmd, c| {
+            let rivals = LAYOUT_CHOICES.iter().filter(|o| o.option == c.option && o.flag != c.flag).map(|o| o.flag);
+            cmd.arg(
+                Arg::new(c.flag)
+                    .long(c.flag)
+                    .action(ArgAction::SetTrue)
+                    .help(Layout::help(c))
+                    .conflicts_with_all(rivals),
+            )
+        })
     }
 
-    fn options(self) -> GpuOptions {
-        GpuOptions {
-            constant_counts: self.constant_counts,
-            ray_threads: self.ray_threads,
-            unfused: self.unfused,
-            skip_obs_stores: self.skip_obs_stores,
-            stage_obs_stores: self.stage_obs_stores,
-            plain_loads: self.plain_loads,
-            scene_in_storage: self.scene_storage,
-            ..Default::default()
+    fn augment_args_for_update(cmd: Command) -> Command {
+        Self::augment_args(cmd)
+    }
+}
+
+impl clap::FromArgMatches for Layout {
+    fn from_arg_matches(m: &ArgMatches) -> Result<Self, clap::Error> {
+        let mut layout = GpuLayout::default();
+        for c in LAYOUT_CHOICES.iter().filter(|c| m.get_flag(c.flag)) {
+            (c.set)(&mut layout);
         }
+        Ok(Layout(layout))
+    }
+
+    fn update_from_arg_matches(&mut self, m: &ArgMatches) -> Result<(), clap::Error> {
+        *self = Self::from_arg_matches(m)?;
+        Ok(())
+    }
+}
+
+/// In the JSON report: each flag's word in snake_case, `true` where given.
+impl Serialize for Layout {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut map = serializer.serialize_map(Some(LAYOUT_CHOICES.len()))?;
+        for c in LAYOUT_CHOICES {
+            map.serialize_entry(&c.flag.replace('-', "_"), &(c.is_set)(&self.0))?;
+        }
+        map.end()
     }
 }
 
@@ -220,6 +226,38 @@ pub fn measure_resident(
 }
 
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {
+    if a.list_gpu_layouts {
+        for c in LAYOUT_CHOICES {
+            println!("{}\t{}={}\t{}\t{}", c.flag, c.option, c.value, c.watch, c.says);
+        }
+        return Ok(());
+    }
+    let (lifters, factories) = grid(&a)?;
+    // Opened before the loop, so that a machine without an adapter gets one error.
+    let adapter = match a.backend {
+        Backend::Cpu => None,
+        Backend::Gpu => Some(lifters::env::gpu_context()?.describe()),
+    };
+    let rows = measure_grid(&a, &lifters, &factories)?;
+    anyhow::ensure!(!rows.is_empty(), "no configuration could be measured");
+    let report = BenchReport {
+        backend: format!("{:?}", a.backend).to_lowercase(),
+        adapter,
+        threads: rayon::current_num_threads(),
+        resident: a.resident,
+        layout: a.layout,
+        rows,
+    };
+    if a.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        print_report(&a, &report, &lifters, &factories);
+    }
+    Ok(())
+}
+
+/// The lifter and factory counts to measure, once the arguments are checked.
+fn grid(a: &BenchArgs) -> anyhow::Result<(Vec<usize>, Vec<usize>)> {
     let default_factories = match a.backend {
         Backend::Cpu => vec![1, 64, 1024, 4096],
         Backend::Gpu => vec![1024, 4096, 16_384, 65_536],
@@ -233,45 +271,23 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let most = lifters::sim::consts::MAX_LIFTERS as usize;
     anyhow::ensure!(lifters.iter().all(|n| (1..=most).contains(n)), "--lifters must be 1..={most}");
     anyhow::ensure!(!a.resident || a.backend == Backend::Gpu, "--resident needs --backend gpu");
-    for (flag, set, _) in a.layout.flags() {
-        anyhow::ensure!(!set || a.resident, "{flag} needs --resident");
+    if let Some(c) = a.layout.0.choices().next() {
+        anyhow::ensure!(a.resident, "--{} needs --resident", c.flag);
     }
-    // Opened before the loop, so that a machine without an adapter gets one error.
-    let adapter = match a.backend {
-        Backend::Cpu => None,
-        Backend::Gpu => Some(lifters::env::gpu_context()?.describe()),
-    };
+    Ok((lifters, factories))
+}
+
+/// A row for every lifter count and factory count that could be measured; on the GPU, a
+/// size beyond its memory or limits is reported and the others still run.
+fn measure_grid(a: &BenchArgs, lifters: &[usize], factories: &[usize]) -> anyhow::Result<Vec<BenchRow>> {
     let mut rows = vec![];
     let bar = (!a.json).then(|| lifters::env::progress_bar((lifters.len() * factories.len()) as u64, "benchmarking"));
-    for &n in &lifters {
+    for &n in lifters {
         let name = scenario_for(n);
         let s = scenario::load(&name, 0)?;
-        for &f in &factories {
-            let measured = if a.resident {
-                GpuVecEnv::with_context(lifters::env::gpu_context()?, &s, f, a.layout.options()).and_then(|mut env| {
-                    let sizes = env.array_sizes();
-                    measure_resident(&mut env, a.seconds, a.per_submit).map(|m| (m, Some(sizes)))
-                })
-            } else {
-                lifters::env::make_env(&s, f, a.backend)
-                    .and_then(|mut env| measure(env.as_mut(), a.seconds))
-                    .map(|(decisions, rate)| ((decisions, rate, None), None))
-            };
-            match measured {
-                Ok(((decisions, rate, kernel_seconds), sizes)) => rows.push(BenchRow {
-                    scenario: name.clone(),
-                    lifters: n,
-                    factories: f,
-                    decisions,
-                    decision_period: s.params.decision_period,
-                    agent_steps_per_s: rate,
-                    decisions_per_s: rate / s.params.decision_period as f64,
-                    kernel_seconds,
-                    staged_obs_rows: sizes.map(|z| z.staged_obs_rows).filter(|&rows| rows > 0),
-                    subgroup_loads: sizes.map(|z| z.subgroup_loads),
-                    uniform_scene_arrays: sizes.map(|z| z.uniform_scene.count_ones()),
-                }),
-                // A size beyond this GPU's memory or limits is reported; the others still run.
+        for &f in factories {
+            match measure_row(a, &name, n, &s, f) {
+                Ok(row) => rows.push(row),
                 Err(e) if a.backend == Backend::Gpu => {
                     eprintln!("error: {name} × {f} factories: {}", format!("{e:#}").replace('\n', " "))
                 }
@@ -285,54 +301,70 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    anyhow::ensure!(!rows.is_empty(), "no configuration could be measured");
-    let report = BenchReport {
-        backend: format!("{:?}", a.backend).to_lowercase(),
-        adapter,
-        threads: rayon::current_num_threads(),
-        resident: a.resident,
-        layout: a.layout,
-        rows,
-    };
-    if a.json {
-        println!("{}", serde_json::to_string(&report)?);
+    Ok(rows)
+}
+
+/// Scenario `s`, named `name` for its `n` lifters, measured at `f` factories as `a` asks.
+fn measure_row(a: &BenchArgs, name: &str, n: usize, s: &Scenario, f: usize) -> anyhow::Result<BenchRow> {
+    let ((decisions, rate, kernel_seconds), sizes): (_, Option<ArraySizes>) = if a.resident {
+        let mut env = GpuVecEnv::with_context(lifters::env::gpu_context()?, s, f, GpuOptions::from(a.layout.0))?;
+        let sizes = env.array_sizes();
+        (measure_resident(&mut env, a.seconds, a.per_submit)?, Some(sizes))
     } else {
-        match &report.adapter {
-            Some(gpu) => println!(
-                "{} backend on {gpu}{}; median agent-steps/s",
-                report.backend,
-                if a.resident {
-                    let layout: String =
-                        a.layout.flags().iter().filter(|f| f.1).map(|(_, _, says)| format!(", {says}")).collect();
-                    format!(", device-resident, {} decisions per submission{layout}", a.per_submit)
-                } else {
-                    String::new()
-                }
-            ),
-            None => println!("{} backend, {} threads; median agent-steps/s", report.backend, report.threads),
-        }
-        print!("{:>10}", "lifters");
-        for f in &factories {
-            print!("{:>14}", format!("{f} fact."));
+        let mut env = lifters::env::make_env(s, f, a.backend)?;
+        let (decisions, rate) = measure(env.as_mut(), a.seconds)?;
+        ((decisions, rate, None), None)
+    };
+    Ok(BenchRow {
+        scenario: name.to_string(),
+        lifters: n,
+        factories: f,
+        decisions,
+        decision_period: s.params.decision_period,
+        agent_steps_per_s: rate,
+        decisions_per_s: rate / s.params.decision_period as f64,
+        kernel_seconds,
+        staged_obs_rows: sizes.map(|z| z.staged_obs_rows).filter(|&rows| rows > 0),
+        subgroup_loads: sizes.map(|z| z.subgroup_loads),
+        uniform_scene_arrays: sizes.map(|z| z.uniform_scene.count_ones()),
+    })
+}
+
+/// The report as a table: the rate per lifter and factory count, then each row's split.
+fn print_report(a: &BenchArgs, report: &BenchReport, lifters: &[usize], factories: &[usize]) {
+    match &report.adapter {
+        Some(gpu) => println!(
+            "{} backend on {gpu}{}; median agent-steps/s",
+            report.backend,
+            if a.resident {
+                let layout: String = a.layout.0.choices().map(|c| format!(", {}", c.says)).collect();
+                format!(", device-resident, {} decisions per submission{layout}", a.per_submit)
+            } else {
+                String::new()
+            }
+        ),
+        None => println!("{} backend, {} threads; median agent-steps/s", report.backend, report.threads),
+    }
+    print!("{:>10}", "lifters");
+    for f in factories {
+        print!("{:>14}", format!("{f} fact."));
+    }
+    println!();
+    for &n in lifters {
+        print!("{n:>10}");
+        for &f in factories {
+            match report.rows.iter().find(|r| r.lifters == n && r.factories == f) {
+                Some(r) => print!("{:>14.0}", r.agent_steps_per_s),
+                None => print!("{:>14}", "-"),
+            }
         }
         println!();
-        for &n in &lifters {
-            print!("{n:>10}");
-            for &f in &factories {
-                match report.rows.iter().find(|r| r.lifters == n && r.factories == f) {
-                    Some(r) => print!("{:>14.0}", r.agent_steps_per_s),
-                    None => print!("{:>14}", "-"),
-                }
-            }
-            println!();
-        }
-        for r in &report.rows {
-            if let Some(split) = &r.kernel_seconds {
-                print_split(r, split);
-            }
+    }
+    for r in &report.rows {
+        if let Some(split) = &r.kernel_seconds {
+            print_split(r, split);
         }
     }
-    Ok(())
 }
 
 /// One row's per-kernel GPU time per decision, largest first, with its share.
@@ -359,5 +391,42 @@ fn print_split(r: &BenchRow, split: &[(String, f64)]) {
     let width = sorted.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
     for (k, t) in sorted {
         println!("  {k:<width$} {:>9.3} ms {:>6.1} %", t * 1e3, 100.0 * t / total.max(f64::MIN_POSITIVE));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+    use lifters::gpu::ObsStores;
+
+    #[derive(Parser)]
+    struct Flags {
+        #[command(flatten)]
+        layout: Layout,
+    }
+
+    fn parse(args: &[&str]) -> Result<GpuLayout, clap::Error> {
+        Flags::try_parse_from(std::iter::once("bench").chain(args.iter().copied())).map(|f| f.layout.0)
+    }
+
+    /// Each flag selects its choice of the table, flags of one option exclude each other,
+    /// and the report names every flag, given or not, as it always has.
+    #[test]
+    fn the_layout_flags_are_the_table() {
+        assert_eq!(parse(&[]).unwrap(), GpuLayout::default());
+        for c in LAYOUT_CHOICES {
+            assert_eq!(parse(&[&format!("--{}", c.flag)]).unwrap(), GpuLayout::with(c), "--{}", c.flag);
+        }
+        let e = parse(&["--skip-obs-stores", "--stage-obs-stores"]).unwrap_err();
+        assert_eq!(e.kind(), clap::error::ErrorKind::ArgumentConflict, "{e}");
+        let layout = parse(&["--unfused", "--scene-storage", "--stage-obs-stores"]).unwrap();
+        let want =
+            GpuLayout { unfused: true, obs_stores: ObsStores::Staged, scene_in_storage: true, ..Default::default() };
+        assert_eq!(layout, want);
+        assert_eq!(
+            serde_json::to_string(&Layout(layout)).unwrap(),
+            r#"{"constant_counts":false,"ray_threads":false,"unfused":true,"skip_obs_stores":false,"stage_obs_stores":true,"plain_loads":false,"scene_storage":true}"#
+        );
     }
 }

@@ -4,9 +4,11 @@
 pub mod buffers;
 pub mod context;
 pub mod kernels;
+pub mod options;
 pub mod prelude;
 pub mod resident;
 pub mod vecenv;
 
 pub use context::GpuContext;
-pub use vecenv::{GpuOptions, GpuVecEnv, KernelProfiler};
+pub use options::{GpuLayout, GpuOptions, LAYOUT_CHOICES, LayoutChoice, ObsStores};
+pub use vecenv::{GpuVecEnv, KernelProfiler};

@@ -45,7 +45,7 @@ impl ResidentActions {
 }
 
 /// GPU seconds per decision of each pass (a kernel, or fused kernels named `a+b`;
-/// [`GpuOptions::unfused`](super::GpuOptions::unfused) times every kernel alone), averaged
+/// [`GpuLayout::unfused`](super::GpuLayout::unfused) times every kernel alone), averaged
 /// over `decisions` profiled decisions, in step order; the passes of the dynamics count
 /// every repeat of the decision period.
 pub fn kernel_split(

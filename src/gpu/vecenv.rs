@@ -12,6 +12,7 @@
 use super::buffers::{Buf, UNIFORM_SCENE_BYTES};
 use super::context::{GpuContext, Pipeline};
 use super::kernels::{ArraySizes, KERNELS, Kernel, WORKGROUP, plan_passes};
+use super::options::{GpuLayout, GpuOptions, ObsStores};
 use crate::sim::layout::{ChunkInfo, FactoryStats, StepEvents};
 use crate::sim::rules::{self, Phase};
 use crate::sim::scenario::{Scenario, SceneArray};
@@ -25,72 +26,6 @@ use std::collections::BTreeMap;
 use std::ops::Range;
 use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt as _;
-
-/// Construction options.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct GpuOptions {
-    /// At most this many factories per chunk (the adapter's limits decide otherwise);
-    /// tests use it to exercise chunking at small sizes.
-    pub max_chunk_factories: Option<usize>,
-    /// At most this many workgroups per dispatch dimension (the adapter's limit
-    /// otherwise); tests use it to exercise two-dimensional dispatches at small sizes.
-    pub max_workgroups_per_dimension: Option<u32>,
-    /// At most this many storage buffers in a fused pass (the adapter's limit otherwise);
-    /// tests use it to run the partial fusions that a device with fewer gets.
-    pub max_fused_storage_buffers: Option<u32>,
-    /// Compile the kernels' loops over lifters, rays and neighbour slots to the scenario's
-    /// counts as constants ([`ArraySizes::constant_counts`]), so that a driver may unroll
-    /// them. Off by default: on lavapipe it made `cast_rays` slower (docs/gpu.md), and on
-    /// a GPU it is not yet measured (`benches/gpu-check.sh` times both).
-    pub constant_counts: bool,
-    /// Run `cast_rays` with a thread per (lifter, ray) and the factory's bricks staged in
-    /// workgroup memory ([`ArraySizes::ray_threads`], `shaders/variants/cast_rays_per_ray.wgsl`),
-    /// instead of a thread per lifter. Off by default: it is the layout for GPUs, where
-    /// lanes of one lifter share their reads; on lavapipe it is slower (docs/gpu.md), and
-    /// on a GPU it is not yet measured (`benches/gpu-check.sh` times both).
-    pub ray_threads: bool,
-    /// Timing only, the observations wrong: every observation element is added to its
-    /// thread's sum instead of stored, and the sum stored once per thread
-    /// ([`ArraySizes::skip_obs_stores`]), so that a GPU check measures what the scattered
-    /// stores cost (189 per lifter of paper-6, 628 bytes apart between lanes), and so
-    /// whether coalescing them would pay. Needs every observation written in one pass:
-    /// the default `cast_rays`, fused with `observe`.
-    pub skip_obs_stores: bool,
-    /// Stage each workgroup's observation rows in workgroup memory and store them
-    /// together, consecutive threads consecutive words ([`ArraySizes::staged_obs_rows`]),
-    /// instead of each thread its own row, 4 × `obs_len` bytes from the next lane's, so
-    /// that a warp's stores coalesce. The workgroups of that pass hold as many lifters as
-    /// the device's workgroup memory has rows for, in whole warps of 32 where it has room
-    /// for one, at most [`WORKGROUP`](super::kernels::WORKGROUP): 32 on lavapipe (32 KB),
-    /// 64 where 48 KB. Off by default: on lavapipe workgroup memory is ordinary memory
-    /// and staging only adds a copy (docs/gpu.md); on a GPU it is not yet measured
-    /// (`benches/gpu-check.sh` times both). Needs every observation written in one
-    /// pass, as [`Self::skip_obs_stores`] does.
-    pub stage_obs_stores: bool,
-    /// Run every kernel as a dispatch of its own, so that the per-kernel split
-    /// ([`KernelProfiler`]) times each rule. By default consecutive kernels that the
-    /// same threads may run one after another are fused into one dispatch
-    /// ([`plan_passes`]): `resolve_picks` and `drop_bricks`; `apply_faults`,
-    /// `advance_clock` and `reset_factories`; and `observe`, `cast_rays` and
-    /// `mask_moves`, 43 dispatches a decision of paper-6 instead of 60.
-    pub unfused: bool,
-    /// Load every object in every lane, as on a device without `SUBGROUP`, instead of
-    /// once per subgroup and passed between lanes by shuffles
-    /// ([`ArraySizes::subgroup_loads`], `shaders/lib/shared_loads/`). By default the
-    /// loads are shared wherever the device has subgroups: on lavapipe, where every word a
-    /// lane loads costs a loop over its lanes, `assign_owners` then takes about 40 % of
-    /// its time and `advance_humans` 70 % (docs/gpu.md). On a GPU it is not yet measured
-    /// (`benches/gpu-check.sh` times both).
-    pub plain_loads: bool,
-    /// Bind every scenario array as a storage buffer. By default each one that fits
-    /// [`UNIFORM_SCENE_BYTES`] is a uniform buffer of its words
-    /// ([`ArraySizes::uniform_scene`]) where the device has room for them: they are small,
-    /// read-only and the same for every factory, what uniform buffers are for, and on
-    /// lavapipe a uniform word costs about a sixth of a storage word (docs/gpu.md). On a
-    /// GPU, where lanes reading different words of a uniform buffer may be served one
-    /// address at a time, it is not yet measured (`benches/gpu-check.sh` times both).
-    pub scene_in_storage: bool,
-}
 
 struct Chunk {
     first: usize,
@@ -113,7 +48,7 @@ pub struct GpuVecEnv {
     passes: Vec<Arc<Pipeline>>,
     sizes: ArraySizes,
     /// The most storage buffers a fused pass of a decision or a reset may bind: 0, so
-    /// nothing fuses, with [`GpuOptions::unfused`].
+    /// nothing fuses, with [`GpuLayout::unfused`].
     max_fused_storage: u32,
     /// The passes of a decision and of a reset, as indices into `passes`, made once.
     step_order: Arc<[usize]>,
@@ -360,6 +295,51 @@ fn scene_buffers(device: &wgpu::Device, s: &Scenario, sizes: &ArraySizes) -> BTr
         .collect()
 }
 
+/// The sizes and layouts the kernels of `scenario` are compiled with on `ctx`'s device,
+/// as `layout` asks.
+fn compiled_sizes(ctx: &GpuContext, scenario: &Scenario, layout: GpuLayout) -> anyhow::Result<ArraySizes> {
+    let of_scenario = ArraySizes::of(scenario);
+    let staged_obs_rows = if layout.obs_stores == ObsStores::Staged {
+        staged_obs_rows(of_scenario.obs_len(), ctx.limits().max_compute_workgroup_storage_size)?
+    } else {
+        0
+    };
+    Ok(ArraySizes {
+        constant_counts: layout.constant_counts,
+        ray_threads: layout.ray_threads,
+        obs_stores: layout.obs_stores,
+        staged_obs_rows,
+        subgroup_loads: !layout.plain_loads && ctx.device.features().contains(wgpu::Features::SUBGROUP),
+        uniform_scene: if layout.scene_in_storage { 0 } else { uniform_scene(scenario, &ctx.limits()) },
+        ..of_scenario
+    })
+}
+
+/// The `params` buffer, the scenario's arrays and the factories in as few chunks of at most
+/// `cap` as hold them, of equal sizes but the last.
+fn allocate(
+    ctx: &GpuContext,
+    scenario: &Scenario,
+    dims: &Dims,
+    sizes: &ArraySizes,
+    cap: usize,
+) -> anyhow::Result<(wgpu::Buffer, BTreeMap<SceneArray, wgpu::Buffer>, Vec<Chunk>)> {
+    let count = dims.factories.div_ceil(cap);
+    let size = dims.factories.div_ceil(count);
+    let device = &ctx.device;
+    ctx.checked(&format!("allocating {} factories on {}", dims.factories, ctx.describe()), || {
+        let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("params"),
+            contents: bytemuck::bytes_of(&scenario.params),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+        let scene = scene_buffers(device, scenario, sizes);
+        let chunks: Vec<Chunk> =
+            (0..count).map(|c| make_chunk(device, dims, c * size, size.min(dims.factories - c * size))).collect();
+        (params, scene, chunks)
+    })
+}
+
 /// Factories `first..first + factories`, with their state buffers; their bind groups
 /// are made with each pass ([`GpuVecEnv::passes_for`]).
 fn make_chunk(device: &wgpu::Device, dims: &Dims, first: usize, factories: usize) -> Chunk {
@@ -434,43 +414,10 @@ impl GpuVecEnv {
     fn build(ctx: Arc<GpuContext>, scenario: Scenario, world: World, opts: GpuOptions) -> anyhow::Result<Self> {
         let dims = world.dims;
         anyhow::ensure!(dims.factories >= 1, "need at least one factory");
-        anyhow::ensure!(
-            !(opts.skip_obs_stores && opts.stage_obs_stores),
-            "the observation stores can be skipped or staged, not both"
-        );
-        let of_scenario = ArraySizes::of(&scenario);
-        let staged_obs_rows = if opts.stage_obs_stores {
-            staged_obs_rows(of_scenario.obs_len(), ctx.limits().max_compute_workgroup_storage_size)?
-        } else {
-            0
-        };
-        let sizes = ArraySizes {
-            constant_counts: opts.constant_counts,
-            ray_threads: opts.ray_threads,
-            skip_obs_stores: opts.skip_obs_stores,
-            staged_obs_rows,
-            subgroup_loads: !opts.plain_loads && ctx.device.features().contains(wgpu::Features::SUBGROUP),
-            uniform_scene: if opts.scene_in_storage { 0 } else { uniform_scene(&scenario, &ctx.limits()) },
-            ..of_scenario
-        };
+        let sizes = compiled_sizes(&ctx, &scenario, opts.layout)?;
         check_binding_counts(&ctx, &sizes)?;
         let cap = chunk_capacity(&ctx, &dims, opts)?;
-        let count = dims.factories.div_ceil(cap);
-        let size = dims.factories.div_ceil(count);
-        let device = &ctx.device;
-        let (params, scene, chunks) =
-            ctx.checked(&format!("allocating {} factories on {}", dims.factories, ctx.describe()), || {
-                let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("params"),
-                    contents: bytemuck::bytes_of(&scenario.params),
-                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                });
-                let scene = scene_buffers(device, &scenario, &sizes);
-                let chunks: Vec<Chunk> = (0..count)
-                    .map(|c| make_chunk(device, &dims, c * size, size.min(dims.factories - c * size)))
-                    .collect();
-                (params, scene, chunks)
-            })?;
+        let (params, scene, chunks) = allocate(&ctx, &scenario, &dims, &sizes, cap)?;
         let limits = ctx.limits();
         let mut env = GpuVecEnv {
             max_groups: opts
@@ -483,7 +430,7 @@ impl GpuVecEnv {
             chunks,
             passes: vec![],
             sizes,
-            max_fused_storage: if opts.unfused {
+            max_fused_storage: if opts.layout.unfused {
                 0
             } else {
                 opts.max_fused_storage_buffers.unwrap_or(u32::MAX).min(limits.max_storage_buffers_per_shader_stage)
@@ -497,28 +444,37 @@ impl GpuVecEnv {
         };
         env.step_order = env.passes_for(&step_kernels(&env.scenario), env.max_fused_storage)?.into();
         env.reset_order = env.passes_for(&reset_kernels(), env.max_fused_storage)?.into();
-        if opts.skip_obs_stores || opts.stage_obs_stores {
-            // Each pass that writes observations stores its own sum at the thread's index,
-            // or its staged rows whole, so a second such pass would overwrite the first one's.
-            for order in [&env.step_order, &env.reset_order] {
-                let writers: Vec<&str> = order
-                    .iter()
-                    .map(|&k| &env.passes[k])
-                    .filter(|p| p.pass.written().any(|f| f == Field::Obs))
-                    .map(|p| p.name.as_str())
-                    .collect();
-                anyhow::ensure!(
-                    writers.len() == 1,
-                    "{} the observation stores needs one pass to write all the observations, but {} do ({}): \
-                     drop --unfused or --ray-threads, or this device's storage-buffer limit splits them",
-                    if opts.skip_obs_stores { "skipping" } else { "staging" },
-                    writers.len(),
-                    writers.join(", ")
-                );
-            }
-        }
+        env.check_one_obs_writer(opts.layout.obs_stores)?;
         env.upload(Field::ALL);
         Ok(env)
+    }
+
+    /// Skipped or staged observation stores need one pass of a decision, and one of a
+    /// reset, to write all the observations.
+    fn check_one_obs_writer(&self, obs_stores: ObsStores) -> anyhow::Result<()> {
+        let doing = match obs_stores {
+            ObsStores::Scattered => return Ok(()),
+            ObsStores::Skipped => "skipping",
+            ObsStores::Staged => "staging",
+        };
+        // Each pass that writes observations stores its own sum at the thread's index,
+        // or its staged rows whole, so a second such pass would overwrite the first one's.
+        for order in [&self.step_order, &self.reset_order] {
+            let writers: Vec<&str> = order
+                .iter()
+                .map(|&k| &self.passes[k])
+                .filter(|p| p.pass.written().any(|f| f == Field::Obs))
+                .map(|p| p.name.as_str())
+                .collect();
+            anyhow::ensure!(
+                writers.len() == 1,
+                "{doing} the observation stores needs one pass to write all the observations, but {} do ({}): \
+                 drop --unfused or --ray-threads, or this device's storage-buffer limit splits them",
+                writers.len(),
+                writers.join(", ")
+            );
+        }
+        Ok(())
     }
 
     /// The kernels `names` in passes, fused as [`plan_passes`] allows with at most

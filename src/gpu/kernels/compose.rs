@@ -7,6 +7,7 @@ use super::scan::{calls, declares_compute, defines, indexes_obs, indexes_scene};
 use super::sizes::{ArraySizes, Grid, WORKGROUP};
 use super::table::{COMMON, HELPERS, Kernel, SHARE, SHARED_LOADS};
 use crate::gpu::buffers::{Buf, scene_accessor};
+use crate::gpu::options::ObsStores;
 use crate::gpu::prelude::{wgsl_prelude, wgsl_strides};
 use crate::sim::rules::{Access, Threads};
 
@@ -67,7 +68,7 @@ impl Pass<'_> {
         }
         s.push_str(self.in_chunk(sizes, grid)?);
         s.push('\n');
-        s.push_str(&self.generated_entry(grid, puts_obs && sizes.skip_obs_stores, sizes));
+        s.push_str(&self.generated_entry(grid, puts_obs && sizes.obs_stores == ObsStores::Skipped, sizes));
         Ok(sizes.counted(&s))
     }
 
@@ -82,7 +83,7 @@ impl Pass<'_> {
             anyhow::ensure!(
                 !indexes_obs(source),
                 "kernel {}: shaders/{file} indexes `obs` itself; write observations through `put_obs`, which \
-                 `skip_obs_stores` replaces",
+                 the observation stores' layout (`ObsStores`) replaces",
                 k.name
             );
             if let Some(a) = indexes_scene(source) {
@@ -185,13 +186,13 @@ impl Pass<'_> {
     /// The observation stores are skipped or staged only in the layouts that support it.
     fn check_obs_stores(&self, sizes: &ArraySizes, grid: Grid) -> anyhow::Result<()> {
         anyhow::ensure!(
-            !(sizes.skip_obs_stores && grid != Grid::Entities),
+            !(sizes.obs_stores == ObsStores::Skipped && grid != Grid::Entities),
             "pass {}: skipping the observation stores times the default layouts only, not a thread per ray \
              nor staged stores",
             self.name()
         );
         anyhow::ensure!(
-            sizes.staged_obs_rows == 0 || matches!(grid, Grid::ObsRows(_)),
+            sizes.obs_stores != ObsStores::Staged || matches!(grid, Grid::ObsRows(_)),
             "pass {}: observation stores are staged for a thread per lifter only, not a thread per ray: \
              drop --ray-threads or --stage-obs-stores",
             self.name()
@@ -237,7 +238,7 @@ mod tests {
     /// A shader that indexes `obs` itself is refused by name.
     #[test]
     fn observations_are_written_through_put_obs() {
-        let skip = ArraySizes { skip_obs_stores: true, ..ArraySizes::MAX };
+        let skip = ArraySizes { obs_stores: ObsStores::Skipped, ..ArraySizes::MAX };
         let pass = observation_pass();
         let stored = pass.compose(&ArraySizes::MAX).unwrap();
         assert!(stored.contains("fn put_obs(at: u32, v: f32) {\n    obs[at] = v;\n}") && !stored.contains("obs_sum"));
@@ -369,7 +370,7 @@ mod tests {
     /// every thread reaches; other passes keep their workgroups and store nothing so.
     #[test]
     fn staged_observations_are_stored_by_the_workgroup() {
-        let staged = ArraySizes { staged_obs_rows: 6, ..ArraySizes::MAX };
+        let staged = ArraySizes { obs_stores: ObsStores::Staged, staged_obs_rows: 6, ..ArraySizes::MAX };
         let pass = observation_pass();
         assert_eq!(pass.grid(&staged), Grid::ObsRows(6));
         assert_eq!(pass.grid(&ArraySizes::MAX), Grid::Entities);

@@ -8,14 +8,14 @@
 //!
 //! - `fn <name>_at(f: u32, i: u32, id: u32)` for a kernel with a thread per entity: `f` is
 //!   the factory within the chunk, `i` the entity within the factory (lifter, human,
-//!   machine or brick, as [`Threads`](crate::sim::rules::Threads) says; the shader may name it `h`, `m`, `j`…),
+//!   machine or brick, as [`Threads`] says; the shader may name it `h`, `m`, `j`…),
 //!   and `id = f * n + i` the thread's index in the chunk, which also indexes the
 //!   per-entity buffers;
-//! - `fn <name>_at(f: u32)` for a kernel with a thread per factory ([`Threads::Factory`](crate::sim::rules::Threads::Factory)).
+//! - `fn <name>_at(f: u32)` for a kernel with a thread per factory ([`Threads::Factory`]).
 //!
 //! [`Kernel::compose`] generates the entry point, `@compute fn <name>`: it computes the
 //! thread's index, returns when it lies beyond the chunk's `factories * n` threads (`n`
-//! from the kernel's [`Threads`](crate::sim::rules::Threads)) and calls the body. A shader therefore declares no
+//! from the kernel's [`Threads`]) and calls the body. A shader therefore declares no
 //! `@compute` entry of its own; composing one that does, or that lacks its body function,
 //! fails with an error naming the kernel. Helpers in `shaders/lib/` other than
 //! `common.wgsl` touch bindings, so a kernel includes one only when it calls it.
@@ -38,6 +38,9 @@
 //! The parts: the kernel table (`table.rs`), what a pass is compiled with (`sizes.rs`), the
 //! fusion planner (`plan.rs`), the composer (`compose.rs`) with its generated entry points
 //! (`entry.rs`), and the reading of WGSL as text that they share (`scan.rs`).
+//!
+//! [`Threads`]: crate::sim::rules::Threads
+//! [`Threads::Factory`]: crate::sim::rules::Threads::Factory
 
 mod compose;
 mod entry;

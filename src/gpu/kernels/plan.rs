@@ -4,6 +4,7 @@
 use super::sizes::{ArraySizes, Grid};
 use super::table::Kernel;
 use crate::gpu::buffers::Buf;
+use crate::gpu::options::ObsStores;
 use crate::sim::rules::{Access, Binding, Data, Threads};
 use crate::sim::state::Field;
 
@@ -18,10 +19,10 @@ pub struct Pass<'a> {
 }
 
 /// Whether `later` may run in the same thread right after `earlier`, with every rule's
-/// guarantee that an entity writes only its own entries ([`rules`](crate::sim::rules)) kept: unfused, every
+/// guarantee that an entity writes only its own entries ([`rules`]) kept: unfused, every
 /// thread of `earlier` finishes before any of `later` starts, so fused, no thread may
 /// read what another thread's `earlier` writes, nor write what another's `earlier`
-/// reads. A thread per factory sees only its own factory ([`rules`](crate::sim::rules)), so factory kernels
+/// reads. A thread per factory sees only its own factory ([`rules`]), so factory kernels
 /// always fuse; entity kernels fuse when neither reads a field the other writes
 /// (`Modify` and `Own` count as both). Two that both `Write` one field may: `Write` is
 /// every entry overwritten by its own entity's thread, so each thread still writes its
@@ -30,6 +31,8 @@ pub struct Pass<'a> {
 /// it, and no two threads' entries meet (`resolve_picks` and `drop_bricks`, on a lifter's
 /// cargo and the brick it carries or wins). A per-ray `cast_rays` has workgroups of its
 /// own and fuses with nothing.
+///
+/// [`rules`]: crate::sim::rules
 pub fn may_follow(earlier: &Kernel, later: &Kernel, sizes: &ArraySizes) -> bool {
     if earlier.threads != later.threads || earlier.grid(sizes) != Grid::Entities || later.grid(sizes) != Grid::Entities
     {
@@ -92,10 +95,10 @@ impl<'a> Pass<'a> {
 
     /// How the pass's threads sit in workgroups when compiled with `sizes`: the first
     /// kernel's layout, in workgroups of [`ArraySizes::staged_obs_rows`] where the pass
-    /// writes observations and they are staged.
+    /// writes observations and they are staged ([`ObsStores::Staged`]).
     pub fn grid(&self, sizes: &ArraySizes) -> Grid {
         match self.kernels[0].grid(sizes) {
-            Grid::Entities if sizes.staged_obs_rows > 0 && self.written().any(|f| f == Field::Obs) => {
+            Grid::Entities if sizes.obs_stores == ObsStores::Staged && self.written().any(|f| f == Field::Obs) => {
                 Grid::ObsRows(sizes.staged_obs_rows)
             }
             grid => grid,

@@ -3,6 +3,7 @@
 
 use super::scan::replace_whole;
 use crate::gpu::buffers::scene_in_uniform;
+use crate::gpu::options::ObsStores;
 use crate::sim::consts::{MAX_LIFTERS, MAX_NEIGHBOUR_SLOTS, MAX_RAYS, obs_len};
 use crate::sim::scenario::{Scenario, SceneArray};
 
@@ -16,8 +17,10 @@ pub const MAX_RAY_BLOCK_THREADS: u32 = 256;
 /// How a kernel's threads sit in workgroups.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Grid {
-    /// [`WORKGROUP`] threads per workgroup, one per entity of the kernel's [`Threads`](crate::sim::rules::Threads), the
+    /// [`WORKGROUP`] threads per workgroup, one per entity of the kernel's [`Threads`], the
     /// factories' threads one after another.
+    ///
+    /// [`Threads`]: crate::sim::rules::Threads
     Entities,
     /// The per-ray `cast_rays`'s workgroups.
     RayBlocks(RayBlocks),
@@ -61,31 +64,37 @@ pub struct ArraySizes {
     pub neighbour_slots: u32,
     /// Loops over lifters, rays and neighbour slots (and the entry point's division by
     /// the lifters) run to the counts above as constants, not to `params`' ones, so that
-    /// a driver may unroll them and divide by a constant ([`GpuOptions::constant_counts`](crate::gpu::GpuOptions::constant_counts)).
+    /// a driver may unroll them and divide by a constant
+    /// ([`GpuLayout::constant_counts`](crate::gpu::GpuLayout::constant_counts)).
     pub constant_counts: bool,
     /// `cast_rays` runs a thread per (lifter, ray), in workgroups of a factory's lifters
-    /// ([`Grid::RayBlocks`], [`GpuOptions::ray_threads`](crate::gpu::GpuOptions::ray_threads)).
+    /// ([`Grid::RayBlocks`], [`GpuLayout::ray_threads`](crate::gpu::GpuLayout::ray_threads)).
     pub ray_threads: bool,
-    /// Timing only: `put_obs` adds each observation element to a per-thread sum instead
-    /// of storing it, and the thread stores the sum once, at its own index of `obs`
-    /// ([`GpuOptions::skip_obs_stores`](crate::gpu::GpuOptions::skip_obs_stores)).
-    pub skip_obs_stores: bool,
-    /// Observations staged in workgroup memory: a pass that writes them runs this many
-    /// lifters a workgroup ([`Grid::ObsRows`]), `put_obs` writes into the workgroup's
-    /// rows, and after a barrier the workgroup stores them together, consecutive threads
-    /// consecutive words, instead of each thread its own row 4 × `obs_len` bytes from the
-    /// next one's ([`GpuOptions::stage_obs_stores`](crate::gpu::GpuOptions::stage_obs_stores)).
-    /// 0: each thread stores its own.
+    /// How `put_obs` writes: a store; with [`ObsStores::Skipped`] (timing only) an add of
+    /// each observation element to a per-thread sum instead, which the thread stores once,
+    /// at its own index of `obs`; with [`ObsStores::Staged`] a write into the workgroup's
+    /// rows ([`Self::staged_obs_rows`]).
+    pub obs_stores: ObsStores,
+    /// With [`ObsStores::Staged`], observations staged in workgroup memory: a pass that
+    /// writes them runs this many lifters a workgroup ([`Grid::ObsRows`]), `put_obs` writes
+    /// into the workgroup's rows, and after a barrier the workgroup stores them together,
+    /// consecutive threads consecutive words, instead of each thread its own row 4 ×
+    /// `obs_len` bytes from the next one's. 0 otherwise.
     pub staged_obs_rows: u32,
-    /// Loops over a factory's objects that call a [`SHARED_LOADS`](super::table::SHARED_LOADS) helper load each
+    /// Loops over a factory's objects that call a [`SHARED_LOADS`] helper load each
     /// object once per subgroup and pass it between lanes by `subgroupShuffle`
     /// (`shaders/lib/shared_loads/`), rather than in every lane: on a device with
-    /// `SUBGROUP`, unless [`GpuOptions::plain_loads`](crate::gpu::GpuOptions::plain_loads).
+    /// `SUBGROUP`, unless [`GpuLayout::plain_loads`].
+    ///
+    /// [`SHARED_LOADS`]: super::table::SHARED_LOADS
+    /// [`GpuLayout::plain_loads`]: crate::gpu::GpuLayout::plain_loads
     pub subgroup_loads: bool,
     /// Bit `a` set: scenario array `a` ([`SceneArray`] as `u32`) is bound as a uniform
     /// buffer of its words ([`crate::gpu::buffers::scene_accessor`]), not as storage. On
     /// lavapipe a word from a uniform buffer costs about a sixth of one from storage
-    /// (docs/gpu.md, "The scene in uniform buffers"); [`GpuOptions::scene_in_storage`](crate::gpu::GpuOptions::scene_in_storage) keeps them all in storage.
+    /// (docs/gpu.md, "The scene in uniform buffers");
+    /// [`GpuLayout::scene_in_storage`](crate::gpu::GpuLayout::scene_in_storage) keeps them
+    /// all in storage.
     pub uniform_scene: u32,
 }
 
@@ -104,23 +113,19 @@ impl ArraySizes {
         neighbour_slots: MAX_NEIGHBOUR_SLOTS,
         constant_counts: false,
         ray_threads: false,
-        skip_obs_stores: false,
+        obs_stores: ObsStores::Scattered,
         staged_obs_rows: 0,
         subgroup_loads: false,
         uniform_scene: 0,
     };
 
+    /// The scenario's own sizes, in the default layout.
     pub fn of(s: &Scenario) -> ArraySizes {
         ArraySizes {
             lifters: s.params.lifters,
             rays: s.params.rays,
             neighbour_slots: s.params.neighbour_slots,
-            constant_counts: false,
-            ray_threads: false,
-            skip_obs_stores: false,
-            staged_obs_rows: 0,
-            subgroup_loads: false,
-            uniform_scene: 0,
+            ..ArraySizes::MAX
         }
     }
 
@@ -167,18 +172,18 @@ impl ArraySizes {
     }
 
     /// `put_obs`, through which every kernel writes `obs`: a store; with
-    /// [`Self::skip_obs_stores`] an add to the thread's `obs_sum`, which the entry point
+    /// [`ObsStores::Skipped`] an add to the thread's `obs_sum`, which the entry point
     /// stores at the end, so that the compiler keeps all the work the observations need;
-    /// with [`Self::staged_obs_rows`] a write into the workgroup's stage, which the entry
+    /// with [`ObsStores::Staged`] a write into the workgroup's stage, which the entry
     /// point stores after its barrier.
     pub(super) fn put_obs(&self) -> String {
-        if self.skip_obs_stores {
+        if self.obs_stores == ObsStores::Skipped {
             "// put_obs (src/gpu/kernels.rs ArraySizes::skip_obs_stores): timing only, the sum of the\n\
              // observations is stored once per thread instead of each one.\n\
              var<private> obs_sum: f32;\n\
              fn put_obs(at: u32, v: f32) {\n    obs_sum += v;\n}\n"
                 .to_string()
-        } else if self.staged_obs_rows > 0 {
+        } else if self.obs_stores == ObsStores::Staged {
             format!(
                 "// put_obs (src/gpu/kernels.rs ArraySizes::staged_obs_rows): element `at` of this chunk's\n\
                  // observations, into the workgroup's rows, which the entry point stores together.\n\
