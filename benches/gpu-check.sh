@@ -13,10 +13,8 @@
 # --allow-software, the lavapipe rehearsal), then runs the GPU tests (kernels-tests/,
 # the learner's GPU rollout included) with LIFTERS_REQUIRE_GPU=1, the per-decision and the
 # device-resident bench of paper-6 at 4096, 16384 and 65536 factories with the
-# per-kernel split (and at the largest size with --constant-counts, with --ray-threads,
-# with --unfused, with --skip-obs-stores, with --stage-obs-stores, with --plain-loads and
-# with --scene-storage
-# too), and a PPO run
+# per-kernel split (and at the largest size with each layout flag that
+# `lifters bench --list-gpu-layouts` lists too), and a PPO run
 # of GPU_CHECK_DECISIONS decisions (1 M by default) on GPU_CHECK_FACTORIES factories
 # (4096), and prints one table. Logs and JSON land in
 # gpu-check/out/ (or $OUT when set, as on the device machine).
@@ -98,7 +96,8 @@ run)
 
     # Each step has a time limit, so that one that hangs or runs long still leaves the
     # others' figures and the table inside one call of a device tool (600 s on this
-    # project's): at most 45 + 150 + 13 × 15 + 125 = 515 s by default, and 5 s more for
+    # project's): at most 45 + 150 + 13 × 15 + 125 = 515 s by default with the seven
+    # layouts of today (13 benches: two per size, and one per layout), and 5 s more for
     # each of the 16 steps that has to be killed (595 s in all).
     status=0
     tests_line() { grep -E "^test result" "$1" | tail -1 | sed 's/^test result: //; s/; finished.*//'; }
@@ -112,35 +111,24 @@ run)
     done
 
     # One process per size and mode, so that a size that runs long loses its own figure.
-    # At the largest size the resident step also runs with its loops compiled to the
-    # scenario's counts (`--constant-counts`) and with `cast_rays` a thread per ray
-    # (`--ray-threads`), both slower on lavapipe, to decide on a GPU whether either
-    # should be the default there; and with every kernel a dispatch of its own
-    # (`--unfused`), for what fusing saves and a split that times each rule; and with the
-    # observation stores skipped (`--skip-obs-stores`, timing only), for what the
-    # scattered stores cost and so whether coalescing them would pay; and with them
-    # staged in workgroup memory and stored together (`--stage-obs-stores`), the
-    # coalescing itself; and with every lane loading every object (`--plain-loads`), for
-    # whether the loads a subgroup's lanes share pay on a GPU too; and with the scenario's
-    # arrays in storage buffers (`--scene-storage`), for whether uniform buffers, whose
-    # lanes read different words, pay on a GPU too.
+    # At the largest size the resident step also runs in each layout that
+    # `lifters bench --list-gpu-layouts` lists (a mode named by its flag's word), each
+    # slower on lavapipe or not yet measured on a GPU (`GpuLayout` in
+    # src/gpu/options.rs says why each was built), to decide on a GPU whether it should
+    # be the default there; `--unfused` also gives a split that times each rule.
     bench_s=${GPU_CHECK_BENCH_S:-15}
     IFS=, read -r -a sizes <<<"${GPU_CHECK_SIZES:-4096,16384,65536}"
+    "$bin/lifters" bench --list-gpu-layouts >"$work/layouts.tsv"
+    mapfile -t layouts < <(cut -f1 "$work/layouts.tsv")
     rm -f "$out"/bench-*.json "$out"/bench-*.log
     for f in "${sizes[@]}"; do
-        modes="plain resident"
-        [ "$f" = "${sizes[-1]}" ] && modes="$modes counted perray unfused nostores staged plainloads scenestorage"
-        for mode in $modes; do
+        modes=(plain resident)
+        [ "$f" = "${sizes[-1]}" ] && modes+=("${layouts[@]}")
+        for mode in "${modes[@]}"; do
             case $mode in
+            plain) flag= ;;
             resident) flag=--resident ;;
-            counted) flag="--resident --constant-counts" ;;
-            perray) flag="--resident --ray-threads" ;;
-            unfused) flag="--resident --unfused" ;;
-            nostores) flag="--resident --skip-obs-stores" ;;
-            staged) flag="--resident --stage-obs-stores" ;;
-            plainloads) flag="--resident --plain-loads" ;;
-            scenestorage) flag="--resident --scene-storage" ;;
-            *) flag= ;;
+            *) flag="--resident --$mode" ;;
             esac
             log="$out/bench-$mode-$f.log"
             if limit "$bench_s" "$bin/lifters" bench --backend gpu $flag --lifters 6 --factories "$f" --seconds 3 \
@@ -166,20 +154,24 @@ run)
     fi
     cp "$runs/gpu-check/metrics.csv" "$out/train-metrics.csv" 2>/dev/null || true
 
-    python3 - "$out" "$adapter" "$train_s" "$decisions" "$factories" "${sizes[*]}" <<'PY'
-import glob, json, sys
-out, adapter, train_s, decisions, factories, sizes = sys.argv[1:]
+    python3 - "$out" "$adapter" "$train_s" "$decisions" "$factories" "${sizes[*]}" "$work/layouts.tsv" <<'PY'
+import glob, json, os, re, sys
+out, adapter, train_s, decisions, factories, sizes, layouts_tsv = sys.argv[1:]
 def rows(mode):
     found = {}
     for name in glob.glob(f"{out}/bench-{mode}-*.json"):
+        # Not another mode whose name begins with this one's (plain, plain-loads).
+        if not re.fullmatch(rf"bench-{re.escape(mode)}-\d+\.json", os.path.basename(name)):
+            continue
         try:
             found.update({r["factories"]: r for r in json.load(open(name))["rows"]})
         except (OSError, ValueError, KeyError):
             pass
     return found
-plain, resident, counted, perray, unfused, nostores, staged, plainloads, scenestorage = (
-    rows(m) for m in ("plain", "resident", "counted", "perray", "unfused", "nostores", "staged", "plainloads",
-                      "scenestorage"))
+plain, resident = rows("plain"), rows("resident")
+# `lifters bench --list-gpu-layouts`: the flag's word (the mode), option=value, the kernel
+# the layout changes most, what it does.
+layouts = [line.rstrip("\n").split("\t") for line in open(layouts_tsv) if line.strip()]
 def result(name):
     try:
         lines = [l for l in open(f"{out}/{name}.log") if l.startswith("test result")]
@@ -202,24 +194,18 @@ def pass_ms(row, kernel):
             return f"{t * 1e3:.2f} ms" + ("" if name == kernel else f" ({name})")
     return "-"
 # Each layout with the kernel it changes most, whose pass time is shown beside the default's.
-layouts = (("loops to constant counts", counted, "cast_rays"), ("cast_rays a thread per ray", perray, "cast_rays"),
-           ("every kernel a dispatch of its own", unfused, "cast_rays"),
-           ("observation stores skipped (timing only)", nostores, "cast_rays"),
-           ("observation stores staged in workgroup memory", staged, "cast_rays"),
-           ("every lane loading every object", plainloads, "assign_owners"),
-           ("the scene in storage buffers", scenestorage, "resolve_moves"))
-for what, found, kernel in layouts:
-    for f, r in sorted(found.items()):
+for mode, _, kernel, what in layouts:
+    for f, r in sorted(rows(mode).items()):
         base = resident.get(f, {})
         ratio = f", {r['agent_steps_per_s'] / base['agent_steps_per_s']:.2f}× the default" if base else ""
         rows_note = f" ({r['staged_obs_rows']} lifters a workgroup)" if r.get("staged_obs_rows") else ""
-        if found is plainloads:
+        if mode == "plain-loads":
             rows_note = f" (the default shares them: {'yes' if base.get('subgroup_loads') else 'no'})"
         print(f"| paper-6 × {f}: device-resident, {what}{rows_note} | {r['agent_steps_per_s']:.3g}{ratio}; "
               f"{kernel} {pass_ms(r, kernel)} per decision (default {pass_ms(base, kernel)}) |")
 # The split per rule from the --unfused run where it has one, else the default's, whose
 # fused passes are named `a+b`.
-timed = [(mode, f, r) for mode, found in (("unfused", unfused), ("default", resident))
+timed = [(mode, f, r) for mode, found in (("unfused", rows("unfused")), ("default", resident))
          for f, r in sorted(found.items()) if r.get("kernel_seconds")]
 if timed:
     mode = timed[0][0]
