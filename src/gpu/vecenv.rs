@@ -368,11 +368,6 @@ fn make_chunk(device: &wgpu::Device, dims: &Dims, first: usize, factories: usize
 }
 
 impl GpuVecEnv {
-    /// F factories at the start of episode 0, on a device of their own.
-    pub fn new(scenario: &Scenario, factories: usize) -> anyhow::Result<Self> {
-        Self::with_context(GpuContext::new()?, scenario, factories, GpuOptions::default())
-    }
-
     /// F factories at the start of episode 0, on a shared device.
     pub fn with_context(
         ctx: Arc<GpuContext>,
