@@ -5,7 +5,7 @@
 //! the whole state (observations within 1e-5) every 100 decisions and at the end.
 
 use crate::support::*;
-use lifters::gpu::{GpuContext, GpuLayout, GpuOptions, GpuVecEnv, ObsStores};
+use lifters::gpu::{GpuContext, GpuLayout, GpuOptions, GpuVecEnv, LAYOUT_CHOICES, ObsStores};
 use lifters::sim::layout::EventTotals;
 use lifters::sim::scenario::{self, Scenario, ScenarioConfig};
 use lifters::sim::state::Field;
@@ -126,12 +126,21 @@ fn rollout_random_6() {
     rollout("random-6", 32, 200, GpuOptions::default(), |_| {});
 }
 
-/// The kernels with their loops compiled to the scenario's counts (`benches/gpu-check.sh`
-/// times them against the default): 6 lifters, 64, and one ray and one neighbour slot.
+/// Each layout choice alone (`LAYOUT_CHOICES`: what `lifters bench --<flag>` selects and
+/// `benches/gpu-check.sh` times against the default), in the default rollout of paper-6;
+/// the tests below add the cases one layout needs.
+#[test]
+fn rollout_with_each_layout_choice() {
+    for c in LAYOUT_CHOICES {
+        rollout("paper-6", 32, 200, GpuLayout::with(c).into(), |_| {});
+    }
+}
+
+/// The kernels with their loops compiled to the scenario's counts, beyond paper-6's 6
+/// lifters: 64, and one ray and one neighbour slot.
 #[test]
 fn rollout_with_constant_counts() {
     let counted = GpuOptions::from(GpuLayout { constant_counts: true, ..Default::default() });
-    rollout("paper-6", 32, 200, counted, |_| {});
     rollout("factory-64", 2, 100, counted, |_| {});
     rollout("paper-4", 8, 100, counted, |c| (c.observations.rays, c.observations.neighbour_slots) = (1, 1));
 }
@@ -257,13 +266,6 @@ fn rollout_with_the_observation_stores_staged() {
     };
     rollout("paper-6", 32, 200, folded, |_| {});
     rollout("factory-64", 2, 100, GpuLayout { constant_counts: true, ..staged }.into(), |_| {});
-}
-
-/// Every kernel a dispatch of its own (`GpuLayout::unfused`, for a split that times
-/// each rule), not fused as by default.
-#[test]
-fn rollout_unfused() {
-    rollout("paper-6", 32, 200, GpuLayout { unfused: true, ..Default::default() }.into(), |_| {});
 }
 
 /// The partial fusions of a device that allows fewer storage buffers in one pass:
