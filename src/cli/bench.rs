@@ -54,9 +54,10 @@ pub struct Layout(pub GpuLayout);
 impl Layout {
     /// The help of `c`'s flag: its line, and the field it sets.
     fn help(c: &LayoutChoice) -> String {
+        let timing = if c.timing_only { ", timing only (the observations are wrong)" } else { "" };
         let field = c.option.replace('-', "_");
         let value = if c.value == "on" { String::new() } else { format!(": {}", c.value) };
-        format!("With `--resident`, {} (`GpuLayout::{field}`{value})", c.doc)
+        format!("With `--resident`{timing}: {} (`GpuLayout::{field}`{value})", c.doc)
     }
 }
 

@@ -131,89 +131,56 @@ pub struct LayoutChoice {
     pub is_set: fn(&GpuLayout) -> bool,
 }
 
+/// The rows of [`LAYOUT_CHOICES`], each under its flag's help as a doc comment: how the
+/// choice sets its field of [`GpuLayout`], `field = value;`, then the option and value,
+/// the flag's word, the kernel it changes most and the header's words, and last
+/// `timing only` where the observations it computes are wrong.
+macro_rules! layout_choices {
+    ($($(#[doc = $help:literal])+ $field:ident = $set:expr;
+       $option:literal = $value:literal, $flag:literal, $watch:literal, $says:literal $($timing:ident $only:ident)?;)*) => {
+        [$(LayoutChoice {
+            option: $option,
+            value: $value,
+            flag: $flag,
+            doc: concat!($($help),+).trim_ascii_start(),
+            says: $says,
+            watch: $watch,
+            timing_only: layout_choices!(@timing $($timing $only)?),
+            set: |l| l.$field = $set,
+            is_set: |l| l.$field == $set,
+        }),*]
+    };
+    (@timing) => { false };
+    (@timing timing only) => { true };
+}
+
 /// Every layout choice, in the order of the flags of `lifters bench` (and of its JSON).
-pub const LAYOUT_CHOICES: &[LayoutChoice] = &[
-    LayoutChoice {
-        option: "constant-counts",
-        value: "on",
-        flag: "constant-counts",
-        doc: "the kernels' loops over lifters, rays and neighbour slots compiled to the scenario's counts as \
-              constants",
-        says: "loops to constant counts",
-        watch: "cast_rays",
-        timing_only: false,
-        set: |l| l.constant_counts = true,
-        is_set: |l| l.constant_counts,
-    },
-    LayoutChoice {
-        option: "ray-threads",
-        value: "on",
-        flag: "ray-threads",
-        doc: "`cast_rays` with a thread per (lifter, ray) and the factory's bricks staged in workgroup memory",
-        says: "a thread per ray",
-        watch: "cast_rays",
-        timing_only: false,
-        set: |l| l.ray_threads = true,
-        is_set: |l| l.ray_threads,
-    },
-    LayoutChoice {
-        option: "unfused",
-        value: "on",
-        flag: "unfused",
-        doc: "every kernel a dispatch of its own, none fused, so that the split times each rule",
-        says: "every kernel a dispatch of its own",
-        watch: "cast_rays",
-        timing_only: false,
-        set: |l| l.unfused = true,
-        is_set: |l| l.unfused,
-    },
-    LayoutChoice {
-        option: "obs-stores",
-        value: "skipped",
-        flag: "skip-obs-stores",
-        doc: "timing only (the observations are wrong): each lifter's observation summed, not stored, so that the \
-              difference from the default is what its scattered stores cost",
-        says: "observation stores skipped (timing only)",
-        watch: "cast_rays",
-        timing_only: true,
-        set: |l| l.obs_stores = ObsStores::Skipped,
-        is_set: |l| l.obs_stores == ObsStores::Skipped,
-    },
-    LayoutChoice {
-        option: "obs-stores",
-        value: "staged",
-        flag: "stage-obs-stores",
-        doc: "each workgroup's observation rows staged in workgroup memory and stored together, so that a warp's \
-              stores coalesce",
-        says: "observation stores staged",
-        watch: "cast_rays",
-        timing_only: false,
-        set: |l| l.obs_stores = ObsStores::Staged,
-        is_set: |l| l.obs_stores == ObsStores::Staged,
-    },
-    LayoutChoice {
-        option: "plain-loads",
-        value: "on",
-        flag: "plain-loads",
-        doc: "every lane loads every object itself, as on a device without subgroups, instead of the loads a \
-              subgroup's lanes share",
-        says: "loads in every lane",
-        watch: "assign_owners",
-        timing_only: false,
-        set: |l| l.plain_loads = true,
-        is_set: |l| l.plain_loads,
-    },
-    LayoutChoice {
-        option: "scene-in-storage",
-        value: "on",
-        flag: "scene-storage",
-        doc: "every scenario array in a storage buffer, instead of the uniform buffers that hold those that fit",
-        says: "the scene in storage buffers",
-        watch: "resolve_moves",
-        timing_only: false,
-        set: |l| l.scene_in_storage = true,
-        is_set: |l| l.scene_in_storage,
-    },
+pub const LAYOUT_CHOICES: &[LayoutChoice] = &layout_choices![
+    /// the kernels' loops over lifters, rays and neighbour slots compiled to the scenario's counts as
+    /// constants
+    constant_counts = true;
+    "constant-counts" = "on", "constant-counts", "cast_rays", "loops to constant counts";
+    /// `cast_rays` with a thread per (lifter, ray) and the factory's bricks staged in workgroup memory
+    ray_threads = true;
+    "ray-threads" = "on", "ray-threads", "cast_rays", "a thread per ray";
+    /// every kernel a dispatch of its own, none fused, so that the split times each rule
+    unfused = true;
+    "unfused" = "on", "unfused", "cast_rays", "every kernel a dispatch of its own";
+    /// each lifter's observation summed, not stored, so that the difference from the default is what
+    /// its scattered stores cost
+    obs_stores = ObsStores::Skipped;
+    "obs-stores" = "skipped", "skip-obs-stores", "cast_rays", "observation stores skipped (timing only)" timing only;
+    /// each workgroup's observation rows staged in workgroup memory and stored together, so that a
+    /// warp's stores coalesce
+    obs_stores = ObsStores::Staged;
+    "obs-stores" = "staged", "stage-obs-stores", "cast_rays", "observation stores staged";
+    /// every lane loads every object itself, as on a device without subgroups, instead of the loads a
+    /// subgroup's lanes share
+    plain_loads = true;
+    "plain-loads" = "on", "plain-loads", "assign_owners", "loads in every lane";
+    /// every scenario array in a storage buffer, instead of the uniform buffers that hold those that fit
+    scene_in_storage = true;
+    "scene-in-storage" = "on", "scene-storage", "resolve_moves", "the scene in storage buffers";
 ];
 
 impl GpuLayout {
