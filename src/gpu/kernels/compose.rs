@@ -24,7 +24,7 @@ impl Kernel {
         if declares_compute(source) || defines(source, name) {
             anyhow::bail!(
                 "kernel {name}: shaders/{file} declares its own entry point; the entry `{name}` is generated \
-                 (src/gpu/kernels.rs), the shader defines only `fn {body}(…)`"
+                 (src/gpu/kernels/entry.rs), the shader defines only `fn {body}(…)`"
             );
         }
         if !defines(source, &body) {
