@@ -123,7 +123,7 @@ fn bad_input_is_one_line_and_exit_code_2() {
         (vec!["simulate", "--scenario", "shared-0"], "`shared-0`: the lifter count must be 1..=64"),
         (vec!["simulate", "--scenario", "shared-65"], "`shared-65`: the lifter count must be 1..=64"),
         (vec!["scenario", "shared-65"], "`shared-65`: the lifter count must be 1..=64"),
-        (vec!["simulate", "--factories", "0"], "--factories"),
+        (vec!["simulate", "--factories", "0"], "factories must be at least 1"),
         // 8 TB of state: refused before allocating, where the OOM killer would end it silently.
         (vec!["simulate", "--factories", "1000000000"], "of memory available, which holds the state of at most"),
         (vec!["render", "--out", "picture.bmp"], ".png or .gif"),
