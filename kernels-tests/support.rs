@@ -222,7 +222,8 @@ pub fn compare(s: &Scenario, cpu: &World, gpu: &World, fields: &[Field], label: 
 /// invariants (a brick's holder and its lifter's cargo agree, as `World::check_consistent`
 /// asks; failed lifters carry nothing; `collection_delivered` counts the delivered bricks).
 /// Factory f gets situation `(first + f) % 9`, so a few factories cover them all. One
-/// `match` over the situations, so the catalogue reads in one place (~110 lines).
+/// `match` over the situations, so the catalogue reads in one place (~170 lines).
+#[allow(clippy::too_many_lines)] // the catalogue of situations, one match arm each
 pub fn perturb(s: &Scenario, w: &mut World, seed: u32, first: u32) {
     let mut rng = Sequence::new(seed, STREAM_TEST);
     let p = s.params;

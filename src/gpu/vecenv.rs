@@ -464,7 +464,7 @@ impl GpuVecEnv {
             anyhow::ensure!(
                 writers.len() == 1,
                 "{doing} the observation stores needs one pass to write all the observations, but {} do ({}): \
-                 drop --unfused or --ray-threads, or this device's storage-buffer limit splits them",
+                 turn off the unfused or the ray-threads layout, or this device's storage-buffer limit splits them",
                 writers.len(),
                 writers.join(", ")
             );
